@@ -1,0 +1,126 @@
+"""The single rounding choke point of the fast (float64) tier.
+
+Python cannot switch the FPU rounding mode, so every bound is computed with
+round-to-nearest and then moved outward:
+
+* IEEE-754 ``+ - * /`` and ``sqrt`` are correctly rounded: the float result
+  is within half an ulp of the exact value, so one ``nextafter`` step toward
+  -inf (lower bound) or +inf (upper bound) gives a rigorous enclosure.
+* libm functions (``exp log sin cos tan atan asin acos``) are *not*
+  guaranteed to be correctly rounded. Their results are moved outward by
+  :data:`LIBM_ULPS` steps. The assumption "numpy's float64 transcendental
+  functions are accurate to better than ``LIBM_ULPS`` ulps" is checked against
+  mpmath at 200 bits by ``tests/test_rounding.py``; on the proof tier the
+  certificates are re-checked in arb (``intervalcdpr.rigorous``) and do not
+  depend on it.
+
+No other module widens bounds; everything goes through these functions.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: Outward margin, in ulps, applied to libm results (see module docstring).
+LIBM_ULPS = 4
+
+_NINF = -np.inf
+_PINF = np.inf
+
+
+def down(x: np.ndarray) -> np.ndarray:
+    """Largest float below ``x`` (``-inf`` stays ``-inf``; ``+inf`` becomes MAX)."""
+    return np.nextafter(x, _NINF)
+
+
+def up(x: np.ndarray) -> np.ndarray:
+    """Smallest float above ``x`` (``+inf`` stays ``+inf``; ``-inf`` becomes -MAX)."""
+    return np.nextafter(x, _PINF)
+
+
+def down_libm(x: np.ndarray) -> np.ndarray:
+    """Lower bound for a libm result: ``LIBM_ULPS`` steps toward -inf."""
+    for _ in range(LIBM_ULPS):
+        x = np.nextafter(x, _NINF)
+    return x
+
+
+def up_libm(x: np.ndarray) -> np.ndarray:
+    """Upper bound for a libm result: ``LIBM_ULPS`` steps toward +inf."""
+    for _ in range(LIBM_ULPS):
+        x = np.nextafter(x, _PINF)
+    return x
+
+
+def down_keep_zero(x: np.ndarray, exact_zero: np.ndarray) -> np.ndarray:
+    """``down(x)``, except where ``exact_zero`` says a zero result is exact."""
+    return np.where(exact_zero & (x == 0.0), 0.0, np.nextafter(x, _NINF))
+
+
+def up_keep_zero(x: np.ndarray, exact_zero: np.ndarray) -> np.ndarray:
+    """``up(x)``, except where ``exact_zero`` says a zero result is exact."""
+    return np.where(exact_zero & (x == 0.0), 0.0, np.nextafter(x, _PINF))
+
+
+def _float_bracket(r) -> tuple[float, float]:
+    """Floats ``lo <= r <= hi`` for an exact rational ``r`` (a Fraction)."""
+    from fractions import Fraction
+
+    try:
+        f = float(r)
+    except OverflowError:
+        f = _PINF if r > 0 else _NINF
+    if not np.isfinite(f):
+        big = float(np.finfo(float).max)
+        return (big, _PINF) if r > 0 else (_NINF, -big)
+    ff = Fraction(f)
+    if ff == r:
+        return f, f
+    if ff > r:
+        return float(np.nextafter(f, _NINF)), f
+    return f, float(np.nextafter(f, _PINF))
+
+
+def enclose_real(value) -> tuple[float, float]:
+    """Thinnest float interval ``[lo, hi]`` that contains an exact real number.
+
+    ``value`` may be an ``int``, a ``fractions.Fraction``, a decimal or
+    expression string (``"0.1"``, ``"sqrt(2)/2"``, ``"5*cos(pi/6)"``) or a
+    sympy number. A value representable in binary64 gives a point interval;
+    any other value gives the two adjacent floats around it (decimal strings
+    are read as exact rationals, so ``"0.1"`` is not the float 0.1).
+    """
+    from fractions import Fraction
+
+    import mpmath
+    import sympy
+
+    if isinstance(value, Fraction):
+        return _float_bracket(value)
+    if isinstance(value, float):
+        if not np.isfinite(value):
+            raise ValueError(f"not a finite real constant: {value!r}")
+        return value, value
+    expr = sympy.sympify(value, rational=True) if isinstance(value, str) else sympy.sympify(value)
+    if not expr.is_number or expr.is_real is False or expr.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+        raise ValueError(f"not a finite real constant: {value!r}")
+    if isinstance(expr, sympy.Float):
+        expr = sympy.Rational(expr)
+    if expr.is_Rational:
+        return _float_bracket(Fraction(int(expr.p), int(expr.q)))
+    # Irrational (or not recognised as rational): a 300-bit approximation v
+    # with |v - value| < 2^-250 |value|, and then the floats around it. The
+    # side is decided only when v is clearly away from the nearest float.
+    with mpmath.workprec(300):
+        v = mpmath.mpf(sympy.N(expr, 90))
+        if v == 0:
+            # sympy could not prove it zero, and 90 digits do not separate it.
+            tiny = float(np.nextafter(0.0, 1.0))
+            return -tiny, tiny
+        f = float(v)
+        gap = mpmath.mpf(f) - v
+        tol = abs(v) * mpmath.mpf(2) ** -240
+        if gap > tol:
+            return float(np.nextafter(f, _NINF)), f
+        if gap < -tol:
+            return f, float(np.nextafter(f, _PINF))
+        return float(np.nextafter(f, _NINF)), float(np.nextafter(f, _PINF))

@@ -1,0 +1,736 @@
+"""Outward-rounded interval arithmetic on arrays of intervals.
+
+Every kernel takes and returns pairs of float64 arrays ``(lo, hi)`` of any
+(broadcast-compatible) shape; a batch of ``N`` boxes in ``d`` variables is the
+pair of ``(N, d)`` arrays. For every kernel ``F`` of a real operation ``f``::
+
+    { f(x) : x in X, x in dom f }  is a subset of  F(X)            (inclusion)
+
+and the result is empty exactly when ``X`` meets no point of ``dom f``
+(IEEE 1788 set-based flavour). Conventions, tested in ``tests/test_interval``:
+
+* an interval is a closed connected set of reals, possibly unbounded; the
+  empty interval is stored as ``[+inf, -inf]``, so intersection is
+  ``maximum``/``minimum`` and emptiness is ``lo > hi``;
+* ``[0, 0] * [-inf, inf] = [0, 0]`` (0 times any real is 0);
+* ``X / [0, 0]`` is empty; ``X / Y`` with ``0`` in ``Y`` is the hull of the
+  relational quotient ``{z : z*y = x}`` (use :func:`div_to` inside
+  contractors to keep its two pieces apart);
+* ``sqrt``, ``log``, ``asin``, ``acos`` act on ``X`` intersected with their domain.
+
+All widening goes through :mod:`intervalcdpr._rounding`.
+"""
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+import numpy as np
+
+from ._rounding import down, down_keep_zero, down_libm, enclose_real, up, up_keep_zero, up_libm
+
+__all__ = [
+    "EMPTY", "PI", "Interval",
+    "empty_like", "is_empty", "normalize", "add", "sub", "neg", "mul", "div", "div_to", "inv", "sqr", "pow_int",
+    "sqrt", "exp", "log", "sin", "cos", "tan", "atan", "asin", "acos", "iabs", "imin", "imax",
+    "mid", "rad", "width", "mag", "mig", "hull", "intersect", "is_subset", "is_interior", "contains",
+]
+
+_INF = np.inf
+#: Lower and upper bound of the canonical empty interval.
+EMPTY = (_INF, -_INF)
+#: Enclosure of pi: ``math.pi`` is the float just below pi.
+PI = (math.pi, float(np.nextafter(math.pi, _INF)))
+_HALF_PI = (math.pi / 2, float(np.nextafter(math.pi / 2, _INF)))  # exact halving of PI
+_TWO_PI = (2 * math.pi, float(np.nextafter(2 * math.pi, _INF)))   # exact doubling of PI
+# Beyond this magnitude numpy's argument reduction is not trusted and sin/cos/tan
+# return their full range; robot angles are far below it.
+_TRIG_MAX = 2.0 ** 20
+
+
+def _arr(x) -> np.ndarray:
+    return np.asarray(x, dtype=np.float64)
+
+
+def is_empty(lo, hi) -> np.ndarray:
+    """True where the interval is empty."""
+    return _arr(lo) > _arr(hi)
+
+
+def empty_like(lo) -> tuple[np.ndarray, np.ndarray]:
+    shape = np.shape(lo)
+    return np.full(shape, _INF), np.full(shape, -_INF)
+
+
+def _mark_empty(lo, hi, mask):
+    return np.where(mask, _INF, lo), np.where(mask, -_INF, hi)
+
+
+def normalize(lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """Replace every empty interval (``lo > hi``) by the canonical ``[+inf, -inf]``."""
+    lo, hi = _arr(lo), _arr(hi)
+    return _mark_empty(lo, hi, lo > hi)
+
+
+# --------------------------------------------------------------------------
+# set operations and measures
+# --------------------------------------------------------------------------
+
+def intersect(alo, ahi, blo, bhi):
+    """``A ∩ B`` (canonical empty where disjoint)."""
+    lo, hi = np.maximum(alo, blo), np.minimum(ahi, bhi)
+    return _mark_empty(lo, hi, lo > hi)
+
+
+def hull(alo, ahi, blo, bhi):
+    """Smallest interval containing ``A ∪ B`` (empty operands are neutral)."""
+    return np.minimum(alo, blo), np.maximum(ahi, bhi)
+
+
+def is_subset(alo, ahi, blo, bhi) -> np.ndarray:
+    """``A ⊆ B`` (the empty set is a subset of everything)."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    return (alo > ahi) | ((blo <= alo) & (ahi <= bhi))
+
+
+def is_interior(alo, ahi, blo, bhi) -> np.ndarray:
+    """``A ⊆ int(B)``: strict inclusion at both ends (an infinite end of B counts as open)."""
+    alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
+    left = (blo < alo) | (blo == -_INF)
+    right = (ahi < bhi) | (bhi == _INF)
+    return (alo > ahi) | (left & right & (blo <= bhi))
+
+
+def contains(lo, hi, x) -> np.ndarray:
+    """``x ∈ [lo, hi]`` for float points ``x``."""
+    return (_arr(lo) <= x) & (x <= _arr(hi))
+
+
+def width(lo, hi) -> np.ndarray:
+    """Upper bound of ``hi - lo`` (0 for empty intervals)."""
+    lo, hi = _arr(lo), _arr(hi)
+    with np.errstate(invalid="ignore", over="ignore"):
+        w = up(hi - lo)
+    return np.where(lo > hi, 0.0, np.where(lo == hi, 0.0, w))
+
+
+def mid(lo, hi) -> np.ndarray:
+    """A float midpoint inside ``[lo, hi]``: ``lo/2 + hi/2`` clamped into the interval.
+
+    ``0`` for the entire line, ``-MAX``/``+MAX`` for half-lines, NaN if empty.
+    """
+    lo, hi = _arr(lo), _arr(hi)
+    big = np.finfo(np.float64).max
+    with np.errstate(invalid="ignore"):
+        m = np.clip(lo / 2 + hi / 2, lo, hi)
+    m = np.where(np.isneginf(lo) & np.isposinf(hi), 0.0, m)
+    m = np.where(np.isneginf(lo) & np.isfinite(hi), -big, m)
+    m = np.where(np.isfinite(lo) & np.isposinf(hi), big, m)
+    return np.where(lo > hi, np.nan, m)
+
+
+def rad(lo, hi) -> np.ndarray:
+    """Upper bound of the distance from :func:`mid` to either end."""
+    m = mid(lo, hi)
+    with np.errstate(invalid="ignore"):
+        r = np.maximum(up(m - _arr(lo)), up(_arr(hi) - m))
+    return np.where(_arr(lo) > _arr(hi), np.nan, np.where(_arr(lo) == _arr(hi), 0.0, r))
+
+
+def mag(lo, hi) -> np.ndarray:
+    """``max |x|`` over the interval (NaN if empty)."""
+    lo, hi = _arr(lo), _arr(hi)
+    return np.where(lo > hi, np.nan, np.maximum(np.abs(lo), np.abs(hi)))
+
+
+def mig(lo, hi) -> np.ndarray:
+    """``min |x|`` over the interval: 0 if it contains 0 (NaN if empty)."""
+    lo, hi = _arr(lo), _arr(hi)
+    m = np.where((lo <= 0) & (0 <= hi), 0.0, np.minimum(np.abs(lo), np.abs(hi)))
+    return np.where(lo > hi, np.nan, m)
+
+
+# --------------------------------------------------------------------------
+# arithmetic
+# --------------------------------------------------------------------------
+
+def add(alo, ahi, blo, bhi):
+    """``A + B``. A zero sum of floats is exact, so it is not widened."""
+    alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
+    with np.errstate(invalid="ignore", over="ignore"):
+        slo, shi = alo + blo, ahi + bhi
+    lo = np.where(slo == 0.0, 0.0, down(slo))
+    hi = np.where(shi == 0.0, 0.0, up(shi))
+    return _mark_empty(lo, hi, (alo > ahi) | (blo > bhi))
+
+
+def sub(alo, ahi, blo, bhi):
+    """``A - B``."""
+    return add(alo, ahi, -_arr(bhi), -_arr(blo))
+
+
+def neg(alo, ahi):
+    """``-A`` (exact)."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    return _mark_empty(-ahi, -alo, alo > ahi)
+
+
+def _mul_bound(a, b, exact_zero, lower: bool):
+    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
+        p = a * b
+    p = np.where(np.isnan(p), 0.0, p)  # 0 * inf = 0 (0 times any real)
+    return down_keep_zero(p, exact_zero) if lower else up_keep_zero(p, exact_zero)
+
+
+def mul(alo, ahi, blo, bhi):
+    """``A * B`` = hull of the four endpoint products (with ``0 * inf = 0``)."""
+    alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
+    za, zb = (alo == 0), (ahi == 0)
+    zc, zd = (blo == 0), (bhi == 0)
+    pairs = ((alo, blo, za | zc), (alo, bhi, za | zd), (ahi, blo, zb | zc), (ahi, bhi, zb | zd))
+    lo = np.minimum.reduce([_mul_bound(a, b, z, True) for a, b, z in pairs])
+    hi = np.maximum.reduce([_mul_bound(a, b, z, False) for a, b, z in pairs])
+    return _mark_empty(lo, hi, (alo > ahi) | (blo > bhi))
+
+
+def _quot(a, b, lower: bool):
+    with np.errstate(invalid="ignore", over="ignore", under="ignore", divide="ignore"):
+        q = a / b
+    exact_zero = a == 0
+    q = np.where(np.isnan(q), np.where(lower, _INF, -_INF), q)  # inf/inf: no information
+    return down_keep_zero(q, exact_zero) if lower else up_keep_zero(q, exact_zero)
+
+
+def _div_regular(alo, ahi, blo, bhi):
+    """``A / B`` for ``0 ∉ B`` (not checked)."""
+    cands = ((alo, blo), (alo, bhi), (ahi, blo), (ahi, bhi))
+    lo = np.minimum.reduce([_quot(a, b, True) for a, b in cands])
+    hi = np.maximum.reduce([_quot(a, b, False) for a, b in cands])
+    # With an infinite end in both operands (e.g. [1, inf] / [1, inf]) every
+    # candidate can be inf/inf or 0; make the result the right half-line.
+    return lo, hi
+
+
+def div_pieces(alo, ahi, blo, bhi):
+    """Relational quotient ``{z : z*b = a, a ∈ A, b ∈ B}`` as at most two intervals.
+
+    Returns ``(lo1, hi1, lo2, hi2)`` with the set contained in ``[lo1, hi1] ∪ [lo2, hi2]``;
+    the second piece is empty unless ``0`` is interior to ``B`` and ``0 ∉ A``
+    (ibex's ``div2`` case table).
+    """
+    alo, ahi, blo, bhi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi))
+    emp = (alo > ahi) | (blo > bhi)
+    b_zero = (blo == 0) & (bhi == 0)
+    zero_in_a = (alo <= 0) & (0 <= ahi)
+    zero_in_b = (blo <= 0) & (0 <= bhi)
+    regular = ~zero_in_b
+    rlo, rhi = _div_regular(alo, ahi, np.where(regular, blo, 1.0), np.where(regular, bhi, 1.0))
+    lo1 = np.where(regular, rlo, -_INF)
+    hi1 = np.where(regular, rhi, _INF)
+    lo2 = np.full(alo.shape, _INF)
+    hi2 = np.full(alo.shape, -_INF)
+    pos = (alo > 0) & zero_in_b & ~b_zero   # A > 0
+    negv = (ahi < 0) & zero_in_b & ~b_zero  # A < 0
+    inner = (blo < 0) & (bhi > 0)
+    with np.errstate(invalid="ignore", over="ignore", under="ignore", divide="ignore"):
+        # A > 0: B = [0, d] -> [a/d, inf); B = [c, 0] -> (-inf, a/c]; both for c < 0 < d
+        p_up = down(alo / np.where(bhi > 0, bhi, 1.0))    # a/d
+        p_dn = up(alo / np.where(blo < 0, blo, -1.0))     # a/c
+        # A < 0: B = [0, d] -> (-inf, b/d]; B = [c, 0] -> [b/c, inf)
+        n_dn = up(ahi / np.where(bhi > 0, bhi, 1.0))      # b/d
+        n_up = down(ahi / np.where(blo < 0, blo, -1.0))   # b/c
+    # A > 0
+    m = pos & (blo == 0)
+    lo1, hi1 = np.where(m, p_up, lo1), np.where(m, _INF, hi1)
+    m = pos & (bhi == 0)
+    lo1, hi1 = np.where(m, -_INF, lo1), np.where(m, p_dn, hi1)
+    m = pos & inner
+    lo1, hi1 = np.where(m, -_INF, lo1), np.where(m, p_dn, hi1)
+    lo2, hi2 = np.where(m, p_up, lo2), np.where(m, _INF, hi2)
+    # A < 0
+    m = negv & (blo == 0)
+    lo1, hi1 = np.where(m, -_INF, lo1), np.where(m, n_dn, hi1)
+    m = negv & (bhi == 0)
+    lo1, hi1 = np.where(m, n_up, lo1), np.where(m, _INF, hi1)
+    m = negv & inner
+    lo1, hi1 = np.where(m, -_INF, lo1), np.where(m, n_dn, hi1)
+    lo2, hi2 = np.where(m, n_up, lo2), np.where(m, _INF, hi2)
+    # 0 in A and 0 in B: the whole line (already set above since ~regular).
+    emp = emp | b_zero
+    lo1, hi1 = _mark_empty(lo1, hi1, emp)
+    lo2, hi2 = _mark_empty(lo2, hi2, emp | (lo2 > hi2))
+    return lo1, hi1, lo2, hi2
+
+
+def div_to(alo, ahi, blo, bhi, tlo, thi):
+    """Hull of ``(A / B) ∩ T`` with the relational quotient, keeping its two pieces apart.
+
+    This is the division used by backward projections: if ``z*b = a`` with
+    ``a ∈ A``, ``b ∈ B`` and ``z ∈ T``, then ``z`` is in the result.
+    """
+    lo1, hi1, lo2, hi2 = div_pieces(alo, ahi, blo, bhi)
+    l1, h1 = intersect(lo1, hi1, tlo, thi)
+    l2, h2 = intersect(lo2, hi2, tlo, thi)
+    return hull(l1, h1, l2, h2)
+
+
+def div(alo, ahi, blo, bhi):
+    """``A / B``: the hull of the relational quotient (see module conventions)."""
+    lo1, hi1, lo2, hi2 = div_pieces(alo, ahi, blo, bhi)
+    return hull(lo1, hi1, lo2, hi2)
+
+
+def inv(alo, ahi):
+    """``1 / A`` (relational, hulled)."""
+    one = np.ones(np.shape(alo))
+    return div(one, one, alo, ahi)
+
+
+def sqr(alo, ahi):
+    """``{x² : x ∈ A}`` (not ``A*A``)."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    with np.errstate(over="ignore", under="ignore"):
+        l2, h2 = alo * alo, ahi * ahi
+    straddle = (alo <= 0) & (0 <= ahi)
+    lo = np.where(straddle, 0.0, np.minimum(l2, h2))
+    hi = np.maximum(l2, h2)
+    lo = np.maximum(np.where(lo == 0.0, 0.0, down(lo)), 0.0)  # a zero lower bound is valid
+    hi = np.where((alo == 0) & (ahi == 0), 0.0, up(hi))
+    return _mark_empty(lo, hi, alo > ahi)
+
+
+def _pow_bound(x, n: int, lower: bool):
+    """Bound of ``x**n`` (n >= 3) from libm ``pow``: exact at 0, else ``LIBM_ULPS`` outward."""
+    with np.errstate(over="ignore", under="ignore"):
+        p = np.power(x, float(n))
+    moved = down_libm(p) if lower else up_libm(p)
+    return np.where(x == 0.0, 0.0, moved)
+
+
+def pow_int(alo, ahi, n: int):
+    """``{x**n : x ∈ A}`` for an integer ``n`` (negative ``n`` through relational ``1/x**|n|``)."""
+    n = int(n)
+    alo, ahi = _arr(alo), _arr(ahi)
+    if n == 0:
+        lo, hi = np.ones(alo.shape), np.ones(alo.shape)
+        return _mark_empty(lo, hi, alo > ahi)
+    if n == 1:
+        return _mark_empty(alo.copy(), ahi.copy(), alo > ahi)
+    if n == 2:
+        return sqr(alo, ahi)
+    if n < 0:
+        plo, phi = pow_int(alo, ahi, -n)
+        return inv(plo, phi)
+    if n % 2 == 1:
+        lo = _pow_bound(alo, n, True)
+        hi = _pow_bound(ahi, n, False)
+        return _mark_empty(lo, hi, alo > ahi)
+    mlo = np.where((alo <= 0) & (0 <= ahi), 0.0, np.minimum(np.abs(alo), np.abs(ahi)))
+    mhi = np.maximum(np.abs(alo), np.abs(ahi))
+    lo = np.maximum(_pow_bound(mlo, n, True), 0.0)
+    hi = _pow_bound(mhi, n, False)
+    return _mark_empty(lo, hi, alo > ahi)
+
+
+def sqrt(alo, ahi):
+    """``{√x : x ∈ A, x ≥ 0}``."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    emp = (alo > ahi) | (ahi < 0)
+    l = np.maximum(alo, 0.0)
+    with np.errstate(invalid="ignore"):
+        lo = np.sqrt(l)
+        hi = np.sqrt(np.maximum(ahi, 0.0))
+    lo = np.maximum(np.where(lo == 0.0, 0.0, down(lo)), 0.0)
+    hi = np.where(hi == 0.0, 0.0, up(hi))
+    return _mark_empty(lo, hi, emp)
+
+
+def exp(alo, ahi):
+    """``{eˣ : x ∈ A}``."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    with np.errstate(over="ignore", under="ignore"):
+        lo = np.maximum(down_libm(np.exp(alo)), 0.0)
+        hi = up_libm(np.exp(ahi))
+    lo = np.where(np.isneginf(alo), 0.0, lo)
+    return _mark_empty(lo, hi, alo > ahi)
+
+
+def log(alo, ahi):
+    """``{ln x : x ∈ A, x > 0}``."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    emp = (alo > ahi) | (ahi <= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo = np.where(alo <= 0, -_INF, down_libm(np.log(np.maximum(alo, 0.0))))
+        hi = up_libm(np.log(np.maximum(ahi, 0.0)))
+    hi = np.where(np.isposinf(ahi), _INF, hi)
+    lo = np.where(alo == 1.0, 0.0, lo)
+    hi = np.where(ahi == 1.0, 0.0, hi)
+    return _mark_empty(lo, hi, emp)
+
+
+def _has_integer(tlo, thi):
+    """True where ``[tlo, thi]`` (finite) contains an integer."""
+    return np.floor(thi) >= tlo
+
+
+def _affine_turns(alo, ahi, shift, period):
+    """Outward enclosure of ``(A - shift) / period`` for constant intervals."""
+    slo, shi = sub(alo, ahi, shift[0], shift[1])
+    return div(slo, shi, period[0], period[1])
+
+
+def _trig_range(alo, ahi, f, max_at, min_at):
+    """Range of a 2π-periodic sin/cos: endpoints plus the extrema possibly inside."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    emp = alo > ahi
+    big = ~(np.isfinite(alo) & np.isfinite(ahi)) | (np.maximum(np.abs(alo), np.abs(ahi)) > _TRIG_MAX)
+    a = np.where(big | emp, 0.0, alo)
+    b = np.where(big | emp, 0.0, ahi)
+    wide = (b - a) >= _TWO_PI[0]
+    fa, fb = f(a), f(b)
+    lo = np.maximum(down_libm(np.minimum(fa, fb)), -1.0)
+    hi = np.minimum(up_libm(np.maximum(fa, fb)), 1.0)
+    tlo, thi = _affine_turns(a, b, max_at, _TWO_PI)
+    hi = np.where(_has_integer(tlo, thi), 1.0, hi)
+    tlo, thi = _affine_turns(a, b, min_at, _TWO_PI)
+    lo = np.where(_has_integer(tlo, thi), -1.0, lo)
+    full = big | wide
+    lo, hi = np.where(full, -1.0, lo), np.where(full, 1.0, hi)
+    return _mark_empty(lo, hi, emp)
+
+
+_ZERO = (0.0, 0.0)
+_NEG_HALF_PI = (-_HALF_PI[1], -_HALF_PI[0])
+
+
+def sin(alo, ahi):
+    """``{sin x : x ∈ A}`` (maxima at π/2 + 2kπ, minima at -π/2 + 2kπ)."""
+    return _trig_range(alo, ahi, np.sin, _HALF_PI, _NEG_HALF_PI)
+
+
+def cos(alo, ahi):
+    """``{cos x : x ∈ A}`` (maxima at 2kπ, minima at π + 2kπ)."""
+    return _trig_range(alo, ahi, np.cos, _ZERO, PI)
+
+
+def tan(alo, ahi):
+    """``{tan x : x ∈ A, cos x ≠ 0}``: the whole line if a pole may be inside."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    emp = alo > ahi
+    big = ~(np.isfinite(alo) & np.isfinite(ahi)) | (np.maximum(np.abs(alo), np.abs(ahi)) > _TRIG_MAX)
+    a = np.where(big | emp, 0.0, alo)
+    b = np.where(big | emp, 0.0, ahi)
+    tlo, thi = _affine_turns(a, b, _HALF_PI, PI)
+    pole = _has_integer(tlo, thi) | big | ((b - a) >= PI[0])
+    lo = np.where(pole, -_INF, down_libm(np.tan(a)))
+    hi = np.where(pole, _INF, up_libm(np.tan(b)))
+    return _mark_empty(lo, hi, emp)
+
+
+def atan(alo, ahi):
+    """``{atan x : x ∈ A}`` ⊆ [-π/2, π/2]."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    lo = np.maximum(down_libm(np.arctan(alo)), -_HALF_PI[1])
+    hi = np.minimum(up_libm(np.arctan(ahi)), _HALF_PI[1])
+    lo = np.where(alo == 0, 0.0, lo)
+    hi = np.where(ahi == 0, 0.0, hi)
+    return _mark_empty(lo, hi, alo > ahi)
+
+
+def asin(alo, ahi):
+    """``{asin x : x ∈ A ∩ [-1, 1]}``."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    emp = (alo > ahi) | (ahi < -1) | (alo > 1)
+    a, b = np.clip(alo, -1.0, 1.0), np.clip(ahi, -1.0, 1.0)
+    lo = np.maximum(down_libm(np.arcsin(a)), -_HALF_PI[1])
+    hi = np.minimum(up_libm(np.arcsin(b)), _HALF_PI[1])
+    lo = np.where(a == 0, 0.0, lo)
+    hi = np.where(b == 0, 0.0, hi)
+    return _mark_empty(lo, hi, emp)
+
+
+def acos(alo, ahi):
+    """``{acos x : x ∈ A ∩ [-1, 1]}`` (decreasing)."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    emp = (alo > ahi) | (ahi < -1) | (alo > 1)
+    a, b = np.clip(alo, -1.0, 1.0), np.clip(ahi, -1.0, 1.0)
+    lo = np.maximum(down_libm(np.arccos(b)), 0.0)
+    hi = np.minimum(up_libm(np.arccos(a)), PI[1])
+    lo = np.where(b == 1, 0.0, lo)
+    return _mark_empty(lo, hi, emp)
+
+
+def iabs(alo, ahi):
+    """``{|x| : x ∈ A}`` (exact)."""
+    alo, ahi = _arr(alo), _arr(ahi)
+    lo = np.where((alo <= 0) & (0 <= ahi), 0.0, np.minimum(np.abs(alo), np.abs(ahi)))
+    hi = np.maximum(np.abs(alo), np.abs(ahi))
+    return _mark_empty(lo, hi, alo > ahi)
+
+
+def imin(alo, ahi, blo, bhi):
+    """``{min(a, b)}`` (exact)."""
+    alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
+    return _mark_empty(np.minimum(alo, blo), np.minimum(ahi, bhi), (alo > ahi) | (blo > bhi))
+
+
+def imax(alo, ahi, blo, bhi):
+    """``{max(a, b)}`` (exact)."""
+    alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
+    return _mark_empty(np.maximum(alo, blo), np.maximum(ahi, bhi), (alo > ahi) | (blo > bhi))
+
+
+# --------------------------------------------------------------------------
+# the scalar / array view
+# --------------------------------------------------------------------------
+
+class Interval:
+    """An array of intervals (any shape, a 0-d array for a scalar) over the batch kernels.
+
+    A thin view for tests, notebooks and small matrices: every operation calls
+    the kernels above, so there is one implementation. Construction validates
+    (NaN or ``lo > hi`` raise ``ValueError``); use :meth:`empty` for the empty set.
+
+    >>> x = Interval(1, 2)
+    >>> (x * x - 2 * x + 1).hull_str()
+    '[-2, 3]'
+    >>> x.sqr().hull_str()
+    '[1, 4]'
+
+    Comparison operators and ``bool()`` are refused: call :meth:`certainly_lt`,
+    :meth:`possibly_lt`, :meth:`is_subset`, :meth:`contains` instead.
+    """
+
+    __slots__ = ("lo", "hi")
+    __array_priority__ = 1000
+
+    def __init__(self, lo, hi=None, *, _check: bool = True):
+        lo = np.array(lo, dtype=np.float64)
+        hi = lo.copy() if hi is None else np.array(hi, dtype=np.float64)
+        if _check:
+            if np.isnan(lo).any() or np.isnan(hi).any():
+                raise ValueError("interval bound is NaN")
+            if (lo > hi).any():
+                raise ValueError("interval lower bound exceeds upper bound; use Interval.empty() for the empty set")
+            if np.isposinf(lo).any() or np.isneginf(hi).any():
+                raise ValueError("interval [inf, inf] or [-inf, -inf] contains no real number")
+        lo, hi = np.broadcast_arrays(lo, hi)
+        self.lo, self.hi = np.array(lo), np.array(hi)
+
+    # constructors -------------------------------------------------------
+    @classmethod
+    def _raw(cls, lo, hi) -> "Interval":
+        return cls(lo, hi, _check=False)
+
+    @classmethod
+    def empty(cls, shape=()) -> "Interval":
+        lo, hi = empty_like(np.zeros(shape))
+        return cls._raw(lo, hi)
+
+    @classmethod
+    def entire(cls, shape=()) -> "Interval":
+        return cls._raw(np.full(shape, -_INF), np.full(shape, _INF))
+
+    @classmethod
+    def exact(cls, values) -> "Interval":
+        """Enclose exact reals (``"0.1"``, ``"sqrt(2)/2"``, ints, Fractions, sympy numbers)."""
+        arr = np.asarray(values, dtype=object)
+        lo = np.empty(arr.shape)
+        hi = np.empty(arr.shape)
+        for idx, v in np.ndenumerate(arr):
+            lo[idx], hi[idx] = enclose_real(v)
+        return cls._raw(lo, hi)
+
+    @classmethod
+    def pi(cls) -> "Interval":
+        return cls._raw(PI[0], PI[1])
+
+    # views ----------------------------------------------------------------
+    @property
+    def shape(self):
+        return self.lo.shape
+
+    def __len__(self):
+        return len(self.lo)
+
+    def __getitem__(self, idx) -> "Interval":
+        return Interval._raw(self.lo[idx], self.hi[idx])
+
+    def __iter__(self):
+        for i in range(len(self)):
+            yield self[i]
+
+    def __repr__(self):
+        if self.lo.ndim == 0:
+            return f"Interval({self.lo!r}, {self.hi!r})" if not self.is_empty() else "Interval.empty()"
+        return f"Interval(lo={self.lo!r}, hi={self.hi!r})"
+
+    def hull_str(self, digits: int = 6) -> str:
+        lo, hi = float(np.min(self.lo)), float(np.max(self.hi))
+        return f"[{lo:.{digits}g}, {hi:.{digits}g}]"
+
+    # refusals -------------------------------------------------------------
+    def __bool__(self):
+        raise TypeError("the truth of an interval is ambiguous: use certainly_lt, possibly_lt, is_subset or contains")
+
+    def _cmp(self, other):
+        raise TypeError("interval order is ambiguous: use certainly_lt / possibly_lt (or _le variants)")
+
+    __lt__ = __le__ = __gt__ = __ge__ = _cmp
+
+    def __eq__(self, other):
+        o = _as_interval(other)
+        return bool(np.array_equal(self.lo, o.lo) and np.array_equal(self.hi, o.hi))
+
+    __hash__ = None
+
+    # arithmetic -----------------------------------------------------------
+    def __add__(self, o):
+        o = _as_interval(o)
+        return Interval._raw(*add(self.lo, self.hi, o.lo, o.hi))
+
+    __radd__ = __add__
+
+    def __sub__(self, o):
+        o = _as_interval(o)
+        return Interval._raw(*sub(self.lo, self.hi, o.lo, o.hi))
+
+    def __rsub__(self, o):
+        return _as_interval(o) - self
+
+    def __mul__(self, o):
+        o = _as_interval(o)
+        return Interval._raw(*mul(self.lo, self.hi, o.lo, o.hi))
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, o):
+        o = _as_interval(o)
+        return Interval._raw(*div(self.lo, self.hi, o.lo, o.hi))
+
+    def __rtruediv__(self, o):
+        return _as_interval(o) / self
+
+    def __neg__(self):
+        return Interval._raw(*neg(self.lo, self.hi))
+
+    def __pos__(self):
+        return self
+
+    def __pow__(self, n):
+        if not float(n).is_integer():
+            raise TypeError("only integer powers; use sqrt/exp/log for others")
+        return Interval._raw(*pow_int(self.lo, self.hi, int(n)))
+
+    def __matmul__(self, o):
+        from .linalg import matmul
+
+        o = _as_interval(o)
+        return Interval._raw(*matmul(self.lo, self.hi, o.lo, o.hi))
+
+    def __rmatmul__(self, o):
+        return _as_interval(o) @ self
+
+    def _unary(f):
+        def method(self):
+            return Interval._raw(*f(self.lo, self.hi))
+
+        method.__name__ = f.__name__
+        method.__doc__ = f.__doc__
+        return method
+
+    sqr = _unary(sqr)
+    sqrt = _unary(sqrt)
+    exp = _unary(exp)
+    log = _unary(log)
+    sin = _unary(sin)
+    cos = _unary(cos)
+    tan = _unary(tan)
+    atan = _unary(atan)
+    asin = _unary(asin)
+    acos = _unary(acos)
+    __abs__ = _unary(iabs)
+    del _unary
+
+    def min(self, o):
+        o = _as_interval(o)
+        return Interval._raw(*imin(self.lo, self.hi, o.lo, o.hi))
+
+    def max(self, o):
+        o = _as_interval(o)
+        return Interval._raw(*imax(self.lo, self.hi, o.lo, o.hi))
+
+    # sets and measures ----------------------------------------------------
+    def is_empty(self):
+        return bool(np.all(is_empty(self.lo, self.hi))) if self.lo.ndim == 0 else is_empty(self.lo, self.hi)
+
+    def intersect(self, o) -> "Interval":
+        o = _as_interval(o)
+        return Interval._raw(*intersect(self.lo, self.hi, o.lo, o.hi))
+
+    def hull(self, o) -> "Interval":
+        o = _as_interval(o)
+        return Interval._raw(*hull(self.lo, self.hi, o.lo, o.hi))
+
+    def is_subset(self, o):
+        o = _as_interval(o)
+        return is_subset(self.lo, self.hi, o.lo, o.hi)
+
+    def is_interior(self, o):
+        o = _as_interval(o)
+        return is_interior(self.lo, self.hi, o.lo, o.hi)
+
+    def contains(self, x):
+        return contains(self.lo, self.hi, np.asarray(x, dtype=np.float64))
+
+    def certainly_lt(self, o):
+        o = _as_interval(o)
+        return self.hi < o.lo
+
+    def certainly_le(self, o):
+        o = _as_interval(o)
+        return self.hi <= o.lo
+
+    def possibly_lt(self, o):
+        o = _as_interval(o)
+        return self.lo < o.hi
+
+    def possibly_le(self, o):
+        o = _as_interval(o)
+        return self.lo <= o.hi
+
+    def mid(self):
+        return mid(self.lo, self.hi)
+
+    def rad(self):
+        return rad(self.lo, self.hi)
+
+    def width(self):
+        return width(self.lo, self.hi)
+
+    def mag(self):
+        return mag(self.lo, self.hi)
+
+    def mig(self):
+        return mig(self.lo, self.hi)
+
+
+def _as_interval(x) -> Interval:
+    if isinstance(x, Interval):
+        return x
+    if isinstance(x, (int, np.integer)):
+        v = float(x)
+        if v != x:
+            return Interval.exact(int(x))
+        return Interval._raw(v, v)
+    arr = np.asarray(x, dtype=np.float64)
+    if np.isnan(arr).any():
+        raise ValueError("NaN is not a real number")
+    # A float is taken as the exact binary number it is; decimal data that
+    # is not exactly representable must come in through Interval.exact.
+    return Interval._raw(arr, arr)
+
+
+def as_interval(x) -> Interval:
+    """An :class:`Interval` from an Interval, a float array (exact binary values) or an int."""
+    return _as_interval(x)
