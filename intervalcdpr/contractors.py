@@ -1,0 +1,372 @@
+"""Contractors on batches of boxes.
+
+A contractor maps a batch ``(lo, hi)`` of shape (N, d) to a batch of the same
+shape. For every box X of the batch and the solution set S of its
+constraints it returns Y with::
+
+    X ∩ S ⊆ Y ⊆ X
+
+(it never loses a solution and never enlarges a box). A box proven to hold
+no solution comes back empty: the whole row is ``[+inf, -inf]``.
+
+* :class:`CtcFwdBwd` — HC4-revise of one constraint (forward evaluation,
+  backward projection on the tape; PROBLEMS.md §2.2).
+* :class:`HC4` — propagation of :class:`CtcFwdBwd` over a set of constraints,
+  waking only the constraints whose variables shrank (§2.3).
+* :class:`Ctc3B` — 3B shaving with Berti's delta-doubling (§2.4).
+* :class:`CtcNewton` — preconditioned interval Gauss–Seidel Newton (§2.5).
+* :class:`CtcKrawczyk` — ``X ∩ K(X)`` (§2.5).
+* ``a & b`` (sequence), ``a | b`` (hull of the two results), :class:`Fixpoint`.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from . import backward as bw
+from . import interval as ia
+from .expr import ABS, ACOS, ADD, ASIN, ATAN, CONST, COS, DIV, EXP, LOG, MAX, MIN, MUL, NEG, POW, SIN, SQR, SQRT, SUB, TAN, VAR, System
+
+_BWD_BINARY = {ADD: bw.bwd_add, SUB: bw.bwd_sub, MUL: bw.bwd_mul, DIV: bw.bwd_div, MIN: bw.bwd_min, MAX: bw.bwd_max}
+_BWD_UNARY = {NEG: bw.bwd_neg, SQR: bw.bwd_sqr, SQRT: bw.bwd_sqrt, EXP: bw.bwd_exp, LOG: bw.bwd_log,
+              SIN: bw.bwd_sin, COS: bw.bwd_cos, TAN: bw.bwd_tan, ATAN: bw.bwd_atan, ASIN: bw.bwd_asin,
+              ACOS: bw.bwd_acos, ABS: bw.bwd_abs}
+
+
+def empty_rows(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Rows (boxes) with at least one empty coordinate."""
+    return np.any(lo > hi, axis=1)
+
+
+def mark_empty(lo: np.ndarray, hi: np.ndarray, rows: np.ndarray) -> None:
+    """Set the given rows to the canonical empty box, in place."""
+    lo[rows] = np.inf
+    hi[rows] = -np.inf
+
+
+class Contractor:
+    """Base class: ``contract(lo, hi) -> (lo, hi)`` with ``X ∩ S ⊆ result ⊆ X`` per box."""
+
+    def contract(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+        raise NotImplementedError
+
+    def __call__(self, lo, hi):
+        return self.contract(lo, hi)
+
+    def __and__(self, other: "Contractor") -> "Contractor":
+        return Sequence_([self, other])
+
+    def __or__(self, other: "Contractor") -> "Contractor":
+        return Union([self, other])
+
+
+class Sequence_(Contractor):
+    """Apply contractors one after the other (``a & b``)."""
+
+    def __init__(self, parts: Sequence[Contractor]):
+        flat: list[Contractor] = []
+        for p in parts:
+            flat.extend(p.parts if isinstance(p, Sequence_) else [p])
+        self.parts = flat
+
+    def contract(self, lo, hi):
+        for p in self.parts:
+            lo, hi = p.contract(lo, hi)
+        return lo, hi
+
+    def __repr__(self):
+        return " & ".join(map(repr, self.parts))
+
+
+class Union(Contractor):
+    """Hull of the results of several contractors (``a | b``): sound if each is."""
+
+    def __init__(self, parts: Sequence[Contractor]):
+        self.parts = list(parts)
+
+    def contract(self, lo, hi):
+        rlo, rhi = np.full_like(lo, np.inf), np.full_like(hi, -np.inf)
+        for p in self.parts:
+            plo, phi = p.contract(lo.copy(), hi.copy())
+            rlo, rhi = np.minimum(rlo, plo), np.maximum(rhi, phi)
+        return rlo, rhi
+
+
+class Fixpoint(Contractor):
+    """Repeat a contractor while some box still shrinks by more than ``ratio`` of its width.
+
+    ``ratio`` (default 0.01) compares each coordinate's width before and after a
+    pass; ``max_iter`` (default 20) caps the passes. Boxes that stopped
+    shrinking are not contracted again.
+    """
+
+    def __init__(self, ctc: Contractor, ratio: float = 0.01, max_iter: int = 20):
+        self.ctc, self.ratio, self.max_iter = ctc, ratio, max_iter
+
+    def contract(self, lo, hi):
+        lo, hi = lo.copy(), hi.copy()
+        todo = np.flatnonzero(~empty_rows(lo, hi))
+        for _ in range(self.max_iter):
+            if todo.size == 0:
+                break
+            olo, ohi = lo[todo], hi[todo]
+            nlo, nhi = self.ctc.contract(olo, ohi)
+            lo[todo], hi[todo] = nlo, nhi
+            emp = empty_rows(nlo, nhi)
+            gain = _shrunk(olo, ohi, nlo, nhi, self.ratio).any(axis=1)
+            todo = todo[gain & ~emp]
+        return lo, hi
+
+    def __repr__(self):
+        return f"Fixpoint({self.ctc!r})"
+
+
+def _shrunk(olo, ohi, nlo, nhi, ratio: float) -> np.ndarray:
+    """Per coordinate: did the width drop by more than ``ratio`` of the old width?"""
+    with np.errstate(invalid="ignore", over="ignore"):
+        ow = ohi - olo
+        nw = np.where(nlo > nhi, 0.0, nhi - nlo)
+        fin = np.isfinite(ow)
+        return np.where(fin, (ow - nw) > ratio * ow, np.isfinite(nw) | (nlo != olo) | (nhi != ohi))
+
+
+class CtcFwdBwd(Contractor):
+    """HC4-revise of the single constraint ``f_c(x) ∈ [lo_c, hi_c]`` of a :class:`System`.
+
+    Forward: every node of the constraint's sub-DAG is enclosed over the box.
+    The root is intersected with ``[lo_c, hi_c]``. Backward (reverse
+    topological order): each node projects onto its operands with the rules
+    of :mod:`intervalcdpr.backward`, so every point of the box satisfying the
+    constraint is kept. A shared node is intersected once per parent.
+    """
+
+    def __init__(self, system: System, index: int):
+        self.system, self.index = system, int(index)
+        self.root = int(system.f_nodes[self.index])
+        self.plan = system.tape.plan([self.root])
+        self.vars = self.plan[self.plan < system.nvars]
+
+    def contract(self, lo, hi):
+        return revise(self.system, self.index, lo, hi, self.plan)
+
+    def __repr__(self):
+        return f"CtcFwdBwd({self.index})"
+
+
+def revise(system: System, c: int, lo: np.ndarray, hi: np.ndarray, plan: np.ndarray | None = None):
+    """One forward-backward pass of constraint ``c`` on a batch (see :class:`CtcFwdBwd`)."""
+    tape = system.tape
+    root = int(system.f_nodes[c])
+    if plan is None:
+        plan = tape.plan([root])
+    lo = np.array(lo, dtype=np.float64)
+    hi = np.array(hi, dtype=np.float64)
+    n = lo.shape[0]
+    vlo = np.empty((len(tape), n))
+    vhi = np.empty((len(tape), n))
+    tape.forward_into(vlo, vhi, lo, hi, plan)
+    vlo[root], vhi[root] = ia.intersect(vlo[root], vhi[root], system.c_lo[c], system.c_hi[c])
+    nodes = tape.nodes
+    for k in plan[::-1]:
+        nd = nodes[k]
+        op = nd.op
+        if op == VAR or op == CONST:
+            continue
+        zlo, zhi = vlo[k], vhi[k]
+        a = nd.a
+        if op in _BWD_BINARY:
+            b = nd.b
+            xlo, xhi, ylo, yhi = _BWD_BINARY[op](zlo, zhi, vlo[a], vhi[a], vlo[b], vhi[b])
+            if a == b:
+                xlo, xhi = ia.intersect(xlo, xhi, ylo, yhi)
+                vlo[a], vhi[a] = xlo, xhi
+            else:
+                vlo[a], vhi[a], vlo[b], vhi[b] = xlo, xhi, ylo, yhi
+        elif op == POW:
+            vlo[a], vhi[a] = bw.bwd_pow(zlo, zhi, vlo[a], vhi[a], nd.n)
+        else:
+            vlo[a], vhi[a] = _BWD_UNARY[op](zlo, zhi, vlo[a], vhi[a])
+    var = plan[plan < system.nvars]
+    lo[:, var] = vlo[var].T
+    hi[:, var] = vhi[var].T
+    dead = np.any(vlo[plan] > vhi[plan], axis=0)
+    mark_empty(lo, hi, dead)
+    return lo, hi
+
+
+class HC4(Contractor):
+    """Constraint propagation of HC4-revise to an approximate fixpoint.
+
+    ``constraints`` selects which constraints of the system take part (default
+    all; Berti et al. use a subset for their 2B filter). A constraint is
+    revised again on a box only when one of its variables shrank by more than
+    ``ratio`` of its width (default 0.1; 0 runs to the full fixpoint).
+    ``max_passes`` (default 30) caps the sweeps over the constraint list.
+    """
+
+    def __init__(self, system: System, constraints: Sequence[int] | None = None, ratio: float = 0.1,
+                 max_passes: int = 30):
+        self.system = system
+        self.cons = list(range(len(system.constraints))) if constraints is None else [int(c) for c in constraints]
+        self.revisers = [CtcFwdBwd(system, c) for c in self.cons]
+        self.dep = system.depends[self.cons]            # (k, d)
+        self.ratio, self.max_passes = ratio, max_passes
+
+    def contract(self, lo, hi):
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
+        alive = ~empty_rows(lo, hi)
+        active = np.repeat(alive[:, None], len(self.cons), axis=1)
+        for _ in range(self.max_passes):
+            worked = False
+            for ci, rv in enumerate(self.revisers):
+                rows = np.flatnonzero(active[:, ci])
+                if rows.size == 0:
+                    continue
+                worked = True
+                olo, ohi = lo[rows], hi[rows]
+                nlo, nhi = rv.contract(olo, ohi)
+                lo[rows], hi[rows] = nlo, nhi
+                active[rows, ci] = False
+                dead = empty_rows(nlo, nhi)
+                shrink = _shrunk(olo, ohi, nlo, nhi, self.ratio)
+                wake = (shrink.astype(np.uint8) @ self.dep.T.astype(np.uint8)) > 0
+                wake[dead] = False
+                active[rows] |= wake
+                active[rows[dead]] = False
+            if not worked:
+                break
+        return lo, hi
+
+    def __repr__(self):
+        return f"HC4({len(self.cons)} constraints, ratio={self.ratio})"
+
+
+class Ctc3B(Contractor):
+    """3B shaving with delta-doubling (Berti, Merlet & Carricato 2012, §4.4.2).
+
+    For each variable ``x_j`` (default all), slices ``[l, l+δ]`` at the lower end
+    are tested with the sub-contractor; a refuted slice is removed and δ doubles,
+    until a slice survives (then ``l`` is raised to the slice's contracted lower
+    bound). The same from the upper end. δ starts at ``delta`` times the current
+    width of ``x_j`` (default 0.01). Variables narrower than ``min_width`` are
+    skipped. Every removed slice was proven solution-free by the sub-contractor,
+    so no solution is lost.
+    """
+
+    def __init__(self, sub: Contractor, nvars: int, variables: Sequence[int] | None = None,
+                 delta: float = 0.01, min_width: float = 0.0, max_steps: int = 64):
+        self.sub = sub
+        self.vars = list(range(nvars)) if variables is None else [int(v) for v in variables]
+        self.delta, self.min_width, self.max_steps = delta, min_width, max_steps
+
+    def contract(self, lo, hi):
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
+        for j in self.vars:
+            for side in (0, 1):
+                self._shave(lo, hi, j, side)
+        return lo, hi
+
+    def _shave(self, lo, hi, j, side):
+        w = hi[:, j] - lo[:, j]
+        todo = np.flatnonzero(np.isfinite(w) & (w > self.min_width) & ~empty_rows(lo, hi))
+        step = self.delta * w
+        for _ in range(self.max_steps):
+            if todo.size == 0:
+                return
+            slo, shi = lo[todo].copy(), hi[todo].copy()
+            if side == 0:
+                cut = np.minimum(lo[todo, j] + step[todo], hi[todo, j])
+                shi[:, j] = cut
+            else:
+                cut = np.maximum(hi[todo, j] - step[todo], lo[todo, j])
+                slo[:, j] = cut
+            clo, chi = self.sub.contract(slo, shi)
+            refuted = empty_rows(clo, chi)
+            r, s = todo[refuted], todo[~refuted]
+            # surviving slice: its contracted end is a valid new bound
+            if side == 0:
+                lo[s, j] = np.maximum(lo[s, j], clo[~refuted, j])
+                whole = cut[refuted] >= hi[r, j]
+                lo[r, j] = cut[refuted]
+            else:
+                hi[s, j] = np.minimum(hi[s, j], chi[~refuted, j])
+                whole = cut[refuted] <= lo[r, j]
+                hi[r, j] = cut[refuted]
+            mark_empty(lo, hi, r[whole])
+            step[r] *= 2.0
+            todo = r[~whole]
+
+
+class CtcNewton(Contractor):
+    """Preconditioned interval Gauss–Seidel Newton step on the square equations.
+
+    With ``c = mid X``, ``Y ≈ mid(J(X))⁻¹`` (a float matrix), ``A = Y J(X)``,
+    ``b = −Y f(c)`` and ``Z = X − c``: for ``i = 1..n``,
+    ``Z_i ← Z_i ∩ (b_i − Σ_{j≠i} A_ij Z_j) / A_ii`` (relational division).
+    Every zero of f in X stays in ``c + Z``. Boxes whose midpoint Jacobian is
+    singular are returned unchanged. Requires a square system.
+    """
+
+    def __init__(self, system: System):
+        if not system.is_square:
+            raise ValueError("interval Newton needs as many equations as variables")
+        self.system = system
+
+    def contract(self, lo, hi):
+        from .linalg import inv_mid, matmul_point
+
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
+        live = np.flatnonzero(~empty_rows(lo, hi) & np.all(np.isfinite(lo) & np.isfinite(hi), axis=1))
+        if live.size == 0:
+            return lo, hi
+        S = self.system
+        xlo, xhi = lo[live], hi[live]
+        c = ia.mid(xlo, xhi)
+        fclo, fchi = S.eval(c, c, range(S.neq))
+        jlo, jhi = S.jacobian(xlo, xhi)
+        Y, ok = inv_mid(jlo, jhi)
+        alo, ahi = matmul_point(Y, jlo, jhi)
+        blo, bhi = matmul_point(Y, fclo, fchi)
+        blo, bhi = -bhi, -blo
+        zlo, zhi = ia.sub(xlo, xhi, c, c)
+        n = S.nvars
+        for i in range(n):
+            slo, shi = blo[:, i].copy(), bhi[:, i].copy()
+            for j in range(n):
+                if j == i:
+                    continue
+                plo, phi = ia.mul(alo[:, i, j], ahi[:, i, j], zlo[:, j], zhi[:, j])
+                slo, shi = ia.sub(slo, shi, plo, phi)
+            zlo[:, i], zhi[:, i] = ia.div_to(slo, shi, alo[:, i, i], ahi[:, i, i], zlo[:, i], zhi[:, i])
+        nlo, nhi = ia.add(c, c, zlo, zhi)
+        nlo, nhi = ia.intersect(nlo, nhi, xlo, xhi)
+        keep = ~ok  # singular preconditioner: no information
+        nlo[keep], nhi[keep] = xlo[keep], xhi[keep]
+        lo[live], hi[live] = nlo, nhi
+        mark_empty(lo, hi, empty_rows(lo, hi))
+        return lo, hi
+
+
+class CtcKrawczyk(Contractor):
+    """``X ← X ∩ K(X)`` with the Krawczyk operator of :func:`intervalcdpr.krawczyk.krawczyk`."""
+
+    def __init__(self, system: System):
+        if not system.is_square:
+            raise ValueError("the Krawczyk operator needs as many equations as variables")
+        self.system = system
+
+    def contract(self, lo, hi):
+        from .krawczyk import krawczyk
+
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
+        res = krawczyk(self.system, lo, hi)
+        nlo, nhi = ia.intersect(res.k_lo, res.k_hi, lo, hi)
+        valid = res.valid
+        lo[valid], hi[valid] = nlo[valid], nhi[valid]
+        mark_empty(lo, hi, empty_rows(lo, hi))
+        return lo, hi

@@ -1,0 +1,441 @@
+"""Expressions compiled to tapes, evaluated over whole batches of boxes.
+
+A :class:`System` is a list of constraints ``f_i(x) ∈ [a_i, b_i]`` (``[0, 0]``
+for an equation, ``[-inf, 0]`` for ``g(x) <= 0``) given as sympy expressions
+in a list of symbols. It is compiled once into a :class:`Tape`: a DAG in
+topological order whose nodes are variables, constants (exact constants are
+enclosed outward, so a ``0.1`` in a model is the interval around 1/10) and
+operations. Equal subexpressions, in the functions and in their derivatives
+(obtained with ``sympy.diff``), are one shared node.
+
+Evaluation forms, each an enclosure of ``{f(x) : x ∈ X}`` for every box X of
+the batch:
+
+* :meth:`System.eval` — natural interval extension;
+* :meth:`System.eval_centered` — mean-value form ``f(c) + J(X)(X - c)`` with
+  ``c = mid X``, intersected with the natural extension;
+* :meth:`System.eval_monotone` — the natural extension with every variable in
+  which ``f_i`` is proven monotone on X replaced by the right endpoint.
+
+>>> import sympy
+>>> x = sympy.Symbol("x")
+>>> S = System([x**2 - 2*x + 1], [x])
+>>> import numpy as np
+>>> lo, hi = S.eval(np.array([[4.0]]), np.array([[5.0]]))
+>>> float(lo[0, 0]) <= 7.0 and 18.0 <= float(hi[0, 0])      # dependency effect: [7, 18]
+True
+>>> lo, hi = S.eval_monotone(np.array([[4.0]]), np.array([[5.0]]))
+>>> round(float(lo[0, 0]), 9), round(float(hi[0, 0]), 9)     # exact range [9, 16]
+(9.0, 16.0)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import sympy
+
+from . import interval as ia
+from ._rounding import enclose_real
+
+# Opcodes. Unary ops read ``a``; binary ops read ``a`` and ``b``; POW reads ``n``.
+VAR, CONST, ADD, SUB, MUL, DIV, NEG, SQR, POW, SQRT, EXP, LOG, SIN, COS, TAN, ATAN, ASIN, ACOS, ABS, MIN, MAX = range(21)
+OPNAMES = ["var", "const", "add", "sub", "mul", "div", "neg", "sqr", "pow", "sqrt", "exp", "log", "sin", "cos",
+           "tan", "atan", "asin", "acos", "abs", "min", "max"]
+_BINARY = {ADD: ia.add, SUB: ia.sub, MUL: ia.mul, DIV: ia.div, MIN: ia.imin, MAX: ia.imax}
+_UNARY = {NEG: ia.neg, SQR: ia.sqr, SQRT: ia.sqrt, EXP: ia.exp, LOG: ia.log, SIN: ia.sin, COS: ia.cos,
+          TAN: ia.tan, ATAN: ia.atan, ASIN: ia.asin, ACOS: ia.acos, ABS: ia.iabs}
+_SYMPY_UNARY = {sympy.sin: SIN, sympy.cos: COS, sympy.tan: TAN, sympy.exp: EXP, sympy.log: LOG,
+                sympy.atan: ATAN, sympy.asin: ASIN, sympy.acos: ACOS, sympy.Abs: ABS}
+
+
+@dataclass(frozen=True)
+class Node:
+    op: int
+    a: int = -1          # first operand (node index), or variable index for VAR
+    b: int = -1          # second operand
+    n: int = 0           # exponent for POW
+    lo: float = 0.0      # constant enclosure for CONST
+    hi: float = 0.0
+
+
+class Tape:
+    """A DAG of :class:`Node` in topological order, with named outputs.
+
+    ``print(tape)`` lists it one node per line. :meth:`forward` evaluates the
+    nodes needed by a set of outputs over a batch and returns all node values.
+    """
+
+    def __init__(self, nvars: int):
+        self.nvars = nvars
+        self.nodes: list[Node] = [Node(VAR, a=i) for i in range(nvars)]
+        self._index: dict[Node, int] = {nd: i for i, nd in enumerate(self.nodes)}
+        self._plans: dict[tuple[int, ...], np.ndarray] = {}
+
+    def add(self, node: Node) -> int:
+        """Index of ``node``, appending it unless an identical node exists (hash-consing)."""
+        idx = self._index.get(node)
+        if idx is None:
+            idx = len(self.nodes)
+            self.nodes.append(node)
+            self._index[node] = idx
+        return idx
+
+    def __len__(self) -> int:
+        return len(self.nodes)
+
+    def __str__(self) -> str:
+        lines = []
+        for i, nd in enumerate(self.nodes):
+            if nd.op == VAR:
+                lines.append(f"v{i} = x[{nd.a}]")
+            elif nd.op == CONST:
+                lines.append(f"v{i} = [{nd.lo!r}, {nd.hi!r}]")
+            elif nd.op == POW:
+                lines.append(f"v{i} = pow v{nd.a} {nd.n}")
+            elif nd.op in _BINARY:
+                lines.append(f"v{i} = {OPNAMES[nd.op]} v{nd.a} v{nd.b}")
+            else:
+                lines.append(f"v{i} = {OPNAMES[nd.op]} v{nd.a}")
+        return "\n".join(lines)
+
+    def plan(self, outputs: Sequence[int]) -> np.ndarray:
+        """Sorted indices of the nodes the given outputs depend on (variables included)."""
+        key = tuple(sorted(set(int(o) for o in outputs)))
+        p = self._plans.get(key)
+        if p is None:
+            need = np.zeros(len(self.nodes), dtype=bool)
+            stack = list(key)
+            while stack:
+                i = stack.pop()
+                if need[i]:
+                    continue
+                need[i] = True
+                nd = self.nodes[i]
+                if nd.op not in (VAR, CONST):
+                    stack.append(nd.a)
+                    if nd.b >= 0:
+                        stack.append(nd.b)
+            p = np.flatnonzero(need)
+            self._plans[key] = p
+        return p
+
+    def forward(self, lo: np.ndarray, hi: np.ndarray, outputs: Sequence[int]):
+        """Node values over a batch: arrays ``(len(tape), N)`` (rows not in the plan are unset).
+
+        Every computed row ``k`` encloses ``{node_k(x) : x ∈ X}`` for each box X.
+        """
+        lo = np.asarray(lo, dtype=np.float64)
+        hi = np.asarray(hi, dtype=np.float64)
+        n = lo.shape[0]
+        vlo = np.empty((len(self.nodes), n))
+        vhi = np.empty((len(self.nodes), n))
+        self.forward_into(vlo, vhi, lo, hi, self.plan(outputs))
+        return vlo, vhi
+
+    def forward_into(self, vlo, vhi, lo, hi, plan) -> None:
+        nodes = self.nodes
+        for k in plan:
+            nd = nodes[k]
+            op = nd.op
+            if op == VAR:
+                vlo[k], vhi[k] = lo[:, nd.a], hi[:, nd.a]
+            elif op == CONST:
+                vlo[k], vhi[k] = nd.lo, nd.hi
+            elif op in _BINARY:
+                vlo[k], vhi[k] = _BINARY[op](vlo[nd.a], vhi[nd.a], vlo[nd.b], vhi[nd.b])
+            elif op == POW:
+                vlo[k], vhi[k] = ia.pow_int(vlo[nd.a], vhi[nd.a], nd.n)
+            else:
+                vlo[k], vhi[k] = _UNARY[op](vlo[nd.a], vhi[nd.a])
+
+
+class _Builder:
+    """sympy expression -> tape node, sharing equal subexpressions."""
+
+    def __init__(self, tape: Tape, symbols: Sequence[sympy.Symbol]):
+        self.tape = tape
+        self.var = {s: i for i, s in enumerate(symbols)}
+        self.memo: dict[sympy.Expr, int] = {}
+
+    def const(self, value) -> int:
+        lo, hi = enclose_real(value)
+        return self.tape.add(Node(CONST, lo=lo, hi=hi))
+
+    def node(self, e: sympy.Expr) -> int:
+        got = self.memo.get(e)
+        if got is None:
+            got = self._build(e)
+            self.memo[e] = got
+        return got
+
+    def _build(self, e) -> int:
+        t = self.tape
+        if e.is_Symbol:
+            if e not in self.var:
+                raise ValueError(f"symbol {e} is not a variable of the system (substitute parameters first)")
+            return self.var[e]
+        if e.is_number:
+            return self.const(e)
+        if e.is_Add:
+            pos, negs = [], []
+            for term in e.as_ordered_terms():
+                c, rest = term.as_coeff_Mul()
+                (negs if c.is_negative else pos).append(-term if c.is_negative else term)
+            acc = self.node(pos[0]) if pos else None
+            for term in pos[1:]:
+                a, b = self._commute(acc, self.node(term))
+                acc = t.add(Node(ADD, a, b))
+            for term in negs:
+                nt = self.node(term)
+                acc = t.add(Node(NEG, nt)) if acc is None else t.add(Node(SUB, acc, nt))
+            return acc
+        if e.is_Mul:
+            c, rest = e.as_coeff_Mul()
+            if c == -1:
+                return t.add(Node(NEG, self.node(rest)))
+            num, den = [], []
+            factors = [rest] if not rest.is_Mul else list(rest.args)
+            if c != 1:
+                num.append(c)
+            for f in factors:
+                if f.is_Pow and f.exp.is_number and f.exp.is_negative:
+                    den.append(f.base ** (-f.exp))
+                else:
+                    num.append(f)
+            acc = self._product(num) if num else self.const(1)
+            if den:
+                acc = t.add(Node(DIV, acc, self._product(den)))
+            return acc
+        if e.is_Pow:
+            base, ex = e.base, e.exp
+            if ex.is_Integer:
+                n = int(ex)
+                if n < 0:
+                    return t.add(Node(DIV, self.const(1), self.node(base ** (-n))))
+                if n == 2:
+                    return t.add(Node(SQR, self.node(base)))
+                return t.add(Node(POW, self.node(base), n=n))
+            if ex == sympy.Rational(1, 2):
+                return t.add(Node(SQRT, self.node(base)))
+            if ex == sympy.Rational(-1, 2):
+                return t.add(Node(DIV, self.const(1), t.add(Node(SQRT, self.node(base)))))
+            if ex.is_Rational and ex.q == 2:
+                return t.add(Node(POW, t.add(Node(SQRT, self.node(base))), n=int(ex.p)))
+            raise ValueError(f"unsupported power {e} (integer, 1/2 or p/2 exponents only)")
+        if e.func in _SYMPY_UNARY:
+            return t.add(Node(_SYMPY_UNARY[e.func], self.node(e.args[0])))
+        if e.func in (sympy.Min, sympy.Max):
+            op = MIN if e.func is sympy.Min else MAX
+            args = [self.node(a) for a in e.args]
+            acc = args[0]
+            for a in args[1:]:
+                acc = t.add(Node(op, acc, a))
+            return acc
+        raise ValueError(f"unsupported expression node {e.func.__name__} in {e}")
+
+    @staticmethod
+    def _commute(a: int, b: int) -> tuple[int, int]:
+        return (a, b) if a <= b else (b, a)
+
+    def _product(self, factors) -> int:
+        idx = [self.node(f) for f in factors]
+        acc = idx[0]
+        for k in idx[1:]:
+            a, b = self._commute(acc, k)
+            acc = self.tape.add(Node(MUL, a, b))
+        return acc
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """``expr ∈ [lo, hi]`` (an equation when ``lo == hi == 0``)."""
+
+    expr: sympy.Expr
+    lo: float = 0.0
+    hi: float = 0.0
+
+    @property
+    def is_equation(self) -> bool:
+        return self.lo == 0.0 and self.hi == 0.0
+
+
+class System:
+    """Constraints ``f_i(x) ∈ [lo_i, hi_i]`` over the variables ``symbols``, compiled to one tape.
+
+    ``equations`` are sympy expressions meaning ``f = 0``; ``inequalities``
+    are either expressions meaning ``g <= 0`` or ``(expr, lo, hi)`` triples.
+    The equations come first in :attr:`constraints`; the square part used by
+    Newton and Krawczyk is the equations alone (their number must then equal
+    the number of variables).
+    """
+
+    def __init__(self, equations: Sequence[sympy.Expr], symbols: Sequence[sympy.Symbol],
+                 inequalities: Sequence = (), names: Sequence[str] | None = None):
+        self.symbols = list(symbols)
+        self.names = list(names) if names is not None else [str(s) for s in self.symbols]
+        cons = [Constraint(sympy.sympify(e)) for e in equations]
+        for g in inequalities:
+            if isinstance(g, tuple):
+                e, lo, hi = g
+                cons.append(Constraint(sympy.sympify(e), float(lo), float(hi)))
+            else:
+                cons.append(Constraint(sympy.sympify(g), -np.inf, 0.0))
+        self.constraints = cons
+        self.neq = len(equations)
+        self.nvars = len(self.symbols)
+        self.tape = Tape(self.nvars)
+        b = _Builder(self.tape, self.symbols)
+        self.f_nodes = np.array([b.node(c.expr) for c in cons], dtype=np.int64)
+        self.c_lo = np.array([c.lo for c in cons])
+        self.c_hi = np.array([c.hi for c in cons])
+        self._builder = b
+        self._jac_nodes: np.ndarray | None = None
+        self._float_f = None
+        self._float_j = None
+        # which variables each constraint reads (for propagation wake-ups)
+        self.depends = np.zeros((len(cons), self.nvars), dtype=bool)
+        for i, node in enumerate(self.f_nodes):
+            p = self.tape.plan([node])
+            self.depends[i, p[p < self.nvars]] = True
+
+    # ------------------------------------------------------------------
+    @property
+    def equations(self) -> list[sympy.Expr]:
+        return [c.expr for c in self.constraints[: self.neq]]
+
+    @property
+    def is_square(self) -> bool:
+        return self.neq == self.nvars
+
+    @property
+    def jac_nodes(self) -> np.ndarray:
+        """Tape nodes of ``∂f_i/∂x_j`` for the equations, shape (neq, nvars)."""
+        if self._jac_nodes is None:
+            J = np.empty((self.neq, self.nvars), dtype=np.int64)
+            for i, e in enumerate(self.equations):
+                for j, s in enumerate(self.symbols):
+                    J[i, j] = self._builder.node(sympy.diff(e, s))
+            self._jac_nodes = J
+        return self._jac_nodes
+
+    # ------------------------------------------------------------------
+    def eval(self, lo, hi, which: Sequence[int] | None = None):
+        """Natural extension of the constraint functions: ``(flo, fhi)`` of shape (N, k)."""
+        nodes = self.f_nodes if which is None else self.f_nodes[np.asarray(which)]
+        vlo, vhi = self.tape.forward(lo, hi, nodes)
+        return vlo[nodes].T.copy(), vhi[nodes].T.copy()
+
+    def jacobian(self, lo, hi):
+        """Interval Jacobian of the equations over each box: ``(Jlo, Jhi)`` of shape (N, neq, nvars)."""
+        J = self.jac_nodes
+        flat = J.ravel()
+        vlo, vhi = self.tape.forward(lo, hi, flat)
+        n = np.shape(lo)[0]
+        return (vlo[flat].T.reshape(n, *J.shape).copy(), vhi[flat].T.reshape(n, *J.shape).copy())
+
+    def eval_and_jacobian(self, lo, hi, with_defined: bool = False):
+        """Equations and Jacobian in one pass over the shared tape.
+
+        With ``with_defined`` also returns a mask, True for the boxes on which
+        every operation of the equations and of their Jacobian is defined at
+        every point (no square root of a negative, no division by an interval
+        containing 0, ...). Only there is f proven C¹ on the whole box, which
+        the Krawczyk and Newton existence/uniqueness arguments need.
+        """
+        J = self.jac_nodes
+        feq = self.f_nodes[: self.neq]
+        outs = np.concatenate([feq, J.ravel()])
+        plan = self.tape.plan(outs)
+        vlo, vhi = self.tape.forward(lo, hi, outs)
+        n = np.shape(lo)[0]
+        flo, fhi = vlo[feq].T.copy(), vhi[feq].T.copy()
+        jlo = vlo[J.ravel()].T.reshape(n, *J.shape).copy()
+        jhi = vhi[J.ravel()].T.reshape(n, *J.shape).copy()
+        if not with_defined:
+            return flo, fhi, jlo, jhi
+        return flo, fhi, jlo, jhi, self._defined(vlo, vhi, plan)
+
+    def _defined(self, vlo, vhi, plan) -> np.ndarray:
+        """True per box where every node in ``plan`` is defined on the whole box (and finite)."""
+        ok = np.ones(vlo.shape[1], dtype=bool)
+        for k in plan:
+            nd = self.tape.nodes[k]
+            op = nd.op
+            if op == SQRT:
+                ok &= vlo[nd.a] >= 0
+            elif op == LOG:
+                ok &= vlo[nd.a] > 0
+            elif op == DIV:
+                ok &= (vlo[nd.b] > 0) | (vhi[nd.b] < 0)
+            elif op in (ASIN, ACOS):
+                ok &= (vlo[nd.a] >= -1) & (vhi[nd.a] <= 1)
+            ok &= np.isfinite(vlo[k]) & np.isfinite(vhi[k])
+        return ok
+
+    def eval_centered(self, lo, hi):
+        """Mean-value form of the equations intersected with the natural extension.
+
+        ``f(X) ⊆ f(c) + J(X)(X − c)`` with ``c = mid X`` (f(c) enclosed on the
+        point box), valid because X is convex and f is C¹ where J(X) is finite.
+        """
+        from .linalg import matmul
+
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        c = ia.mid(lo, hi)
+        fclo, fchi = self.eval(c, c, range(self.neq))
+        nlo, nhi, jlo, jhi = self.eval_and_jacobian(lo, hi)
+        dlo, dhi = ia.sub(lo, hi, c, c)
+        plo, phi = matmul(jlo, jhi, dlo, dhi)
+        mlo, mhi = ia.add(fclo, fchi, plo, phi)
+        return ia.intersect(mlo, mhi, nlo, nhi)
+
+    def eval_monotone(self, lo, hi):
+        """Natural extension sharpened by monotonicity (gradient signs) of each equation.
+
+        Where ``0 ∉ ∂f_i/∂x_j(X)`` the variable ``x_j`` is fixed to the endpoint
+        that minimizes (maximizes) ``f_i``, which is valid since moving that
+        coordinate to the endpoint cannot cross a stationary point.
+        """
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        n, d = lo.shape
+        m = self.neq
+        jlo, jhi = self.jacobian(lo, hi)
+        inc = jlo >= 0          # (N, m, d)
+        dec = jhi <= 0
+        blo = np.broadcast_to(lo[:, None, :], (n, m, d)).copy()
+        bhi = np.broadcast_to(hi[:, None, :], (n, m, d)).copy()
+        # box for the lower bound of f_i: increasing vars at lo, decreasing at hi
+        low_lo = np.where(dec, bhi, blo)
+        low_hi = np.where(inc, blo, bhi)
+        up_lo = np.where(inc, bhi, blo)
+        up_hi = np.where(dec, blo, bhi)
+        flo, _ = self.eval(low_lo.reshape(n * m, d), low_hi.reshape(n * m, d), range(m))
+        _, fhi = self.eval(up_lo.reshape(n * m, d), up_hi.reshape(n * m, d), range(m))
+        diag = np.arange(m)
+        flo = flo.reshape(n, m, m)[:, diag, diag]
+        fhi = fhi.reshape(n, m, m)[:, diag, diag]
+        nlo, nhi = self.eval(lo, hi, range(m))
+        return ia.intersect(flo, fhi, nlo, nhi)
+
+    # ------------------------------------------------------------------
+    # float evaluations (for polishing points; not used for any proof)
+    def f_float(self, x: np.ndarray) -> np.ndarray:
+        """Float values of the equations at points ``x`` of shape (d,) or (N, d)."""
+        if self._float_f is None:
+            self._float_f = sympy.lambdify([self.symbols], self.equations, "numpy")
+        x = np.asarray(x, float)
+        if x.ndim == 1:
+            return np.array(self._float_f(x), dtype=float)
+        return np.stack([np.broadcast_to(v, x.shape[:1]) for v in self._float_f(x.T)], axis=-1)
+
+    def jac_float(self, x: np.ndarray) -> np.ndarray:
+        """Float Jacobian of the equations at a point ``x`` of shape (d,)."""
+        if self._float_j is None:
+            J = sympy.Matrix(self.equations).jacobian(self.symbols)
+            self._float_j = sympy.lambdify([self.symbols], J, "numpy")
+        return np.array(self._float_j(np.asarray(x, float)), dtype=float)
+
+    def __repr__(self) -> str:
+        return f"System({self.neq} equations, {len(self.constraints) - self.neq} inequalities, {self.nvars} variables, {len(self.tape)} tape nodes)"

@@ -1,0 +1,176 @@
+"""The Krawczyk existence and uniqueness test, and epsilon-inflation around a root.
+
+For a square system f: ℝⁿ → ℝⁿ, a box X, ``c = mid X``, an interval Jacobian
+J(X) and any float matrix ``Y`` (here the inverse of mid J(X)), the Krawczyk
+operator is::
+
+    K(X) = c − Y f(c) + (I − Y J(X)) (X − c).
+
+If f is C¹ on X (checked: every operation defined on the whole box):
+
+* every zero of f in X lies in K(X), so ``X ∩ K(X) = ∅`` proves X has none;
+* ``K(X) ⊂ int X`` proves that X holds **exactly one** zero (Krawczyk / Moore;
+  ALIAS node109, Macaulay2 ``krawczykMethod``).
+
+Only the float tier is used here; :mod:`intervalcdpr.rigorous` re-checks a
+certificate in arb before anything is reported as certified.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import interval as ia
+from .expr import System
+
+
+class Verdict(enum.IntEnum):
+    """Outcome of the Krawczyk test on one box."""
+
+    EMPTY = 0     #: proven: no zero in the box
+    UNIQUE = 1    #: proven: exactly one zero in the box
+    UNKNOWN = 2   #: nothing proven (wide box, singular or undefined Jacobian, ...)
+
+
+@dataclass
+class KrawczykResult:
+    """Per-box results of :func:`krawczyk` on a batch."""
+
+    k_lo: np.ndarray        #: (N, d) lower bounds of K(X) (meaningful where ``valid``)
+    k_hi: np.ndarray
+    verdict: np.ndarray     #: (N,) int8 array of :class:`Verdict` values
+    valid: np.ndarray       #: (N,) f is C¹ on X, X bounded and the preconditioner exists
+
+
+def krawczyk(system: System, lo: np.ndarray, hi: np.ndarray) -> KrawczykResult:
+    """Krawczyk operator and verdict for each box of a batch (square equations only)."""
+    from .linalg import inv_mid, matmul, matmul_point
+
+    if not system.is_square:
+        raise ValueError("the Krawczyk test needs as many equations as variables")
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+    n, d = lo.shape
+    finite = np.all(np.isfinite(lo) & np.isfinite(hi), axis=1) & ~np.any(lo > hi, axis=1)
+    slo = np.where(finite[:, None], lo, 0.0)
+    shi = np.where(finite[:, None], hi, 0.0)
+    c = ia.mid(slo, shi)
+    fclo, fchi = system.eval(c, c, range(system.neq))
+    _, _, jlo, jhi, defined = system.eval_and_jacobian(slo, shi, with_defined=True)
+    Y, ok = inv_mid(jlo, jhi)
+    valid = finite & defined & ok & np.all(np.isfinite(fclo) & np.isfinite(fchi), axis=1)
+    yflo, yfhi = matmul_point(Y, fclo, fchi)
+    yjlo, yjhi = matmul_point(Y, jlo, jhi)
+    eye = np.broadcast_to(np.eye(d), yjlo.shape)
+    mlo, mhi = ia.sub(eye, eye, yjlo, yjhi)
+    dlo, dhi = ia.sub(slo, shi, c, c)
+    pdlo, pdhi = matmul(mlo, mhi, dlo, dhi)
+    klo, khi = ia.sub(c, c, yflo, yfhi)
+    klo, khi = ia.add(klo, khi, pdlo, pdhi)
+    verdict = np.full(n, Verdict.UNKNOWN, dtype=np.int8)
+    ilo, ihi = ia.intersect(klo, khi, slo, shi)
+    disjoint = np.any(ilo > ihi, axis=1)
+    inside = np.all(ia.is_interior(klo, khi, slo, shi), axis=1)
+    verdict[valid & disjoint] = Verdict.EMPTY
+    verdict[valid & inside & ~disjoint] = Verdict.UNIQUE
+    return KrawczykResult(klo, khi, verdict, valid)
+
+
+def newton_polish(system: System, x0: np.ndarray, tol: float = 1e-15, max_iter: int = 40) -> np.ndarray | None:
+    """Float Newton iteration from ``x0``; the point it converged to, or None.
+
+    A heuristic (no proof): its only role is to centre the boxes that
+    :func:`inflate` then certifies.
+    """
+    x = np.array(x0, dtype=np.float64)
+    for _ in range(max_iter):
+        f = system.f_float(x)
+        if not np.all(np.isfinite(f)):
+            return None
+        J = system.jac_float(x)
+        try:
+            step = np.linalg.solve(J, f)
+        except np.linalg.LinAlgError:
+            step = np.linalg.lstsq(J, f, rcond=None)[0]
+        if not np.all(np.isfinite(step)):
+            return None
+        x = x - step
+        if np.max(np.abs(step)) <= tol * (1.0 + np.max(np.abs(x))):
+            break
+    return x if np.all(np.isfinite(system.f_float(x))) else None
+
+
+@dataclass
+class CertifiedRoot:
+    """A zero of a square system proven to exist and to be unique.
+
+    ``x`` is a float approximation; the zero lies in the existence box
+    ``[exist_lo, exist_hi]`` and is the only zero in the uniqueness box
+    ``[unique_lo, unique_hi]`` (which contains the existence box).
+    """
+
+    x: np.ndarray
+    exist_lo: np.ndarray
+    exist_hi: np.ndarray
+    unique_lo: np.ndarray
+    unique_hi: np.ndarray
+
+
+def inflate(system: System, points: np.ndarray, r0: float = 1e-9, grow: float = 2.0,
+            max_tries: int = 15, max_grow: int = 40) -> list[CertifiedRoot | None]:
+    """Epsilon-inflation around approximate roots (one batch for all points).
+
+    For each point ``x``: start from ``x ± r0 (1 + |x|)``; while the Krawczyk
+    test fails, replace the box by ``mid K + 1.1 rad K [−1, 1] + 1e-12 [−1, 1]``
+    (Rump's inflation, ibex defaults) up to ``max_tries`` times. Once a box is
+    certified, grow it by the factor ``grow`` around ``x`` while the test still
+    passes (maximal inflation, ALIAS ``eps_inflation``): the last passing box is
+    the uniqueness box. Returns one :class:`CertifiedRoot` or None per point.
+    """
+    pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    k, d = pts.shape
+    scale = 1.0 + np.abs(pts)
+    lo, hi = pts - r0 * scale, pts + r0 * scale
+    done = np.zeros(k, dtype=bool)
+    ex_lo, ex_hi = np.empty_like(lo), np.empty_like(hi)
+    u_lo, u_hi = lo.copy(), hi.copy()
+    for _ in range(max_tries):
+        todo = np.flatnonzero(~done)
+        if todo.size == 0:
+            break
+        res = krawczyk(system, lo[todo], hi[todo])
+        ok = res.verdict == Verdict.UNIQUE
+        t = todo[ok]
+        done[t] = True
+        ex_lo[t], ex_hi[t] = res.k_lo[ok], res.k_hi[ok]
+        u_lo[t], u_hi[t] = lo[t], hi[t]
+        bad = todo[~ok]
+        klo, khi = res.k_lo[~ok], res.k_hi[~ok]
+        fin = np.all(np.isfinite(klo) & np.isfinite(khi), axis=1) & res.valid[~ok]
+        m = (klo + khi) / 2
+        r = 1.1 * (khi - klo) / 2 + 1e-12 * (1.0 + np.abs(m))
+        lo[bad] = np.where(fin[:, None], m - r, lo[bad] - (hi[bad] - lo[bad]))
+        hi[bad] = np.where(fin[:, None], m + r, hi[bad] + (hi[bad] - lo[bad]))
+    # maximal inflation of the certified boxes
+    growing = np.flatnonzero(done)
+    rad = (u_hi - u_lo) / 2
+    for _ in range(max_grow):
+        if growing.size == 0:
+            break
+        c = pts[growing]
+        r = rad[growing] * grow
+        res = krawczyk(system, c - r, c + r)
+        ok = res.verdict == Verdict.UNIQUE
+        g = growing[ok]
+        rad[g] = r[ok]
+        u_lo[g], u_hi[g] = c[ok] - r[ok], c[ok] + r[ok]
+        growing = g
+    out: list[CertifiedRoot | None] = []
+    for i in range(k):
+        if not done[i]:
+            out.append(None)
+            continue
+        out.append(CertifiedRoot(pts[i].copy(), ex_lo[i].copy(), ex_hi[i].copy(), u_lo[i].copy(), u_hi[i].copy()))
+    return out

@@ -1,0 +1,488 @@
+"""Branch-and-prune solver for square systems of equations (with optional inequalities).
+
+The loop only orchestrates pluggable parts (ARCHITECTURE.md, "The solver loop")::
+
+    take a batch of boxes from the buffer
+    contract          the contractor (default: HC4 fixpoint, then interval Newton)
+    discard           boxes proven empty
+    certify           Krawczyk: K(X) ⊂ int X proves exactly one zero in X
+    stop              boxes below eps that are still undecided -> undecided
+    bisect            the rest, back to the buffer
+    until the buffer is empty or a budget is spent
+
+Every certified zero is also given a maximal uniqueness box by
+epsilon-inflation; boxes inside a known uniqueness box hold no other zero and
+are dropped, which is how a zero found from two neighbouring boxes is reported
+once (never by a float tolerance).
+
+The result's ``complete`` is True only if every part of the domain was either
+proven free of zeros or covered by a certified zero (and, with inequalities,
+the feasibility of every reported zero was decided), and no budget stopped
+the run.
+"""
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterator, Sequence
+
+import numpy as np
+
+from . import interval as ia
+from .contractors import HC4, Contractor, CtcNewton, Fixpoint, empty_rows
+from .expr import System
+from .krawczyk import Verdict, inflate, krawczyk, newton_polish
+
+
+class SolveStatus(enum.Enum):
+    """Why a solve ended."""
+
+    COMPLETE = "complete"                   #: all of the domain decided
+    UNDECIDED = "undecided boxes remain"    #: boxes below eps could not be decided
+    BUDGET = "budget exhausted"             #: stopped by max_boxes or time_limit
+
+
+# ----------------------------------------------------------------------------
+# bisectors: (lo, hi, w0) -> index of the variable to split, per box
+# ----------------------------------------------------------------------------
+
+class LargestFirst:
+    """Split the variable with the largest width relative to the initial domain."""
+
+    def choose(self, lo, hi, w0, system=None, depth=None) -> np.ndarray:
+        return np.argmax((hi - lo) / w0, axis=1)
+
+
+class RoundRobin:
+    """Split the variables in turn (by the depth of the box), skipping none."""
+
+    def choose(self, lo, hi, w0, system=None, depth=None) -> np.ndarray:
+        d = lo.shape[1]
+        return (np.zeros(len(lo), dtype=np.int64) if depth is None else depth) % d
+
+
+class Smear:
+    """Kearfott's smear: ``argmax_j max_i mag(J_ij(X)) · w(X_j)`` (relative widths).
+
+    Falls back to the largest relative width where the Jacobian is unbounded.
+    """
+
+    def choose(self, lo, hi, w0, system=None, depth=None) -> np.ndarray:
+        jlo, jhi = system.jacobian(lo, hi)
+        mag = np.maximum(np.abs(jlo), np.abs(jhi))
+        w = (hi - lo)
+        score = np.max(mag * w[:, None, :], axis=1)
+        bad = ~np.all(np.isfinite(score), axis=1)
+        choice = np.argmax(score, axis=1)
+        choice[bad] = np.argmax(((hi - lo) / w0)[bad], axis=1)
+        return choice
+
+
+#: Where a box is cut, as a fraction of the chosen variable's width. Slightly
+#: off the middle, so that symmetric problems do not put zeros on split faces.
+SPLIT_RATIO = 0.4921875
+
+
+def bisect(lo, hi, var, ratio: float = SPLIT_RATIO):
+    """Split each box along ``var`` at ``lo + ratio * width``: two batches covering the boxes."""
+    n = len(lo)
+    rows = np.arange(n)
+    a, b = lo[rows, var], hi[rows, var]
+    cut = a + ratio * (b - a)
+    cut = np.where(np.isfinite(cut), cut, ia.mid(a, b))
+    llo, lhi = lo.copy(), hi.copy()
+    rlo, rhi = lo.copy(), hi.copy()
+    lhi[rows, var] = cut
+    rlo[rows, var] = cut
+    return (llo, lhi), (rlo, rhi)
+
+
+# ----------------------------------------------------------------------------
+# buffers
+# ----------------------------------------------------------------------------
+
+class Buffer:
+    """Boxes waiting to be processed, with their depth. ``order`` picks which come out first.
+
+    * ``"depth"`` (default): last in, first out — memory stays small;
+    * ``"breadth"``: first in, first out;
+    * ``"best"``: largest relative box first.
+    """
+
+    def __init__(self, d: int, order: str = "depth"):
+        if order not in ("depth", "breadth", "best"):
+            raise ValueError(f"unknown buffer order {order!r} (depth, breadth, best)")
+        self.order = order
+        self.lo = np.empty((0, d))
+        self.hi = np.empty((0, d))
+        self.depth = np.empty(0, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.lo)
+
+    def push(self, lo, hi, depth) -> None:
+        self.lo = np.concatenate([self.lo, lo])
+        self.hi = np.concatenate([self.hi, hi])
+        self.depth = np.concatenate([self.depth, depth])
+
+    def pop(self, k: int, w0: np.ndarray):
+        n = len(self.lo)
+        k = min(k, n)
+        if self.order == "depth":
+            take = np.arange(n - k, n)
+        elif self.order == "breadth":
+            take = np.arange(k)
+        else:
+            size = np.max((self.hi - self.lo) / w0, axis=1)
+            take = np.sort(np.argsort(-size, kind="stable")[:k])
+        keep = np.ones(n, dtype=bool)
+        keep[take] = False
+        out = self.lo[take], self.hi[take], self.depth[take]
+        self.lo, self.hi, self.depth = self.lo[keep], self.hi[keep], self.depth[keep]
+        return out
+
+
+# ----------------------------------------------------------------------------
+# results
+# ----------------------------------------------------------------------------
+
+@dataclass
+class Solution:
+    """A zero of the equations, proven to exist in ``exist`` and to be the only one in ``unique``.
+
+    ``certified`` is True once the uniqueness certificate was re-checked in arb
+    (:mod:`intervalcdpr.rigorous`), False if that re-check failed, None if not
+    run. ``feasible`` tells whether the inequalities were proven to hold (True),
+    proven violated (never reported), or not decided (None) on ``exist``.
+    """
+
+    x: np.ndarray
+    exist_lo: np.ndarray
+    exist_hi: np.ndarray
+    unique_lo: np.ndarray
+    unique_hi: np.ndarray
+    certified: bool | None = None
+    feasible: bool | None = True
+
+    def to_dict(self) -> dict:
+        return {"x": self.x.tolist(), "exist": [self.exist_lo.tolist(), self.exist_hi.tolist()],
+                "unique": [self.unique_lo.tolist(), self.unique_hi.tolist()],
+                "certified": self.certified, "feasible": self.feasible}
+
+
+@dataclass
+class Stats:
+    boxes: int = 0            #: boxes taken from the buffer and processed
+    bisections: int = 0
+    krawczyk_tests: int = 0
+    inflations: int = 0
+    time: dict = field(default_factory=lambda: {"contract": 0.0, "certify": 0.0, "bisect": 0.0, "total": 0.0})
+
+    def add(self, other: "Stats") -> None:
+        self.boxes += other.boxes
+        self.bisections += other.bisections
+        self.krawczyk_tests += other.krawczyk_tests
+        self.inflations += other.inflations
+        for k, v in other.time.items():
+            self.time[k] = self.time.get(k, 0.0) + v
+
+    def to_dict(self) -> dict:
+        return {"boxes": self.boxes, "bisections": self.bisections, "krawczyk_tests": self.krawczyk_tests,
+                "inflations": self.inflations, "time_s": dict(self.time)}
+
+
+@dataclass
+class SolveResult:
+    """What a solve proved. Every box of the domain is in exactly one of: proven empty
+    (not listed), covered by a listed solution, ``undecided`` (below eps, nothing
+    proven) or ``unexplored`` (left when a budget stopped the run)."""
+
+    solutions: list[Solution]
+    undecided_lo: np.ndarray
+    undecided_hi: np.ndarray
+    unexplored_lo: np.ndarray
+    unexplored_hi: np.ndarray
+    stats: Stats
+    status: SolveStatus
+
+    @property
+    def complete(self) -> bool:
+        return self.status is SolveStatus.COMPLETE
+
+    @property
+    def reason(self) -> str:
+        return self.status.value
+
+    def to_dict(self) -> dict:
+        return {
+            "complete": self.complete,
+            "status": self.status.name.lower(),
+            "reason": self.reason,
+            "solutions": [s.to_dict() for s in self.solutions],
+            "undecided": {"count": len(self.undecided_lo),
+                          "boxes": [[a.tolist(), b.tolist()] for a, b in zip(self.undecided_lo, self.undecided_hi)]},
+            "unexplored": {"count": len(self.unexplored_lo)},
+            "stats": self.stats.to_dict(),
+        }
+
+
+@dataclass
+class Progress:
+    """Reported after each batch: enough for a progress bar."""
+
+    boxes: int
+    queue: int
+    solutions: int
+    undecided: int
+    volume_decided: float   #: fraction of the initial domain's (relative) volume decided
+    rate: float             #: boxes per second so far
+    elapsed: float
+
+
+# ----------------------------------------------------------------------------
+# the solver
+# ----------------------------------------------------------------------------
+
+def default_contractor(system: System) -> Contractor:
+    """HC4 to a fixpoint on all constraints, then interval Newton (square systems)."""
+    hc4 = HC4(system)
+    if system.is_square:
+        return Fixpoint(hc4 & CtcNewton(system), ratio=0.05, max_iter=8)
+    return hc4
+
+
+class Solver:
+    """All zeros of the square equations of ``system`` in a box, certified.
+
+    Parameters (defaults in brackets):
+
+    * ``contractor`` [:func:`default_contractor`] — any :class:`Contractor`;
+    * ``bisector`` [:class:`LargestFirst`] — or :class:`RoundRobin`, :class:`Smear`;
+    * ``order`` ["depth"] — buffer order, see :class:`Buffer`;
+    * ``eps`` [1e-8] absolute and ``eps_rel`` [1e-10] relative width below
+      which an undecided box is not split any more (a box is small when every
+      width is ≤ max(eps, eps_rel · initial width));
+    * ``max_boxes`` [None], ``time_limit`` [None, seconds] — budgets;
+    * ``batch`` [256] — boxes processed together (vectorized);
+    * ``rigorous`` [True] — re-check every certificate in arb.
+    """
+
+    def __init__(self, system: System, contractor: Contractor | None = None, bisector=None,
+                 order: str = "depth", eps: float = 1e-8, eps_rel: float = 1e-10,
+                 max_boxes: int | None = None, time_limit: float | None = None, batch: int = 256,
+                 rigorous: bool = True):
+        if not system.is_square:
+            raise ValueError(f"the solver needs a square system of equations, got {system.neq} equations "
+                             f"in {system.nvars} variables")
+        self.system = system
+        self.contractor = contractor if contractor is not None else default_contractor(system)
+        self.bisector = bisector if bisector is not None else LargestFirst()
+        self.order, self.eps, self.eps_rel = order, eps, eps_rel
+        self.max_boxes, self.time_limit, self.batch = max_boxes, time_limit, batch
+        self.rigorous = rigorous
+
+    # ------------------------------------------------------------------
+    def solve(self, lo, hi, progress: Callable[[Progress], None] | None = None) -> SolveResult:
+        """Run to the end (or a budget) and return the :class:`SolveResult`."""
+        it = self.iterate(lo, hi)
+        while True:
+            try:
+                p = next(it)
+            except StopIteration as stop:
+                return stop.value
+            if progress is not None:
+                progress(p)
+
+    def iterate(self, lo, hi, w0: np.ndarray | None = None) -> Iterator[Progress]:
+        """Generator over batches; yields :class:`Progress`, returns the :class:`SolveResult`.
+
+        ``lo``, ``hi`` are one box (d,) or a batch of boxes (k, d) to search;
+        ``w0`` are the widths used for relative measures (default: the hull of
+        the boxes), so that sub-domains of one problem share a scale.
+        """
+        S = self.system
+        lo = np.atleast_2d(np.asarray(lo, dtype=np.float64)).copy()
+        hi = np.atleast_2d(np.asarray(hi, dtype=np.float64)).copy()
+        if lo.shape != hi.shape or lo.shape[1] != S.nvars:
+            raise ValueError(f"domain must have {S.nvars} coordinates")
+        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+            raise ValueError("domain has NaN or lo > hi")
+        if w0 is None:
+            w0 = hi.max(axis=0) - lo.min(axis=0)
+        w0 = np.where((w0 > 0) & np.isfinite(w0), w0, 1.0)
+        small_w = np.maximum(self.eps, self.eps_rel * w0)
+        vol0 = float(np.sum(np.prod((hi - lo) / w0, axis=1)))
+        buf = Buffer(S.nvars, self.order)
+        buf.push(lo, hi, np.zeros(len(lo), dtype=np.int64))
+        stats = Stats()
+        sols: list[Solution] = []
+        und_lo, und_hi = [], []
+        decided = 0.0
+        t0 = time.perf_counter()
+        status = SolveStatus.COMPLETE
+        while len(buf):
+            if self.max_boxes is not None and stats.boxes >= self.max_boxes:
+                status = SolveStatus.BUDGET
+                break
+            if self.time_limit is not None and time.perf_counter() - t0 >= self.time_limit:
+                status = SolveStatus.BUDGET
+                break
+            k = self.batch if self.max_boxes is None else min(self.batch, self.max_boxes - stats.boxes)
+            blo, bhi, depth = buf.pop(k, w0)
+            stats.boxes += len(blo)
+            vol_in = np.prod((bhi - blo) / w0, axis=1)
+
+            t = time.perf_counter()
+            clo, chi = self.contractor.contract(blo, bhi)
+            stats.time["contract"] += time.perf_counter() - t
+            alive = ~empty_rows(clo, chi)
+            alive &= ~self._covered(clo, chi, sols)
+            decided += float(np.sum(vol_in[~alive]))
+            clo, chi, depth, vol_in = clo[alive], chi[alive], depth[alive], vol_in[alive]
+
+            t = time.perf_counter()
+            todo = np.ones(len(clo), dtype=bool)
+            if len(clo):
+                res = krawczyk(S, clo, chi)
+                stats.krawczyk_tests += len(clo)
+                ver = res.verdict
+                todo &= ver == Verdict.UNKNOWN
+                uniq = np.flatnonzero(ver == Verdict.UNIQUE)
+                if uniq.size:
+                    self._add_unique(clo[uniq], chi[uniq], res.k_lo[uniq], res.k_hi[uniq], sols, stats)
+                small = todo & np.all((chi - clo) <= small_w, axis=1)
+                if small.any():
+                    idx = np.flatnonzero(small)
+                    settled = self._settle_small(clo[idx], chi[idx], lo, hi, sols, stats)
+                    und = idx[~settled]
+                    und_lo.append(clo[und])
+                    und_hi.append(chi[und])
+                    todo[idx] = False
+                decided += float(np.sum(vol_in[~todo]))
+            stats.time["certify"] += time.perf_counter() - t
+
+            t = time.perf_counter()
+            if todo.any():
+                slo, shi, sd = clo[todo], chi[todo], depth[todo]
+                var = self.bisector.choose(slo, shi, w0, S, sd)
+                (alo, ahi), (rlo, rhi) = bisect(slo, shi, var)
+                stats.bisections += len(slo)
+                # right child pushed first so the left one comes out first (depth-first)
+                buf.push(np.concatenate([rlo, alo]), np.concatenate([rhi, ahi]), np.concatenate([sd + 1, sd + 1]))
+            stats.time["bisect"] += time.perf_counter() - t
+            el = time.perf_counter() - t0
+            yield Progress(stats.boxes, len(buf), len(sols), sum(len(u) for u in und_lo),
+                           min(1.0, decided / vol0) if vol0 > 0 else 1.0, stats.boxes / el if el > 0 else 0.0, el)
+        stats.time["total"] += time.perf_counter() - t0
+        if self.rigorous:
+            self._recheck(sols)
+        ulo = np.concatenate(und_lo) if und_lo else np.empty((0, S.nvars))
+        uhi = np.concatenate(und_hi) if und_hi else np.empty((0, S.nvars))
+        if status is SolveStatus.COMPLETE and (len(ulo) or any(s.feasible is None for s in sols)
+                                               or any(s.certified is False for s in sols)):
+            status = SolveStatus.UNDECIDED
+        order = np.lexsort(np.asarray([s.x for s in sols]).T[::-1]) if sols else []
+        sols = [sols[i] for i in order]
+        return SolveResult(sols, ulo, uhi, buf.lo.copy(), buf.hi.copy(), stats, status)
+
+    # ------------------------------------------------------------------
+    @staticmethod
+    def _covered(lo, hi, sols: list[Solution]) -> np.ndarray:
+        """Boxes inside the uniqueness box of a known zero (so they hold no other zero)."""
+        out = np.zeros(len(lo), dtype=bool)
+        for s in sols:
+            out |= np.all((s.unique_lo <= lo) & (hi <= s.unique_hi), axis=1)
+        return out
+
+    def _feasibility(self, elo, ehi) -> np.ndarray:
+        """Per zero: 1 proven feasible, 0 proven infeasible, -1 undecided (inequalities on the existence box)."""
+        S = self.system
+        if len(S.constraints) == S.neq:
+            return np.ones(len(elo), dtype=np.int8)
+        which = range(S.neq, len(S.constraints))
+        glo, ghi = S.eval(elo, ehi, which)
+        clo, chi = S.c_lo[S.neq:], S.c_hi[S.neq:]
+        inside = np.all((glo >= clo) & (ghi <= chi), axis=1)
+        out = np.any((ghi < clo) | (glo > chi), axis=1)
+        return np.where(inside, 1, np.where(out, 0, -1)).astype(np.int8)
+
+    def _add_unique(self, xlo, xhi, klo, khi, sols: list[Solution], stats: Stats) -> None:
+        """Record the zero proven unique in each box X (it lies in K(X) ⊂ X)."""
+        klo, khi = ia.intersect(klo, khi, xlo, xhi)
+        feas = self._feasibility(klo, khi)
+        keep = feas != 0
+        xlo, xhi, klo, khi, feas = xlo[keep], xhi[keep], klo[keep], khi[keep], feas[keep]
+        if not len(xlo):
+            return
+        centres = ia.mid(klo, khi)
+        polished = [newton_polish(self.system, c) for c in centres]
+        # a polished point outside K(X) converged elsewhere: keep the centre of K(X)
+        pts = np.stack([p if p is not None and np.all((klo[i] <= p) & (p <= khi[i])) else centres[i]
+                        for i, p in enumerate(polished)])
+        stats.inflations += len(pts)
+        roots = inflate(self.system, pts)
+        for i, r in enumerate(roots):
+            ulo, uhi, elo, ehi = xlo[i], xhi[i], klo[i], khi[i]
+            if r is not None and np.all((r.unique_lo <= elo) & (ehi <= r.unique_hi)):
+                # The inflated box holds exactly one zero and contains K(X), so it is
+                # this zero: both boxes are uniqueness boxes of it; keep the larger.
+                if np.prod(r.unique_hi - r.unique_lo) > np.prod(uhi - ulo):
+                    ulo, uhi = r.unique_lo, r.unique_hi
+                elo, ehi = ia.intersect(elo, ehi, r.exist_lo, r.exist_hi)
+            self._merge(Solution(pts[i].copy(), elo.copy(), ehi.copy(), ulo.copy(), uhi.copy(),
+                                 feasible=True if feas[i] == 1 else None), sols)
+
+    @staticmethod
+    def _merge(new: Solution, sols: list[Solution]) -> None:
+        """Add a zero unless it is a known one (existence box inside the other's uniqueness box)."""
+        for s in sols:
+            if np.all((s.unique_lo <= new.exist_lo) & (new.exist_hi <= s.unique_hi)) or \
+               np.all((new.unique_lo <= s.exist_lo) & (s.exist_hi <= new.unique_hi)):
+                # same zero: keep the larger uniqueness box and the tighter existence box
+                elo, ehi = ia.intersect(s.exist_lo, s.exist_hi, new.exist_lo, new.exist_hi)
+                if not np.any(elo > ehi):
+                    s.exist_lo, s.exist_hi = elo, ehi
+                if np.prod(new.unique_hi - new.unique_lo) > np.prod(s.unique_hi - s.unique_lo):
+                    s.unique_lo, s.unique_hi = new.unique_lo, new.unique_hi
+                return
+        sols.append(new)
+
+    def _settle_small(self, xlo, xhi, dlo, dhi, sols: list[Solution], stats: Stats) -> np.ndarray:
+        """Try to decide boxes below eps by inflation from a polished point.
+
+        A box is settled when an inflated uniqueness box U contains it and either
+        the zero of U is proven outside the box (so the box has none) or that
+        zero lies in the search domain (it is recorded; the box holds no other).
+        """
+        settled = np.zeros(len(xlo), dtype=bool)
+        centres = ia.mid(xlo, xhi)
+        pts = [newton_polish(self.system, c) for c in centres]
+        ok = [i for i, p in enumerate(pts) if p is not None and np.max(np.abs(p - centres[i])) <= 1e3 * np.max(xhi[i] - xlo[i] + 1e-300)]
+        if not ok:
+            return settled
+        stats.inflations += len(ok)
+        roots = inflate(self.system, np.stack([pts[i] for i in ok]))
+        for i, r in zip(ok, roots):
+            if r is None or not np.all((r.unique_lo <= xlo[i]) & (xhi[i] <= r.unique_hi)):
+                continue
+            disjoint = np.any((r.exist_hi < xlo[i]) | (r.exist_lo > xhi[i]))
+            in_domain = np.any(np.all((dlo <= r.exist_lo) & (r.exist_hi <= dhi), axis=1))
+            if disjoint:
+                settled[i] = True
+            elif in_domain:
+                feas = self._feasibility(r.exist_lo[None], r.exist_hi[None])[0]
+                if feas != 0:
+                    self._merge(Solution(r.x, r.exist_lo, r.exist_hi, r.unique_lo, r.unique_hi,
+                                         feasible=True if feas == 1 else None), sols)
+                settled[i] = True
+        return settled
+
+    def _recheck(self, sols: list[Solution]) -> None:
+        """Re-check each uniqueness certificate in arb; fall back to the existence side."""
+        from .rigorous import ArbSystem
+
+        arb = ArbSystem(self.system.equations, self.system.symbols)
+        for s in sols:
+            proof = arb.krawczyk_check(s.unique_lo, s.unique_hi)
+            s.certified = bool(proof.proven)

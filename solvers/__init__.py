@@ -1,0 +1,1 @@
+"""All-solutions direct geometrico-static problem (DGP) of under-constrained cable robots."""
