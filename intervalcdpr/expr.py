@@ -437,5 +437,11 @@ class System:
             self._float_j = sympy.lambdify([self.symbols], J, "numpy")
         return np.array(self._float_j(np.asarray(x, float)), dtype=float)
 
+    def __getstate__(self):
+        # lambdified float functions are rebuilt on demand (they do not pickle)
+        state = self.__dict__.copy()
+        state["_float_f"] = state["_float_j"] = None
+        return state
+
     def __repr__(self) -> str:
         return f"System({self.neq} equations, {len(self.constraints) - self.neq} inequalities, {self.nvars} variables, {len(self.tape)} tape nodes)"

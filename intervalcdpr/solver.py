@@ -294,12 +294,14 @@ class Solver:
             if progress is not None:
                 progress(p)
 
-    def iterate(self, lo, hi, w0: np.ndarray | None = None) -> Iterator[Progress]:
+    def iterate(self, lo, hi, w0: np.ndarray | None = None, recheck: bool | None = None) -> Iterator[Progress]:
         """Generator over batches; yields :class:`Progress`, returns the :class:`SolveResult`.
 
         ``lo``, ``hi`` are one box (d,) or a batch of boxes (k, d) to search;
         ``w0`` are the widths used for relative measures (default: the hull of
-        the boxes), so that sub-domains of one problem share a scale.
+        the boxes), so that sub-domains of one problem share a scale;
+        ``recheck`` overrides ``rigorous`` (chunks of a parallel run leave the
+        arb re-check to the merge).
         """
         S = self.system
         lo = np.atleast_2d(np.asarray(lo, dtype=np.float64)).copy()
@@ -340,6 +342,9 @@ class Solver:
             alive &= ~self._covered(clo, chi, sols)
             decided += float(np.sum(vol_in[~alive]))
             clo, chi, depth, vol_in = clo[alive], chi[alive], depth[alive], vol_in[alive]
+            vol_c = np.prod((chi - clo) / w0, axis=1)
+            decided += float(np.sum(vol_in - vol_c))  # contracted away: proven empty
+            vol_in = vol_c
 
             t = time.perf_counter()
             todo = np.ones(len(clo), dtype=bool)
@@ -375,16 +380,29 @@ class Solver:
             yield Progress(stats.boxes, len(buf), len(sols), sum(len(u) for u in und_lo),
                            min(1.0, decided / vol0) if vol0 > 0 else 1.0, stats.boxes / el if el > 0 else 0.0, el)
         stats.time["total"] += time.perf_counter() - t0
-        if self.rigorous:
-            self._recheck(sols)
         ulo = np.concatenate(und_lo) if und_lo else np.empty((0, S.nvars))
         uhi = np.concatenate(und_hi) if und_hi else np.empty((0, S.nvars))
-        if status is SolveStatus.COMPLETE and (len(ulo) or any(s.feasible is None for s in sols)
-                                               or any(s.certified is False for s in sols)):
+        return self.result(sols, ulo, uhi, buf.lo.copy(), buf.hi.copy(), stats,
+                           status is SolveStatus.BUDGET, self.rigorous if recheck is None else recheck)
+
+    def result(self, sols: list[Solution], ulo, uhi, xlo, xhi, stats: Stats, budget_stopped: bool,
+               recheck: bool) -> SolveResult:
+        """Assemble a :class:`SolveResult`: drop undecided boxes inside a uniqueness box,
+        re-check certificates in arb, sort the solutions, decide the status."""
+        if len(ulo) and sols:
+            cov = self._covered(ulo, uhi, sols)
+            ulo, uhi = ulo[~cov], uhi[~cov]
+        if recheck:
+            self._recheck(sols)
+        if budget_stopped or len(xlo):
+            status = SolveStatus.BUDGET
+        elif len(ulo) or any(s.feasible is None for s in sols) or any(s.certified is False for s in sols):
             status = SolveStatus.UNDECIDED
+        else:
+            status = SolveStatus.COMPLETE
         order = np.lexsort(np.asarray([s.x for s in sols]).T[::-1]) if sols else []
         sols = [sols[i] for i in order]
-        return SolveResult(sols, ulo, uhi, buf.lo.copy(), buf.hi.copy(), stats, status)
+        return SolveResult(sols, ulo, uhi, xlo, xhi, stats, status)
 
     # ------------------------------------------------------------------
     @staticmethod

@@ -158,17 +158,17 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
     eqs: list[sympy.Expr] = []
     for i, j in ((p, q), (p, r), (q, r)):
         d = P[j] - P[i]
-        eqs.append(sympy.expand((B[j] - B[i]).dot(B[j] - B[i]) - d.dot(d)))
+        eqs.append((B[j] - B[i]).dot(B[j] - B[i]) - d.dot(d))
     for j in range(m):
         if j in (p, q, r):
             continue
         al, be, ga = affine_coords(P[p], P[q], P[r], P[j])
         expr = B[j] - (B[p] + al * u + be * v + ga * n)
-        eqs.extend(sympy.expand(e) for e in expr)
+        eqs.extend(expr)
     g_al, g_be, g_ga = affine_coords(P[p], P[q], P[r], sympy.Matrix(robot.point))
     G = B[p] + g_al * u + g_be * v + g_ga * n
     for i in taut:
-        eqs.append(sympy.expand((B[i] - A[i]).dot(B[i] - A[i]) - rho[i] ** 2))
+        eqs.append((B[i] - A[i]).dot(B[i] - A[i]) - rho[i] ** 2)
     # tension unknowns
     tvars = []
     for i in taut:
@@ -187,8 +187,8 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
         tension_exprs = [Fnorm * tvars[taut.index(i)] / u0 if i in taut else sympy.Integer(0) for i in range(m)]
     force = sum((coef[i] * (A[i] - B[i]) for i in taut), sympy.zeros(3, 1)) + load_scale * Fuse
     moment = sum((coef[i] * _cross(B[i], A[i]) for i in taut), sympy.zeros(3, 1)) + load_scale * _cross(G, Fuse)
-    eqs.extend(sympy.expand(e) for e in force)
-    eqs.extend(sympy.expand(e) for e in moment)
+    eqs.extend(force)
+    eqs.extend(moment)
     syms.extend(tvars)
     names.extend(str(t) for t in tvars)
     if tension is None:
@@ -196,7 +196,7 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
         names.append("u0")
         eqs.append(u0 ** 2 + sum(t ** 2 for t in tvars) - 1)
     # slack cables: strictly shorter than their length
-    ineqs = [(sympy.expand((B[k] - A[k]).dot(B[k] - A[k]) - rho[k] ** 2), -np.inf, STRICT)
+    ineqs = [((B[k] - A[k]).dot(B[k] - A[k]) - rho[k] ** 2, -np.inf, STRICT)
              for k in range(m) if k not in taut]
     system = System(eqs, syms, inequalities=ineqs, names=names)
     # search box: cable spheres, then tensions

@@ -1,0 +1,365 @@
+"""Running a solve or a paving in independent chunks: serially, on joblib (loky) or on Dask.
+
+The domain is cut into chunks; a chunk is processed by the ordinary
+single-process loop for at most ``chunk_boxes`` boxes; what it leaves
+unprocessed is cut into ``fanout`` new chunks, and so on. A chunk is named by
+its path in this tree (``(0,)``, ``(0, 2)``, ...), its output depends only on
+its boxes, and the final merge takes the outputs in the order of the names.
+So the result does not depend on the backend, the number of workers or the
+order in which chunks finished: serial, joblib and Dask runs are identical.
+
+With a ``checkpoint`` directory, each finished chunk is written there
+(temporary file, then rename) together with the chunks it spawned; a run
+started again with the same checkpoint skips every finished chunk, so an
+interrupted run (Ctrl-C, SIGKILL) loses at most the chunks in flight.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import pickle
+import time
+from concurrent.futures import FIRST_COMPLETED, wait
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from .paver import atomic_write_text
+
+
+class Job(Protocol):
+    """What :func:`run` needs from a solver or paver job (see :class:`SolveJob`, :class:`PaveJob`)."""
+
+    def run_chunk(self, lo: np.ndarray, hi: np.ndarray, w0: np.ndarray, max_boxes: int) -> "ChunkOutput": ...
+
+    def merge(self, outputs: list["ChunkOutput"], unexplored_lo: np.ndarray, unexplored_hi: np.ndarray,
+              budget_stopped: bool) -> Any: ...
+
+    def fingerprint(self) -> str: ...
+
+
+@dataclass
+class ChunkOutput:
+    """What one chunk proved (``partial``, job-specific) and the boxes it left."""
+
+    partial: Any
+    remaining_lo: np.ndarray
+    remaining_hi: np.ndarray
+    boxes: int
+    volume_done: float     #: volume (in the w0 scale) of the chunk's boxes that it finished
+
+
+@dataclass
+class RunProgress:
+    chunks_done: int
+    chunks_pending: int
+    boxes: int
+    volume_decided: float
+    rate: float
+    elapsed: float
+
+
+def split_boxes(lo: np.ndarray, hi: np.ndarray, parts: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Cut a batch of boxes into at most ``parts`` groups (consecutive rows, deterministic).
+
+    A single box is bisected along its widest coordinates until there are
+    enough boxes.
+    """
+    lo, hi = np.atleast_2d(lo), np.atleast_2d(hi)
+    while len(lo) < parts:
+        w = hi - lo
+        j = np.argmax(w, axis=1)
+        rows = np.arange(len(lo))
+        cut = lo[rows, j] + 0.5 * w[rows, j]
+        llo, lhi, rlo, rhi = lo.copy(), hi.copy(), lo.copy(), hi.copy()
+        lhi[rows, j] = cut
+        rlo[rows, j] = cut
+        lo = np.stack([llo, rlo], axis=1).reshape(-1, lo.shape[1])
+        hi = np.stack([lhi, rhi], axis=1).reshape(-1, hi.shape[1])
+    groups = np.array_split(np.arange(len(lo)), parts)
+    return [(lo[g], hi[g]) for g in groups if len(g)]
+
+
+def _vol(lo, hi, w0):
+    if len(lo) == 0:
+        return 0.0
+    return float(np.sum(np.prod((hi - lo) / w0, axis=1)))
+
+
+def _chunk_name(cid: tuple) -> str:
+    return "chunk-" + "-".join(str(c) for c in cid) + ".pkl"
+
+
+def _execute(job: Job, lo, hi, w0, max_boxes) -> ChunkOutput:
+    return job.run_chunk(lo, hi, w0, max_boxes)
+
+
+class _Checkpoint:
+    def __init__(self, path: str, job: Job, params: dict):
+        self.path = path
+        os.makedirs(path, exist_ok=True)
+        meta = {"fingerprint": job.fingerprint(), "params": params}
+        mpath = os.path.join(path, "meta.json")
+        if os.path.exists(mpath):
+            with open(mpath) as fh:
+                old = json.load(fh)
+            if old.get("fingerprint") != meta["fingerprint"] or old.get("params") != params:
+                raise ValueError(f"checkpoint {path}: it belongs to another problem or other settings; "
+                                 "use a new directory or delete it")
+        else:
+            atomic_write_text(mpath, json.dumps(meta, indent=2))
+
+    def load(self) -> dict:
+        done = {}
+        for name in sorted(os.listdir(self.path)):
+            if name.startswith("chunk-") and name.endswith(".pkl"):
+                with open(os.path.join(self.path, name), "rb") as fh:
+                    rec = pickle.load(fh)
+                done[tuple(rec["id"])] = rec
+        return done
+
+    def save(self, cid: tuple, out: ChunkOutput, children: list) -> None:
+        final = os.path.join(self.path, _chunk_name(cid))
+        tmp = final + ".tmp"
+        with open(tmp, "wb") as fh:
+            pickle.dump({"id": list(cid), "output": out, "children": children}, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, final)
+
+
+def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,
+        client=None, chunk_boxes: int = 4000, fanout: int = 4, initial_chunks: int = 8,
+        max_boxes: int | None = None, time_limit: float | None = None, checkpoint: str | None = None,
+        progress: Callable[[RunProgress], None] | None = None):
+    """Run ``job`` over the box ``lo, hi`` in chunks and return ``job.merge(...)``.
+
+    ``backend``: ``"serial"``, ``"loky"`` (joblib's process pool, ``n_jobs``
+    workers) or ``"dask"`` (a ``distributed`` cluster: ``client`` or a
+    ``scheduler`` address). The result is the same for every backend and
+    worker count; ``chunk_boxes``, ``fanout`` and ``initial_chunks`` shape the
+    chunk tree and so may change which undecided boxes are reported.
+    ``max_boxes`` and ``time_limit`` stop launching new chunks; the boxes of
+    chunks not run are reported unexplored (and the run is not complete).
+    """
+    lo = np.asarray(lo, dtype=np.float64).reshape(-1)
+    hi = np.asarray(hi, dtype=np.float64).reshape(-1)
+    w0 = np.where(hi - lo > 0, hi - lo, 1.0)
+    params = {"chunk_boxes": chunk_boxes, "fanout": fanout, "initial_chunks": initial_chunks,
+              "lo": lo.tolist(), "hi": hi.tolist()}
+    ck = _Checkpoint(checkpoint, job, params) if checkpoint else None
+    done: dict[tuple, dict] = ck.load() if ck else {}
+    pending: dict[tuple, tuple] = {}
+    for k, (clo, chi) in enumerate(split_boxes(lo[None], hi[None], initial_chunks)):
+        pending[(k,)] = (clo, chi)
+    # replay the finished part of the tree
+    changed = True
+    while changed:
+        changed = False
+        for cid in list(pending):
+            if cid in done:
+                del pending[cid]
+                for child_id, clo, chi in done[cid]["children"]:
+                    pending[tuple(child_id)] = (clo, chi)
+                changed = True
+    vol0 = _vol(lo[None], hi[None], w0)
+    boxes = sum(r["output"].boxes for r in done.values())
+    vdone = sum(r["output"].volume_done for r in done.values())
+    t0 = time.perf_counter()
+    budget_stopped = False
+
+    def report():
+        if progress is not None:
+            el = time.perf_counter() - t0
+            progress(RunProgress(len(done), len(pending), boxes, min(1.0, vdone / vol0) if vol0 else 1.0,
+                                 boxes / el if el > 0 else 0.0, el))
+
+    def over_budget():
+        return ((max_boxes is not None and boxes >= max_boxes) or
+                (time_limit is not None and time.perf_counter() - t0 >= time_limit))
+
+    def finish(cid, out: ChunkOutput):
+        nonlocal boxes, vdone
+        children = []
+        if len(out.remaining_lo):
+            for k, (clo, chi) in enumerate(split_boxes(out.remaining_lo, out.remaining_hi, fanout)):
+                children.append((cid + (k,), clo, chi))
+        if ck:
+            ck.save(cid, out, children)
+        done[cid] = {"id": list(cid), "output": out, "children": children}
+        for child_id, clo, chi in children:
+            pending[child_id] = (clo, chi)
+        boxes += out.boxes
+        vdone += out.volume_done
+        report()
+
+    def budget_for_chunk():
+        if max_boxes is None:
+            return chunk_boxes
+        return max(1, min(chunk_boxes, max_boxes - boxes))
+
+    if backend == "serial":
+        while pending:
+            if over_budget():
+                budget_stopped = True
+                break
+            cid = min(pending)
+            clo, chi = pending.pop(cid)
+            finish(cid, _execute(job, clo, chi, w0, budget_for_chunk()))
+    elif backend in ("loky", "dask"):
+        if backend == "loky":
+            from joblib.externals.loky import get_reusable_executor
+
+            ex = get_reusable_executor(max_workers=n_jobs)
+            submit = lambda *a: ex.submit(_execute, job, *a)  # noqa: E731
+            own_client = None
+        else:
+            from distributed import Client
+
+            own_client = None
+            if client is None:
+                if scheduler is None:
+                    raise ValueError("backend 'dask' needs a scheduler address or a Client")
+                client = own_client = Client(scheduler)
+            job_f = client.scatter(job, broadcast=True)
+            submit = lambda *a: client.submit(_execute, job_f, *a, pure=False)  # noqa: E731
+        in_flight: dict = {}
+        slots = max(1, n_jobs if backend == "loky" else sum(client.nthreads().values())) * 2
+        try:
+            while pending or in_flight:
+                while pending and len(in_flight) < slots and not over_budget():
+                    cid = min(pending)
+                    clo, chi = pending.pop(cid)
+                    in_flight[submit(clo, chi, w0, budget_for_chunk())] = (cid, clo, chi)
+                if not in_flight:
+                    budget_stopped = bool(pending)
+                    break
+                if backend == "loky":
+                    finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+                else:
+                    from distributed import wait as dwait
+
+                    finished = dwait(list(in_flight), return_when="FIRST_COMPLETED").done
+                for fut in sorted(finished, key=lambda f: in_flight[f][0]):
+                    cid, _, _ = in_flight.pop(fut)
+                    finish(cid, fut.result())
+                if over_budget() and pending:
+                    budget_stopped = True
+        finally:
+            for fut, (cid, clo, chi) in in_flight.items():
+                pending[cid] = (clo, chi)
+                fut.cancel()
+            if own_client is not None:
+                own_client.close()
+    else:
+        raise ValueError(f"unknown backend {backend!r} (serial, loky, dask)")
+    outputs = [done[cid]["output"] for cid in sorted(done)]
+    d = len(lo)
+    ulo = np.concatenate([p[0] for _, p in sorted(pending.items())]) if pending else np.empty((0, d))
+    uhi = np.concatenate([p[1] for _, p in sorted(pending.items())]) if pending else np.empty((0, d))
+    return job.merge(outputs, ulo, uhi, budget_stopped or bool(pending))
+
+
+def fingerprint_of(*parts: Any) -> str:
+    """A stable hash of problem data (reprs of sympy expressions, arrays as lists, numbers)."""
+    h = hashlib.sha256()
+    for p in parts:
+        if isinstance(p, np.ndarray):
+            p = p.tolist()
+        h.update(repr(p).encode())
+    return h.hexdigest()
+
+
+class SolveJob:
+    """A :class:`~intervalcdpr.solver.Solver` run as a chunked :class:`Job`."""
+
+    def __init__(self, solver):
+        self.solver = solver
+
+    def fingerprint(self) -> str:
+        s = self.solver
+        return fingerprint_of("solve", [str(c.expr) for c in s.system.constraints], s.system.c_lo, s.system.c_hi,
+                              s.eps, s.eps_rel, s.order, type(s.bisector).__name__, repr(s.contractor))
+
+    def run_chunk(self, lo, hi, w0, max_boxes) -> ChunkOutput:
+        from .solver import Solver
+
+        s = self.solver
+        local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
+                       batch=s.batch, rigorous=False)
+        it = local.iterate(lo, hi, w0=w0, recheck=False)
+        while True:
+            try:
+                next(it)
+            except StopIteration as stop:
+                res = stop.value
+                break
+        done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
+        partial = (res.solutions, res.undecided_lo, res.undecided_hi, res.stats)
+        return ChunkOutput(partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
+
+    def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
+        from .solver import Solver, Stats
+
+        sols: list = []
+        ulo, uhi = [], []
+        stats = Stats()
+        for out in outputs:
+            psol, plo, phi, pst = out.partial
+            for sol in psol:
+                Solver._merge(sol, sols)
+            ulo.append(plo)
+            uhi.append(phi)
+            stats.add(pst)
+        d = self.solver.system.nvars
+        ulo = np.concatenate(ulo) if ulo else np.empty((0, d))
+        uhi = np.concatenate(uhi) if uhi else np.empty((0, d))
+        return self.solver.result(sols, ulo, uhi, unexplored_lo, unexplored_hi, stats, budget_stopped,
+                                  self.solver.rigorous)
+
+
+class PaveJob:
+    """A :class:`~intervalcdpr.paver.Paver` run as a chunked :class:`Job`."""
+
+    def __init__(self, paver, fingerprint: str):
+        self.paver = paver
+        self._fp = fingerprint
+
+    def fingerprint(self) -> str:
+        p = self.paver
+        return fingerprint_of("pave", self._fp, p.eps, p.eps_rel)
+
+    def run_chunk(self, lo, hi, w0, max_boxes) -> ChunkOutput:
+        from .paver import Paver
+
+        p = self.paver
+        local = Paver(p.classifier, p.eps, p.eps_rel, p.bisector, max_boxes=max_boxes, batch=p.batch)
+        it = local.iterate(lo, hi, w0=w0)
+        while True:
+            try:
+                next(it)
+            except StopIteration as stop:
+                res = stop.value
+                break
+        done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
+        res_partial = (res.inner_lo, res.inner_hi, res.outer_lo, res.outer_hi, res.boundary_lo, res.boundary_hi,
+                       res.stats)
+        return ChunkOutput(res_partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
+
+    def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
+        from .paver import Paving, PavingStats
+        from .solver import SolveStatus
+
+        parts = [out.partial for out in outputs]
+        d = unexplored_lo.shape[1]
+        stats = PavingStats()
+        for p in parts:
+            stats.add(p[6])
+
+        def cat(i):
+            return np.concatenate([p[i] for p in parts]) if parts else np.empty((0, d))
+
+        status = SolveStatus.BUDGET if budget_stopped or len(unexplored_lo) else SolveStatus.COMPLETE
+        return Paving(cat(0), cat(1), cat(2), cat(3), cat(4), cat(5), unexplored_lo, unexplored_hi, stats, status)

@@ -1,0 +1,252 @@
+"""Set-inversion paver: a box domain split into boxes proven INNER, proven OUTER, or BOUNDARY.
+
+Given a classifier that, for every box of a batch, proves the box inside the
+set (every point of it is in the set), proves it outside (no point is), or
+says nothing, the paver bisects the undecided boxes down to ``eps`` and
+returns a :class:`Paving`. Its guarantees::
+
+    ∪ inner ⊆ set,     ∪ outer ∩ set = ∅,     domain = ∪ inner ∪ ∪ outer ∪ ∪ boundary ∪ ∪ unexplored
+
+(``unexplored`` is non-empty only when a budget stopped the run, and then
+``complete`` is False).
+"""
+from __future__ import annotations
+
+import enum
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterator, Protocol
+
+import numpy as np
+
+from .solver import Buffer, LargestFirst, SolveStatus, bisect
+
+
+class PavingVerdict(enum.IntEnum):
+    """What a classifier proved about one box."""
+
+    OUTER = 0      #: no point of the box is in the set
+    INNER = 1      #: every point of the box is in the set
+    UNKNOWN = 2    #: nothing proven
+
+
+class Classifier(Protocol):
+    def classify(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """``(N,)`` int8 array of :class:`PavingVerdict` for a batch ``(N, d)``."""
+
+
+@dataclass
+class PavingStats:
+    boxes: int = 0
+    bisections: int = 0
+    time: dict = field(default_factory=lambda: {"classify": 0.0, "bisect": 0.0, "total": 0.0})
+
+    def add(self, other: "PavingStats") -> None:
+        self.boxes += other.boxes
+        self.bisections += other.bisections
+        for k, v in other.time.items():
+            self.time[k] = self.time.get(k, 0.0) + v
+
+    def to_dict(self) -> dict:
+        return {"boxes": self.boxes, "bisections": self.bisections, "time_s": dict(self.time)}
+
+
+def _volume(lo: np.ndarray, hi: np.ndarray) -> float:
+    if len(lo) == 0:
+        return 0.0
+    return float(np.sum(np.prod(hi - lo, axis=1)))
+
+
+@dataclass
+class Paving:
+    """The result of a paving: boxes by what was proven about them."""
+
+    inner_lo: np.ndarray
+    inner_hi: np.ndarray
+    outer_lo: np.ndarray
+    outer_hi: np.ndarray
+    boundary_lo: np.ndarray
+    boundary_hi: np.ndarray
+    unexplored_lo: np.ndarray
+    unexplored_hi: np.ndarray
+    stats: PavingStats
+    status: SolveStatus
+
+    @property
+    def complete(self) -> bool:
+        """True when no budget stopped the run (boundary boxes below eps are expected)."""
+        return self.status is not SolveStatus.BUDGET
+
+    def volumes(self) -> dict:
+        return {"inner": _volume(self.inner_lo, self.inner_hi), "outer": _volume(self.outer_lo, self.outer_hi),
+                "boundary": _volume(self.boundary_lo, self.boundary_hi),
+                "unexplored": _volume(self.unexplored_lo, self.unexplored_hi)}
+
+    def counts(self) -> dict:
+        return {"inner": len(self.inner_lo), "outer": len(self.outer_lo), "boundary": len(self.boundary_lo),
+                "unexplored": len(self.unexplored_lo)}
+
+    def summary(self) -> dict:
+        return {"complete": self.complete, "status": self.status.name.lower(), "counts": self.counts(),
+                "volumes": self.volumes(), "stats": self.stats.to_dict()}
+
+    def arrays(self) -> dict:
+        return {"inner_lo": self.inner_lo, "inner_hi": self.inner_hi, "outer_lo": self.outer_lo,
+                "outer_hi": self.outer_hi, "boundary_lo": self.boundary_lo, "boundary_hi": self.boundary_hi,
+                "unexplored_lo": self.unexplored_lo, "unexplored_hi": self.unexplored_hi}
+
+    def save(self, path: str, sidecar: dict | None = None) -> None:
+        """Write ``path`` (NPZ) and ``path`` with ``.json`` (parameters, volumes, statistics), atomically."""
+        meta = dict(sidecar or {})
+        meta.update(self.summary())
+        atomic_write_npz(path, self.arrays())
+        atomic_write_text(os.path.splitext(path)[0] + ".json", json.dumps(meta, indent=2, default=_json_default))
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(f"cannot serialize {type(o).__name__}")
+
+
+def atomic_write_text(path: str, text: str) -> None:
+    """Write a file so that it is either absent/old or complete (temporary file, then rename)."""
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_npz(path: str, arrays: dict) -> None:
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=".npz")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load_paving(path: str) -> Paving:
+    z = np.load(path)
+    meta_path = os.path.splitext(path)[0] + ".json"
+    status = SolveStatus.COMPLETE
+    if os.path.exists(meta_path):
+        with open(meta_path) as fh:
+            status = SolveStatus[json.load(fh).get("status", "complete").upper()]
+    d = z["inner_lo"].shape[1]
+    empty = np.empty((0, d))
+    return Paving(z["inner_lo"], z["inner_hi"], z["outer_lo"], z["outer_hi"], z["boundary_lo"], z["boundary_hi"],
+                  z["unexplored_lo"] if "unexplored_lo" in z else empty,
+                  z["unexplored_hi"] if "unexplored_hi" in z else empty, PavingStats(), status)
+
+
+@dataclass
+class PavingProgress:
+    boxes: int
+    queue: int
+    volume_decided: float   #: fraction of the domain's volume proven inner or outer
+    rate: float
+    elapsed: float
+
+
+class Paver:
+    """Pave a box domain with a :class:`Classifier`.
+
+    ``eps`` (absolute, default 1e-2) and ``eps_rel`` (relative to the domain's
+    widths, default 0): an undecided box is not split once every width is
+    ≤ max(eps, eps_rel · initial width). ``max_boxes``, ``time_limit``: budgets.
+    """
+
+    def __init__(self, classifier: Classifier, eps: float = 1e-2, eps_rel: float = 0.0, bisector=None,
+                 max_boxes: int | None = None, time_limit: float | None = None, batch: int = 1024):
+        self.classifier = classifier
+        self.eps, self.eps_rel = eps, eps_rel
+        self.bisector = bisector if bisector is not None else LargestFirst()
+        self.max_boxes, self.time_limit, self.batch = max_boxes, time_limit, batch
+
+    def pave(self, lo, hi, progress: Callable[[PavingProgress], None] | None = None) -> Paving:
+        it = self.iterate(lo, hi)
+        while True:
+            try:
+                p = next(it)
+            except StopIteration as stop:
+                return stop.value
+            if progress is not None:
+                progress(p)
+
+    def iterate(self, lo, hi, w0: np.ndarray | None = None) -> Iterator[PavingProgress]:
+        lo = np.atleast_2d(np.asarray(lo, dtype=np.float64)).copy()
+        hi = np.atleast_2d(np.asarray(hi, dtype=np.float64)).copy()
+        if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(hi)) or np.any(lo > hi):
+            raise ValueError("paving domain must be a bounded, non-empty box")
+        d = lo.shape[1]
+        if w0 is None:
+            w0 = hi.max(axis=0) - lo.min(axis=0)
+        w0 = np.where(w0 > 0, w0, 1.0)
+        small_w = np.maximum(self.eps, self.eps_rel * w0)
+        vol0 = _volume(lo, hi)
+        buf = Buffer(d, "depth")
+        buf.push(lo, hi, np.zeros(len(lo), dtype=np.int64))
+        out = {k: ([], []) for k in ("inner", "outer", "boundary")}
+        stats = PavingStats()
+        decided = 0.0
+        t0 = time.perf_counter()
+        status = SolveStatus.COMPLETE
+        while len(buf):
+            if self.max_boxes is not None and stats.boxes >= self.max_boxes:
+                status = SolveStatus.BUDGET
+                break
+            if self.time_limit is not None and time.perf_counter() - t0 >= self.time_limit:
+                status = SolveStatus.BUDGET
+                break
+            k = self.batch if self.max_boxes is None else min(self.batch, self.max_boxes - stats.boxes)
+            blo, bhi, depth = buf.pop(k, w0)
+            stats.boxes += len(blo)
+            t = time.perf_counter()
+            with np.errstate(all="ignore"):
+                v = np.asarray(self.classifier.classify(blo, bhi))
+            stats.time["classify"] += time.perf_counter() - t
+            for name, code in (("inner", PavingVerdict.INNER), ("outer", PavingVerdict.OUTER)):
+                m = v == code
+                out[name][0].append(blo[m])
+                out[name][1].append(bhi[m])
+                decided += _volume(blo[m], bhi[m])
+            und = v == PavingVerdict.UNKNOWN
+            small = und & np.all((bhi - blo) <= small_w, axis=1)
+            out["boundary"][0].append(blo[small])
+            out["boundary"][1].append(bhi[small])
+            split = und & ~small
+            t = time.perf_counter()
+            if split.any():
+                slo, shi, sd = blo[split], bhi[split], depth[split]
+                var = self.bisector.choose(slo, shi, w0, None, sd)
+                (alo, ahi), (rlo, rhi) = bisect(slo, shi, var, 0.5)
+                stats.bisections += len(slo)
+                buf.push(np.concatenate([rlo, alo]), np.concatenate([rhi, ahi]), np.concatenate([sd + 1, sd + 1]))
+            stats.time["bisect"] += time.perf_counter() - t
+            el = time.perf_counter() - t0
+            yield PavingProgress(stats.boxes, len(buf), decided / vol0 if vol0 else 1.0,
+                                 stats.boxes / el if el > 0 else 0.0, el)
+        stats.time["total"] += time.perf_counter() - t0
+
+        def cat(name, i):
+            parts = out[name][i]
+            return np.concatenate(parts) if parts else np.empty((0, d))
+
+        return Paving(cat("inner", 0), cat("inner", 1), cat("outer", 0), cat("outer", 1),
+                      cat("boundary", 0), cat("boundary", 1), buf.lo.copy(), buf.hi.copy(), stats, status)
