@@ -4,11 +4,14 @@ Python cannot switch the FPU rounding mode, so every bound is computed with
 round-to-nearest and then moved outward:
 
 * IEEE-754 ``+ - * /`` and ``sqrt`` are correctly rounded: the float result
-  is within half an ulp of the exact value, so one ``nextafter`` step toward
-  -inf (lower bound) or +inf (upper bound) gives a rigorous enclosure.
+  is within half an ulp of the exact value, so moving it at least one ulp
+  toward -inf (lower bound) or +inf (upper bound) gives a rigorous enclosure.
+  :func:`down` and :func:`up` move by 1 to 2 ulps with plain arithmetic
+  (``x ∓ (|x| 2^-52 + 2^-1074)``), which numpy evaluates several times faster
+  than ``nextafter`` on large batches.
 * libm functions (``exp log sin cos tan atan asin acos``) are *not*
-  guaranteed to be correctly rounded. Their results are moved outward by
-  :data:`LIBM_ULPS` steps. The assumption "numpy's float64 transcendental
+  guaranteed to be correctly rounded. Their results are moved outward by at
+  least :data:`LIBM_ULPS` ulps. The assumption "numpy's float64 transcendental
   functions are accurate to better than ``LIBM_ULPS`` ulps" is checked against
   mpmath at 200 bits by ``tests/test_rounding.py``; on the proof tier the
   certificates are re-checked in arb (``intervalcdpr.rigorous``) and do not
@@ -27,38 +30,65 @@ _NINF = -np.inf
 _PINF = np.inf
 
 
+def _quiet():
+    # Overflow to inf and underflow are intended results here, not errors:
+    # keep them silent even under np.seterr(all="raise").
+    return np.errstate(over="ignore", under="ignore", invalid="ignore")
+
+
+_EPS = 2.0 ** -52            # |x| * 2^-52 >= ulp(x) for every normal x
+_TINY = 2.0 ** -1074         # the smallest subnormal: one ulp of the subnormal range
+_MAX = float(np.finfo(np.float64).max)
+
+
+def _step_down(x: np.ndarray, k: int) -> np.ndarray:
+    # x - (k |x| 2^-52 + k 2^-1074) rounded to nearest is at least k ulps below x
+    # (round-to-nearest is monotone and x - k ulp(x) is representable), without
+    # the cost of k nextafter calls. +inf -> nan -> MAX by fmin; -inf stays.
+    return np.fmin(x - (np.abs(x) * (k * _EPS) + k * _TINY), _MAX)
+
+
+def _step_up(x: np.ndarray, k: int) -> np.ndarray:
+    return np.fmax(x + (np.abs(x) * (k * _EPS) + k * _TINY), -_MAX)
+
+
 def down(x: np.ndarray) -> np.ndarray:
-    """Largest float below ``x`` (``-inf`` stays ``-inf``; ``+inf`` becomes MAX)."""
-    return np.nextafter(x, _NINF)
+    """A float strictly below ``x`` and at most 2 ulps below (``-inf`` stays, ``+inf`` becomes MAX).
+
+    Valid as a lower bound for any quantity whose round-to-nearest value is
+    ``x`` (an IEEE-exact operation: the error is at most half an ulp).
+    Requires gradual underflow (numpy never flushes subnormals to zero).
+    """
+    with _quiet():
+        return _step_down(np.asarray(x, dtype=np.float64), 1)
 
 
 def up(x: np.ndarray) -> np.ndarray:
-    """Smallest float above ``x`` (``+inf`` stays ``+inf``; ``-inf`` becomes -MAX)."""
-    return np.nextafter(x, _PINF)
+    """A float strictly above ``x`` and at most 2 ulps above (``+inf`` stays, ``-inf`` becomes -MAX)."""
+    with _quiet():
+        return _step_up(np.asarray(x, dtype=np.float64), 1)
 
 
 def down_libm(x: np.ndarray) -> np.ndarray:
-    """Lower bound for a libm result: ``LIBM_ULPS`` steps toward -inf."""
-    for _ in range(LIBM_ULPS):
-        x = np.nextafter(x, _NINF)
-    return x
+    """Lower bound for a libm result: at least ``LIBM_ULPS`` ulps below ``x``."""
+    with _quiet():
+        return _step_down(np.asarray(x, dtype=np.float64), LIBM_ULPS)
 
 
 def up_libm(x: np.ndarray) -> np.ndarray:
-    """Upper bound for a libm result: ``LIBM_ULPS`` steps toward +inf."""
-    for _ in range(LIBM_ULPS):
-        x = np.nextafter(x, _PINF)
-    return x
+    """Upper bound for a libm result: at least ``LIBM_ULPS`` ulps above ``x``."""
+    with _quiet():
+        return _step_up(np.asarray(x, dtype=np.float64), LIBM_ULPS)
 
 
 def down_keep_zero(x: np.ndarray, exact_zero: np.ndarray) -> np.ndarray:
     """``down(x)``, except where ``exact_zero`` says a zero result is exact."""
-    return np.where(exact_zero & (x == 0.0), 0.0, np.nextafter(x, _NINF))
+    return np.where(exact_zero & (x == 0.0), 0.0, down(x))
 
 
 def up_keep_zero(x: np.ndarray, exact_zero: np.ndarray) -> np.ndarray:
     """``up(x)``, except where ``exact_zero`` says a zero result is exact."""
-    return np.where(exact_zero & (x == 0.0), 0.0, np.nextafter(x, _PINF))
+    return np.where(exact_zero & (x == 0.0), 0.0, up(x))
 
 
 def _float_bracket(r) -> tuple[float, float]:
@@ -101,7 +131,7 @@ def enclose_real(value) -> tuple[float, float]:
             raise ValueError(f"not a finite real constant: {value!r}")
         return value, value
     expr = sympy.sympify(value, rational=True) if isinstance(value, str) else sympy.sympify(value)
-    if not expr.is_number or expr.is_real is False or expr.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+    if not getattr(expr, "is_number", False) or expr.is_real is False or expr.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
         raise ValueError(f"not a finite real constant: {value!r}")
     if isinstance(expr, sympy.Float):
         expr = sympy.Rational(expr)

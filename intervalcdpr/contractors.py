@@ -86,6 +86,8 @@ class Union(Contractor):
         self.parts = list(parts)
 
     def contract(self, lo, hi):
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
         rlo, rhi = np.full_like(lo, np.inf), np.full_like(hi, -np.inf)
         for p in self.parts:
             plo, phi = p.contract(lo.copy(), hi.copy())
@@ -105,7 +107,8 @@ class Fixpoint(Contractor):
         self.ctc, self.ratio, self.max_iter = ctc, ratio, max_iter
 
     def contract(self, lo, hi):
-        lo, hi = lo.copy(), hi.copy()
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
         todo = np.flatnonzero(~empty_rows(lo, hi))
         for _ in range(self.max_iter):
             if todo.size == 0:
@@ -307,28 +310,40 @@ class CtcNewton(Contractor):
     ``b = −Y f(c)`` and ``Z = X − c``: for ``i = 1..n``,
     ``Z_i ← Z_i ∩ (b_i − Σ_{j≠i} A_ij Z_j) / A_ii`` (relational division).
     Every zero of f in X stays in ``c + Z``. Boxes whose midpoint Jacobian is
-    singular are returned unchanged. Requires a square system.
+    singular, or on which f is not proven C¹ (some operation undefined
+    somewhere in the box, e.g. a pole), are returned unchanged. Requires a
+    square system.
     """
 
-    def __init__(self, system: System):
+    def __init__(self, system: System, max_width=np.inf):
         if not system.is_square:
             raise ValueError("interval Newton needs as many equations as variables")
         self.system = system
+        #: boxes wider than this (scalar or per variable) are left alone: on wide
+        #: boxes the linearization contracts nothing and costs a Jacobian (ibex's ``ceil``)
+        self.max_width = max_width
+
+    def __repr__(self):
+        return f"CtcNewton(max_width={np.asarray(self.max_width).tolist()})"
 
     def contract(self, lo, hi):
         from .linalg import inv_mid, matmul_point
 
         lo = np.array(lo, dtype=np.float64)
         hi = np.array(hi, dtype=np.float64)
-        live = np.flatnonzero(~empty_rows(lo, hi) & np.all(np.isfinite(lo) & np.isfinite(hi), axis=1))
+        live = np.flatnonzero(~empty_rows(lo, hi) & np.all(np.isfinite(lo) & np.isfinite(hi), axis=1)
+                              & np.all(hi - lo <= self.max_width, axis=1))
         if live.size == 0:
             return lo, hi
         S = self.system
         xlo, xhi = lo[live], hi[live]
         c = ia.mid(xlo, xhi)
         fclo, fchi = S.eval(c, c, range(S.neq))
-        jlo, jhi = S.jacobian(xlo, xhi)
+        _, _, jlo, jhi, defined = S.eval_and_jacobian(xlo, xhi, with_defined=True)
         Y, ok = inv_mid(jlo, jhi)
+        # the mean-value argument needs f C¹ on the whole box and f(c) finite
+        # (as in krawczyk()); elsewhere the box is returned unchanged
+        ok = ok & defined & np.all(np.isfinite(fclo) & np.isfinite(fchi), axis=1)
         alo, ahi = matmul_point(Y, jlo, jhi)
         blo, bhi = matmul_point(Y, fclo, fchi)
         blo, bhi = -bhi, -blo

@@ -385,11 +385,29 @@ class System:
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         c = ia.mid(lo, hi)
         fclo, fchi = self.eval(c, c, range(self.neq))
-        nlo, nhi, jlo, jhi = self.eval_and_jacobian(lo, hi)
+        nlo, nhi, jlo, jhi, ok = self._eval_jac_rows_defined(lo, hi)
         dlo, dhi = ia.sub(lo, hi, c, c)
         plo, phi = matmul(jlo, jhi, dlo, dhi)
         mlo, mhi = ia.add(fclo, fchi, plo, phi)
+        # the mean-value form needs f_i C¹ on the whole box (else f(c) may be
+        # empty, or the segment may cross a pole): natural extension there
+        mlo, mhi = np.where(ok, mlo, -np.inf), np.where(ok, mhi, np.inf)
         return ia.intersect(mlo, mhi, nlo, nhi)
+
+    def _eval_jac_rows_defined(self, lo, hi):
+        """:meth:`eval_and_jacobian` plus a per-equation mask (N, neq): f_i and row i of J defined on the box."""
+        J = self.jac_nodes
+        feq = self.f_nodes[: self.neq]
+        outs = np.concatenate([feq, J.ravel()])
+        vlo, vhi = self.tape.forward(lo, hi, outs)
+        n = np.shape(lo)[0]
+        flo, fhi = vlo[feq].T.copy(), vhi[feq].T.copy()
+        jlo = vlo[J.ravel()].T.reshape(n, *J.shape).copy()
+        jhi = vhi[J.ravel()].T.reshape(n, *J.shape).copy()
+        ok = np.empty((n, self.neq), dtype=bool)
+        for i in range(self.neq):
+            ok[:, i] = self._defined(vlo, vhi, self.tape.plan([feq[i], *J[i]]))
+        return flo, fhi, jlo, jhi, ok
 
     def eval_monotone(self, lo, hi):
         """Natural extension sharpened by monotonicity (gradient signs) of each equation.
@@ -401,9 +419,12 @@ class System:
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         n, d = lo.shape
         m = self.neq
-        jlo, jhi = self.jacobian(lo, hi)
-        inc = jlo >= 0          # (N, m, d)
-        dec = jhi <= 0
+        _, _, jlo, jhi, ok = self._eval_jac_rows_defined(lo, hi)
+        # a one-signed derivative enclosure proves monotonicity only where f_i
+        # is C¹ on the whole box (1/x on [-1, 2] has J = [-inf, -1/4] but jumps;
+        # sqrt on [-1, 4] is undefined at the endpoint -1)
+        inc = (jlo >= 0) & ok[:, :, None]          # (N, m, d)
+        dec = (jhi <= 0) & ok[:, :, None] & ~inc
         blo = np.broadcast_to(lo[:, None, :], (n, m, d)).copy()
         bhi = np.broadcast_to(hi[:, None, :], (n, m, d)).copy()
         # box for the lower bound of f_i: increasing vars at lo, decreasing at hi

@@ -102,8 +102,9 @@ def is_interior(alo, ahi, blo, bhi) -> np.ndarray:
 
 
 def contains(lo, hi, x) -> np.ndarray:
-    """``x ∈ [lo, hi]`` for float points ``x``."""
-    return (_arr(lo) <= x) & (x <= _arr(hi))
+    """``x ∈ [lo, hi]`` for float points ``x`` (``±inf`` and NaN are not real numbers: False)."""
+    x = _arr(x)
+    return (_arr(lo) <= x) & (x <= _arr(hi)) & np.isfinite(x)
 
 
 def width(lo, hi) -> np.ndarray:
@@ -132,7 +133,7 @@ def mid(lo, hi) -> np.ndarray:
 def rad(lo, hi) -> np.ndarray:
     """Upper bound of the distance from :func:`mid` to either end."""
     m = mid(lo, hi)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         r = np.maximum(up(m - _arr(lo)), up(_arr(hi) - m))
     return np.where(_arr(lo) > _arr(hi), np.nan, np.where(_arr(lo) == _arr(hi), 0.0, r))
 
@@ -175,39 +176,46 @@ def neg(alo, ahi):
     return _mark_empty(-ahi, -alo, alo > ahi)
 
 
-def _mul_bound(a, b, exact_zero, lower: bool):
-    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
-        p = a * b
-    p = np.where(np.isnan(p), 0.0, p)  # 0 * inf = 0 (0 times any real)
-    return down_keep_zero(p, exact_zero) if lower else up_keep_zero(p, exact_zero)
-
-
 def mul(alo, ahi, blo, bhi):
-    """``A * B`` = hull of the four endpoint products (with ``0 * inf = 0``)."""
-    alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
-    za, zb = (alo == 0), (ahi == 0)
-    zc, zd = (blo == 0), (bhi == 0)
-    pairs = ((alo, blo, za | zc), (alo, bhi, za | zd), (ahi, blo, zb | zc), (ahi, bhi, zb | zd))
-    lo = np.minimum.reduce([_mul_bound(a, b, z, True) for a, b, z in pairs])
-    hi = np.maximum.reduce([_mul_bound(a, b, z, False) for a, b, z in pairs])
+    """``A * B`` = hull of the four endpoint products (with ``0 * inf = 0``).
+
+    The four products are computed as one stacked array (one pass of each
+    numpy operation). A zero product is exact when a factor is zero; an
+    underflowed product keeps its sign, so +0 is a valid lower bound and -0
+    a valid upper one.
+    """
+    alo, ahi, blo, bhi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi))
+    A = np.stack((alo, alo, ahi, ahi))
+    B = np.stack((blo, bhi, blo, bhi))
+    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
+        P = A * B
+    P = np.where(P != P, 0.0, P)  # 0 * inf = 0 (0 times any real)
+    zero = P == 0.0
+    exact = zero & ((A == 0.0) | (B == 0.0))
+    neg0 = np.signbit(P)
+    lo = np.where(zero & (exact | ~neg0), 0.0, down(P)).min(axis=0)
+    hi = np.where(zero & (exact | neg0), 0.0, up(P)).max(axis=0)
     return _mark_empty(lo, hi, (alo > ahi) | (blo > bhi))
 
 
-def _quot(a, b, lower: bool):
-    with np.errstate(invalid="ignore", over="ignore", under="ignore", divide="ignore"):
-        q = a / b
-    exact_zero = a == 0
-    q = np.where(np.isnan(q), np.where(lower, _INF, -_INF), q)  # inf/inf: no information
-    return down_keep_zero(q, exact_zero) if lower else up_keep_zero(q, exact_zero)
-
-
 def _div_regular(alo, ahi, blo, bhi):
-    """``A / B`` for ``0 ∉ B`` (not checked)."""
-    cands = ((alo, blo), (alo, bhi), (ahi, blo), (ahi, bhi))
-    lo = np.minimum.reduce([_quot(a, b, True) for a, b in cands])
-    hi = np.maximum.reduce([_quot(a, b, False) for a, b in cands])
-    # With an infinite end in both operands (e.g. [1, inf] / [1, inf]) every
-    # candidate can be inf/inf or 0; make the result the right half-line.
+    """``A / B`` for ``0 ∉ B`` (not checked): hull of the four endpoint quotients.
+
+    ``inf / inf`` carries no information and is skipped; a zero quotient is
+    exact when the numerator is zero, and an underflowed (or ``a / inf``) one
+    keeps its sign.
+    """
+    alo, ahi, blo, bhi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi))
+    A = np.stack((alo, alo, ahi, ahi))
+    B = np.stack((blo, bhi, blo, bhi))
+    with np.errstate(invalid="ignore", over="ignore", under="ignore", divide="ignore"):
+        Q = A / B
+    bad = Q != Q
+    zero = Q == 0.0
+    exact = zero & (A == 0.0)
+    neg0 = np.signbit(Q)
+    lo = np.where(bad, _INF, np.where(zero & (exact | ~neg0), 0.0, down(Q))).min(axis=0)
+    hi = np.where(bad, -_INF, np.where(zero & (exact | neg0), 0.0, up(Q))).max(axis=0)
     return lo, hi
 
 
@@ -216,10 +224,16 @@ def div_pieces(alo, ahi, blo, bhi):
 
     Returns ``(lo1, hi1, lo2, hi2)`` with the set contained in ``[lo1, hi1] ∪ [lo2, hi2]``;
     the second piece is empty unless ``0`` is interior to ``B`` and ``0 ∉ A``
-    (ibex's ``div2`` case table).
+    (ibex's ``div2`` case table). Exception: ``B = [0, 0]`` gives two empty pieces
+    (the evaluation convention ``X / [0, 0] = ∅``), although ``z*0 = 0`` holds for
+    every ``z`` when ``0 ∈ A``; :func:`div_to` handles that case relationally.
     """
     alo, ahi, blo, bhi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi))
     emp = (alo > ahi) | (blo > bhi)
+    if not np.any(((blo <= 0) & (0 <= bhi)) & ~emp):
+        # the common case: no divisor contains 0
+        lo1, hi1 = _mark_empty(*_div_regular(alo, ahi, blo, bhi), emp)
+        return lo1, hi1, np.full(alo.shape, _INF), np.full(alo.shape, -_INF)
     b_zero = (blo == 0) & (bhi == 0)
     zero_in_a = (alo <= 0) & (0 <= ahi)
     zero_in_b = (blo <= 0) & (0 <= bhi)
@@ -271,7 +285,12 @@ def div_to(alo, ahi, blo, bhi, tlo, thi):
     lo1, hi1, lo2, hi2 = div_pieces(alo, ahi, blo, bhi)
     l1, h1 = intersect(lo1, hi1, tlo, thi)
     l2, h2 = intersect(lo2, hi2, tlo, thi)
-    return hull(l1, h1, l2, h2)
+    lo, hi = hull(l1, h1, l2, h2)
+    # B = [0, 0] with 0 ∈ A: z*0 = 0 holds for every z, so all of T is kept
+    # (div_pieces follows the evaluation convention X / [0, 0] = empty).
+    alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
+    every = (blo == 0) & (bhi == 0) & (alo <= 0) & (0 <= ahi)
+    return np.where(every, tlo, lo), np.where(every, thi, hi)
 
 
 def div(alo, ahi, blo, bhi):
@@ -304,6 +323,12 @@ def _pow_bound(x, n: int, lower: bool):
     with np.errstate(over="ignore", under="ignore"):
         p = np.power(x, float(n))
     moved = down_libm(p) if lower else up_libm(p)
+    # x**n has the sign of x (n odd) or is >= 0 (n even): an underflowed result
+    # must not be widened across 0 (1/x**n would become the whole line).
+    if lower:
+        moved = np.where((x > 0) | (n % 2 == 0), np.maximum(moved, 0.0), moved)
+    else:
+        moved = np.where((x < 0) & (n % 2 == 1), np.minimum(moved, 0.0), moved)
     return np.where(x == 0.0, 0.0, moved)
 
 
@@ -457,6 +482,7 @@ def acos(alo, ahi):
     lo = np.maximum(down_libm(np.arccos(b)), 0.0)
     hi = np.minimum(up_libm(np.arccos(a)), PI[1])
     lo = np.where(b == 1, 0.0, lo)
+    hi = np.where(a == 1, 0.0, hi)  # acos(1) = 0 exactly
     return _mark_empty(lo, hi, emp)
 
 

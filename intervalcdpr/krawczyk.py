@@ -118,59 +118,57 @@ class CertifiedRoot:
     unique_hi: np.ndarray
 
 
-def inflate(system: System, points: np.ndarray, r0: float = 1e-9, grow: float = 2.0,
-            max_tries: int = 15, max_grow: int = 40) -> list[CertifiedRoot | None]:
-    """Epsilon-inflation around approximate roots (one batch for all points).
+def inflate(system: System, points: np.ndarray, r0: float = 1e-12, grow: float = 2.0,
+            max_tries: int = 15, max_grow: int = 44) -> list[CertifiedRoot | None]:
+    """Epsilon-inflation around approximate roots: existence and maximal uniqueness boxes.
 
-    For each point ``x``: start from ``x ± r0 (1 + |x|)``; while the Krawczyk
-    test fails, replace the box by ``mid K + 1.1 rad K [−1, 1] + 1e-12 [−1, 1]``
-    (Rump's inflation, ibex defaults) up to ``max_tries`` times. Once a box is
-    certified, grow it by the factor ``grow`` around ``x`` while the test still
-    passes (maximal inflation, ALIAS ``eps_inflation``): the last passing box is
-    the uniqueness box. Returns one :class:`CertifiedRoot` or None per point.
+    For each point ``x`` the boxes ``x ± r0 (1 + |x|) grow^k`` for
+    ``k = 0..max_grow`` are tested together in one batch. The smallest box
+    that passes gives the existence box ``K(X)``, the largest one the
+    uniqueness box (maximal inflation, ALIAS ``eps_inflation``: the zero is
+    the only one in it). Points for which no radius passes get Rump's
+    iteration ``X ← mid K + 1.1 rad K [−1, 1] + 1e-12 [−1, 1]`` (ibex defaults),
+    up to ``max_tries`` times. Returns one :class:`CertifiedRoot` or None per point.
     """
     pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
     k, d = pts.shape
     scale = 1.0 + np.abs(pts)
-    lo, hi = pts - r0 * scale, pts + r0 * scale
-    done = np.zeros(k, dtype=bool)
-    ex_lo, ex_hi = np.empty_like(lo), np.empty_like(hi)
-    u_lo, u_hi = lo.copy(), hi.copy()
+    steps = max_grow + 1
+    radii = r0 * grow ** np.arange(steps)                       # (steps,)
+    r = radii[None, :, None] * scale[:, None, :]                # (k, steps, d)
+    c = np.broadcast_to(pts[:, None, :], r.shape)
+    blo, bhi = (c - r).reshape(-1, d), (c + r).reshape(-1, d)
+    res = krawczyk(system, blo, bhi)
+    ok = (res.verdict == Verdict.UNIQUE).reshape(k, steps)
+    klo, khi = res.k_lo.reshape(k, steps, d), res.k_hi.reshape(k, steps, d)
+    out: list[CertifiedRoot | None] = [None] * k
+    for i in range(k):
+        passing = np.flatnonzero(ok[i])
+        if passing.size == 0:
+            continue
+        a, b = passing[0], passing[-1]
+        out[i] = CertifiedRoot(pts[i].copy(), klo[i, a].copy(), khi[i, a].copy(),
+                               (pts[i] - r[i, b]).copy(), (pts[i] + r[i, b]).copy())
+    # Rump's iteration for the points no radius certified
+    todo = np.array([i for i in range(k) if out[i] is None], dtype=np.int64)
+    if todo.size == 0:
+        return out
+    lo, hi = pts[todo] - r0 * scale[todo], pts[todo] + r0 * scale[todo]
     for _ in range(max_tries):
-        todo = np.flatnonzero(~done)
         if todo.size == 0:
             break
-        res = krawczyk(system, lo[todo], hi[todo])
-        ok = res.verdict == Verdict.UNIQUE
-        t = todo[ok]
-        done[t] = True
-        ex_lo[t], ex_hi[t] = res.k_lo[ok], res.k_hi[ok]
-        u_lo[t], u_hi[t] = lo[t], hi[t]
-        bad = todo[~ok]
-        klo, khi = res.k_lo[~ok], res.k_hi[~ok]
-        fin = np.all(np.isfinite(klo) & np.isfinite(khi), axis=1) & res.valid[~ok]
-        m = (klo + khi) / 2
-        r = 1.1 * (khi - klo) / 2 + 1e-12 * (1.0 + np.abs(m))
-        lo[bad] = np.where(fin[:, None], m - r, lo[bad] - (hi[bad] - lo[bad]))
-        hi[bad] = np.where(fin[:, None], m + r, hi[bad] + (hi[bad] - lo[bad]))
-    # maximal inflation of the certified boxes
-    growing = np.flatnonzero(done)
-    rad = (u_hi - u_lo) / 2
-    for _ in range(max_grow):
-        if growing.size == 0:
-            break
-        c = pts[growing]
-        r = rad[growing] * grow
-        res = krawczyk(system, c - r, c + r)
-        ok = res.verdict == Verdict.UNIQUE
-        g = growing[ok]
-        rad[g] = r[ok]
-        u_lo[g], u_hi[g] = c[ok] - r[ok], c[ok] + r[ok]
-        growing = g
-    out: list[CertifiedRoot | None] = []
-    for i in range(k):
-        if not done[i]:
-            out.append(None)
-            continue
-        out.append(CertifiedRoot(pts[i].copy(), ex_lo[i].copy(), ex_hi[i].copy(), u_lo[i].copy(), u_hi[i].copy()))
+        res = krawczyk(system, lo, hi)
+        passed = res.verdict == Verdict.UNIQUE
+        for j in np.flatnonzero(passed):
+            i = todo[j]
+            out[i] = CertifiedRoot(pts[i].copy(), res.k_lo[j].copy(), res.k_hi[j].copy(), lo[j].copy(), hi[j].copy())
+        keep = ~passed
+        kl, kh = res.k_lo[keep], res.k_hi[keep]
+        fin = np.all(np.isfinite(kl) & np.isfinite(kh), axis=1) & res.valid[keep]
+        m = (kl + kh) / 2
+        rr = 1.1 * (kh - kl) / 2 + 1e-12 * (1.0 + np.abs(m))
+        w = hi[keep] - lo[keep]
+        lo = np.where(fin[:, None], m - rr, lo[keep] - w)
+        hi = np.where(fin[:, None], m + rr, hi[keep] + w)
+        todo = todo[keep]
     return out

@@ -439,3 +439,167 @@ def solve(alo, ahi, blo, bhi, max_iter: int = 20) -> tuple[np.ndarray, np.ndarra
         keep = ~inside & np.isfinite(klo).all(axis=-1) & np.isfinite(khi).all(axis=-1)
         act, zlo, zhi = act[keep], klo[keep], khi[keep]
     return xlo.reshape(batch + (n,)), xhi.reshape(batch + (n,)), ok.reshape(batch)
+
+
+# --------------------------------------------------------------------------
+# inertia of symmetric interval matrices
+# --------------------------------------------------------------------------
+
+__all__ += ["certify_inertia"]
+
+
+def _eigh_batch(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Float eigenvectors of a batch of finite symmetric float matrices (a heuristic).
+
+    Returns ``(V, ok)``; where LAPACK fails, ``V`` is the identity and ``ok``
+    is False. Nothing about ``V`` is assumed by the proofs that use it.
+    """
+    n = m.shape[-1]
+    eye = np.eye(n)
+    try:
+        _, v = np.linalg.eigh(m)
+        ok = np.isfinite(v).all(axis=(-2, -1))
+    except np.linalg.LinAlgError:
+        flat = m.reshape((-1, n, n))
+        v = np.empty_like(flat)
+        okf = np.ones(flat.shape[0], dtype=bool)
+        for i in range(flat.shape[0]):
+            try:
+                v[i] = np.linalg.eigh(flat[i])[1]
+            except np.linalg.LinAlgError:
+                v[i], okf[i] = eye, False
+        v, ok = v.reshape(m.shape), okf.reshape(m.shape[:-2]) & np.isfinite(v.reshape(m.shape)).all(axis=(-2, -1))
+    v = np.where(ok[..., None, None], v, eye)
+    return v, ok
+
+
+def _offdiag_row_sums_upper(mlo, mhi) -> np.ndarray:
+    """Upper bounds of ``sum_{j != i} max |M_ij|`` over the interval matrix, one per row (upward rounded)."""
+    n = mlo.shape[-1]
+    a = mag(mlo, mhi)
+    a = np.where(np.eye(n, dtype=bool), 0.0, a)
+
+    def term(j):
+        c = a[..., j]
+        return c, c
+
+    _, rows = _contract(term, n, a.shape[:-1])
+    return rows
+
+
+def certify_inertia(alo, ahi):
+    """Certified inertia of symmetric interval matrices: ``(n_pos, n_neg)`` or ``(-1, -1)``.
+
+    ``[A] = [alo, ahi]`` has shape ``(n, n)`` (one matrix: a pair of ints is
+    returned) or ``(..., n, n)`` (a batch: a pair of int arrays of shape
+    ``(...)``).
+
+    **What is proven** where the result is not ``(-1, -1)``: every *symmetric*
+    real matrix ``A`` with ``alo <= A <= ahi`` (entrywise) has exactly
+    ``n_pos`` positive and ``n_neg`` negative eigenvalues, ``n_pos + n_neg ==
+    n``, hence no zero eigenvalue (every such ``A`` is nonsingular).
+    ``(-1, -1)`` means "not proven" (nothing is claimed): the set may contain
+    a singular matrix, or be too wide for the test, or have an empty or
+    unbounded entry, or contain no symmetric matrix at all. Non-symmetric
+    members of ``[A]`` are not considered.
+
+    Method and proof:
+
+    1. ``[S] = [A] ∩ [A]ᵀ`` (entrywise). A symmetric ``A ∈ [A]`` also lies
+       in ``[A]ᵀ``, so ``A ∈ [S]``; ``[S]`` is symmetric.
+    2. ``V`` = float eigenvectors (``numpy.linalg.eigh``) of the float
+       midpoint of ``[S]``. ``V`` is an arbitrary float matrix for the proof:
+       it is only required to be nonsingular, which is proven by an
+       outward-rounded enclosure ``[E] ⊇ I − VᵀV`` (:func:`matmul_point`) with
+       ``‖ |[E]| ‖_∞ < 1`` (upper bound from :func:`norm_inf_upper`): then
+       ``VᵀV = I − E`` with ``‖E‖_∞ < 1`` is nonsingular (Neumann series),
+       so ``V`` is.
+    3. ``[M] ⊇ { VᵀAV : A ∈ [S] }`` by two rigorous point-times-interval
+       products (``Vᵀ[S]``, then ``(Vᵀ(Vᵀ[S])ᵀ)ᵀ``), intersected with its
+       transpose (``VᵀAV`` is symmetric when ``A`` is).
+    4. Gershgorin intervals ``D_i = [lo(M_ii) − R_i, hi(M_ii) + R_i]`` with
+       ``R_i`` an upward-rounded upper bound of ``Σ_{j≠i} mag([M_ij])``.
+       For every symmetric ``A ∈ [S]``, ``M = VᵀAV`` is real symmetric, so its
+       eigenvalues are real, and its true Gershgorin discs (centre ``M_ii``,
+       radius ``Σ_{j≠i} |M_ij|``) meet the real line inside ``D_i``.
+    5. Merge the ``D_i`` into connected components (here: the ``D_i`` that
+       lie in ``(0, ∞)`` and those in ``(−∞, 0)``). Certification requires
+       that every component lie strictly on one side of 0, which is the same
+       as every ``D_i`` excluding 0 (a connected union of intervals that
+       contains 0 contains it in one of them). Let ``P`` (``N``) be the
+       indices with ``D_i ⊂ (0, ∞)`` (``⊂ (−∞, 0)``). The union of the true
+       discs over ``P`` lies in the right half-plane and the union over
+       ``N`` in the left one, so the two unions are disjoint, and by
+       Gershgorin's theorem for disjoint unions of discs (continuity of the
+       eigenvalues along ``diag(M) + t·offdiag(M)``, ``t ∈ [0, 1]``) they
+       contain exactly ``|P|`` and ``|N|`` eigenvalues of ``M``, counted with
+       multiplicity; these are real, so ``M`` has ``|P|`` positive and
+       ``|N|`` negative eigenvalues and none is 0.
+    6. ``M = VᵀAV`` with ``V`` nonsingular is congruent to ``A``; by
+       Sylvester's law of inertia ``A`` has the same numbers of positive,
+       negative and zero eigenvalues as ``M``.
+
+    The test succeeds when the radius of ``[A]`` (plus rounding) is small
+    compared with the smallest eigenvalue magnitude of the midpoint, about
+    ``n · rad < min |λ|``; a set that contains a singular symmetric matrix
+    is never certified (it would contradict step 5).
+
+    >>> import numpy as np
+    >>> A = np.array([[2.0, 1.0], [1.0, -3.0]])
+    >>> certify_inertia(A - 0.01, A + 0.01)
+    (1, 1)
+    >>> S = np.array([[1.0, 1.0], [1.0, 1.0]])            # singular
+    >>> certify_inertia(S, S)
+    (-1, -1)
+    """
+    alo, ahi = _arr(alo), _arr(ahi)
+    if alo.shape != ahi.shape:
+        raise ValueError("certify_inertia: lo and hi must have the same shape")
+    if alo.ndim < 2 or alo.shape[-1] != alo.shape[-2]:
+        raise ValueError(f"certify_inertia: expected square matrices (..., n, n), got shape {alo.shape}")
+    batch = alo.shape[:-2]
+    n = alo.shape[-1]
+    if n == 0:
+        z = np.zeros(batch, dtype=np.int64)
+        return (0, 0) if not batch else (z, z.copy())
+
+    # 1. symmetric part of the set
+    slo = np.maximum(alo, np.swapaxes(alo, -1, -2))
+    shi = np.minimum(ahi, np.swapaxes(ahi, -1, -2))
+    valid = (np.isfinite(slo) & np.isfinite(shi) & (slo <= shi)).all(axis=(-2, -1))
+    eye = np.eye(n)
+    slo = np.where(valid[..., None, None], slo, eye)
+    shi = np.where(valid[..., None, None], shi, eye)
+
+    # 2. heuristic congruence V and the proof that V is nonsingular
+    m = mid(slo, shi)
+    v, ok_v = _eigh_batch(m)
+    vt = np.swapaxes(v, -1, -2)
+    glo, ghi = matmul_point(vt, v, v, vector=False)
+    e = np.broadcast_to(eye, glo.shape)
+    elo, ehi = sub(e, e, glo, ghi)
+    with np.errstate(invalid="ignore"):
+        ok_v = ok_v & (norm_inf_upper(elo, ehi) < 1.0)
+
+    # 3. [M] ⊇ Vᵀ [S] V
+    plo, phi = matmul_point(vt, slo, shi, vector=False)                       # Vᵀ[S]
+    qlo, qhi = matmul_point(vt, np.swapaxes(plo, -1, -2), np.swapaxes(phi, -1, -2), vector=False)
+    mlo, mhi = np.swapaxes(qlo, -1, -2), np.swapaxes(qhi, -1, -2)             # (Vᵀ (Vᵀ[S])ᵀ)ᵀ
+    mlo = np.maximum(mlo, np.swapaxes(mlo, -1, -2))
+    mhi = np.minimum(mhi, np.swapaxes(mhi, -1, -2))
+
+    # 4.-5. Gershgorin intervals, each strictly on one side of 0
+    idx = np.arange(n)
+    dlo, dhi = mlo[..., idx, idx], mhi[..., idx, idx]
+    r = _offdiag_row_sums_upper(mlo, mhi)
+    with np.errstate(invalid="ignore"):
+        disc_lo, _ = sub(dlo, dlo, r, r)
+        _, disc_hi = add(dhi, dhi, r, r)
+        pos = disc_lo > 0
+        neg = disc_hi < 0
+    ok = valid & ok_v & (mlo <= mhi).all(axis=(-2, -1)) & (pos | neg).all(axis=-1)
+    n_pos = np.where(ok, pos.sum(axis=-1), -1).astype(np.int64)
+    n_neg = np.where(ok, neg.sum(axis=-1), -1).astype(np.int64)
+    if not batch:
+        return int(n_pos), int(n_neg)
+    return n_pos, n_neg

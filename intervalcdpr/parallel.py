@@ -32,7 +32,8 @@ from .paver import atomic_write_text
 class Job(Protocol):
     """What :func:`run` needs from a solver or paver job (see :class:`SolveJob`, :class:`PaveJob`)."""
 
-    def run_chunk(self, lo: np.ndarray, hi: np.ndarray, w0: np.ndarray, max_boxes: int) -> "ChunkOutput": ...
+    def run_chunk(self, lo: np.ndarray, hi: np.ndarray, w0: np.ndarray, max_boxes: int,
+                  domain: tuple[np.ndarray, np.ndarray] | None = None) -> "ChunkOutput": ...
 
     def merge(self, outputs: list["ChunkOutput"], unexplored_lo: np.ndarray, unexplored_hi: np.ndarray,
               budget_stopped: bool) -> Any: ...
@@ -92,8 +93,8 @@ def _chunk_name(cid: tuple) -> str:
     return "chunk-" + "-".join(str(c) for c in cid) + ".pkl"
 
 
-def _execute(job: Job, lo, hi, w0, max_boxes) -> ChunkOutput:
-    return job.run_chunk(lo, hi, w0, max_boxes)
+def _execute(job: Job, lo, hi, w0, max_boxes, domain=None) -> ChunkOutput:
+    return job.run_chunk(lo, hi, w0, max_boxes, domain)
 
 
 class _Checkpoint:
@@ -147,6 +148,7 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
     lo = np.asarray(lo, dtype=np.float64).reshape(-1)
     hi = np.asarray(hi, dtype=np.float64).reshape(-1)
     w0 = np.where(hi - lo > 0, hi - lo, 1.0)
+    domain = (lo[None].copy(), hi[None].copy())
     params = {"chunk_boxes": chunk_boxes, "fanout": fanout, "initial_chunks": initial_chunks,
               "lo": lo.tolist(), "hi": hi.tolist()}
     ck = _Checkpoint(checkpoint, job, params) if checkpoint else None
@@ -207,7 +209,7 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
                 break
             cid = min(pending)
             clo, chi = pending.pop(cid)
-            finish(cid, _execute(job, clo, chi, w0, budget_for_chunk()))
+            finish(cid, _execute(job, clo, chi, w0, budget_for_chunk(), domain))
     elif backend in ("loky", "dask"):
         if backend == "loky":
             from joblib.externals.loky import get_reusable_executor
@@ -232,7 +234,7 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
                 while pending and len(in_flight) < slots and not over_budget():
                     cid = min(pending)
                     clo, chi = pending.pop(cid)
-                    in_flight[submit(clo, chi, w0, budget_for_chunk())] = (cid, clo, chi)
+                    in_flight[submit(clo, chi, w0, budget_for_chunk(), domain)] = (cid, clo, chi)
                 if not in_flight:
                     budget_stopped = bool(pending)
                     break
@@ -272,6 +274,34 @@ def fingerprint_of(*parts: Any) -> str:
     return h.hexdigest()
 
 
+def describe(obj: Any, _depth: int = 0) -> Any:
+    """A description of a pipeline part (contractor, bisector) that is the same in every process.
+
+    Its type and, recursively, its settings (numbers, strings, arrays, nested
+    parts); the :class:`~intervalcdpr.expr.System` it refers to is left out
+    (the job fingerprints the constraints themselves). A default ``repr``
+    would carry the object's memory address, so a checkpoint written by one
+    process would be refused by the next.
+    """
+    from .expr import System
+
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        return obj
+    if isinstance(obj, (np.integer, np.floating, np.bool_)):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (list, tuple)):
+        return [describe(o, _depth + 1) for o in obj]
+    if isinstance(obj, dict):
+        return {str(k): describe(v, _depth + 1) for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))}
+    name = f"{type(obj).__module__}.{type(obj).__qualname__}"
+    if isinstance(obj, System) or _depth > 8 or not hasattr(obj, "__dict__"):
+        return name
+    return [name, {k: describe(v, _depth + 1) for k, v in sorted(vars(obj).items())
+                   if not k.startswith("_") and not isinstance(v, System)}]
+
+
 class SolveJob:
     """A :class:`~intervalcdpr.solver.Solver` run as a chunked :class:`Job`."""
 
@@ -281,15 +311,15 @@ class SolveJob:
     def fingerprint(self) -> str:
         s = self.solver
         return fingerprint_of("solve", [str(c.expr) for c in s.system.constraints], s.system.c_lo, s.system.c_hi,
-                              s.eps, s.eps_rel, s.order, type(s.bisector).__name__, repr(s.contractor))
+                              s.eps, s.eps_rel, s.order, s.batch, describe(s.bisector), describe(s.contractor))
 
-    def run_chunk(self, lo, hi, w0, max_boxes) -> ChunkOutput:
+    def run_chunk(self, lo, hi, w0, max_boxes, domain=None) -> ChunkOutput:
         from .solver import Solver
 
         s = self.solver
         local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
                        batch=s.batch, rigorous=False)
-        it = local.iterate(lo, hi, w0=w0, recheck=False)
+        it = local.iterate(lo, hi, w0=w0, recheck=False, domain=domain)
         while True:
             try:
                 next(it)
@@ -329,9 +359,9 @@ class PaveJob:
 
     def fingerprint(self) -> str:
         p = self.paver
-        return fingerprint_of("pave", self._fp, p.eps, p.eps_rel)
+        return fingerprint_of("pave", self._fp, p.eps, p.eps_rel, p.batch, describe(p.bisector))
 
-    def run_chunk(self, lo, hi, w0, max_boxes) -> ChunkOutput:
+    def run_chunk(self, lo, hi, w0, max_boxes, domain=None) -> ChunkOutput:
         from .paver import Paver
 
         p = self.paver

@@ -22,7 +22,7 @@ from typing import Callable, Iterator, Protocol
 
 import numpy as np
 
-from .solver import Buffer, LargestFirst, SolveStatus, bisect
+from .solver import Buffer, LargestFirst, SolveStatus, bisect, splittable_choice
 
 
 class PavingVerdict(enum.IntEnum):
@@ -220,6 +220,11 @@ class Paver:
             t = time.perf_counter()
             with np.errstate(all="ignore"):
                 v = np.asarray(self.classifier.classify(blo, bhi))
+            if v.shape != (len(blo),) or not np.all(np.isin(v, (PavingVerdict.OUTER, PavingVerdict.INNER,
+                                                                 PavingVerdict.UNKNOWN))):
+                # a box with any other code would silently vanish from the paving
+                raise ValueError(f"classifier must return one PavingVerdict (0, 1, 2) per box: got shape "
+                                 f"{v.shape} for {len(blo)} boxes, values {np.unique(v)[:5].tolist()}")
             stats.time["classify"] += time.perf_counter() - t
             for name, code in (("inner", PavingVerdict.INNER), ("outer", PavingVerdict.OUTER)):
                 m = v == code
@@ -228,13 +233,19 @@ class Paver:
                 decided += _volume(blo[m], bhi[m])
             und = v == PavingVerdict.UNKNOWN
             small = und & np.all((bhi - blo) <= small_w, axis=1)
+            cand = np.flatnonzero(und & ~small)
+            var = self.bisector.choose(blo[cand], bhi[cand], w0, None, depth[cand]) if cand.size else None
+            if cand.size:
+                # a box that no cut can make smaller (ulp-wide) is not split: boundary
+                var, ok = splittable_choice(blo[cand], bhi[cand], var, w0, 0.5)
+                small[cand[~ok]] = True
+                var = var[ok]
             out["boundary"][0].append(blo[small])
             out["boundary"][1].append(bhi[small])
             split = und & ~small
             t = time.perf_counter()
             if split.any():
                 slo, shi, sd = blo[split], bhi[split], depth[split]
-                var = self.bisector.choose(slo, shi, w0, None, sd)
                 (alo, ahi), (rlo, rhi) = bisect(slo, shi, var, 0.5)
                 stats.bisections += len(slo)
                 buf.push(np.concatenate([rlo, alo]), np.concatenate([rhi, ahi]), np.concatenate([sd + 1, sd + 1]))

@@ -98,6 +98,35 @@ def bisect(lo, hi, var, ratio: float = SPLIT_RATIO):
     return (llo, lhi), (rlo, rhi)
 
 
+def _splittable(lo, hi, var, ratio: float = SPLIT_RATIO) -> np.ndarray:
+    """Per box: does :func:`bisect` along ``var`` give two boxes strictly smaller than it?"""
+    rows = np.arange(len(lo))
+    a, b = lo[rows, var], hi[rows, var]
+    (_, lhi), _ = bisect(lo, hi, var, ratio)
+    cut = lhi[rows, var]
+    return (a < cut) & (cut < b)
+
+
+def splittable_choice(lo, hi, var, w0, ratio: float = SPLIT_RATIO):
+    """``(var, ok)``: the bisector's choice ``var``, replaced where :func:`bisect` could not cut
+    that coordinate (zero or one-ulp width) by the relatively widest coordinate that can be
+    cut; ``ok`` is False for boxes where no coordinate can be cut (they must not be bisected:
+    both halves would be the box itself)."""
+    var = np.asarray(var, dtype=np.int64).copy()
+    ok = _splittable(lo, hi, var, ratio)
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        blo, bhi = lo[bad], hi[bad]
+        d = lo.shape[1]
+        can = np.stack([_splittable(blo, bhi, np.full(len(bad), j), ratio) for j in range(d)], axis=1)
+        with np.errstate(invalid="ignore"):
+            score = np.where(can, (bhi - blo) / w0, -np.inf)
+        has = can.any(axis=1)
+        var[bad[has]] = np.argmax(score, axis=1)[has]
+        ok[bad[has]] = True
+    return var, ok
+
+
 # ----------------------------------------------------------------------------
 # buffers
 # ----------------------------------------------------------------------------
@@ -244,11 +273,17 @@ class Progress:
 # the solver
 # ----------------------------------------------------------------------------
 
-def default_contractor(system: System) -> Contractor:
-    """HC4 to a fixpoint on all constraints, then interval Newton (square systems)."""
+#: Newton and the Krawczyk test run only on boxes whose widths are at most this
+#: fraction of the initial domain's (on wider boxes they prove nothing and cost a Jacobian).
+NEWTON_WIDTH = 0.05
+
+
+def default_contractor(system: System, w0: np.ndarray | None = None) -> Contractor:
+    """HC4 on all constraints, then interval Newton on boxes narrower than ``NEWTON_WIDTH · w0``."""
     hc4 = HC4(system)
     if system.is_square:
-        return Fixpoint(hc4 & CtcNewton(system), ratio=0.05, max_iter=8)
+        mw = np.inf if w0 is None else NEWTON_WIDTH * np.asarray(w0, float)
+        return Fixpoint(hc4 & CtcNewton(system, max_width=mw), ratio=0.05, max_iter=4)
     return hc4
 
 
@@ -276,7 +311,7 @@ class Solver:
             raise ValueError(f"the solver needs a square system of equations, got {system.neq} equations "
                              f"in {system.nvars} variables")
         self.system = system
-        self.contractor = contractor if contractor is not None else default_contractor(system)
+        self.contractor = contractor    # None: default_contractor(system, w0) for each run
         self.bisector = bisector if bisector is not None else LargestFirst()
         self.order, self.eps, self.eps_rel = order, eps, eps_rel
         self.max_boxes, self.time_limit, self.batch = max_boxes, time_limit, batch
@@ -294,14 +329,20 @@ class Solver:
             if progress is not None:
                 progress(p)
 
-    def iterate(self, lo, hi, w0: np.ndarray | None = None, recheck: bool | None = None) -> Iterator[Progress]:
+    def iterate(self, lo, hi, w0: np.ndarray | None = None, recheck: bool | None = None,
+                domain: tuple[np.ndarray, np.ndarray] | None = None) -> Iterator[Progress]:
         """Generator over batches; yields :class:`Progress`, returns the :class:`SolveResult`.
 
         ``lo``, ``hi`` are one box (d,) or a batch of boxes (k, d) to search;
         ``w0`` are the widths used for relative measures (default: the hull of
         the boxes), so that sub-domains of one problem share a scale;
         ``recheck`` overrides ``rigorous`` (chunks of a parallel run leave the
-        arb re-check to the merge).
+        arb re-check to the merge); ``domain`` (boxes ``(lo, hi)``, default the
+        searched boxes) is the whole search domain: a zero found by inflation
+        around a small box is recorded when its existence box lies in it. A
+        chunk of a parallel run passes the full domain, so that a zero on the
+        face between two chunks (its existence box straddles the face) is
+        still recorded (by both; the merge keeps one).
         """
         S = self.system
         lo = np.atleast_2d(np.asarray(lo, dtype=np.float64)).copy()
@@ -314,6 +355,13 @@ class Solver:
             w0 = hi.max(axis=0) - lo.min(axis=0)
         w0 = np.where((w0 > 0) & np.isfinite(w0), w0, 1.0)
         small_w = np.maximum(self.eps, self.eps_rel * w0)
+        contractor = self.contractor if self.contractor is not None else default_contractor(S, w0)
+        newton_w = NEWTON_WIDTH * w0
+        if domain is None:
+            dom_lo, dom_hi = lo, hi
+        else:
+            dom_lo = np.atleast_2d(np.asarray(domain[0], dtype=np.float64))
+            dom_hi = np.atleast_2d(np.asarray(domain[1], dtype=np.float64))
         vol0 = float(np.sum(np.prod((hi - lo) / w0, axis=1)))
         buf = Buffer(S.nvars, self.order)
         buf.push(lo, hi, np.zeros(len(lo), dtype=np.int64))
@@ -336,7 +384,8 @@ class Solver:
             vol_in = np.prod((bhi - blo) / w0, axis=1)
 
             t = time.perf_counter()
-            clo, chi = self.contractor.contract(blo, bhi)
+            with np.errstate(all="ignore"):
+                clo, chi = contractor.contract(blo, bhi)
             stats.time["contract"] += time.perf_counter() - t
             alive = ~empty_rows(clo, chi)
             alive &= ~self._covered(clo, chi, sols)
@@ -348,18 +397,30 @@ class Solver:
 
             t = time.perf_counter()
             todo = np.ones(len(clo), dtype=bool)
+            narrow = np.flatnonzero(np.all(chi - clo <= newton_w, axis=1))
             if len(clo):
-                res = krawczyk(S, clo, chi)
-                stats.krawczyk_tests += len(clo)
-                ver = res.verdict
-                todo &= ver == Verdict.UNKNOWN
-                uniq = np.flatnonzero(ver == Verdict.UNIQUE)
-                if uniq.size:
-                    self._add_unique(clo[uniq], chi[uniq], res.k_lo[uniq], res.k_hi[uniq], sols, stats)
+                if narrow.size:
+                    with np.errstate(all="ignore"):
+                        res = krawczyk(S, clo[narrow], chi[narrow])
+                    stats.krawczyk_tests += narrow.size
+                    ver = res.verdict
+                    todo[narrow] = ver == Verdict.UNKNOWN
+                    u = np.flatnonzero(ver == Verdict.UNIQUE)
+                    if u.size:
+                        uniq = narrow[u]
+                        self._add_unique(clo[uniq], chi[uniq], res.k_lo[u], res.k_hi[u], sols, stats)
                 small = todo & np.all((chi - clo) <= small_w, axis=1)
+                var_all = np.zeros(len(clo), dtype=np.int64)
+                split = np.flatnonzero(todo & ~small)
+                if split.size:
+                    var = self.bisector.choose(clo[split], chi[split], w0, S, depth[split])
+                    # a box that no cut can make smaller (widths of an ulp or less) is not split:
+                    # both halves would be the box itself, forever
+                    var_all[split], cut_ok = splittable_choice(clo[split], chi[split], var, w0)
+                    small[split[~cut_ok]] = True
                 if small.any():
                     idx = np.flatnonzero(small)
-                    settled = self._settle_small(clo[idx], chi[idx], lo, hi, sols, stats)
+                    settled = self._settle_small(clo[idx], chi[idx], dom_lo, dom_hi, sols, stats)
                     und = idx[~settled]
                     und_lo.append(clo[und])
                     und_hi.append(chi[und])
@@ -370,7 +431,7 @@ class Solver:
             t = time.perf_counter()
             if todo.any():
                 slo, shi, sd = clo[todo], chi[todo], depth[todo]
-                var = self.bisector.choose(slo, shi, w0, S, sd)
+                var = var_all[todo]
                 (alo, ahi), (rlo, rhi) = bisect(slo, shi, var)
                 stats.bisections += len(slo)
                 # right child pushed first so the left one comes out first (depth-first)

@@ -1,0 +1,337 @@
+"""The complete direct geometrico-static problem: every equilibrium for given cable lengths.
+
+For each non-empty set W of taut cables (7 for 3 cables, 15 for 4), the
+equations of :mod:`solvers.formulation` are solved over their bounded,
+complete domain by the certified branch-and-prune solver. A solution is an
+equilibrium when the slack cables are proven slack (|B_k − A_k| < ρ_k on its
+existence box). A single taut cable gives a one-parameter family (the
+platform hangs from, or balances above, the cable's end and turns freely
+about the load direction); it is reported as a family with the arcs of the
+rotation angle on which every other cable is proven slack.
+
+Stability comes from the reduced Hessian (:mod:`solvers.stability`): True or
+False only when proven over the existence box, otherwise None.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+import sympy
+
+from intervalcdpr import interval as ia
+from intervalcdpr.expr import System
+from intervalcdpr.parallel import SolveJob, run
+from intervalcdpr.robot import Robot, RobotFileError
+from intervalcdpr.solver import Solver, SolveStatus
+
+from .formulation import Formulation, build
+
+
+@dataclass
+class Equilibrium:
+    """One equilibrium (or one family, ``family=True``) of the DGP."""
+
+    taut: tuple[int, ...]          # 0-based
+    tensions: np.ndarray           # (m,), 0 for slack cables
+    points: np.ndarray             # (m, 3) platform anchors B_i, base frame
+    com: np.ndarray                # load point G, base frame
+    rotation: np.ndarray           # (3, 3) platform-to-base rotation
+    certified: bool                # existence and uniqueness re-checked in arb
+    stable: bool | None
+    family: bool = False
+    x: np.ndarray | None = None
+    exist_lo: np.ndarray | None = None
+    exist_hi: np.ndarray | None = None
+    unique_lo: np.ndarray | None = None
+    unique_hi: np.ndarray | None = None
+    tension_lo: np.ndarray | None = None
+    tension_hi: np.ndarray | None = None
+    eigenvalues: list | None = None
+    stability_note: str = ""
+    arcs: list | None = None        # families: admissible rotation angles [[a, b], ...] (rad)
+    variables: list | None = None
+
+    def to_dict(self) -> dict:
+        d = {"taut": [i + 1 for i in self.taut], "tensions": [float(v) for v in self.tensions],
+             "points": self.points.tolist(), "com": self.com.tolist(), "rotation": self.rotation.tolist(),
+             "certified": bool(self.certified), "stable": self.stable, "family": self.family}
+        if self.exist_lo is not None:
+            d["box"] = {"variables": self.variables, "exist": [self.exist_lo.tolist(), self.exist_hi.tolist()],
+                        "unique": [self.unique_lo.tolist(), self.unique_hi.tolist()]}
+        if self.tension_lo is not None:
+            d["tension_bounds"] = [self.tension_lo.tolist(), self.tension_hi.tolist()]
+        if self.eigenvalues is not None:
+            d["reduced_hessian_eigenvalues"] = [float(v) for v in self.eigenvalues]
+        if self.stability_note:
+            d["stability_note"] = self.stability_note
+        if self.arcs is not None:
+            d["arcs"] = self.arcs
+        return d
+
+
+@dataclass
+class SubsetReport:
+    taut: tuple[int, ...]
+    status: str
+    complete: bool
+    solutions: int
+    accepted: int
+    undecided: int
+    boxes: int
+    time: float
+    mode: str
+
+    def to_dict(self) -> dict:
+        return {"taut": [i + 1 for i in self.taut], "status": self.status, "complete": self.complete,
+                "solutions": self.solutions, "equilibria": self.accepted, "undecided": self.undecided,
+                "boxes": self.boxes, "time_s": self.time, "tension_mode": self.mode}
+
+
+@dataclass
+class DGPResult:
+    robot: str
+    lengths: list
+    equilibria: list[Equilibrium]
+    undecided_boxes: list          # [{"taut": [...], "lo": [...], "hi": [...]}]
+    subsets: list[SubsetReport]
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def complete(self) -> bool:
+        return all(s.complete for s in self.subsets)
+
+    def to_dict(self) -> dict:
+        return {"robot": self.robot, "lengths": [float(v) for v in self.lengths], "complete": self.complete,
+                "equilibria": [e.to_dict() for e in self.equilibria],
+                "undecided": {"count": len(self.undecided_boxes), "boxes": self.undecided_boxes},
+                "subsets": [s.to_dict() for s in self.subsets], "stats": self.stats}
+
+
+def subsets_of(m: int, spec="all") -> list[tuple[int, ...]]:
+    """Taut sets: ``"all"`` (every non-empty subset, largest first) or explicit 0-based tuples."""
+    if spec == "all":
+        out = []
+        for k in range(m, 0, -1):
+            out.extend(itertools.combinations(range(m), k))
+        return out
+    return [tuple(sorted(s)) for s in spec]
+
+
+def _rotation_from_points(robot: Robot, form: Formulation, pts: np.ndarray) -> np.ndarray:
+    p, q, r = form.triple
+    P = robot.platform_points()
+    Mb = np.column_stack([pts[q] - pts[p], pts[r] - pts[p], np.cross(pts[q] - pts[p], pts[r] - pts[p])])
+    Mp = np.column_stack([P[q] - P[p], P[r] - P[p], np.cross(P[q] - P[p], P[r] - P[p])])
+    R = Mb @ np.linalg.inv(Mp)
+    u, _, vt = np.linalg.svd(R)   # nearest rotation (removes float noise)
+    return u @ vt
+
+
+def _tension_enclosure(form: Formulation, lo, hi):
+    exprs = [e if e != 0 else sympy.Integer(0) for e in form.tension_exprs]
+    S = System(exprs, form.system.symbols)
+    tlo, thi = S.eval(lo[None], hi[None])
+    return tlo[0], thi[0]
+
+
+def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
+                 eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
+                 time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 20000,
+                 progress: Callable | None = None):
+    """Solve one taut set with |W| >= 2: (accepted equilibria, undecided boxes, SolveResult, Formulation)."""
+    from .stability import stability
+
+    form = build(robot, lengths, taut, tension, sign_free)
+    solver = Solver(form.system, eps=eps)
+    res = run(SolveJob(solver), form.lo, form.hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
+              client=client, chunk_boxes=chunk_boxes, max_boxes=max_boxes, time_limit=time_limit,
+              progress=progress)
+    eqs: list[Equilibrium] = []
+    undecided = [{"taut": [i + 1 for i in form.taut], "lo": a.tolist(), "hi": b.tolist()}
+                 for a, b in zip(res.undecided_lo, res.undecided_hi)]
+    for s in res.solutions:
+        if s.feasible is not True:
+            undecided.append({"taut": [i + 1 for i in form.taut], "lo": s.exist_lo.tolist(), "hi": s.exist_hi.tolist(),
+                              "note": "equilibrium found, slack cables not proven slack"})
+            continue
+        pts = form.points(s.x)
+        tens = form.tensions(s.x)
+        tlo, thi = _tension_enclosure(form, s.exist_lo, s.exist_hi)
+        st = stability(form, s.exist_lo, s.exist_hi)
+        eqs.append(Equilibrium(form.taut, tens, pts, form.com(s.x), _rotation_from_points(robot, form, pts),
+                               bool(s.certified), st.stable, False, s.x, s.exist_lo, s.exist_hi, s.unique_lo,
+                               s.unique_hi, tlo, thi, list(st.eigenvalues) if st.eigenvalues is not None else None,
+                               st.reason, None, form.names))
+    return eqs, undecided, res, form
+
+
+def single_cable_family(robot: Robot, lengths, i: int, pieces: int = 720) -> tuple[list[Equilibrium], list]:
+    """The one-parameter families with only cable ``i`` taut.
+
+    The cable hangs along the load direction f = F/|F|: B_i = A_i + ρ_i f,
+    τ_i = |F|, and the load point G lies on the same line, below B_i (hanging,
+    stable transversally to the family) or above it (balanced, unstable). The
+    platform turns freely about that line by an angle θ. Each other cable k
+    must be slack: |B_k(θ) − A_k|² < ρ_k², a trigonometric polynomial in θ;
+    θ ∈ [0, 2π) is paved into ``pieces`` intervals evaluated in interval
+    arithmetic, and the arcs reported are unions of pieces proven admissible.
+    Returns (families with a non-empty admissible set, undecided pieces).
+    """
+    m = robot.m
+    F = np.array([float(v) for v in robot.force])
+    Fn = float(np.linalg.norm(F))
+    fdir = sympy.Matrix(robot.force) / sympy.sqrt(sympy.Matrix(robot.force).dot(sympy.Matrix(robot.force)))
+    rho = [sympy.sympify(v) for v in lengths]
+    A = [sympy.Matrix(c.base) for c in robot.cables]
+    P = [sympy.Matrix(c.platform) for c in robot.cables]
+    g = sympy.Matrix(robot.point)
+    Bi = A[i] + rho[i] * fdir
+    d_vec = g - P[i]
+    dist = sympy.sqrt(d_vec.dot(d_vec))
+    th = sympy.Symbol("theta")
+    out, und = [], []
+    for branch, sign in (("hanging", 1), ("balanced", -1)):
+        if dist == 0 and branch == "balanced":
+            continue
+        # R0: a rotation taking the platform vector g - b_i to sign * dist * f
+        target = np.array([float(v) for v in fdir]) * sign
+        src = np.array([float(v) for v in d_vec])
+        R0 = _align(src, target) if float(dist) > 0 else np.eye(3)
+        # rotation about f by theta, composed with R0 (float R0 is exact data for the family's chart)
+        fx, fy, fz = [float(v) for v in fdir]
+        K = sympy.Matrix([[0, -fz, fy], [fz, 0, -fx], [-fy, fx, 0]])
+        Rth = sympy.eye(3) + sympy.sin(th) * K + (1 - sympy.cos(th)) * K * K
+        R0s = sympy.Matrix(R0.tolist())
+        cons = []
+        for k in range(m):
+            if k == i:
+                continue
+            Bk = Bi + Rth * R0s * (P[k] - P[i])
+            cons.append((Bk - A[k]).dot(Bk - A[k]) - rho[k] ** 2)
+        if not cons:
+            arcs = [[0.0, 2 * math.pi]]
+        else:
+            S = System(cons, [th])
+            edges = np.linspace(0.0, 2 * math.pi, pieces + 1)
+            lo, hi = edges[:-1, None], edges[1:, None]
+            glo, ghi = S.eval(lo, hi)
+            inner = np.all(ghi < 0, axis=1)
+            outer = np.any(glo >= 0, axis=1)
+            boundary = ~inner & ~outer
+            arcs = _merge_arcs(lo[inner, 0], hi[inner, 0])
+            if boundary.any():
+                und.extend({"taut": [i + 1], "family": branch, "theta": [float(a), float(b)]}
+                           for a, b in zip(lo[boundary, 0], hi[boundary, 0]))
+        if not arcs:
+            continue
+        theta0 = arcs[0][0] + 0.5 * (arcs[0][1] - arcs[0][0])
+        Rn = np.array(Rth.subs(th, theta0).evalf(), dtype=float) @ R0
+        Bn = np.array([float(v) for v in Bi])
+        pts = np.array([Bn + Rn @ (np.array([float(v) for v in P[k]]) - np.array([float(v) for v in P[i]]))
+                        for k in range(m)])
+        com = Bn + Rn @ np.array([float(v) for v in d_vec])
+        tens = np.zeros(m)
+        tens[i] = Fn
+        out.append(Equilibrium((i,), tens, pts, com, Rn, True, branch == "hanging", True,
+                               stability_note=("stable transversally to the family (free rotation about the load "
+                                               "direction)" if branch == "hanging" else "load above the anchor: unstable"),
+                               arcs=arcs))
+    return out, und
+
+
+def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A rotation matrix taking the direction of ``a`` to the direction of ``b``."""
+    a = a / np.linalg.norm(a)
+    b = b / np.linalg.norm(b)
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if np.linalg.norm(v) < 1e-15:
+        if c > 0:
+            return np.eye(3)
+        perp = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
+        axis = np.cross(a, perp)
+        axis /= np.linalg.norm(axis)
+        return 2 * np.outer(axis, axis) - np.eye(3)
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + K + K @ K / (1 + c)
+
+
+def _merge_arcs(lo: np.ndarray, hi: np.ndarray) -> list:
+    arcs: list = []
+    for a, b in zip(lo, hi):
+        if arcs and a <= arcs[-1][1]:
+            arcs[-1][1] = float(b)
+        else:
+            arcs.append([float(a), float(b)])
+    return arcs
+
+
+def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: bool = False, eps: float = 1e-8,
+              backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
+              time_limit: float | None = None, progress: Callable | None = None) -> DGPResult:
+    """Every equilibrium of ``robot`` for the cable lengths (default: the robot file's).
+
+    ``taut``: ``"all"`` or a list of 0-based taut sets. ``tension``: a (lo, hi)
+    range for the tensions (default: the robot file's common range if every
+    cable has one, else unbounded, through homogeneous coordinates).
+    ``sign_free`` drops the sign condition on tensions (homogeneous mode only).
+    ``time_limit`` applies to each taut set.
+    """
+    if lengths is None:
+        if any(c.length is None for c in robot.cables):
+            k = next(i for i, c in enumerate(robot.cables) if c.length is None)
+            raise RobotFileError(f"cable {k + 1}: length: no cable length given (use --lengths)")
+        lengths = [c.length for c in robot.cables]
+    else:
+        robot = robot.with_lengths(lengths)
+        lengths = robot.lengths()
+    _check_realisable(robot, lengths)
+    if tension is None and all(c.tension is not None for c in robot.cables):
+        lows = {c.tension[0] for c in robot.cables}
+        highs = {c.tension[1] for c in robot.cables}
+        if len(lows) == 1 and len(highs) == 1:
+            tension = (lows.pop(), highs.pop())
+    t0 = time.perf_counter()
+    eqs: list[Equilibrium] = []
+    und: list = []
+    reports: list[SubsetReport] = []
+    boxes = 0
+    for W in subsets_of(robot.m, taut):
+        ts = time.perf_counter()
+        if len(W) == 1:
+            fam, fund = single_cable_family(robot, lengths, W[0])
+            eqs.extend(fam)
+            und.extend(fund)
+            reports.append(SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
+                                        len(fund), 0, time.perf_counter() - ts, "closed form"))
+            continue
+        e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
+                                       client, time_limit, progress=progress)
+        eqs.extend(e)
+        und.extend(u)
+        boxes += res.stats.boxes
+        complete = res.complete and all(s.feasible is True or s.feasible is None for s in res.solutions) and not u
+        reports.append(SubsetReport(W, res.status.name.lower(), complete, len(res.solutions), len(e), len(u),
+                                    res.stats.boxes, time.perf_counter() - ts, form.mode))
+    stats = {"boxes": boxes, "time_s": time.perf_counter() - t0, "subsets": len(reports)}
+    return DGPResult(robot.name, [float(v) for v in lengths], eqs, und, reports, stats)
+
+
+def _check_realisable(robot: Robot, lengths) -> None:
+    """Reject lengths no pose can realise: two taut-able cables whose spheres cannot hold the platform."""
+    A = robot.base_points()
+    P = robot.platform_points()
+    L = np.array([float(v) for v in lengths])
+    for i in range(robot.m):
+        for j in range(i):
+            # |B_i - B_j| = |b_i - b_j| is needed with |B_k - A_k| <= rho_k
+            dab = np.linalg.norm(A[i] - A[j])
+            dpl = np.linalg.norm(P[i] - P[j])
+            if dab > L[i] + L[j] + dpl + 1e-12 * (1 + dab):
+                raise RobotFileError(f"lengths: cables {j + 1} and {i + 1} are too short to reach a common platform "
+                                     f"({L[j]:g} + {L[i]:g} + {dpl:g} < {dab:g} between their base anchors)")
