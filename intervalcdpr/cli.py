@@ -158,12 +158,55 @@ def format_dgp_table(res) -> str:
     return "\n".join(lines)
 
 
+def cmd_demo(args) -> int:
+    """A small certified solve on a built-in robot: a point mass hanging from its three cables."""
+    import numpy as np
+    import sympy
+
+    from .expr import System
+    from .robot import load_robot
+    from .solver import Solver
+
+    robot = load_robot("berti2012-ex1")
+    x, y, z = sympy.symbols("x y z")
+    taus = sympy.symbols("tau1:4")
+    P = sympy.Matrix([x, y, z])
+    eqs = [(P - sympy.Matrix(c.base)).dot(P - sympy.Matrix(c.base)) - c.length ** 2 for c in robot.cables]
+    pull = sum(((t / c.length) * (sympy.Matrix(c.base) - P) for t, c in zip(taus, robot.cables)), sympy.zeros(3, 1))
+    eqs += list(pull + sympy.Matrix(robot.force))
+    system = System(eqs, [x, y, z, *taus])
+    lo = np.array([-20.0, -20.0, -20.0, 0.0, 0.0, 0.0])
+    hi = np.array([20.0, 20.0, 20.0, 2.0, 2.0, 2.0])
+    print(f"Point mass (load {[float(v) for v in robot.force]}) hanging from the 3 cables of {robot.name},")
+    print("lengths " + ", ".join(f"{float(c.length):g}" for c in robot.cables) + ", tensions in [0, 2]:")
+    print(f"  {len(eqs)} equations {system.names} over the box x,y,z in [-20, 20], tau in [0, 2]")
+    bar = ProgressBar("solve", args.quiet)
+    res = Solver(system).solve(lo, hi, progress=bar)
+    bar.done()
+    for s in res.solutions:
+        w = float(np.max(s.exist_hi - s.exist_lo))
+        print(f"  equilibrium P = ({s.x[0]:.6f}, {s.x[1]:.6f}, {s.x[2]:.6f})  tensions "
+              f"({s.x[3]:.6f}, {s.x[4]:.6f}, {s.x[5]:.6f})  certified (arb): {str(s.certified).lower()}  "
+              f"existence box width {w:.1e}")
+    print(f"complete: {str(res.complete).lower()}  solutions: {len(res.solutions)}  undecided boxes: "
+          f"{len(res.undecided_lo)}  boxes: {res.stats.boxes}  time: {res.stats.time['total']:.2f} s")
+    if args.json:
+        _write_json(args.json, res.to_dict())
+    return 0 if res.complete else 1
+
+
 # ----------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="intervalcdpr", description="Certified analysis of cable-driven parallel robots by interval arithmetic.",
                 epilog="Example: intervalcdpr dgp berti2012-ex1 --json out.json")
     p.add_argument("--version", action="version", version=f"intervalcdpr {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
+
+    s = sub.add_parser("demo", help="a small certified solve on a built-in robot (point mass on 3 cables)",
+                       epilog="Example: intervalcdpr demo --json demo.json")
+    s.add_argument("--json", metavar="OUT.json")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("robots", help="list the built-in robots", epilog="Example: intervalcdpr robots")
     s.set_defaults(func=cmd_robots)

@@ -427,7 +427,7 @@ def test_irrational_constants_enclosed(c):
     # evaluating x - c at the float nearest c does not give a point 0
     p = np.array([[float(c)]])
     lo, hi = S.eval(p, p)
-    assert lo[0, 0] < 0 < hi[0, 0] or (lo[0, 0] <= 0 <= hi[0, 0] and lo[0, 0] < hi[0, 0])
+    assert lo[0, 0] <= 0 <= hi[0, 0] and lo[0, 0] < hi[0, 0]
 
 
 def test_integer_constants_are_points():

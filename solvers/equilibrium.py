@@ -1,0 +1,132 @@
+"""A contractor for the static equilibrium of a DGP formulation, using its linearity in the tensions.
+
+The six equilibrium equations are linear in the tensions: with t the vector
+of τ_i / |F| (i ∈ W),
+
+    A(x) t + b(x) = 0,     A (6 × k), b (6),
+
+where x are the platform points. Over a box, A and b are enclosed in interval
+arithmetic. For each box a k-row subset S with a well-conditioned midpoint is
+chosen, and the interval system A_S t = −b_S is solved by the verified solver
+of :mod:`intervalcdpr.linalg` (which also proves every A_S in the box
+regular). Every equilibrium of the box has its t in that enclosure T, so:
+
+* the tension unknowns are intersected with what T implies (τ = |F| t in the
+  bounded parametrization; u = u_0 t and u_0 = 1/√(1 + |t|²) in the
+  homogeneous one);
+* the box is refuted if T misses the tension domain, or if some other row
+  cannot vanish: 0 ∉ A_R T + b_R.
+
+This is the interval form of eliminating the tensions (the R2/R3 idea of
+Berti et al.) without the near-singular divisions of R2.
+"""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import sympy
+
+from intervalcdpr import interval as ia
+from intervalcdpr.contractors import Contractor, empty_rows, mark_empty
+from intervalcdpr.expr import System
+from intervalcdpr.linalg import solve
+
+from .formulation import Formulation
+
+
+class CtcEquilibrium(Contractor):
+    """Contract the tension unknowns and refute boxes from the linear equilibrium (see module docstring)."""
+
+    def __init__(self, form: Formulation):
+        self.form = form
+        S = form.system
+        taut = form.taut
+        self.k = len(taut)
+        names = form.names
+        self.tvars = [names.index(f"tau{i + 1}") if form.mode == "bounded" else names.index(f"u{i + 1}")
+                      for i in taut]
+        self.u0 = names.index("u0") if form.mode != "bounded" else None
+        F = sympy.Matrix(form.robot.force)
+        self.Fn = sympy.sqrt(F.dot(F))
+        fn_lo, fn_hi = ia.Interval.exact(self.Fn).lo, ia.Interval.exact(self.Fn).hi
+        self.fn = (float(fn_lo), float(fn_hi))
+        A = [sympy.Matrix(form.robot.cables[i].base) for i in range(form.robot.m)]
+        B = form.point_exprs
+        G = form.g_expr
+        rows_A = []
+        for i in taut:
+            col = list((A[i] - B[i]) / form.lengths[i] * self.Fn) + list(B[i].cross(A[i]) / form.lengths[i] * self.Fn)
+            rows_A.append(col)
+        Amat = sympy.Matrix(rows_A).T                          # 6 x k
+        bvec = list(F) + list(G.cross(F))
+        exprs = [Amat[r, c] for r in range(6) for c in range(self.k)] + bvec
+        self.evaluator = System(exprs, S.symbols)
+        self.subsets = np.array(list(itertools.combinations(range(6), self.k)), dtype=np.int64)
+
+    def __repr__(self):
+        return f"CtcEquilibrium(taut={list(self.form.taut)}, mode={self.form.mode})"
+
+    def contract(self, lo, hi):
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
+        live = np.flatnonzero(~empty_rows(lo, hi))
+        if live.size == 0:
+            return lo, hi
+        k = self.k
+        xlo, xhi = lo[live], hi[live]
+        elo, ehi = self.evaluator.eval(xlo, xhi)
+        n = len(live)
+        Alo, Ahi = elo[:, : 6 * k].reshape(n, 6, k), ehi[:, : 6 * k].reshape(n, 6, k)
+        blo, bhi = elo[:, 6 * k:], ehi[:, 6 * k:]
+        finite = np.all(np.isfinite(elo) & np.isfinite(ehi), axis=1)
+        # row subset with the best-conditioned midpoint (largest |det| after row scaling)
+        Am = (Alo + Ahi) / 2
+        Am = np.where(np.isfinite(Am), Am, 0.0)
+        scale = np.linalg.norm(Am, axis=2, keepdims=True)
+        As = Am / np.where(scale > 0, scale, 1.0)
+        sub = As[:, self.subsets, :]                            # (n, C, k, k)
+        dets = np.abs(np.linalg.det(sub))
+        best = self.subsets[np.argmax(dets, axis=1)]            # (n, k)
+        rest = np.array([[r for r in range(6) if r not in row] for row in best], dtype=np.int64)
+        take = lambda M, rows: np.take_along_axis(M, rows[:, :, None], axis=1)  # noqa: E731
+        Slo, Shi = take(Alo, best), take(Ahi, best)
+        rhs_lo = -np.take_along_axis(bhi, best, axis=1)
+        rhs_hi = -np.take_along_axis(blo, best, axis=1)
+        tlo, thi, ok = solve(Slo, Shi, rhs_lo, rhs_hi)
+        ok &= finite
+        # the tension domain of the box, as t = tau/|F|
+        if self.u0 is None:
+            dlo, dhi = ia.div(xlo[:, self.tvars], xhi[:, self.tvars], self.fn[0], self.fn[1])
+        else:
+            u0lo, u0hi = xlo[:, [self.u0]], xhi[:, [self.u0]]
+            dlo, dhi = ia.div(xlo[:, self.tvars], xhi[:, self.tvars], u0lo, u0hi)
+        tlo, thi = ia.intersect(np.where(ok[:, None], tlo, -np.inf), np.where(ok[:, None], thi, np.inf), dlo, dhi)
+        dead = np.any(tlo > thi, axis=1)
+        # the other rows must be able to vanish
+        Rlo, Rhi = take(Alo, rest), take(Ahi, rest)
+        plo, phi = ia.mul(Rlo, Rhi, tlo[:, None, :], thi[:, None, :])
+        slo, shi = np.take_along_axis(blo, rest, axis=1), np.take_along_axis(bhi, rest, axis=1)
+        for j in range(k):
+            slo, shi = ia.add(slo, shi, plo[:, :, j], phi[:, :, j])
+        dead |= ok & np.any((slo > 0) | (shi < 0), axis=1)
+        # contract the tension unknowns
+        nlo, nhi = xlo.copy(), xhi.copy()
+        if self.u0 is None:
+            clo, chi = ia.mul(tlo, thi, self.fn[0], self.fn[1])
+            nlo[:, self.tvars], nhi[:, self.tvars] = ia.intersect(clo, chi, xlo[:, self.tvars], xhi[:, self.tvars])
+        else:
+            clo, chi = ia.mul(tlo, thi, u0lo, u0hi)
+            nlo[:, self.tvars], nhi[:, self.tvars] = ia.intersect(clo, chi, xlo[:, self.tvars], xhi[:, self.tvars])
+            sq_lo, sq_hi = ia.sqr(tlo, thi)
+            s_lo, s_hi = np.ones(n), np.ones(n)
+            for j in range(k):
+                s_lo, s_hi = ia.add(s_lo, s_hi, sq_lo[:, j], sq_hi[:, j])
+            r_lo, r_hi = ia.sqrt(s_lo, s_hi)
+            q_lo, q_hi = ia.div(np.ones(n), np.ones(n), r_lo, r_hi)
+            u0n = ia.intersect(q_lo, q_hi, xlo[:, self.u0], xhi[:, self.u0])
+            nlo[:, self.u0], nhi[:, self.u0] = u0n
+        lo[live], hi[live] = nlo, nhi
+        mark_empty(lo, hi, live[dead])
+        mark_empty(lo, hi, empty_rows(lo, hi))
+        return lo, hi
