@@ -1,0 +1,1 @@
+"""Certified workspaces and maps of cable robots: wrench-feasible workspace, kinematic sensitivity."""
