@@ -53,6 +53,10 @@ def parse_number(value: Any, where: str) -> sympy.Expr:
     """An exact real number from a TOML/JSON value (int, decimal float or expression string)."""
     if isinstance(value, bool):
         raise RobotFileError(f"{where}: expected a number, got a boolean")
+    if isinstance(value, sympy.Basic):
+        if not value.is_number or value.is_real is False or value.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+            raise RobotFileError(f"{where}: {value} is not a finite real number")
+        return value
     if isinstance(value, int):
         return sympy.Integer(value)
     if isinstance(value, float):
