@@ -66,19 +66,27 @@ def split_boxes(lo: np.ndarray, hi: np.ndarray, parts: int) -> list[tuple[np.nda
     """Cut a batch of boxes into at most ``parts`` groups (consecutive rows, deterministic).
 
     A single box is bisected along its widest coordinates until there are
-    enough boxes.
+    enough boxes. A box whose widest coordinate cannot be cut strictly inside
+    (an ulp wide, or unbounded) is kept whole, so no box is ever duplicated.
     """
     lo, hi = np.atleast_2d(lo), np.atleast_2d(hi)
     while len(lo) < parts:
         w = hi - lo
         j = np.argmax(w, axis=1)
         rows = np.arange(len(lo))
-        cut = lo[rows, j] + 0.5 * w[rows, j]
-        llo, lhi, rlo, rhi = lo.copy(), hi.copy(), lo.copy(), hi.copy()
-        lhi[rows, j] = cut
-        rlo[rows, j] = cut
-        lo = np.stack([llo, rlo], axis=1).reshape(-1, lo.shape[1])
-        hi = np.stack([lhi, rhi], axis=1).reshape(-1, hi.shape[1])
+        a, b = lo[rows, j], hi[rows, j]
+        with np.errstate(invalid="ignore", over="ignore"):
+            cut = a + 0.5 * w[rows, j]
+        ok = (a < cut) & (cut < b)
+        if not ok.any():
+            break
+        reps = np.where(ok, 2, 1)
+        idx = np.repeat(rows, reps)
+        left = (np.cumsum(reps) - reps)[ok]          # position of each split box's left half
+        nlo, nhi = lo[idx].copy(), hi[idx].copy()
+        nhi[left, j[ok]] = cut[ok]
+        nlo[left + 1, j[ok]] = cut[ok]
+        lo, hi = nlo, nhi
     groups = np.array_split(np.arange(len(lo)), parts)
     return [(lo[g], hi[g]) for g in groups if len(g)]
 
@@ -145,6 +153,9 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
     ``max_boxes`` and ``time_limit`` stop launching new chunks; the boxes of
     chunks not run are reported unexplored (and the run is not complete).
     """
+    for name, v in (("chunk_boxes", chunk_boxes), ("fanout", fanout), ("initial_chunks", initial_chunks)):
+        if int(v) < 1:
+            raise ValueError(f"{name} must be at least 1, got {v}")
     lo = np.asarray(lo, dtype=np.float64).reshape(-1)
     hi = np.asarray(hi, dtype=np.float64).reshape(-1)
     w0 = np.where(hi - lo > 0, hi - lo, 1.0)
@@ -225,7 +236,10 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
                 if scheduler is None:
                     raise ValueError("backend 'dask' needs a scheduler address or a Client")
                 client = own_client = Client(scheduler)
-            job_f = client.scatter(job, broadcast=True)
+            # hash=False: a key of its own for this run. With the default content-hashed key, a
+            # second run of an equal job could reuse the key of the previous run's copy while the
+            # scheduler was still releasing it ("lost dependencies", chunks cancelled).
+            job_f = client.scatter(job, broadcast=True, hash=False)
             submit = lambda *a: client.submit(_execute, job_f, *a, pure=False)  # noqa: E731
         in_flight: dict = {}
         slots = max(1, n_jobs if backend == "loky" else sum(client.nthreads().values())) * 2

@@ -142,17 +142,24 @@ def atomic_write_npz(path: str, arrays: dict) -> None:
 
 
 def load_paving(path: str) -> Paving:
+    """Read a paving written by :meth:`Paving.save` (status and statistics from the JSON sidecar, if present)."""
     z = np.load(path)
     meta_path = os.path.splitext(path)[0] + ".json"
     status = SolveStatus.COMPLETE
+    stats = PavingStats()
     if os.path.exists(meta_path):
         with open(meta_path) as fh:
-            status = SolveStatus[json.load(fh).get("status", "complete").upper()]
-    d = z["inner_lo"].shape[1]
+            meta = json.load(fh)
+        status = SolveStatus[meta.get("status", "complete").upper()]
+        st = meta.get("stats", {})
+        stats = PavingStats(int(st.get("boxes", 0)), int(st.get("bisections", 0)),
+                            dict(st.get("time_s", stats.time)))
+    with z:   # read every array now and close the file
+        a = {k: z[k] for k in z.files}
+    d = a["inner_lo"].shape[1]
     empty = np.empty((0, d))
-    return Paving(z["inner_lo"], z["inner_hi"], z["outer_lo"], z["outer_hi"], z["boundary_lo"], z["boundary_hi"],
-                  z["unexplored_lo"] if "unexplored_lo" in z else empty,
-                  z["unexplored_hi"] if "unexplored_hi" in z else empty, PavingStats(), status)
+    return Paving(a["inner_lo"], a["inner_hi"], a["outer_lo"], a["outer_hi"], a["boundary_lo"], a["boundary_hi"],
+                  a.get("unexplored_lo", empty), a.get("unexplored_hi", empty), stats, status)
 
 
 @dataclass

@@ -111,7 +111,7 @@ def test_zero_on_a_split_face_is_reported_once_from_both_sides():
     # no contraction: the zero (C, C) lies on the faces of the first two cuts, so
     # several neighbouring boxes touch it; it must come out as one solution
     S = System([x - y, (x - C) * (x + 2)], [x, y])
-    res = Solver(S, contractor=NoContraction(), batch=3).solve([-1, -1], [1, 1])
+    res = Solver(S, contractor=NoContraction(), batch=16).solve([-1, -1], [1, 1])
     check_complete(res, S, [(C, C)])
     assert res.stats.bisections > 0
 

@@ -1,0 +1,398 @@
+"""Chunked runs (intervalcdpr.parallel): same results on every backend, budgets, checkpoints.
+
+Serial, joblib/loky (2 workers) and a real ``dask.distributed.LocalCluster``
+(2 worker processes) must give identical solutions, undecided boxes and
+pavings. A checkpointed run killed with SIGKILL and resumed gives the result
+of an uninterrupted run, with every chunk counted once.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from intervalcdpr.expr import System
+from intervalcdpr.parallel import PaveJob, SolveJob, run, split_boxes
+from intervalcdpr.paver import Paver, PavingVerdict
+from intervalcdpr.solver import SolveStatus, Solver
+
+try:
+    import distributed  # noqa: F401
+    HAVE_DASK = True
+except ImportError:   # pragma: no cover
+    HAVE_DASK = False
+needs_dask = pytest.mark.skipif(not HAVE_DASK, reason="dask.distributed is not installed "
+                                                      "(pip install 'intervalcdpr[dask]')")
+
+# the classifier below is sent to loky and Dask worker processes, which cannot import this test
+# module: have cloudpickle (used by both) send its code by value
+try:
+    import cloudpickle
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+except ImportError:   # pragma: no cover
+    pass
+
+x, y = sp.symbols("x y")
+
+
+class ConstraintClassifier:
+    """INNER if every constraint certainly holds on the box, OUTER if one is certainly violated."""
+
+    def __init__(self, system: System):
+        self.system = system
+
+    def classify(self, lo, hi):
+        S = self.system
+        glo, ghi = S.eval(lo, hi)
+        inner = np.all((glo >= S.c_lo) & (ghi <= S.c_hi), axis=1)
+        outer = np.any((ghi < S.c_lo) | (glo > S.c_hi), axis=1)
+        v = np.full(len(lo), PavingVerdict.UNKNOWN, dtype=np.int8)
+        v[inner] = PavingVerdict.INNER
+        v[outer] = PavingVerdict.OUTER
+        return v
+
+
+# zeros at x = 0 and x = ±1/2, y = 0: on the faces of the initial chunks of [-1, 1]^2 (cut at 0.5)
+ROOTS = [(-0.5, -0.25), (0.0, 0.0), (0.5, 0.75)]
+DOMAIN = ([-1.0, -1.0], [1.0, 1.0])
+
+
+def solve_job():
+    return SolveJob(Solver(System([x * (4 * x**2 - 1), y - x**2 - x], [x, y])))
+
+
+def curve_job():
+    """A curve of solutions: only undecided boxes (run with CURVE_KW: each chunk settles its own
+    small boxes, ~50 ms a chunk, so fewer, larger chunks here)."""
+    return SolveJob(Solver(System([x**2 + y**2 - 1, x**2 + y**2 - 1], [x, y]), eps=0.1))
+
+
+def pave_job(eps=0.05):
+    S = System([], [x, y], inequalities=[(x**2 + y**2, 1, 4)])
+    return PaveJob(Paver(ConstraintClassifier(S), eps=eps), fingerprint="annulus 1 <= x^2+y^2 <= 4")
+
+
+PAVE_DOMAIN = ([-2.5, -2.5], [2.5, 2.5])
+SOLVE_KW = dict(chunk_boxes=2, fanout=3, initial_chunks=8)
+PAVE_KW = dict(chunk_boxes=100, fanout=4, initial_chunks=8)
+CURVE_KW = dict(chunk_boxes=16, fanout=3, initial_chunks=8)
+
+
+def run_all(**backend):
+    return {"solve": run(solve_job(), *DOMAIN, **SOLVE_KW, **backend),
+            "curve": run(curve_job(), [-1.5, -1.5], [1.5, 1.5], **CURVE_KW, **backend),
+            "pave": run(pave_job(), *PAVE_DOMAIN, **PAVE_KW, **backend)}
+
+
+def assert_same_solve(a, b):
+    assert a.status is b.status
+    assert len(a.solutions) == len(b.solutions)
+    for s, t in zip(a.solutions, b.solutions):
+        for k in ("x", "exist_lo", "exist_hi", "unique_lo", "unique_hi"):
+            assert np.array_equal(getattr(s, k), getattr(t, k)), k
+        assert s.certified == t.certified and s.feasible == t.feasible
+    for k in ("undecided_lo", "undecided_hi", "unexplored_lo", "unexplored_hi"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert a.stats.boxes == b.stats.boxes and a.stats.bisections == b.stats.bisections
+
+
+def assert_same_paving(a, b):
+    assert a.status is b.status
+    for k, v in a.arrays().items():
+        assert np.array_equal(v, b.arrays()[k]), k
+    assert a.stats.boxes == b.stats.boxes
+
+
+@pytest.fixture(scope="module")
+def serial():
+    return run_all(backend="serial")
+
+
+@pytest.fixture(scope="module")
+def dask_client():
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+# ----------------------------------------------------------------------------
+def test_serial_chunked_run_is_complete_with_roots_on_chunk_faces(serial):
+    res = serial["solve"]
+    assert res.status is SolveStatus.COMPLETE and res.complete
+    assert len(res.solutions) == len(ROOTS)
+    for r in ROOTS:
+        assert sum(np.all((s.exist_lo <= r) & (r <= s.exist_hi)) for s in res.solutions) == 1, r
+        assert sum(np.all((s.unique_lo <= r) & (r <= s.unique_hi)) for s in res.solutions) == 1, r
+    assert all(s.certified is True for s in res.solutions)
+    assert len(res.undecided_lo) == 0
+    # the same zeros as one unchunked solve
+    one = solve_job().solver.solve(*DOMAIN)
+    assert one.complete
+    np.testing.assert_allclose([s.x for s in res.solutions], [s.x for s in one.solutions], atol=1e-14)
+
+
+def test_root_on_the_face_between_two_chunks_is_not_lost():
+    # regression: a chunk only recorded a zero whose existence box lay inside the chunk, so a
+    # zero on the cut x = 0 between the two initial chunks ended undecided in both
+    job = SolveJob(Solver(System([x, y - x**3 - x], [x, y])))
+    res = run(job, [-1, -1], [1, 1], chunk_boxes=2, initial_chunks=2)
+    assert res.status is SolveStatus.COMPLETE
+    assert len(res.solutions) == 1 and res.solutions[0].certified is True
+    assert np.all((res.solutions[0].exist_lo <= 0) & (0 <= res.solutions[0].exist_hi))
+
+
+def test_curve_and_paving_serial_results(serial):
+    cur = serial["curve"]
+    assert cur.status is SolveStatus.UNDECIDED and not cur.solutions and len(cur.undecided_lo) > 20
+    t = np.linspace(0, 2 * np.pi, 499)
+    pts = np.stack([np.cos(t), np.sin(t)], axis=1)
+    inside = np.all((cur.undecided_lo[None] <= pts[:, None]) & (pts[:, None] <= cur.undecided_hi[None]), axis=2)
+    assert inside.any(axis=1).all()      # the curve is covered by the undecided boxes of all chunks
+    pav = serial["pave"]
+    assert pav.complete
+    v = pav.volumes()
+    assert v["inner"] + v["outer"] + v["boundary"] == pytest.approx(25.0, rel=1e-12)
+    assert v["inner"] <= 3 * math.pi <= v["inner"] + v["boundary"]
+    assert pav.stats.boxes > 10 * PAVE_KW["chunk_boxes"]        # many chunks
+
+
+def test_loky_gives_identical_results(serial):
+    par = run_all(backend="loky", n_jobs=2)
+    for k in ("solve", "curve"):
+        assert_same_solve(serial[k], par[k])
+    assert_same_paving(serial["pave"], par["pave"])
+
+
+@needs_dask
+def test_dask_local_cluster_gives_identical_results(serial, dask_client):
+    assert len(dask_client.nthreads()) == 2
+    par = run_all(backend="dask", client=dask_client)
+    for k in ("solve", "curve"):
+        assert_same_solve(serial[k], par[k])
+    assert_same_paving(serial["pave"], par["pave"])
+    # regression: the job was scattered under a key hashed from its contents, so running the
+    # same job again at once on the same client raced with the release of the previous copy
+    # and failed with "lost dependencies" (FuturesCancelledError)
+    job = solve_job()
+    for _ in range(3):
+        assert_same_solve(serial["solve"], run(job, *DOMAIN, **SOLVE_KW, backend="dask", client=dask_client))
+
+
+def test_progress_counts_every_chunk_once(serial):
+    seen = []
+    res = run(pave_job(), *PAVE_DOMAIN, **PAVE_KW, progress=seen.append)
+    assert_same_paving(serial["pave"], res)
+    assert [p.chunks_done for p in seen] == list(range(1, len(seen) + 1))
+    assert seen[-1].chunks_pending == 0 and seen[-1].boxes == res.stats.boxes
+    assert seen[-1].volume_decided == pytest.approx(1.0)
+
+
+def test_unknown_backend_or_missing_scheduler_is_an_error():
+    with pytest.raises(ValueError, match="unknown backend"):
+        run(solve_job(), *DOMAIN, backend="threads")
+    if HAVE_DASK:
+        with pytest.raises(ValueError, match="scheduler"):
+            run(solve_job(), *DOMAIN, backend="dask")
+
+
+# ----------------------------------------------------------------------------
+def test_split_boxes_covers_the_box_deterministically():
+    parts = split_boxes(np.array([[-1.0, -1.0]]), np.array([[1.0, 1.0]]), 8)
+    assert len(parts) == 8
+    lo = np.concatenate([p[0] for p in parts])
+    hi = np.concatenate([p[1] for p in parts])
+    assert np.sum(np.prod(hi - lo, axis=1)) == 4.0
+    assert 0.0 in lo[:, 0] and 0.0 in lo[:, 1]          # cut at the middle
+    again = split_boxes(np.array([[-1.0, -1.0]]), np.array([[1.0, 1.0]]), 8)
+    assert all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) for a, b in zip(parts, again))
+    groups = split_boxes(lo, hi, 3)                      # enough boxes: grouped, not cut
+    assert [len(g[0]) for g in groups] == [3, 3, 2]
+
+
+def test_split_boxes_never_duplicates_an_uncuttable_box():
+    # regression: a box one ulp wide was "cut" into a point box and itself, then again,
+    # so a chunk's leftover box came back as identical copies (a zero in it reported twice)
+    one = np.nextafter(1.0, 2.0)
+    parts = split_boxes(np.array([[1.0, 0.0]]), np.array([[one, 0.0]]), 4)
+    assert len(parts) == 1
+    np.testing.assert_array_equal(parts[0][0], [[1.0, 0.0]])
+    np.testing.assert_array_equal(parts[0][1], [[one, 0.0]])
+    # only the cuttable box of a mixed batch is cut
+    parts = split_boxes(np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[one, 0.0], [1.0, 2.0]]), 3)
+    lo = np.concatenate([p[0] for p in parts])
+    hi = np.concatenate([p[1] for p in parts])
+    assert len(lo) == 3 and len(np.unique(np.concatenate([lo, hi], axis=1), axis=0)) == 3
+    np.testing.assert_array_equal(lo, [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    np.testing.assert_array_equal(hi, [[one, 0.0], [1.0, 1.0], [1.0, 2.0]])
+    with pytest.raises(ValueError, match="chunk_boxes"):
+        run(solve_job(), *DOMAIN, chunk_boxes=0)
+
+
+def test_budget_stopped_runs_report_unexplored_boxes():
+    res = run(solve_job(), *DOMAIN, **SOLVE_KW, max_boxes=5)
+    assert res.status is SolveStatus.BUDGET and not res.complete
+    assert len(res.unexplored_lo) > 0
+    for r in ROOTS:          # nothing lost: each zero is reported or in a box left unexplored
+        assert (any(np.all((s.exist_lo <= r) & (r <= s.exist_hi)) for s in res.solutions)
+                or np.any(np.all((res.unexplored_lo <= r) & (r <= res.unexplored_hi), axis=1))), r
+    pav = run(pave_job(), *PAVE_DOMAIN, **PAVE_KW, max_boxes=100)
+    assert not pav.complete and pav.status is SolveStatus.BUDGET and len(pav.unexplored_lo) > 0
+    assert sum(pav.volumes().values()) == pytest.approx(25.0, rel=1e-12)
+    pav = run(pave_job(), *PAVE_DOMAIN, **PAVE_KW, time_limit=0.0)
+    assert not pav.complete and len(pav.unexplored_lo) == 8 and pav.stats.boxes == 0
+    assert pav.volumes()["unexplored"] == pytest.approx(25.0)
+
+
+# ----------------------------------------------------------------------------
+class CountingSolveJob(SolveJob):
+    calls = 0
+
+    def run_chunk(self, *a, **k):
+        type(self).calls += 1
+        return super().run_chunk(*a, **k)
+
+
+def test_checkpoint_restart_skips_finished_chunks(tmp_path, serial):
+    ck = str(tmp_path / "ck")
+    first = run(solve_job(), *DOMAIN, **SOLVE_KW, checkpoint=ck)
+    assert_same_solve(serial["solve"], first)
+    files = sorted(f for f in os.listdir(ck) if f.startswith("chunk-"))
+    assert len(files) > 8 and "meta.json" in os.listdir(ck)
+    job = CountingSolveJob(solve_job().solver)
+    CountingSolveJob.calls = 0
+    again = run(job, *DOMAIN, **SOLVE_KW, checkpoint=ck)
+    assert CountingSolveJob.calls == 0
+    assert_same_solve(first, again)
+
+
+def test_checkpoint_of_another_problem_or_settings_is_refused(tmp_path):
+    ck = str(tmp_path / "ck")
+    run(solve_job(), *DOMAIN, **SOLVE_KW, checkpoint=ck, max_boxes=3)
+    with pytest.raises(ValueError, match="another problem"):
+        run(curve_job(), *DOMAIN, **SOLVE_KW, checkpoint=ck)
+    with pytest.raises(ValueError, match="another problem"):
+        run(SolveJob(Solver(System([x * (4 * x**2 - 1), y - x**2 - x], [x, y]), eps=1e-6)), *DOMAIN,
+            **SOLVE_KW, checkpoint=ck)
+    with pytest.raises(ValueError, match="other settings"):
+        run(solve_job(), *DOMAIN, chunk_boxes=3, fanout=3, initial_chunks=8, checkpoint=ck)
+    with pytest.raises(ValueError, match="other settings"):
+        run(solve_job(), [-1, -1], [1, 2], **SOLVE_KW, checkpoint=ck)
+    with pytest.raises(ValueError, match="another problem"):
+        run(pave_job(), *DOMAIN, **SOLVE_KW, checkpoint=ck)
+
+
+SOLVE_SCRIPT = """
+import sys, sympy as sp
+from intervalcdpr.expr import System
+from intervalcdpr.parallel import SolveJob, run
+from intervalcdpr.solver import Solver
+x, y = sp.symbols("x y")
+job = SolveJob(Solver(System([x * (4 * x**2 - 1), y - x**2 - x], [x, y])))
+res = run(job, [-1.0, -1.0], [1.0, 1.0], chunk_boxes=2, fanout=3, initial_chunks=8, checkpoint=sys.argv[1])
+print(job.fingerprint(), res.status.name, len(res.solutions))
+"""
+
+
+def test_checkpoint_written_by_another_process_is_accepted(tmp_path, serial):
+    # regression: the fingerprint held repr(contractor), with memory addresses, so a new
+    # process refused every checkpoint of a solve
+    ck = str(tmp_path / "ck")
+    out = subprocess.run([sys.executable, "-c", SOLVE_SCRIPT, ck], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    fp, status, n = out.stdout.split()
+    assert fp == solve_job().fingerprint() and status == "COMPLETE" and int(n) == 3
+    job = CountingSolveJob(solve_job().solver)
+    CountingSolveJob.calls = 0
+    res = run(job, *DOMAIN, **SOLVE_KW, checkpoint=ck)
+    assert CountingSolveJob.calls == 0
+    assert_same_solve(serial["solve"], res)
+
+
+KILL_SCRIPT = '''
+import sys
+import numpy as np, sympy as sp
+from intervalcdpr.expr import System
+from intervalcdpr.parallel import PaveJob, run
+from intervalcdpr.paver import Paver, PavingVerdict
+x, y = sp.symbols("x y")
+
+class ConstraintClassifier:
+    def __init__(self, system):
+        self.system = system
+
+    def classify(self, lo, hi):
+        S = self.system
+        glo, ghi = S.eval(lo, hi)
+        inner = np.all((glo >= S.c_lo) & (ghi <= S.c_hi), axis=1)
+        outer = np.any((ghi < S.c_lo) | (glo > S.c_hi), axis=1)
+        v = np.full(len(lo), PavingVerdict.UNKNOWN, dtype=np.int8)
+        v[inner] = PavingVerdict.INNER
+        v[outer] = PavingVerdict.OUTER
+        return v
+
+S = System([], [x, y], inequalities=[(x**2 + y**2, 1, 4)])
+job = PaveJob(Paver(ConstraintClassifier(S), eps=EPS), fingerprint="annulus 1 <= x^2+y^2 <= 4")
+print("started", flush=True)
+run(job, [-2.5, -2.5], [2.5, 2.5], chunk_boxes=CHUNK, fanout=4, initial_chunks=8, checkpoint=sys.argv[1])
+print("finished", flush=True)
+'''
+KILL_EPS, KILL_CHUNK = 4e-3, 800      # ~50000 boxes in ~150 chunks: 1-2 s serially, a few s on Dask
+
+
+@needs_dask
+def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path, dask_client):
+    ck = tmp_path / "ck"
+    script = tmp_path / "pave_run.py"
+    script.write_text(textwrap.dedent(KILL_SCRIPT).replace("EPS", repr(KILL_EPS)).replace("CHUNK", str(KILL_CHUNK)))
+    proc = subprocess.Popen([sys.executable, str(script), str(ck)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        n_done = 0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if ck.is_dir():
+                n_done = sum(1 for f in os.listdir(ck) if f.startswith("chunk-") and f.endswith(".pkl"))
+                if n_done >= 12:
+                    break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the run ended before it could be killed: " + proc.stderr.read().decode()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    done_before = sorted(f for f in os.listdir(ck) if f.startswith("chunk-") and f.endswith(".pkl"))
+    assert len(done_before) >= 12
+
+    # uninterrupted reference (no checkpoint), serially in this process
+    ref_progress = []
+    ref = run(pave_job(KILL_EPS), *PAVE_DOMAIN, chunk_boxes=KILL_CHUNK, fanout=4, initial_chunks=8,
+              progress=ref_progress.append)
+    n_chunks = ref_progress[-1].chunks_done
+    assert n_chunks > 2 * len(done_before)          # the kill left most of the work undone
+
+    # resume on the Dask cluster from the checkpoint of the killed run
+    seen = []
+    res = run(pave_job(KILL_EPS), *PAVE_DOMAIN, chunk_boxes=KILL_CHUNK, fanout=4, initial_chunks=8,
+              checkpoint=str(ck), backend="dask", client=dask_client, progress=seen.append)
+    assert seen[0].chunks_done == len(done_before) + 1          # finished chunks were not redone
+    assert seen[-1].chunks_done == n_chunks and len(seen) == n_chunks - seen[0].chunks_done + 1
+    assert res.complete
+    assert_same_paving(ref, res)                                 # identical arrays and box count
+    assert res.stats.boxes == ref.stats.boxes
+    assert len([f for f in os.listdir(ck) if f.startswith("chunk-") and f.endswith(".pkl")]) == n_chunks
