@@ -27,6 +27,7 @@ from typing import Any, Callable, Protocol
 import numpy as np
 
 from .paver import atomic_write_text
+from .solver import drain
 
 
 class Job(Protocol):
@@ -334,12 +335,7 @@ class SolveJob:
         local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
                        batch=s.batch, rigorous=False)
         it = local.iterate(lo, hi, w0=w0, recheck=False, domain=domain)
-        while True:
-            try:
-                next(it)
-            except StopIteration as stop:
-                res = stop.value
-                break
+        res = drain(it)
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
         partial = (res.solutions, res.undecided_lo, res.undecided_hi, res.stats)
         return ChunkOutput(partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
@@ -381,12 +377,7 @@ class PaveJob:
         p = self.paver
         local = Paver(p.classifier, p.eps, p.eps_rel, p.bisector, max_boxes=max_boxes, batch=p.batch)
         it = local.iterate(lo, hi, w0=w0)
-        while True:
-            try:
-                next(it)
-            except StopIteration as stop:
-                res = stop.value
-                break
+        res = drain(it)
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
         res_partial = (res.inner_lo, res.inner_hi, res.outer_lo, res.outer_hi, res.boundary_lo, res.boundary_hi,
                        res.stats)

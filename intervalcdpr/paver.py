@@ -22,7 +22,7 @@ from typing import Callable, Iterator, Protocol
 
 import numpy as np
 
-from .solver import Buffer, LargestFirst, SolveStatus, bisect, splittable_choice
+from .solver import Buffer, Budget, LargestFirst, SolveStatus, bisect, drain, splittable_choice
 
 
 class PavingVerdict(enum.IntEnum):
@@ -187,14 +187,7 @@ class Paver:
         self.max_boxes, self.time_limit, self.batch = max_boxes, time_limit, batch
 
     def pave(self, lo, hi, progress: Callable[[PavingProgress], None] | None = None) -> Paving:
-        it = self.iterate(lo, hi)
-        while True:
-            try:
-                p = next(it)
-            except StopIteration as stop:
-                return stop.value
-            if progress is not None:
-                progress(p)
+        return drain(self.iterate(lo, hi), progress)
 
     def iterate(self, lo, hi, w0: np.ndarray | None = None) -> Iterator[PavingProgress]:
         lo = np.atleast_2d(np.asarray(lo, dtype=np.float64)).copy()
@@ -214,14 +207,12 @@ class Paver:
         decided = 0.0
         t0 = time.perf_counter()
         status = SolveStatus.COMPLETE
+        budget = Budget(self.max_boxes, self.time_limit)
         while len(buf):
-            if self.max_boxes is not None and stats.boxes >= self.max_boxes:
+            if budget.spent(stats.boxes):
                 status = SolveStatus.BUDGET
                 break
-            if self.time_limit is not None and time.perf_counter() - t0 >= self.time_limit:
-                status = SolveStatus.BUDGET
-                break
-            k = self.batch if self.max_boxes is None else min(self.batch, self.max_boxes - stats.boxes)
+            k = budget.batch(self.batch, stats.boxes)
             blo, bhi, depth = buf.pop(k, w0)
             stats.boxes += len(blo)
             t = time.perf_counter()

@@ -287,6 +287,33 @@ def default_contractor(system: System, w0: np.ndarray | None = None) -> Contract
     return hc4
 
 
+def drain(gen: Iterator, progress: Callable | None = None):
+    """Run a solver/paver generator to its end, passing each progress report on; its return value."""
+    while True:
+        try:
+            p = next(gen)
+        except StopIteration as stop:
+            return stop.value
+        if progress is not None:
+            progress(p)
+
+
+class Budget:
+    """The boxes and seconds a run may spend (None: unlimited)."""
+
+    def __init__(self, max_boxes: int | None, time_limit: float | None):
+        self.max_boxes, self.time_limit = max_boxes, time_limit
+        self.t0 = time.perf_counter()
+
+    def spent(self, boxes: int) -> bool:
+        return ((self.max_boxes is not None and boxes >= self.max_boxes) or
+                (self.time_limit is not None and time.perf_counter() - self.t0 >= self.time_limit))
+
+    def batch(self, size: int, boxes: int) -> int:
+        """How many boxes the next batch may take."""
+        return size if self.max_boxes is None else min(size, self.max_boxes - boxes)
+
+
 class Solver:
     """All zeros of the square equations of ``system`` in a box, certified.
 
@@ -320,14 +347,7 @@ class Solver:
     # ------------------------------------------------------------------
     def solve(self, lo, hi, progress: Callable[[Progress], None] | None = None) -> SolveResult:
         """Run to the end (or a budget) and return the :class:`SolveResult`."""
-        it = self.iterate(lo, hi)
-        while True:
-            try:
-                p = next(it)
-            except StopIteration as stop:
-                return stop.value
-            if progress is not None:
-                progress(p)
+        return drain(self.iterate(lo, hi), progress)
 
     def iterate(self, lo, hi, w0: np.ndarray | None = None, recheck: bool | None = None,
                 domain: tuple[np.ndarray, np.ndarray] | None = None) -> Iterator[Progress]:
@@ -371,14 +391,12 @@ class Solver:
         decided = 0.0
         t0 = time.perf_counter()
         status = SolveStatus.COMPLETE
+        budget = Budget(self.max_boxes, self.time_limit)
         while len(buf):
-            if self.max_boxes is not None and stats.boxes >= self.max_boxes:
+            if budget.spent(stats.boxes):
                 status = SolveStatus.BUDGET
                 break
-            if self.time_limit is not None and time.perf_counter() - t0 >= self.time_limit:
-                status = SolveStatus.BUDGET
-                break
-            k = self.batch if self.max_boxes is None else min(self.batch, self.max_boxes - stats.boxes)
+            k = budget.batch(self.batch, stats.boxes)
             blo, bhi, depth = buf.pop(k, w0)
             stats.boxes += len(blo)
             vol_in = np.prod((bhi - blo) / w0, axis=1)
