@@ -273,6 +273,11 @@ def inv_mid(alo, ahi) -> tuple[np.ndarray, np.ndarray]:
     finite = np.isfinite(m).all(axis=(-2, -1))
     m = np.where(finite[..., None, None], m, eye)
     with np.errstate(all="ignore"):
+        # exactly singular midpoints would make the batched inverse raise for
+        # the whole batch: replace them by the identity first (marked not ok below)
+        singular = np.linalg.det(m) == 0 if n else np.zeros(m.shape[:-2], dtype=bool)
+        finite = finite & ~singular
+        m = np.where(singular[..., None, None], eye, m)
         try:
             c = np.linalg.inv(m)
         except np.linalg.LinAlgError:
