@@ -44,12 +44,12 @@ _MAX = float(np.finfo(np.float64).max)
 def _step_down(x: np.ndarray, k: int) -> np.ndarray:
     # x - (k |x| 2^-52 + k 2^-1074) rounded to nearest is at least k ulps below x
     # (round-to-nearest is monotone and x - k ulp(x) is representable), without
-    # the cost of k nextafter calls. +inf -> nan -> MAX by fmin; -inf stays.
-    return np.fmin(x - (np.abs(x) * (k * _EPS) + k * _TINY), _MAX)
+    # the cost of k nextafter calls. +inf -> MAX; -inf stays; NaN stays NaN.
+    return np.where(x == _PINF, _MAX, x - (np.abs(x) * (k * _EPS) + k * _TINY))
 
 
 def _step_up(x: np.ndarray, k: int) -> np.ndarray:
-    return np.fmax(x + (np.abs(x) * (k * _EPS) + k * _TINY), -_MAX)
+    return np.where(x == _NINF, -_MAX, x + (np.abs(x) * (k * _EPS) + k * _TINY))
 
 
 def down(x: np.ndarray) -> np.ndarray:

@@ -161,7 +161,9 @@ def inflate(system: System, points: np.ndarray, r0: float = 1e-12, grow: float =
         passed = res.verdict == Verdict.UNIQUE
         for j in np.flatnonzero(passed):
             i = todo[j]
-            out[i] = CertifiedRoot(pts[i].copy(), res.k_lo[j].copy(), res.k_hi[j].copy(), lo[j].copy(), hi[j].copy())
+            # the certified zero lies in K(X), which may be away from the start point
+            out[i] = CertifiedRoot((res.k_lo[j] / 2 + res.k_hi[j] / 2).copy(), res.k_lo[j].copy(),
+                                   res.k_hi[j].copy(), lo[j].copy(), hi[j].copy())
         keep = ~passed
         kl, kh = res.k_lo[keep], res.k_hi[keep]
         fin = np.all(np.isfinite(kl) & np.isfinite(kh), axis=1) & res.valid[keep]

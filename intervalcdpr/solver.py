@@ -576,7 +576,7 @@ class Solver:
         return settled
 
     def _recheck(self, sols: list[Solution]) -> None:
-        """Re-check each uniqueness certificate in arb; fall back to the existence side."""
+        """Re-check each uniqueness certificate in arb: ``certified`` is True only if arb proves it."""
         from .rigorous import ArbSystem
 
         arb = ArbSystem(self.system.equations, self.system.symbols)
