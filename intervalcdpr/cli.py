@@ -136,6 +136,12 @@ def cmd_dgp(args) -> int:
         print(format_dgp_table(res))
     if args.json:
         _write_json(args.json, out)
+    if args.certificate:
+        from .certificate import root_certificate
+
+        _write_json(args.certificate, root_certificate(res.certificate_problems,
+                                                       {"robot": res.robot, "lengths": res.lengths,
+                                                        "complete": res.complete}))
     if args.plot:
         from .plotting import plot_equilibria
 
@@ -192,7 +198,25 @@ def cmd_demo(args) -> int:
           f"{len(res.undecided_lo)}  boxes: {res.stats.boxes}  time: {res.stats.time['total']:.2f} s")
     if args.json:
         _write_json(args.json, res.to_dict())
+    if args.certificate:
+        from .certificate import root_certificate, root_problem
+
+        prob = root_problem(system.equations, system.symbols,
+                            [(s.unique_lo, s.unique_hi) for s in res.solutions if s.certified],
+                            {"label": "point mass on the 3 cables of berti2012-ex1",
+                             "search_box": [lo.tolist(), hi.tolist()]})
+        cert = root_certificate([prob], {"complete": res.complete})
+        _write_json(args.certificate, cert)
     return 0 if res.complete else 1
+
+
+def cmd_verify(args) -> int:
+    from .certificate import verify_file
+
+    v = verify_file(args.file)
+    for line in v.lines:
+        print(line)
+    return 0 if v.ok else 1
 
 
 # ----------------------------------------------------------------------------
@@ -205,8 +229,14 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("demo", help="a small certified solve on a built-in robot (point mass on 3 cables)",
                        epilog="Example: intervalcdpr demo --json demo.json")
     s.add_argument("--json", metavar="OUT.json")
+    s.add_argument("--certificate", metavar="CERT.json", help="write a certificate that `intervalcdpr verify` re-checks")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("verify", help="re-check a certificate in arb only (exit 0 if every claim holds, 1 if not)",
+                       epilog="Example: intervalcdpr verify cert.json")
+    s.add_argument("file")
+    s.set_defaults(func=cmd_verify)
 
     s = sub.add_parser("robots", help="list the built-in robots", epilog="Example: intervalcdpr robots")
     s.set_defaults(func=cmd_robots)
@@ -228,6 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
     _common(s)
     s.add_argument("--json", metavar="OUT.json")
     s.add_argument("--plot", metavar="OUT.png")
+    s.add_argument("--certificate", metavar="CERT.json", help="write the certificates (re-check: intervalcdpr verify)")
     s.add_argument("--require-complete", action="store_true", help="exit 1 if the run is not complete")
     s.set_defaults(func=cmd_dgp)
     return p
@@ -243,6 +274,7 @@ def _common(s) -> None:
 
 
 def main(argv=None) -> int:
+    from .certificate import CertificateError
     from .robot import RobotFileError
 
     parser = build_parser()
@@ -258,7 +290,7 @@ def main(argv=None) -> int:
         if getattr(args, "time_limit", None) is not None and not (args.time_limit > 0):
             raise UsageError("--time-limit: must be positive")
         return args.func(args)
-    except (UsageError, RobotFileError) as exc:
+    except (UsageError, RobotFileError, CertificateError) as exc:
         print(f"intervalcdpr: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -100,6 +100,7 @@ class DGPResult:
     undecided_boxes: list          # [{"taut": [...], "lo": [...], "hi": [...]}]
     subsets: list[SubsetReport]
     stats: dict = field(default_factory=dict)
+    certificate_problems: list = field(default_factory=list)   #: for intervalcdpr.certificate
 
     @property
     def complete(self) -> bool:
@@ -300,6 +301,7 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
     eqs: list[Equilibrium] = []
     und: list = []
     reports: list[SubsetReport] = []
+    certs: list = []
     boxes = 0
     for W in subsets_of(robot.m, taut):
         ts = time.perf_counter()
@@ -312,6 +314,12 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
             continue
         e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
                                        client, time_limit, progress=progress)
+        if e:
+            from intervalcdpr.certificate import root_problem
+
+            certs.append(root_problem(form.system.equations, form.system.symbols,
+                                      [(q.unique_lo, q.unique_hi) for q in e if q.certified],
+                                      {"label": "taut " + ",".join(str(i + 1) for i in W), "tension_mode": form.mode}))
         eqs.extend(e)
         und.extend(u)
         boxes += res.stats.boxes
@@ -319,7 +327,7 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
         reports.append(SubsetReport(W, res.status.name.lower(), complete, len(res.solutions), len(e), len(u),
                                     res.stats.boxes, time.perf_counter() - ts, form.mode))
     stats = {"boxes": boxes, "time_s": time.perf_counter() - t0, "subsets": len(reports)}
-    return DGPResult(robot.name, [float(v) for v in lengths], eqs, und, reports, stats)
+    return DGPResult(robot.name, [float(v) for v in lengths], eqs, und, reports, stats, certs)
 
 
 def _check_realisable(robot: Robot, lengths) -> None:

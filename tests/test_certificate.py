@@ -1,0 +1,90 @@
+"""Certificates: written by the solver, re-proven in arb alone; tampering is caught."""
+import json
+
+import numpy as np
+import pytest
+import sympy
+
+from intervalcdpr.certificate import CertificateError, root_certificate, root_problem, verify
+from intervalcdpr.cli import main
+from intervalcdpr.expr import System
+from intervalcdpr.solver import Solver
+
+x, y = sympy.symbols("x y")
+EQS = [x ** 2 + y ** 2 - 1, x ** 2 - y - sympy.Rational(1, 3)]
+
+
+@pytest.fixture(scope="module")
+def cert():
+    S = System(EQS, [x, y])
+    res = Solver(S).solve([-2, -2], [2, 2])
+    assert res.complete and len(res.solutions) == 2
+    prob = root_problem(S.equations, S.symbols, [(s.unique_lo, s.unique_hi) for s in res.solutions], {"label": "p"})
+    return json.loads(json.dumps(root_certificate([prob])))
+
+
+def test_solver_certificate_verifies(cert):
+    v = verify(cert)
+    assert v.ok and "2 of 2 claims proven" in v.lines[-1]
+
+
+def test_endpoints_are_exact_hex(cert):
+    lo = cert["problems"][0]["roots"][0]["unique"]["lo"]
+    assert all(isinstance(v, str) and v.startswith(("0x", "-0x")) for v in lo)
+
+
+def _moved(cert, k, shift):
+    c = json.loads(json.dumps(cert))
+    box = c["problems"][0]["roots"][k]["unique"]
+    lo = np.array([float.fromhex(v) for v in box["lo"]])
+    hi = np.array([float.fromhex(v) for v in box["hi"]])
+    w = hi - lo
+    box["lo"] = [float(v).hex() for v in lo + shift * w]
+    box["hi"] = [float(v).hex() for v in hi + shift * w]
+    return c
+
+
+def test_moved_box_is_rejected(cert):
+    v = verify(_moved(cert, 0, 3.0))
+    assert not v.ok and "NOT proven" in " ".join(v.lines)
+
+
+def test_changed_equation_is_rejected(cert):
+    c = json.loads(json.dumps(cert))
+    c["problems"][0]["equations"][0] = "x**2 + y**2 - 4/3"    # another circle: the boxes no longer hold roots
+    assert not verify(c).ok
+
+
+def test_duplicated_claim_is_rejected(cert):
+    c = json.loads(json.dumps(cert))
+    c["problems"][0]["roots"].append(c["problems"][0]["roots"][0])
+    v = verify(c)
+    assert not v.ok and "not proven distinct" in " ".join(v.lines)
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda c: c.update(format="other"), "format"),
+    (lambda c: c.update(version=9), "version"),
+    (lambda c: c["problems"][0].update(equations=["__import__('os')", "y"]), "equations[0]"),
+    (lambda c: c["problems"][0].update(equations=["x + q", "y"]), "unknown name"),
+    (lambda c: c["problems"][0]["roots"][0]["unique"].update(lo=["zz", "0x1p0"]), "hexadecimal"),
+])
+def test_malformed_certificate_names_the_field(cert, mutate, field):
+    c = json.loads(json.dumps(cert))
+    mutate(c)
+    with pytest.raises(CertificateError) as exc:
+        verify(c)
+    assert field in str(exc.value)
+
+
+def test_cli_verify_exit_codes(cert, tmp_path, capsys):
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(cert))
+    assert main(["verify", str(good)]) == 0
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(_moved(cert, 1, -4.0)))
+    assert main(["verify", str(bad)]) == 1
+    broken = tmp_path / "broken.json"
+    broken.write_text("{")
+    assert main(["verify", str(broken)]) == 2
+    assert "malformed JSON" in capsys.readouterr().err
