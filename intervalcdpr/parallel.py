@@ -34,7 +34,8 @@ class Job(Protocol):
     """What :func:`run` needs from a solver or paver job (see :class:`SolveJob`, :class:`PaveJob`)."""
 
     def run_chunk(self, lo: np.ndarray, hi: np.ndarray, w0: np.ndarray, max_boxes: int,
-                  domain: tuple[np.ndarray, np.ndarray] | None = None) -> "ChunkOutput": ...
+                  domain: tuple[np.ndarray, np.ndarray] | None = None,
+                  time_limit: float | None = None) -> "ChunkOutput": ...
 
     def merge(self, outputs: list["ChunkOutput"], unexplored_lo: np.ndarray, unexplored_hi: np.ndarray,
               budget_stopped: bool) -> Any: ...
@@ -102,8 +103,8 @@ def _chunk_name(cid: tuple) -> str:
     return "chunk-" + "-".join(str(c) for c in cid) + ".pkl"
 
 
-def _execute(job: Job, lo, hi, w0, max_boxes, domain=None) -> ChunkOutput:
-    return job.run_chunk(lo, hi, w0, max_boxes, domain)
+def _execute(job: Job, lo, hi, w0, max_boxes, domain=None, time_limit=None) -> ChunkOutput:
+    return job.run_chunk(lo, hi, w0, max_boxes, domain, time_limit)
 
 
 class _Checkpoint:
@@ -214,6 +215,12 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
             return chunk_boxes
         return max(1, min(chunk_boxes, max_boxes - boxes))
 
+    def time_left():
+        # a chunk stops by itself when the run's time is up (its leftover boxes are unexplored)
+        if time_limit is None:
+            return None
+        return max(0.01, time_limit - (time.perf_counter() - t0))
+
     if backend == "serial":
         while pending:
             if over_budget():
@@ -221,7 +228,7 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
                 break
             cid = min(pending)
             clo, chi = pending.pop(cid)
-            finish(cid, _execute(job, clo, chi, w0, budget_for_chunk(), domain))
+            finish(cid, _execute(job, clo, chi, w0, budget_for_chunk(), domain, time_left()))
     elif backend in ("loky", "dask"):
         if backend == "loky":
             from joblib.externals.loky import get_reusable_executor
@@ -249,7 +256,7 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
                 while pending and len(in_flight) < slots and not over_budget():
                     cid = min(pending)
                     clo, chi = pending.pop(cid)
-                    in_flight[submit(clo, chi, w0, budget_for_chunk(), domain)] = (cid, clo, chi)
+                    in_flight[submit(clo, chi, w0, budget_for_chunk(), domain, time_left())] = (cid, clo, chi)
                 if not in_flight:
                     budget_stopped = bool(pending)
                     break
@@ -328,12 +335,12 @@ class SolveJob:
         return fingerprint_of("solve", [str(c.expr) for c in s.system.constraints], s.system.c_lo, s.system.c_hi,
                               s.eps, s.eps_rel, s.order, s.batch, describe(s.bisector), describe(s.contractor))
 
-    def run_chunk(self, lo, hi, w0, max_boxes, domain=None) -> ChunkOutput:
+    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None) -> ChunkOutput:
         from .solver import Solver
 
         s = self.solver
         local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
-                       batch=s.batch, rigorous=False)
+                       time_limit=time_limit, batch=s.batch, rigorous=False)
         it = local.iterate(lo, hi, w0=w0, recheck=False, domain=domain)
         res = drain(it)
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
@@ -371,11 +378,12 @@ class PaveJob:
         p = self.paver
         return fingerprint_of("pave", self._fp, p.eps, p.eps_rel, p.batch, describe(p.bisector))
 
-    def run_chunk(self, lo, hi, w0, max_boxes, domain=None) -> ChunkOutput:
+    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None) -> ChunkOutput:
         from .paver import Paver
 
         p = self.paver
-        local = Paver(p.classifier, p.eps, p.eps_rel, p.bisector, max_boxes=max_boxes, batch=p.batch)
+        local = Paver(p.classifier, p.eps, p.eps_rel, p.bisector, max_boxes=max_boxes, time_limit=time_limit,
+                      batch=p.batch)
         it = local.iterate(lo, hi, w0=w0)
         res = drain(it)
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
