@@ -261,6 +261,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--certificate", metavar="CERT.json", help="write the certificates (re-check: intervalcdpr verify)")
     s.add_argument("--require-complete", action="store_true", help="exit 1 if the run is not complete")
     s.set_defaults(func=cmd_dgp)
+
+    from certify.sensitivity import add_parser as add_sensitivity
+
+    add_sensitivity(sub)
     return p
 
 
