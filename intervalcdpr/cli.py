@@ -263,7 +263,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_dgp)
 
     from certify.sensitivity import add_parser as add_sensitivity
+    from certify.wfw import add_parser as add_wfw
 
+    add_wfw(sub)
     add_sensitivity(sub)
     return p
 

@@ -1,0 +1,1046 @@
+"""Certified wrench-feasible workspace (WFW) at constant orientation (PROBLEMS.md §5).
+
+Convention (fixed for the whole API)
+------------------------------------
+Cable ``i`` pulls the platform from its anchor ``B_i`` toward its exit point
+``A_i`` with tension ``tau_i`` in ``[tmin_i, tmax_i]``. Its unit wrench is::
+
+    w_i = [u_i ; (R b_i) x u_i],   u_i = (a_i - x - R b_i) / |a_i - x - R b_i|
+
+(planar: ``(R b_i) x u_i`` is the scalar ``r_x u_y - r_y u_x``; wrench
+components ``(fx, fy, mz)``, spatial ``(fx, fy, fz, mx, my, mz)``, moments
+about the platform's reference point, base-frame components). The cables must
+*balance* the external wrench applied to the platform::
+
+    W(x) tau + w_ext = 0,
+
+so a pose ``x`` is in the WFW of a required set ``W_r`` of external wrenches
+when ``-w_ext`` is in the available wrench set ``AWS(x) = {W tau}`` for every
+``w_ext`` in ``W_r``; by convexity it is enough to check the vertices of
+``W_r``. Gravity of a payload of mass ``M`` is the external wrench
+``fz = -9.81 M``.
+
+Certificate (§5.3 (a), hyperplane shifting)
+-------------------------------------------
+For a box of positions ``[x]`` (orientation fixed; base/platform anchors may
+be intervals, i.e. uncertain geometry), the wrench matrix is enclosed with
+the outward-rounded kernels of :mod:`intervalcdpr.interval`, using the
+non-normalized columns ``l_i = [a_i - x - r_i ; r_i x (a_i - x)]``
+(``r_i = R b_i``; ``r x r = 0`` is used symbolically to cut a dependency) and
+the scaled tension bounds ``tau_i / L_i`` (``L_i = |a_i - x - r_i|``): every
+inequality below is the normalized one multiplied by a positive factor. For
+each (n-1)-subset ``I`` of columns the normal ``c_I`` (generalized cross
+product, ``c_I . y = det[W_I, y]``) is computed by batched Laplace expansion
+of all minors (shared sub-minors), ``a_j = c_I . w_j`` (these are the n x n
+minors of ``W``, so they also give the rank certificate), and
+``h+_I = sum_j max(a_j,0) tmax_j + min(a_j,0) tmin_j``,
+``h-_I = sum_j min(a_j,0) tmax_j + max(a_j,0) tmin_j``.
+
+* INNER: every ``L_i > 0`` on the box, some n x n minor excludes 0 (rank n
+  on the whole box), and for every ``I`` and every vertex ``v`` of ``-W_r``:
+  ``sup(c_I . v) <= inf(h+_I)`` and ``inf(c_I . v) >= sup(h-_I)``.
+  Then every pose (and every geometry) in the box is wrench-feasible.
+* OUTER: some ``I`` and ``v`` with ``inf(c_I . v) > sup(h+_I)`` or
+  ``sup(c_I . v) < inf(h-_I)``: each half-space contains ``AWS(x)`` at every
+  pose of the box, so ``-v`` is not balanced anywhere in it.
+* UNKNOWN otherwise.
+
+Mean-value refinement: the columns are affine in the position, so the
+minors are polynomials in it; their gradients over the box are enclosed by
+forward differentiation of the same Laplace expansion, and the natural
+enclosures of ``c_I`` and ``a_j`` are intersected with the mean-value forms
+``f(mid) + f'([x]) ([x] - mid)`` (this took IPAnema 1 from about 0 to 97 % of
+its feasible volume certified at eps = 0.025 m, see benchmarks/bench_wfw.py).
+
+``c_I . v`` (interval vector times float vertices) is evaluated with two
+float matrix products and an a-priori rounding-error bound
+(``gamma_{2n} * sum |terms|``, Higham Th. 3.5, valid for any summation order
+and FMA) plus a tiny absolute term for underflow; everything else goes
+through the interval kernels.
+
+The independent check is an LP (:func:`lp_margin`, scipy HiGHS) on the float
+wrench matrix at single poses; :func:`mc_volume` uses it for a Monte-Carlo
+estimate of the true WFW volume.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import re
+import time
+
+import numpy as np
+
+from intervalcdpr import interval as ia
+from intervalcdpr.paver import Paver, PavingVerdict
+from intervalcdpr.robot import RobotFileError
+
+__all__ = ["WFWClassifier", "wrench_box_vertices", "rotation_enclosure", "rotation_matrix", "wrench_matrix",
+           "lp_margin", "lp_feasible", "mc_volume", "wfw_paving", "wfw_fingerprint", "parse_wrench_box",
+           "parse_domain", "parse_orientation", "default_domain", "plot_paving", "add_parser", "cmd_wfw",
+           "WRENCH_NAMES"]
+
+#: Wrench component names by robot dof.
+WRENCH_NAMES = {3: ("fx", "fy", "mz"), 6: ("fx", "fy", "fz", "mx", "my", "mz")}
+_U = 2.0 ** -53
+_INNER, _OUTER, _UNKNOWN = int(PavingVerdict.INNER), int(PavingVerdict.OUTER), int(PavingVerdict.UNKNOWN)
+
+
+def _usage_error(msg):
+    from intervalcdpr.cli import UsageError
+
+    return UsageError(msg)
+
+
+# ----------------------------------------------------------------------------
+# geometry helpers
+# ----------------------------------------------------------------------------
+
+def _deg_to_rad(deg: float):
+    """Outward enclosure of ``deg * pi / 180``."""
+    d = np.array([float(deg)])
+    lo, hi = ia.mul(d, d, np.array([ia.PI[0]]), np.array([ia.PI[1]]))
+    return ia.div(lo, hi, np.array([180.0]), np.array([180.0]))
+
+
+def _imatmul(alo, ahi, blo, bhi):
+    """Interval product of small matrices ``(p, q) @ (q, r)`` with the kernels."""
+    p, q = alo.shape
+    r = blo.shape[1]
+    lo, hi = np.zeros((p, r)), np.zeros((p, r))
+    for k in range(q):
+        plo, phi = ia.mul(alo[:, k:k + 1], ahi[:, k:k + 1], blo[k:k + 1, :], bhi[k:k + 1, :])
+        lo, hi = ia.add(lo, hi, plo, phi) if k else (plo, phi)
+    return lo, hi
+
+
+def rotation_enclosure(dof: int, rotation=None) -> tuple[np.ndarray, np.ndarray]:
+    """Interval enclosure ``(Rlo, Rhi)`` of the platform rotation.
+
+    ``rotation``: ``None`` (identity); planar: ``phi`` in degrees; spatial: ``(rx, ry, rz)``
+    in degrees, ``R = Rz(rz) @ Ry(ry) @ Rx(rx)`` (fixed-axis x, then y, then z); or a float
+    matrix (taken as exact); or a pair ``(Rlo, Rhi)``.
+    """
+    dim = 3 if dof == 6 else 2
+    if rotation is None:
+        e = np.eye(dim)
+        return e, e.copy()
+    if isinstance(rotation, tuple) and len(rotation) == 2 and np.ndim(rotation[0]) == 2:
+        return np.asarray(rotation[0], float), np.asarray(rotation[1], float)
+    arr = np.asarray(rotation, dtype=float)
+    if arr.ndim == 2:
+        if arr.shape != (dim, dim):
+            raise ValueError(f"rotation: expected a {dim}x{dim} matrix")
+        return arr.copy(), arr.copy()
+    angles = np.atleast_1d(arr)
+    if dim == 2:
+        if angles.size != 1:
+            raise ValueError("rotation: a planar robot takes one angle phi (degrees)")
+        tlo, thi = _deg_to_rad(angles[0])
+        clo, chi = ia.cos(tlo, thi)
+        slo, shi = ia.sin(tlo, thi)
+        return (np.array([[clo[0], -shi[0]], [slo[0], clo[0]]]),
+                np.array([[chi[0], -slo[0]], [shi[0], chi[0]]]))
+    if angles.size != 3:
+        raise ValueError("rotation: a spatial robot takes three angles rx, ry, rz (degrees)")
+    mats = []
+    for axis, ang in zip(range(3), angles):
+        tlo, thi = _deg_to_rad(ang)
+        clo, chi = ia.cos(tlo, thi)
+        slo, shi = ia.sin(tlo, thi)
+        lo, hi = np.eye(3), np.eye(3)
+        j, k = [(1, 2), (0, 2), (0, 1)][axis]
+        sgn = -1.0 if axis == 1 else 1.0   # Ry has +sin above the diagonal
+        lo[j, j] = lo[k, k] = clo[0]
+        hi[j, j] = hi[k, k] = chi[0]
+        # [[c, -s], [s, c]] in (j, k) for x and z; [[c, s], [-s, c]] for y
+        if sgn > 0:
+            lo[j, k], hi[j, k] = -shi[0], -slo[0]
+            lo[k, j], hi[k, j] = slo[0], shi[0]
+        else:
+            lo[j, k], hi[j, k] = slo[0], shi[0]
+            lo[k, j], hi[k, j] = -shi[0], -slo[0]
+        mats.append((lo, hi))
+    (xlo, xhi), (ylo, yhi), (zlo, zhi) = mats
+    tlo, thi = _imatmul(ylo, yhi, xlo, xhi)
+    return _imatmul(zlo, zhi, tlo, thi)
+
+
+def rotation_matrix(dof: int, rotation=None) -> np.ndarray:
+    """A float rotation matrix (the midpoint of :func:`rotation_enclosure`)."""
+    lo, hi = rotation_enclosure(dof, rotation)
+    return ia.mid(lo, hi)
+
+
+def wrench_box_vertices(lo, hi) -> np.ndarray:
+    """The distinct vertices of the box ``[lo, hi]`` (degenerate components give one value)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    if lo.shape != hi.shape or lo.ndim != 1:
+        raise ValueError("wrench box: lo and hi must be vectors of the same length")
+    if np.any(lo > hi) or not np.all(np.isfinite(lo) & np.isfinite(hi)):
+        raise ValueError("wrench box: empty or unbounded (a lower bound exceeds an upper bound)")
+    choices = [sorted({a, b}) for a, b in zip(lo, hi)]
+    return np.array(list(itertools.product(*choices)), dtype=float)
+
+
+def wrench_matrix(robot, x, rotation=None, base=None, platform=None) -> np.ndarray:
+    """Float unit wrench matrices ``W`` (N, n, m) at the poses ``x`` (N, dim) (nearest floats)."""
+    x = np.atleast_2d(np.asarray(x, float))
+    a = robot.base_points() if base is None else np.asarray(base, float)
+    b = robot.platform_points() if platform is None else np.asarray(platform, float)
+    R = rotation_matrix(robot.dof, rotation)
+    r = b @ R.T                                           # (m, dim)
+    l = a[None] - x[:, None, :] - r[None]                 # (N, m, dim)
+    u = l / np.linalg.norm(l, axis=2, keepdims=True)
+    if robot.dof == 3:
+        mom = (r[None, :, 0] * u[..., 1] - r[None, :, 1] * u[..., 0])[..., None]
+    else:
+        mom = np.cross(np.broadcast_to(r[None], u.shape), u)
+    return np.concatenate([u, mom], axis=2).transpose(0, 2, 1)
+
+
+# ----------------------------------------------------------------------------
+# the classifier
+# ----------------------------------------------------------------------------
+
+def _pos(lo, hi):
+    return np.maximum(lo, 0.0), np.maximum(hi, 0.0)
+
+
+def _negpart(lo, hi):
+    return np.minimum(lo, 0.0), np.minimum(hi, 0.0)
+
+
+def _sum_terms(lo, hi, axis=-1):
+    """Interval sum along ``axis`` with the ``add`` kernel (few terms)."""
+    lo, hi = np.moveaxis(lo, axis, 0), np.moveaxis(hi, axis, 0)
+    slo, shi = lo[0], hi[0]
+    for t in range(1, lo.shape[0]):
+        slo, shi = ia.add(slo, shi, lo[t], hi[t])
+    return slo, shi
+
+
+class _MinorPlan:
+    """Index tables for the batched Laplace expansion of all minors needed by the normals.
+
+    Level ``k`` holds ``det(W[S, p])`` for every column prefix ``p`` (length k) of the
+    (n-1)-subsets and every row subset ``S`` (size k), expanded along the last column.
+    """
+
+    def __init__(self, n: int, m: int):
+        self.n, self.m = n, m
+        self.subsets = list(itertools.combinations(range(m), n - 1))
+        self.levels = []
+        prev_p = prev_s = None
+        for k in range(1, n):
+            P = sorted({c[:k] for c in self.subsets})
+            S = list(itertools.combinations(range(n), k))
+            pidx = {p: i for i, p in enumerate(P)}
+            sidx = {s: i for i, s in enumerate(S)}
+            lvl = {"P": P, "S": S, "pidx": pidx, "sidx": sidx}
+            if k == 1:
+                lvl["rows"] = np.array([s[0] for s in S])
+                lvl["cols"] = np.array([p[0] for p in P])
+            else:
+                lvl["rows"] = np.array([list(s) for s in S])                  # (nS, k)
+                lvl["cols"] = np.array([p[-1] for p in P])                    # (nP,)
+                lvl["refs"] = np.array([p[0] for p in P])                     # (nP,)
+                lvl["parent"] = np.array([prev_p[p[:-1]] for p in P])         # (nP,)
+                lvl["child"] = np.array([[prev_s[tuple(r for r in s if r != s[t])] for t in range(k)] for s in S])
+                lvl["neg"] = np.array([(t + k - 1) % 2 == 1 for t in range(k)])
+            self.levels.append(lvl)
+            prev_p, prev_s = pidx, sidx
+        last = self.levels[-1]
+        self.top_p = np.array([last["pidx"][I] for I in self.subsets])                # (K,)
+        self.top_s = np.array([last["sidx"][tuple(r for r in range(n) if r != k)] for k in range(n)])  # (n,)
+        self.top_neg = np.array([(k + 1 + n) % 2 == 1 for k in range(n)])
+        self.others = np.array([[j for j in range(m) if j not in I] for I in self.subsets])  # (K, Q)
+        self.first = np.array([I[0] for I in self.subsets])                                  # (K,)
+
+    def normals(self, Wlo, Whi, Dlo, Dhi):
+        """``c_I`` for every subset: ``(N, K, n)`` intervals.
+
+        ``W`` (N, n, m): the columns; ``D`` (N, n, m, m): enclosures of the differences
+        ``D[:, :, r, j] = l_j - l_r``. The determinant is taken of
+        ``[l_{i1}, l_{i2} - l_{i1}, ..., l_{i(n-1)} - l_{i1}]`` (same value); the difference
+        columns hardly depend on the position, which keeps the interval expansion tight.
+        """
+        M = None
+        for k, lvl in enumerate(self.levels, start=1):
+            if k == 1:
+                r, c = lvl["rows"], lvl["cols"]
+                M = (Wlo[:, r[None, :], c[:, None]], Whi[:, r[None, :], c[:, None]])   # (N, nP, nS)
+                continue
+            rows, cols, refs = lvl["rows"], lvl["cols"], lvl["refs"]
+            if Dlo is None:
+                glo = Wlo[:, rows[None, :, :], cols[:, None, None]]                   # (N, nP, nS, k)
+                ghi = Whi[:, rows[None, :, :], cols[:, None, None]]
+            else:
+                glo = Dlo[:, rows[None, :, :], refs[:, None, None], cols[:, None, None]]
+                ghi = Dhi[:, rows[None, :, :], refs[:, None, None], cols[:, None, None]]
+            par, ch = lvl["parent"][:, None, None], lvl["child"][None, :, :]
+            mlo, mhi = M[0][:, par, ch], M[1][:, par, ch]
+            plo, phi = ia.mul(glo, ghi, mlo, mhi)
+            neg = lvl["neg"]
+            plo, phi = np.where(neg, -phi, plo), np.where(neg, -plo, phi)
+            M = _sum_terms(plo, phi)
+        clo = M[0][:, self.top_p[:, None], self.top_s[None, :]]                       # (N, K, n)
+        chi = M[1][:, self.top_p[:, None], self.top_s[None, :]]
+        neg = self.top_neg
+        return np.where(neg, -chi, clo), np.where(neg, -clo, chi)
+
+
+def _normals_ad(plan, Wlo, Whi, Elo, Ehi):
+    """``c_I`` and its gradient over the box by forward differentiation of the Laplace expansion.
+
+    ``W`` (N, n, m): plain columns over the box; ``E`` (n, m, d): enclosure of the constant
+    derivatives ``dW/dx`` (the columns are affine in the position). Returns ``c`` (N, K, n) and
+    ``dc`` (N, K, n, d), both as intervals valid over the whole box.
+    """
+    M = G = None
+    for k, lvl in enumerate(plan.levels, start=1):
+        if k == 1:
+            r, c = lvl["rows"], lvl["cols"]
+            M = (Wlo[:, r[None, :], c[:, None]], Whi[:, r[None, :], c[:, None]])      # (N, nP, nS)
+            G = (Elo[r[None, :], c[:, None]][None], Ehi[r[None, :], c[:, None]][None])  # (1, nP, nS, d)
+            G = (np.broadcast_to(G[0], M[0].shape + (G[0].shape[-1],)),
+                 np.broadcast_to(G[1], M[0].shape + (G[0].shape[-1],)))
+            continue
+        rows, cols = lvl["rows"], lvl["cols"]
+        elo = Wlo[:, rows[None, :, :], cols[:, None, None]]                            # (N, nP, nS, k)
+        ehi = Whi[:, rows[None, :, :], cols[:, None, None]]
+        dlo = Elo[rows[None, :, :], cols[:, None, None]][None]                        # (1, nP, nS, k, d)
+        dhi = Ehi[rows[None, :, :], cols[:, None, None]][None]
+        par, ch = lvl["parent"][:, None, None], lvl["child"][None, :, :]
+        mlo, mhi = M[0][:, par, ch], M[1][:, par, ch]                                  # (N, nP, nS, k)
+        glo, ghi = G[0][:, par, ch], G[1][:, par, ch]                                  # (N, nP, nS, k, d)
+        plo, phi = ia.mul(elo, ehi, mlo, mhi)
+        q1 = ia.mul(dlo, dhi, mlo[..., None], mhi[..., None])
+        q2 = ia.mul(elo[..., None], ehi[..., None], glo, ghi)
+        qlo, qhi = ia.add(*q1, *q2)
+        neg = lvl["neg"]
+        plo, phi = np.where(neg, -phi, plo), np.where(neg, -plo, phi)
+        ng = neg[:, None]
+        qlo, qhi = np.where(ng, -qhi, qlo), np.where(ng, -qlo, qhi)
+        M = _sum_terms(plo, phi, axis=3)
+        G = _sum_terms(qlo, qhi, axis=3)
+    tp, ts = plan.top_p[:, None], plan.top_s[None, :]
+    clo, chi = M[0][:, tp, ts], M[1][:, tp, ts]
+    dlo, dhi = G[0][:, tp, ts], G[1][:, tp, ts]
+    neg = plan.top_neg
+    clo, chi = np.where(neg, -chi, clo), np.where(neg, -clo, chi)
+    ng = neg[:, None]
+    dlo, dhi = np.where(ng, -dhi, dlo), np.where(ng, -dlo, dhi)
+    return (clo, chi), (dlo, dhi)
+
+
+def _dot_point(clo, chi, V):
+    """Enclosure of ``c . v`` for interval ``c`` (..., n) and float vertices ``V`` (P, n): (..., P)."""
+    Vp, Vn = np.maximum(V, 0.0).T, np.minimum(V, 0.0).T
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        lo = clo @ Vp + chi @ Vn
+        hi = chi @ Vp + clo @ Vn
+        S = np.maximum(np.abs(clo), np.abs(chi)) @ (np.abs(V).T)
+    n2 = 2 * V.shape[1] + 2
+    gamma = n2 * _U / (1 - n2 * _U)
+    err = S * (gamma * 1.01) + 1e-290
+    return lo - err, hi + err
+
+
+class WFWClassifier:
+    """Vectorized INNER/OUTER/UNKNOWN test of position boxes for the constant-orientation WFW.
+
+    ``robot``: a :class:`intervalcdpr.robot.Robot`; ``tmin, tmax``: tension bounds (scalars or
+    one per cable, ``0 <= tmin <= tmax``); ``wrench_vertices``: ``(p, n)`` vertices of the
+    required set of *external* wrenches (see the module's convention; use
+    :func:`wrench_box_vertices` for a box); ``rotation``: see :func:`rotation_enclosure`.
+    ``base``, ``platform``: optional interval anchors ``(lo, hi)`` of shape (m, dim) (uncertain
+    geometry; default the robot's outward enclosures); ``geometry_tolerance``: widens both by
+    that amount (m) in every coordinate. ``classify(lo, hi)`` takes boxes of positions
+    ``(N, dim)``.
+    """
+
+    def __init__(self, robot, tmin, tmax, wrench_vertices, rotation=None, base=None, platform=None,
+                 geometry_tolerance: float = 0.0, sub_batch: int | None = None):
+        self.dof = robot.dof
+        self.dim = robot.dim
+        self.n = 6 if self.dof == 6 else 3
+        self.m = robot.m
+        self.robot_name = robot.name
+        m, dim, n = self.m, self.dim, self.n
+        if m < n:
+            raise ValueError(f"the WFW needs at least n = {n} cables, {robot.name} has {m}")
+        tmin = np.broadcast_to(np.asarray(tmin, float), (m,)).copy()
+        tmax = np.broadcast_to(np.asarray(tmax, float), (m,)).copy()
+        if np.any(~np.isfinite(tmin)) or np.any(~np.isfinite(tmax)):
+            raise ValueError("tension: bounds must be finite")
+        if np.any(tmin < 0):
+            raise ValueError(f"tension: tmin must be >= 0, got {tmin.min()}")
+        if np.any(tmin > tmax):
+            raise ValueError("tension: tmin exceeds tmax")
+        self.tmin, self.tmax = tmin, tmax
+        V = np.atleast_2d(np.asarray(wrench_vertices, float))
+        if V.size == 0:
+            raise ValueError("wrench: the required wrench set is empty")
+        if V.shape[1] != n:
+            raise ValueError(f"wrench: {robot.name} (dof {self.dof}) needs wrenches with {n} components, "
+                             f"got {V.shape[1]}")
+        if not np.all(np.isfinite(V)):
+            raise ValueError("wrench: vertices must be finite")
+        self.wrench_vertices = V
+        self.V = -V                     # vertices of -W_r, to be inside AWS
+        self.rotation = rotation
+        self.Rlo, self.Rhi = rotation_enclosure(self.dof, rotation)
+        alo, ahi = robot.base_enclosure() if base is None else (np.asarray(base[0], float), np.asarray(base[1], float))
+        blo, bhi = (robot.platform_enclosure() if platform is None
+                    else (np.asarray(platform[0], float), np.asarray(platform[1], float)))
+        if geometry_tolerance:
+            g = float(geometry_tolerance)
+            alo, ahi = ia.sub(alo, alo, g, g)[0], ia.add(ahi, ahi, g, g)[1]
+            blo, bhi = ia.sub(blo, blo, g, g)[0], ia.add(bhi, bhi, g, g)[1]
+        self.alo, self.ahi, self.blo, self.bhi = alo, ahi, blo, bhi
+        # r_i = R b_i
+        rlo, rhi = _imatmul(blo, bhi, self.Rlo.T.copy(), self.Rhi.T.copy())
+        self.rlo, self.rhi = rlo, rhi
+        # position-free parts of the column differences (see columns())
+        elo, ehi = ia.sub(alo, ahi, rlo, rhi)
+        self._Dforce = ia.sub(elo[None, :, :], ehi[None, :, :], elo[:, None, :], ehi[:, None, :])
+        self._Ddr = ia.sub(rlo[None, :, :], rhi[None, :, :], rlo[:, None, :], rhi[:, None, :])
+        if dim == 2:
+            p1 = ia.mul(rlo[:, 0], rhi[:, 0], alo[:, 1], ahi[:, 1])
+            p2 = ia.mul(rlo[:, 1], rhi[:, 1], alo[:, 0], ahi[:, 0])
+            q = ia.sub(*p1, *p2)
+            q = (q[0][:, None], q[1][:, None])
+        else:
+            comps = []
+            for i, j in ((1, 2), (2, 0), (0, 1)):
+                p1 = ia.mul(rlo[:, i], rhi[:, i], alo[:, j], ahi[:, j])
+                p2 = ia.mul(rlo[:, j], rhi[:, j], alo[:, i], ahi[:, i])
+                comps.append(ia.sub(*p1, *p2))
+            q = (np.stack([c[0] for c in comps], -1), np.stack([c[1] for c in comps], -1))
+        self._Dmom0 = ia.sub(q[0][None, :, :], q[1][None, :, :], q[0][:, None, :], q[1][:, None, :])
+        # dW/dx (constant, the columns are affine in x): force rows -e_k, moment rows -r x e_k
+        Elo, Ehi = np.zeros((n, m, dim)), np.zeros((n, m, dim))
+        for k in range(dim):
+            Elo[k, :, k] = Ehi[k, :, k] = -1.0
+        if dim == 2:       # d/dx (r_x (a_y - y) - r_y (a_x - x)) = r_y ; d/dy = -r_x
+            Elo[2, :, 0], Ehi[2, :, 0] = rlo[:, 1], rhi[:, 1]
+            Elo[2, :, 1], Ehi[2, :, 1] = -rhi[:, 0], -rlo[:, 0]
+        else:              # d/dx_k (r x (a - x)) = -(r x e_k)
+            for k in range(3):
+                for row, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+                    # (r x e_k)_row = r_i (e_k)_j - r_j (e_k)_i
+                    if k == j:
+                        Elo[3 + row, :, k], Ehi[3 + row, :, k] = -rhi[:, i], -rlo[:, i]
+                    elif k == i:
+                        Elo[3 + row, :, k], Ehi[3 + row, :, k] = rlo[:, j], rhi[:, j]
+        self.Elo, self.Ehi = Elo, Ehi
+        #: mean-value refinement of the normals and minors (forward differentiation)
+        self.mean_value = True
+        self.plan = _MinorPlan(n, m)
+        #: normals from the column differences (tighter measured on planar robots) or plain columns
+        self.difference_normals = n == 3
+        self.sub_batch = sub_batch or (1024 if n == 3 else 48)
+
+    # -- pieces ---------------------------------------------------------------
+    def columns(self, xlo, xhi):
+        """Non-normalized columns ``(N, n, m)``, cable lengths ``(N, m)`` and column differences
+        ``(N, n, m, m)`` (``D[:, :, r, j] = l_j - l_r``), as intervals."""
+        dlo, dhi = ia.sub(self.alo[None], self.ahi[None], xlo[:, None, :], xhi[:, None, :])   # a - x
+        llo, lhi = ia.sub(dlo, dhi, self.rlo[None], self.rhi[None])                         # a - x - r
+        rlo = np.broadcast_to(self.rlo[None], dlo.shape)
+        rhi = np.broadcast_to(self.rhi[None], dlo.shape)
+        if self.dim == 2:
+            p1 = ia.mul(rlo[..., 0], rhi[..., 0], dlo[..., 1], dhi[..., 1])
+            p2 = ia.mul(rlo[..., 1], rhi[..., 1], dlo[..., 0], dhi[..., 0])
+            mlo, mhi = ia.sub(*p1, *p2)
+            mlo, mhi = mlo[..., None], mhi[..., None]
+        else:
+            comps = []
+            for i, j in ((1, 2), (2, 0), (0, 1)):
+                p1 = ia.mul(rlo[..., i], rhi[..., i], dlo[..., j], dhi[..., j])
+                p2 = ia.mul(rlo[..., j], rhi[..., j], dlo[..., i], dhi[..., i])
+                comps.append(ia.sub(*p1, *p2))
+            mlo = np.stack([c[0] for c in comps], axis=-1)
+            mhi = np.stack([c[1] for c in comps], axis=-1)
+        Wlo = np.concatenate([llo, mlo], axis=2).transpose(0, 2, 1)
+        Whi = np.concatenate([lhi, mhi], axis=2).transpose(0, 2, 1)
+        slo, shi = ia.sqr(llo, lhi)
+        slo, shi = _sum_terms(slo, shi)
+        Llo, Lhi = ia.sqrt(slo, shi)
+        # differences l_j - l_r: force part (a_j - r_j) - (a_r - r_r) (no x), moment part
+        # (r_j x a_j - r_r x a_r) - (r_j - r_r) x x
+        N = len(xlo)
+        fdlo, fdhi = self._Dforce
+        qlo, qhi = self._Dmom0
+        drlo, drhi = self._Ddr                                              # (m, m, dim)
+        X = (xlo[:, None, None, :], xhi[:, None, None, :])
+        if self.dim == 2:
+            p1 = ia.mul(drlo[..., 0], drhi[..., 0], X[0][..., 1], X[1][..., 1])
+            p2 = ia.mul(drlo[..., 1], drhi[..., 1], X[0][..., 0], X[1][..., 0])
+            cxl, cxh = ia.sub(*p1, *p2)
+            cxl, cxh = cxl[..., None], cxh[..., None]
+        else:
+            comps = []
+            for i, j in ((1, 2), (2, 0), (0, 1)):
+                p1 = ia.mul(drlo[..., i], drhi[..., i], X[0][..., j], X[1][..., j])
+                p2 = ia.mul(drlo[..., j], drhi[..., j], X[0][..., i], X[1][..., i])
+                comps.append(ia.sub(*p1, *p2))
+            cxl = np.stack([c[0] for c in comps], axis=-1)
+            cxh = np.stack([c[1] for c in comps], axis=-1)
+        dmlo, dmhi = ia.sub(qlo[None], qhi[None], cxl, cxh)                  # (N, m, m, nm)
+        Dlo = np.concatenate([np.broadcast_to(fdlo[None], (N,) + fdlo.shape), dmlo], axis=3)
+        Dhi = np.concatenate([np.broadcast_to(fdhi[None], (N,) + fdhi.shape), dmhi], axis=3)
+        Dlo = np.ascontiguousarray(Dlo.transpose(0, 3, 1, 2))                 # (N, n, m_ref, m_col)
+        Dhi = np.ascontiguousarray(Dhi.transpose(0, 3, 1, 2))
+        return np.ascontiguousarray(Wlo), np.ascontiguousarray(Whi), Llo, Lhi, Dlo, Dhi
+
+    def _classify(self, xlo, xhi):
+        N = len(xlo)
+        Wlo, Whi, Llo, Lhi, Dlo, Dhi = self.columns(xlo, xhi)
+        use_mv = self.mean_value and bool(np.any(xlo != xhi))   # (nothing to gain on point boxes)
+        ad = None
+        if use_mv and not self.difference_normals:
+            # the differentiated expansion also yields the natural enclosure of the plain normals
+            ad = _normals_ad(self.plan, Wlo, Whi, self.Elo, self.Ehi)
+            clo, chi = ad[0]
+        else:
+            clo, chi = self.plan.normals(Wlo, Whi, Dlo if self.difference_normals else None,
+                                         Dhi if self.difference_normals else None)   # (N, K, n)
+        J = self.plan.others                                            # (K, Q)
+        F = self.plan.first[:, None]                                    # (K, 1)
+        # a_j = c_I . l_j = c_I . (l_j - l_{i1})  (n x n minors of W)
+        # (both forms enclose the same minors: intersect them)
+        alo = ahi = blo = bhi = None
+        for k in range(self.n):
+            wlo, whi = Dlo[:, k][:, F, J], Dhi[:, k][:, F, J]            # (N, K, Q)
+            plo, phi = ia.mul(clo[:, :, k:k + 1], chi[:, :, k:k + 1], wlo, whi)
+            alo, ahi = (plo, phi) if alo is None else ia.add(alo, ahi, plo, phi)
+            wlo, whi = Wlo[:, k, :][:, J], Whi[:, k, :][:, J]
+            plo, phi = ia.mul(clo[:, :, k:k + 1], chi[:, :, k:k + 1], wlo, whi)
+            blo, bhi = (plo, phi) if blo is None else ia.add(blo, bhi, plo, phi)
+        alo, ahi = np.maximum(alo, blo), np.minimum(ahi, bhi)
+        if use_mv:
+            (clo, chi), (alo, ahi) = self._mean_value(xlo, xhi, Wlo, Whi, (clo, chi), (alo, ahi), ad)
+        rank_ok = np.any((alo > 0) | (ahi < 0), axis=(1, 2))
+        len_ok = np.all(Llo > 0, axis=1)
+        # scaled by 1/L_j: g_j = a_j / L_j  (the tension of the unit column j)
+        ilo, ihi = ia.inv(np.where(Llo > 0, Llo, 1.0), np.where(Llo > 0, Lhi, 1.0))
+        glo, ghi = ia.mul(alo, ahi, ilo[:, J], ihi[:, J])
+        tmx, tmn = self.tmax[J][None], self.tmin[J][None]
+        # F+(g) = max(g,0) tmax + min(g,0) tmin ; F-(g) = min(g,0) tmax + max(g,0) tmin (both monotone)
+        hp = ia.add(*ia.mul(*_pos(glo, ghi), tmx, tmx), *ia.mul(*_negpart(glo, ghi), tmn, tmn))
+        hm = ia.add(*ia.mul(*_negpart(glo, ghi), tmx, tmx), *ia.mul(*_pos(glo, ghi), tmn, tmn))
+        hplo, hphi = _sum_terms(*hp)                                    # (N, K)
+        hmlo, hmhi = _sum_terms(*hm)
+        cvlo, cvhi = _dot_point(clo, chi, self.V)                       # (N, K, P)
+        inside = (np.all(cvhi <= hplo[:, :, None], axis=(1, 2)) & np.all(cvlo >= hmhi[:, :, None], axis=(1, 2))
+                  & rank_ok & len_ok)
+        outside = (np.any(cvlo > hphi[:, :, None], axis=(1, 2)) | np.any(cvhi < hmlo[:, :, None], axis=(1, 2)))
+        outside &= len_ok & ~inside
+        v = np.full(N, _UNKNOWN, dtype=np.int8)
+        v[inside] = _INNER
+        v[outside] = _OUTER
+        return v
+
+    def _mean_value(self, xlo, xhi, Wlo, Whi, c_nat, a_nat, ad=None):
+        """Intersect the natural enclosures of ``c_I`` and ``a_j`` with mean-value forms."""
+        J = self.plan.others
+        xm = ia.mid(xlo, xhi)
+        Wm = self.columns(xm, xm)[:2]
+        cm = self.plan.normals(Wm[0], Wm[1], None, None)
+        am = None
+        for k in range(self.n):
+            p = ia.mul(cm[0][:, :, k:k + 1], cm[1][:, :, k:k + 1], Wm[0][:, k, :][:, J], Wm[1][:, k, :][:, J])
+            am = p if am is None else ia.add(*am, *p)
+        (clo, chi), (dclo, dchi) = ad if ad is not None else _normals_ad(self.plan, Wlo, Whi, self.Elo, self.Ehi)
+        # d a_j / dx = dc . l_j + c . dl_j
+        da = None
+        for k in range(self.n):
+            wl, wh = Wlo[:, k, :][:, J], Whi[:, k, :][:, J]                       # (N, K, Q)
+            el, eh = self.Elo[k][J], self.Ehi[k][J]                                # (K, Q, d)
+            p1 = ia.mul(dclo[:, :, k, None, :], dchi[:, :, k, None, :], wl[..., None], wh[..., None])
+            p2 = ia.mul(clo[:, :, k, None, None], chi[:, :, k, None, None], el[None], eh[None])
+            p = ia.add(*p1, *p2)
+            da = p if da is None else ia.add(*da, *p)
+        dxlo, dxhi = ia.sub(xlo, xhi, xm, xm)                                       # (N, d)
+        cl, ch = cm
+        al, ah = am
+        for i in range(self.dim):
+            t = ia.mul(dclo[..., i], dchi[..., i], dxlo[:, None, None, i], dxhi[:, None, None, i])
+            cl, ch = ia.add(cl, ch, *t)
+            t = ia.mul(da[0][..., i], da[1][..., i], dxlo[:, None, None, i], dxhi[:, None, None, i])
+            al, ah = ia.add(al, ah, *t)
+        c = (np.maximum(cl, c_nat[0]), np.minimum(ch, c_nat[1]))
+        a = (np.maximum(al, a_nat[0]), np.minimum(ah, a_nat[1]))
+        return c, a
+
+    def classify(self, lo, hi) -> np.ndarray:
+        lo = np.atleast_2d(np.asarray(lo, float))
+        hi = np.atleast_2d(np.asarray(hi, float))
+        if lo.shape[1] != self.dim:
+            raise ValueError(f"classify: position boxes of {self.dim} coordinates expected, got {lo.shape[1]}")
+        out = np.empty(len(lo), dtype=np.int8)
+        with np.errstate(all="ignore"):
+            for s in range(0, len(lo), self.sub_batch):
+                out[s:s + self.sub_batch] = self._classify(lo[s:s + self.sub_batch], hi[s:s + self.sub_batch])
+        return out
+
+    def classify_points(self, x) -> np.ndarray:
+        """Verdicts for single poses (degenerate boxes)."""
+        x = np.atleast_2d(np.asarray(x, float))
+        return self.classify(x, x)
+
+    def fingerprint(self) -> str:
+        from intervalcdpr.parallel import fingerprint_of
+
+        return fingerprint_of("wfw", self.robot_name, self.dof, self.alo, self.ahi, self.blo, self.bhi,
+                              self.Rlo, self.Rhi, self.tmin, self.tmax, self.wrench_vertices)
+
+    # -- float data for the LP cross-check -------------------------------------
+    def lp_geometry(self):
+        """Float (midpoint) anchors and rotation, as used by :func:`lp_margin`."""
+        return ia.mid(self.alo, self.ahi), ia.mid(self.blo, self.bhi), ia.mid(self.Rlo, self.Rhi)
+
+
+# ----------------------------------------------------------------------------
+# LP (independent check) and Monte-Carlo volume
+# ----------------------------------------------------------------------------
+
+def _float_W(a, b, R, x, dof):
+    r = b @ R.T
+    l = a[None] - x[:, None, :] - r[None]
+    u = l / np.linalg.norm(l, axis=2, keepdims=True)
+    if dof == 3:
+        mom = (r[None, :, 0] * u[..., 1] - r[None, :, 1] * u[..., 0])[..., None]
+    else:
+        mom = np.cross(np.broadcast_to(r[None], u.shape), u)
+    return np.concatenate([u, mom], axis=2).transpose(0, 2, 1)
+
+
+def _lp_block(W, V, tmin, tmax):
+    """Max-margin LP for a batch of poses; returns margins (B,) or None if HiGHS failed."""
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    B, n, m = W.shape
+    P = len(V)
+    nv = P * m + 1                              # tau per vertex, then s
+    nvar = B * nv
+    # equalities: W_b tau_{b,p} = V_p
+    rows = (np.arange(B)[:, None, None, None] * (P * n) + np.arange(P)[None, :, None, None] * n
+            + np.arange(n)[None, None, :, None])
+    cols = (np.arange(B)[:, None, None, None] * nv + np.arange(P)[None, :, None, None] * m
+            + np.arange(m)[None, None, None, :])
+    rows, cols = np.broadcast_arrays(rows, cols)
+    vals = np.broadcast_to(W[:, None, :, :], (B, P, n, m))
+    Aeq = sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(B * P * n, nvar))
+    beq = np.tile(V.ravel(), B)
+    # inequalities: -tau + s <= -tmin ; tau + s <= tmax
+    tau_idx = (np.arange(B)[:, None] * nv + np.arange(P * m)[None, :]).ravel()
+    s_idx = np.repeat(np.arange(B) * nv + P * m, P * m)
+    k = len(tau_idx)
+    r = np.arange(k)
+    Aub = sp.csr_matrix((np.concatenate([-np.ones(k), np.ones(k), np.ones(k), np.ones(k)]),
+                         (np.concatenate([r, r, r + k, r + k]), np.concatenate([tau_idx, s_idx, tau_idx, s_idx]))),
+                        shape=(2 * k, nvar))
+    tmin_t = np.tile(np.tile(tmin, P), B)
+    tmax_t = np.tile(np.tile(tmax, P), B)
+    bub = np.concatenate([-tmin_t, tmax_t])
+    c = np.zeros(nvar)
+    c[np.arange(B) * nv + P * m] = -1.0
+    big = 1e4 * (float(np.max(tmax)) + 1.0)
+    bounds = np.full((nvar, 2), np.nan)
+    bounds[:, 0], bounds[:, 1] = -np.inf, np.inf
+    bounds[np.arange(B) * nv + P * m, 0] = -big
+    res = linprog(c, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=beq, bounds=bounds, method="highs",
+                  options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10})
+    if res.status != 0:
+        return None
+    return res.x[np.arange(B) * nv + P * m]
+
+
+def _lp_chunk(blk, V, tmin, tmax):
+    r = _lp_block(blk, V, tmin, tmax)
+    if r is None:            # some pose made the block infeasible: one by one
+        r = np.empty(len(blk))
+        for i in range(len(blk)):
+            ri = _lp_block(blk[i:i + 1], V, tmin, tmax)
+            r[i] = -np.inf if ri is None else ri[0]
+    return r
+
+
+def lp_margin(W, wrench_vertices, tmin, tmax, chunk: int | None = None, n_jobs: int = 1) -> np.ndarray:
+    """Tension margin of each pose by LP (scipy HiGHS), independent of the interval code.
+
+    ``W``: float unit wrench matrices (N, n, m) (see :func:`wrench_matrix`). For each pose,
+    ``s* = max s`` such that for every vertex ``w`` of the required set there is ``tau`` with
+    ``W tau = -w`` and ``tmin + s <= tau <= tmax - s``. The pose is wrench-feasible iff
+    ``s* >= 0``; ``-inf`` when some ``-w`` is not in the range of ``W`` (rank deficiency).
+    Poses are solved in blocks (one separable LP per block), on ``n_jobs`` processes (joblib).
+    """
+    W = np.asarray(W, float)
+    N, n, m = W.shape
+    V = -np.atleast_2d(np.asarray(wrench_vertices, float))
+    tmin = np.broadcast_to(np.asarray(tmin, float), (m,)).copy()
+    tmax = np.broadcast_to(np.asarray(tmax, float), (m,)).copy()
+    if chunk is None:
+        chunk = max(1, (12000 if n == 3 else 2500) // (len(V) * m))
+    blocks = [W[s:s + chunk] for s in range(0, N, chunk)]
+    if n_jobs > 1 and len(blocks) > 1:
+        from joblib.externals.loky import get_reusable_executor   # the executor parallel.run uses
+
+        ex = get_reusable_executor(max_workers=n_jobs)
+        parts = list(ex.map(_lp_chunk, blocks, [V] * len(blocks), [tmin] * len(blocks), [tmax] * len(blocks)))
+    else:
+        parts = [_lp_chunk(b, V, tmin, tmax) for b in blocks]
+    return np.concatenate(parts) if parts else np.empty(0)
+
+
+def lp_feasible(robot, x, wrench_vertices, tmin, tmax, rotation=None, base=None, platform=None,
+                tol: float = 1e-9, n_jobs: int = 1):
+    """LP verdict at single poses: ``(feasible, marginal, margin)`` arrays.
+
+    ``marginal`` marks poses whose margin is within ``tol * max(1, tmax)`` of 0 (a tension
+    within that distance of a bound), where the LP cannot decide reliably.
+    """
+    W = wrench_matrix(robot, x, rotation, base, platform)
+    s = lp_margin(W, wrench_vertices, tmin, tmax, n_jobs=n_jobs)
+    t = tol * max(1.0, float(np.max(tmax)))
+    return s >= 0, np.abs(s) <= t, s
+
+
+def mc_volume(robot, domain, wrench_vertices, tmin, tmax, rotation=None, n_samples: int = 2000,
+              seed: int = 0, base=None, platform=None, n_jobs: int = 1) -> dict:
+    """Monte-Carlo estimate of the true WFW volume in ``domain`` (LP at uniform random poses)."""
+    lo, hi = (np.asarray(d, float) for d in domain)
+    rng = np.random.default_rng(seed)
+    x = lo + (hi - lo) * rng.random((n_samples, len(lo)))
+    t = time.perf_counter()
+    feas, _, _ = lp_feasible(robot, x, wrench_vertices, tmin, tmax, rotation, base, platform, n_jobs=n_jobs)
+    vol = float(np.prod(hi - lo))
+    p = float(np.mean(feas))
+    return {"volume": p * vol, "stderr": vol * math.sqrt(p * (1 - p) / n_samples), "fraction": p,
+            "samples": n_samples, "time_s": time.perf_counter() - t}
+
+
+# ----------------------------------------------------------------------------
+# paving
+# ----------------------------------------------------------------------------
+
+def default_domain(robot) -> tuple[np.ndarray, np.ndarray]:
+    """The bounding box of the base anchors (positions only)."""
+    a = robot.base_points()
+    return a.min(axis=0), a.max(axis=0)
+
+
+def wfw_fingerprint(classifier: WFWClassifier) -> str:
+    return classifier.fingerprint()
+
+
+def wfw_paving(robot, tmin=None, tmax=None, wrench_vertices=None, rotation=None, domain=None, eps=None,
+               backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None, max_boxes=None,
+               time_limit=None, classifier: WFWClassifier | None = None, progress=None, checkpoint=None,
+               chunk_boxes: int = 4000, **classifier_kw):
+    """Pave the constant-orientation WFW over a position ``domain`` ``(lo, hi)``.
+
+    Returns the :class:`~intervalcdpr.paver.Paving` (INNER boxes: every pose wrench-feasible;
+    OUTER: none is). ``domain`` defaults to the bounding box of the base anchors, ``eps`` to
+    1/64 of its largest width. The run goes through :func:`intervalcdpr.parallel.run`, so
+    serial, loky and dask give identical pavings.
+    """
+    from intervalcdpr.parallel import PaveJob, run
+
+    if classifier is None:
+        classifier = WFWClassifier(robot, tmin, tmax, wrench_vertices, rotation, **classifier_kw)
+    lo, hi = default_domain(robot) if domain is None else (np.asarray(domain[0], float), np.asarray(domain[1], float))
+    if eps is None:
+        eps = float(np.max(hi - lo)) / 64
+    paver = Paver(classifier, eps=eps)
+    job = PaveJob(paver, classifier.fingerprint())
+    return run(job, lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler, max_boxes=max_boxes,
+               time_limit=time_limit, progress=progress, checkpoint=checkpoint, chunk_boxes=chunk_boxes)
+
+
+# ----------------------------------------------------------------------------
+# plotting
+# ----------------------------------------------------------------------------
+
+def plot_paving(paving, robot, path: str, slice_z: float | None = None, title: str | None = None) -> None:
+    """Draw a paving (green inner, red outer, yellow boundary) and the base anchors into ``path``.
+
+    Spatial robots: the boxes whose z-range contains ``slice_z``, or, without ``slice_z``, the
+    xy-projection of the inner boxes over the boundary boxes.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
+    fig, ax = plt.subplots(figsize=(7, 6))
+    groups = [("outer", "#e06666"), ("boundary", "#f1c232"), ("inner", "#6aa84f")]
+    for name, color in groups:
+        lo, hi = getattr(paving, f"{name}_lo"), getattr(paving, f"{name}_hi")
+        if lo.shape[1] == 3:
+            if slice_z is not None:
+                keep = (lo[:, 2] <= slice_z) & (slice_z <= hi[:, 2])
+            else:
+                keep = np.ones(len(lo), bool) if name != "outer" else np.zeros(len(lo), bool)
+            lo, hi = lo[keep], hi[keep]
+        rects = [Rectangle((l[0], l[1]), h[0] - l[0], h[1] - l[1]) for l, h in zip(lo, hi)]
+        if rects:
+            ax.add_collection(PatchCollection(rects, facecolor=color, edgecolor=color, linewidth=0.2,
+                                              alpha=0.9 if name == "inner" else 0.7))
+    a = robot.base_points()
+    ax.plot(a[:, 0], a[:, 1], "ks", ms=6, label="base anchors")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    what = "" if robot.dof == 3 else (f", slice z = {slice_z:g} m" if slice_z is not None else ", xy projection")
+    ax.set_title(title or f"WFW of {robot.name}{what} (green inner, red outer, yellow boundary)", fontsize=9)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    import os
+    import tempfile
+
+    # temporary file, then rename: the plot is never half-written
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.splitext(path)[1] or ".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=120)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+# ----------------------------------------------------------------------------
+# CLI
+# ----------------------------------------------------------------------------
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_ITEM = re.compile(rf"^\s*([a-z]+)\s*=\s*(?:\[\s*({_NUM})\s*,\s*({_NUM})\s*\]|({_NUM}))\s*$")
+
+
+def _split_items(text: str) -> list[str]:
+    """Split ``a=[1,2], b=3`` at the commas outside brackets."""
+    items, depth, cur = [], 0, ""
+    for ch in text:
+        if ch == "[":
+            depth += 1
+        elif ch == "]":
+            depth -= 1
+        if ch == "," and depth == 0:
+            items.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    if cur.strip():
+        items.append(cur)
+    return items
+
+
+def _parse_items(text: str, option: str, names: tuple) -> dict:
+    out = {}
+    for item in _split_items(text):
+        mt = _ITEM.match(item)
+        if not mt:
+            raise _usage_error(f"{option}: cannot read {item.strip()!r} (expected name=[lo,hi] or name=value)")
+        name = mt.group(1)
+        if name not in names:
+            raise _usage_error(f"{option}: unknown component {name!r} (allowed: {', '.join(names)})")
+        if name in out:
+            raise _usage_error(f"{option}: component {name!r} given twice")
+        lo, hi = (float(mt.group(2)), float(mt.group(3))) if mt.group(4) is None else (float(mt.group(4)),) * 2
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise _usage_error(f"{option}: {name} must be finite")
+        if lo > hi:
+            raise _usage_error(f"{option}: {name}=[{lo:g},{hi:g}] is empty (lower bound exceeds upper bound)")
+        out[name] = (lo, hi)
+    return out
+
+
+def parse_wrench_box(text: str, dof: int) -> tuple[np.ndarray, np.ndarray]:
+    """``"box: fx=[-10,10], fy=[-5,5], fz=-29.43"`` → ``(lo, hi)``; missing components are 0."""
+    names = WRENCH_NAMES[dof]
+    t = text.strip()
+    if not t.lower().startswith("box:"):
+        raise _usage_error(f"--wrench: expected 'box: {names[0]}=[lo,hi], ...', got {text!r}")
+    items = _parse_items(t[4:], "--wrench", names)
+    lo = np.array([items.get(k, (0.0, 0.0))[0] for k in names])
+    hi = np.array([items.get(k, (0.0, 0.0))[1] for k in names])
+    return lo, hi
+
+
+def read_wrench_vertices(path: str, dof: int) -> np.ndarray:
+    """Vertices from a file: JSON list of lists, or rows of numbers (comma or whitespace separated)."""
+    import json
+
+    n = len(WRENCH_NAMES[dof])
+    try:
+        with open(path) as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise _usage_error(f"--wrench-vertices: cannot read {path} ({exc.__class__.__name__})") from None
+    try:
+        if path.lower().endswith(".json"):
+            V = np.array(json.loads(text), dtype=float)
+        else:
+            rows = [ln.split("#")[0].replace(",", " ").split() for ln in text.splitlines()]
+            V = np.array([[float(v) for v in r] for r in rows if r], dtype=float)
+    except (ValueError, TypeError):
+        raise _usage_error(f"--wrench-vertices: {path}: expected rows of {n} numbers") from None
+    if V.size == 0:
+        raise _usage_error(f"--wrench-vertices: {path} holds no vertex (the wrench set is empty)")
+    if V.ndim != 2 or V.shape[1] != n:
+        got = V.shape[1] if V.ndim == 2 else "ragged"
+        raise _usage_error(f"--wrench-vertices: the robot has dof {dof}, so each vertex needs {n} components "
+                           f"({', '.join(WRENCH_NAMES[dof])}); got {got}")
+    if not np.all(np.isfinite(V)):
+        raise _usage_error(f"--wrench-vertices: {path}: vertices must be finite numbers")
+    return V
+
+
+def parse_domain(text: str, dof: int) -> tuple[np.ndarray, np.ndarray]:
+    """``"x=[a,b],y=[c,d](,z=[e,f])"`` → ``(lo, hi)``."""
+    names = ("x", "y") if dof == 3 else ("x", "y", "z")
+    items = _parse_items(text, "--domain", names)
+    missing = [k for k in names if k not in items]
+    if missing:
+        raise _usage_error(f"--domain: missing {', '.join(missing)} (give {', '.join(k + '=[lo,hi]' for k in names)})")
+    return np.array([items[k][0] for k in names]), np.array([items[k][1] for k in names])
+
+
+def parse_orientation(text: str | None, dof: int):
+    """``fixed:phi`` (planar) or ``fixed:rx,ry,rz`` (spatial), degrees."""
+    if text is None:
+        return 0.0 if dof == 3 else (0.0, 0.0, 0.0)
+    t = text.strip()
+    if not t.startswith("fixed:"):
+        raise _usage_error(f"--orientation: expected 'fixed:...' (constant orientation), got {text!r}")
+    try:
+        vals = [float(v) for v in t[6:].split(",")]
+    except ValueError:
+        raise _usage_error(f"--orientation: expected numbers in degrees, got {t[6:]!r}") from None
+    want = 1 if dof == 3 else 3
+    if len(vals) != want or not all(math.isfinite(v) for v in vals):
+        form = "fixed:phi" if dof == 3 else "fixed:rx,ry,rz"
+        raise _usage_error(f"--orientation: this robot (dof {dof}) takes {form} ({want} finite angle(s), degrees)")
+    return vals[0] if dof == 3 else tuple(vals)
+
+
+def parse_tension(text: str) -> tuple[float, float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise _usage_error(f"--tension: expected tmin,tmax, got {text!r}") from None
+    if len(vals) != 2 or not all(math.isfinite(v) for v in vals):
+        raise _usage_error(f"--tension: expected two finite numbers tmin,tmax, got {text!r}")
+    tmin, tmax = vals
+    if tmin < 0:
+        raise _usage_error(f"--tension: tmin must be >= 0, got {tmin:g}")
+    if tmin > tmax:
+        raise _usage_error(f"--tension: tmin {tmin:g} exceeds tmax {tmax:g}")
+    return tmin, tmax
+
+
+def cmd_wfw(args) -> int:
+    """The ``wfw`` subcommand: pave, print a summary, optionally save and plot."""
+    from intervalcdpr.robot import load_robot
+
+    robot = load_robot(args.robot)
+    if robot.dof not in WRENCH_NAMES:
+        raise RobotFileError(f"{robot.name}: dof {robot.dof} is not supported")
+    if (args.wrench is None) == (args.wrench_vertices is None):
+        raise _usage_error("--wrench / --wrench-vertices: give exactly one of them")
+    if args.wrench is not None:
+        wlo, whi = parse_wrench_box(args.wrench, robot.dof)
+        V = wrench_box_vertices(wlo, whi)
+        wdesc = {"box_lo": wlo, "box_hi": whi}
+    else:
+        V = read_wrench_vertices(args.wrench_vertices, robot.dof)
+        wdesc = {"vertices": V}
+    tmin, tmax = parse_tension(args.tension)
+    rot = parse_orientation(args.orientation, robot.dof)
+    domain = parse_domain(args.domain, robot.dof) if args.domain else default_domain(robot)
+    if args.eps is not None and not (args.eps > 0 and math.isfinite(args.eps)):
+        raise _usage_error(f"--eps: must be a positive number, got {args.eps}")
+    if args.jobs is not None and args.jobs < 1:
+        raise _usage_error("--jobs: must be at least 1")
+    if args.backend == "dask" and not args.scheduler:
+        raise _usage_error("--backend dask: give the cluster with --scheduler ADDR")
+    if args.time_limit is not None and not (args.time_limit > 0):
+        raise _usage_error("--time-limit: must be positive")
+    if robot.m < len(WRENCH_NAMES[robot.dof]):
+        raise RobotFileError(f"{robot.name}: the WFW needs at least {len(WRENCH_NAMES[robot.dof])} cables")
+    clf = WFWClassifier(robot, tmin, tmax, V, rot)
+    eps = args.eps if args.eps is not None else float(np.max(domain[1] - domain[0])) / 64
+    from intervalcdpr.cli import ProgressBar
+
+    bar = ProgressBar("wfw", args.quiet)
+    t0 = time.perf_counter()
+    pav = wfw_paving(robot, domain=domain, eps=eps, backend=args.backend, n_jobs=args.jobs,
+                     scheduler=args.scheduler, time_limit=args.time_limit, classifier=clf, progress=bar,
+                     max_boxes=getattr(args, "max_boxes", None))
+    bar.done()
+    elapsed = time.perf_counter() - t0
+    vols = pav.volumes()
+    if not args.quiet:
+        total = float(np.prod(domain[1] - domain[0]))
+        unit = "m^2" if robot.dof == 3 else "m^3"
+        print(f"wfw {robot.name}: {len(V)} wrench vertices, tensions [{tmin:g}, {tmax:g}] N, eps {eps:g}")
+        for k in ("inner", "boundary", "outer", "unexplored"):
+            print(f"  {k:10s} {pav.counts()[k]:8d} boxes  {vols[k]:12.6g} {unit}  ({100 * vols[k] / total:5.1f}%)")
+        print(f"complete: {str(pav.complete).lower()}; boxes: {pav.stats.boxes}; time: {elapsed:.2f} s")
+    sidecar = {"robot": robot.name, "parameters": {
+        "tension": [tmin, tmax], "wrench": wdesc, "wrench_vertices": V, "orientation": rot,
+        "domain": {"lo": domain[0], "hi": domain[1]}, "eps": eps, "backend": args.backend,
+        "convention": "W(x) tau + w_ext = 0 for every w_ext in the required set"},
+        "volumes": vols, "complete": pav.complete}
+    if args.out:
+        pav.save(args.out, sidecar)
+        if not args.quiet:
+            print(f"wrote {args.out}")
+    if args.plot:
+        plot_paving(pav, robot, args.plot, slice_z=getattr(args, "slice_z", None))
+        if not args.quiet:
+            print(f"wrote {args.plot}")
+    return 0
+
+
+def add_parser(subparsers):
+    """Register the ``wfw`` subcommand on an argparse ``subparsers`` object; returns the parser."""
+    s = subparsers.add_parser(
+        "wfw", help="certified wrench-feasible workspace at constant orientation",
+        description="Pave the positions where the cables balance every external wrench of the required set "
+                    "(W tau + w_ext = 0) with tensions in [tmin, tmax]. Inner boxes are certified.",
+        epilog='Example: intervalcdpr wfw planar4-crossed --wrench "box: fx=[-5,5], fy=[-5,5], mz=[-1,1]" '
+               "--tension 1,20 --eps 0.05 --plot wfw.png")
+    s.add_argument("robot", help="built-in name or robot file (.toml/.json)")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--wrench", metavar='"box: fx=[a,b], ..."',
+                   help="required external wrench box (planar fx, fy, mz; spatial fx, fy, fz, mx, my, mz; "
+                        "missing components are 0; name=value for a fixed component)")
+    g.add_argument("--wrench-vertices", metavar="FILE", help="vertices of the required wrench set, one per line")
+    s.add_argument("--tension", required=True, metavar="TMIN,TMAX", help="tension bounds in N (0 <= tmin <= tmax)")
+    s.add_argument("--orientation", metavar="fixed:rx,ry,rz",
+                   help="constant orientation in degrees: planar fixed:phi, spatial fixed:rx,ry,rz with "
+                        "R = Rz Ry Rx (default 0)")
+    s.add_argument("--domain", metavar="x=[a,b],y=[c,d](,z=[e,f])",
+                   help="position box (default: bounding box of the base anchors)")
+    s.add_argument("--eps", type=float, metavar="E", help="smallest box width (default: domain width / 64)")
+    s.add_argument("--jobs", type=int, default=2, metavar="N", help="worker processes (default 2)")
+    s.add_argument("--backend", default="serial", choices=["serial", "loky", "dask"])
+    s.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address")
+    s.add_argument("--out", metavar="PAVING.npz", help="write the paving (NPZ + JSON sidecar)")
+    s.add_argument("--plot", metavar="OUT.png", help="draw the paving")
+    s.add_argument("--slice-z", type=float, metavar="Z", help="spatial robots: plot the slice at height Z")
+    s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (complete: false)")
+    s.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
+    s.set_defaults(func=cmd_wfw)
+    return s
