@@ -38,6 +38,33 @@ class Classifier(Protocol):
         """``(N,)`` int8 array of :class:`PavingVerdict` for a batch ``(N, d)``."""
 
 
+class ConstraintClassifier:
+    """Set inversion of a :class:`~intervalcdpr.expr.System`'s constraints f_i(x) ∈ [lo_i, hi_i].
+
+    INNER where every constraint is proven to hold on the whole box, OUTER
+    where one is proven violated everywhere on it, from the natural extension
+    (``form="natural"``) or the monotonicity-sharpened one (``"monotone"``,
+    equations only). ``lo``, ``hi`` override the system's constraint bounds.
+    """
+
+    def __init__(self, system, lo=None, hi=None, form: str = "natural"):
+        if form not in ("natural", "monotone"):
+            raise ValueError(f"form must be 'natural' or 'monotone', got {form!r}")
+        self.system, self.form = system, form
+        self.lo = system.c_lo if lo is None else np.asarray(lo, float)
+        self.hi = system.c_hi if hi is None else np.asarray(hi, float)
+
+    def classify(self, lo, hi) -> np.ndarray:
+        S = self.system
+        glo, ghi = S.eval(lo, hi) if self.form == "natural" else S.eval_monotone(lo, hi)
+        inner = np.all((glo >= self.lo) & (ghi <= self.hi), axis=1)
+        outer = np.any((ghi < self.lo) | (glo > self.hi), axis=1)
+        v = np.full(len(lo), PavingVerdict.UNKNOWN, dtype=np.int8)
+        v[inner] = PavingVerdict.INNER
+        v[outer] = PavingVerdict.OUTER
+        return v
+
+
 @dataclass
 class PavingStats:
     boxes: int = 0

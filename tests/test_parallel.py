@@ -21,7 +21,7 @@ import sympy as sp
 
 from intervalcdpr.expr import System
 from intervalcdpr.parallel import PaveJob, SolveJob, run, split_boxes
-from intervalcdpr.paver import Paver, PavingVerdict
+from intervalcdpr.paver import ConstraintClassifier, Paver, PavingVerdict
 from intervalcdpr.solver import SolveStatus, Solver
 
 try:
@@ -41,23 +41,6 @@ except ImportError:   # pragma: no cover
     pass
 
 x, y = sp.symbols("x y")
-
-
-class ConstraintClassifier:
-    """INNER if every constraint certainly holds on the box, OUTER if one is certainly violated."""
-
-    def __init__(self, system: System):
-        self.system = system
-
-    def classify(self, lo, hi):
-        S = self.system
-        glo, ghi = S.eval(lo, hi)
-        inner = np.all((glo >= S.c_lo) & (ghi <= S.c_hi), axis=1)
-        outer = np.any((ghi < S.c_lo) | (glo > S.c_hi), axis=1)
-        v = np.full(len(lo), PavingVerdict.UNKNOWN, dtype=np.int8)
-        v[inner] = PavingVerdict.INNER
-        v[outer] = PavingVerdict.OUTER
-        return v
 
 
 # zeros at x = 0 and x = ±1/2, y = 0: on the faces of the initial chunks of [-1, 1]^2 (cut at 0.5)
@@ -327,22 +310,8 @@ import sys
 import numpy as np, sympy as sp
 from intervalcdpr.expr import System
 from intervalcdpr.parallel import PaveJob, run
-from intervalcdpr.paver import Paver, PavingVerdict
+from intervalcdpr.paver import ConstraintClassifier, Paver, PavingVerdict
 x, y = sp.symbols("x y")
-
-class ConstraintClassifier:
-    def __init__(self, system):
-        self.system = system
-
-    def classify(self, lo, hi):
-        S = self.system
-        glo, ghi = S.eval(lo, hi)
-        inner = np.all((glo >= S.c_lo) & (ghi <= S.c_hi), axis=1)
-        outer = np.any((ghi < S.c_lo) | (glo > S.c_hi), axis=1)
-        v = np.full(len(lo), PavingVerdict.UNKNOWN, dtype=np.int8)
-        v[inner] = PavingVerdict.INNER
-        v[outer] = PavingVerdict.OUTER
-        return v
 
 S = System([], [x, y], inequalities=[(x**2 + y**2, 1, 4)])
 job = PaveJob(Paver(ConstraintClassifier(S), eps=EPS), fingerprint="annulus 1 <= x^2+y^2 <= 4")

@@ -14,28 +14,10 @@ import pytest
 import sympy as sp
 
 from intervalcdpr.expr import System
-from intervalcdpr.paver import Paver, Paving, PavingVerdict, load_paving
+from intervalcdpr.paver import ConstraintClassifier, Paver, Paving, PavingVerdict, load_paving
 from intervalcdpr.solver import SolveStatus
 
 x, y = sp.symbols("x y")
-
-
-class ConstraintClassifier:
-    """INNER if every constraint ``lo_i <= g_i <= hi_i`` certainly holds on the box,
-    OUTER if one is certainly violated (natural interval extension of System.eval)."""
-
-    def __init__(self, system: System):
-        self.system = system
-
-    def classify(self, lo, hi):
-        S = self.system
-        glo, ghi = S.eval(lo, hi)
-        inner = np.all((glo >= S.c_lo) & (ghi <= S.c_hi), axis=1)
-        outer = np.any((ghi < S.c_lo) | (glo > S.c_hi), axis=1)
-        v = np.full(len(lo), PavingVerdict.UNKNOWN, dtype=np.int8)
-        v[inner] = PavingVerdict.INNER
-        v[outer] = PavingVerdict.OUTER
-        return v
 
 
 def annulus():
