@@ -58,6 +58,22 @@ float matrix products and an a-priori rounding-error bound
 and FMA) plus a tiny absolute term for underflow; everything else goes
 through the interval kernels.
 
+Orientation boxes (§5.1)
+------------------------
+The rotation may be an interval (planar ``phi in [a, b]``; spatial one interval per angle):
+:func:`rotation_enclosure` encloses ``R`` with the interval sin/cos kernels and the classifier
+uses the interval ``r_i = R b_i`` everywhere (the mean-value form is taken in the position only,
+with ``r`` as an interval parameter), so INNER means every pose of ``[p] x [phi]`` is
+wrench-feasible and OUTER that none is. :class:`OrientationWFWClassifier` builds the
+total-orientation (for every phi) and maximal-orientation (for some phi) workspaces over
+position boxes from an adaptively bisected cover of the orientation box (``wfw --orientation
+box:phi=[a,b] --orientation-mode total|maximal``).
+
+Second test (§5.3 (c)): ``WFWClassifier(..., test="margin")`` encloses the capacity margin
+(:meth:`WFWClassifier.capacity_margin`, unit columns, natural extension) and certifies INNER
+when its lower bound is >= 0 (with the rank certificate), OUTER when its upper bound is < 0;
+it is a cross-check of the hyperplane test (``test="hyperplane"``, the default).
+
 The independent check is an LP (:func:`lp_margin`, scipy HiGHS) on the float
 wrench matrix at single poses; :func:`mc_volume` uses it for a Monte-Carlo
 estimate of the true WFW volume.
@@ -75,7 +91,7 @@ from intervalcdpr import interval as ia
 from intervalcdpr.paver import Paver, PavingVerdict
 from intervalcdpr.robot import RobotFileError
 
-__all__ = ["WFWClassifier", "wrench_box_vertices", "rotation_enclosure", "rotation_matrix", "wrench_matrix",
+__all__ = ["WFWClassifier", "OrientationWFWClassifier", "wrench_box_vertices", "rotation_enclosure", "rotation_matrix", "wrench_matrix",
            "lp_margin", "lp_feasible", "mc_volume", "wfw_paving", "wfw_fingerprint", "parse_wrench_box",
            "parse_domain", "parse_orientation", "default_domain", "plot_paving", "add_parser", "cmd_wfw",
            "WRENCH_NAMES"]
@@ -96,11 +112,29 @@ def _usage_error(msg):
 # geometry helpers
 # ----------------------------------------------------------------------------
 
-def _deg_to_rad(deg: float):
-    """Outward enclosure of ``deg * pi / 180``."""
-    d = np.array([float(deg)])
-    lo, hi = ia.mul(d, d, np.array([ia.PI[0]]), np.array([ia.PI[1]]))
+def _deg_to_rad(deg):
+    """Outward enclosure of ``deg * pi / 180`` (``deg`` a float or an interval ``(lo, hi)``)."""
+    if np.ndim(deg) == 0:
+        dlo = dhi = np.array([float(deg)])
+    else:
+        dlo, dhi = np.array([float(deg[0])]), np.array([float(deg[1])])
+        if not dlo[0] <= dhi[0]:
+            raise ValueError(f"rotation: empty angle interval [{dlo[0]:g}, {dhi[0]:g}]")
+    lo, hi = ia.mul(dlo, dhi, np.array([ia.PI[0]]), np.array([ia.PI[1]]))
     return ia.div(lo, hi, np.array([180.0]), np.array([180.0]))
+
+
+def _angle_items(angles, dim):
+    """Angles as a list of floats or ``(lo, hi)`` pairs, or ``None`` if not an angle spec."""
+    arr = np.asarray(angles, dtype=float)
+    want = 1 if dim == 2 else 3
+    if arr.ndim <= 1 and arr.size == want:
+        return [float(v) for v in np.atleast_1d(arr)]
+    if dim == 2 and arr.shape in ((2,), (1, 2)):
+        return [tuple(arr.reshape(2))]
+    if arr.ndim == 2 and arr.shape == (want, 2):
+        return [tuple(r) if r[0] != r[1] else float(r[0]) for r in arr]
+    return None
 
 
 def _imatmul(alo, ahi, blo, bhi):
@@ -117,9 +151,11 @@ def _imatmul(alo, ahi, blo, bhi):
 def rotation_enclosure(dof: int, rotation=None) -> tuple[np.ndarray, np.ndarray]:
     """Interval enclosure ``(Rlo, Rhi)`` of the platform rotation.
 
-    ``rotation``: ``None`` (identity); planar: ``phi`` in degrees; spatial: ``(rx, ry, rz)``
-    in degrees, ``R = Rz(rz) @ Ry(ry) @ Rx(rx)`` (fixed-axis x, then y, then z); or a float
-    matrix (taken as exact); or a pair ``(Rlo, Rhi)``.
+    ``rotation``: ``None`` (identity); planar: ``phi`` in degrees, or an interval ``(phi_lo,
+    phi_hi)`` (degrees: the enclosure of ``{R(phi) : phi in [phi_lo, phi_hi]}`` with the interval
+    sin/cos kernels); spatial: ``(rx, ry, rz)`` in degrees, ``R = Rz(rz) @ Ry(ry) @ Rx(rx)``
+    (fixed-axis x, then y, then z), each angle a float or an interval (an array of shape
+    ``(3, 2)``); or a float matrix (taken as exact); or a pair ``(Rlo, Rhi)``.
     """
     dim = 3 if dof == 6 else 2
     if rotation is None:
@@ -128,21 +164,21 @@ def rotation_enclosure(dof: int, rotation=None) -> tuple[np.ndarray, np.ndarray]
     if isinstance(rotation, tuple) and len(rotation) == 2 and np.ndim(rotation[0]) == 2:
         return np.asarray(rotation[0], float), np.asarray(rotation[1], float)
     arr = np.asarray(rotation, dtype=float)
-    if arr.ndim == 2:
-        if arr.shape != (dim, dim):
-            raise ValueError(f"rotation: expected a {dim}x{dim} matrix")
+    if arr.ndim == 2 and arr.shape == (dim, dim) and not (dim == 2 and arr.shape == (1, 2)):
         return arr.copy(), arr.copy()
-    angles = np.atleast_1d(arr)
+    angles = _angle_items(rotation, dim)
+    if angles is None:
+        if dim == 2:
+            raise ValueError("rotation: a planar robot takes one angle phi or an interval (phi_lo, phi_hi) "
+                             "(degrees)")
+        raise ValueError("rotation: a spatial robot takes three angles rx, ry, rz (degrees; each a float or "
+                         "an interval), or a 3x3 matrix")
     if dim == 2:
-        if angles.size != 1:
-            raise ValueError("rotation: a planar robot takes one angle phi (degrees)")
         tlo, thi = _deg_to_rad(angles[0])
         clo, chi = ia.cos(tlo, thi)
         slo, shi = ia.sin(tlo, thi)
         return (np.array([[clo[0], -shi[0]], [slo[0], clo[0]]]),
                 np.array([[chi[0], -slo[0]], [shi[0], chi[0]]]))
-    if angles.size != 3:
-        raise ValueError("rotation: a spatial robot takes three angles rx, ry, rz (degrees)")
     mats = []
     for axis, ang in zip(range(3), angles):
         tlo, thi = _deg_to_rad(ang)
@@ -361,7 +397,11 @@ class WFWClassifier:
     """
 
     def __init__(self, robot, tmin, tmax, wrench_vertices, rotation=None, base=None, platform=None,
-                 geometry_tolerance: float = 0.0, sub_batch: int | None = None):
+                 geometry_tolerance: float = 0.0, sub_batch: int | None = None, test: str = "hyperplane"):
+        if test not in ("hyperplane", "margin"):
+            raise ValueError(f"test: expected 'hyperplane' or 'margin', got {test!r}")
+        #: certification test: "hyperplane" (§5.3 (a), mean-value refined) or "margin" (§5.3 (c))
+        self.test = test
         self.dof = robot.dof
         self.dim = robot.dim
         self.n = 6 if self.dof == 6 else 3
@@ -495,7 +535,67 @@ class WFWClassifier:
         Dhi = np.ascontiguousarray(Dhi.transpose(0, 3, 1, 2))
         return np.ascontiguousarray(Wlo), np.ascontiguousarray(Whi), Llo, Lhi, Dlo, Dhi
 
+    def capacity_margin(self, xlo, xhi):
+        """Interval enclosure ``(slo, shi)`` (N,) of the capacity margin over position boxes (§5.3 (c)).
+
+        ``s(x) = min_{I, v} min(h+_I - c_I . v, c_I . v - h-_I) / |c_I|`` with the normals
+        ``c_I`` of the *unit* columns ``u_i = l_i / L_i`` (plain Laplace expansion, natural interval
+        extension, no mean-value form: an implementation path independent of the hyperplane test's
+        scaled columns). Facets whose normal may vanish only weaken the bounds (a zero normal gives
+        the trivial facet ``0 <= 0``). ``-inf`` lower bound if some cable length may vanish.
+        """
+        Wlo, Whi, Llo, Lhi = self.columns(xlo, xhi)[:4]
+        ok = Llo > 0
+        ilo, ihi = ia.inv(np.where(ok, Llo, 1.0), np.where(ok, Lhi, 1.0))
+        Ulo, Uhi = ia.mul(Wlo, Whi, ilo[:, None, :], ihi[:, None, :])                   # (N, n, m)
+        clo, chi = self.plan.normals(Ulo, Uhi, None, None)                              # (N, K, n)
+        J = self.plan.others
+        alo = ahi = None
+        for k in range(self.n):
+            p = ia.mul(clo[:, :, k:k + 1], chi[:, :, k:k + 1], Ulo[:, k, :][:, J], Uhi[:, k, :][:, J])
+            alo, ahi = p if alo is None else ia.add(alo, ahi, *p)                        # (N, K, Q)
+        tmx, tmn = self.tmax[J][None], self.tmin[J][None]
+        hp = _sum_terms(*ia.add(*ia.mul(*_pos(alo, ahi), tmx, tmx), *ia.mul(*_negpart(alo, ahi), tmn, tmn)))
+        hm = _sum_terms(*ia.add(*ia.mul(*_negpart(alo, ahi), tmx, tmx), *ia.mul(*_pos(alo, ahi), tmn, tmn)))
+        cvlo, cvhi = _dot_point(clo, chi, self.V)                                        # (N, K, P)
+        u1 = ia.sub(hp[0][:, :, None], hp[1][:, :, None], cvlo, cvhi)                    # h+ - c.v
+        u2 = ia.sub(cvlo, cvhi, hm[0][:, :, None], hm[1][:, :, None])                    # c.v - h-
+        nlo, nhi = _sum_terms(*ia.sqr(clo, chi))
+        nlo, nhi = ia.sqrt(np.maximum(nlo, 0.0), nhi)
+        nlo, nhi = nlo[:, :, None], nhi[:, :, None]
+
+        def ratio(ulo, uhi):
+            # {u / |c|}: lower bound u_lo/|c|_hi if u_lo >= 0, else u_lo/|c|_lo (-inf when |c| may be 0)
+            with np.errstate(all="ignore"):
+                lo = np.where(ulo >= 0, ia.div(ulo, ulo, nhi, nhi)[0],
+                              np.where(nlo > 0, ia.div(ulo, ulo, np.where(nlo > 0, nlo, 1.0),
+                                                       np.where(nlo > 0, nlo, 1.0))[0], -np.inf))
+                hi = np.where(uhi < 0, ia.div(uhi, uhi, nhi, nhi)[1],
+                              np.where(nlo > 0, ia.div(uhi, uhi, np.where(nlo > 0, nlo, 1.0),
+                                                       np.where(nlo > 0, nlo, 1.0))[1], np.inf))
+            # a vanishing normal gives the trivial facet (value 0 >= s): never below 0 from above
+            hi = np.where((uhi >= 0) & (nlo <= 0), np.inf, hi)
+            return lo, hi
+
+        r1, r2 = ratio(*u1), ratio(*u2)
+        slo = np.minimum(r1[0], r2[0]).min(axis=(1, 2))
+        shi = np.minimum(r1[1], r2[1]).min(axis=(1, 2))
+        rank_ok = np.any((alo > 0) | (ahi < 0), axis=(1, 2))
+        len_ok = np.all(ok, axis=1)
+        slo = np.where(rank_ok & len_ok, slo, -np.inf)
+        shi = np.where(len_ok, shi, np.inf)
+        return slo, shi
+
+    def _classify_margin(self, xlo, xhi):
+        slo, shi = self.capacity_margin(xlo, xhi)
+        v = np.full(len(xlo), _UNKNOWN, dtype=np.int8)
+        v[slo >= 0] = _INNER
+        v[(shi < 0) & ~(slo >= 0)] = _OUTER
+        return v
+
     def _classify(self, xlo, xhi):
+        if self.test == "margin":
+            return self._classify_margin(xlo, xhi)
         N = len(xlo)
         Wlo, Whi, Llo, Lhi, Dlo, Dhi = self.columns(xlo, xhi)
         use_mv = self.mean_value and bool(np.any(xlo != xhi))   # (nothing to gain on point boxes)
@@ -595,12 +695,167 @@ class WFWClassifier:
         from intervalcdpr.parallel import fingerprint_of
 
         return fingerprint_of("wfw", self.robot_name, self.dof, self.alo, self.ahi, self.blo, self.bhi,
-                              self.Rlo, self.Rhi, self.tmin, self.tmax, self.wrench_vertices)
+                              self.Rlo, self.Rhi, self.tmin, self.tmax, self.wrench_vertices,
+                              *(() if self.test == "hyperplane" else (self.test,)))
 
     # -- float data for the LP cross-check -------------------------------------
     def lp_geometry(self):
         """Float (midpoint) anchors and rotation, as used by :func:`lp_margin`."""
         return ia.mid(self.alo, self.ahi), ia.mid(self.blo, self.bhi), ia.mid(self.Rlo, self.Rhi)
+
+
+# ----------------------------------------------------------------------------
+# orientation sets: total- and maximal-orientation workspaces (§5.1)
+# ----------------------------------------------------------------------------
+
+class OrientationWFWClassifier:
+    """INNER/OUTER/UNKNOWN test of position boxes for the WFW over an *orientation box*.
+
+    ``orientation``: planar ``(phi_lo, phi_hi)``; spatial ``[(rx_lo, rx_hi), (ry_lo, ry_hi),
+    (rz_lo, rz_hi)]`` (degrees; see :func:`rotation_enclosure`). ``mode``:
+
+    * ``"total"``: positions feasible for EVERY orientation of the box. ``[p]`` is INNER when
+      ``[p] x [o']`` is certified INNER for every piece ``[o']`` of a cover of the box, OUTER when
+      ``[p] x [o']`` is certified OUTER for at least one piece (or a single orientation of it).
+    * ``"maximal"``: positions feasible for SOME orientation. INNER when some piece (or a single
+      orientation, the piece's midpoint) gives INNER, OUTER when every piece of a cover gives OUTER.
+
+    The cover starts with ``initial_pieces`` equal pieces per angle and bisects (per position
+    box, at the midpoint of the relatively widest angle) the pieces whose verdict is UNKNOWN,
+    down to ``min_piece`` (fraction of each angle's range, default 1/64); the undecided boxes
+    are UNKNOWN. Per-piece classifiers are :class:`WFWClassifier` with the piece as an interval
+    rotation (cached); ``**kw`` (``test``, ``base``, ``platform``, ...) is passed to them.
+    """
+
+    def __init__(self, robot, tmin, tmax, wrench_vertices, orientation, mode: str = "total",
+                 min_piece: float = 1.0 / 64, initial_pieces: int = 1, point_witness: bool = True,
+                 balance: float | None = 1.0, leaf_eps: float | None = None, **kw):
+        if mode not in ("total", "maximal"):
+            raise ValueError(f"orientation mode: expected 'total' or 'maximal', got {mode!r}")
+        self.mode = mode
+        self.dof, self.dim = robot.dof, robot.dim
+        k = 1 if robot.dof == 3 else 3
+        o = np.asarray(orientation, float).reshape(-1, 2) if np.size(orientation) == 2 * k else None
+        if o is None or o.shape != (k, 2):
+            raise ValueError(f"orientation: {robot.name} (dof {robot.dof}) takes {k} angle interval(s) (lo, hi)")
+        if not np.all(np.isfinite(o)) or np.any(o[:, 0] > o[:, 1]):
+            raise ValueError("orientation: each angle interval must be finite with lo <= hi")
+        if not (0 < min_piece <= 1):
+            raise ValueError("min_piece: must be in (0, 1] (a fraction of each angle's range)")
+        if int(initial_pieces) < 1:
+            raise ValueError("initial_pieces: must be at least 1")
+        self.olo, self.ohi = o[:, 0].copy(), o[:, 1].copy()
+        self.width = self.ohi - self.olo
+        self.min_piece = float(min_piece)
+        self.initial_pieces = int(initial_pieces)
+        self.point_witness = bool(point_witness)
+        if balance is not None and not (balance > 0):
+            raise ValueError("balance: must be positive (or None)")
+        self.balance = None if balance is None else float(balance)
+        self.leaf_eps = None if leaf_eps is None else float(leaf_eps)
+        self._args = (robot, tmin, tmax, wrench_vertices)
+        self._kw = kw
+        self._cache = {}
+        self.base_classifier = self._piece_classifier(tuple(self.olo), tuple(self.ohi))
+        self.robot_name = robot.name
+        bc = self.base_classifier
+        #: platform radius: a turn by dphi (rad) moves an anchor by at most rho * dphi
+        self.rho = float(np.max(np.sqrt(np.sum(np.maximum(np.abs(bc.blo), np.abs(bc.bhi)) ** 2, axis=1))))
+
+    def _piece_classifier(self, lo, hi):
+        key = (lo, hi)
+        c = self._cache.get(key)
+        if c is None:
+            rot = [(a, b) if a != b else a for a, b in zip(lo, hi)]
+            rot = rot[0] if self.dof == 3 else np.array([(r, r) if np.ndim(r) == 0 else r for r in rot], float)
+            c = WFWClassifier(*self._args, rotation=rot, **self._kw)
+            self._cache[key] = c
+        return c
+
+    def _initial_cover(self):
+        q = self.initial_pieces
+        grids = [np.linspace(a, b, q + 1) if b > a else np.array([a, a]) for a, b in zip(self.olo, self.ohi)]
+        pieces = []
+        for idx in itertools.product(*[range(len(g) - 1) for g in grids]):
+            pieces.append((tuple(float(g[i]) for g, i in zip(grids, idx)),
+                           tuple(float(g[i + 1]) for g, i in zip(grids, idx))))
+        return pieces
+
+    def _splittable(self, lo, hi):
+        rel = np.where(self.width > 0, (np.array(hi) - np.array(lo)) / np.where(self.width > 0, self.width, 1), 0)
+        j = int(np.argmax(rel))
+        return (j if rel[j] > self.min_piece * (1 + 1e-12) else None)
+
+    def classify(self, lo, hi) -> np.ndarray:
+        lo = np.atleast_2d(np.asarray(lo, float))
+        hi = np.atleast_2d(np.asarray(hi, float))
+        N = len(lo)
+        total = self.mode == "total"
+        # the universal quantifier's side: "all pieces have verdict A" -> box gets A;
+        # the existential side: "some piece has verdict E" -> box gets E
+        A, E = (_INNER, _OUTER) if total else (_OUTER, _INNER)
+        decided = np.zeros(N, bool)
+        verdict = np.full(N, _UNKNOWN, dtype=np.int8)
+        failed = np.zeros(N, bool)            # some leaf piece undecided at the minimum width
+        queue = {}                            # piece -> box indices still to examine with it
+        for pc in self._initial_cover():
+            queue[pc] = np.arange(N)
+        while queue:
+            nxt = {}
+            for (plo, phi), idx in queue.items():
+                idx = idx[~decided[idx]]
+                if len(idx) == 0:
+                    continue
+                v = self._piece_classifier(plo, phi).classify(lo[idx], hi[idx])
+                hit = v == E
+                if self.point_witness and plo != phi and np.any(v == _UNKNOWN):
+                    mid = tuple(0.5 * (a + b) for a, b in zip(plo, phi))
+                    rest = v == _UNKNOWN
+                    vw = self._piece_classifier(mid, mid).classify(lo[idx[rest]], hi[idx[rest]])
+                    hit[np.flatnonzero(rest)[vw == E]] = True
+                verdict[idx[hit]] = E
+                decided[idx[hit]] = True
+                und = idx[(v != A) & ~hit]
+                if len(und) == 0:
+                    continue
+                j = self._splittable(plo, phi)
+                if j is None:
+                    failed[und] = True
+                    continue
+                if self.balance is not None:
+                    # bisect the orientation only while its effect (rho * dphi) dominates the
+                    # position width; otherwise leave the box UNKNOWN for the paver to bisect the
+                    # position (boxes at the paver's eps are always refined to min_piece)
+                    wp = np.max(hi[und] - lo[und], axis=1)
+                    turn = self.rho * math.radians(phi[j] - plo[j])
+                    go = turn > self.balance * wp
+                    if self.leaf_eps is not None:
+                        go |= wp <= self.leaf_eps
+                    failed[und[~go]] = True
+                    und = und[go]
+                    if len(und) == 0:
+                        continue
+                m = 0.5 * (plo[j] + phi[j])
+                for a, b in ((plo, phi[:j] + (m,) + phi[j + 1:]), (plo[:j] + (m,) + plo[j + 1:], phi)):
+                    nxt[(a, b)] = np.concatenate([nxt[(a, b)], und]) if (a, b) in nxt else und
+            queue = nxt
+        done_all = ~decided & ~failed
+        verdict[done_all] = A
+        return verdict
+
+    def classify_points(self, x) -> np.ndarray:
+        x = np.atleast_2d(np.asarray(x, float))
+        return self.classify(x, x)
+
+    def fingerprint(self) -> str:
+        from intervalcdpr.parallel import fingerprint_of
+
+        return fingerprint_of("wfw-orientation", self.base_classifier.fingerprint(), self.mode, self.olo,
+                              self.ohi, self.min_piece, self.initial_pieces, self.point_witness,
+                              self.balance, self.leaf_eps)
+
+    def lp_geometry(self):
+        return self.base_classifier.lp_geometry()
 
 
 # ----------------------------------------------------------------------------
@@ -756,7 +1011,10 @@ def wfw_paving(robot, tmin=None, tmax=None, wrench_vertices=None, rotation=None,
     lo, hi = default_domain(robot) if domain is None else (np.asarray(domain[0], float), np.asarray(domain[1], float))
     if eps is None:
         eps = float(np.max(hi - lo)) / 64
-    paver = Paver(classifier, eps=eps)
+    if isinstance(classifier, OrientationWFWClassifier) and classifier.leaf_eps is None:
+        classifier.leaf_eps = float(eps)     # boxes the paver will not split: full orientation cover
+    # the orientation classifier makes one call per orientation piece: larger batches amortize it
+    paver = Paver(classifier, eps=eps, batch=8192 if isinstance(classifier, OrientationWFWClassifier) else 1024)
     job = PaveJob(paver, classifier.fingerprint())
     return run(job, lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler, max_boxes=max_boxes,
                time_limit=time_limit, progress=progress, checkpoint=checkpoint, chunk_boxes=chunk_boxes)
@@ -917,12 +1175,23 @@ def parse_domain(text: str, dof: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def parse_orientation(text: str | None, dof: int):
-    """``fixed:phi`` (planar) or ``fixed:rx,ry,rz`` (spatial), degrees."""
+    """``fixed:phi`` (planar) or ``fixed:rx,ry,rz`` (spatial), degrees; or an orientation box
+    ``box:phi=[a,b]`` (planar) / ``box:rx=[a,b],ry=[c,d],rz=[e,f]`` (spatial; missing angles 0),
+    returned as a ``(k, 2)`` array of degree intervals."""
     if text is None:
         return 0.0 if dof == 3 else (0.0, 0.0, 0.0)
     t = text.strip()
+    if t.startswith("box:"):
+        names = ("phi",) if dof == 3 else ("rx", "ry", "rz")
+        items = _parse_items(t[4:], "--orientation", names)
+        if dof == 3 and "phi" not in items:
+            raise _usage_error("--orientation: a planar robot takes box:phi=[a,b] (degrees)")
+        if not items:
+            raise _usage_error("--orientation: box: give at least one of rx, ry, rz (degrees)")
+        return np.array([items.get(k, (0.0, 0.0)) for k in names], dtype=float)
     if not t.startswith("fixed:"):
-        raise _usage_error(f"--orientation: expected 'fixed:...' (constant orientation), got {text!r}")
+        raise _usage_error(f"--orientation: expected 'fixed:...' (constant orientation) or 'box:...' "
+                           f"(orientation box), got {text!r}")
     try:
         vals = [float(v) for v in t[6:].split(",")]
     except ValueError:
@@ -978,7 +1247,22 @@ def cmd_wfw(args) -> int:
         raise _usage_error("--time-limit: must be positive")
     if robot.m < len(WRENCH_NAMES[robot.dof]):
         raise RobotFileError(f"{robot.name}: the WFW needs at least {len(WRENCH_NAMES[robot.dof])} cables")
-    clf = WFWClassifier(robot, tmin, tmax, V, rot)
+    mode = getattr(args, "orientation_mode", None)
+    if mode is not None and mode not in ("total", "maximal"):
+        raise _usage_error(f"--orientation-mode: expected total or maximal, got {mode!r}")
+    test = getattr(args, "test", None) or "hyperplane"
+    if test not in ("hyperplane", "margin"):
+        raise _usage_error(f"--test: expected hyperplane or margin, got {test!r}")
+    if isinstance(rot, np.ndarray):
+        mode = mode or "total"
+        npc = getattr(args, "orientation_pieces", None) or 64
+        if npc < 1:
+            raise _usage_error("--orientation-pieces: must be at least 1")
+        clf = OrientationWFWClassifier(robot, tmin, tmax, V, rot, mode=mode, test=test, min_piece=1.0 / npc)
+    else:
+        if mode is not None:
+            raise _usage_error("--orientation-mode: needs an orientation box (--orientation box:...)")
+        clf = WFWClassifier(robot, tmin, tmax, V, rot, test=test)
     eps = args.eps if args.eps is not None else float(np.max(domain[1] - domain[0])) / 64
     from intervalcdpr.cli import ProgressBar
 
@@ -994,11 +1278,15 @@ def cmd_wfw(args) -> int:
         total = float(np.prod(domain[1] - domain[0]))
         unit = "m^2" if robot.dof == 3 else "m^3"
         print(f"wfw {robot.name}: {len(V)} wrench vertices, tensions [{tmin:g}, {tmax:g}] N, eps {eps:g}")
+        if mode is not None:
+            print(f"  {mode}-orientation workspace over "
+                  + ", ".join(f"[{a:g}, {b:g}] deg" for a, b in np.asarray(rot)))
         for k in ("inner", "boundary", "outer", "unexplored"):
             print(f"  {k:10s} {pav.counts()[k]:8d} boxes  {vols[k]:12.6g} {unit}  ({100 * vols[k] / total:5.1f}%)")
         print(f"complete: {str(pav.complete).lower()}; boxes: {pav.stats.boxes}; time: {elapsed:.2f} s")
     sidecar = {"robot": robot.name, "parameters": {
         "tension": [tmin, tmax], "wrench": wdesc, "wrench_vertices": V, "orientation": rot,
+        "orientation_mode": mode or "constant", "test": test,
         "domain": {"lo": domain[0], "hi": domain[1]}, "eps": eps, "backend": args.backend,
         "convention": "W(x) tau + w_ext = 0 for every w_ext in the required set"},
         "volumes": vols, "complete": pav.complete}
@@ -1028,9 +1316,18 @@ def add_parser(subparsers):
                         "missing components are 0; name=value for a fixed component)")
     g.add_argument("--wrench-vertices", metavar="FILE", help="vertices of the required wrench set, one per line")
     s.add_argument("--tension", required=True, metavar="TMIN,TMAX", help="tension bounds in N (0 <= tmin <= tmax)")
-    s.add_argument("--orientation", metavar="fixed:rx,ry,rz",
+    s.add_argument("--orientation", metavar="fixed:rx,ry,rz|box:phi=[a,b]",
                    help="constant orientation in degrees: planar fixed:phi, spatial fixed:rx,ry,rz with "
-                        "R = Rz Ry Rx (default 0)")
+                        "R = Rz Ry Rx (default 0); or an orientation box, planar box:phi=[a,b], spatial "
+                        "box:rx=[a,b],ry=[c,d],rz=[e,f] (see --orientation-mode)")
+    s.add_argument("--orientation-mode", metavar="total|maximal",
+                   help="with an orientation box: total (feasible for every orientation, default) or "
+                        "maximal (feasible for some orientation)")
+    s.add_argument("--orientation-pieces", type=int, metavar="N",
+                   help="with an orientation box: smallest orientation piece = range / N (default 64)")
+    s.add_argument("--test", metavar="hyperplane|margin",
+                   help="certification test: hyperplane (default, mean-value refined) or margin (interval "
+                        "capacity margin)")
     s.add_argument("--domain", metavar="x=[a,b],y=[c,d](,z=[e,f])",
                    help="position box (default: bounding box of the base anchors)")
     s.add_argument("--eps", type=float, metavar="E", help="smallest box width (default: domain width / 64)")

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from certify.wfw import (WFWClassifier, add_parser, lp_feasible, lp_margin, mc_volume, wfw_paving,
-                         wrench_box_vertices, wrench_matrix)
+from certify.wfw import (OrientationWFWClassifier, WFWClassifier, add_parser, lp_feasible, lp_margin,
+                         mc_volume, rotation_enclosure, wfw_paving, wrench_box_vertices, wrench_matrix)
 from intervalcdpr.cli import UsageError
 from intervalcdpr.robot import RobotFileError, load_robot
 
@@ -253,6 +253,12 @@ def test_cli_spatial_vertices_file_and_slice(tmp_path):
     (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--orientation", "fixed:1,2,3"], "--orientation"),
     (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--domain", "x=[0,1]"], "--domain"),
     (["--tension", "1,20"], "--wrench"),
+    (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--orientation", "box:phi=[10,-10]"], "--orientation"),
+    (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--orientation", "box:rx=[0,1]"], "--orientation"),
+    (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--orientation", "box:phi=[0,1]",
+      "--orientation-mode", "some"], "--orientation-mode"),
+    (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--orientation-mode", "total"], "--orientation-mode"),
+    (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--test", "lp"], "--test"),
 ])
 def test_cli_errors_name_the_option(argv, option):
     with pytest.raises((UsageError, RobotFileError)) as exc:
@@ -279,3 +285,175 @@ def test_classifier_rejects_bad_input():
         WFWClassifier(rb, 1, 2, np.zeros((1, 6)))
     with pytest.raises(ValueError, match="empty"):
         WFWClassifier(rb, 1, 2, np.zeros((0, 3)))
+
+
+# ----------------------------------------------------------------------------
+# orientation boxes: interval rotation, total / maximal orientation workspaces
+# ----------------------------------------------------------------------------
+PHI = (-10.0, 10.0)
+
+
+def _lp_at(rb, x, phis, V, tmin, tmax):
+    """LP margins at poses (x_k, phi_k), grouped by orientation; (feasible, marginal) arrays."""
+    feas = np.zeros(len(x), bool)
+    marg = np.zeros(len(x), bool)
+    for ph in np.unique(phis):
+        k = phis == ph
+        f, m, _ = lp_feasible(rb, x[k], V, tmin, tmax, float(ph), n_jobs=1)
+        feas[k], marg[k] = f, m
+    return feas, marg
+
+
+def test_rotation_interval_encloses_samples():
+    for a, b in ((-10.0, 10.0), (80.0, 100.0), (170.0, 190.0), (-3.0, -3.0)):
+        lo, hi = rotation_enclosure(3, (a, b))
+        for ph in np.linspace(a, b, 41):
+            t = np.radians(ph)
+            R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+            assert np.all(lo <= R + 1e-15) and np.all(R - 1e-15 <= hi)
+    lo, hi = rotation_enclosure(6, np.array([(-5.0, 5.0), (0.0, 0.0), (10.0, 20.0)]))
+    assert np.all(lo <= rotation_enclosure(6, (3.0, 0.0, 15.0))[0]) and np.all(hi >= rotation_enclosure(6, (3.0, 0.0, 15.0))[1])
+
+
+def test_interval_orientation_boxes_sound():
+    """[p] x [phi] INNER / OUTER, for both tests: every sampled (p, phi) agrees with the LP."""
+    rb = load_robot("planar4-crossed")
+    V = wrench_box_vertices(*PLANAR_BOX)
+    rng = np.random.default_rng(11)
+    lo = rng.uniform(-1.8, 1.6, (300, 2))
+    hi = lo + rng.uniform(0.0, 0.2, (300, 2))
+    pieces = [(-10.0, -5.0), (-2.0, 2.0), (5.0, 10.0)]
+    xs, ps, want = [], [], []
+    for a, b in pieces:
+        for test in ("hyperplane", "margin"):
+            v = WFWClassifier(rb, *PLANAR_T, V, (a, b), test=test).classify(lo, hi)
+            for code, feas in ((1, True), (0, False)):
+                idx = np.flatnonzero(v == code)
+                if len(idx):
+                    x = sample_in(lo[idx], hi[idx], 60, rng)
+                    xs.append(x)
+                    ps.append(rng.choice(np.linspace(a, b, 9), len(x)))
+                    want.append(np.full(len(x), feas))
+    x, ph, want = np.concatenate(xs), np.concatenate(ps), np.concatenate(want)
+    assert want.any() and (~want).any()
+    feas, marg = _lp_at(rb, x, ph, V, *PLANAR_T)
+    assert int(((feas != want) & ~marg).sum()) == 0
+
+
+@pytest.fixture(scope="module")
+def orient_pavings():
+    rb = load_robot("planar4-crossed")
+    V = wrench_box_vertices(*PLANAR_BOX)
+    dom = ([-2.0, -2.0], [2.0, 2.0])
+    out = {}
+    for mode in ("total", "maximal"):
+        c = OrientationWFWClassifier(rb, *PLANAR_T, V, PHI, mode=mode, min_piece=1 / 8)
+        out[mode] = wfw_paving(rb, domain=dom, eps=0.3, classifier=c)
+    return rb, V, out
+
+
+def test_total_orientation_inner_sound(orient_pavings):
+    rb, V, pav = orient_pavings
+    p = pav["total"]
+    assert len(p.inner_lo) > 0
+    rng = np.random.default_rng(3)
+    x = sample_in(p.inner_lo, p.inner_hi, 400, rng)
+    ph = np.round(rng.uniform(*PHI, len(x)), 1)     # uniform in [a, b] (grouped by 0.1 deg for the LP)
+    feas, marg = _lp_at(rb, x, ph, V, *PLANAR_T)
+    assert int((~feas & ~marg).sum()) == 0
+
+
+def test_maximal_orientation_outer_sound(orient_pavings):
+    rb, V, pav = orient_pavings
+    p = pav["maximal"]
+    assert len(p.outer_lo) > 0
+    rng = np.random.default_rng(4)
+    x = sample_in(p.outer_lo, p.outer_hi, 60, rng)
+    for ph in np.linspace(*PHI, 21):
+        feas, marg, _ = lp_feasible(rb, x, V, *PLANAR_T, float(ph))
+        assert int((feas & ~marg).sum()) == 0, ph
+
+
+def test_total_constant_maximal_nesting():
+    """On one grid of position boxes: inner volumes nest, total <= constant(phi) <= maximal, for phi
+    in [a, b]; total INNER => constant INNER, maximal OUTER => constant OUTER, and no pair of
+    verdicts contradicts another (e.g. total INNER vs constant OUTER)."""
+    rb = load_robot("planar4-crossed")
+    V = wrench_box_vertices(*PLANAR_BOX)
+    g = np.arange(-2.0, 2.0, 0.2)
+    X, Y = np.meshgrid(g, g)
+    lo = np.stack([X.ravel(), Y.ravel()], 1)
+    hi = lo + 0.2
+    vol = 0.04
+    kw = dict(min_piece=1 / 8, balance=None)      # always refine the cover down to 1/8 of the range
+    tot = OrientationWFWClassifier(rb, *PLANAR_T, V, PHI, mode="total", **kw).classify(lo, hi)
+    mx = OrientationWFWClassifier(rb, *PLANAR_T, V, PHI, mode="maximal", **kw).classify(lo, hi)
+    assert (tot == 1).any() and (mx == 0).any()
+    for ph in (-10.0, -4.0, 0.0, 7.5, 10.0):
+        cst = WFWClassifier(rb, *PLANAR_T, V, ph).classify(lo, hi)
+        assert vol * (tot == 1).sum() <= vol * (cst == 1).sum() <= vol * (mx == 1).sum()
+        assert not np.any((tot == 1) & (cst == 0)) and not np.any((cst == 1) & (mx == 0))
+        assert not np.any((tot == 1) & (mx == 0))
+        # isotone enclosures: a point orientation inside the pieces certifies at least as much
+        # (the converse implications need phi to be a piece midpoint, so they are not asserted)
+        assert np.all(cst[tot == 1] == 1) and np.all(cst[mx == 0] == 0)
+
+
+@pytest.mark.parametrize("phi", [0.0, (-3.0, 3.0)])
+def test_margin_and_hyperplane_never_contradict(phi):
+    """Random point boxes (and phi as an interval): hyperplane vs margin vs LP."""
+    rb = load_robot("planar4-crossed")
+    V = wrench_box_vertices(*PLANAR_BOX)
+    rng = np.random.default_rng(8)
+    x = rng.uniform(-1.9, 1.9, (1500, 2))
+    vh = WFWClassifier(rb, *PLANAR_T, V, phi, test="hyperplane").classify(x, x)
+    vm = WFWClassifier(rb, *PLANAR_T, V, phi, test="margin").classify(x, x)
+    assert not np.any((vh == 1) & (vm == 0)) and not np.any((vh == 0) & (vm == 1))
+    assert (vm == 1).sum() > 100 and (vm == 0).sum() > 100
+    if np.ndim(phi) == 0:        # point orientation: both tests decide nearly every point
+        assert np.mean(vh == vm) > 0.98
+    ph = rng.choice(np.linspace(*np.broadcast_to(phi, (2,)), 5), len(x))
+    feas, marg = _lp_at(rb, x, ph, V, *PLANAR_T)
+    for v in (vh, vm):
+        assert int(((v == 1) & ~feas & ~marg).sum()) == 0
+        assert int(((v == 0) & feas & ~marg).sum()) == 0
+
+
+def test_spatial_interval_orientation_sound():
+    rb = load_robot("ipanema1")
+    V = wrench_box_vertices(*SPATIAL_BOX)
+    rot = np.array([(-2.0, 2.0), (-2.0, 2.0), (0.0, 3.0)])
+    rng = np.random.default_rng(2)
+    lo = rng.uniform(SPATIAL_DOMAIN[0], SPATIAL_DOMAIN[1], (60, 3))
+    hi = lo + 0.02
+    for test in ("hyperplane", "margin"):
+        v = WFWClassifier(rb, *SPATIAL_T, V, rot, test=test).classify(lo, hi)
+        idx = np.flatnonzero(v == 1)
+        if len(idx):
+            x = sample_in(lo[idx], hi[idx], 40, rng)
+            for ang in ((2.0, -2.0, 3.0), (-2.0, 1.0, 0.0)):
+                feas, marg, _ = lp_feasible(rb, x, V, *SPATIAL_T, ang)
+                assert int((~feas & ~marg).sum()) == 0
+
+
+def test_cli_orientation_box(tmp_path):
+    out = tmp_path / "o.npz"
+    rc = _run(["wfw", "planar4-crossed", "--wrench", "box: fx=[-5,5], fy=[-5,5], mz=[-1,1]",
+               "--tension", "1,20", "--orientation", "box:phi=[-10,10]", "--orientation-mode", "maximal",
+               "--orientation-pieces", "8", "--domain", "x=[-1,1],y=[-1,1]", "--eps", "0.25", "--out", str(out),
+               "--quiet"])
+    assert rc == 0
+    meta = json.loads((tmp_path / "o.json").read_text())
+    assert meta["parameters"]["orientation_mode"] == "maximal"
+    assert meta["volumes"]["inner"] > 0
+
+
+def test_orientation_classifier_rejects_bad_input():
+    rb = load_robot("planar4-crossed")
+    V = np.zeros((1, 3))
+    with pytest.raises(ValueError, match="mode"):
+        OrientationWFWClassifier(rb, 1, 2, V, PHI, mode="some")
+    with pytest.raises(ValueError, match="orientation"):
+        OrientationWFWClassifier(rb, 1, 2, V, (10.0, -10.0))
+    with pytest.raises(ValueError, match="test"):
+        WFWClassifier(rb, 1, 2, V, test="lp")
