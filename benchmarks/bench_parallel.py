@@ -283,8 +283,8 @@ def main(argv=None) -> int:
           "chunks got while running (< 1 means other processes held the cores); `worker busy`: time inside chunks / "
           "(workers x wall) (< 1 means idle workers or transport/merge overhead).")
     if args.repeats > 1:
-        print("\nall runs (wall s): " + "; ".join(f"{be}: " + ", ".join(f"{r['wall_s']:.2f}" for r in rs)
-                                               for be, rs in runs.items()))
+        print("\nall runs, wall s (CPU s in chunks): " + "; ".join(
+            f"{be}: " + ", ".join(f"{r['wall_s']:.2f} ({r['chunk_cpu_s']:.1f})" for r in rs) for be, rs in runs.items()))
     summary = {}
     if "loky" in best:
         summary["serial_over_loky"] = t_ser / best["loky"]["wall_s"]
@@ -293,6 +293,14 @@ def main(argv=None) -> int:
     if "dask" in best:
         summary["serial_over_dask"] = t_ser / best["dask"]["wall_s"]
         print(f"serial / dask = {summary['serial_over_dask']:.2f}x")
+    # an estimate, not a measurement: the wall time each run would have taken had its processes had
+    # the cores to themselves (same CPU work, CPU share 1), i.e. wall x chunk CPU/wall
+    dedicated = {be: r["wall_s"] * r["chunk_cpu_over_wall"] for be, r in best.items()}
+    summary["estimated_speedup_with_dedicated_cores"] = {be: dedicated["serial"] / v for be, v in dedicated.items()}
+    if len(best) > 1:
+        print("estimate (not measured) with the cores to themselves (wall x chunk CPU/wall): "
+              + ", ".join(f"serial / {be} = {dedicated['serial'] / v:.2f}x" for be, v in dedicated.items()
+                          if be != "serial"))
     if "loky" in best and "dask" in best:
         summary["dask_overhead_vs_loky"] = best["dask"]["wall_s"] / best["loky"]["wall_s"] - 1.0
         print(f"Dask overhead vs loky: {100 * summary['dask_overhead_vs_loky']:+.1f}% wall time")

@@ -54,8 +54,17 @@ def krawczyk(system: System, lo: np.ndarray, hi: np.ndarray) -> KrawczykResult:
     hi = np.asarray(hi, dtype=np.float64)
     n, d = lo.shape
     finite = np.all(np.isfinite(lo) & np.isfinite(hi), axis=1) & ~np.any(lo > hi, axis=1)
-    slo = np.where(finite[:, None], lo, 0.0)
-    shi = np.where(finite[:, None], hi, 0.0)
+    if not finite.all():
+        # empty or unbounded boxes prove nothing: leave them out of the linear algebra
+        klo, khi = np.full((n, d), -np.inf), np.full((n, d), np.inf)
+        verdict = np.full(n, Verdict.UNKNOWN, dtype=np.int8)
+        valid = np.zeros(n, dtype=bool)
+        idx = np.flatnonzero(finite)
+        if idx.size:
+            sub = krawczyk(system, lo[idx], hi[idx])
+            klo[idx], khi[idx], verdict[idx], valid[idx] = sub.k_lo, sub.k_hi, sub.verdict, sub.valid
+        return KrawczykResult(klo, khi, verdict, valid)
+    slo, shi = lo, hi
     c = ia.mid(slo, shi)
     fclo, fchi = system.eval(c, c, range(system.neq))
     _, _, jlo, jhi, defined = system.eval_and_jacobian(slo, shi, with_defined=True)
