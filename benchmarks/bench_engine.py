@@ -40,13 +40,9 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import datetime as _dt
 import io
 import json
-import os
-import platform
 import pstats
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -60,6 +56,7 @@ from intervalcdpr.contractors import HC4, empty_rows  # noqa: E402
 from intervalcdpr.krawczyk import KrawczykResult, Verdict, krawczyk  # noqa: E402
 from intervalcdpr.robot import load_robot  # noqa: E402
 from solvers.formulation import build  # noqa: E402
+from _env import environment, git_commit  # noqa: E402  (benchmarks/ is on sys.path)
 
 EXPECTED = Path("/work/shared/cases/berti2012-ex1.expected.json")
 #: copy of ``solutions_checked_exact_geometry_4_decimals`` (used if the file above is missing)
@@ -198,28 +195,6 @@ def profile(pipe: Pipeline, lo, hi, single: int, top: int = 25) -> dict:
     return texts
 
 
-def git_commit() -> str | None:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=HERE.parent, capture_output=True, text=True,
-                              check=False).stdout.strip() or None
-    except OSError:
-        return None
-
-
-def environment() -> dict:
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=HERE.parent, capture_output=True, text=True,
-                                check=False).stdout.strip() or None
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=HERE.parent,
-                                    capture_output=True, text=True, check=False).stdout.strip())
-    except OSError:
-        commit, dirty = None, None
-    return {"date": _dt.datetime.now().isoformat(timespec="seconds"), "python": platform.python_version(),
-            "numpy": np.__version__, "machine": platform.machine(), "cpu_count": os.cpu_count(),
-            "loadavg_at_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
-            "git_commit": commit, "git_dirty": dirty}
-
-
 def fmt_rate(x):
     return "-" if x is None else f"{x:,.0f}"
 
@@ -238,7 +213,7 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", action="store_true", help="cProfile both paths at the largest N (random boxes)")
     args = ap.parse_args(argv)
 
-    env = environment()
+    env = environment(())
     t = time.perf_counter()
     F = build(load_robot("berti2012-ex1"), tension=(0, 2))
     S = F.system

@@ -35,11 +35,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime as _dt
 import json
 import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -51,32 +48,14 @@ HERE = Path(__file__).resolve().parent
 
 from intervalcdpr.expr import System  # noqa: E402
 from intervalcdpr.parallel import PaveJob, RunProgress, run  # noqa: E402
-from intervalcdpr.paver import Paver, PavingVerdict  # noqa: E402
+from intervalcdpr.paver import ConstraintClassifier, Paver  # noqa: E402
 from intervalcdpr.robot import load_robot  # noqa: E402
+from _env import environment, git_commit  # noqa: E402  (benchmarks/ is on sys.path)
 
 DOMAIN_LO = np.array([-0.5, -0.5, 0.05])
 DOMAIN_HI = np.array([10.5, 12.5, 7.6])
 RHO_MIN = 2.0
 T_MAX = 2.0
-
-
-class MonotoneClassifier:
-    """INNER / OUTER / UNKNOWN from ``System.eval_monotone`` of functions g_i with bounds [a_i, b_i].
-
-    (Defined in the script: cloudpickle sends it by value to loky and Dask workers.)
-    """
-
-    def __init__(self, system: System, lo: np.ndarray, hi: np.ndarray):
-        self.system, self.lo, self.hi = system, np.asarray(lo, float), np.asarray(hi, float)
-
-    def classify(self, lo, hi):
-        glo, ghi = self.system.eval_monotone(lo, hi)
-        inner = np.all((glo >= self.lo) & (ghi <= self.hi), axis=1)
-        outer = np.any((ghi < self.lo) | (glo > self.hi), axis=1)
-        v = np.full(len(lo), PavingVerdict.UNKNOWN, dtype=np.int8)
-        v[inner] = PavingVerdict.INNER
-        v[outer] = PavingVerdict.OUTER
-        return v
 
 
 def workspace_problem():
@@ -102,7 +81,7 @@ def make_job(eps: float) -> TimedPaveJob:
     S, lo, hi, desc = workspace_problem()
     S.jac_nodes        # build the Jacobian nodes once, before the job is pickled
     fp = f"point-mass wrench-feasible workspace berti2012-ex1 rho_min={RHO_MIN} t_max={T_MAX} eval_monotone"
-    return TimedPaveJob(Paver(MonotoneClassifier(S, lo, hi), eps=eps), fingerprint=fp)
+    return TimedPaveJob(Paver(ConstraintClassifier(S, lo, hi, form="monotone"), eps=eps), fingerprint=fp)
 
 
 class TimedPaveJob(PaveJob):
@@ -162,34 +141,6 @@ def same_paving(a, b) -> tuple[bool, list[str]]:
     return not diffs, diffs
 
 
-def git_commit() -> str | None:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=HERE.parent, capture_output=True, text=True,
-                              check=False).stdout.strip() or None
-    except OSError:
-        return None
-
-
-def environment() -> dict:
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=HERE.parent, capture_output=True, text=True,
-                                check=False).stdout.strip() or None
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=HERE.parent,
-                                    capture_output=True, text=True, check=False).stdout.strip())
-    except OSError:
-        commit, dirty = None, None
-    versions = {"numpy": np.__version__}
-    for mod in ("joblib", "distributed", "dask", "cloudpickle"):
-        try:
-            versions[mod] = __import__(mod).__version__
-        except ImportError:
-            versions[mod] = None
-    return {"date": _dt.datetime.now().isoformat(timespec="seconds"), "python": platform.python_version(),
-            **versions, "machine": platform.machine(), "cpu_count": os.cpu_count(),
-            "loadavg_at_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
-            "git_commit": commit, "git_dirty": dirty}
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--eps", type=float, default=0.045)
@@ -205,7 +156,7 @@ def main(argv=None) -> int:
     if "serial" not in args.backends:
         ap.error("the serial backend is the reference: keep it in --backends")
 
-    env = environment()
+    env = environment(("joblib", "distributed", "dask", "cloudpickle"))
     job = make_job(args.eps)
     run_kw = dict(chunk_boxes=args.chunk_boxes, fanout=args.fanout, initial_chunks=args.initial_chunks)
     warm_kw = dict(chunk_boxes=200, fanout=args.fanout, initial_chunks=4)

@@ -81,16 +81,6 @@ def up_libm(x: np.ndarray) -> np.ndarray:
         return _step_up(np.asarray(x, dtype=np.float64), LIBM_ULPS)
 
 
-def down_keep_zero(x: np.ndarray, exact_zero: np.ndarray) -> np.ndarray:
-    """``down(x)``, except where ``exact_zero`` says a zero result is exact."""
-    return np.where(exact_zero & (x == 0.0), 0.0, down(x))
-
-
-def up_keep_zero(x: np.ndarray, exact_zero: np.ndarray) -> np.ndarray:
-    """``up(x)``, except where ``exact_zero`` says a zero result is exact."""
-    return np.where(exact_zero & (x == 0.0), 0.0, up(x))
-
-
 def _float_bracket(r) -> tuple[float, float]:
     """Floats ``lo <= r <= hi`` for an exact rational ``r`` (a Fraction)."""
     from fractions import Fraction

@@ -23,11 +23,9 @@ All widening goes through :mod:`intervalcdpr._rounding`.
 from __future__ import annotations
 
 import math
-from typing import Iterable
-
 import numpy as np
 
-from ._rounding import down, down_keep_zero, down_libm, enclose_real, up, up_keep_zero, up_libm
+from ._rounding import down, down_libm, enclose_real, up, up_libm
 
 __all__ = [
     "EMPTY", "PI", "Interval",
@@ -235,7 +233,6 @@ def div_pieces(alo, ahi, blo, bhi):
         lo1, hi1 = _mark_empty(*_div_regular(alo, ahi, blo, bhi), emp)
         return lo1, hi1, np.full(alo.shape, _INF), np.full(alo.shape, -_INF)
     b_zero = (blo == 0) & (bhi == 0)
-    zero_in_a = (alo <= 0) & (0 <= ahi)
     zero_in_b = (blo <= 0) & (0 <= bhi)
     regular = ~zero_in_b
     rlo, rhi = _div_regular(alo, ahi, np.where(regular, blo, 1.0), np.where(regular, bhi, 1.0))

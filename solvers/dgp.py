@@ -23,11 +23,10 @@ from typing import Callable, Sequence
 import numpy as np
 import sympy
 
-from intervalcdpr import interval as ia
 from intervalcdpr.expr import System
 from intervalcdpr.parallel import SolveJob, run
 from intervalcdpr.robot import Robot, RobotFileError
-from intervalcdpr.solver import Solver, SolveStatus
+from intervalcdpr.solver import Solver
 
 from .formulation import Formulation, build
 

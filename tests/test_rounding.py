@@ -188,11 +188,7 @@ def test_directed_steps_special_values():
     assert float(R.down(np.float64(-INF))) == -INF and float(R.up(np.float64(INF))) == INF
     assert float(R.up(np.float64(MAX))) == INF and float(R.down(np.float64(-MAX))) == -INF
     assert float(R.down_libm(np.float64(INF))) <= MAX and float(R.up_libm(np.float64(-INF))) >= -MAX
-    zero_exact = np.array([True, False])
-    assert np.array_equal(R.down_keep_zero(np.zeros(2), zero_exact)[:1], [0.0])
-    assert np.array_equal(R.up_keep_zero(np.zeros(2), zero_exact)[:1], [0.0])
-    assert R.down_keep_zero(np.zeros(2), zero_exact)[1] < 0 < R.up_keep_zero(np.zeros(2), zero_exact)[1]
-    assert np.all(R.down_keep_zero(np.ones(2), zero_exact) < 1.0)
+    assert np.isnan(R.down(np.float64(np.nan))) and np.isnan(R.up(np.float64(np.nan)))   # NaN stays visible
     # batches: element by element the same as scalars
     xs = np.array(STEP_POINTS + [INF, -INF, MAX, -MAX])
     for f in (R.down, R.up, R.down_libm, R.up_libm):
