@@ -267,6 +267,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_wfw(sub)
     add_sensitivity(sub)
+
+    from .batch import add_parser as add_batch
+
+    add_batch(sub)
     return p
 
 
