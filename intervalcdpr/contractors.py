@@ -304,21 +304,41 @@ class Ctc3B(Contractor):
 
 
 class CtcNewton(Contractor):
-    """Preconditioned interval Gauss–Seidel Newton step on the square equations.
+    """Preconditioned interval Gauss–Seidel Newton step, on the whole system or on a part of it.
 
-    With ``c = mid X``, ``Y ≈ mid(J(X))⁻¹`` (a float matrix), ``A = Y J(X)``,
-    ``b = −Y f(c)`` and ``Z = X − c``: for ``i = 1..n``,
-    ``Z_i ← Z_i ∩ (b_i − Σ_{j≠i} A_ij Z_j) / A_ii`` (relational division).
-    Every zero of f in X stays in ``c + Z``. Boxes whose midpoint Jacobian is
-    singular, or on which f is not proven C¹ (some operation undefined
-    somewhere in the box, e.g. a pole), are returned unchanged. Requires a
-    square system.
+    By default, on the square equations in all variables: with ``c = mid X``,
+    ``Y ≈ mid(J(X))⁻¹`` (a float matrix), ``A = Y J(X)``, ``b = −Y f(c)`` and
+    ``Z = X − c``: for ``i = 1..n``, ``Z_i ← Z_i ∩ (b_i − Σ_{j≠i} A_ij Z_j) / A_ii``
+    (relational division). Every zero of f in X stays in ``c + Z``.
+
+    With ``variables`` V (and ``equations`` E, |E| ≥ |V|) it is the parametric
+    form: the other variables P are parameters ranging over their intervals,
+    ``c`` is the midpoint of X_V only, and the mean-value theorem gives, for
+    every x ∈ X, ``f_E(x) ∈ f_E(c, X_P) + J_{E,V}(X) (x_V − c)``; the step above
+    runs on x_V with that enclosure, so every x ∈ X with f_E(x) = 0 keeps its
+    x_V. When |E| > |V| each box uses the |V| equations whose midpoint Jacobian
+    rows are best conditioned (largest |det| after row scaling).
+
+    Boxes whose midpoint Jacobian is singular, or on which f is not proven C¹
+    (some operation undefined somewhere in the box, e.g. a pole), are returned
+    unchanged.
     """
 
-    def __init__(self, system: System, max_width=np.inf):
-        if not system.is_square:
+    def __init__(self, system: System, max_width=np.inf, equations: Sequence[int] | None = None,
+                 variables: Sequence[int] | None = None):
+        import itertools
+
+        eqs = list(range(system.neq)) if equations is None else [int(i) for i in equations]
+        var = list(range(system.nvars)) if variables is None else [int(j) for j in variables]
+        if equations is None and variables is None and not system.is_square:
             raise ValueError("interval Newton needs as many equations as variables")
+        if len(eqs) < len(var) or not var:
+            raise ValueError(f"interval Newton on {len(var)} variables needs at least as many equations, got {len(eqs)}")
         self.system = system
+        self.equations, self.variables = np.array(eqs), np.array(var)
+        self.partial = len(var) < system.nvars
+        #: candidate row subsets (positions in ``equations``) when there are more equations than variables
+        self.subsets = np.array(list(itertools.combinations(range(len(eqs)), len(var))), dtype=np.int64)
         #: boxes wider than this (scalar or per variable) are left alone: on wide
         #: boxes the linearization contracts nothing and costs a Jacobian (ibex's ``ceil``)
         self.max_width = max_width
@@ -336,10 +356,23 @@ class CtcNewton(Contractor):
         if live.size == 0:
             return lo, hi
         S = self.system
+        V, E = self.variables, self.equations
         xlo, xhi = lo[live], hi[live]
-        c = ia.mid(xlo, xhi)
-        fclo, fchi = S.eval(c, c, range(S.neq))
+        c = ia.mid(xlo[:, V], xhi[:, V])
+        clo, chi = xlo.copy(), xhi.copy()
+        clo[:, V], chi[:, V] = c, c
+        fclo, fchi = S.eval(clo, chi, E)
         _, _, jlo, jhi, defined = S.eval_and_jacobian(xlo, xhi, with_defined=True)
+        jlo, jhi = jlo[:, E][:, :, V], jhi[:, E][:, :, V]
+        if len(self.subsets) > 1:
+            jm = ia.mid(jlo, jhi)
+            jm = np.where(np.isfinite(jm), jm, 0.0)
+            nrm = np.linalg.norm(jm, axis=2, keepdims=True)
+            jm = jm / np.where(nrm > 0, nrm, 1.0)
+            best = self.subsets[np.argmax(np.abs(np.linalg.det(jm[:, self.subsets])), axis=1)]
+            jlo = np.take_along_axis(jlo, best[:, :, None], axis=1)
+            jhi = np.take_along_axis(jhi, best[:, :, None], axis=1)
+            fclo, fchi = np.take_along_axis(fclo, best, axis=1), np.take_along_axis(fchi, best, axis=1)
         Y, ok = inv_mid(jlo, jhi)
         # the mean-value argument needs f C¹ on the whole box and f(c) finite
         # (as in krawczyk()); elsewhere the box is returned unchanged
@@ -347,8 +380,8 @@ class CtcNewton(Contractor):
         alo, ahi = matmul_point(Y, jlo, jhi)
         blo, bhi = matmul_point(Y, fclo, fchi)
         blo, bhi = -bhi, -blo
-        zlo, zhi = ia.sub(xlo, xhi, c, c)
-        n = S.nvars
+        zlo, zhi = ia.sub(xlo[:, V], xhi[:, V], c, c)
+        n = len(V)
         for i in range(n):
             slo, shi = blo[:, i].copy(), bhi[:, i].copy()
             for j in range(n):
@@ -357,8 +390,10 @@ class CtcNewton(Contractor):
                 plo, phi = ia.mul(alo[:, i, j], ahi[:, i, j], zlo[:, j], zhi[:, j])
                 slo, shi = ia.sub(slo, shi, plo, phi)
             zlo[:, i], zhi[:, i] = ia.div_to(slo, shi, alo[:, i, i], ahi[:, i, i], zlo[:, i], zhi[:, i])
-        nlo, nhi = ia.add(c, c, zlo, zhi)
-        nlo, nhi = ia.intersect(nlo, nhi, xlo, xhi)
+        vlo, vhi = ia.add(c, c, zlo, zhi)
+        vlo, vhi = ia.intersect(vlo, vhi, xlo[:, V], xhi[:, V])
+        nlo, nhi = xlo.copy(), xhi.copy()
+        nlo[:, V], nhi[:, V] = vlo, vhi
         keep = ~ok  # singular preconditioner: no information
         nlo[keep], nhi[keep] = xlo[keep], xhi[keep]
         lo[live], hi[live] = nlo, nhi

@@ -25,7 +25,7 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -48,10 +48,20 @@ class SolveStatus(enum.Enum):
 # ----------------------------------------------------------------------------
 
 class LargestFirst:
-    """Split the variable with the largest width relative to the initial domain."""
+    """Split the variable with the largest width relative to the initial domain.
+
+    With ``variables``, only those are split (the others are left to the
+    contractors: e.g. unknowns that are functions of the split ones).
+    """
+
+    def __init__(self, variables: Sequence[int] | None = None):
+        self.variables = None if variables is None else np.asarray(variables, dtype=np.int64)
 
     def choose(self, lo, hi, w0, system=None, depth=None) -> np.ndarray:
-        return np.argmax((hi - lo) / w0, axis=1)
+        if self.variables is None:
+            return np.argmax((hi - lo) / w0, axis=1)
+        V = self.variables
+        return V[np.argmax((hi[:, V] - lo[:, V]) / w0[V], axis=1)]
 
 
 class RoundRobin:
