@@ -1253,6 +1253,8 @@ def cmd_wfw(args) -> int:
     test = getattr(args, "test", None) or "hyperplane"
     if test not in ("hyperplane", "margin"):
         raise _usage_error(f"--test: expected hyperplane or margin, got {test!r}")
+    if getattr(args, "certificate", None) and isinstance(rot, np.ndarray):
+        raise _usage_error("--certificate: only constant orientations (--orientation fixed:...) are supported")
     if isinstance(rot, np.ndarray):
         mode = mode or "total"
         npc = getattr(args, "orientation_pieces", None) or 64
@@ -1298,6 +1300,19 @@ def cmd_wfw(args) -> int:
         plot_paving(pav, robot, args.plot, slice_z=getattr(args, "slice_z", None))
         if not args.quiet:
             print(f"wrote {args.plot}")
+    if getattr(args, "certificate", None):
+        from intervalcdpr.certificate import wfw_certificate, write_certificate
+
+        t1 = time.perf_counter()
+        cert, rep = wfw_certificate(robot, clf, pav, {"domain": {"lo": domain[0].tolist(), "hi": domain[1].tolist()},
+                                                      "eps": eps, "test": test, "complete": pav.complete})
+        write_certificate(args.certificate, cert)
+        if not args.quiet:
+            left = ", ".join(f"{rep[k][1] - rep[k][0]} {k}" for k in rep if rep[k][0] < rep[k][1])
+            print(f"wrote {args.certificate}: {rep['inner'][0]} inner and {rep['outer'][0]} outer boxes, each "
+                  f"re-checked in arb ({time.perf_counter() - t1:.2f} s)"
+                  + (f"; left out (not re-proven): {left}" if left else "")
+                  + f"; check with: intervalcdpr verify {args.certificate}")
     return 0
 
 
@@ -1338,6 +1353,9 @@ def add_parser(subparsers):
     s.add_argument("--plot", metavar="OUT.png", help="draw the paving")
     s.add_argument("--slice-z", type=float, metavar="Z", help="spatial robots: plot the slice at height Z")
     s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (complete: false)")
+    s.add_argument("--certificate", metavar="CERT.json",
+                   help="write a certificate of the inner and outer boxes (constant orientation; re-check: "
+                        "intervalcdpr verify CERT.json)")
     s.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
     s.set_defaults(func=cmd_wfw)
     return s

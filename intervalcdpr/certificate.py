@@ -21,10 +21,73 @@ every claim with the Krawczyk test in ball arithmetic
 (:class:`intervalcdpr.rigorous.ArbSystem`), using nothing of the float tier.
 Equations may use + - * / **, sqrt, sin, cos, tan, exp, log, atan, asin,
 acos and pi; any other name is refused.
+
+Kind ``wfw-paving`` (``kind_version`` 1): wrench-feasible workspace pavings
+-------------------------------------------------------------------------
+Written by ``intervalcdpr wfw ... --certificate CERT.json`` (:func:`wfw_certificate`)
+for a constant orientation::
+
+    {
+      "format": "intervalcdpr-certificate", "version": 1,
+      "kind": "wfw-paving", "kind_version": 1,
+      "robot": {"name": "planar4-crossed", "dof": 3,      # 3: planar (d = 2, n = 3); 6: spatial (d = 3, n = 6)
+                "base": [["-2", "2"], ...],                # a_j (base frame), one row per cable: exact
+                "platform": [["1/5", "1/10"], ...]},       #   constant expressions; b_j (platform frame)
+      "orientation": {"angles_deg": ["0x1.4p+3"]},         # planar [phi]; spatial [rx, ry, rz], R = Rz Ry Rx
+      "tension": {"min": [hex, ...], "max": [hex, ...]},   # one per cable, min <= max
+      "wrench": {"vertices": [[hex x n], ...]},            # external wrenches w_p: (fx, fy, mz) or (fx..mz)
+      "boxes": [{"claim": "inner" | "outer", "lo": [hex x d], "hi": [hex x d], "proof": PROOF}, ...],
+      "meta": {...}                                        # free-form: domain, eps, left_out, ...
+    }
+
+All numbers are ``float.hex`` strings (exact binary values); the anchors use the
+expression syntax above (no variables). Model: with ``r_j = R b_j`` and, at a
+position ``x``, ``l_j = a_j - x - r_j``, ``L_j = |l_j|``, the columns
+``lam_j(x) = [l_j ; r_j x (a_j - x)]`` (planar ``r x v = r_x v_y - r_y v_x``) and
+the unit wrenches ``w_j = lam_j / L_j``. A position ``x`` is *wrench-feasible*
+when every ``L_j(x) > 0`` and for every vertex ``p`` some tensions
+``tmin <= tau <= tmax`` give ``sum_j tau_j w_j(x) = -w_p`` (the cables balance
+``w_p``; by convexity then every wrench of the hull of the vertices). Claims,
+about the closed box ``[lo, hi]`` of positions:
+
+* ``inner``: every position of the box is wrench-feasible;
+* ``outer``: no position of the box is (for some ``p``, ``-w_p`` is balanced nowhere).
+
+``PROOF`` is a leaf or a split ``{"split": k, "at": hex, "parts": [P1, P2]}``
+with ``lo_k < at < hi_k``: ``P1`` proves the claim on the box with ``hi_k = at``,
+``P2`` on the box with ``lo_k = at`` (both claims hold on a union of boxes
+where they hold). Leaves:
+
+* inner ``{"basis": [S_1..S_n], "free": [[sigma_j for j not in S, increasing j], one row per vertex]}``
+  (0-based distinct cable indices). Witness at a position ``x``: ``tau_j =
+  sigma_j L_j(x)`` for ``j`` not in ``S``; for ``j`` in ``S``, ``tau_j = sigma_j(x)
+  L_j(x)`` with ``sigma_S(x)`` the solution of ``sum_{j in S} sigma_j lam_j(x) =
+  -w_p - sum_{j not in S} sigma_j lam_j(x)``. Then ``sum_j tau_j w_j = -w_p``; the
+  verifier proves that every ``L_j > 0`` on the box, that the basis matrix
+  ``A(x) = [lam_j(x)]_{j in S}`` is regular on it, and ``tmin_j <= tau_j(x) <=
+  tmax_j`` for every ``x``, ``j``, ``p``. (As the columns are affine in ``x``,
+  ``sigma_S(x) = sigma_S(m) + A(x)^-1 G_p (x - m)`` exactly, ``m`` the ball centre,
+  ``G_p (x - m) = [s (x - m) ; rho x (x - m)]``, ``s = sum_j sigma_j``,
+  ``rho = sum_j sigma_j r_j``; ``tau`` is enclosed by the natural and the
+  mean-value forms, intersected.)
+* outer ``{"vertex": p, "normal": [c_1..c_n]}``: the verifier proves every ``L_j > 0``
+  and ``c . (-w_p) > sum_j max_{tau_j in [tmin_j, tmax_j]} tau_j g_j`` over an
+  enclosure ``g_j`` of ``c . w_j(x)`` on the box, so ``c . W(x) tau < c . (-w_p)``
+  for every admissible ``tau`` at every position.
+
+The claim boxes must also have pairwise disjoint interiors (so that the
+reported inner and outer volumes are volumes of unions). :func:`verify`
+evaluates everything with python-flint arb at :data:`WFW_PREC` bits, the
+boxes as balls containing ``[lo, hi]``, nothing of the float tier; it reports
+the counts and the proven volume per claim type, and ``ok`` only if every
+claim is proven. Writing: every leaf is re-checked in arb before it is
+written; a box whose leaf fails is bisected (up to 4 times) and a box still
+not proven is left out (counted in ``meta.left_out``).
 """
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass
 
@@ -105,8 +168,11 @@ def verify(data: dict) -> Verification:
         raise CertificateError("format: not an intervalcdpr certificate")
     if data.get("version") != VERSION:
         raise CertificateError(f"version: {data.get('version')!r} is not supported (this verifier reads {VERSION})")
-    if data.get("kind") != "roots":
-        raise CertificateError(f"kind: {data.get('kind')!r} is not supported (roots)")
+    kind = data.get("kind")
+    if kind == WFW_KIND:
+        return _verify_wfw(data)
+    if kind != "roots":
+        raise CertificateError(f"kind: {kind!r} is not supported (roots, {WFW_KIND})")
     problems = data.get("problems")
     if not isinstance(problems, list):
         raise CertificateError("problems: expected a list")
@@ -181,3 +247,693 @@ def verify_file(path: str) -> Verification:
     except json.JSONDecodeError as exc:
         raise CertificateError(f"certificate {path}: malformed JSON ({exc.msg})") from exc
     return verify(data)
+
+
+# ============================================================================
+# kind "wfw-paving": certified wrench-feasible workspace pavings
+# ============================================================================
+
+WFW_KIND = "wfw-paving"
+WFW_KIND_VERSION = 1
+#: arb working precision (bits) of the wfw-paving checks
+WFW_PREC = 128
+_MAX_TREE_DEPTH = 60
+_MAX_FAILURE_LINES = 20
+
+
+def _req(data, key: str, where: str):
+    if not isinstance(data, dict):
+        raise CertificateError(f"{where}: expected a table")
+    if key not in data:
+        raise CertificateError(f"{where}.{key}: missing")
+    return data[key]
+
+
+def _hex_vector(values, n: int, where: str) -> list[float]:
+    """Exactly ``n`` finite floats written with ``float.hex`` (strings only: decimals are not exact)."""
+    if not isinstance(values, list) or len(values) != n:
+        raise CertificateError(f"{where}: expected a list of {n} hexadecimal floats")
+    out = []
+    for v in values:
+        if not isinstance(v, str):
+            raise CertificateError(f"{where}: expected hexadecimal floats (strings from float.hex)")
+        try:
+            f = float.fromhex(v)
+        except ValueError as exc:
+            raise CertificateError(f"{where}: expected hexadecimal floats, got {v!r}") from exc
+        if not math.isfinite(f):
+            raise CertificateError(f"{where}: values must be finite")
+        out.append(f)
+    return out
+
+
+def _index(value, n: int, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < n:
+        raise CertificateError(f"{where}: expected an integer in [0, {n - 1}]")
+    return value
+
+
+def _arb_constants(items: list[tuple[str, str]]) -> list:
+    """arb balls of exact constant expressions ``(text, where)`` (proof tier evaluator)."""
+    from flint import arb
+
+    from .rigorous import _F_STRICT, _Program
+
+    exprs = []
+    for text, where in items:
+        e = _parse_equation(text, {}, where)
+        if e.free_symbols or not e.is_number:
+            raise CertificateError(f"{where}: expected a constant expression")
+        exprs.append(e)
+    if not exprs:
+        return []
+    try:
+        vals = _Program(exprs, [sympy.Symbol("_unused")], _F_STRICT)([arb(0)])
+    except (ArithmeticError, ValueError) as exc:
+        raise CertificateError(f"{items[0][1]}: cannot evaluate the robot data ({exc.__class__.__name__})") from exc
+    for v, (text, where) in zip(vals, items):
+        if not v.is_finite():
+            raise CertificateError(f"{where}: {text!r} is not a finite real number")
+    return vals
+
+
+class _WfwModel:
+    """The robot, tensions and wrench set of a wfw-paving certificate, in arb (no float tier)."""
+
+    def __init__(self, data: dict):
+        from .rigorous import working_precision
+
+        with working_precision(WFW_PREC):
+            self._init(data)
+
+    def _init(self, data: dict):
+        from flint import arb
+
+        rb = _req(data, "robot", "robot")
+        dof = _req(rb, "dof", "robot")
+        if dof not in (3, 6):
+            raise CertificateError("robot.dof: expected 3 (planar) or 6 (spatial)")
+        self.name = str(rb.get("name", "robot"))
+        self.dof, self.d, self.n = dof, (2 if dof == 3 else 3), (3 if dof == 3 else 6)
+        d, n = self.d, self.n
+        base, plat = _req(rb, "base", "robot"), _req(rb, "platform", "robot")
+        if not isinstance(base, list) or not isinstance(plat, list) or len(base) != len(plat) or len(base) < n:
+            raise CertificateError(f"robot.base, robot.platform: expected one anchor per cable (at least {n})")
+        self.m = m = len(base)
+        items = []
+        for key, rows in (("base", base), ("platform", plat)):
+            for j, row in enumerate(rows):
+                if not isinstance(row, list) or len(row) != d or not all(isinstance(t, str) for t in row):
+                    raise CertificateError(f"robot.{key}[{j}]: expected {d} expressions (strings)")
+                items.extend((t, f"robot.{key}[{j}][{k}]") for k, t in enumerate(row))
+        vals = _arb_constants(items)
+        self.a = [vals[j * d:(j + 1) * d] for j in range(m)]
+        b = [vals[(m + j) * d:(m + j + 1) * d] for j in range(m)]
+        # rotation R (R = Rz Ry Rx for spatial robots), angles in degrees
+        orient = _req(data, "orientation", "orientation")
+        ang = _hex_vector(_req(orient, "angles_deg", "orientation"), 1 if dof == 3 else 3, "orientation.angles_deg")
+        cs = []
+        for deg in ang:
+            t = arb(deg) * arb.pi() / 180
+            cs.append((t.cos(), t.sin()))
+        zero, one = arb(0), arb(1)
+        if dof == 3:
+            (c, s), = cs
+            R = [[c, -s], [s, c]]
+        else:
+            (cx, sx), (cy, sy), (cz, sz) = cs
+            Rx = [[one, zero, zero], [zero, cx, -sx], [zero, sx, cx]]
+            Ry = [[cy, zero, sy], [zero, one, zero], [-sy, zero, cy]]
+            Rz = [[cz, -sz, zero], [sz, cz, zero], [zero, zero, one]]
+            mul = lambda P, Q: [[sum((P[i][k] * Q[k][j] for k in range(3)), zero) for j in range(3)] for i in range(3)]
+            R = mul(Rz, mul(Ry, Rx))
+        self.r = [[sum((R[i][k] * b[j][k] for k in range(d)), zero) for i in range(d)] for j in range(m)]
+        ten = _req(data, "tension", "tension")
+        tmin = _hex_vector(_req(ten, "min", "tension"), m, "tension.min")
+        tmax = _hex_vector(_req(ten, "max", "tension"), m, "tension.max")
+        if any(lo > hi for lo, hi in zip(tmin, tmax)):
+            raise CertificateError("tension: some tension.min exceeds tension.max")
+        self.tmin_f, self.tmax_f = tmin, tmax
+        self.tmin, self.tmax = [arb(v) for v in tmin], [arb(v) for v in tmax]
+        wr = _req(data, "wrench", "wrench")
+        verts = _req(wr, "vertices", "wrench")
+        if not isinstance(verts, list) or not verts:
+            raise CertificateError("wrench.vertices: expected a non-empty list of external wrenches")
+        W = [_hex_vector(v, n, f"wrench.vertices[{p}]") for p, v in enumerate(verts)]
+        self.P = len(W)
+        self.wrench_vertices = W
+        # the cables must produce t_p = -w_p
+        self.targets = [[-arb(v) for v in w] for w in W]
+
+    # -- geometry over a box or at a point (lists of d arb balls) ----------------
+    def lam(self, j: int, X: list) -> list:
+        """Non-normalized column ``[a - x - r ; r x (a - x)]`` of cable ``j``."""
+        a, r = self.a[j], self.r[j]
+        dx = [a[k] - X[k] for k in range(self.d)]
+        f = [dx[k] - r[k] for k in range(self.d)]
+        if self.d == 2:
+            return f + [r[0] * dx[1] - r[1] * dx[0]]
+        return f + [r[1] * dx[2] - r[2] * dx[1], r[2] * dx[0] - r[0] * dx[2], r[0] * dx[1] - r[1] * dx[0]]
+
+    def length(self, j: int, X: list):
+        from flint import arb
+
+        tot = arb(0)
+        for k in range(self.d):
+            t = (self.a[j][k] - self.r[j][k]) - X[k]
+            tot += _sqr(t)
+        return tot.sqrt()
+
+    # -- the two leaf proofs ----------------------------------------------------
+    def inner_leaf(self, X: list, proof: dict, where: str) -> str:
+        """'' if proven, else the reason. See the module docstring (INNER leaf)."""
+        from flint import arb, arb_mat
+
+        n, m, d, P = self.n, self.m, self.d, self.P
+        basis = _req(proof, "basis", where)
+        if (not isinstance(basis, list) or len(basis) != n
+                or len({_index(j, m, f"{where}.basis") for j in basis}) != n):
+            raise CertificateError(f"{where}.basis: expected {n} distinct cable indices")
+        S = list(basis)
+        F = [j for j in range(m) if j not in S]
+        free = _req(proof, "free", where)
+        if not isinstance(free, list) or len(free) != P:
+            raise CertificateError(f"{where}.free: expected one list per wrench vertex ({P})")
+        sigF = [_hex_vector(row, len(F), f"{where}.free[{p}]") for p, row in enumerate(free)]
+        Ls = [self.length(j, X) for j in range(m)]
+        for j, L in enumerate(Ls):
+            if not L > 0:
+                return f"cable {j + 1}: length not proven positive on the box"
+        mpt = [x.mid() for x in X]
+        delta = [x - c for x, c in zip(X, mpt)]
+        lam_m = [self.lam(j, mpt) for j in range(m)]
+        lam_X = {j: self.lam(j, X) for j in S}
+        A_m = arb_mat(n, n)
+        A_X = arb_mat(n, n)
+        for c, j in enumerate(S):
+            for i in range(n):
+                A_m[i, c] = lam_m[j][i]
+                A_X[i, c] = lam_X[j][i]
+        B = arb_mat(n, P)
+        for p in range(P):
+            for i in range(n):
+                B[i, p] = self.targets[p][i] - sum((lam_m[j][i] * arb(sigF[p][c]) for c, j in enumerate(F)), arb(0))
+        try:
+            sigS = A_m.solve(B, algorithm="precond")
+        except ZeroDivisionError:
+            return "basis matrix not proven regular at the box centre"
+        # sigma_S(x) - sigma_S(m) = A(x)^-1 G_p (x - m) exactly (the columns are affine in x):
+        # G_p delta = [s_p delta ; rho_p x delta], s_p = sum_j sig_j, rho_p = sum_j sig_j r_j
+        G = arb_mat(n, d * P)
+        for p in range(P):
+            sig = {j: sigS[c, p] for c, j in enumerate(S)}
+            sig.update({j: arb(sigF[p][c]) for c, j in enumerate(F)})
+            s = sum(sig.values(), arb(0))
+            rho = [sum((sig[j] * self.r[j][k] for j in range(m)), arb(0)) for k in range(d)]
+            o = d * p
+            for k in range(d):
+                G[k, o + k] = s
+            if d == 2:
+                G[2, o], G[2, o + 1] = -rho[1], rho[0]
+            else:
+                G[3, o + 1], G[3, o + 2] = -rho[2], rho[1]
+                G[4, o], G[4, o + 2] = rho[2], -rho[0]
+                G[5, o], G[5, o + 1] = -rho[1], rho[0]
+        try:
+            M = A_X.solve(G, algorithm="precond")          # (n, d P): encloses A(x)^-1 G_p over the box
+        except ZeroDivisionError:
+            return "basis matrix not proven regular on the box"
+        Lm = [self.length(j, mpt) for j in S]
+        # dL_j/dx = -l_j / L_j (force part of the column over L)
+        dL = {j: [-lam_X[j][k] / Ls[j] for k in range(d)] for j in S}
+        for p in range(P):
+            for c, j in enumerate(S):
+                Mrow = [M[c, d * p + k] for k in range(d)]
+                sig_X = sigS[c, p] + sum((Mrow[k] * delta[k] for k in range(d)), arb(0))
+                # natural form and mean-value form of tau_j = sigma_j L_j, intersected
+                tau = sig_X * Ls[j]
+                mv = sigS[c, p] * Lm[c] + sum(((Lm[c] * Mrow[k] + sig_X * dL[j][k]) * delta[k]
+                                               for k in range(d)), arb(0))
+                if tau.overlaps(mv):
+                    tau = tau.intersection(mv)
+                if not (tau >= self.tmin[j] and tau <= self.tmax[j]):
+                    return f"vertex {p + 1}: tension of cable {j + 1} not proven within its bounds"
+            for c, j in enumerate(F):
+                tau = arb(sigF[p][c]) * Ls[j]
+                if not (tau >= self.tmin[j] and tau <= self.tmax[j]):
+                    return f"vertex {p + 1}: tension of cable {j + 1} not proven within its bounds"
+        return ""
+
+    def _dlam(self, j: int) -> list:
+        """``d lam_j / dx`` (constant, n x d): force rows ``-I``, moment rows ``-(r_j x e_k)``."""
+        from flint import arb
+
+        d, r = self.d, self.r[j]
+        z = arb(0)
+        rows = [[arb(-1) if k == i else z for k in range(d)] for i in range(d)]
+        if d == 2:
+            return rows + [[r[1], -r[0]]]
+        # -(r x e_1) = (0, -r_z, r_y), -(r x e_2) = (r_z, 0, -r_x), -(r x e_3) = (-r_y, r_x, 0)
+        return rows + [[z, r[2], -r[1]], [-r[2], z, r[0]], [r[1], -r[0], z]]
+
+    def outer_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
+        from flint import arb
+
+        n, m, d = self.n, self.m, self.d
+        p = _index(_req(proof, "vertex", where), self.P, f"{where}.vertex")
+        c0 = [arb(v) for v in _hex_vector(_req(proof, "normal", where), n, f"{where}.normal")]
+        if "slope" in proof:
+            sl = proof["slope"]
+            if not isinstance(sl, list) or len(sl) != n:
+                raise CertificateError(f"{where}.slope: expected {n} rows of {d} hexadecimal floats")
+            C1 = [[arb(v) for v in _hex_vector(row, d, f"{where}.slope[{i}]")] for i, row in enumerate(sl)]
+            cen = _hex_vector(_req(proof, "center", where), d, f"{where}.center")
+            if not all(a <= t <= b for a, t, b in zip(lo, cen, hi)):
+                return "the centre of the normal is not in the box"
+            x0 = [arb(t) for t in cen]
+        else:
+            C1 = [[arb(0)] * d for _ in range(n)]
+            x0 = [x.mid() for x in X]
+        zero = arb(0)
+        delta = [x - q for x, q in zip(X, x0)]
+        # c(x) = c0 + C1 (x - x0); target c(x) . t_p (affine: exact range)
+        t = self.targets[p]
+        target = sum((ci * ti for ci, ti in zip(c0, t)), zero)
+        for k in range(d):
+            target += sum((C1[i][k] * t[i] for i in range(n)), zero) * delta[k]
+        cX = [c0[i] + sum((C1[i][k] * delta[k] for k in range(d)), zero) for i in range(n)]
+        dd = [[(_sqr(delta[k]) if k == l else delta[k] * delta[l]) for l in range(d)] for k in range(d)]
+        h = zero
+        for j in range(m):
+            L = self.length(j, X)
+            if not L > 0:
+                return f"cable {j + 1}: length not proven positive on the box"
+            l0, lX, D = self.lam(j, x0), self.lam(j, X), self._dlam(j)
+            # q(x) = c(x) . lam_j(x) = alpha + b . delta + delta^T Q delta, exactly
+            alpha = sum((ci * li for ci, li in zip(c0, l0)), zero)
+            q = alpha
+            for k in range(d):
+                b = sum((C1[i][k] * l0[i] + c0[i] * D[i][k] for i in range(n)), zero)
+                q += b * delta[k]
+                for l in range(d):
+                    Q = sum((C1[i][k] * D[i][l] for i in range(n)), zero)
+                    q += Q * dd[k][l]
+            g = q / L
+            # mean-value form of g = q / L: dg/dx_k = dq_k / L + q l_k / L^3 (dL/dx = -l / L),
+            # dq_k = C1[:, k] . lam_j(x) + c(x) . D[:, k]; intersected with the natural form
+            L3 = L * L * L
+            mv = alpha / self.length(j, x0)
+            for k in range(d):
+                dq = sum((C1[i][k] * lX[i] + cX[i] * D[i][k] for i in range(n)), zero)
+                mv += (dq / L + q * lX[k] / L3) * delta[k]
+            if g.overlaps(mv):
+                g = g.intersection(mv)
+            # max over tau in [tmin, tmax] of g tau is convex in g: its max over the ball is at an end
+            fp = [e * self.tmax[j] if e >= 0 else e * self.tmin[j] for e in (g.lower(), g.upper())]
+            h += fp[0].union(fp[1])
+        if not target > h:
+            return f"vertex {p + 1}: separating hyperplane not proven (c.t <= max c.W(x) tau)"
+        return ""
+
+    def check(self, claim: str, lo: list, hi: list, proof, where: str, depth: int = 0) -> str:
+        """Check one claim on the box ``[lo, hi]`` (floats) recursively; '' if proven."""
+        from flint import arb
+
+        from .rigorous import working_precision
+
+        if depth > _MAX_TREE_DEPTH:
+            raise CertificateError(f"{where}: proof tree deeper than {_MAX_TREE_DEPTH}")
+        if not isinstance(proof, dict):
+            raise CertificateError(f"{where}: expected a table")
+        if "split" in proof:
+            k = _index(proof["split"], self.d, f"{where}.split")
+            at = _hex_vector([_req(proof, "at", where)], 1, f"{where}.at")[0]
+            parts = _req(proof, "parts", where)
+            if not isinstance(parts, list) or len(parts) != 2:
+                raise CertificateError(f"{where}.parts: expected two proofs")
+            if not lo[k] < at < hi[k]:
+                return f"split point {at!r} not inside the box along coordinate {k}"
+            left_hi = list(hi)
+            left_hi[k] = at
+            right_lo = list(lo)
+            right_lo[k] = at
+            return (self.check(claim, lo, left_hi, parts[0], f"{where}.parts[0]", depth + 1)
+                    or self.check(claim, right_lo, hi, parts[1], f"{where}.parts[1]", depth + 1))
+        with working_precision(WFW_PREC):
+            X = [arb(a).union(arb(b)) for a, b in zip(lo, hi)]
+            if claim == "inner":
+                return self.inner_leaf(X, proof, where)
+            return self.outer_leaf(X, proof, where, lo, hi)
+
+
+def _sqr(t):
+    """Enclosure of ``{v^2 : v in t}`` (``[0, |t|^2]`` when ``t`` may contain 0)."""
+    from flint import arb
+
+    lo, hi = t.abs_lower(), t.abs_upper()
+    return (lo * lo).union(hi * hi) if not t.contains(0) else arb(0).union(hi * hi)
+
+
+def _box_volume(lo, hi):
+    from fractions import Fraction
+
+    v = Fraction(1)
+    for a, b in zip(lo, hi):
+        v *= Fraction(b) - Fraction(a)
+    return v
+
+
+def _overlapping_pair(lo: "np.ndarray", hi: "np.ndarray"):
+    """A pair of boxes whose interiors intersect, or None (sweep along the first coordinate)."""
+    import numpy as np
+
+    if len(lo) < 2:
+        return None
+    order = np.argsort(lo[:, 0], kind="stable")
+    slo, shi = lo[order], hi[order]
+    ends = np.searchsorted(slo[:, 0], shi[:, 0], side="left")
+    for i in range(len(slo)):
+        e = ends[i]
+        if e <= i + 1:
+            continue
+        hit = np.all((slo[i + 1:e] < shi[i]) & (slo[i] < shi[i + 1:e]), axis=1)
+        if hit.any():
+            return int(order[i]), int(order[i + 1 + int(np.argmax(hit))])
+    return None
+
+
+def _verify_wfw(data: dict) -> Verification:
+    import numpy as np
+
+    kv = data.get("kind_version")
+    if kv != WFW_KIND_VERSION:
+        raise CertificateError(f"kind_version: {kv!r} is not supported (this verifier reads {WFW_KIND} "
+                               f"version {WFW_KIND_VERSION})")
+    model = _WfwModel(data)
+    boxes = _req(data, "boxes", "")
+    if not isinstance(boxes, list):
+        raise CertificateError("boxes: expected a list")
+    d = model.d
+    lines, fails = [], []
+    total = {"inner": 0, "outer": 0}
+    proven = {"inner": 0, "outer": 0}
+    vol = {"inner": 0, "outer": 0}
+    los, his = [], []
+    for i, box in enumerate(boxes):
+        where = f"boxes[{i}]"
+        claim = _req(box, "claim", where)
+        if claim not in ("inner", "outer"):
+            raise CertificateError(f"{where}.claim: expected 'inner' or 'outer'")
+        lo = _hex_vector(_req(box, "lo", where), d, f"{where}.lo")
+        hi = _hex_vector(_req(box, "hi", where), d, f"{where}.hi")
+        if any(a > b for a, b in zip(lo, hi)):
+            raise CertificateError(f"{where}: empty box (lo > hi)")
+        total[claim] += 1
+        why = model.check(claim, lo, hi, _req(box, "proof", where), f"{where}.proof")
+        if why:
+            fails.append(f"{claim} box {i}: NOT proven ({why})")
+        else:
+            proven[claim] += 1
+            vol[claim] += _box_volume(lo, hi)
+        los.append(lo)
+        his.append(hi)
+    ok = not fails
+    unit = "m^2" if d == 2 else "m^3"
+    what = {"inner": "every pose of the box is wrench-feasible",
+            "outer": "no pose of the box is wrench-feasible"}
+    lines.append(f"{WFW_KIND} of {model.name}: {model.m} cables, {model.P} wrench vertices, "
+                 f"tensions in [{min(model.tmin_f):g}, {max(model.tmax_f):g}]")
+    for k in ("inner", "outer"):
+        lines.append(f"  {k}: {proven[k]} of {total[k]} boxes proven ({what[k]}); "
+                     f"proven {'area' if d == 2 else 'volume'} {float(vol[k]):.6g} {unit}")
+    lines.extend("  " + f for f in fails[:_MAX_FAILURE_LINES])
+    if len(fails) > _MAX_FAILURE_LINES:
+        lines.append(f"  ... and {len(fails) - _MAX_FAILURE_LINES} more boxes not proven")
+    pair = _overlapping_pair(np.array(los, float).reshape(-1, d), np.array(his, float).reshape(-1, d))
+    if pair is not None:
+        ok = False
+        lines.append(f"  boxes {min(pair)} and {max(pair)} overlap: the volumes are not proven "
+                     f"(claim boxes must have disjoint interiors)")
+    n_total, n_proven = sum(total.values()), sum(proven.values())
+    lines.append(f"{n_proven} of {n_total} claims proven; {'all hold' if ok else 'NOT all hold'}")
+    return Verification(ok, lines)
+
+
+# ----------------------------------------------------------------------------
+# writing wfw-paving certificates (untrusted heuristics: floats, LPs; every
+# leaf is then re-checked by the arb verifier above and split if it fails)
+# ----------------------------------------------------------------------------
+
+def _max_margin_tensions(W, T, tmin, tmax, chunk: int = 500):
+    """Float tensions ``tau`` (B, m) with ``W_b tau = T_b`` maximizing ``min(tau - tmin, tmax - tau)``
+    (HiGHS, one block LP per chunk; rows of NaN where the LP failed)."""
+    import numpy as np
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    B, n, m = W.shape
+    out = np.full((B, m), np.nan)
+
+    def block(Wb, Tb):
+        b = len(Wb)
+        nv = m + 1
+        rows = (np.arange(b)[:, None, None] * n + np.arange(n)[None, :, None]) + np.zeros((1, 1, m), int)
+        cols = (np.arange(b)[:, None, None] * nv + np.arange(m)[None, None, :]) + np.zeros((1, n, 1), int)
+        Aeq = sp.csr_matrix((Wb.ravel(), (rows.ravel(), cols.ravel())), shape=(b * n, b * nv))
+        tau = (np.arange(b)[:, None] * nv + np.arange(m)[None, :]).ravel()
+        s = np.repeat(np.arange(b) * nv + m, m)
+        k = len(tau)
+        r = np.arange(k)
+        Aub = sp.csr_matrix((np.concatenate([-np.ones(k), np.ones(k), np.ones(k), np.ones(k)]),
+                             (np.concatenate([r, r, r + k, r + k]), np.concatenate([tau, s, tau, s]))),
+                            shape=(2 * k, b * nv))
+        bub = np.concatenate([-np.tile(tmin, b), np.tile(tmax, b)])
+        c = np.zeros(b * nv)
+        c[np.arange(b) * nv + m] = -1.0
+        bounds = np.zeros((b * nv, 2))
+        bounds[:, 0], bounds[:, 1] = -np.inf, np.inf
+        bounds[np.arange(b) * nv + m, 0] = -1e4 * (float(np.max(tmax)) + 1.0)
+        res = linprog(c, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=Tb.ravel(), bounds=bounds, method="highs")
+        return None if res.status != 0 else res.x.reshape(b, nv)[:, :m]
+
+    for s0 in range(0, B, chunk):
+        Wb, Tb = W[s0:s0 + chunk], T[s0:s0 + chunk]
+        x = block(Wb, Tb)
+        if x is None:
+            for i in range(len(Wb)):
+                xi = block(Wb[i:i + 1], Tb[i:i + 1])
+                if xi is not None:
+                    out[s0 + i] = xi[0]
+        else:
+            out[s0:s0 + len(Wb)] = x
+    return out
+
+
+class _WfwWriter:
+    def __init__(self, robot, clf, rotation):
+        import numpy as np
+
+        from certify.wfw import wrench_matrix
+
+        self.robot, self.clf, self.rotation = robot, clf, rotation
+        self.n, self.m = clf.n, clf.m
+        self.tmin, self.tmax = np.asarray(clf.tmin, float), np.asarray(clf.tmax, float)
+        self.T = -np.asarray(clf.wrench_vertices, float)            # (P, n) targets
+        self._W = lambda x: wrench_matrix(robot, x, rotation)
+        import itertools
+
+        self.bases = np.array(list(itertools.combinations(range(self.m), self.n)))
+        self.facets = np.array(list(itertools.combinations(range(self.m), self.n - 1)))
+
+    def _geometry(self, lo, hi):
+        import numpy as np
+
+        mid = lo + 0.5 * (hi - lo)
+        W = self._W(mid)                                                # (N, n, m) unit columns
+        a = self.robot.base_points()
+        b = self.robot.platform_points()
+        from certify.wfw import rotation_matrix
+
+        R = rotation_matrix(self.robot.dof, self.rotation)
+        L = np.linalg.norm(a[None] - mid[:, None, :] - (b @ R.T)[None], axis=2)   # (N, m)
+        return W, L
+
+    def inner(self, lo, hi) -> list:
+        import numpy as np
+
+        N, P = len(lo), len(self.T)
+        if N == 0:
+            return []
+        W, L = self._geometry(lo, hi)
+        dets = np.abs(np.linalg.det(np.stack([W[:, :, S] for S in self.bases], axis=1)))   # (N, C)
+        best = self.bases[np.argmax(dets, axis=1)]                                       # (N, n)
+        tau = _max_margin_tensions(np.repeat(W, P, axis=0), np.tile(self.T, (N, 1)), self.tmin, self.tmax)
+        tau = np.nan_to_num(tau.reshape(N, P, self.m))
+        out = []
+        for i in range(N):
+            S = [int(j) for j in best[i]]
+            F = [j for j in range(self.m) if j not in S]
+            sig = tau[i][:, F] / L[i][F]
+            out.append({"basis": S, "free": [[float(v).hex() for v in row] for row in sig]})
+        return out
+
+    def outer(self, lo, hi, slope: bool = True) -> list:
+        """Separating-hyperplane leaves; ``slope=False`` writes the centre's normal as a constant."""
+        import numpy as np
+
+        N = len(lo)
+        if N == 0:
+            return []
+        W, _ = self._geometry(lo, hi)
+        WI = np.stack([W[:, :, I] for I in self.facets], axis=1)                        # (N, K, n, n-1)
+        c = np.linalg.svd(np.swapaxes(WI, 2, 3))[2][..., -1, :]                          # (N, K, n) unit normals
+        a = np.einsum("nki,nij->nkj", c, W)                                              # (N, K, m)
+        hp = (np.maximum(a, 0) * self.tmax + np.minimum(a, 0) * self.tmin).sum(-1)
+        hm = (np.minimum(a, 0) * self.tmax + np.maximum(a, 0) * self.tmin).sum(-1)
+        cv = c @ self.T.T                                                                # (N, K, P)
+        viol = np.stack([cv - hp[..., None], hm[..., None] - cv], axis=-1)              # (N, K, P, 2)
+        flat = viol.reshape(N, -1).argmax(axis=1)
+        k, p, sgn = np.unravel_index(flat, viol.shape[1:])
+        sign = np.where(sgn == 0, 1.0, -1.0)
+        c0 = c[np.arange(N), k] * sign[:, None]                                          # (N, n)
+        # slope of the facet normal c_I(x) at the centre (central differences, signs aligned):
+        # with c(x) = c0 + C1 (x - m), c(x) . w_j(x) = O(|x - m|^2) for the cables j of the facet
+        mid = lo + 0.5 * (hi - lo)
+        I = self.facets[k]                                                                # (N, n-1)
+        d = mid.shape[1]
+        C1 = np.zeros((N, self.n, d))
+        for q in range(d):
+            step = 1e-6 * np.maximum(1.0, np.abs(mid[:, q]))
+            cs = []
+            for sg in (1.0, -1.0):
+                x = mid.copy()
+                x[:, q] += sg * step
+                Wq = self._W(x)
+                WIq = np.take_along_axis(Wq, I[:, None, :], axis=2)                      # (N, n, n-1)
+                cq = np.linalg.svd(np.swapaxes(WIq, 1, 2))[2][:, -1, :]
+                cq *= np.where(np.sum(cq * c0, axis=1) < 0, -1.0, 1.0)[:, None]
+                cs.append(cq)
+            C1[:, :, q] = (cs[0] - cs[1]) / (2 * step[:, None])
+        out = []
+        for i in range(N):
+            leaf = {"vertex": int(p[i]), "normal": [float(v).hex() for v in c0[i]]}
+            if slope:
+                leaf.update(slope=[[float(v).hex() for v in row] for row in C1[i]],
+                            center=[float(v).hex() for v in mid[i]])
+            out.append(leaf)
+        return out
+
+    def outer_constant(self, lo, hi) -> list:
+        return self.outer(lo, hi, slope=False)
+
+
+def _proofs_with_splits(model, claim, lo, hi, makers, depth):
+    """Leaf proofs for the boxes ``(N, d)``, re-checked in arb: each box takes the first of the
+    ``makers``' leaves that holds; boxes where none holds are bisected (widest coordinate) up to
+    ``depth`` times. ``None`` for boxes that could not be proven."""
+    import numpy as np
+
+    result: list = [None] * len(lo)
+    bad = list(range(len(lo)))
+    for make in makers:
+        if not bad:
+            return result
+        proofs = make(lo[bad], hi[bad])
+        still = []
+        for i, pr in zip(bad, proofs):
+            if model.check(claim, lo[i].tolist(), hi[i].tolist(), pr, "writer"):
+                still.append(i)
+            else:
+                result[i] = pr
+        bad = still
+    if not bad:
+        return result
+    if depth == 0:
+        for i in bad:
+            result[i] = None
+        return result
+    blo, bhi = lo[bad], hi[bad]
+    k = np.argmax(bhi - blo, axis=1)
+    at = blo[np.arange(len(bad)), k] + 0.5 * (bhi - blo)[np.arange(len(bad)), k]
+    can = (blo[np.arange(len(bad)), k] < at) & (at < bhi[np.arange(len(bad)), k])
+    llo, lhi, rlo, rhi = blo.copy(), bhi.copy(), blo.copy(), bhi.copy()
+    lhi[np.arange(len(bad)), k] = at
+    rlo[np.arange(len(bad)), k] = at
+    sub = _proofs_with_splits(model, claim, np.concatenate([llo, rlo]), np.concatenate([lhi, rhi]), makers,
+                              depth - 1)
+    nb = len(bad)
+    for t, i in enumerate(bad):
+        left, right = sub[t], sub[nb + t]
+        if not can[t] or left is None or right is None:
+            result[i] = None
+        else:
+            result[i] = {"split": int(k[t]), "at": float(at[t]).hex(), "parts": [left, right]}
+    return result
+
+
+def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_depth: int = 4) -> tuple[dict, dict]:
+    """A ``wfw-paving`` certificate of the INNER and OUTER boxes of a constant-orientation paving.
+
+    ``classifier``: the :class:`certify.wfw.WFWClassifier` that made the paving (its tensions,
+    wrench vertices and fixed rotation are written; its anchors must be the robot's exact
+    anchors). Every box's proof is re-checked in arb before it is written; a box whose proof
+    fails is bisected up to ``max_depth`` times, and a box still not proven is left out.
+    Returns ``(certificate, report)`` with ``report = {"inner": [written, of], "outer": [...]}``.
+    """
+    import numpy as np
+
+    from certify.wfw import WFWClassifier
+
+    if type(classifier) is not WFWClassifier:
+        raise ValueError("certificate: only constant-orientation pavings (WFWClassifier) are supported")
+    rot = classifier.rotation
+    if rot is None:
+        angles = [0.0] if robot.dof == 3 else [0.0, 0.0, 0.0]
+    else:
+        arr = np.asarray(rot, dtype=float).ravel()
+        if arr.size != (1 if robot.dof == 3 else 3):
+            raise ValueError("certificate: the rotation must be given by angles in degrees (fixed orientation)")
+        angles = arr.tolist()
+    alo, ahi = robot.base_enclosure()
+    blo, bhi = robot.platform_enclosure()
+    if not (np.array_equal(alo, classifier.alo) and np.array_equal(ahi, classifier.ahi)
+            and np.array_equal(blo, classifier.blo) and np.array_equal(bhi, classifier.bhi)):
+        raise ValueError("certificate: uncertain (interval) anchors are not supported; use the robot's anchors")
+    cert = {
+        "format": FORMAT, "version": VERSION, "kind": WFW_KIND, "kind_version": WFW_KIND_VERSION,
+        "robot": {"name": robot.name, "dof": robot.dof,
+                  "base": [[str(_exact(sympy.sympify(v))) for v in c.base] for c in robot.cables],
+                  "platform": [[str(_exact(sympy.sympify(v))) for v in c.platform] for c in robot.cables]},
+        "orientation": {"angles_deg": [float(v).hex() for v in angles],
+                        "convention": "planar R(phi); spatial R = Rz(rz) Ry(ry) Rx(rx); degrees"},
+        "tension": {"min": [float(v).hex() for v in classifier.tmin],
+                    "max": [float(v).hex() for v in classifier.tmax]},
+        "wrench": {"vertices": [[float(v).hex() for v in w] for w in np.asarray(classifier.wrench_vertices, float)],
+                   "convention": "external wrenches; the cables balance them: W(x) tau + w = 0"},
+        "boxes": [],
+        "meta": dict(meta or {}),
+    }
+    model = _WfwModel(cert)
+    writer = _WfwWriter(robot, classifier, rot)
+    report = {}
+    for claim, lo, hi, makers in (("inner", paving.inner_lo, paving.inner_hi, [writer.inner]),
+                                  ("outer", paving.outer_lo, paving.outer_hi, [writer.outer, writer.outer_constant])):
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        proofs = _proofs_with_splits(model, claim, lo, hi, makers, max_depth) if len(lo) else []
+        kept = 0
+        for i, pr in enumerate(proofs):
+            if pr is None:
+                continue
+            kept += 1
+            cert["boxes"].append({"claim": claim, "lo": [float(v).hex() for v in lo[i]],
+                                  "hi": [float(v).hex() for v in hi[i]], "proof": pr})
+        report[claim] = [kept, len(lo)]
+    cert["meta"]["left_out"] = {k: v[1] - v[0] for k, v in report.items()}
+    return cert, report
+
+
+def write_certificate(path: str, cert: dict) -> None:
+    """Write a certificate as JSON, atomically (temporary file, then rename)."""
+    from .paver import atomic_write_text
+
+    atomic_write_text(path, json.dumps(cert, separators=(",", ":")))
