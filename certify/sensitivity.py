@@ -142,6 +142,9 @@ class PlanarKinematics:
     ``(r_i x n_i) . k = r_ix y - r_iy x + c_i``.
     """
 
+    n, npos = 3, 2            # pose dimension, position dimension (the boxes)
+    pos, rot = (0, 1), (2,)   # coordinates of x = [p; phi] making up the two indices
+
     def __init__(self, robot, phi_deg: float, unit_legs: bool = False):
         _check_planar(robot)
         self.robot_name = robot.name
@@ -200,20 +203,181 @@ class PlanarKinematics:
             nx, ny, mm = nx / L, ny / L, mm / L
         return np.stack([nx, ny, mm], axis=-1)
 
+    def dK(self, rows):
+        """Constant derivatives of the (non-unit) rows w.r.t. x and y: two pairs of (len(rows), 3) arrays."""
+        return list(_dK(self, rows))
+
+
+def _orientation_spec(orientation):
+    """Normalize a spatial orientation: three angles ``(rx, ry, rz)`` in degrees, each a float or an
+    interval ``(lo, hi)``; returns a list of floats / ``(lo, hi)`` tuples (raises ValueError)."""
+    if orientation is None:
+        return [0.0, 0.0, 0.0]
+    arr = np.asarray(orientation, dtype=float)
+    if arr.shape == (3,):
+        items = [float(v) for v in arr]
+    elif arr.shape == (3, 2):
+        items = [float(r[0]) if r[0] == r[1] else (float(r[0]), float(r[1])) for r in arr]
+    else:
+        raise ValueError("orientation: a spatial robot takes three angles rx, ry, rz in degrees "
+                         "(R = Rz(rz) Ry(ry) Rx(rx)), each a float or an interval (lo, hi)")
+    for v in items:
+        t = v if isinstance(v, tuple) else (v, v)
+        if not (math.isfinite(t[0]) and math.isfinite(t[1]) and t[0] <= t[1]):
+            raise ValueError(f"orientation: angles must be finite, intervals non-empty (got {items})")
+    return items
+
+
+class SpatialKinematics:
+    """Interval Jacobian of a spatial 6-DOF robot over boxes of positions ``(x, y, z)``, at a fixed
+    orientation or over an orientation box.
+
+    Pose displacement ``x = [p; omega]`` (``omega`` the small rotation / angular velocity, base-frame
+    components). With ``r_i = R b_i`` and ``n_i = p + r_i - a_i`` (non-unit), row ``i`` of ``K`` is
+    ``[n_i, r_i x n_i]`` (the derivative of ``rho_i^2 / 2``), evaluated as
+    ``r_i x n_i = r_i x (p - a_i)``, component ``k``: ``r_{k+1} (p - a)_{k+2} - r_{k+2} (p - a)_{k+1}``,
+    in which each of ``p_j``, ``r_j`` occurs once: at a fixed orientation the interval ``K`` over a
+    position box is the exact range up to outward rounding. ``unit_legs=True`` divides each row by
+    ``|n_i|``.
+
+    ``orientation``: ``(rx, ry, rz)`` degrees, ``R = Rz(rz) @ Ry(ry) @ Rx(rx)`` (fixed axes x, then y,
+    then z: the convention of :func:`certify.wfw.rotation_enclosure`); each angle a float or an
+    interval ``(lo, hi)``. With intervals, ``r_i`` ranges over the enclosure ``[R] b_i`` and every bound
+    holds for every pose of (position box) x (orientation box).
+    """
+
+    n, npos = 6, 3
+    pos, rot = (0, 1, 2), (3, 4, 5)
+
+    def __init__(self, robot, orientation=(0.0, 0.0, 0.0), unit_legs: bool = False):
+        from certify.wfw import rotation_enclosure
+        from intervalcdpr.linalg import matmul
+
+        if robot.dof != 6:
+            raise ValueError(f"{robot.name}: SpatialKinematics needs a spatial robot with 6 DOF (got dof {robot.dof})")
+        if robot.m < 6:
+            raise ValueError(f"{robot.name}: sensitivity maps of a spatial robot need at least 6 cables "
+                             f"(got {robot.m}: the polytope of the index is unbounded)")
+        self.robot_name = robot.name
+        self.m = robot.m
+        self.orientation = _orientation_spec(orientation)
+        self.fixed_orientation = not any(isinstance(v, tuple) for v in self.orientation)
+        self.unit_legs = bool(unit_legs)
+        self.Rlo, self.Rhi = rotation_enclosure(6, self.orientation)
+        alo, ahi = robot.base_enclosure()
+        blo, bhi = robot.platform_enclosure()
+        self.r = matmul(self.Rlo[None], self.Rhi[None], blo, bhi)          # (m, 3) intervals r_i = R b_i
+        self.a = (alo, ahi)
+        self.e = sub(*self.r, alo, ahi)                                     # n_i = p + e_i
+        self.base = robot.base_points()
+        self.platform = robot.platform_points()
+
+    @property
+    def phi_deg(self):
+        """The orientation as given (three angles, degrees), for descriptions."""
+        return [list(v) if isinstance(v, tuple) else v for v in self.orientation]
+
+    def columns(self, lo, hi):
+        """``n`` and ``r x n`` (non-unit): two lists of three pairs of ``(N, m)`` arrays."""
+        P = [(lo[:, j:j + 1], hi[:, j:j + 1]) for j in range(3)]
+        nn = [add(*P[j], self.e[0][:, j], self.e[1][:, j]) for j in range(3)]
+        q = [sub(*P[j], self.a[0][:, j], self.a[1][:, j]) for j in range(3)]
+        rr = [(self.r[0][:, j], self.r[1][:, j]) for j in range(3)]
+        mom = [sub(*mul(*rr[(k + 1) % 3], *q[(k + 2) % 3]), *mul(*rr[(k + 2) % 3], *q[(k + 1) % 3]))
+               for k in range(3)]
+        return nn, mom
+
+    def jacobian(self, lo, hi):
+        """Interval ``K`` over the boxes: ``(Klo, Khi)`` of shape ``(N, m, 6)``."""
+        lo = np.atleast_2d(np.asarray(lo, dtype=np.float64))
+        hi = np.atleast_2d(np.asarray(hi, dtype=np.float64))
+        nn, mom = self.columns(lo, hi)
+        cols = nn + mom
+        if self.unit_legs:
+            L = sqrt(*add(*add(*sqr(*nn[0]), *sqr(*nn[1])), *sqr(*nn[2])))
+            cols = [div(*c, *L) for c in cols]
+        return np.stack([c[0] for c in cols], axis=-1), np.stack([c[1] for c in cols], axis=-1)
+
+    def dK(self, rows):
+        """Constant derivatives of the (non-unit) rows w.r.t. ``p_x, p_y, p_z``: three pairs of
+        ``(len(rows), 6)`` arrays; row ``i``: ``[e_j, r_i x e_j]``."""
+        rows = list(rows)
+        k = len(rows)
+        rlo, rhi = self.r[0][rows], self.r[1][rows]
+        out = []
+        for j in range(3):
+            lo, hi = np.zeros((k, 6)), np.zeros((k, 6))
+            lo[:, j] = hi[:, j] = 1.0
+            # (r x e_j)_{j+1} = r_{j+2}, (r x e_j)_{j+2} = -r_{j+1}
+            a, b = (j + 1) % 3, (j + 2) % 3
+            lo[:, 3 + a], hi[:, 3 + a] = rlo[:, b], rhi[:, b]
+            lo[:, 3 + b], hi[:, 3 + b] = -rhi[:, a], -rlo[:, a]
+            out.append((lo, hi))
+        return out
+
+    def rotation_float(self) -> np.ndarray:
+        """Float rotation matrix (the angles' midpoints, R = Rz Ry Rx)."""
+        ang = [math.radians(0.5 * (v[0] + v[1]) if isinstance(v, tuple) else v) for v in self.orientation]
+        return _rot_zyx(*ang)
+
+    def jacobian_float(self, poses: np.ndarray, R: np.ndarray | None = None) -> np.ndarray:
+        """Float ``K`` at positions ``(N, 3)`` (rotation ``R``, default :meth:`rotation_float`)."""
+        poses = np.atleast_2d(poses)
+        R = self.rotation_float() if R is None else np.asarray(R, float)
+        r = self.platform @ R.T
+        n = poses[:, None, :] + r[None] - self.base[None]
+        mom = np.cross(np.broadcast_to(r[None], n.shape), n)
+        K = np.concatenate([n, mom], axis=-1)
+        if self.unit_legs:
+            K = K / np.linalg.norm(n, axis=-1, keepdims=True)
+        return K
+
+
+def _rot_zyx(rx: float, ry: float, rz: float) -> np.ndarray:
+    """Float ``Rz(rz) @ Ry(ry) @ Rx(rx)`` (radians)."""
+    cx, sx, cy, sy, cz, sz = math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry), math.cos(rz), math.sin(rz)
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def make_kinematics(robot, orientation, unit_legs: bool = False):
+    """:class:`PlanarKinematics` (``orientation`` = phi in degrees) or :class:`SpatialKinematics`
+    (``orientation`` = ``(rx, ry, rz)`` degrees, floats or intervals) for the robot."""
+    if robot.dof == 6:
+        return SpatialKinematics(robot, orientation, unit_legs)
+    if np.ndim(orientation) != 0:
+        raise ValueError(f"{robot.name}: a planar robot takes one angle phi in degrees (got {orientation!r})")
+    return PlanarKinematics(robot, orientation, unit_legs)
+
 
 # ----------------------------------------------------------------------------
 # sensitivity bounds
 # ----------------------------------------------------------------------------
 
-def _quantity(vlo, vhi, ok, index: str, norm: str):
-    """``(mig, mag)`` of the index norm of candidate vertices ``(..., 3)``; not ok -> (0, inf)."""
-    if index == "rotation":
-        qlo, qhi = mig(vlo[..., 2], vhi[..., 2]), mag(vlo[..., 2], vhi[..., 2])
+def _components(index: str, kin=None):
+    """Coordinates of ``x`` entering the index (planar defaults without ``kin``)."""
+    if kin is None:
+        return (2,) if index == "rotation" else (0, 1)
+    return tuple(kin.rot if index == "rotation" else kin.pos)
+
+
+def _quantity(vlo, vhi, ok, index: str, norm: str, kin=None):
+    """``(mig, mag)`` of the index norm of candidate vertices ``(..., n)``; not ok -> (0, inf)."""
+    c = _components(index, kin)
+    if len(c) == 1:
+        qlo, qhi = mig(vlo[..., c[0]], vhi[..., c[0]]), mag(vlo[..., c[0]], vhi[..., c[0]])
     elif norm == "inf":
-        qlo = np.maximum(mig(vlo[..., 0], vhi[..., 0]), mig(vlo[..., 1], vhi[..., 1]))
-        qhi = np.maximum(mag(vlo[..., 0], vhi[..., 0]), mag(vlo[..., 1], vhi[..., 1]))
+        qlo = np.maximum(mig(vlo[..., c[0]], vhi[..., c[0]]), mig(vlo[..., c[1]], vhi[..., c[1]]))
+        qhi = np.maximum(mag(vlo[..., c[0]], vhi[..., c[0]]), mag(vlo[..., c[1]], vhi[..., c[1]]))
+        for j in c[2:]:
+            qlo = np.maximum(qlo, mig(vlo[..., j], vhi[..., j]))
+            qhi = np.maximum(qhi, mag(vlo[..., j], vhi[..., j]))
     else:
-        slo, shi = add(*sqr(vlo[..., 0], vhi[..., 0]), *sqr(vlo[..., 1], vhi[..., 1]))
+        slo, shi = add(*sqr(vlo[..., c[0]], vhi[..., c[0]]), *sqr(vlo[..., c[1]], vhi[..., c[1]]))
+        for j in c[2:]:
+            slo, shi = add(slo, shi, *sqr(vlo[..., j], vhi[..., j]))
         qlo, qhi = sqrt(slo, shi)
     qlo = np.where(ok, qlo, 0.0)
     qhi = np.where(ok, qhi, _INF)
@@ -227,41 +391,77 @@ def _validate_index(index: str, norm: str) -> None:
         raise ValueError(f"norm must be one of {NORMS}, got {norm!r}")
 
 
-def _point_lower(Klo, Khi, index: str, norm: str) -> np.ndarray:
+def _point_lower(Klo, Khi, index: str, norm: str, kin=None) -> np.ndarray:
     """A lower bound of sigma over the boxes that needs no verified solve (robust near singularities).
 
     For any float vector ``v``, ``v / max(1, mag([K] v))`` lies in ``P(x)`` for every ``x`` of the
     box, so ``g(v) / max(1, mag([K] v))`` (rounded down) bounds sigma from below on the whole box.
     ``v`` is taken as the float vertices of the midpoint Jacobian (every 3-row subset).
     """
-    N, m = Klo.shape[0], Klo.shape[1]
-    Ss, _ = _subsets(m)
-    KS = (0.5 * Klo + 0.5 * Khi)[:, Ss][:, :, None]                        # (N, nS, 1, 3, 3)
-    rhs = np.broadcast_to(_SIGNS[..., None], KS.shape[:2] + (4, 3, 1))
-    KSb = np.broadcast_to(KS, KS.shape[:2] + (4, 3, 3))
-    try:
-        V = np.linalg.solve(KSb, rhs)[..., 0]
-    except np.linalg.LinAlgError:
-        V = (np.linalg.pinv(KSb) @ rhs)[..., 0]
-    V = np.where(np.isfinite(V).all(axis=-1, keepdims=True), V, 0.0)        # (N, nS, 4, 3)
-    tlo, thi = _dot3(Klo[:, None, None], Khi[:, None, None], V[..., None, :], V[..., None, :])  # (N, nS, 4, m)
-    tmax = np.maximum(1.0, mag(tlo, thi).max(axis=-1))
-    if index == "rotation":
-        g = np.abs(V[..., 2])
-    elif norm == "inf":
-        g = np.maximum(np.abs(V[..., 0]), np.abs(V[..., 1]))
+    N, m, n = Klo.shape
+    Ss = _subsets(m)[0] if n == 3 else _subsets_general(m, n)[0]
+    signs = _signs(n)
+    ns = len(signs)
+    KS = (0.5 * Klo + 0.5 * Khi)[:, Ss][:, :, None]                        # (N, nS, 1, n, n)
+    if n == 3:
+        rhs = np.broadcast_to(signs[..., None], KS.shape[:2] + (ns, n, 1))
+        KSb = np.broadcast_to(KS, KS.shape[:2] + (ns, n, n))
+        try:
+            V = np.linalg.solve(KSb, rhs)[..., 0]
+        except np.linalg.LinAlgError:
+            V = (np.linalg.pinv(KSb) @ rhs)[..., 0]
+    else:   # one float inverse per subset (any float v is fine: the bound below is rigorous)
+        from intervalcdpr.linalg import inv_mid
+
+        C, _ = inv_mid(KS[:, :, 0], KS[:, :, 0])
+        V = np.swapaxes(C @ signs.T, -1, -2)
+    V = np.where(np.isfinite(V).all(axis=-1, keepdims=True), V, 0.0)        # (N, nS, ns, n)
+    if n == 3:
+        tlo, thi = _dot(Klo[:, None, None], Khi[:, None, None], V[..., None, :], V[..., None, :])  # (N, nS, ns, m)
     else:
-        g = sqrt(*add(*sqr(V[..., 0], V[..., 0]), *sqr(V[..., 1], V[..., 1])))[0]
+        from intervalcdpr.linalg import _interval_times_point_vector
+
+        tlo, thi = _interval_times_point_vector(Klo[:, None, None], Khi[:, None, None], V)
+    tmax = np.maximum(1.0, mag(tlo, thi).max(axis=-1))
+    c = _components(index, kin)
+    if len(c) == 1:
+        g = np.abs(V[..., c[0]])
+    elif norm == "inf":
+        g = np.abs(V[..., list(c)]).max(axis=-1)
+    else:
+        slo, shi = add(*sqr(V[..., c[0]], V[..., c[0]]), *sqr(V[..., c[1]], V[..., c[1]]))
+        for j in c[2:]:
+            slo, shi = add(slo, shi, *sqr(V[..., j], V[..., j]))
+        g = sqrt(slo, shi)[0]
     q = div(g, g, tmax, tmax)[0]
     return np.where(np.isfinite(q), q, 0.0).max(axis=(1, 2))
 
 
-def _dot3(alo, ahi, blo, bhi):
-    """Interval dot product over the last axis (length 3)."""
+def _dot(alo, ahi, blo, bhi):
+    """Interval dot product over the last axis (accumulated in order 0, 1, ...)."""
     tlo, thi = mul(alo[..., 0], ahi[..., 0], blo[..., 0], bhi[..., 0])
-    for j in (1, 2):
+    for j in range(1, max(alo.shape[-1], blo.shape[-1])):
         tlo, thi = add(tlo, thi, *mul(alo[..., j], ahi[..., j], blo[..., j], bhi[..., j]))
     return tlo, thi
+
+
+_dot3 = _dot
+
+
+def _signs(n: int) -> np.ndarray:
+    """The ``2^(n-1)`` sign vectors with ``s_1 = +1`` (``x -> -x`` symmetry), shape ``(2^(n-1), n)``."""
+    if n == 3:
+        return _SIGNS
+    return np.array([(1.0,) + t for t in itertools.product((1.0, -1.0), repeat=n - 1)])
+
+
+def _subsets_general(m: int, n: int):
+    """All n-row subsets ``S`` ((nS, n) index array) and their complements ((nS, m - n), None if m == n)."""
+    Ss = np.array(list(itertools.combinations(range(m), n)))
+    if m == n:
+        return Ss, None
+    Ws = np.array([[i for i in range(m) if i not in S] for S in Ss])
+    return Ss, Ws
 
 
 def _dK(kin: PlanarKinematics, rows):
@@ -352,38 +552,337 @@ class _Vertices:
         return tlo, thi
 
 
-def sensitivity_bounds(kin: PlanarKinematics, lo, hi, index: str = "point", norm: str = "inf"):
+def _solve_multi(Alo, Ahi, Blo, Bhi, max_iter: int = _MAX_ITER):
+    """Verified enclosures of ``X = A^-1 B`` for all ``A in [A]``, ``B in [B]``, many right-hand sides.
+
+    ``[A]``: ``(..., n, n)``; ``[B]``: ``(..., n, k)`` (broadcast); returns ``(Xlo, Xhi, ok)`` with
+    ``X`` of shape ``(..., n, k)`` and ``ok`` of shape ``(..., k)``. It is the method of
+    :func:`intervalcdpr.linalg.solve` (Krawczyk with Rump's interior test, epsilon-inflation) run on
+    the ``k`` columns at once (products by :func:`_mr_matmul`) with one shared preconditioner ``C ~ mid([A])^-1`` and one shared
+    residual matrix ``[R] ⊇ I - C [A]``: column ``j`` is proven (ok) when
+    ``[z0_j] + [R] Ẑ_j ⊂ int(Ẑ_j)`` with ``[z0_j] ⊇ C(b_j - A x~_j)``; then every ``A in [A]`` is
+    nonsingular and ``A^-1 b_j ∈ x~_j + [z0_j] + [R] Ẑ_j`` (Rump 1983; any float ``C``, ``x~``).
+    Not ok: nothing is claimed and the column is ``[-inf, inf]``.
+    """
+    from intervalcdpr.interval import is_interior
+    from intervalcdpr.interval import mid as imid
+    from intervalcdpr.linalg import inv_mid
+
+    Alo, Ahi, Blo, Bhi = (np.asarray(a, dtype=np.float64) for a in (Alo, Ahi, Blo, Bhi))
+    n, k = Alo.shape[-1], Blo.shape[-1]
+    batch = np.broadcast_shapes(Alo.shape[:-2], Blo.shape[:-2])
+    Alo, Ahi = np.broadcast_to(Alo, batch + (n, n)), np.broadcast_to(Ahi, batch + (n, n))
+    Blo, Bhi = np.broadcast_to(Blo, batch + (n, k)), np.broadcast_to(Bhi, batch + (n, k))
+    c, _ = inv_mid(Alo, Ahi)
+    with np.errstate(all="ignore"):
+        am, bm = imid(Alo, Ahi), imid(Blo, Bhi)
+        xt = c @ bm
+        xt2 = xt + c @ (bm - am @ xt)
+        xt = np.where(np.isfinite(xt2).all(axis=-2, keepdims=True), xt2, xt)
+        xt = np.where(np.isfinite(xt).all(axis=-2, keepdims=True), xt, 0.0)
+    plo, phi = _mr_matmul(Alo, Ahi, xt, xt)
+    z0lo, z0hi = _mr_matmul(c, c, *sub(Blo, Bhi, plo, phi))
+    eye = np.broadcast_to(np.eye(n), batch + (n, n))
+    Rlo, Rhi = sub(eye, eye, *_mr_matmul(c, c, Alo, Ahi))                      # ⊇ I - C [A]
+    Xlo = np.full(batch + (n, k), -_INF)
+    Xhi = np.full(batch + (n, k), _INF)
+    ok = np.zeros(batch + (k,), dtype=bool)
+    zlo, zhi = z0lo, z0hi
+    for _ in range(int(max_iter)):
+        with np.errstate(invalid="ignore", over="ignore"):
+            e = (0.05 * zhi - 0.05 * zlo) + 1e-300
+            ilo, ihi = zlo - e, zhi + e
+        klo, khi = _mr_matmul(Rlo, Rhi, ilo, ihi)
+        klo, khi = add(z0lo, z0hi, klo, khi)
+        finite = (np.isfinite(ilo) & np.isfinite(ihi) & np.isfinite(klo) & np.isfinite(khi)).all(axis=-2)
+        inside = finite & is_interior(klo, khi, ilo, ihi).all(axis=-2) & ~(klo > khi).any(axis=-2)
+        new = inside & ~ok
+        if new.any():
+            xlo, xhi = add(xt, xt, klo, khi)
+            nw = np.broadcast_to(new[..., None, :], Xlo.shape)
+            Xlo, Xhi = np.where(nw, xlo, Xlo), np.where(nw, xhi, Xhi)
+            ok |= new
+        if ok.all() or not np.isfinite(klo).any():
+            break
+        zlo = np.where(np.isfinite(klo), klo, 0.0)
+        zhi = np.where(np.isfinite(khi), khi, 0.0)
+    return Xlo, Xhi, ok
+
+
+def _upsum(terms):
+    """Upper bound of a sum of float arrays (each addition rounded up)."""
+    from intervalcdpr._rounding import up
+
+    acc = terms[0]
+    for t in terms[1:]:
+        acc = up(acc + t)
+    return acc
+
+
+def _upmul(a, b):
+    """Upper bound of ``a * b`` for nonnegative float arrays."""
+    from intervalcdpr._rounding import up
+
+    return up(a * b)
+
+
+_U53 = 2.0 ** -53
+_TINY = 2.0 ** -1074
+
+
+def _gamma(k: int) -> float:
+    """``gamma_k = k u / (1 - k u)`` (Higham), rounded up generously."""
+    return 1.01 * k * _U53 / (1 - k * _U53)
+
+
+def _mr_matmul(alo, ahi, blo, bhi):
+    """Enclosure of ``{A B : A in [A], B in [B]}`` by midpoint-radius arithmetic (Rump 1999) with
+    float (BLAS) products and a-priori rounding-error bounds; shapes as ``numpy.matmul``.
+
+    With ``[A] ⊆ ma ± ra`` and ``[B] ⊆ mb ± rb`` (``ra`` rounded up), ``A B ∈ ma mb ± (|ma| rb +
+    ra (|mb| + rb))`` and ``|fl(ma mb) - ma mb| <= gamma_k |ma| |mb|``; the radius, a nonnegative
+    expression of at most ``2k + 4`` rounded operations per term, is evaluated in floats and
+    multiplied by ``1 + 2 gamma_{2k+4}`` (``exact <= fl / (1 - gamma)`` for sums of nonnegative
+    products), plus ``4k`` subnormal units for underflow. Non-finite inputs give ``[-inf, inf]``.
+    At most a factor 1.5 wider than the endpoint product (Rump), usually much less.
+    """
+    from intervalcdpr._rounding import down, up
+
+    with np.errstate(all="ignore"):
+        ma = 0.5 * alo + 0.5 * ahi
+        ra = np.maximum(up(ahi - ma), up(ma - alo))
+        mb = 0.5 * blo + 0.5 * bhi
+        rb = np.maximum(up(bhi - mb), up(mb - blo))
+        k = alo.shape[-1]
+        c = ma @ mb
+        am, bm = np.abs(ma), np.abs(mb)
+        S = am @ rb + ra @ (bm + rb) + (am @ bm) * _gamma(k)
+        R = up(up(S * (1 + 2 * _gamma(2 * k + 4))) + 4 * k * _TINY)
+        lo, hi = down(c - R), up(c + R)
+        bad = ~(np.isfinite(lo) & np.isfinite(hi))
+    if bad.any():
+        lo, hi = np.where(bad, -_INF, lo), np.where(bad, _INF, hi)
+    return lo, hi
+
+
+def _sign_expand(xlo, xhi, signs):
+    """Enclosures of ``X s`` for an interval matrix ``X`` ``(..., r, n)`` and the sign vectors
+    ``signs`` ``(ns, n)`` (entries +-1): ``(..., ns, r)``.
+
+    ``lo_s = sum_{s_k > 0} lo_k - sum_{s_k < 0} hi_k`` (and ``hi_s`` alike) are evaluated as float
+    products with 0/1 matrices (exact products, at most ``n`` rounded additions), so
+    ``|fl - exact| <= gamma_n sum_k (|lo_k| + |hi_k|)``; the bound is doubled and the ends rounded
+    outward. Non-finite inputs give ``[-inf, inf]``.
+    """
+    from intervalcdpr._rounding import down, up
+
+    n = xlo.shape[-1]
+    P = (signs > 0).T.astype(np.float64)
+    Q = (signs < 0).T.astype(np.float64)
+    with np.errstate(all="ignore"):
+        flo = xlo @ P - xhi @ Q                                                   # (..., r, ns)
+        fhi = xhi @ P - xlo @ Q
+        A = (np.abs(xlo) + np.abs(xhi)).sum(axis=-1, keepdims=True)
+        err = up(up(A) * (2 * _gamma(n + 1))) + _TINY
+        lo, hi = down(flo - err), up(fhi + err)
+        bad = ~(np.isfinite(lo) & np.isfinite(hi))
+    if bad.any():
+        lo, hi = np.where(bad, -_INF, lo), np.where(bad, _INF, hi)
+    return np.swapaxes(lo, -1, -2), np.swapaxes(hi, -1, -2)
+
+
+class _InverseVertices:
+    """Verified enclosures of ``K_S^-1`` over boxes for every n-row subset ``S`` (spatial robots), and
+    from them the candidate vertices ``v_s = K_S^-1 s`` and the row products ``K_W v_s``.
+
+    * ``[K_S^-1]`` natural: :func:`_solve_multi` with the identity as right-hand side; centred
+      (non-unit rows, ``D_j = dK/dp_j`` constant): by the mean-value theorem, entrywise,
+      ``K_S^-1(p) ∈ K_S^-1(p_m) - sum_j [G_j] (p_j - p_mj)`` with
+      ``[G_j] = [K_S^-1] [D_j] [K_S^-1] ⊇ {K^-1 D_j K^-1}`` (``d(K^-1) = -K^-1 dK K^-1``), and
+      ``|p_j - p_mj| <= h_j``; the two are intersected.
+    * vertices (only for f = 2): ``[K_S^-1] s`` and the centred ``K_S^-1(p_m) s ± sum_j |[G_j] s| h_j``
+      (the sign vector is applied before the magnitude, keeping the cancellations), intersected;
+    * row products ``K_W v_s = (K_W K_S^-1) s``: ``T = [K_W][K_S^-1]`` and the centred
+      ``T(p_m) s ± sum_j |([D_W,j][K_S^-1] - [K_W][G_j]) s| h_j``.
+
+    All multiplications are on n x n matrices; the ``2^(n-1)`` sign vectors only enter through
+    additions (:func:`_sign_expand`).
+    """
+
+    def __init__(self, kin, lo, hi, Klo, Khi, Ss, Kmlo, Kmhi):
+        n, npos = kin.n, kin.npos
+        N, nS = len(lo), len(Ss)
+        eye = np.eye(n)
+        KSlo, KShi = Klo[:, Ss], Khi[:, Ss]                                        # (N, nS, n, n)
+        ilo, ihi, oki = _solve_multi(KSlo, KShi, eye, eye)
+        ok = oki.all(axis=-1)                                                       # (N, nS)
+        self.ok = ok
+        self.ilo, self.ihi = np.where(ok[..., None, None], ilo, -_INF), np.where(ok[..., None, None], ihi, _INF)
+        self.centred = not kin.unit_legs
+        self.good = np.zeros_like(ok)
+        if self.centred and ok.any():
+            mlo, mhi, okm = _solve_multi(Kmlo[:, Ss], Kmhi[:, Ss], eye, eye)
+            good = ok & okm.all(axis=-1)
+            g4 = good[..., None, None]
+            fin = lambda x: np.where(g4, x, 0.0)  # noqa: E731
+            Ilo, Ihi, Mlo, Mhi = fin(ilo), fin(ihi), fin(mlo), fin(mhi)
+            pm = 0.5 * lo + 0.5 * hi
+            h = []
+            for j in range(npos):
+                dlo, dhi = sub(lo[:, j], hi[:, j], pm[:, j], pm[:, j])
+                h.append(np.maximum(-dlo, dhi)[:, None, None, None])                # (N, 1, 1, 1)
+            self.D = [tuple(d.reshape(1, nS, n, n) for d in pair) for pair in kin.dK(Ss.reshape(-1))]
+            for _ in range(_REFINE):
+                # any enclosure of K^-1 over the box gives a valid [G_j]; the refined one a tighter
+                G = [_mr_matmul(*_mr_matmul(Ilo, Ihi, *d), Ilo, Ihi) for d in self.D]
+                E = _upsum([_upmul(mag(*G[j]), h[j]) for j in range(npos)])
+                clo, chi = sub(Mlo, Mhi, -E, E)                                      # M - [-E, E]
+                Ilo = np.where(g4, np.maximum(Ilo, clo), Ilo)
+                Ihi = np.where(g4, np.minimum(Ihi, chi), Ihi)
+            self.ilo = np.where(g4, Ilo, self.ilo)
+            self.ihi = np.where(g4, Ihi, self.ihi)
+            self.good, self.G, self.h, self.M = good, G, h, (Mlo, Mhi)
+            self.Inat = (Ilo, Ihi)
+
+    def component_bounds(self):
+        """``U[N, nS, n]``: upper bounds of ``max_s |(K_S^-1 s)_j|`` (row sums of magnitudes) over the
+        box; ``inf`` where the subset's solve failed."""
+        m = mag(self.ilo, self.ihi)
+        U = _upsum([m[..., k] for k in range(m.shape[-1])])
+        return np.where(self.ok[..., None], U, _INF)
+
+    def vertices(self, signs):
+        """Enclosures of ``v_s``: ``(N, nS, ns, n)``."""
+        fin = self.ok[..., None, None]
+        vlo, vhi = _sign_expand(np.where(fin, self.ilo, 0.0), np.where(fin, self.ihi, 0.0), signs)
+        if self.centred and self.good.any():
+            mlo, mhi = _sign_expand(*self.M, signs)
+            E = _upsum([_upmul(mag(*_sign_expand(*self.G[j], signs)), self.h[j]) for j in range(len(self.G))])
+            clo, chi = sub(mlo, mhi, -E, E)
+            g = self.good[..., None, None]
+            vlo, vhi = np.where(g, np.maximum(vlo, clo), vlo), np.where(g, np.minimum(vhi, chi), vhi)
+        return vlo, vhi
+
+    def row_products(self, kin, Klo, Khi, Kmlo, Kmhi, Ws, signs):
+        """Enclosures of ``K_w v_s`` for the left-out rows ``Ws`` (nS, r): ``(N, nS, ns, r)``."""
+        fin = self.ok[..., None, None]
+        Ilo, Ihi = np.where(fin, self.ilo, 0.0), np.where(fin, self.ihi, 0.0)
+        Kw = (Klo[:, Ws], Khi[:, Ws])                                               # (N, nS, r, n)
+        tlo, thi = _sign_expand(*_mr_matmul(*Kw, Ilo, Ihi), signs)
+        if self.centred and self.good.any():
+            nS, r = Ws.shape
+            n = kin.n
+            T0 = _mr_matmul(Kmlo[:, Ws], Kmhi[:, Ws], *self.M)
+            t0lo, t0hi = _sign_expand(*T0, signs)
+            terms = []
+            for j, d in enumerate(kin.dK(Ws.reshape(-1))):
+                dw = tuple(x.reshape(1, nS, r, n) for x in d)
+                dT = sub(*_mr_matmul(*dw, *self.Inat), *_mr_matmul(*Kw, *self.G[j]))
+                terms.append(_upmul(mag(*_sign_expand(*dT, signs)), self.h[j]))
+            E = _upsum(terms)
+            clo, chi = sub(t0lo, t0hi, -E, E)
+            g = self.good[..., None, None]
+            tlo, thi = np.where(g, np.maximum(tlo, clo), tlo), np.where(g, np.minimum(thi, chi), thi)
+        return tlo, thi
+
+
+#: rounds of the centred inverse of :class:`_InverseVertices` (each recomputes ``[G_j]`` from the last enclosure)
+_REFINE = 3
+
+#: boxes per internal batch of the spatial bounds (memory: ~ nS * 2^(n-1) * n doubles per box and array)
+_CHUNK6 = 48
+
+
+def _spatial_bounds(kin, lo, hi, Klo, Khi, Kmlo, Kmhi, index, norm, point_lower):
+    """The bounds of :func:`sensitivity_bounds` for spatial robots (see :class:`_InverseVertices`).
+
+    Upper bounds, all sound, the smallest is kept:
+
+    * per component ``j`` of the index (f = inf): ``max_P |x_j| <= min_S max_s |(K_S^-1 s)_j|``
+      (``P`` lies in the parallelotope of every subset ``S``). By LP duality this is *equal* to
+      ``max_P |x_j|`` at a pose (``max x_j = min ||y||_1`` over ``K^T y = e_j``, attained at a basic
+      ``y = K_S^-T e_j`` of a nonsingular subset, and ``||K_S^-T e_j||_1 = max_s (K_S^-1 s)_j``), so it
+      is first-order tight over small boxes whatever the degeneracy of ``P`` (symmetric poses)
+      and even where some subsets are singular; ``sigma_inf = max_j`` of these;
+    * f = 2: ``sqrt(sum_j U_j^2)`` from those component bounds; the max over every subset's
+      parallelotope vertices; and the vertex bound: max of ``mag ||v_s||_2`` over the candidates
+      that are not certainly infeasible (``[K_W v_s]`` misses ``[-1, 1]``), finite only where every
+      subset's verified solve succeeded (a vertex of ``P`` solves ``K_S v = s`` for a nonsingular
+      ``S``).
+
+    Lower bound: :func:`_point_lower` (feasible float points at every pose of the box) and, for
+    f = 2, the candidates scaled back into ``P`` as in the planar case.
+    """
+    Ss, Ws = _subsets_general(kin.m, kin.n)
+    comps = list(_components(index, kin))
+    V = _InverseVertices(kin, lo, hi, Klo, Khi, Ss, Kmlo, Kmhi)
+    from intervalcdpr._rounding import up
+
+    U = V.component_bounds()[..., comps].min(axis=1)                              # (N, ncomp)
+    if norm == "inf" or len(comps) == 1:
+        upper = U.max(axis=1)
+    else:
+        upper = up(np.sqrt(_upsum([_upmul(U[:, k], U[:, k]) for k in range(len(comps))])))
+    signs = _signs(kin.n)
+    vlo, vhi = V.vertices(signs)                                                    # (N, nS, ns, n)
+    ok = np.broadcast_to(V.ok[..., None], vlo.shape[:3])
+    qlo, qhi = _quantity(vlo, vhi, ok, index, norm, kin)                            # (N, nS, ns)
+    lower = point_lower
+    if Ws is None:
+        upper = np.minimum(upper, qhi.max(axis=(1, 2)))
+        lower = np.maximum(lower, qlo.max(axis=(1, 2)))
+    else:
+        upper = np.minimum(upper, qhi.max(axis=2).min(axis=1))
+        tlo, thi = V.row_products(kin, Klo, Khi, Kmlo, Kmhi, Ws, signs)             # (N, nS, ns, r)
+        certainly_not = ok & ((tlo > 1.0) | (thi < -1.0)).any(axis=-1)
+        upper = np.minimum(upper, np.where(certainly_not, -_INF, qhi).max(axis=(1, 2)))
+        scale = np.maximum(1.0, mag(tlo, thi).max(axis=-1))
+        lower = np.maximum(lower, np.where(ok, div(qlo, qlo, scale, scale)[0], 0.0).max(axis=(1, 2)))
+    upper = np.where(upper < lower, _INF, upper)  # impossible; stay conservative
+    return lower, upper
+
+
+def sensitivity_bounds(kin, lo, hi, index: str = "point", norm: str = "inf"):
     """Certified ``(lower, upper)`` of the index over each box: ``lower <= sigma(p) <= upper`` for all p in the box.
 
-    ``lo, hi``: ``(N, 2)`` position boxes. ``upper`` is ``inf`` where the box
-    may contain a singular pose (or a verified solve failed).
+    ``kin``: :class:`PlanarKinematics` (``lo, hi``: ``(N, 2)`` position boxes) or
+    :class:`SpatialKinematics` (``(N, 3)``; with an orientation box the bounds hold for every
+    orientation of it too). ``upper`` is ``inf`` where the box may contain a singular pose (or a
+    verified solve failed).
     """
     _validate_index(index, norm)
     lo = np.atleast_2d(np.asarray(lo, dtype=np.float64))
     hi = np.atleast_2d(np.asarray(hi, dtype=np.float64))
+    if kin.n != 3 and len(lo) > _CHUNK6:
+        parts = [sensitivity_bounds(kin, lo[i:i + _CHUNK6], hi[i:i + _CHUNK6], index, norm)
+                 for i in range(0, len(lo), _CHUNK6)]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
     Klo, Khi = kin.jacobian(lo, hi)
     pm = 0.5 * lo + 0.5 * hi
     Kmlo, Kmhi = kin.jacobian(pm, pm)     # enclosure of K at the box centre
-    Ss, ws = _subsets(kin.m)
     with np.errstate(all="ignore"):
-        point_lower = _point_lower(Klo, Khi, index, norm)
+        point_lower = _point_lower(Klo, Khi, index, norm, kin)
+        if kin.n != 3:
+            return _spatial_bounds(kin, lo, hi, Klo, Khi, Kmlo, Kmhi, index, norm, point_lower)
+        Ss, ws = _subsets(kin.m)
         V = _Vertices(kin, lo, hi, Klo, Khi, Ss, Kmlo, Kmhi)
         ok = V.ok
-        qlo, qhi = _quantity(V.lo, V.hi, ok, index, norm)                        # (N, nS, 4)
-        if kin.m == 3:
+        qlo, qhi = _quantity(V.lo, V.hi, ok, index, norm, kin)                   # (N, nS, ns)
+        if kin.m == kin.n:
             upper = qhi.max(axis=(1, 2))
             lower = np.maximum(qlo.max(axis=(1, 2)), point_lower)
             return lower, upper
         tlo, thi = V.row_product(kin, Klo, Khi, Kmlo, Kmhi, ws)
-        certainly_not = ok & ((tlo > 1.0) | (thi < -1.0))
+        tlo, thi = tlo[..., None], thi[..., None]                                 # one left-out row
+        certainly_not = ok & ((tlo > 1.0) | (thi < -1.0)).any(axis=-1)
         upper = np.where(certainly_not, -_INF, qhi).max(axis=(1, 2))
-        # P is inside the square polytope {|K_S x|_inf <= 1} of every subset S: the max over the
-        # four vertices of a subset is an upper bound too (finite where that subset's solves are ok,
+        # P is inside the parallelotope {|K_S x|_inf <= 1} of every subset S: the max over the
+        # vertices of a subset is an upper bound too (finite where that subset's solves are ok,
         # useful where another subset is singular in the box)
         upper = np.minimum(upper, qhi.max(axis=2).min(axis=1))
-        # v / max(1, |K_w v|) is in P (P is convex, symmetric, K_S v = s): a certain vertex
+        # v / max(1, |K_W v|_inf) is in P (P is convex, symmetric, K_S v = s): a certain vertex
         # (mag <= 1) gives mig(g_v); any other ok candidate a scaled-down, still sound, bound.
-        scale = np.maximum(1.0, mag(tlo, thi))
+        scale = np.maximum(1.0, mag(tlo, thi).max(axis=-1))
         lower = np.where(ok, div(qlo, qlo, scale, scale)[0], 0.0).max(axis=(1, 2))
         lower = np.maximum(lower, point_lower)
         upper = np.where(upper < lower, _INF, upper)  # no candidate left: impossible, stay conservative
@@ -484,7 +983,9 @@ class SensitivityClassifier:
         _validate_index(index, norm)
         if not (math.isfinite(sigma_d) and sigma_d > 0):
             raise ValueError(f"sigma_d must be a positive number, got {sigma_d}")
-        self.kin = PlanarKinematics(robot, phi_deg, unit_legs)
+        self.kin = make_kinematics(robot, phi_deg, unit_legs)
+        if controllable and self.kin.n != 3:
+            raise ValueError(f"controllable workspace: only planar robots are supported ({robot.name} is spatial)")
         if controllable and self.kin.m != 4:
             raise ValueError(f"controllable workspace needs n + 1 = 4 cables, {robot.name} has {robot.m}")
         self.index, self.norm, self.sigma_d = index, norm, float(sigma_d)
@@ -515,6 +1016,11 @@ class SensitivityClassifier:
         return v
 
     def describe(self) -> dict:
+        if self.kin.n != 3:
+            return {"robot": self.kin.robot_name, "orientation_deg": self.kin.phi_deg,
+                    "orientation_convention": "R = Rz(rz) Ry(ry) Rx(rx), degrees (intervals: orientation box)",
+                    "index": self.index, "norm": self.norm, "sigma_d": self.sigma_d, "unit_legs": self.kin.unit_legs,
+                    "controllable": self.controllable}
         return {"robot": self.kin.robot_name, "phi_deg": self.kin.phi_deg, "index": self.index, "norm": self.norm,
                 "sigma_d": self.sigma_d, "unit_legs": self.kin.unit_legs, "controllable": self.controllable}
 
@@ -554,11 +1060,14 @@ def singularity_circle_radius(robot, phi_deg: float) -> float | None:
     return math.sqrt(Ra * Ra + Rb * Rb - 2 * Ra * Rb * math.cos(math.radians(phi_deg)))
 
 
-def default_domain(robot, phi_deg: float) -> tuple[np.ndarray, np.ndarray]:
-    """Square centred at the centroid of the base anchors, reaching 10 % beyond the farthest of the
-    base anchors and of the positions where a leg has zero length (``A_i - R(phi) b_i``; for the
-    symmetric 3-RPR these lie on the singularity circle, which the square then contains)."""
+def default_domain(robot, phi_deg) -> tuple[np.ndarray, np.ndarray]:
+    """Planar: square centred at the centroid of the base anchors, reaching 10 % beyond the farthest of
+    the base anchors and of the positions where a leg has zero length (``A_i - R(phi) b_i``; for the
+    symmetric 3-RPR these lie on the singularity circle, which the square then contains).
+    Spatial: the bounding box of the base anchors (as :func:`certify.wfw.default_domain`)."""
     a, b = robot.base_points(), robot.platform_points()
+    if robot.dof == 6:
+        return a.min(axis=0), a.max(axis=0)
     c, s = math.cos(math.radians(phi_deg)), math.sin(math.radians(phi_deg))
     z = a - np.stack([c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1]], axis=1)
     centre = a.mean(axis=0)
@@ -630,7 +1139,7 @@ def sensitivity_map(robot, phi_deg: float, index: str = "point", norm: str = "in
     clf = SensitivityClassifier(robot, phi_deg, index, norm, sigma_d, unit_legs, controllable)
     if domain is None:
         domain = default_domain(robot, phi_deg)
-    lo, hi = (np.asarray(d, dtype=np.float64).reshape(2) for d in domain)
+    lo, hi = (np.asarray(d, dtype=np.float64).reshape(clf.kin.npos) for d in domain)
     t0 = time.perf_counter()
     fp = fingerprint_of("sensitivity", clf.describe(), robot.base_points().tolist(), robot.platform_points().tolist())
     paving = run(PaveJob(Paver(clf, eps), fp), lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
@@ -674,10 +1183,10 @@ def design_index(robot, phi_deg: float, index: str = "point", norm: str = "inf",
     bisected until ``upper - L <= rtol * L`` or their width is ``<= eps``.
     The answer ``[L, max(L, max upper of the kept boxes)]`` is certified.
     """
-    kin = PlanarKinematics(robot, phi_deg, unit_legs)
+    kin = make_kinematics(robot, phi_deg, unit_legs)
     if domain is None:
         domain = default_domain(robot, phi_deg)
-    lo, hi = (np.asarray(d, dtype=np.float64).reshape(1, 2) for d in domain)
+    lo, hi = (np.asarray(d, dtype=np.float64).reshape(1, kin.npos) for d in domain)
     L = 0.0
     done_upper = -_INF
     best = (lo[0], hi[0])
