@@ -568,3 +568,66 @@ def test_integer_input_arrays():
         nlo, nhi = C.contract(lo, hi)
         assert nlo.dtype == np.float64
         assert np.all((0 <= nlo) & (nlo <= _R2) & (_R2 <= nhi) & (nhi <= 1)), (C, nlo, nhi)
+
+
+# --------------------------------------------------------------------------
+# Parametric Newton (variables V, equations E, the other variables as parameters)
+# --------------------------------------------------------------------------
+
+_z = sp.Symbol("z")
+_PARAM = System([x ** 2 + y ** 2 + _z ** 2 - 1, x - y - _z / 4], [x, y, _z])   # a curve in R^3
+
+
+@PROP
+@given(st.floats(0.05, 0.7), st.floats(1e-4, 0.05), st.floats(1e-4, 0.1), st.floats(0.0, 1.0))
+def test_parametric_newton_keeps_every_point_of_the_manifold(z0, wz, wxy, t):
+    """For z in [z0, z0 + wz], the points (x, y, z) of the curve in the box keep their (x, y)."""
+    C = CtcNewton(_PARAM, variables=[0, 1])
+    zs = np.array([mpmath.mpf(z0) + mpmath.mpf(wz) * k / 8 for k in range(9)])
+    pts = []
+    for zz in zs:        # x - y = z/4, x^2 + y^2 = 1 - z^2 (the branch with x, y > 0), at 300 bits
+        with mpmath.workprec(300):
+            s = zz / 4
+            q = mpmath.sqrt(2 * (1 - zz ** 2) - s ** 2)
+            pts.append(((s + q) / 2, (q - s) / 2, zz))
+    xs = [float(p[0]) for p in pts]
+    ys = [float(p[1]) for p in pts]
+    lo = np.array([[min(xs) - wxy * t, min(ys) - wxy * (1 - t), z0]])
+    hi = np.array([[max(xs) + wxy, max(ys) + wxy, z0 + wz]])
+    lo[0, 2], hi[0, 2] = z0, float(np.nextafter(z0 + wz, np.inf))
+    nlo, nhi = C.contract(lo, hi)
+    assert np.array_equal(nlo[:, 2], lo[:, 2]) and np.array_equal(nhi[:, 2], hi[:, 2])   # parameters untouched
+    for p in pts:
+        if lo[0, 0] <= p[0] <= hi[0, 0] and lo[0, 1] <= p[1] <= hi[0, 1]:
+            assert nlo[0, 0] <= p[0] <= nhi[0, 0] and nlo[0, 1] <= p[1] <= nhi[0, 1], (p, nlo, nhi)
+
+
+def test_parametric_newton_contracts_to_the_width_of_the_parameter():
+    """The contracted (x, y) are about as wide as the curve's image of the z interval."""
+    C = Fixpoint(CtcNewton(_PARAM, variables=[0, 1]), ratio=0.0, max_iter=20)
+    lo, hi = np.array([[0.55, 0.45, 0.3]]), np.array([[0.8, 0.7, 0.301]])
+    nlo, nhi = C.contract(lo, hi)
+    w = nhi - nlo
+    assert np.all(w[0, :2] < 5e-3) and w[0, 2] == hi[0, 2] - lo[0, 2], w
+    # the whole-system Newton cannot run on this non-square system
+    with pytest.raises(ValueError):
+        CtcNewton(_PARAM)
+
+
+def test_parametric_newton_with_more_equations_than_variables_refutes():
+    """E = both equations, V = {x}: with y, z as parameters, no x satisfies both -> empty."""
+    C = CtcNewton(_PARAM, equations=[0, 1], variables=[0])
+    lo, hi = np.array([[0.5, 0.1, 0.3]]), np.array([[0.9, 0.11, 0.31]])   # x - y - z/4 = 0 needs x ~ 0.18
+    assert empty_rows(*C.contract(lo, hi)).all()
+    with pytest.raises(ValueError):
+        CtcNewton(_PARAM, equations=[0], variables=[0, 1, 2])
+
+
+def test_largest_first_with_variables_splits_only_those():
+    from intervalcdpr.solver import LargestFirst
+
+    lo = np.zeros((3, 4))
+    hi = np.array([[1.0, 5.0, 2.0, 9.0], [3.0, 1.0, 2.0, 9.0], [1.0, 1.0, 4.0, 9.0]])
+    w0 = np.ones(4)
+    assert LargestFirst().choose(lo, hi, w0).tolist() == [3, 3, 3]
+    assert LargestFirst(variables=[0, 1, 2]).choose(lo, hi, w0).tolist() == [1, 0, 2]
