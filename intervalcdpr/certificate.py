@@ -83,6 +83,71 @@ the counts and the proven volume per claim type, and ``ok`` only if every
 claim is proven. Writing: every leaf is re-checked in arb before it is
 written; a box whose leaf fails is bisected (up to 4 times) and a box still
 not proven is left out (counted in ``meta.left_out``).
+
+Kind ``sensitivity-paving`` (``kind_version`` 1): kinematic-sensitivity / FKS maps
+-----------------------------------------------------------------------------------
+Written by :func:`sensitivity_certificate` (``intervalcdpr sensitivity ... --certificate
+CERT.json``) for a planar robot at a fixed orientation ``phi``, over position boxes::
+
+    {
+      "format": "intervalcdpr-certificate", "version": 1,
+      "kind": "sensitivity-paving", "kind_version": 1,
+      "robot": {"name": "khalilpour2012-3rpr", "dof": 3,          # planar only
+                "base": [["cos(pi/2)", "sin(pi/2)"], ...],        # a_i, one row per leg (m >= 3): exact
+                "platform": [["5*cos(pi/2)", "5*sin(pi/2)"], ...]},  #   constant expressions; b_i
+      "orientation": {"phi_deg": "0x1.68p+5"},                    # phi in degrees (float.hex: exact)
+      "criterion": {"sensitivity": {"index": "point" | "rotation", "norm": "inf" | "2",
+                                    "unit_legs": false, "sigma_d": hex} | null,
+                    "controllable": false},                       # true: FKS (needs m = 4)
+      "boxes": [{"claim": "inner" | "outer", "lo": [hex, hex], "hi": [hex, hex], "proof": PROOF}, ...],
+      "meta": {...}                                               # free-form: domain, eps, left_out, ...
+    }
+
+Model. With ``R = [[cos phi, -sin phi], [sin phi, cos phi]]``, ``r_i = R b_i`` and, at a position
+``p = (x, y)``, ``n_i = p + r_i - a_i``, row ``i`` of the Jacobian ``K(p)`` (``rho = K [dp; dphi]``)
+is ``u_i = [n_ix, n_iy, r_ix n_iy - r_iy n_ix]`` (non-normalized legs: the Jacobian of
+``rho_i^2 / 2``) or ``u_i / |n_i|`` (``unit_legs``; then every ``|n_i| > 0`` is part of every
+claim). ``P(p) = {v in R^3 : |K(p) v|_inf <= 1}`` and ``sigma(p) = sup over P(p) of g(v)`` with
+``g(v) = |(v_0, v_1)|_norm`` (index ``point``) or ``|v_2|`` (``rotation``; the norm is then
+irrelevant); ``sigma = +inf`` where ``K`` is singular. *Controllable* at ``p``: the signed minors
+``D_k = (-1)^k det[w_j]_{j != k}`` (``k = 0..3``, columns in increasing order, ``w_j = u_j``
+non-normalized, i.e. ``A = K^T``) are all nonzero and of one sign (wrench closure of the 4 cables;
+positive column scalings do not change the signs). The *criterion* at ``p``:
+``sigma(p) <= sigma_d`` (if ``sensitivity`` is not null) and controllable (if ``controllable``).
+Claims, about the closed box ``[lo, hi]`` of positions:
+
+* ``inner``: the criterion holds at every position of the box;
+* ``outer``: it fails at every position of the box.
+
+``PROOF`` is a leaf or a split ``{"split": k, "at": hex, "parts": [P1, P2]}`` (as in wfw-paving).
+Leaves:
+
+* inner ``{"recompute": true}``: the verifier bounds sigma from above on the box from scratch. Every
+  vertex of ``P(p)`` is ``v = K_S(p)^-1 s`` for a 3-row subset ``S`` with ``K_S(p)`` regular, some
+  ``s in {+-1}^3`` (``s_0 = +1`` suffices, ``x -> -x``) and ``|K_w(p) v| <= 1`` for the other rows;
+  so ``sigma <= max mag g(v)`` over the candidates not proven infeasible on the box, provided every
+  subset is proven regular on it; also ``P`` lies in the parallelotope ``|K_S v|_inf <= 1`` of each
+  regular subset, whose candidates bound sigma too. The candidates are enclosed over the box by a
+  verified solve in arb intersected with the mean-value form ``v(m) + sum_k [dv/dp_k](p_k - m_k)``,
+  ``dv/dp_k = -K_S^-1 (dK_S/dp_k) v`` (likewise ``K_w v``). With ``controllable``, every ``D_k`` is
+  also proven of one strict sign over the box.
+* outer ``{"witness": [v_0, v_1, v_2]}`` (hex): a constant point with
+  ``g(v) > sigma_d |K(p) v|_inf`` proven for all ``p`` of the box; ``v / |K(p) v|_inf`` is in
+  ``P(p)``, so ``sigma(p) > sigma_d``.
+* outer ``{"vertex": {"rows": [i, j, k], "signs": [s_0, s_1, s_2]}}`` (signs 1 or -1): with
+  ``v(p) = K_S(p)^-1 s`` (``K_S`` proven regular on the box),
+  ``mig g(v) > sigma_d max(1, mag |K_w v|)`` over the box; ``v / max(1, |K_w v|)`` is in ``P``.
+* outer ``{"uncontrollable": [i, j]}`` (only with ``controllable``): ``D_i > 0`` and ``D_j < 0``
+  proven on the box, so no position of it is controllable.
+
+Claim boxes must have pairwise disjoint interiors. :func:`verify` evaluates everything in
+python-flint arb at :data:`SENS_PREC` bits (the box as a ball containing ``[lo, hi]``; ``phi`` in
+radians as ``phi_deg * pi / 180`` in arb), nothing of the float tier or of the solver; it reports
+the counts and proven areas, and ``ok`` only if every claim is proven. Writing: the witnesses are
+chosen by float heuristics, every leaf is re-checked in arb before it is written, a failing box is
+bisected up to 4 times, and a box still not proven is left out (``meta.left_out``). The claims are
+about the binary ``phi`` written (the map itself reads a decimal angle exactly: the same for
+integers and other binary fractions such as 45 or 22.5).
 """
 from __future__ import annotations
 
@@ -171,8 +236,10 @@ def verify(data: dict) -> Verification:
     kind = data.get("kind")
     if kind == WFW_KIND:
         return _verify_wfw(data)
+    if kind == SENS_KIND:
+        return _verify_sens(data)
     if kind != "roots":
-        raise CertificateError(f"kind: {kind!r} is not supported (roots, {WFW_KIND})")
+        raise CertificateError(f"kind: {kind!r} is not supported (roots, {WFW_KIND}, {SENS_KIND})")
     problems = data.get("problems")
     if not isinstance(problems, list):
         raise CertificateError("problems: expected a list")
@@ -937,3 +1004,717 @@ def write_certificate(path: str, cert: dict) -> None:
     from .paver import atomic_write_text
 
     atomic_write_text(path, json.dumps(cert, separators=(",", ":")))
+
+
+# ============================================================================
+# kind "sensitivity-paving": certified kinematic-sensitivity / FKS maps
+# ============================================================================
+
+SENS_KIND = "sensitivity-paving"
+SENS_KIND_VERSION = 1
+#: arb working precision (bits) of the sensitivity-paving checks
+SENS_PREC = 128
+_SENS_INDICES = ("point", "rotation")
+_SENS_NORMS = ("inf", "2")
+_SENS_SIGNS = ((1, 1, 1), (1, 1, -1), (1, -1, 1), (1, -1, -1))
+_SOLVE_SWEEPS = 12
+
+
+def _meet(a, b):
+    """Intersection of two enclosures of the same quantity (a non-finite one encloses nothing useful:
+    the other is returned; ``a`` if arb cannot intersect them)."""
+    if not b.is_finite():
+        return a
+    if not a.is_finite():
+        return b
+    return a.intersection(b) if a.overlaps(b) else a
+
+
+def _arb_max(values):
+    """The largest of exact arb points, or NaN (every comparison with it false, so every check using
+    it fails) when some value is not finite."""
+    from flint import arb
+
+    if any(not v.is_finite() for v in values):
+        return arb("nan")
+    best = values[0]
+    for v in values[1:]:
+        if v > best:
+            best = v
+    return best
+
+
+def _arb_solve(A, B):
+    """Enclosure of ``A^-1 B`` for every matrix of the ball matrix ``A`` (n x n) and every ``B`` of the
+    ball matrix ``B`` (n x k), or ``None`` when the regularity of every ``A`` is not proven.
+
+    With any point matrices ``C`` (here ``~ mid(A)^-1``) and ``X~`` (``~ C mid(B)``): ``[R] = I - C[A]``,
+    ``[Z0] = C([B] - [A] X~)``. If ``rho = || |[R]| ||_inf < 1`` then every ``C A`` (so every ``A``) is
+    regular, and the error ``e = A^-1 b - x~`` of each column satisfies ``e = z + R e``, hence
+    ``|e|_inf <= |z0|_inf / (1 - rho) = delta`` and ``e in ([Z0] + [R] E) ∩ E``, ``E = [-delta, delta]^n``
+    (iterated while it shrinks, at most ``_SOLVE_SWEEPS`` times). All products are ball arithmetic;
+    ``C`` and ``X~`` are exact points.
+    (Arb's own interval Gaussian elimination is much wider on wide matrices, hence this solver.)
+    """
+    from flint import arb, arb_mat
+
+    n, k = A.nrows(), B.ncols()
+    if not (all(A[i, j].mid().is_finite() for i in range(n) for j in range(n))
+            and all(B[i, j].mid().is_finite() for i in range(n) for j in range(k))):
+        return None
+    point = lambda M: arb_mat([[M[i, j].mid() for j in range(M.ncols())] for i in range(M.nrows())])  # noqa: E731
+    Am, Bm = point(A), point(B)
+    try:
+        Ca = point(Am.inv())                   # any point matrix will do: only its quality matters
+    except ZeroDivisionError:
+        return None
+    Xt = point(Ca * Bm)
+    Xt = point(Xt + Ca * (Bm - Am * Xt))
+    if not all(Ca[i, j].is_finite() for i in range(n) for j in range(n)) or \
+            not all(Xt[i, j].is_finite() for i in range(n) for j in range(k)):
+        return None
+    Z0 = Ca * (B - A * Xt)
+    R = arb_mat([[1 if i == j else 0 for j in range(n)] for i in range(n)]) - Ca * A
+    rho = _arb_max([sum((R[i, j].abs_upper() for j in range(n)), arb(0)).upper() for i in range(n)])
+    if not rho < 1:
+        return None
+    out = arb_mat(n, k)
+    for c in range(k):
+        z = [Z0[i, c] for i in range(n)]
+        if not all(t.is_finite() for t in z):
+            return None
+        d = (_arb_max([t.abs_upper() for t in z]) / (1 - rho)).upper()
+        E = [(-d).union(d) for _ in range(n)]
+        for _ in range(_SOLVE_SWEEPS):
+            E2 = [_meet(z[i] + sum((R[i, j] * E[j] for j in range(n)), arb(0)), E[i]) for i in range(n)]
+            done = all(b.rad() > 0.98 * a.rad() for a, b in zip(E, E2))
+            E = E2
+            if done:
+                break
+        for i in range(n):
+            out[i, c] = Xt[i, c] + E[i]
+    return out
+
+
+class _SensModel:
+    """The robot, orientation and criterion of a sensitivity-paving certificate, in arb only.
+
+    Every method that takes a box takes ``X``, a list of two arb balls containing the closed
+    position box, and proves its statements for every position of ``X``.
+    """
+
+    def __init__(self, data: dict):
+        from .rigorous import working_precision
+
+        with working_precision(SENS_PREC):
+            self._init(data)
+
+    def _init(self, data: dict):
+        from flint import arb
+
+        rb = _req(data, "robot", "robot")
+        if _req(rb, "dof", "robot") != 3:
+            raise CertificateError("robot.dof: sensitivity-paving certificates are planar (dof 3)")
+        self.name = str(rb.get("name", "robot"))
+        self.d = 2
+        base, plat = _req(rb, "base", "robot"), _req(rb, "platform", "robot")
+        if not isinstance(base, list) or not isinstance(plat, list) or len(base) != len(plat) or len(base) < 3:
+            raise CertificateError("robot.base, robot.platform: expected one anchor per leg (at least 3)")
+        self.m = m = len(base)
+        items = []
+        for key, rows in (("base", base), ("platform", plat)):
+            for j, row in enumerate(rows):
+                if not isinstance(row, list) or len(row) != 2 or not all(isinstance(t, str) for t in row):
+                    raise CertificateError(f"robot.{key}[{j}]: expected 2 expressions (strings)")
+                items.extend((t, f"robot.{key}[{j}][{k}]") for k, t in enumerate(row))
+        vals = _arb_constants(items)
+        a = [vals[2 * j:2 * j + 2] for j in range(m)]
+        b = [vals[2 * (m + j):2 * (m + j) + 2] for j in range(m)]
+        orient = _req(data, "orientation", "orientation")
+        self.phi_deg = _hex_vector([_req(orient, "phi_deg", "orientation")], 1, "orientation.phi_deg")[0]
+        t = arb(self.phi_deg) * arb.pi() / 180
+        c, s = t.cos(), t.sin()
+        # r = R b, e = r - a (n = p + e), cm = r_y a_x - r_x a_y ((r x n) . k = r_x y - r_y x + cm)
+        self.r = [[c * bj[0] - s * bj[1], s * bj[0] + c * bj[1]] for bj in b]
+        self.e = [[self.r[j][k] - a[j][k] for k in range(2)] for j in range(m)]
+        self.cm = [self.r[j][1] * a[j][0] - self.r[j][0] * a[j][1] for j in range(m)]
+        crit = _req(data, "criterion", "criterion")
+        ctl = _req(crit, "controllable", "criterion")
+        if not isinstance(ctl, bool):
+            raise CertificateError("criterion.controllable: expected true or false")
+        if ctl and m != 4:
+            raise CertificateError(f"criterion.controllable: the signed-minor test needs 4 legs (n + 1), not {m}")
+        self.controllable = ctl
+        sens = _req(crit, "sensitivity", "criterion")
+        if sens is None:
+            if not ctl:
+                raise CertificateError("criterion.sensitivity: null needs criterion.controllable true")
+            self.index = self.norm = None
+            self.unit_legs = False
+            self.sigma_d = None
+        else:
+            self.index = _req(sens, "index", "criterion.sensitivity")
+            if self.index not in _SENS_INDICES:
+                raise CertificateError(f"criterion.sensitivity.index: expected one of {_SENS_INDICES}")
+            self.norm = _req(sens, "norm", "criterion.sensitivity")
+            if self.norm not in _SENS_NORMS:
+                raise CertificateError(f"criterion.sensitivity.norm: expected one of {_SENS_NORMS}")
+            self.unit_legs = _req(sens, "unit_legs", "criterion.sensitivity")
+            if not isinstance(self.unit_legs, bool):
+                raise CertificateError("criterion.sensitivity.unit_legs: expected true or false")
+            sd = _hex_vector([_req(sens, "sigma_d", "criterion.sensitivity")], 1, "criterion.sensitivity.sigma_d")[0]
+            if not sd > 0:
+                raise CertificateError("criterion.sensitivity.sigma_d: must be positive")
+            self.sigma_d_f = sd
+            self.sigma_d = arb(sd)
+
+    # -- Jacobian over a ball ------------------------------------------------------
+    def _nonunit(self, i: int, X: list) -> list:
+        """``u_i(x) = [n_ix, n_iy, (r_i x n_i) . k]``: affine in ``x``, each coordinate occurring once."""
+        (ex, ey), (rx, ry) = self.e[i], self.r[i]
+        return [X[0] + ex, X[1] + ey, rx * X[1] - ry * X[0] + self.cm[i]]
+
+    def _du(self, i: int) -> list:
+        """``d u_i / d x_k`` (constant), for k = 0, 1."""
+        from flint import arb
+
+        rx, ry = self.r[i]
+        return [[arb(1), arb(0), -ry], [arb(0), arb(1), rx]]
+
+    def jacobian(self, X: list):
+        """``(K, D)`` over the ball: ``K[i]`` the 3 entries of row ``i``, ``D[i][k]`` those of ``dK_i/dx_k``;
+        ``None`` if a leg length is not proven positive (unit legs only)."""
+        K, D = [], []
+        for i in range(self.m):
+            u, du = self._nonunit(i, X), self._du(i)
+            if not self.unit_legs:
+                K.append(u)
+                D.append(du)
+                continue
+            L = (_sqr(u[0]) + _sqr(u[1])).sqrt()
+            if not L > 0:
+                return None
+            L3 = L * L * L
+            K.append([q / L for q in u])
+            # d(u / L)/dx_k = du_k / L - u n_k / L^3  (dL/dx_k = n_k / L)
+            D.append([[du[k][j] / L - u[j] * u[k] / L3 for j in range(3)] for k in range(2)])
+        return K, D
+
+    # -- candidate vertices K_S^-1 s over a ball ----------------------------------------
+    def vertices(self, S, signs, J, Jm, delta):
+        """Enclosures ``V[j][c]`` of component ``j`` of ``v_c(x) = K_S(x)^-1 s_c`` over the ball, with the
+        slopes ``Z[k][j][c]`` enclosing ``dv_c/dx_k`` there; ``None`` if ``K_S`` is not proven regular
+        on the ball. Natural form (verified solve with the ball matrix) intersected with the centred form
+        ``v(m) + sum_k [dv/dx_k] (x_k - m_k)``, ``dv/dx_k = -K_S^-1 (dK_S/dx_k) v`` (mean-value theorem,
+        valid since ``K_S`` is regular on the whole convex ball)."""
+        from flint import arb_mat
+
+        (K, D), (Km, _) = J, Jm
+        n, ns = 3, len(signs)
+        A = arb_mat([[K[i][j] for j in range(n)] for i in S])
+        Am = arb_mat([[Km[i][j] for j in range(n)] for i in S])
+        B = arb_mat([[signs[c][r] for c in range(ns)] for r in range(n)])
+        V, Vm = _arb_solve(A, B), _arb_solve(Am, B)
+        if V is None or Vm is None:
+            return None
+        Z = [_arb_solve(A, arb_mat([[D[i][k][j] for j in range(n)] for i in S]) * V) for k in range(2)]
+        if Z[0] is None or Z[1] is None:
+            return None
+        Z = [-z for z in Z]
+        C = Vm + Z[0] * delta[0] + Z[1] * delta[1]
+        Vb = [[_meet(V[j, c], C[j, c]) for c in range(ns)] for j in range(n)]
+        Zb = [[[Z[k][j, c] for c in range(ns)] for j in range(n)] for k in range(2)]
+        return Vb, Zb, [[Vm[j, c] for c in range(ns)] for j in range(n)], V
+
+    def row_product(self, w, c, J, Jm, vert, delta):
+        """Enclosure of ``K_w(x) v_c(x)`` over the ball (natural form intersected with the centred form)."""
+        from flint import arb
+
+        (K, D), (Km, _) = J, Jm
+        Vb, Z, Vm, _ = vert
+        nat = sum((K[w][j] * Vb[j][c] for j in range(3)), arb(0))
+        cen = sum((Km[w][j] * Vm[j][c] for j in range(3)), arb(0))
+        for k in range(2):
+            # d(K_w v)/dx_k = (dK_w/dx_k) v + K_w dv/dx_k, enclosed over the ball (mean-value form)
+            g = sum((D[w][k][j] * Vb[j][c] + K[w][j] * Z[k][j][c] for j in range(3)), arb(0))
+            cen += g * delta[k]
+        return _meet(nat, cen)
+
+    def g_bounds(self, v):
+        """``(lower, upper)`` (exact arb points) of the index norm over the enclosure ``v`` (3 balls)."""
+        if self.index == "rotation":
+            return v[2].abs_lower(), v[2].abs_upper()
+        lo = [v[0].abs_lower(), v[1].abs_lower()]
+        hi = [v[0].abs_upper(), v[1].abs_upper()]
+        if self.norm == "inf":
+            return _arb_max(lo), _arb_max(hi)
+        return (lo[0] * lo[0] + lo[1] * lo[1]).sqrt().lower(), (hi[0] * hi[0] + hi[1] * hi[1]).sqrt().upper()
+
+    # -- the index ----------------------------------------------------------------------
+    def sigma_upper(self, X: list):
+        """An upper bound (exact arb point) of sigma on the ball, or ``None`` (no finite bound proven).
+
+        Every vertex of ``P(x)`` is ``v = K_S(x)^-1 s`` for a 3-row subset ``S`` with ``K_S(x)`` regular
+        and ``|K_w(x) v| <= 1`` for the other rows ``w``; ``s`` and ``-s`` give ``v`` and ``-v`` (same norm,
+        same feasibility), so ``s_1 = +1`` suffices. Bound: the max of ``mag(g)`` over the candidates not
+        proven infeasible (``[K_w v]`` misses ``[-1, 1]`` for some ``w``), infinite if some subset is not
+        proven regular; also ``P(x)`` lies in the parallelotope of every subset, so the max over the
+        candidates of one regular subset is a bound too. The smaller of the two is returned.
+        """
+        import itertools
+
+        J = self.jacobian(X)
+        if J is None:
+            return None
+        M = [x.mid() for x in X]
+        Jm = self.jacobian(M)
+        if Jm is None:
+            return None
+        delta = [x - q for x, q in zip(X, M)]
+        any_failed, survivors, best_sub = False, [], None
+        for S in itertools.combinations(range(self.m), 3):
+            vert = self.vertices(S, _SENS_SIGNS, J, Jm, delta)
+            if vert is None:
+                any_failed = True
+                continue
+            ups = []
+            for c in range(len(_SENS_SIGNS)):
+                up = self.g_bounds([vert[0][j][c] for j in range(3)])[1]
+                ups.append(up)
+                out = False
+                for w in range(self.m):
+                    if w in S:
+                        continue
+                    t = self.row_product(w, c, J, Jm, vert, delta)
+                    if t > 1 or t < -1:
+                        out = True
+                        break
+                if not out:
+                    survivors.append(up)
+            top = _arb_max(ups)
+            if top.is_finite() and (best_sub is None or top < best_sub):
+                best_sub = top
+        if best_sub is None:
+            return None
+        if any_failed or not survivors:
+            return best_sub
+        top = _arb_max(survivors)
+        return top if top < best_sub else best_sub
+
+    # -- controllability -----------------------------------------------------------------
+    def minors(self, X: list) -> list:
+        """Enclosures of the signed minors ``D_k = (-1)^k det[w_j]_{j != k}`` (``k = 0..3``, columns in
+        increasing order, ``w_j = [n_j ; (r_j x n_j) . k]``) over the ball: natural form (expansion along
+        the moment row, ``n_b x n_c = n_b x (e_c - e_b)`` affine) intersected with the centred form."""
+        M = [x.mid() for x in X]
+        delta = [x - q for x, q in zip(X, M)]
+
+        def det_and_grad(cols, P):
+            mom = {i: self._nonunit(i, P)[2] for i in cols}
+            val = 0 * mom[cols[0]]
+            grad = [0 * val, 0 * val]
+            for sgn, p, (q, r) in ((1, cols[0], (cols[1], cols[2])), (-1, cols[1], (cols[0], cols[2])),
+                                   (1, cols[2], (cols[0], cols[1]))):
+                u = self._nonunit(q, P)
+                fx = self.e[r][0] - self.e[q][0]
+                fy = self.e[r][1] - self.e[q][1]
+                cr = u[0] * fy - u[1] * fx                     # n_q x n_r
+                dcr = [fy, -fx]
+                dmom = [-self.r[p][1], self.r[p][0]]
+                term = mom[p] * cr
+                val = val + term if sgn > 0 else val - term
+                for k in range(2):
+                    dk = dmom[k] * cr + mom[p] * dcr[k]
+                    grad[k] = grad[k] + dk if sgn > 0 else grad[k] - dk
+            return val, grad
+
+        out = []
+        for k in range(4):
+            cols = [i for i in range(4) if i != k]
+            nat, grad = det_and_grad(cols, X)
+            cen = det_and_grad(cols, M)[0] + grad[0] * delta[0] + grad[1] * delta[1]
+            v = _meet(nat, cen)
+            out.append(-v if k % 2 else v)
+        return out
+
+    # -- the two claims ------------------------------------------------------------------
+    def inner_leaf(self, X: list, proof: dict, where: str) -> str:
+        if proof.get("recompute") is not True or len(proof) != 1:
+            raise CertificateError(f"{where}: an inner leaf is {{\"recompute\": true}}")
+        if self.sigma_d is not None:
+            up = self.sigma_upper(X)
+            if up is None:
+                return "no finite upper bound of sigma proven (singular or leg of zero length in the box?)"
+            if not up <= self.sigma_d:
+                return f"sigma not proven <= sigma_d (upper bound {float(up):.6g})"
+        if self.controllable:
+            D = self.minors(X)
+            if not (all(v > 0 for v in D) or all(v < 0 for v in D)):
+                return "controllability not proven (signed minors not all of one strict sign)"
+        return ""
+
+    def outer_leaf(self, X: list, proof: dict, where: str) -> str:
+        from flint import arb
+
+        keys = set(proof)
+        if keys == {"uncontrollable"}:
+            if not self.controllable:
+                raise CertificateError(f"{where}.uncontrollable: only for criterion.controllable true")
+            ij = proof["uncontrollable"]
+            if not isinstance(ij, list) or len(ij) != 2:
+                raise CertificateError(f"{where}.uncontrollable: expected two minor indices")
+            i, j = (_index(v, 4, f"{where}.uncontrollable") for v in ij)
+            D = self.minors(X)
+            if not (D[i] > 0 and D[j] < 0):
+                return f"signed minors {i} and {j} not proven of opposite strict signs"
+            return ""
+        if self.sigma_d is None:
+            raise CertificateError(f"{where}: criterion without sensitivity: an outer leaf is "
+                                   f"{{\"uncontrollable\": [i, j]}}")
+        J = self.jacobian(X)
+        if J is None:
+            return "leg length not proven positive on the box"
+        K, D = J
+        if keys == {"witness"}:
+            v = [arb(t) for t in _hex_vector(proof["witness"], 3, f"{where}.witness")]
+            glo = self.g_bounds(v)[0]
+            M = [x.mid() for x in X]
+            delta = [x - q for x, q in zip(X, M)]
+            Jm = self.jacobian(M) if self.unit_legs else None
+            if self.unit_legs and Jm is None:
+                return "leg length not proven positive on the box"
+            hs = []
+            for i in range(self.m):
+                if not self.unit_legs:
+                    # affine in x with each coordinate once: the exact range (up to rounding)
+                    (ex, ey), (rx, ry) = self.e[i], self.r[i]
+                    h = (X[0] * (v[0] - ry * v[2]) + X[1] * (v[1] + rx * v[2])
+                         + (ex * v[0] + ey * v[1] + self.cm[i] * v[2]))
+                else:
+                    nat = sum((K[i][j] * v[j] for j in range(3)), arb(0))
+                    cen = sum((Jm[0][i][j] * v[j] for j in range(3)), arb(0))
+                    for k in range(2):
+                        cen += sum((D[i][k][j] * v[j] for j in range(3)), arb(0)) * delta[k]
+                    h = _meet(nat, cen)
+                hs.append(h.abs_upper())
+            # v / |K(x) v|_inf is in P(x), so sigma(x) >= g(v) / |K(x) v|_inf > sigma_d
+            if not glo > self.sigma_d * _arb_max(hs):
+                return "witness point not proven to give sigma > sigma_d on the box"
+            return ""
+        if keys == {"vertex"}:
+            vx = proof["vertex"]
+            if not isinstance(vx, dict):
+                raise CertificateError(f"{where}.vertex: expected a table with rows and signs")
+            rows = _req(vx, "rows", f"{where}.vertex")
+            if (not isinstance(rows, list) or len(rows) != 3
+                    or len({_index(j, self.m, f"{where}.vertex.rows") for j in rows}) != 3):
+                raise CertificateError(f"{where}.vertex.rows: expected 3 distinct leg indices")
+            sg = _req(vx, "signs", f"{where}.vertex")
+            if not isinstance(sg, list) or len(sg) != 3 or any(s not in (1, -1) or isinstance(s, bool) for s in sg):
+                raise CertificateError(f"{where}.vertex.signs: expected 3 signs, each 1 or -1")
+            M = [x.mid() for x in X]
+            Jm = self.jacobian(M)
+            if Jm is None:
+                return "leg length not proven positive on the box"
+            delta = [x - q for x, q in zip(X, M)]
+            vert = self.vertices(rows, [tuple(sg)], J, Jm, delta)
+            if vert is None:
+                return "vertex rows not proven regular on the box"
+            glo = self.g_bounds([vert[0][j][0] for j in range(3)])[0]
+            scale = _arb_max([arb(1)] + [self.row_product(w, 0, J, Jm, vert, delta).abs_upper()
+                                         for w in range(self.m) if w not in rows])
+            # v / max(1, |K_w v|) is in P(x) (|K_S v| = 1), so sigma(x) >= g(v) / max(1, |K_w v|) > sigma_d
+            if not glo > self.sigma_d * scale:
+                return "witness vertex not proven to give sigma > sigma_d on the box"
+            return ""
+        raise CertificateError(f"{where}: an outer leaf has one of witness, vertex, uncontrollable")
+
+    def check(self, claim: str, lo: list, hi: list, proof, where: str, depth: int = 0) -> str:
+        """Check one claim on the box ``[lo, hi]`` (floats) recursively; '' if proven."""
+        from flint import arb
+
+        from .rigorous import working_precision
+
+        if depth > _MAX_TREE_DEPTH:
+            raise CertificateError(f"{where}: proof tree deeper than {_MAX_TREE_DEPTH}")
+        if not isinstance(proof, dict):
+            raise CertificateError(f"{where}: expected a table")
+        if "split" in proof:
+            k = _index(proof["split"], 2, f"{where}.split")
+            at = _hex_vector([_req(proof, "at", where)], 1, f"{where}.at")[0]
+            parts = _req(proof, "parts", where)
+            if not isinstance(parts, list) or len(parts) != 2:
+                raise CertificateError(f"{where}.parts: expected two proofs")
+            if not lo[k] < at < hi[k]:
+                return f"split point {at!r} not inside the box along coordinate {k}"
+            left_hi = list(hi)
+            left_hi[k] = at
+            right_lo = list(lo)
+            right_lo[k] = at
+            return (self.check(claim, lo, left_hi, parts[0], f"{where}.parts[0]", depth + 1)
+                    or self.check(claim, right_lo, hi, parts[1], f"{where}.parts[1]", depth + 1))
+        with working_precision(SENS_PREC):
+            X = [arb(a).union(arb(b)) for a, b in zip(lo, hi)]
+            if claim == "inner":
+                return self.inner_leaf(X, proof, where)
+            return self.outer_leaf(X, proof, where)
+
+
+def _verify_sens(data: dict) -> Verification:
+    import numpy as np
+
+    kv = data.get("kind_version")
+    if kv != SENS_KIND_VERSION:
+        raise CertificateError(f"kind_version: {kv!r} is not supported (this verifier reads {SENS_KIND} "
+                               f"version {SENS_KIND_VERSION})")
+    model = _SensModel(data)
+    boxes = _req(data, "boxes", "")
+    if not isinstance(boxes, list):
+        raise CertificateError("boxes: expected a list")
+    fails = []
+    total = {"inner": 0, "outer": 0}
+    proven = {"inner": 0, "outer": 0}
+    area = {"inner": 0, "outer": 0}
+    los, his = [], []
+    for i, box in enumerate(boxes):
+        where = f"boxes[{i}]"
+        claim = _req(box, "claim", where)
+        if claim not in ("inner", "outer"):
+            raise CertificateError(f"{where}.claim: expected 'inner' or 'outer'")
+        lo = _hex_vector(_req(box, "lo", where), 2, f"{where}.lo")
+        hi = _hex_vector(_req(box, "hi", where), 2, f"{where}.hi")
+        if any(a > b for a, b in zip(lo, hi)):
+            raise CertificateError(f"{where}: empty box (lo > hi)")
+        total[claim] += 1
+        why = model.check(claim, lo, hi, _req(box, "proof", where), f"{where}.proof")
+        if why:
+            fails.append(f"{claim} box {i}: NOT proven ({why})")
+        else:
+            proven[claim] += 1
+            area[claim] += _box_volume(lo, hi)
+        los.append(lo)
+        his.append(hi)
+    ok = not fails
+    parts = []
+    if model.sigma_d is not None:
+        parts.append(f"{model.index} sensitivity (c = inf, f = {model.norm}, "
+                     f"{'unit' if model.unit_legs else 'non-normalized'} legs) <= sigma_d = {model.sigma_d_f!r}")
+    if model.controllable:
+        parts.append("controllable (signed minors)")
+    crit = " and ".join(parts)
+    lines = [f"{SENS_KIND} of {model.name}: {model.m} legs, phi = {model.phi_deg!r} deg; criterion: {crit}"]
+    what = {"inner": "the criterion holds at every position of the box",
+            "outer": "the criterion fails at every position of the box"}
+    for k in ("inner", "outer"):
+        lines.append(f"  {k}: {proven[k]} of {total[k]} boxes proven ({what[k]}); "
+                     f"proven area {float(area[k]):.6g} m^2")
+    lines.extend("  " + f for f in fails[:_MAX_FAILURE_LINES])
+    if len(fails) > _MAX_FAILURE_LINES:
+        lines.append(f"  ... and {len(fails) - _MAX_FAILURE_LINES} more boxes not proven")
+    pair = _overlapping_pair(np.array(los, float).reshape(-1, 2), np.array(his, float).reshape(-1, 2))
+    if pair is not None:
+        ok = False
+        lines.append(f"  boxes {min(pair)} and {max(pair)} overlap: the areas are not proven "
+                     f"(claim boxes must have disjoint interiors)")
+    n_total, n_proven = sum(total.values()), sum(proven.values())
+    lines.append(f"{n_proven} of {n_total} claims proven; {'all hold' if ok else 'NOT all hold'}")
+    return Verification(ok, lines)
+
+
+# ----------------------------------------------------------------------------
+# writing sensitivity-paving certificates (untrusted float heuristics choose the
+# witnesses; every leaf is then re-checked by the arb verifier above)
+# ----------------------------------------------------------------------------
+
+class _SensWriter:
+    def __init__(self, kin, index, norm):
+        import itertools
+
+        import numpy as np
+
+        self.kin, self.index, self.norm, self.m = kin, index, norm, kin.m
+        self.subsets = list(itertools.combinations(range(self.m), 3))
+        self.signs = np.array(list(itertools.product((1.0, -1.0), repeat=3)))
+
+    def _g(self, V):
+        import numpy as np
+
+        if self.index == "rotation":
+            return np.abs(V[..., 2])
+        if self.norm == "inf":
+            return np.abs(V[..., :2]).max(axis=-1)
+        return np.hypot(V[..., 0], V[..., 1])
+
+    def _candidates(self, K):
+        """Float ``K_S^-1 s`` for every subset and sign vector: (N, nS, 8, 3) (non-finite -> 0)."""
+        import numpy as np
+
+        N = len(K)
+        out = np.zeros((N, len(self.subsets), len(self.signs), 3))
+        for q, S in enumerate(self.subsets):
+            KS = K[:, list(S), :]
+            with np.errstate(all="ignore"):
+                ok = np.abs(np.linalg.det(KS)) > 1e-300
+                KS = np.where(ok[:, None, None], KS, np.eye(3))
+                V = np.linalg.solve(KS[:, None], np.broadcast_to(self.signs, (N, 8, 3))[..., None])[..., 0]
+            out[:, q] = np.where(ok[:, None, None] & np.isfinite(V), V, 0.0)
+        return out
+
+    def outer_witness(self, lo, hi) -> list:
+        """Constant witness points: the candidate maximizing ``g(v) / max |K(x) v|`` over the box's
+        corners and centre (float estimate; the verifier decides)."""
+        import numpy as np
+
+        N = len(lo)
+        if N == 0:
+            return []
+        mid = lo + 0.5 * (hi - lo)
+        V = self._candidates(self.kin.jacobian_float(mid)).reshape(N, -1, 3)
+        pts = np.stack([mid, lo, hi, np.stack([lo[:, 0], hi[:, 1]], 1), np.stack([hi[:, 0], lo[:, 1]], 1)], 1)
+        K5 = self.kin.jacobian_float(pts.reshape(-1, 2)).reshape(N, 5, self.m, 3)
+        prod = np.abs(np.einsum("npmj,ncj->npcm", K5, V)).max(axis=(1, 3))       # (N, C)
+        with np.errstate(all="ignore"):
+            score = np.where(prod > 0, self._g(V) / prod, 0.0)
+        best = np.argmax(np.nan_to_num(score, nan=0.0, posinf=0.0), axis=1)
+        return [{"witness": [float(t).hex() for t in V[i, best[i]]]} for i in range(N)]
+
+    def outer_witness_interval(self, lo, hi) -> list:
+        """Constant witness points from the vertices of ``mid([K])`` and of ``K(centre)``, scored with the
+        float interval Jacobian ``[K]`` over the box (``g(v) / max mag([K] v)``, the natural form)."""
+        import numpy as np
+
+        from intervalcdpr.interval import mag, mul
+
+        N = len(lo)
+        if N == 0:
+            return []
+        mid = lo + 0.5 * (hi - lo)
+        Klo, Khi = self.kin.jacobian(lo, hi)
+        V = np.concatenate([self._candidates(0.5 * Klo + 0.5 * Khi).reshape(N, -1, 3),
+                            self._candidates(self.kin.jacobian_float(mid)).reshape(N, -1, 3)], axis=1)
+        with np.errstate(all="ignore"):
+            tlo, thi = mul(Klo[:, None, :, 0], Khi[:, None, :, 0], V[:, :, None, 0], V[:, :, None, 0])
+            for j in (1, 2):
+                plo, phi = mul(Klo[:, None, :, j], Khi[:, None, :, j], V[:, :, None, j], V[:, :, None, j])
+                tlo, thi = tlo + plo, thi + phi
+            prod = mag(tlo, thi).max(axis=-1)                                         # (N, C)
+            score = np.where(prod > 0, self._g(V) / prod, 0.0)
+        best = np.argmax(np.nan_to_num(score, nan=0.0, posinf=0.0), axis=1)
+        return [{"witness": [float(t).hex() for t in V[i, best[i]]]} for i in range(N)]
+
+    def outer_vertex(self, lo, hi) -> list:
+        """Vertex witnesses: the ``(S, s)`` maximizing ``g(v) / max(1, |K_w v|)`` at the centre."""
+        import numpy as np
+
+        N = len(lo)
+        if N == 0:
+            return []
+        mid = lo + 0.5 * (hi - lo)
+        K = self.kin.jacobian_float(mid)
+        V = self._candidates(K)                                                     # (N, nS, 8, 3)
+        scale = np.maximum(1.0, np.abs(np.einsum("nmj,nqcj->nqcm", K, V)).max(axis=-1))
+        score = (self._g(V) / scale).reshape(N, -1)
+        best = np.argmax(score, axis=1)
+        out = []
+        for i in range(N):
+            q, c = divmod(int(best[i]), len(self.signs))
+            out.append({"vertex": {"rows": [int(j) for j in self.subsets[q]],
+                                   "signs": [int(s) for s in self.signs[c]]}})
+        return out
+
+    def outer_uncontrollable(self, lo, hi) -> list:
+        """The two signed minors of most opposite signs at the centre."""
+        import numpy as np
+
+        N = len(lo)
+        if N == 0:
+            return []
+        mid = lo + 0.5 * (hi - lo)
+        A = np.swapaxes(self.kin.jacobian_float(mid), 1, 2)                         # (N, 3, 4)
+        D = np.stack([(-1) ** k * np.linalg.det(np.delete(A, k, axis=2)) for k in range(4)], axis=1)
+        return [{"uncontrollable": [int(np.argmax(D[i])), int(np.argmin(D[i]))]} for i in range(N)]
+
+
+def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict | None = None,
+                            max_depth: int = 4) -> tuple[dict, dict]:
+    """A ``sensitivity-paving`` certificate of the INNER and OUTER boxes of a planar sensitivity map.
+
+    ``smap_or_classifier``: a :class:`certify.sensitivity.SensitivityMap` (its classifier and paving
+    are used), or a :class:`~certify.sensitivity.SensitivityClassifier` /
+    :class:`~certify.sensitivity.ControllableClassifier` together with the ``paving`` it made. The
+    robot's exact anchors, the angle ``phi`` (the float ``kin.phi_deg``; the certificate's claims are
+    about that binary value), the index, norm, leg normalization, ``sigma_d`` and the controllable
+    flag are written; for each box a proof, re-checked in arb before it is written. A box whose proof
+    fails is bisected up to ``max_depth`` times (split proofs), a box still not proven is left out
+    (counted in ``meta.left_out``).
+
+    Returns ``(certificate, report)``, ``report = {"inner": [written, of], "outer": [written, of]}``.
+    Raises ValueError for what the format cannot express: spatial robots (``SpatialKinematics``), a
+    classifier made for another robot than ``robot``, a missing paving. Every planar option of
+    :func:`certify.sensitivity.sensitivity_map` is supported: index point / rotation, norm inf / 2,
+    unit or non-normalized legs, 3 legs or more (redundant), ``controllable`` (4 legs), and the
+    controllable workspace alone (:class:`~certify.sensitivity.ControllableClassifier`).
+    """
+    import numpy as np
+
+    from certify.sensitivity import ControllableClassifier, SensitivityClassifier
+
+    clf = smap_or_classifier
+    extra = {}
+    if hasattr(clf, "paving") and hasattr(clf, "classifier"):
+        paving = clf.paving if paving is None else paving
+        lo, hi = clf.domain
+        extra = {"domain": {"lo": [float(v) for v in lo], "hi": [float(v) for v in hi]}, "eps": clf.eps}
+        clf = clf.classifier
+    if paving is None:
+        raise ValueError("certificate: give the paving made by the classifier (or a SensitivityMap)")
+    if not isinstance(clf, (SensitivityClassifier, ControllableClassifier)):
+        raise ValueError("certificate: expected a SensitivityMap, SensitivityClassifier or ControllableClassifier")
+    kin = clf.kin
+    if kin.n != 3 or robot.dof != 3:
+        raise ValueError("certificate: sensitivity-paving certificates support planar robots only "
+                         "(spatial robots: not supported)")
+    if (kin.robot_name != robot.name or kin.m != robot.m or not np.array_equal(kin.base, robot.base_points())
+            or not np.array_equal(kin.platform, robot.platform_points())):
+        raise ValueError("certificate: the map was not made for this robot (anchors differ)")
+    controllable = bool(getattr(clf, "controllable", isinstance(clf, ControllableClassifier)))
+    if isinstance(clf, SensitivityClassifier):
+        if not (math.isfinite(clf.sigma_d) and clf.sigma_d > 0):
+            raise ValueError("certificate: sigma_d must be positive and finite")
+        sens = {"index": clf.index, "norm": clf.norm, "unit_legs": bool(kin.unit_legs),
+                "sigma_d": float(clf.sigma_d).hex()}
+    else:
+        sens = None
+    phi = float(kin.phi_deg)
+    cert = {
+        "format": FORMAT, "version": VERSION, "kind": SENS_KIND, "kind_version": SENS_KIND_VERSION,
+        "robot": {"name": robot.name, "dof": 3,
+                  "base": [[str(_exact(sympy.sympify(v))) for v in c.base] for c in robot.cables],
+                  "platform": [[str(_exact(sympy.sympify(v))) for v in c.platform] for c in robot.cables]},
+        "orientation": {"phi_deg": phi.hex(), "convention": "R(phi) = [[cos, -sin], [sin, cos]], degrees"},
+        "criterion": {"sensitivity": sens, "controllable": controllable,
+                      "convention": "c = inf; rows [n_i, (r_i x n_i).k], n_i = p + R b_i - a_i "
+                                    "(divided by |n_i| with unit_legs)"},
+        "boxes": [],
+        "meta": {**extra, **dict(meta or {}), "phi_deg_decimal": repr(phi)},
+    }
+    model = _SensModel(cert)
+    writer = _SensWriter(kin, getattr(clf, "index", None), getattr(clf, "norm", None))
+    outer_makers = ([writer.outer_uncontrollable] if controllable else []) + \
+        ([writer.outer_witness, writer.outer_vertex, writer.outer_witness_interval] if sens is not None else [])
+    inner_maker = lambda lo, hi: [{"recompute": True} for _ in range(len(lo))]  # noqa: E731
+    report = {}
+    for claim, lo, hi, makers in (("inner", paving.inner_lo, paving.inner_hi, [inner_maker]),
+                                  ("outer", paving.outer_lo, paving.outer_hi, outer_makers)):
+        lo, hi = np.asarray(lo, float).reshape(-1, 2), np.asarray(hi, float).reshape(-1, 2)
+        proofs = _proofs_with_splits(model, claim, lo, hi, makers, max_depth) if len(lo) else []
+        kept = 0
+        for i, pr in enumerate(proofs):
+            if pr is None:
+                continue
+            kept += 1
+            cert["boxes"].append({"claim": claim, "lo": [float(v).hex() for v in lo[i]],
+                                  "hi": [float(v).hex() for v in hi[i]], "proof": pr})
+        report[claim] = [kept, len(lo)]
+    cert["meta"]["left_out"] = {k: v[1] - v[0] for k, v in report.items()}
+    return cert, report

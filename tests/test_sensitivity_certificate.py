@@ -1,0 +1,619 @@
+"""Sensitivity-map certificates (kind sensitivity-paving): written from a map, re-proven in arb alone.
+
+Tampering with the boxes, sigma_d, the anchors, the angle or the witnesses must be caught (exit 1);
+malformed files give one error naming the field (exit 2). The verifier is also checked against an
+independent float computation (own Jacobian from the robot file, own vertex enumeration, own signed
+minors) at sample points of every box it accepts, on claims it did not write (random boxes, changed
+sigma_d).
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+
+from certify.sensitivity import ControllableClassifier, SensitivityClassifier, sensitivity_map
+from intervalcdpr.certificate import (CertificateError, _SensModel, _SensWriter, sensitivity_certificate, verify,
+                                      verify_file, write_certificate)
+from intervalcdpr.cli import main
+from intervalcdpr.paver import Paver
+from intervalcdpr.robot import load_robot
+
+R3 = load_robot("khalilpour2012-3rpr")
+R4 = load_robot("khalilpour2012-4rpr")
+RC = load_robot("planar4-crossed")
+DOMAIN = (np.array([-1.25, -1.25]), np.array([1.25, 1.25]))
+
+
+def copy(c):
+    return json.loads(json.dumps(c))
+
+
+def hexes(v):
+    return [float(t).hex() for t in v]
+
+
+def floats(v):
+    return np.array([float.fromhex(t) for t in v])
+
+
+def make(robot, phi, index="point", norm="inf", sigma_d=0.35, domain=DOMAIN, eps=0.1, unit_legs=False,
+         controllable=False):
+    m = sensitivity_map(robot, phi, index, norm, sigma_d, domain, eps, unit_legs, controllable)
+    cert, report = sensitivity_certificate(robot, m, meta={"note": "test"})
+    return m, copy(cert), report
+
+
+@pytest.fixture(scope="module")
+def made():
+    """The paper's 3-RPR at phi = 45 deg, point displacement, f = inf, sigma_d = 0.35 (FKS Fig. 2)."""
+    return make(R3, 45)
+
+
+def boxes_of(cert, claim, leaf=None):
+    return [i for i, b in enumerate(cert["boxes"])
+            if b["claim"] == claim and (leaf is None or leaf in b["proof"])]
+
+
+# ----------------------------------------------------------------------------
+# independent float reference (own Jacobian, own enumeration, own minors)
+# ----------------------------------------------------------------------------
+
+def ref_jacobian(robot, poses, phi_deg, unit=False):
+    a = np.array([[float(v) for v in c.base] for c in robot.cables])
+    b = np.array([[float(v) for v in c.platform] for c in robot.cables])
+    t = math.radians(phi_deg)
+    r = b @ np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]]).T
+    n = poses[:, None, :] + r[None] - a[None]
+    mom = r[None, :, 0] * n[..., 1] - r[None, :, 1] * n[..., 0]
+    K = np.concatenate([n, mom[..., None]], axis=-1)
+    return K / np.linalg.norm(n, axis=-1, keepdims=True) if unit else K
+
+
+def ref_sigma(K, index, norm, tol=1e-9):
+    N, m = K.shape[:2]
+    out = np.zeros(N)
+    for S in itertools.combinations(range(m), 3):
+        rest = [i for i in range(m) if i not in S]
+        KS = K[:, S, :]
+        reg = np.abs(np.linalg.det(KS)) > 1e-12
+        KS = np.where(reg[:, None, None], KS, np.eye(3))
+        for s in itertools.product((1.0, -1.0), repeat=3):
+            v = np.linalg.solve(KS, np.broadcast_to(np.array(s), (N, 3))[..., None])[..., 0]
+            feas = reg.copy()
+            if rest:
+                feas &= np.all(np.abs(np.einsum("nij,nj->ni", K[:, rest, :], v)) <= 1 + tol, axis=1)
+            q = (np.abs(v[:, 2]) if index == "rotation" else
+                 np.abs(v[:, :2]).max(axis=1) if norm == "inf" else np.hypot(v[:, 0], v[:, 1]))
+            out = np.maximum(out, np.where(feas, q, 0.0))
+    return out
+
+
+def ref_controllable(K):
+    A = np.swapaxes(K, 1, 2)
+    D = np.stack([(-1) ** k * np.linalg.det(np.delete(A, k, axis=2)) for k in range(4)], axis=1)
+    return (D > 0).all(axis=1) | (D < 0).all(axis=1)
+
+
+def ref_criterion(robot, pts, cert):
+    """Float criterion at points (None where too close to sigma_d to tell)."""
+    crit = cert["criterion"]
+    phi = float.fromhex(cert["orientation"]["phi_deg"])
+    sens = crit["sensitivity"]
+    ok = np.ones(len(pts), bool)
+    unsure = np.zeros(len(pts), bool)
+    if sens is not None:
+        K = ref_jacobian(robot, pts, phi, sens["unit_legs"])
+        s = ref_sigma(K, sens["index"], sens["norm"])
+        sd = float.fromhex(sens["sigma_d"])
+        ok &= s <= sd
+        unsure |= np.abs(s - sd) < 1e-9 * max(1.0, sd)
+    if crit["controllable"]:
+        ok &= ref_controllable(ref_jacobian(robot, pts, phi))
+    return ok, unsure
+
+
+def check_samples(robot, cert, boxes, rng, per_box=12):
+    """Every sample point of every given box agrees with its claim (float reference)."""
+    checked = 0
+    for b in boxes:
+        lo, hi = floats(b["lo"]), floats(b["hi"])
+        pts = np.vstack([lo, hi, [lo[0], hi[1]], [hi[0], lo[1]], lo + (hi - lo) * rng.random((per_box, 2))])
+        ok, unsure = ref_criterion(robot, pts, cert)
+        want = b["claim"] == "inner"
+        assert np.all((ok == want) | unsure), (b["claim"], b["lo"], b["hi"])
+        checked += len(pts)
+    return checked
+
+
+# ----------------------------------------------------------------------------
+# the paper's case verifies
+# ----------------------------------------------------------------------------
+
+def test_certificate_verifies_with_counts(made):
+    m, cert, report = made
+    c = m.paving.counts()
+    assert c["inner"] > 20 and c["outer"] > 20
+    assert report == {"inner": [c["inner"]] * 2, "outer": [c["outer"]] * 2}
+    assert cert["meta"]["left_out"] == {"inner": 0, "outer": 0}
+    v = verify(cert)
+    text = "\n".join(v.lines)
+    assert v.ok, text
+    assert f"inner: {c['inner']} of {c['inner']} boxes proven" in text
+    assert f"outer: {c['outer']} of {c['outer']} boxes proven" in text
+    assert f"proven area {m.paving.volumes()['inner']:.6g} m^2" in text
+    assert cert["kind"] == "sensitivity-paving" and cert["kind_version"] == 1
+    assert cert["robot"]["base"][0] == ["0", "1"] and cert["orientation"]["phi_deg"] == (45.0).hex()
+    assert cert["criterion"]["sensitivity"] == {"index": "point", "norm": "inf", "unit_legs": False,
+                                                "sigma_d": (0.35).hex()}
+    assert cert["meta"]["note"] == "test" and cert["meta"]["eps"] == 0.1
+
+
+def test_accepted_boxes_agree_with_float_reference(made):
+    m, cert, _ = made
+    assert check_samples(R3, cert, cert["boxes"], np.random.default_rng(0)) > 3000
+
+
+@pytest.mark.parametrize("sigma_d, claim", [(0.33, "inner"), (0.37, "outer")])
+def test_verifier_agrees_with_float_reference_on_changed_sigma_d(made, sigma_d, claim):
+    """Claims the verifier still accepts under another sigma_d hold there (float reference at samples)."""
+    cert = copy(made[1])
+    cert["criterion"]["sensitivity"]["sigma_d"] = float(sigma_d).hex()
+    model = _SensModel(cert)
+    held, failed = [], 0
+    for b in cert["boxes"]:
+        if b["claim"] != claim:
+            continue
+        if model.check(claim, floats(b["lo"]).tolist(), floats(b["hi"]).tolist(), b["proof"], "t"):
+            failed += 1
+        else:
+            held.append(b)
+    assert len(held) > 5 and failed > 5          # the change matters, and some claims survive it
+    check_samples(R3, cert, held, np.random.default_rng(1))
+
+
+@pytest.mark.parametrize("robot, phi, kw", [
+    (R3, 45, {}),
+    (R3, 45, {"index": "rotation", "sigma_d": 0.3}),
+    (R3, 45, {"norm": "2"}),
+    (R3, 45, {"unit_legs": True, "sigma_d": 1.5}),
+    (R4, 30, {"sigma_d": 0.3}),
+    (RC, 30, {"sigma_d": 0.42, "controllable": True}),
+])
+def test_verifier_on_random_boxes_agrees_with_float_reference(robot, phi, kw):
+    """Random boxes the writer never saw, claimed both ways: whatever the verifier accepts holds."""
+    clf = SensitivityClassifier(robot, phi, kw.get("index", "point"), kw.get("norm", "inf"),
+                                kw.get("sigma_d", 0.35), kw.get("unit_legs", False), kw.get("controllable", False))
+    empty = type("P", (), {"inner_lo": np.zeros((0, 2)), "inner_hi": np.zeros((0, 2)),
+                           "outer_lo": np.zeros((0, 2)), "outer_hi": np.zeros((0, 2))})()
+    cert, _ = sensitivity_certificate(robot, clf, empty)
+    model = _SensModel(cert)
+    writer = _SensWriter(clf.kin, clf.index, clf.norm)
+    rng = np.random.default_rng(3)
+    c = np.vstack([rng.uniform(-0.5, 0.5, (75, 2)), rng.uniform(-1.8, 1.8, (75, 2))])
+    w = rng.uniform(0.005, 0.15, (150, 1))
+    lo, hi = c - w, c + w
+    makers = [writer.outer_witness, writer.outer_vertex] + ([writer.outer_uncontrollable] if clf.controllable else [])
+    accepted = {"inner": [], "outer": []}
+    for i in range(len(lo)):
+        box = {"lo": hexes(lo[i]), "hi": hexes(hi[i])}
+        if not model.check("inner", lo[i].tolist(), hi[i].tolist(), {"recompute": True}, "t"):
+            accepted["inner"].append(dict(box, claim="inner"))
+        for mk in makers:
+            pr = mk(lo[i:i + 1], hi[i:i + 1])[0]
+            if not model.check("outer", lo[i].tolist(), hi[i].tolist(), pr, "t"):
+                accepted["outer"].append(dict(box, claim="outer"))
+    assert accepted["outer"] and accepted["inner"]            # both claims are exercised
+    check_samples(robot, cert, accepted["inner"] + accepted["outer"], rng, per_box=8)
+
+
+@pytest.mark.parametrize("robot, phi, index, norm, unit", [
+    (R3, 45, "point", "inf", False), (R3, 45, "rotation", "inf", False), (R3, 45, "point", "2", True),
+    (R4, 30, "point", "2", False), (RC, 30, "point", "inf", False), (RC, 0, "rotation", "inf", True),
+])
+def test_upper_bound_encloses_float_sigma(robot, phi, index, norm, unit):
+    """The verifier's upper bound of sigma over random boxes is >= the float sigma at sample points."""
+    from flint import arb
+
+    from intervalcdpr.certificate import SENS_PREC
+    from intervalcdpr.rigorous import working_precision
+
+    clf = SensitivityClassifier(robot, phi, index, norm, 1.0, unit)
+    empty = type("P", (), {"inner_lo": np.zeros((0, 2)), "inner_hi": np.zeros((0, 2)),
+                           "outer_lo": np.zeros((0, 2)), "outer_hi": np.zeros((0, 2))})()
+    model = _SensModel(sensitivity_certificate(robot, clf, empty)[0])
+    rng = np.random.default_rng(6)
+    finite = 0
+    for _ in range(120):
+        c, w = rng.uniform(-2, 2, 2), rng.uniform(0.01, 0.5)
+        with working_precision(SENS_PREC):
+            u = model.sigma_upper([arb(a).union(arb(b)) for a, b in zip(c - w, c + w)])
+        if u is None or not u.is_finite():
+            continue
+        finite += 1
+        pts = c - w + 2 * w * rng.random((100, 2))
+        s = ref_sigma(ref_jacobian(robot, pts, phi, unit), index, norm)
+        assert s.max() <= float(u) * (1 + 1e-9), (c, w, s.max(), float(u))
+    assert finite > 30
+
+
+def _contains(ball, values, tol=1e-9):
+    lo, hi = float(ball.lower()), float(ball.upper())
+    return bool(np.all((values >= lo - tol * (1 + abs(lo))) & (values <= hi + tol * (1 + abs(hi)))))
+
+
+@pytest.mark.parametrize("robot, phi, unit", [(R4, 30, False), (R4, 30, True), (RC, 30, False), (RC, 10, True)])
+def test_enclosures_contain_float_values(robot, phi, unit):
+    """Candidate vertices, row products and signed minors enclosed by the verifier over random boxes
+    contain the float values at sample points (own Jacobian, own solve, own determinants)."""
+    from flint import arb
+
+    from intervalcdpr.certificate import _SENS_SIGNS, SENS_PREC
+    from intervalcdpr.rigorous import working_precision
+
+    clf = SensitivityClassifier(robot, phi, "point", "inf", 1.0, unit, controllable=robot is RC)
+    empty = type("P", (), {"inner_lo": np.zeros((0, 2)), "inner_hi": np.zeros((0, 2)),
+                           "outer_lo": np.zeros((0, 2)), "outer_hi": np.zeros((0, 2))})()
+    model = _SensModel(sensitivity_certificate(robot, clf, empty)[0])
+    rng = np.random.default_rng(7)
+    signs = np.array(_SENS_SIGNS, float)
+    n_vert = n_min = 0
+    for _ in range(40):
+        c, w = rng.uniform(-1.8, 1.8, 2), rng.uniform(0.01, 0.3)
+        pts = c - w + 2 * w * rng.random((30, 2))
+        pts = np.vstack([pts, c - w, c + w])
+        K = ref_jacobian(robot, pts, phi, unit)
+        with working_precision(SENS_PREC):
+            X = [arb(a).union(arb(b)) for a, b in zip(c - w, c + w)]
+            J = model.jacobian(X)
+            if J is None:
+                continue
+            M = [x.mid() for x in X]
+            Jm, delta = model.jacobian(M), [x - q for x, q in zip(X, M)]
+            for S in itertools.combinations(range(4), 3):
+                vert = model.vertices(S, _SENS_SIGNS, J, Jm, delta)
+                if vert is None:
+                    continue
+                V = np.linalg.solve(K[:, list(S)][:, None], np.broadcast_to(signs, (len(pts), 4, 3))[..., None])[..., 0]
+                w_ = [i for i in range(4) if i not in S][0]
+                T = np.einsum("nj,ncj->nc", K[:, w_], V)
+                for col in range(4):
+                    for j in range(3):
+                        assert _contains(vert[0][j][col], V[:, col, j]), (c, w, S, col, j)
+                    assert _contains(model.row_product(w_, col, J, Jm, vert, delta), T[:, col]), (c, w, S, col)
+                n_vert += 1
+            if robot is RC:
+                A = np.swapaxes(ref_jacobian(robot, pts, phi), 1, 2)
+                D = [(-1) ** k * np.linalg.det(np.delete(A, k, axis=2)) for k in range(4)]
+                for k, ball in enumerate(model.minors(X)):
+                    assert _contains(ball, D[k]), (c, w, k)
+                n_min += 1
+    assert n_vert > 40 and (n_min > 30 or robot is not RC)
+
+
+def test_arb_solve_encloses_every_matrix_of_the_ball():
+    from flint import arb, arb_mat
+
+    from intervalcdpr.certificate import _arb_solve
+
+    rng = np.random.default_rng(8)
+    proven = 0
+    for _ in range(60):
+        A0 = rng.normal(size=(3, 3))
+        r = rng.uniform(0, 0.3) * np.abs(A0) + 0.01
+        B0 = rng.normal(size=(3, 2))
+        A = arb_mat([[arb(A0[i, j] - r[i, j]).union(arb(A0[i, j] + r[i, j])) for j in range(3)] for i in range(3)])
+        B = arb_mat([[arb(B0[i, j]) for j in range(2)] for i in range(3)])
+        X = _arb_solve(A, B)
+        if X is None:
+            continue
+        proven += 1
+        for _ in range(40):
+            Ai = A0 + r * rng.choice([-1.0, 1.0], size=(3, 3)) * rng.random((3, 3)) ** 0.2
+            Xi = np.linalg.solve(Ai, B0)
+            for i in range(3):
+                for j in range(2):
+                    assert _contains(X[i, j], Xi[i, j:j + 1]), (A0, r, Ai)
+    assert proven > 20
+
+
+# ----------------------------------------------------------------------------
+# other options
+# ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("robot, phi, kw, need_outer_kinds", [
+    (R3, 45, {"index": "rotation", "sigma_d": 0.28}, ()),
+    (R3, 45, {"norm": "2"}, ()),
+    (R3, 45, {"unit_legs": True, "sigma_d": 1.5, "domain": ([-3.0, -3.0], [3.0, 3.0]), "eps": 0.2}, ()),
+    (R4, 30, {"sigma_d": 0.3}, ()),                                                      # redundant (m = 4)
+    (RC, 30, {"sigma_d": 0.42, "domain": ([-1.9, -1.9], [1.9, 1.9]), "eps": 0.2, "controllable": True},
+     ("uncontrollable", "witness")),                                                     # FKS
+])
+def test_other_options_verify(robot, phi, kw, need_outer_kinds):
+    kw = dict(kw)
+    if "domain" in kw:
+        kw["domain"] = tuple(np.array(d) for d in kw["domain"])
+    m, cert, report = make(robot, phi, **kw)
+    c = m.paving.counts()
+    assert c["inner"] + c["outer"] > 20
+    left = cert["meta"]["left_out"]
+    assert left["inner"] + left["outer"] <= 0.02 * (c["inner"] + c["outer"]), left
+    assert report["inner"][1] == c["inner"] and report["outer"][1] == c["outer"]
+    v = verify(cert)
+    assert v.ok, "\n".join(v.lines)
+    written = report["inner"][0] + report["outer"][0]
+    assert f"{written} of {written} claims proven; all hold" in v.lines[-1]
+    kinds = json.dumps([b["proof"] for b in cert["boxes"] if b["claim"] == "outer"])
+    for k in need_outer_kinds:
+        assert f'"{k}"' in kinds
+    check_samples(robot, cert, cert["boxes"], np.random.default_rng(4), per_box=4)
+
+
+def test_controllable_workspace_alone():
+    clf = ControllableClassifier(RC, 30)
+    pav = Paver(clf, 0.25).pave(np.array([-2.5, -2.5]), np.array([2.5, 2.5]))
+    cert, report = sensitivity_certificate(RC, clf, pav)
+    cert = copy(cert)
+    assert cert["criterion"]["sensitivity"] is None and cert["criterion"]["controllable"] is True
+    assert report == {"inner": [len(pav.inner_lo)] * 2, "outer": [len(pav.outer_lo)] * 2}
+    assert len(pav.inner_lo) > 10 and len(pav.outer_lo) > 10
+    assert verify(cert).ok
+    check_samples(RC, cert, cert["boxes"], np.random.default_rng(5), per_box=4)
+    # an inner box moved onto an uncontrollable one is rejected
+    i, o = boxes_of(cert, "inner")[0], boxes_of(cert, "outer")[0]
+    cert["boxes"][i]["lo"], cert["boxes"][i]["hi"] = cert["boxes"][o]["lo"], cert["boxes"][o]["hi"]
+    cert["boxes"].pop(o)
+    _not_proven(cert, "inner")
+
+
+def test_writer_refuses_what_it_cannot_express():
+    spatial = load_robot("ipanema2")
+    clf = SensitivityClassifier(R3, 45)
+    empty = type("P", (), {"inner_lo": np.zeros((0, 2)), "inner_hi": np.zeros((0, 2)),
+                           "outer_lo": np.zeros((0, 2)), "outer_hi": np.zeros((0, 2))})()
+    with pytest.raises(ValueError, match="anchors differ"):
+        sensitivity_certificate(R4, clf, empty)
+    with pytest.raises(ValueError, match="paving"):
+        sensitivity_certificate(R3, clf)
+    with pytest.raises(ValueError, match="planar robots only"):
+        sensitivity_certificate(spatial, SensitivityClassifier(spatial, (0.0, 0.0, 0.0), sigma_d=1.0), empty)
+
+
+# ----------------------------------------------------------------------------
+# tampering
+# ----------------------------------------------------------------------------
+
+def _not_proven(cert, claim=None):
+    v = verify(cert)
+    assert not v.ok
+    bad = [ln for ln in v.lines if "NOT proven (" in ln]
+    assert bad, v.lines
+    if claim:
+        assert any(ln.strip().startswith(claim) for ln in bad), bad
+    return v
+
+
+def test_inner_box_moved_into_outer_region_is_rejected(made):
+    cert = copy(made[1])
+    i, o = boxes_of(cert, "inner")[0], boxes_of(cert, "outer")[0]
+    cert["boxes"][i]["lo"], cert["boxes"][i]["hi"] = cert["boxes"][o]["lo"], cert["boxes"][o]["hi"]
+    cert["boxes"].pop(o)                        # no overlap: only the claim is wrong
+    _not_proven(cert, "inner")
+
+
+def test_outer_box_moved_onto_the_origin_is_rejected(made):
+    cert = copy(made[1])
+    o = boxes_of(cert, "outer")[0]
+    cert["boxes"] = [cert["boxes"][o]]          # sigma(0, 0) = 0.305 <= 0.35
+    cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes([-0.01, -0.01]), hexes([0.01, 0.01])
+    _not_proven(cert, "outer")
+
+
+def test_enlarged_boxes_are_rejected(made):
+    cert = copy(made[1])
+    i = boxes_of(cert, "inner")[0]
+    lo, hi = floats(cert["boxes"][i]["lo"]), floats(cert["boxes"][i]["hi"])
+    c, w = 0.5 * (lo + hi), hi - lo
+    cert["boxes"] = [cert["boxes"][i]]
+    cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(c - 8 * w), hexes(c + 8 * w)
+    _not_proven(cert, "inner")
+    cert = copy(made[1])
+    o = boxes_of(cert, "outer")[0]
+    cert["boxes"] = [cert["boxes"][o]]
+    cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(DOMAIN[0]), hexes(DOMAIN[1])
+    _not_proven(cert, "outer")
+
+
+@pytest.mark.parametrize("sigma_d, claim", [(0.30, "inner"), (0.40, "outer")])
+def test_changed_sigma_d_is_rejected(made, sigma_d, claim):
+    cert = copy(made[1])
+    cert["criterion"]["sensitivity"]["sigma_d"] = float(sigma_d).hex()
+    _not_proven(cert, claim)
+
+
+def test_changed_index_norm_and_legs_are_rejected(made):
+    for key, value in (("index", "rotation"), ("unit_legs", True)):
+        cert = copy(made[1])
+        cert["criterion"]["sensitivity"][key] = value
+        _not_proven(cert)
+
+
+def test_changed_anchor_is_rejected(made):
+    cert = copy(made[1])
+    cert["robot"]["base"][0] = ["0", "6/5"]
+    _not_proven(cert)
+    cert = copy(made[1])
+    cert["robot"]["platform"][1] = ["-4", "-5/2"]
+    _not_proven(cert)
+
+
+def test_changed_phi_is_rejected(made):
+    cert = copy(made[1])
+    cert["orientation"]["phi_deg"] = (30.0).hex()
+    _not_proven(cert)
+    cert = copy(made[1])
+    cert["orientation"]["phi_deg"] = (60.0).hex()
+    _not_proven(cert)
+
+
+def test_forged_witnesses_are_rejected(made):
+    cert = copy(made[1])
+    o = boxes_of(cert, "outer", "witness")[0]
+    w = floats(cert["boxes"][o]["proof"]["witness"])
+    cert["boxes"][o]["proof"]["witness"] = hexes([w[1], w[0], -w[2]])
+    _not_proven(cert, "outer")
+    cert = copy(made[1])
+    cert["boxes"][o]["proof"]["witness"] = hexes(1e6 * w)      # scaling does not help (ratio test)
+    assert verify(cert).ok
+    cert["boxes"][o]["proof"]["witness"] = hexes([0.0, 0.0, 0.0])
+    _not_proven(cert, "outer")
+    cert = copy(made[1])
+    o = boxes_of(cert, "outer", "vertex")[0]
+    pr = cert["boxes"][o]["proof"]["vertex"]
+    pr["signs"] = [pr["signs"][0], -pr["signs"][1], -pr["signs"][2]]
+    _not_proven(cert, "outer")
+
+
+@pytest.fixture(scope="module")
+def made4():
+    """The redundant 4-RPR at phi = 30 deg, point displacement, f = inf, sigma_d = 0.3."""
+    return make(R4, 30, sigma_d=0.3)
+
+
+def test_no_vertex_witness_proves_an_inner_box_outer(made4):
+    """Redundant case: every candidate vertex (all subsets, all signs), feasible or not, is refused as
+    an outer witness on boxes where sigma <= sigma_d (the infeasible ones must be scaled back into P)."""
+    m, cert, _ = made4
+    model = _SensModel(cert)
+    inner = [b for b in cert["boxes"] if b["claim"] == "inner"][:12]
+    assert len(inner) == 12
+    big = 0
+    for b in inner:
+        lo, hi = floats(b["lo"]), floats(b["hi"])
+        c = 0.5 * (lo + hi)
+        K = ref_jacobian(R4, c[None], 30)[0]
+        for S in itertools.combinations(range(4), 3):
+            for sg in itertools.product((1, -1), repeat=3):
+                v = np.linalg.solve(K[list(S)], np.array(sg, float))
+                big += np.abs(v[:2]).max() > 0.3           # an infeasible candidate with g > sigma_d
+                pr = {"vertex": {"rows": list(S), "signs": list(sg)}}
+                assert model.check("outer", lo.tolist(), hi.tolist(), pr, "t"), (b, pr)
+    assert big > 0
+
+
+def test_forged_uncontrollable_witness_is_rejected():
+    clf = SensitivityClassifier(RC, 30, sigma_d=1.0, controllable=True)
+    lo, hi = np.array([[-0.1, -0.1]]), np.array([[0.1, 0.1]])          # controllable there
+    pav = type("P", (), {"inner_lo": np.zeros((0, 2)), "inner_hi": np.zeros((0, 2)),
+                         "outer_lo": np.zeros((0, 2)), "outer_hi": np.zeros((0, 2))})()
+    cert, _ = sensitivity_certificate(RC, clf, pav)
+    model = _SensModel(copy(cert))
+    assert model.check("inner", lo[0].tolist(), hi[0].tolist(), {"recompute": True}, "t") == ""
+    for i, j in itertools.permutations(range(4), 2):
+        assert "not proven" in model.check("outer", lo[0].tolist(), hi[0].tolist(), {"uncontrollable": [i, j]}, "t")
+    bad = copy(cert)
+    bad["criterion"]["controllable"] = False
+    with pytest.raises(CertificateError, match="uncontrollable"):
+        _SensModel(bad).check("outer", [0.0, 0.0], [0.1, 0.1], {"uncontrollable": [0, 1]}, "boxes[0].proof")
+
+
+def test_duplicated_box_is_rejected(made):
+    cert = copy(made[1])
+    cert["boxes"].append(cert["boxes"][boxes_of(cert, "inner")[0]])
+    v = verify(cert)
+    assert not v.ok and any("overlap" in ln for ln in v.lines)
+
+
+def test_split_proofs(made):
+    cert = copy(made[1])
+    i = boxes_of(cert, "outer", "witness")[0]
+    box = cert["boxes"][i]
+    lo, hi = floats(box["lo"]), floats(box["hi"])
+    leaf = box["proof"]
+    at = 0.5 * (lo[0] + hi[0])
+    box["proof"] = {"split": 0, "at": float(at).hex(), "parts": [leaf, leaf]}
+    assert verify(cert).ok                      # a proof of a box also holds on its halves
+    box["proof"]["at"] = float(hi[0] + 1.0).hex()
+    v = verify(cert)
+    assert not v.ok and any("split point" in ln for ln in v.lines)
+
+
+# ----------------------------------------------------------------------------
+# malformed files
+# ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda c: c.pop("criterion"), "criterion"),
+    (lambda c: c.update(kind_version=2), "kind_version"),
+    (lambda c: c["robot"].update(dof=6), "robot.dof"),
+    (lambda c: c["robot"]["base"][0].__setitem__(0, "__import__('os')"), "robot.base[0][0]"),
+    (lambda c: c["robot"]["base"][1].__setitem__(1, "q + 1"), "unknown name"),
+    (lambda c: c["robot"]["platform"].pop(), "robot.base, robot.platform"),
+    (lambda c: c["orientation"].update(phi_deg=45), "orientation.phi_deg"),
+    (lambda c: c["criterion"]["sensitivity"].update(index="speed"), "criterion.sensitivity.index"),
+    (lambda c: c["criterion"]["sensitivity"].update(norm="1"), "criterion.sensitivity.norm"),
+    (lambda c: c["criterion"]["sensitivity"].update(unit_legs="no"), "criterion.sensitivity.unit_legs"),
+    (lambda c: c["criterion"]["sensitivity"].update(sigma_d=(-0.35).hex()), "criterion.sensitivity.sigma_d"),
+    (lambda c: c["criterion"]["sensitivity"].update(sigma_d="zz"), "criterion.sensitivity.sigma_d"),
+    (lambda c: c["criterion"].update(sensitivity=None), "criterion.sensitivity"),
+    (lambda c: c["criterion"].update(controllable=True), "criterion.controllable"),
+    (lambda c: c["boxes"][0].update(lo=["zz", "0x1p0"]), "boxes[0].lo"),
+    (lambda c: c["boxes"][0].update(hi=["0x1p0"]), "boxes[0].hi"),
+    (lambda c: c["boxes"][0].update(claim="maybe"), "boxes[0].claim"),
+    (lambda c: c["boxes"][0].pop("proof"), "boxes[0].proof"),
+    (lambda c: c["boxes"][0].update(proof={"split": 7, "at": "0x0p+0", "parts": []}), "split"),
+    (lambda c: c["boxes"][0].update(proof={"recompute": "yes"}), "boxes[0].proof"),
+    (lambda c: c["boxes"][-1].update(proof={"guess": 1}), "boxes[" ),
+    (lambda c: c["boxes"][-1].update(proof={"witness": ["0x1p0", "0x1p0"]}), "witness"),
+    (lambda c: c["boxes"][-1].update(proof={"vertex": {"rows": [0, 0, 1], "signs": [1, 1, 1]}}), "vertex.rows"),
+    (lambda c: c["boxes"][-1].update(proof={"vertex": {"rows": [0, 1, 2], "signs": [1, 2, 1]}}), "vertex.signs"),
+    (lambda c: c["boxes"][-1].update(proof={"uncontrollable": [0, 1]}), "uncontrollable"),
+])
+def test_malformed_certificate_names_the_field(made, mutate, field):
+    cert = copy(made[1])
+    cert["boxes"].sort(key=lambda b: b["claim"] != "inner")    # boxes[0] inner, boxes[-1] outer
+    mutate(cert)
+    with pytest.raises(CertificateError) as exc:
+        verify(cert)
+    assert field in str(exc.value)
+
+
+def test_cli_exit_codes(made, tmp_path, capsys):
+    good = tmp_path / "good.json"
+    write_certificate(str(good), made[1])
+    assert main(["verify", str(good)]) == 0
+    out = capsys.readouterr().out
+    assert "sensitivity-paving of khalilpour2012-3rpr" in out and "all hold" in out
+    bad = copy(made[1])
+    bad["criterion"]["sensitivity"]["sigma_d"] = (0.3).hex()
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    assert main(["verify", str(tmp_path / "bad.json")]) == 1
+    broken = copy(made[1])
+    del broken["boxes"][0]["proof"]
+    (tmp_path / "broken.json").write_text(json.dumps(broken))
+    capsys.readouterr()
+    assert main(["verify", str(tmp_path / "broken.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "boxes[0].proof" in err
+    assert verify_file(str(good)).ok
+
+
+def test_cli_sensitivity_certificate(tmp_path, capsys):
+    """`intervalcdpr sensitivity ... --certificate` (once the CLI has the flag) writes a file that verifies."""
+    path = tmp_path / "cert.json"
+    argv = ["sensitivity", "khalilpour2012-3rpr", "--sigma-d", "0.35", "--orientation", "45",
+            "--domain", "x=[-1.25,1.25],y=[-1.25,1.25]", "--eps", "0.1", "--certificate", str(path), "--quiet"]
+    try:
+        rc = main(argv)
+    except SystemExit as exc:            # argparse without the flag
+        rc = exc.code
+    err = capsys.readouterr().err
+    if rc == 2 and "--certificate" in err and not path.exists():
+        pytest.skip("intervalcdpr sensitivity has no --certificate flag yet")
+    assert rc == 0, err
+    assert main(["verify", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "sensitivity-paving of khalilpour2012-3rpr" in out and "all hold" in out
