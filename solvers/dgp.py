@@ -26,8 +26,9 @@ import sympy
 from intervalcdpr.expr import System
 from intervalcdpr.parallel import SolveJob, run
 from intervalcdpr.robot import Robot, RobotFileError
-from intervalcdpr.solver import Solver
+from intervalcdpr.solver import Smear, Solver
 
+from .equilibrium import dgp_contractor
 from .formulation import Formulation, build
 
 
@@ -139,6 +140,10 @@ def _tension_enclosure(form: Formulation, lo, hi):
     return tlo[0], thi[0]
 
 
+#: boxes per solver batch in the DGP searches (large batches amortize numpy's per-call overhead)
+DGP_BATCH = 4096
+
+
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
                  eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
                  time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 20000,
@@ -147,7 +152,9 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
     from .stability import stability
 
     form = build(robot, lengths, taut, tension, sign_free)
-    solver = Solver(form.system, eps=eps)
+    # Smear splits where the equations vary most; on the reference robots it needs far fewer
+    # boxes than splitting the widest variable (benchmarks/bench_dgp.py measures both)
+    solver = Solver(form.system, dgp_contractor(form), Smear(), eps=eps, batch=DGP_BATCH)
     res = run(SolveJob(solver), form.lo, form.hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
               client=client, chunk_boxes=chunk_boxes, max_boxes=max_boxes, time_limit=time_limit,
               progress=progress)

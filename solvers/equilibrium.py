@@ -130,3 +130,24 @@ class CtcEquilibrium(Contractor):
         mark_empty(lo, hi, live[dead])
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi
+
+
+#: DGP boxes narrower than this fraction of the search domain (per variable) get interval Newton
+DGP_NEWTON_WIDTH = 0.2
+
+
+def dgp_contractor(form: Formulation) -> Contractor:
+    """The contractor of the DGP searches: HC4, the equilibrium contractor and gated interval Newton.
+
+    ``HC4 & CtcEquilibrium & CtcNewton`` on the formulation's square system, one
+    pass per box (iterating to a fixpoint costs more than the extra bisections it
+    saves, benchmarks/bench_dgp.py); Newton runs only on boxes narrower than
+    :data:`DGP_NEWTON_WIDTH` times the search box (wider ones contract nothing
+    and cost a Jacobian). Every part keeps every zero of the system in the box,
+    so the composition does.
+    """
+    from intervalcdpr.contractors import HC4, CtcNewton
+
+    S = form.system
+    w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
+    return HC4(S) & CtcEquilibrium(form) & CtcNewton(S, max_width=DGP_NEWTON_WIDTH * w0)

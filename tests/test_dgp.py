@@ -78,3 +78,65 @@ def test_single_cable_family_arcs_are_admissible():
     # the reported pose: cable 1 taut, the others strictly slack
     d = np.linalg.norm(e.points - A, axis=1)
     assert abs(d[0] - L[0]) < 1e-9 and np.all(d[1:] < L[1:])
+
+
+def _published_rows_matched(eqs, rows, tol=1e-3):
+    """For each published row, the equilibria whose existence box (widened by tol) holds it."""
+    hits = []
+    for r in rows:
+        hits.append([k for k, e in enumerate(eqs)
+                     if np.all(e.exist_lo - tol <= r) and np.all(r <= e.exist_hi + tol)])
+    return hits
+
+
+@pytest.fixture(scope="module")
+def berti_all_taut():
+    from solvers.dgp import solve_dgp
+
+    return solve_dgp(load_robot("berti2012-ex1"), taut=[(0, 1, 2)], backend="loky", n_jobs=2)
+
+
+def test_berti_all_taut_gives_exactly_the_six_published_equilibria(berti_all_taut):
+    """Berti et al. 2012, Table 1: 6 equilibria with all cables taut and tensions in [0, 2] (complete search)."""
+    res = berti_all_taut
+    rows = berti_rows()
+    assert res.complete and res.undecided_boxes == []
+    assert len(res.equilibria) == 6 and all(e.certified for e in res.equilibria)
+    hits = _published_rows_matched(res.equilibria, rows)
+    assert sorted(h[0] for h in hits if len(h) == 1) == list(range(6)), hits   # a bijection
+    for e in res.equilibria:                                       # tensions enclosed in [0, 2]
+        assert np.all(e.tension_lo >= 0) and np.all(e.tension_hi <= 2)
+        assert np.all(np.abs(np.linalg.norm(e.points - load_robot("berti2012-ex1").base_points(), axis=1)
+                             - [7.5, 10, 9.5]) < 1e-9)
+    # stability (Table 3): only row 4 is stable; never guessed (None only if undecidable)
+    stable = {hits[k][0]: k + 1 for k in range(6)}
+    verdicts = {stable[i]: e.stable for i, e in enumerate(res.equilibria)}
+    assert verdicts[4] is True
+    assert all(verdicts[k] in (False, None) for k in (1, 2, 3, 5, 6)), verdicts
+    assert sum(v is None for v in verdicts.values()) <= 1, verdicts
+
+
+def carricato_expected():
+    p = CASES / "carricato2012-4cable.expected.json"
+    if not p.exists():
+        pytest.skip("../shared/cases not present")
+    return json.loads(p.read_text())
+
+
+def test_carricato_cables_1_3_taut_give_the_one_stable_equilibrium():
+    """Carricato & Abbasnejad 2012, Table 3: with cables 1 and 3 taut, one equilibrium, stable,
+    the slack cables 2 and 4 proven slack (complete search over the pair's domain)."""
+    from solvers.dgp import solve_dgp
+
+    exp = [e for e in carricato_expected()["equilibria_with_nonnegative_tensions"] if e["taut"] == [1, 3]][0]
+    robot = load_robot("carricato2012-4cable")
+    res = solve_dgp(robot, taut=[(0, 2)])
+    assert res.complete and res.undecided_boxes == []
+    assert len(res.equilibria) == 1
+    e = res.equilibria[0]
+    assert e.certified and e.stable is True and e.taut == (0, 2)
+    assert np.max(np.abs(e.com - exp["x"])) < 1e-5
+    assert np.max(np.abs(e.tensions - exp["tau"])) < 1e-5 and e.tensions[1] == 0 and e.tensions[3] == 0
+    d = np.linalg.norm(e.points - robot.base_points(), axis=1)
+    L = np.array([float(v) for v in robot.lengths()])
+    assert np.all(np.abs(d[[0, 2]] - L[[0, 2]]) < 1e-9) and np.all(d[[1, 3]] < L[[1, 3]])

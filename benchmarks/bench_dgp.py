@@ -1,0 +1,142 @@
+#!/usr/bin/env python
+"""The DGP benchmarks of the issue: Berti et al. Example 1 (all taut) and Carricato's 4-cable robot.
+
+Runs, each measured in CPU seconds of this process (one core, serial backend) and boxes processed:
+
+* ``berti``: ``berti2012-ex1``, all 3 cables taut, tensions in [0, 2], R1 point formulation
+  (12 unknowns), with the DGP configuration of :func:`solvers.dgp.solve_subset`
+  (``HC4 & CtcEquilibrium & CtcNewton``, Smear bisection, batches of 4096) and, for comparison, the
+  engine's generic configuration (``Fixpoint(HC4 & CtcNewton)``, largest-first bisection, batches of
+  256) under a time limit. Published: 202 s (R1) / 101 s (R3), ALIAS-C++ on a 2010 laptop (i7 M620).
+* ``codac``: the same R1 system solved by Codac in the same run (``benchmarks/codac_dgp.py``; needs
+  ``pip install '.[bench]'``), and the ratio of CPU times.
+* ``carricato``: ``carricato2012-4cable``, every taut set (15), homogeneous tensions; total time
+  and the equilibria found. Published: 9 min with Bertini for the all-taut case alone.
+
+Every run says whether it finished (``complete``); a run stopped by its time limit says so and its
+time is then a lower bound. Results go to ``benchmarks/results/dgp.json`` and a Markdown table
+on stdout::
+
+    python benchmarks/bench_dgp.py                          # all runs
+    python benchmarks/bench_dgp.py --only berti codac --time-limit 600
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
+
+from _env import environment  # noqa: E402
+from intervalcdpr.robot import load_robot  # noqa: E402
+from intervalcdpr.solver import Solver  # noqa: E402
+from solvers.dgp import solve_dgp  # noqa: E402
+from solvers.formulation import build  # noqa: E402
+
+CASES = HERE.parent.parent / "shared" / "cases"
+
+
+def _berti_rows():
+    p = CASES / "berti2012-ex1.expected.json"
+    return np.array(json.loads(p.read_text())["solutions_checked_exact_geometry_4_decimals"]) if p.exists() else None
+
+
+def _matched(boxes, rows, tol=1e-3):
+    if rows is None:
+        return None
+    return int(sum(any(np.all(lo - tol <= r) and np.all(r <= hi + tol) for lo, hi in boxes) for r in rows))
+
+
+def run_berti(time_limit: float) -> list[dict]:
+    robot = load_robot("berti2012-ex1")
+    rows = _berti_rows()
+    out = []
+    t0 = time.process_time()
+    res = solve_dgp(robot, taut=[(0, 1, 2)], time_limit=time_limit)
+    cpu = time.process_time() - t0
+    out.append({"run": "berti all-taut, DGP configuration (HC4 & equilibrium & Newton, Smear)",
+                "complete": res.complete, "cpu_s": cpu, "boxes": res.stats["boxes"],
+                "equilibria": len(res.equilibria), "certified": sum(e.certified for e in res.equilibria),
+                "published_matched": _matched([(e.exist_lo, e.exist_hi) for e in res.equilibria], rows),
+                "published_s": {"R1": 202, "R3": 101}})
+    form = build(robot, robot.lengths(), [0, 1, 2], (0, 2))
+    t0 = time.process_time()
+    gen = Solver(form.system, eps=1e-8, time_limit=time_limit).solve(form.lo, form.hi)
+    cpu = time.process_time() - t0
+    out.append({"run": "berti all-taut, engine default (Fixpoint(HC4 & Newton), largest first)",
+                "complete": gen.complete, "cpu_s": cpu, "boxes": gen.stats.boxes,
+                "equilibria": len(gen.solutions), "certified": sum(bool(s.certified) for s in gen.solutions),
+                "published_matched": _matched([(s.exist_lo, s.exist_hi) for s in gen.solutions], rows)})
+    return out
+
+
+def run_codac(time_limit: float, ours_cpu: float | None) -> list[dict]:
+    try:
+        from codac_dgp import solve_with_codac
+    except ImportError as exc:
+        return [{"run": "berti all-taut, Codac", "skipped": f"codac not available ({exc}); pip install '.[bench]'"}]
+    robot = load_robot("berti2012-ex1")
+    form = build(robot, robot.lengths(), [0, 1, 2], (0, 2))
+    r = solve_with_codac(form.system.equations, form.system.symbols, form.lo, form.hi, time_limit=time_limit)
+    rows = _berti_rows()
+    sols = [np.asarray(s, float) for s in r.get("solutions", [])]
+    matched = None if rows is None else int(sum(any(np.max(np.abs(s - q)) < 1e-2 for s in sols) for q in rows))
+    return [{"run": f"berti all-taut, Codac ({r.get('config', '')})", "complete": r["complete"],
+             "cpu_s": r["cpu_s"], "boxes": r["boxes"], "equilibria": len(sols), "published_matched": matched,
+             "codac_over_ours": (r["cpu_s"] / ours_cpu) if ours_cpu else None}]
+
+
+def run_carricato(time_limit: float) -> list[dict]:
+    robot = load_robot("carricato2012-4cable")
+    t0 = time.process_time()
+    res = solve_dgp(robot, taut="all", time_limit=time_limit)
+    cpu = time.process_time() - t0
+    subsets = [{"taut": [i + 1 for i in r.taut], "complete": r.complete, "boxes": r.boxes,
+                "equilibria": r.accepted, "time_s": r.time} for r in res.subsets]
+    return [{"run": "carricato 4-cable, all 15 taut sets", "complete": res.complete, "cpu_s": cpu,
+             "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
+             "stable": sum(e.stable is True for e in res.equilibria),
+             "taut_sets": [[i + 1 for i in e.taut] for e in res.equilibria],
+             "published": "3 equilibria (2 all-taut unstable, {1,3} stable); Bertini 9 min for all-taut alone",
+             "subsets": subsets}]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", nargs="*", default=["berti", "codac", "carricato"])
+    ap.add_argument("--time-limit", type=float, default=900.0, help="per run (per taut set for carricato)")
+    ap.add_argument("--out", default=str(HERE / "results" / "dgp.json"))
+    args = ap.parse_args(argv)
+    results = []
+    ours = None
+    if "berti" in args.only:
+        results += run_berti(args.time_limit)
+        ours = results[0]["cpu_s"] if results[0]["complete"] else None
+    if "codac" in args.only:
+        results += run_codac(args.time_limit, ours)
+    if "carricato" in args.only:
+        results += run_carricato(args.time_limit)
+    doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,
+           "results": results}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(doc, indent=1, default=float))
+    print("| run | complete | CPU s | boxes | equilibria (certified) | published rows matched |")
+    print("|---|---|---|---|---|---|")
+    for r in results:
+        if "skipped" in r:
+            print(f"| {r['run']} | skipped: {r['skipped']} | | | | |")
+            continue
+        print(f"| {r['run']} | {r['complete']} | {r['cpu_s']:.1f} | {r['boxes']} | "
+              f"{r['equilibria']} ({r.get('certified', '-')}) | {r.get('published_matched', '-')} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
