@@ -93,15 +93,17 @@ def _published_rows_matched(eqs, rows, tol=1e-3):
 def berti_all_taut():
     from solvers.dgp import solve_dgp
 
-    return solve_dgp(load_robot("berti2012-ex1"), taut=[(0, 1, 2)], backend="loky", n_jobs=2)
+    return solve_dgp(load_robot("berti2012-ex1"), taut="all", backend="loky", n_jobs=2)
 
 
 def test_berti_all_taut_gives_exactly_the_six_published_equilibria(berti_all_taut):
-    """Berti et al. 2012, Table 1: 6 equilibria with all cables taut and tensions in [0, 2] (complete search)."""
+    """Berti et al. 2012, Table 1: 6 equilibria with all cables taut and tensions in [0, 2], and no
+    equilibrium with a slack cable (complete search over the 7 taut sets)."""
     res = berti_all_taut
     rows = berti_rows()
     assert res.complete and res.undecided_boxes == []
-    assert len(res.equilibria) == 6 and all(e.certified for e in res.equilibria)
+    assert len(res.subsets) == 7
+    assert len(res.equilibria) == 6 and all(e.certified and e.taut == (0, 1, 2) for e in res.equilibria)
     hits = _published_rows_matched(res.equilibria, rows)
     assert sorted(h[0] for h in hits if len(h) == 1) == list(range(6)), hits   # a bijection
     for e in res.equilibria:                                       # tensions enclosed in [0, 2]
@@ -140,3 +142,46 @@ def test_carricato_cables_1_3_taut_give_the_one_stable_equilibrium():
     d = np.linalg.norm(e.points - robot.base_points(), axis=1)
     L = np.array([float(v) for v in robot.lengths()])
     assert np.all(np.abs(d[[0, 2]] - L[[0, 2]]) < 1e-9) and np.all(d[[1, 3]] < L[[1, 3]])
+
+
+def _dgp_json(path, backend: str) -> dict:
+    """`intervalcdpr dgp` on Carricato's pair {1, 3} (tensions in [0, 3]) with ``backend``; the JSON
+    without its timing fields."""
+    from intervalcdpr.cli import main
+
+    extra, cluster = [], None
+    if backend == "loky":
+        extra = ["--backend", "loky", "--jobs", "2"]
+    elif backend == "dask":
+        pytest.importorskip("distributed")
+        from distributed import LocalCluster
+
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+        extra = ["--backend", "dask", "--scheduler", cluster.scheduler_address]
+    try:
+        rc = main(["dgp", "carricato2012-4cable", "--taut", "1,3", "--tension-max", "3", "--quiet",
+                   "--json", str(path), *extra])
+    finally:
+        if cluster is not None:
+            cluster.close()
+    assert rc == 0
+
+    def strip(o):
+        if isinstance(o, dict):
+            return {k: strip(v) for k, v in o.items() if "time" not in k and k != "rate"}
+        if isinstance(o, list):
+            return [strip(v) for v in o]
+        return o
+    return strip(json.loads(path.read_text()))
+
+
+@pytest.fixture(scope="module")
+def serial_dgp_json(tmp_path_factory):
+    return _dgp_json(tmp_path_factory.mktemp("dgp") / "serial.json", "serial")
+
+
+@pytest.mark.parametrize("backend", ["loky", "dask"])
+def test_dgp_json_is_the_same_serial_loky_and_dask(tmp_path, backend, serial_dgp_json):
+    """The same equilibria, boxes and verdicts whatever the backend (up to timing fields)."""
+    assert len(serial_dgp_json["equilibria"]) == 1 and serial_dgp_json["complete"] is True
+    assert _dgp_json(tmp_path / f"{backend}.json", backend) == serial_dgp_json
