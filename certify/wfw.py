@@ -1062,19 +1062,14 @@ def plot_paving(paving, robot, path: str, slice_z: float | None = None, title: s
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     import os
-    import tempfile
 
-    # temporary file, then rename: the plot is never half-written
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.splitext(path)[1] or ".png")
-    os.close(fd)
+    from intervalcdpr.atomic import atomic_path
+
     try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, path)
+        with atomic_path(path, os.path.splitext(path)[1] or ".png") as tmp:
+            fig.savefig(tmp, dpi=120)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 # ----------------------------------------------------------------------------

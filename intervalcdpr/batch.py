@@ -728,7 +728,8 @@ class _Out:
         return rec if rec.get("key") == task.key else None
 
     def save(self, task: Task, rec: dict) -> dict:
-        from .paver import _json_default, atomic_write_text
+        from .atomic import atomic_write_text
+        from .paver import _json_default
 
         os.makedirs(self.jobs_dir, exist_ok=True)
         artifact = rec.pop("_artifact", None)
@@ -772,7 +773,7 @@ class _Out:
             plot_map(obj, png, task.robot, title=task.id)
 
     def write_summary(self) -> None:
-        from .paver import atomic_write_text
+        from .atomic import atomic_write_text
 
         cols = ["id", "kind", "status", "complete", "equilibria", "stable", "undecided", "inner_volume",
                 "boundary_volume", "outer_volume", "unexplored_volume", "boxes", "time_s", "reason", "record"]

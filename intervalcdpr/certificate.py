@@ -1001,7 +1001,7 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
 
 def write_certificate(path: str, cert: dict) -> None:
     """Write a certificate as JSON, atomically (temporary file, then rename)."""
-    from .paver import atomic_write_text
+    from .atomic import atomic_write_text
 
     atomic_write_text(path, json.dumps(cert, separators=(",", ":")))
 

@@ -66,7 +66,8 @@ def _floats(text: str, what: str) -> list[float]:
 
 
 def _write_json(path: str, data: dict) -> None:
-    from .paver import atomic_write_text, _json_default
+    from .atomic import atomic_write_text
+    from .paver import _json_default
 
     atomic_write_text(path, json.dumps(data, indent=2, default=_json_default))
 

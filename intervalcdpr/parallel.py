@@ -26,7 +26,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from .paver import atomic_write_text
+from .atomic import atomic_write_text
 from .solver import drain
 
 
@@ -132,13 +132,13 @@ class _Checkpoint:
         return done
 
     def save(self, cid: tuple, out: ChunkOutput, children: list) -> None:
-        final = os.path.join(self.path, _chunk_name(cid))
-        tmp = final + ".tmp"
-        with open(tmp, "wb") as fh:
+        from .atomic import atomic_path
+
+        # the temporary name does not match "chunk-*.pkl", so a reader never loads a partial chunk
+        with atomic_path(os.path.join(self.path, _chunk_name(cid)), ".tmp") as tmp, open(tmp, "wb") as fh:
             pickle.dump({"id": list(cid), "output": out, "children": children}, fh, protocol=pickle.HIGHEST_PROTOCOL)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, final)
 
 
 def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,

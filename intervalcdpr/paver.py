@@ -15,13 +15,13 @@ from __future__ import annotations
 import enum
 import json
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterator, Protocol
 
 import numpy as np
 
+from .atomic import atomic_path, atomic_write_text
 from .solver import Buffer, Budget, LargestFirst, SolveStatus, bisect, drain, splittable_choice
 
 
@@ -141,31 +141,10 @@ def _json_default(o):
     raise TypeError(f"cannot serialize {type(o).__name__}")
 
 
-def atomic_write_text(path: str, text: str) -> None:
-    """Write a file so that it is either absent/old or complete (temporary file, then rename)."""
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=os.path.basename(path))
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def atomic_write_npz(path: str, arrays: dict) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-", suffix=".npz")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write the arrays to an ``.npz`` file atomically."""
+    with atomic_path(path, ".npz") as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
 
 
 def load_paving(path: str) -> Paving:

@@ -199,3 +199,22 @@ def test_invalid_domain_is_rejected():
         Paver(ConstraintClassifier(S)).pave([0, 0], [np.inf, 1])
     with pytest.raises(ValueError, match="bounded"):
         Paver(ConstraintClassifier(S)).pave([1, 0], [0, 1])
+
+
+def test_atomic_outputs_have_normal_permissions_and_leave_nothing_on_failure(tmp_path):
+    import os
+
+    from intervalcdpr.atomic import atomic_path, atomic_write_text
+
+    p = tmp_path / "out.json"
+    atomic_write_text(str(p), "{}")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~mask)      # not mkstemp's 0600
+    try:
+        with atomic_path(str(p)) as tmp, open(tmp, "w") as fh:
+            fh.write("half")
+            raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        pass
+    assert p.read_text() == "{}" and sorted(os.listdir(tmp_path)) == ["out.json"]
