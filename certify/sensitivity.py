@@ -1,7 +1,11 @@
-"""Certified kinematic-sensitivity maps, controllable workspace and FKS of planar robots.
+"""Certified kinematic-sensitivity maps of planar and spatial robots; controllable workspace and FKS
+of planar robots.
 
 Planar robots with 3 DOF, pose ``(x, y, phi)``, studied at a fixed orientation
-``phi`` over boxes of positions ``(x, y)``. See PROBLEMS.md §6.
+``phi`` over boxes of positions ``(x, y)``; spatial robots with 6 DOF and at least 6 cables,
+at a fixed orientation ``(rx, ry, rz)`` (degrees, ``R = Rz Ry Rx``; or an orientation box) over
+boxes of positions ``(x, y, z)`` (:class:`SpatialKinematics`, :func:`_spatial_bounds`; see the
+section *Spatial robots* below). See PROBLEMS.md §6.
 
 Jacobian
 --------
@@ -67,6 +71,20 @@ Two refinements keep the bounds tight (both sound, see the functions):
   ``v / max(1, mag([K] v))`` is feasible at every pose of the box
   (:func:`_point_lower`).
 
+Spatial robots
+--------------
+Rows ``[n_i, r_i x n_i]`` (``x = [p; omega]``), square (m = 6) or redundant (m > 6) ``K``, unit or
+non-normalized legs (non-normalized by default, as for planar robots). Per box and per 6-row
+subset ``S`` a verified enclosure of ``K_S^-1`` (a second-order Taylor form about the box centre,
+which is exact up to a Neumann remainder because ``K`` is affine in ``p``, with the verified solve
+over the box where that form does not apply: :class:`_InverseVertices`). Upper bounds by LP
+duality, ``max_P |x_j| = min_S ||K_S^-T e_j||_1`` (f = inf) and the same along a cover of the
+directions (f = 2); candidate vertices ``K_S^-1 s`` with the rigorous feasibility test of the
+redundant case (and a bounding-box exclusion); lower bounds from float points proven feasible at
+every pose of the box. Per-box costs (2 cores shared): about 3 ms (f = inf) and 8 ms (f = 2) for
+an 8-cable robot (28 subsets), much less with 6 cables. Not for spatial robots: the controllable
+workspace (``--controllable``) and the singularity circle.
+
 Design index
 ------------
 :func:`design_index` encloses ``sigma* = max over a domain of sigma``, the
@@ -113,6 +131,7 @@ __all__ = [
 INDICES = ("point", "rotation")
 NORMS = ("inf", "2")
 _INF = np.inf
+_TINY = 2.0 ** -1074
 #: Krawczyk steps of the verified solves: well-conditioned systems pass in one to three; a box
 #: that needs more is near a singularity and is better bisected (failing is always sound).
 _MAX_ITER = 6
@@ -213,14 +232,26 @@ def _orientation_spec(orientation):
     interval ``(lo, hi)``; returns a list of floats / ``(lo, hi)`` tuples (raises ValueError)."""
     if orientation is None:
         return [0.0, 0.0, 0.0]
-    arr = np.asarray(orientation, dtype=float)
-    if arr.shape == (3,):
-        items = [float(v) for v in arr]
-    elif arr.shape == (3, 2):
-        items = [float(r[0]) if r[0] == r[1] else (float(r[0]), float(r[1])) for r in arr]
-    else:
-        raise ValueError("orientation: a spatial robot takes three angles rx, ry, rz in degrees "
-                         "(R = Rz(rz) Ry(ry) Rx(rx)), each a float or an interval (lo, hi)")
+    msg = ("orientation: a spatial robot takes three angles rx, ry, rz in degrees "
+           "(R = Rz(rz) Ry(ry) Rx(rx)), each a float or an interval (lo, hi)")
+    try:
+        seq = list(orientation)
+    except TypeError:
+        raise ValueError(msg) from None
+    if len(seq) != 3:
+        raise ValueError(msg)
+    items = []
+    for v in seq:   # floats and (lo, hi) pairs may be mixed
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(msg) from None
+        if a.shape == ():
+            items.append(float(a))
+        elif a.shape == (2,):
+            items.append(float(a[0]) if a[0] == a[1] else (float(a[0]), float(a[1])))
+        else:
+            raise ValueError(msg)
     for v in items:
         t = v if isinstance(v, tuple) else (v, v)
         if not (math.isfinite(t[0]) and math.isfinite(t[1]) and t[0] <= t[1]):
@@ -263,7 +294,9 @@ class SpatialKinematics:
         self.orientation = _orientation_spec(orientation)
         self.fixed_orientation = not any(isinstance(v, tuple) for v in self.orientation)
         self.unit_legs = bool(unit_legs)
-        self.Rlo, self.Rhi = rotation_enclosure(6, self.orientation)
+        # as a (3, 2) array of degree intervals (a list mixing floats and pairs is ragged for numpy)
+        self.Rlo, self.Rhi = rotation_enclosure(
+            6, np.array([v if isinstance(v, tuple) else (v, v) for v in self.orientation], dtype=float))
         alo, ahi = robot.base_enclosure()
         blo, bhi = robot.platform_enclosure()
         self.r = matmul(self.Rlo[None], self.Rhi[None], blo, bhi)          # (m, 3) intervals r_i = R b_i
@@ -287,16 +320,25 @@ class SpatialKinematics:
                for k in range(3)]
         return nn, mom
 
-    def jacobian(self, lo, hi):
-        """Interval ``K`` over the boxes: ``(Klo, Khi)`` of shape ``(N, m, 6)``."""
+    def jacobian(self, lo, hi, unit: bool | None = None):
+        """Interval ``K`` over the boxes: ``(Klo, Khi)`` of shape ``(N, m, 6)`` (``unit`` overrides
+        ``unit_legs``)."""
         lo = np.atleast_2d(np.asarray(lo, dtype=np.float64))
         hi = np.atleast_2d(np.asarray(hi, dtype=np.float64))
         nn, mom = self.columns(lo, hi)
         cols = nn + mom
-        if self.unit_legs:
+        if self.unit_legs if unit is None else unit:
             L = sqrt(*add(*add(*sqr(*nn[0]), *sqr(*nn[1])), *sqr(*nn[2])))
             cols = [div(*c, *L) for c in cols]
         return np.stack([c[0] for c in cols], axis=-1), np.stack([c[1] for c in cols], axis=-1)
+
+    def leg_lengths(self, lo, hi):
+        """Enclosures of ``|n_i|`` over the boxes: pair of ``(N, m)`` arrays (each ``p_j`` occurs once
+        per square: the exact range up to rounding at a fixed orientation)."""
+        lo = np.atleast_2d(np.asarray(lo, dtype=np.float64))
+        hi = np.atleast_2d(np.asarray(hi, dtype=np.float64))
+        nn, _ = self.columns(lo, hi)
+        return sqrt(*add(*add(*sqr(*nn[0]), *sqr(*nn[1])), *sqr(*nn[2])))
 
     def dK(self, rows):
         """Constant derivatives of the (non-unit) rows w.r.t. ``p_x, p_y, p_z``: three pairs of
@@ -418,11 +460,9 @@ def _point_lower(Klo, Khi, index: str, norm: str, kin=None) -> np.ndarray:
     V = np.where(np.isfinite(V).all(axis=-1, keepdims=True), V, 0.0)        # (N, nS, ns, n)
     if n == 3:
         tlo, thi = _dot(Klo[:, None, None], Khi[:, None, None], V[..., None, :], V[..., None, :])  # (N, nS, ns, m)
+        tmax = np.maximum(1.0, mag(tlo, thi).max(axis=-1))
     else:
-        from intervalcdpr.linalg import _interval_times_point_vector
-
-        tlo, thi = _interval_times_point_vector(Klo[:, None, None], Khi[:, None, None], V)
-    tmax = np.maximum(1.0, mag(tlo, thi).max(axis=-1))
+        tmax = np.maximum(1.0, _mag_times_point(Klo, Khi, V).max(axis=-1))
     c = _components(index, kin)
     if len(c) == 1:
         g = np.abs(V[..., c[0]])
@@ -435,6 +475,27 @@ def _point_lower(Klo, Khi, index: str, norm: str, kin=None) -> np.ndarray:
         g = sqrt(slo, shi)[0]
     q = div(g, g, tmax, tmax)[0]
     return np.where(np.isfinite(q), q, 0.0).max(axis=(1, 2))
+
+
+def _mag_times_point(Klo, Khi, V):
+    """Upper bound of ``max |K v|`` (per row) over ``K ∈ [K]`` for float vectors ``v``: ``(N, ..., m)``.
+
+    ``[K]`` ``(N, m, n)``, ``V`` ``(N, a, b, n)``. Midpoint-radius: ``|K v| <= |Kc v| + Kr |v|`` with
+    ``Kc = mid``, ``Kr >= rad`` (rounded up), and ``|fl(Kc v) - Kc v| <= gamma_n |Kc| |v|``; the
+    nonnegative part is bounded as in :func:`_upmatmul`. Non-finite entries give ``inf``."""
+    from intervalcdpr._rounding import up
+
+    N, m, n = Klo.shape
+    with np.errstate(all="ignore"):
+        Kc = 0.5 * Klo + 0.5 * Khi
+        Kr = np.maximum(up(Khi - Kc), up(Kc - Klo))
+        W = V.reshape(N, -1, n)
+        aW = np.abs(W)
+        c = np.abs(W @ np.swapaxes(Kc, -1, -2))                                   # (N, ab, m)
+        rest = _upmatmul(aW, np.swapaxes(Kr + np.abs(Kc) * _gamma(n + 1), -1, -2))
+        out = up(up(c) + rest)
+    out = np.where(np.isfinite(out), out, _INF)
+    return out.reshape(V.shape[:-1] + (m,))
 
 
 def _dot(alo, ahi, blo, bhi):
@@ -609,25 +670,50 @@ def _solve_multi(Alo, Ahi, Blo, Bhi, max_iter: int = _MAX_ITER):
     return Xlo, Xhi, ok
 
 
-def _upsum(terms):
-    """Upper bound of a sum of float arrays (each addition rounded up)."""
-    from intervalcdpr._rounding import up
+_UPF = 1.0 + 2.0 ** -51
 
+
+def _upnn(x):
+    """A float ``>=`` every real whose round-to-nearest value is ``x``, for ``x >= 0`` (or +inf, NaN).
+
+    ``fl(x (1 + 2^-51)) >= x + ulp(x)`` for normal ``x`` (``ulp(x) <= x 2^-52``), and adding the
+    smallest subnormal covers the subnormal range; the rounding error of ``x`` was at most half an
+    ulp. Two operations instead of the general :func:`intervalcdpr._rounding.up`."""
+    return x * _UPF + _TINY
+
+
+def _ups(x):
+    """Signed version of :func:`_upnn`: ``x + d`` with ``d = fl(|x| 2^-52) + 2^-1074 >= ulp(x)``
+    (``-inf`` gives NaN: callers treat non-finite results as unbounded)."""
+    return x + (np.abs(x) * 2.0 ** -52 + _TINY)
+
+
+def _dns(x):
+    """``x - d``, ``d >= ulp(x)``: a float ``<=`` every real whose round-to-nearest value is ``x``."""
+    return x - (np.abs(x) * 2.0 ** -52 + _TINY)
+
+
+def _mid_rad(lo, hi):
+    """Float midpoint and a radius (rounded up) of intervals: ``[lo, hi] ⊆ m ± r``."""
+    with np.errstate(all="ignore"):
+        m = 0.5 * lo + 0.5 * hi
+        return m, np.maximum(_ups(hi - m), _ups(m - lo))
+
+
+def _upsum(terms):
+    """Upper bound of a sum of nonnegative float arrays (each addition rounded up)."""
     acc = terms[0]
     for t in terms[1:]:
-        acc = up(acc + t)
+        acc = _upnn(acc + t)
     return acc
 
 
 def _upmul(a, b):
     """Upper bound of ``a * b`` for nonnegative float arrays."""
-    from intervalcdpr._rounding import up
-
-    return up(a * b)
+    return _upnn(a * b)
 
 
 _U53 = 2.0 ** -53
-_TINY = 2.0 ** -1074
 
 
 def _gamma(k: int) -> float:
@@ -646,19 +732,17 @@ def _mr_matmul(alo, ahi, blo, bhi):
     products), plus ``4k`` subnormal units for underflow. Non-finite inputs give ``[-inf, inf]``.
     At most a factor 1.5 wider than the endpoint product (Rump), usually much less.
     """
-    from intervalcdpr._rounding import down, up
-
     with np.errstate(all="ignore"):
         ma = 0.5 * alo + 0.5 * ahi
-        ra = np.maximum(up(ahi - ma), up(ma - alo))
+        ra = np.maximum(_ups(ahi - ma), _ups(ma - alo))
         mb = 0.5 * blo + 0.5 * bhi
-        rb = np.maximum(up(bhi - mb), up(mb - blo))
+        rb = np.maximum(_ups(bhi - mb), _ups(mb - blo))
         k = alo.shape[-1]
         c = ma @ mb
         am, bm = np.abs(ma), np.abs(mb)
         S = am @ rb + ra @ (bm + rb) + (am @ bm) * _gamma(k)
-        R = up(up(S * (1 + 2 * _gamma(2 * k + 4))) + 4 * k * _TINY)
-        lo, hi = down(c - R), up(c + R)
+        R = _upnn(_upnn(S * (1 + 2 * _gamma(2 * k + 4))) + 4 * k * _TINY)
+        lo, hi = _dns(c - R), _ups(c + R)
         bad = ~(np.isfinite(lo) & np.isfinite(hi))
     if bad.any():
         lo, hi = np.where(bad, -_INF, lo), np.where(bad, _INF, hi)
@@ -674,8 +758,6 @@ def _sign_expand(xlo, xhi, signs):
     ``|fl - exact| <= gamma_n sum_k (|lo_k| + |hi_k|)``; the bound is doubled and the ends rounded
     outward. Non-finite inputs give ``[-inf, inf]``.
     """
-    from intervalcdpr._rounding import down, up
-
     n = xlo.shape[-1]
     P = (signs > 0).T.astype(np.float64)
     Q = (signs < 0).T.astype(np.float64)
@@ -683,73 +765,185 @@ def _sign_expand(xlo, xhi, signs):
         flo = xlo @ P - xhi @ Q                                                   # (..., r, ns)
         fhi = xhi @ P - xlo @ Q
         A = (np.abs(xlo) + np.abs(xhi)).sum(axis=-1, keepdims=True)
-        err = up(up(A) * (2 * _gamma(n + 1))) + _TINY
-        lo, hi = down(flo - err), up(fhi + err)
+        err = _upnn(_upnn(A) * (2 * _gamma(n + 1))) + _TINY
+        lo, hi = _dns(flo - err), _ups(fhi + err)
         bad = ~(np.isfinite(lo) & np.isfinite(hi))
     if bad.any():
         lo, hi = np.where(bad, -_INF, lo), np.where(bad, _INF, hi)
     return np.swapaxes(lo, -1, -2), np.swapaxes(hi, -1, -2)
 
 
+def _abs_sum_bound(am, ar, bm, br, r, h, axis: int = -1):
+    """Upper bound of ``max sum_k |c_k|`` over ``|δ_i| <= h_i`` (summed along ``axis``) where
+    ``c_k = a_k + sum_i b_ik δ_i + e_k``, ``a_k ∈ am_k ± ar_k``, ``b_ik ∈ bm[i]_k ± br[i]_k``, ``|e_k| <= r_k``
+    (``ar``, ``br``, ``r``, ``h`` nonnegative; lists ``bm``, ``br``, ``h`` over ``i``; all broadcastable).
+
+    Signed linearization: where ``|am_k|`` exceeds the largest possible deviation, ``c_k`` has the
+    sign ``s_k`` of ``am_k`` on the whole box and ``|c_k| = s_k c_k``; these entries contribute
+    ``|am_k| + ar_k + r_k + sum_i br_ik h_i`` plus their share of the linear term, bounded jointly as
+    ``sum_i |sum_k s_k bm_ik| h_i`` (the same ``δ`` for every ``k``: the cancellations are kept); the
+    other entries contribute ``|am_k| +`` their deviation. The signed sums are bounded by
+    ``|fl(sum)| + gamma_n sum |terms|``."""
+    n = am.shape[axis]
+    with np.errstate(all="ignore"):
+        mb = [_upnn(np.abs(b) + e) for b, e in zip(bm, br)]
+        spread = _upsum([ar, np.broadcast_to(r, am.shape)] + [_upmul(mb[i], h[i]) for i in range(len(bm))])
+        fixed = np.abs(am) > spread
+        sg = np.where(fixed, np.sign(am), 0.0)
+        base_fixed = _upsum([np.abs(am), ar, np.broadcast_to(r, am.shape)]
+                            + [_upmul(br[i], h[i]) for i in range(len(bm))])
+        base = np.where(fixed, base_fixed, _upnn(np.abs(am) + spread))
+        total = _upnn(_upnn(base.sum(axis=axis)) * (1 + 2 * _gamma(n)))
+        lin = []
+        for i in range(len(bm)):
+            t = sg * bm[i]
+            e = _upnn(_upnn(np.abs(t).sum(axis=axis)) * (2 * _gamma(n)))
+            hi_ = np.broadcast_to(h[i], am.shape)
+            hi_ = hi_.max(axis=axis) if hi_.ndim else hi_       # h does not depend on k
+            lin.append(_upmul(_upnn(np.abs(t.sum(axis=axis)) + e), hi_))
+        out = _upsum([total] + lin)
+    return np.where(np.isfinite(out), out, _INF)
+
+
+def _upmatmul(a, b):
+    """Upper bound of ``a @ b`` for nonnegative float arrays (``numpy.matmul`` shapes).
+
+    For nonnegative terms ``fl(a b) >= (exact) (1 - gamma_k)``, so ``fl (1 + 2 gamma_k)`` rounded up,
+    plus ``k`` subnormal units for underflow, is an upper bound. NaN/inf propagate (callers mask)."""
+    k = a.shape[-1]
+    with np.errstate(all="ignore"):
+        return _upnn(_upnn(_upnn(a @ b) * (1 + 2 * _gamma(k + 2))) + k * _TINY)
+
+
 class _InverseVertices:
     """Verified enclosures of ``K_S^-1`` over boxes for every n-row subset ``S`` (spatial robots), and
     from them the candidate vertices ``v_s = K_S^-1 s`` and the row products ``K_W v_s``.
 
-    * ``[K_S^-1]`` natural: :func:`_solve_multi` with the identity as right-hand side; centred
-      (non-unit rows, ``D_j = dK/dp_j`` constant): by the mean-value theorem, entrywise,
-      ``K_S^-1(p) ∈ K_S^-1(p_m) - sum_j [G_j] (p_j - p_mj)`` with
-      ``[G_j] = [K_S^-1] [D_j] [K_S^-1] ⊇ {K^-1 D_j K^-1}`` (``d(K^-1) = -K^-1 dK K^-1``), and
-      ``|p_j - p_mj| <= h_j``; the two are intersected.
-    * vertices (only for f = 2): ``[K_S^-1] s`` and the centred ``K_S^-1(p_m) s ± sum_j |[G_j] s| h_j``
-      (the sign vector is applied before the magnitude, keeping the cancellations), intersected;
-    * row products ``K_W v_s = (K_W K_S^-1) s``: ``T = [K_W][K_S^-1]`` and the centred
-      ``T(p_m) s ± sum_j |([D_W,j][K_S^-1] - [K_W][G_j]) s| h_j``.
+    * ``[K_S^-1]`` natural: :func:`_solve_multi` with ``[K_S]`` over the box and the identity as
+      right-hand side; computed where the Taylor form below fails or is weak (``q > _TAYLOR_Q_SHARP``),
+      or everywhere with ``_NATURAL_INVERSE = "always"``; ``ok`` where one of the two is proven.
+    * Non-unit rows (``K(p) = K(p_m) + sum_j D_j (p_j - p_mj)`` exactly, ``D_j = dK/dp_j`` constant, in
+      ``[D_j]``): with ``A = K_S(p_m)``, ``[M] ⊇ A^-1`` (verified solve at the centre), ``δ_j = p_j - p_mj``,
+      ``|δ_j| <= h_j`` and ``E = A^-1 sum_j D_j δ_j``, ``|E| <= Ē = sum_j mag([M][D_j]) h_j``. If
+      ``Ē v <= q v`` for a positive float vector ``v`` (a few power iterations) with ``q < 1``, then
+      ``rho(|E|) <= rho(Ē) <= q < 1``: every ``K_S(p)`` of the box is nonsingular and (Neumann series)
+      ``K_S^-1(p) = A^-1 - sum_j (A^-1 D_j A^-1) δ_j + Rem``, ``|Rem| <= sum_{k>=2} Ē^k |A^-1|
+      <= Z + q / (1 - q) v w^T`` with ``Z = Ē^2 mag([M])`` and ``w_b = max_c Z_cb / v_c`` (then
+      ``Z_.b <= w_b v`` and ``Ē^k Z_.b <= q^k w_b v``).
+      So ``K_S^-1(p) ∈ [M] ± (sum_j mag([G0_j]) h_j + Rem)``, ``[G0_j] = [M][D_j][M]``: a
+      second-order (Taylor) form, intersected with the natural one; it also proves the subsets whose
+      natural solve failed (``ok``) when ``q < 1``. With an orientation box, ``A``, ``D_j`` depend on
+      ``R`` and every bound holds for each ``R`` (the enclosures are over the orientation box).
+      Unit legs: ``K_unit = diag(1/|n|) K``, so ``K_S,unit^-1 = K_S^-1 diag(|n_S|)``: the Taylor form
+      of the non-unit inverse times the leg lengths over the box (column by column), intersected
+      with the natural enclosure (no Taylor form of the vertices and row products then).
+    * vertices ``v_s``: ``[K_S^-1] s`` and ``[M] s ± (sum_j |[G0_j] s| h_j + Rem 1)`` (the sign vector
+      applied before the magnitude keeps the cancellations), intersected;
+    * row products ``K_W v_s``: ``T = [K_W][K_S^-1]`` and, with ``K_W(p) = A_W + sum_j D_Wj δ_j``,
+      ``T(p) s = A_W A^-1 s + sum_j (D_Wj A^-1 - A_W A^-1 D_j A^-1) s δ_j - ΔW (sum_l A^-1 D_l A^-1 δ_l) s
+      + K_W(p) Rem s``, bounded by ``[A_W][M] s ± (sum_j |[L_j] s| h_j + (sum_j |D_Wj| h_j)(sum_l |[G0_l] s| h_l)
+      + mag([K_W]) Rem 1)``, ``[L_j] = [D_Wj][M] - [A_W][G0_j]``.
 
     All multiplications are on n x n matrices; the ``2^(n-1)`` sign vectors only enter through
-    additions (:func:`_sign_expand`).
+    additions (:func:`_sign_expand`) and nonnegative products (:func:`_upmatmul`).
     """
 
     def __init__(self, kin, lo, hi, Klo, Khi, Ss, Kmlo, Kmhi):
         n, npos = kin.n, kin.npos
-        N, nS = len(lo), len(Ss)
         eye = np.eye(n)
         KSlo, KShi = Klo[:, Ss], Khi[:, Ss]                                        # (N, nS, n, n)
-        ilo, ihi, oki = _solve_multi(KSlo, KShi, eye, eye)
-        ok = oki.all(axis=-1)                                                       # (N, nS)
-        self.ok = ok
-        self.ilo, self.ihi = np.where(ok[..., None, None], ilo, -_INF), np.where(ok[..., None, None], ihi, _INF)
-        self.centred = not kin.unit_legs
-        self.good = np.zeros_like(ok)
-        if self.centred and ok.any():
-            mlo, mhi, okm = _solve_multi(Kmlo[:, Ss], Kmhi[:, Ss], eye, eye)
-            good = ok & okm.all(axis=-1)
-            g4 = good[..., None, None]
-            fin = lambda x: np.where(g4, x, 0.0)  # noqa: E731
-            Ilo, Ihi, Mlo, Mhi = fin(ilo), fin(ihi), fin(mlo), fin(mhi)
+        unit = kin.unit_legs
+        self.centred = not unit        # Taylor forms of the vertices and row products (non-unit rows)
+        # Taylor form of the non-unit inverse (unit legs: then K_unit^-1 = K^-1 diag(|n_S|))
+        if unit:
             pm = 0.5 * lo + 0.5 * hi
-            h = []
-            for j in range(npos):
-                dlo, dhi = sub(lo[:, j], hi[:, j], pm[:, j], pm[:, j])
-                h.append(np.maximum(-dlo, dhi)[:, None, None, None])                # (N, 1, 1, 1)
-            self.D = [tuple(d.reshape(1, nS, n, n) for d in pair) for pair in kin.dK(Ss.reshape(-1))]
-            for _ in range(_REFINE):
-                # any enclosure of K^-1 over the box gives a valid [G_j]; the refined one a tighter
-                G = [_mr_matmul(*_mr_matmul(Ilo, Ihi, *d), Ilo, Ihi) for d in self.D]
-                E = _upsum([_upmul(mag(*G[j]), h[j]) for j in range(npos)])
-                clo, chi = sub(Mlo, Mhi, -E, E)                                      # M - [-E, E]
-                Ilo = np.where(g4, np.maximum(Ilo, clo), Ilo)
-                Ihi = np.where(g4, np.minimum(Ihi, chi), Ihi)
-            self.ilo = np.where(g4, Ilo, self.ilo)
-            self.ihi = np.where(g4, Ihi, self.ihi)
-            self.good, self.G, self.h, self.M = good, G, h, (Mlo, Mhi)
-            self.Inat = (Ilo, Ihi)
+            Kmlo, Kmhi = kin.jacobian(pm, pm, unit=False)
+        mlo, mhi, okm = _solve_multi(Kmlo[:, Ss], Kmhi[:, Ss], eye, eye)
+        okm = okm.all(axis=-1)
+        m4 = okm[..., None, None]
+        Mlo, Mhi = np.where(m4, mlo, 0.0), np.where(m4, mhi, 0.0)
+        pm = 0.5 * lo + 0.5 * hi
+        h = []
+        for j in range(npos):
+            dlo, dhi = sub(lo[:, j], hi[:, j], pm[:, j], pm[:, j])
+            h.append(np.maximum(-dlo, dhi)[:, None, None, None])                # (N, 1, 1, 1)
+        nS = len(Ss)
+        self.D = [tuple(d.reshape(1, nS, n, n) for d in pair) for pair in kin.dK(Ss.reshape(-1))]
+        MD = [_mr_matmul(Mlo, Mhi, *d) for d in self.D]
+        Ebar = _upsum([_upmul(mag(*MD[j]), h[j]) for j in range(npos)])          # (N, nS, n, n)
+        from intervalcdpr._rounding import down, up
+
+        with np.errstate(all="ignore"):
+            # weighted norm: a positive v (power iteration, any v > 0 is valid) with Ē v <= q v
+            Ef = np.where(np.isfinite(Ebar), Ebar, 0.0)
+            v = np.ones(Ebar.shape[:-1])
+            for _ in range(6):
+                v = (Ef @ v[..., None])[..., 0]
+                v = v / np.maximum(v.max(axis=-1, keepdims=True), 1e-300) + 1e-6
+            Ev = _upmatmul(Ebar, v[..., None])[..., 0]
+            q = up(Ev / v).max(axis=-1)
+            good = okm & np.isfinite(q) & (q < 1.0)
+            Z = _upmatmul(_upmatmul(Ebar, Ebar), mag(Mlo, Mhi))
+            # Z_.b <= w_b v, so sum_{k>=1} Ē^k Z_.b <= w_b q / (1 - q) v
+            w = up(Z / v[..., None]).max(axis=-2, keepdims=True)                   # (N, nS, 1, n)
+            fac = np.where(good, up(q / down(1.0 - q)), 0.0)
+            Rem = _upsum([Z, _upmul(_upmul(fac[..., None, None], w), v[..., None])])
+            # v = 1 (the inf-norm) is also valid where its q < 1; keep the smaller remainder
+            q1 = up(Ebar.sum(axis=-1) * (1 + 2 * _gamma(n))).max(axis=-1)
+            g1 = good & (q1 < 1.0)
+            fac1 = np.where(g1, up(q1 / down(1.0 - q1)), 0.0)
+            Rem1 = _upsum([Z, _upmul(fac1[..., None, None], Z.max(axis=-2, keepdims=True))])
+            Rem = np.where(g1[..., None, None], np.minimum(Rem, Rem1), Rem)
+            q = np.where(g1, np.minimum(q, q1), q)
+        g4 = good[..., None, None]
+        G0 = [_mr_matmul(*md, Mlo, Mhi) for md in MD]
+        E = _upsum([_upmul(mag(*G0[j]), h[j]) for j in range(npos)] + [Rem])
+        clo, chi = sub(Mlo, Mhi, -E, E)                                          # M - [-E, E]
+        if unit:   # column b of K_S,unit^-1 is column b of K_S^-1 times |n_{S_b}| (over the box)
+            Llo, Lhi = kin.leg_lengths(lo, hi)
+            Llo, Lhi = Llo[:, Ss][:, :, None, :], Lhi[:, Ss][:, :, None, :]        # (N, nS, 1, n)
+            good = good & (Llo > 0).all(axis=-1)[..., 0]       # no zero-length leg in the box
+            g4 = good[..., None, None]
+            clo, chi = mul(np.where(g4, clo, 0.0), np.where(g4, chi, 0.0), Llo, Lhi)
+        # natural enclosure: the verified solve with [K_S] over the box, for the pairs (box, subset)
+        # where the Taylor form did not apply or is weak (q > _TAYLOR_Q_SHARP), or for all of them
+        # with _NATURAL_INVERSE = "always"; both enclose K_S^-1 over the box: intersected
+        todo = np.ones_like(good) if _NATURAL_INVERSE == "always" else ~good | (q > _TAYLOR_Q_SHARP)
+        ilo, ihi = np.full(KSlo.shape, -_INF), np.full(KSlo.shape, _INF)
+        ok = np.zeros_like(good)
+        if todo.any():
+            a, b = np.nonzero(todo)
+            slo, shi, oks = _solve_multi(KSlo[a, b], KShi[a, b], eye, eye)
+            ilo[a, b], ihi[a, b], ok[a, b] = slo, shi, oks.all(axis=-1)
+        ilo = np.where(g4, np.where(ok[..., None, None], np.maximum(ilo, clo), clo), ilo)
+        ihi = np.where(g4, np.where(ok[..., None, None], np.minimum(ihi, chi), chi), ihi)
+        ok = ok | good
+        if unit:
+            good = np.zeros_like(good)
+        self.good, self.G0, self.h, self.M = good, G0, h, (Mlo, Mhi)
+        self.Rem = np.where(g4, Rem, 0.0)                                            # (N, nS, n, n)
+        self.Rem1 = _upsum([self.Rem[..., k] for k in range(n)])                      # (N, nS, n): Rem 1
+        self.ok = ok
+        o4 = ok[..., None, None]
+        self.ilo, self.ihi = np.where(o4, ilo, -_INF), np.where(o4, ihi, _INF)
 
     def component_bounds(self):
         """``U[N, nS, n]``: upper bounds of ``max_s |(K_S^-1 s)_j|`` (row sums of magnitudes) over the
-        box; ``inf`` where the subset's solve failed."""
+        box; ``inf`` where the subset is not proven nonsingular."""
         m = mag(self.ilo, self.ihi)
         U = _upsum([m[..., k] for k in range(m.shape[-1])])
+        if self.centred and self.good.any():   # row j of K^-1 = M - sum_i G0_i δ_i + Rem: signed linearization
+            g4 = self.good[..., None, None]
+            mm, mr = _mid_rad(np.where(g4, self.M[0], 0.0), np.where(g4, self.M[1], 0.0))
+            G = [_mid_rad(np.where(g4, a, 0.0), np.where(g4, b, 0.0)) for a, b in self.G0]
+            T = _abs_sum_bound(mm, mr, [x[0] for x in G], [x[1] for x in G], self.Rem, self.h, axis=-1)
+            U = np.where(self.good[..., None], np.minimum(U, T), U)
         return np.where(self.ok[..., None], U, _INF)
+
+    def _taylor_radius(self, mats, signs, extra=None):
+        """``sum_j |[mats_j] s| h_j (+ extra)`` rounded up: ``(N, nS, ns, r)``."""
+        terms = [_upmul(mag(*_sign_expand(*mats[j], signs)), self.h[j]) for j in range(len(mats))]
+        return _upsum(terms + ([] if extra is None else [extra]))
 
     def vertices(self, signs):
         """Enclosures of ``v_s``: ``(N, nS, ns, n)``."""
@@ -757,7 +951,7 @@ class _InverseVertices:
         vlo, vhi = _sign_expand(np.where(fin, self.ilo, 0.0), np.where(fin, self.ihi, 0.0), signs)
         if self.centred and self.good.any():
             mlo, mhi = _sign_expand(*self.M, signs)
-            E = _upsum([_upmul(mag(*_sign_expand(*self.G[j], signs)), self.h[j]) for j in range(len(self.G))])
+            E = self._taylor_radius(self.G0, signs, self.Rem1[:, :, None, :])
             clo, chi = sub(mlo, mhi, -E, E)
             g = self.good[..., None, None]
             vlo, vhi = np.where(g, np.maximum(vlo, clo), vlo), np.where(g, np.minimum(vhi, chi), vhi)
@@ -772,25 +966,39 @@ class _InverseVertices:
         if self.centred and self.good.any():
             nS, r = Ws.shape
             n = kin.n
-            T0 = _mr_matmul(Kmlo[:, Ws], Kmhi[:, Ws], *self.M)
-            t0lo, t0hi = _sign_expand(*T0, signs)
-            terms = []
-            for j, d in enumerate(kin.dK(Ws.reshape(-1))):
-                dw = tuple(x.reshape(1, nS, r, n) for x in d)
-                dT = sub(*_mr_matmul(*dw, *self.Inat), *_mr_matmul(*Kw, *self.G[j]))
-                terms.append(_upmul(mag(*_sign_expand(*dT, signs)), self.h[j]))
-            E = _upsum(terms)
+            Aw = (Kmlo[:, Ws], Kmhi[:, Ws])
+            t0lo, t0hi = _sign_expand(*_mr_matmul(*Aw, *self.M), signs)
+            Dw = [tuple(x.reshape(1, nS, r, n) for x in d) for d in kin.dK(Ws.reshape(-1))]
+            L = [sub(*_mr_matmul(*Dw[j], *self.M), *_mr_matmul(*Aw, *self.G0[j])) for j in range(len(Dw))]
+            # quadratic term (sum_j |D_Wj| h_j) (sum_l |[G0_l] s| h_l) and K_W(p) Rem 1
+            dW = _upsum([_upmul(mag(*Dw[j]), self.h[j]) for j in range(len(Dw))])     # (N, nS, r, n)
+            gs = self._taylor_radius(self.G0, signs)                                   # (N, nS, ns, n)
+            quad = np.swapaxes(_upmatmul(dW, np.swapaxes(gs, -1, -2)), -1, -2)          # (N, nS, ns, r)
+            rem = _upmatmul(mag(*Kw), self.Rem1[..., None])[..., 0][:, :, None, :]     # (N, nS, 1, r)
+            E = _upsum([self._taylor_radius(L, signs), quad, np.broadcast_to(rem, quad.shape)])
             clo, chi = sub(t0lo, t0hi, -E, E)
             g = self.good[..., None, None]
             tlo, thi = np.where(g, np.maximum(tlo, clo), tlo), np.where(g, np.minimum(thi, chi), thi)
         return tlo, thi
 
 
-#: rounds of the centred inverse of :class:`_InverseVertices` (each recomputes ``[G_j]`` from the last enclosure)
-_REFINE = 3
-
 #: boxes per internal batch of the spatial bounds (memory: ~ nS * 2^(n-1) * n doubles per box and array)
 _CHUNK6 = 48
+
+
+#: enumerate the candidate vertices for f = inf too in the redundant spatial case (only the lower
+#: bound can gain, little: kept as a switch for comparisons)
+_VERTICES_FOR_INF = False
+#: the same for f = 2 (where the support-function bound of :func:`_direction_cover_bound` is the tight one)
+_VERTICES_FOR_2 = True
+
+#: the natural verified enclosure of ``K_S^-1`` over a box (:class:`_InverseVertices`): "fallback" (only
+#: where the Taylor form fails; it rarely adds anything where that one succeeds) or "always"
+_NATURAL_INVERSE = "fallback"
+
+#: with "fallback", the natural enclosure is also computed where the Taylor form's contraction
+#: factor ``q`` exceeds this (its remainder, ``~ q / (1 - q)``, is then no longer small)
+_TAYLOR_Q_SHARP = 0.25
 
 
 def _spatial_bounds(kin, lo, hi, Klo, Khi, Kmlo, Kmhi, index, norm, point_lower):
@@ -803,26 +1011,48 @@ def _spatial_bounds(kin, lo, hi, Klo, Khi, Kmlo, Kmhi, index, norm, point_lower)
       ``max_P |x_j|`` at a pose (``max x_j = min ||y||_1`` over ``K^T y = e_j``, attained at a basic
       ``y = K_S^-T e_j`` of a nonsingular subset, and ``||K_S^-T e_j||_1 = max_s (K_S^-1 s)_j``), so it
       is first-order tight over small boxes whatever the degeneracy of ``P`` (symmetric poses)
-      and even where some subsets are singular; ``sigma_inf = max_j`` of these;
+      and even where some subsets are singular; ``sigma_inf = max_j`` of these. The row sums are
+      bounded from the enclosures of ``K_S^-1`` and, where the Taylor form holds, by the signed
+      linearization of :func:`_abs_sum_bound`;
+    * f = 2 (three components): the support-function bound of :func:`_direction_cover_bound`
+      (the same LP duality along the directions of a cover of the sphere, within a factor
+      ``1 / cos(alpha) <= 1.0031`` where it matters, else ``1.029``), first-order tight;
     * f = 2: ``sqrt(sum_j U_j^2)`` from those component bounds; the max over every subset's
       parallelotope vertices; and the vertex bound: max of ``mag ||v_s||_2`` over the candidates
-      that are not certainly infeasible (``[K_W v_s]`` misses ``[-1, 1]``), finite only where every
-      subset's verified solve succeeded (a vertex of ``P`` solves ``K_S v = s`` for a nonsingular
-      ``S``).
+      that are not certainly infeasible (``[K_W v_s]`` misses ``[-1, 1]``). Every vertex ``v`` of
+      ``P`` at a pose of the box solves ``K_S v = s`` for a nonsingular ``S`` and lies in
+      ``B_U = {|x_k| <= U_k, k = 1..n}`` (``U`` the component bounds of all ``n`` coordinates), hence
+      also in ``[C s] + [I - C K_S] B_U`` for any float ``C`` (``v = C s + (I - C K_S) v``): the
+      candidate enclosures are intersected with both (:func:`_restrict_to_bounding_box`) before
+      taking the max, and a candidate whose intersection is empty is no vertex. This removes the
+      candidates of nearly singular subsets (huge ``v_s``, wide enclosures) and gives finite
+      bounds where a subset is singular in the box.
 
-    Lower bound: :func:`_point_lower` (feasible float points at every pose of the box) and, for
-    f = 2, the candidates scaled back into ``P`` as in the planar case.
+    Lower bound: :func:`_point_lower` (feasible float points at every pose of the box) and the
+    candidates scaled back into ``P`` as in the planar case.
+
+    For f = inf with a redundant ``K`` the candidate enumeration is skipped (``_VERTICES_FOR_INF``):
+    the upper bound above is already LP-exact at a pose and the lower bound of the feasible float
+    points is first-order tight; the enumeration would cost about twice as much for a few percent.
     """
     Ss, Ws = _subsets_general(kin.m, kin.n)
     comps = list(_components(index, kin))
     V = _InverseVertices(kin, lo, hi, Klo, Khi, Ss, Kmlo, Kmhi)
     from intervalcdpr._rounding import up
 
-    U = V.component_bounds()[..., comps].min(axis=1)                              # (N, ncomp)
+    Uall = V.component_bounds().min(axis=1)                                         # (N, n)
+    U = Uall[:, comps]                                                              # (N, ncomp)
     if norm == "inf" or len(comps) == 1:
         upper = U.max(axis=1)
     else:
         upper = up(np.sqrt(_upsum([_upmul(U[:, k], U[:, k]) for k in range(len(comps))])))
+        if len(comps) == 3:
+            upper = np.minimum(upper, _direction_cover_bound(V, comps))
+    if Ws is not None and not (_VERTICES_FOR_INF if norm == "inf" else _VERTICES_FOR_2):
+        # f = inf, redundant K: U is already LP-exact at a pose (see above); the lower bound of the
+        # feasible float points (first-order tight) replaces the candidate enumeration
+        upper = np.where(upper < point_lower, _INF, upper)
+        return point_lower, upper
     signs = _signs(kin.n)
     vlo, vhi = V.vertices(signs)                                                    # (N, nS, ns, n)
     ok = np.broadcast_to(V.ok[..., None], vlo.shape[:3])
@@ -835,11 +1065,169 @@ def _spatial_bounds(kin, lo, hi, Klo, Khi, Kmlo, Kmhi, index, norm, point_lower)
         upper = np.minimum(upper, qhi.max(axis=2).min(axis=1))
         tlo, thi = V.row_products(kin, Klo, Khi, Kmlo, Kmhi, Ws, signs)             # (N, nS, ns, r)
         certainly_not = ok & ((tlo > 1.0) | (thi < -1.0)).any(axis=-1)
-        upper = np.minimum(upper, np.where(certainly_not, -_INF, qhi).max(axis=(1, 2)))
+        # candidates restricted to B_U and to [C s] + [I - C K_S] B_U (vertices of P only: not for the
+        # parallelotope bounds above nor for the lower bounds below)
+        flo, fhi, excl = _restrict_to_bounding_box(Klo[:, Ss], Khi[:, Ss], Uall, signs)
+        o4 = ok[..., None]
+        rlo, rhi = np.where(o4, np.maximum(vlo, flo), flo), np.where(o4, np.minimum(vhi, fhi), fhi)
+        excl = excl | (rlo > rhi).any(axis=-1)
+        _, qr = _quantity(rlo, rhi, ~excl, index, norm, kin)
+        upper = np.minimum(upper, np.where(certainly_not | excl, -_INF, qr).max(axis=(1, 2)))
         scale = np.maximum(1.0, mag(tlo, thi).max(axis=-1))
         lower = np.maximum(lower, np.where(ok, div(qlo, qlo, scale, scale)[0], 0.0).max(axis=(1, 2)))
     upper = np.where(upper < lower, _INF, upper)  # impossible; stay conservative
     return lower, upper
+
+
+#: the cover of the directions (:func:`_cover_directions`): ``_COVER_N`` cells per side of each of
+#: three cube faces, of which the ``_COVER_REFINE`` with the largest bounds per box are split into
+#: ``_COVER_SPLIT^2`` cells (cover factors 1 / cos(alpha): 1.029 for the coarse cells, 1.0031 for the fine)
+_COVER_N, _COVER_SPLIT, _COVER_REFINE = 6, 3, 12
+
+
+def _cover_directions(n: int = _COVER_N, split: int = _COVER_SPLIT):
+    """Cells covering the sphere up to sign: coarse centres ``G`` ``(nc, 3)`` (not normalized), for
+    each the ``split^2`` centres of its sub-cells ``F`` ``(nc, split^2, 3)``, and ``c_G <= cos(alpha)``,
+    ``c_F`` for the coarse and the fine cells: every unit ``y`` has ``+y`` or ``-y`` in a cell, at an
+    angle ``alpha`` from the cell's centre.
+
+    ``z = y / ||y||_inf`` lies on a face of the cube ``[-1, 1]^3``, antipodal to one of the faces
+    ``z_k = +1``; a cell of side ``d`` of that face has all its points within ``d / sqrt(2)`` of its
+    centre ``g``, and ``sin(angle(z, g)) <= |z - g| / |z| <= d / sqrt(2)`` (``|z| >= 1``; the angle
+    is acute). A margin covers the float centres."""
+    from intervalcdpr._rounding import down
+
+    t = -1.0 + (2.0 * np.arange(n) + 1.0) / n
+    a, b = np.meshgrid(t, t, indexing="ij")
+    a, b = a.ravel(), b.ravel()
+    off = (2.0 * np.arange(split) + 1.0 - split) / (n * split)                    # sub-cell offsets
+    oa, ob = np.meshgrid(off, off, indexing="ij")
+    oa, ob = oa.ravel(), ob.ravel()
+    G, F = [], []
+    for k in range(3):   # the face z_k = 1; (a, b) are the other two coordinates, in order
+        G.append(np.insert(np.stack([a, b], 1), k, 1.0, axis=1))
+        F.append(np.insert(np.stack([a[:, None] + oa[None], b[:, None] + ob[None]], -1), k, 1.0, axis=2))
+    G, F = np.concatenate(G), np.concatenate(F)
+
+    def cos_bound(d):
+        s = d / math.sqrt(2.0) * (1 + 1e-12) + 1e-15
+        return float(down(np.array(math.sqrt(1.0 - s * s) * (1 - 1e-15))))
+
+    return G, F, cos_bound(2.0 / n), cos_bound(2.0 / (n * split))
+
+
+def _norm_lower(G):
+    """Lower bounds of the Euclidean norms of the rows of ``G`` (last axis 3)."""
+    lo, _ = sqrt(*add(*add(*sqr(G[..., 0], G[..., 0]), *sqr(G[..., 1], G[..., 1])), *sqr(G[..., 2], G[..., 2])))
+    return lo
+
+
+def _direction_cover_bound(V, comps, keep: int = 3):
+    """Upper bound of ``max_P ||x_c||_2`` (three components ``c``) over each box from the support function.
+
+    ``||x_c||_2 <= (g . x_c) / (|g| cos(alpha))`` for the cell (of :func:`_cover_directions`) with
+    centre ``g`` that contains ``±x_c`` within ``alpha``, and by LP duality (as for the component
+    bounds) ``max_P g . x_c <= ||K_S^-T g||_1 = sum_k |(g^T [K_S^-1]_c)_k|`` for every nonsingular
+    subset ``S`` with ``[K_S^-1]`` the enclosures over the box (:func:`_support_bounds`). The result is
+    the max over the cells of a cover; per box, the coarse cells with the largest bounds are replaced
+    by their sub-cells (any choice of cells that covers the sphere gives a valid bound).
+    """
+    from intervalcdpr._rounding import down, up
+
+    G, F, cG, cF = _cover_directions()
+    N = V.ilo.shape[0]
+    with np.errstate(all="ignore"):
+        hG = _support_bounds(V, comps, np.broadcast_to(G, (N,) + G.shape), keep)    # (N, nc)
+        bG = up(hG / down(_norm_lower(G) * cG))
+        r = min(_COVER_REFINE, len(G))
+        top = np.argsort(-np.where(np.isfinite(bG), bG, np.inf), axis=1)[:, :r]     # (N, r)
+        Fb = F[top].reshape(N, -1, 3)                                               # (N, r split^2, 3)
+        hF = _support_bounds(V, comps, Fb, keep)
+        bF = up(hF / down(_norm_lower(Fb) * cF))
+        rest = np.ones(bG.shape, dtype=bool)
+        rest[np.arange(N)[:, None], top] = False
+        best = np.maximum(np.where(rest, bG, -_INF).max(axis=1), bF.max(axis=1))
+    return np.where(np.isfinite(best), best, _INF)
+
+
+def _support_bounds(V, comps, G, keep: int = 3):
+    """Upper bounds of ``min_S ||K_S^-T (g; 0)||_1`` (``g`` on the components ``c``) over each box, for
+    per-box directions ``G`` ``(N, nd, 3)``: ``(N, nd)``.
+
+    * every subset: ``g^T [I]`` by midpoint-radius with float products,
+      ``|g^T I| <= |fl(g^T m)| + |g|^T (r + gamma |m|)`` (bounded up);
+    * where the Taylor form of :class:`_InverseVertices` holds, for the ``keep`` subsets with the
+      smallest such bound per (box, direction) (a minimum over fewer subsets is still an upper bound):
+      ``g^T K_S^-1(p) ∈ g^T [M] - sum_i (g^T [G0_i]) δ_i ± |g|^T Rem`` through
+      :func:`_abs_sum_bound`, which keeps the first-order cancellations.
+    """
+    N, nS, n, _ = V.ilo.shape
+    c = list(comps)
+    fin = V.ok[..., None, None]
+    Ilo = np.where(fin, V.ilo[:, :, c], 0.0)                                       # (N, nS, 3, n)
+    Ihi = np.where(fin, V.ihi[:, :, c], 0.0)
+    taylor = V.centred and V.good.any()
+    aG = np.abs(G)
+    with np.errstate(all="ignore"):
+        m, r = _mid_rad(Ilo, Ihi)
+        r = _upnn(r + np.abs(m) * _gamma(4))
+        mt = np.swapaxes(m, -1, -2).reshape(N, -1, 3)                               # (N, nS n, 3)
+        rt = np.swapaxes(r, -1, -2).reshape(N, -1, 3)
+        a = np.abs(mt @ np.swapaxes(G, 1, 2))                                        # (N, nS n, nd)
+        t = _upnn(a + _upmatmul(rt, np.swapaxes(aG, 1, 2))).reshape(N, nS, n, -1)
+        hn = _upnn(_upnn(t.sum(axis=2)) * (1 + 2 * _gamma(n)))                     # (N, nS, nd)
+        hn = np.where(V.ok[..., None] & np.isfinite(hn), hn, _INF)
+        h = hn.min(axis=1)                                                           # (N, nd)
+        if taylor:
+            g4 = V.good[..., None, None]
+            parts = [_mid_rad(np.where(g4, V.M[0][:, :, c], 0.0), np.where(g4, V.M[1][:, :, c], 0.0))]
+            parts += [_mid_rad(np.where(g4, x[:, :, c], 0.0), np.where(g4, y[:, :, c], 0.0)) for x, y in V.G0]
+            Rc = np.where(g4, V.Rem[:, :, c], 0.0)
+            hs = [x.reshape(N, 1, 1, 1) for x in V.h]
+            k = min(keep, nS)
+            sel = np.swapaxes(np.argsort(hn, axis=1)[:, :k], 1, 2)                  # (N, nd, k)
+            bi = np.arange(N)[:, None, None]
+
+            def gdot(mm, rr):   # g^T X for the picked subsets, as mid ± rad: (N, nd, k, n)
+                mm, rr = mm[bi, sel], rr[bi, sel]                                   # (N, nd, k, 3, n)
+                am = np.einsum("Ngj,Ngkjn->Ngkn", G, mm)
+                e = np.einsum("Ngj,Ngkjn->Ngkn", aG, _upnn(rr + np.abs(mm) * _gamma(4)))
+                return am, _upnn(e * (1 + 2 * _gamma(4)))
+
+            (am, ar), *B = [gdot(*pr) for pr in parts]
+            rem = gdot(np.zeros_like(Rc), Rc)[1]                                     # |g|^T Rem
+            T = _abs_sum_bound(am, ar, [x[0] for x in B], [x[1] for x in B], rem, hs, axis=-1)
+            T = np.where(V.good[bi, sel], T, _INF).min(axis=2)
+            h = np.minimum(h, T)
+    return h
+
+
+def _restrict_to_bounding_box(KSlo, KShi, U, signs):
+    """Enclosures ``[f]`` of ``{v : K v = s, K ∈ [K_S], |v_k| <= U_k}`` for each sign vector ``s`` and
+    whether that set is certainly empty: ``(flo, fhi, empty)`` of shapes ``(N, nS, ns, n)``, ``(N, nS, ns)``.
+
+    For any float ``C`` (here ``~ mid([K_S])^-1``) and any solution ``v ∈ B_U`` of ``K v = s``:
+    ``v = C s + (I - C K) v ∈ [C s] + [R] B_U`` with ``[R] ⊇ I - C [K_S]``, and ``[R] B_U ⊆
+    ±(mag([R]) U)``. No assumption on the regularity of ``[K_S]``. Boxes with a non-finite ``U``
+    get no restriction."""
+    from intervalcdpr.linalg import inv_mid
+
+    n = KSlo.shape[-1]
+    C, _ = inv_mid(KSlo, KShi)
+    eye = np.eye(n)
+    Rlo, Rhi = sub(eye, eye, *_mr_matmul(C, C, KSlo, KShi))
+    fin = np.isfinite(U).all(axis=-1)                                               # (N,)
+    Uf = np.where(fin[:, None], U, 0.0)
+    RB = _upmatmul(mag(Rlo, Rhi), np.broadcast_to(Uf[:, None, :, None], Rlo.shape[:-1] + (1,)))[..., 0]
+    cslo, cshi = _sign_expand(C, C, signs)                                          # (N, nS, ns, n)
+    RB = RB[:, :, None, :]
+    flo, fhi = add(cslo, cshi, -RB, RB)
+    Ub = Uf[:, None, None, :]
+    flo, fhi = np.maximum(flo, -Ub), np.minimum(fhi, Ub)
+    f4 = fin[:, None, None, None] & np.isfinite(RB)
+    flo, fhi = np.where(f4, flo, -_INF), np.where(f4, fhi, _INF)
+    empty = (flo > fhi).any(axis=-1)
+    return flo, fhi, empty
 
 
 def sensitivity_bounds(kin, lo, hi, index: str = "point", norm: str = "inf"):
@@ -974,6 +1362,16 @@ def float_controllable(kin: PlanarKinematics, poses, phi_rad=None) -> np.ndarray
 # classifiers for the Paver
 # ----------------------------------------------------------------------------
 
+#: at most this many boxes' bounds are kept by a classifier for :meth:`SensitivityClassifier.cached_bounds`
+_MEMO_MAX = 400_000
+
+
+def _box_keys(lo, hi):
+    """One bytes key per box (its ``lo`` and ``hi`` floats)."""
+    a = np.ascontiguousarray(np.concatenate([np.asarray(lo, np.float64), np.asarray(hi, np.float64)], axis=1))
+    return [r.tobytes() for r in a]
+
+
 class SensitivityClassifier:
     """IN if ``upper <= sigma_d``, OUT if ``lower > sigma_d``; with ``controllable`` the FKS:
     IN iff both IN, OUT if either OUT."""
@@ -992,10 +1390,34 @@ class SensitivityClassifier:
         self.controllable = bool(controllable)
 
     def bounds(self, lo, hi):
+        """:func:`sensitivity_bounds` of the boxes (certified ``lower <= sigma <= upper`` on each)."""
         return sensitivity_bounds(self.kin, lo, hi, self.index, self.norm)
+
+    def _remember(self, lo, hi, lower, upper) -> None:
+        memo = self.__dict__.setdefault("_memo", {})
+        if len(memo) + len(lo) <= _MEMO_MAX:
+            memo.update(zip(_box_keys(lo, hi), zip(lower.tolist(), upper.tolist())))
+
+    def cached_bounds(self, lo, hi):
+        """:meth:`bounds`, reusing the values computed while classifying the same boxes (bitwise equal
+        ``lo``, ``hi``) in this process; the others are computed."""
+        lo, hi = np.atleast_2d(lo), np.atleast_2d(hi)
+        memo = getattr(self, "_memo", {})
+        lower, upper = np.empty(len(lo)), np.empty(len(lo))
+        miss = []
+        for i, k in enumerate(_box_keys(lo, hi)):
+            hit = memo.get(k)
+            if hit is None:
+                miss.append(i)
+            else:
+                lower[i], upper[i] = hit
+        if miss:
+            lower[miss], upper[miss] = self.bounds(lo[miss], hi[miss])
+        return lower, upper
 
     def _sigma_verdict(self, lo, hi) -> np.ndarray:
         lower, upper = self.bounds(lo, hi)
+        self._remember(lo, hi, lower, upper)
         v = np.full(len(lower), PavingVerdict.UNKNOWN, dtype=np.int8)
         v[upper <= self.sigma_d] = PavingVerdict.INNER
         v[lower > self.sigma_d] = PavingVerdict.OUTER
@@ -1147,7 +1569,7 @@ def sensitivity_map(robot, phi_deg: float, index: str = "point", norm: str = "in
     bounds = {}
     for kind in ("inner", "outer", "boundary"):
         blo, bhi = getattr(paving, f"{kind}_lo"), getattr(paving, f"{kind}_hi")
-        bounds[kind] = clf.bounds(blo, bhi) if len(blo) else (np.empty(0), np.empty(0))
+        bounds[kind] = clf.cached_bounds(blo, bhi) if len(blo) else (np.empty(0), np.empty(0))
     return SensitivityMap(paving, clf, (lo, hi), bounds, time.perf_counter() - t0, eps)
 
 
@@ -1227,8 +1649,12 @@ def design_index(robot, phi_deg: float, index: str = "point", norm: str = "inf",
 # plotting
 # ----------------------------------------------------------------------------
 
-def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = None) -> None:
-    """Paper-style picture: green inner, red outer, blue boundary, dashed singularity circle where known."""
+def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = None,
+             slice_z: float | None = None) -> None:
+    """Paper-style picture: green inner, red outer, blue boundary, dashed singularity circle where known.
+
+    Spatial maps: the boxes whose z-range contains ``slice_z`` (default: the middle of the domain),
+    drawn in the xy-plane."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1237,15 +1663,21 @@ def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = 
     from matplotlib.patches import Circle
 
     pv = result.paving
+    spatial = np.asarray(result.domain[0]).shape[-1] == 3
+    if spatial and slice_z is None:
+        slice_z = 0.5 * float(result.domain[0][2]) + 0.5 * float(result.domain[1][2])
     fig, ax = plt.subplots(figsize=(6, 6))
     for kind, color in (("outer", "#d62728"), ("inner", "#2ca02c"), ("boundary", "#1f77b4")):
         blo, bhi = getattr(pv, f"{kind}_lo"), getattr(pv, f"{kind}_hi")
+        if spatial and len(blo):
+            keep = (blo[:, 2] <= slice_z) & (slice_z <= bhi[:, 2])
+            blo, bhi = blo[keep], bhi[keep]
         if len(blo):
             verts = np.stack([np.stack([blo[:, 0], blo[:, 1]], 1), np.stack([bhi[:, 0], blo[:, 1]], 1),
                               np.stack([bhi[:, 0], bhi[:, 1]], 1), np.stack([blo[:, 0], bhi[:, 1]], 1)], axis=1)
             ax.add_collection(PolyCollection(verts, facecolors=color, edgecolors="k", linewidths=0.1, label=kind))
     clf = result.classifier
-    if robot is not None:
+    if robot is not None and not spatial:
         r = singularity_circle_radius(robot, clf.kin.phi_deg)
         if r is not None:
             ax.add_patch(Circle((0, 0), r, fill=False, ls="--", color="k", lw=1.2,
@@ -1259,8 +1691,10 @@ def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = 
     ax.set_ylabel("y")
     d = clf.describe()
     name = {"point": "point-displacement", "rotation": "rotational"}[d["index"]]
+    where = (f"phi = {d['phi_deg']:g} deg" if not spatial else
+             f"(rx, ry, rz) = {tuple(d['orientation_deg'])} deg, slice z = {slice_z:g}")
     ax.set_title(title or f"{d['robot']}: {'FKS, ' if d['controllable'] else ''}{name} sensitivity, "
-                          f"c = inf, f = {d['norm']}, sigma_d = {d['sigma_d']:g}, phi = {d['phi_deg']:g} deg",
+                          f"c = inf, f = {d['norm']}, sigma_d = {d['sigma_d']:g}, {where}",
                  fontsize=8)
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
@@ -1274,41 +1708,71 @@ def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = 
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _DOMAIN_RE = re.compile(rf"^\s*x\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]\s*,\s*y\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]\s*$")
+_DOMAIN3_RE = re.compile(rf"^\s*x\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]\s*,\s*y\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]"
+                         rf"\s*,\s*z\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]\s*$")
 
 
-def parse_domain(text: str):
-    """``x=[a,b],y=[c,d]`` -> ``(lo, hi)``; raises UsageError naming --domain."""
+def parse_domain(text: str, dim: int = 2):
+    """``x=[a,b],y=[c,d]`` (``dim = 2``) or ``x=[a,b],y=[c,d],z=[e,f]`` (``dim = 3``) -> ``(lo, hi)``;
+    raises UsageError naming --domain."""
     from intervalcdpr.cli import UsageError
 
-    m = _DOMAIN_RE.match(text)
+    form = "x=[a,b],y=[c,d]" if dim == 2 else "x=[a,b],y=[c,d],z=[e,f]"
+    m = (_DOMAIN_RE if dim == 2 else _DOMAIN3_RE).match(text)
     if not m:
-        raise UsageError(f"--domain: expected x=[a,b],y=[c,d], got {text!r}")
-    a, b, c, d = (float(v) for v in m.groups())
-    if not all(math.isfinite(v) for v in (a, b, c, d)) or not (a < b and c < d):
-        raise UsageError(f"--domain: need finite a < b and c < d, got {text!r}")
-    return np.array([a, c]), np.array([b, d])
+        raise UsageError(f"--domain: expected {form}, got {text!r}")
+    v = [float(t) for t in m.groups()]
+    lo, hi = np.array(v[0::2]), np.array(v[1::2])
+    if not (np.all(np.isfinite(v)) and np.all(lo < hi)):
+        raise UsageError(f"--domain: need finite bounds with lower < upper on each axis, got {text!r}")
+    return lo, hi
+
+
+def parse_orientation(text: str, dof: int):
+    """``--orientation``: ``"PHI"`` (planar, degrees) -> float; ``"RX,RY,RZ"`` (spatial, degrees,
+    ``R = Rz(rz) Ry(ry) Rx(rx)``) -> tuple of three floats; raises UsageError naming --orientation."""
+    from intervalcdpr.cli import UsageError
+
+    want, form = (1, "PHI (one angle, degrees)") if dof == 3 else (3, "RX,RY,RZ (three angles, degrees)")
+    try:
+        vals = [float(t) for t in str(text).split(",")]
+    except ValueError:
+        raise UsageError(f"--orientation: expected {form}, got {text!r}") from None
+    if len(vals) != want:
+        raise UsageError(f"--orientation: a robot with {dof} DOF takes {form}, got {len(vals)} value(s) in {text!r}")
+    if not all(math.isfinite(v) for v in vals):
+        raise UsageError(f"--orientation: angles must be finite, got {text!r}")
+    return vals[0] if dof == 3 else tuple(vals)
 
 
 def add_parser(subparsers):
     """Register ``intervalcdpr sensitivity`` on an argparse subparsers object; returns the subparser."""
     s = subparsers.add_parser(
-        "sensitivity", help="certified kinematic-sensitivity map / FKS of a planar robot (c = inf)",
-        description="Pave the positions (x, y) at fixed orientation into boxes proven sigma <= sigma_d (inner), "
-                    "proven sigma > sigma_d (outer) and boundary boxes. Jacobian rows use non-normalized leg "
-                    "vectors unless --unit-legs.",
-        epilog="Example: intervalcdpr sensitivity khalilpour2012-3rpr --index point --norm inf --sigma-d 0.35 "
-               "--orientation 45 --domain x=[-1.25,1.25],y=[-1.25,1.25] --plot map.png")
-    s.add_argument("robot", help="built-in name or robot file (.toml/.json), planar, 3 or 4 legs")
+        "sensitivity", help="certified kinematic-sensitivity map / FKS (c = inf), planar or spatial robot",
+        description="Pave the positions (x, y) of a planar robot, or (x, y, z) of a spatial one, at fixed "
+                    "orientation into boxes proven sigma <= sigma_d (inner), proven sigma > sigma_d (outer) and "
+                    "boundary boxes. Jacobian rows use non-normalized leg vectors unless --unit-legs.",
+        epilog="Examples: intervalcdpr sensitivity khalilpour2012-3rpr --index point --norm inf --sigma-d 0.35 "
+               "--orientation 45 --domain x=[-1.25,1.25],y=[-1.25,1.25] --plot map.png;  "
+               "intervalcdpr sensitivity ipanema1 --sigma-d 1.5 --orientation 0,0,0 "
+               "--domain x=[-0.5,0.5],y=[-0.5,0.5],z=[0.5,1.5] --eps 0.1 --out map.npz "
+               "(negative first angle: --orientation=-10,0,0)")
+    s.add_argument("robot", help="built-in name or robot file (.toml/.json): planar with 3 or 4 legs, "
+                                 "or spatial (6 DOF) with at least 6 cables")
     s.add_argument("--index", default="point", choices=list(INDICES), help="point displacement (default) or rotation")
     s.add_argument("--norm", default="inf", choices=list(NORMS), help="objective norm f (default inf)")
     s.add_argument("--sigma-d", type=float, required=True, metavar="S", help="desired sensitivity bound")
-    s.add_argument("--orientation", type=float, required=True, metavar="PHI_DEG", help="platform angle phi in degrees")
-    s.add_argument("--controllable", action="store_true", help="FKS: also require wrench closure (4 cables)")
+    s.add_argument("--orientation", required=True, metavar="PHI|RX,RY,RZ",
+                   help="platform orientation in degrees: phi (planar), or rx,ry,rz with R = Rz Ry Rx (spatial)")
+    s.add_argument("--controllable", action="store_true",
+                   help="FKS: also require wrench closure (planar robots with 4 cables only)")
     s.add_argument("--unit-legs", action="store_true", help="normalize the leg vectors (sigma_p >= 1 then)")
-    s.add_argument("--domain", metavar="x=[a,b],y=[c,d]", help="positions to pave (default: around the anchors)")
+    s.add_argument("--domain", metavar="x=[a,b],y=[c,d][,z=[e,f]]",
+                   help="positions to pave, z too for spatial robots (default: around the anchors)")
     s.add_argument("--eps", type=float, default=0.05, metavar="E", help="no bisection below this width (default 0.05)")
     s.add_argument("--design-index", action="store_true",
-                   help="also enclose the smallest sigma_d that covers the whole domain (max of sigma over it)")
+                   help="also enclose the smallest sigma_d that covers the whole domain (max of sigma over it; "
+                        "relative tolerance 1e-4 planar, 1e-2 spatial)")
     s.add_argument("--jobs", type=int, default=2, metavar="N", help="worker processes (default 2)")
     s.add_argument("--backend", default="serial", choices=["serial", "loky", "dask"],
                    help="serial (default), loky (joblib processes) or dask (with --scheduler)")
@@ -1327,8 +1791,6 @@ def cmd_sensitivity(args) -> int:
 
     if not (math.isfinite(args.sigma_d) and args.sigma_d > 0):
         raise UsageError(f"--sigma-d: must be a positive number, got {args.sigma_d}")
-    if not math.isfinite(args.orientation):
-        raise UsageError(f"--orientation: must be a finite angle in degrees, got {args.orientation}")
     if not (math.isfinite(args.eps) and args.eps > 0):
         raise UsageError(f"--eps: must be positive, got {args.eps}")
     if args.jobs is not None and args.jobs < 1:
@@ -1338,17 +1800,25 @@ def cmd_sensitivity(args) -> int:
     if args.backend == "dask" and not args.scheduler:
         raise UsageError("--backend dask: give the cluster with --scheduler ADDR")
     robot = load_robot(args.robot)
-    if robot.dof != 3:
-        raise UsageError(f"robot: {robot.name} is not a planar 3-DOF robot (dof {robot.dof})")
-    if robot.m not in (3, 4):
-        raise UsageError(f"robot: {robot.name} has {robot.m} legs; 3 or 4 are supported")
+    if robot.dof == 3:
+        if robot.m not in (3, 4):
+            raise UsageError(f"robot: {robot.name} has {robot.m} legs; 3 or 4 are supported")
+    elif robot.dof == 6:
+        if robot.m < 6:
+            raise UsageError(f"robot: {robot.name} has {robot.m} cables; a spatial robot needs at least 6 "
+                             f"(the sensitivity polytope is unbounded otherwise)")
+    else:
+        raise UsageError(f"robot: {robot.name} has dof {robot.dof}; planar (3) or spatial (6) robots are supported")
+    if args.controllable and robot.dof != 3:
+        raise UsageError(f"--controllable: only planar robots (3 DOF, 4 cables) are supported; {robot.name} is spatial")
     if args.controllable and robot.m != 4:
         raise UsageError(f"--controllable: needs 4 cables (n + 1), {robot.name} has {robot.m}")
-    domain = parse_domain(args.domain) if args.domain else None
+    orientation = parse_orientation(args.orientation, robot.dof)
+    domain = parse_domain(args.domain, robot.dim) if args.domain else None
     if domain is not None and np.any((domain[1] - domain[0]) / args.eps > 1e5):
         raise UsageError(f"--eps: {args.eps} is too small for the domain (more than 1e5 cells per side)")
     bar = ProgressBar("sensitivity", args.quiet)
-    res = sensitivity_map(robot, args.orientation, args.index, args.norm, args.sigma_d, domain, args.eps,
+    res = sensitivity_map(robot, orientation, args.index, args.norm, args.sigma_d, domain, args.eps,
                           args.unit_legs, args.controllable, args.backend, args.jobs, args.scheduler,
                           args.time_limit, progress=bar)
     bar.done()
@@ -1356,8 +1826,10 @@ def cmd_sensitivity(args) -> int:
     di = None
     if args.design_index:
         dlo, dhi = res.domain
-        di = design_index(robot, args.orientation, args.index, args.norm, (dlo, dhi), args.unit_legs,
-                          eps=1e-3 * float(np.max(dhi - dlo)), rtol=1e-4)
+        # spatial: coarser (the number of boxes grows as (1 / eps)^3 near the maximum)
+        frac, rtol = (1e-3, 1e-4) if robot.dof == 3 else (1e-2, 1e-2)
+        di = design_index(robot, orientation, args.index, args.norm, (dlo, dhi), args.unit_legs,
+                          eps=frac * float(np.max(dhi - dlo)), rtol=rtol)
         res.extra["design_index"] = {"lower": di.lower, "upper": di.upper, "complete": di.complete,
                                      "boxes": di.boxes, "argmax_lo": di.argmax_lo, "argmax_hi": di.argmax_hi,
                                      "meaning": "lower <= max of sigma over the domain <= upper (sensitivity only)"}
@@ -1365,13 +1837,15 @@ def cmd_sensitivity(args) -> int:
         c, v = pv.counts(), pv.volumes()
         l, u = res.index_enclosure()
         print(f"{robot.name}: {'FKS ' if args.controllable else ''}{args.index} sensitivity, c = inf, f = {args.norm}, "
-              f"sigma_d = {args.sigma_d:g}, phi = {args.orientation:g} deg, legs "
+              f"sigma_d = {args.sigma_d:g}, "
+              f"{'phi' if robot.dof == 3 else 'rx, ry, rz'} = {args.orientation} deg, legs "
               f"{'unit' if args.unit_legs else 'non-normalized'}")
-        print(f"  inner (criterion holds everywhere): {c['inner']} boxes, area {v['inner']:.4f}")
-        print(f"  outer (criterion fails everywhere): {c['outer']} boxes, area {v['outer']:.4f}")
-        print(f"  boundary (undecided at eps {args.eps:g}): {c['boundary']} boxes, area {v['boundary']:.4f}")
+        area = "area" if robot.dof == 3 else "volume"
+        print(f"  inner (criterion holds everywhere): {c['inner']} boxes, {area} {v['inner']:.4f}")
+        print(f"  outer (criterion fails everywhere): {c['outer']} boxes, {area} {v['outer']:.4f}")
+        print(f"  boundary (undecided at eps {args.eps:g}): {c['boundary']} boxes, {area} {v['boundary']:.4f}")
         if c["unexplored"]:
-            print(f"  unexplored (budget): {c['unexplored']} boxes, area {v['unexplored']:.4f}")
+            print(f"  unexplored (budget): {c['unexplored']} boxes, {area} {v['unexplored']:.4f}")
         print(f"  max sigma over the domain in [{l:.6g}, {u:.6g}] (from this paving)")
         print(f"  complete: {str(pv.complete).lower()}; boxes: {pv.stats.boxes}; time: {res.elapsed:.2f} s")
         if di is not None:

@@ -6,6 +6,7 @@ enumeration with numpy, positive spanning by LP with scipy).
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import math
@@ -370,11 +371,6 @@ def test_cli_missing_sigma_d():
         _run(["sensitivity", "khalilpour2012-3rpr", "--orientation", "45"])
 
 
-def test_cli_rejects_spatial_robot():
-    with pytest.raises(UsageError, match="planar"):
-        _run(["sensitivity", "ipanema1", "--sigma-d", "0.35", "--orientation", "0"])
-
-
 def test_cli_default_domain_and_unit_legs(tmp_path):
     out = tmp_path / "d.npz"
     assert _run(["sensitivity", "khalilpour2012-3rpr", "--sigma-d", "0.35", "--orientation", "45", "--eps", "0.5",
@@ -415,3 +411,431 @@ def test_bounds_random_boxes(robot, phi, unit):
         assert np.all((lower[:, None] <= s * (1 + 1e-9) + 1e-12) | ~good)
         assert np.all((s <= upper[:, None] * (1 + 1e-9) + 1e-12) | ~good)
         assert np.mean(np.isfinite(upper)) > 0.5
+
+
+# ----------------------------------------------------------------------------
+# spatial robots (6 DOF): independent float references (own Jacobian, LP, vertex enumeration)
+# ----------------------------------------------------------------------------
+
+IP8 = load_robot("ipanema1")                                    # 8 cables: redundant K (8 x 6)
+IP6 = dataclasses.replace(IP8, name="ipanema1-6of8", cables=tuple(IP8.cables[i] for i in (0, 3, 4, 5, 6, 7)))
+POS, ROT = (0, 1, 2), (3, 4, 5)
+
+
+def ref_rotation(rx_deg, ry_deg, rz_deg):
+    """Rz(rz) @ Ry(ry) @ Rx(rx), fixed axes, from the elementary rotations (own code)."""
+    def axis_rot(k, t):
+        c, s = math.cos(t), math.sin(t)
+        i, j = [(1, 2), (2, 0), (0, 1)][k]            # right-handed: rotation about axis k
+        M = np.eye(3)
+        M[i, i] = M[j, j] = c
+        M[i, j], M[j, i] = -s, s
+        return M
+    return axis_rot(2, math.radians(rz_deg)) @ axis_rot(1, math.radians(ry_deg)) @ axis_rot(0, math.radians(rx_deg))
+
+
+def ref_jacobian6(robot, poses, angles, unit=False):
+    """Rows ``[n_i, r_i x n_i]`` (the gradient of ``rho_i^2 / 2`` w.r.t. ``[p; omega]``), ``n_i = p + R b_i - a_i``."""
+    a = np.array([[float(v) for v in c.base] for c in robot.cables])
+    b = np.array([[float(v) for v in c.platform] for c in robot.cables])
+    r = b @ ref_rotation(*angles).T
+    n = poses[:, None, :] + r[None] - a[None]
+    K = np.concatenate([n, np.cross(np.broadcast_to(r, n.shape), n)], axis=-1)
+    if unit:
+        K = K / np.linalg.norm(n, axis=-1, keepdims=True)
+    return K
+
+
+def lp_sigma_inf(K, comps, chunk=800):
+    """``max_j max_{+-} (+-x_j)`` over ``{x : |K x|_inf <= 1}``, one LP per (pose, coordinate ``j``, sign).
+
+    The LPs of a chunk of poses are the independent blocks of one sparse LP (HiGHS); the optimum of a
+    block is read from its own objective. Returns the per-pose maxima and the largest constraint
+    violation of the LP's solutions (for the tolerance check).
+    """
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    out, worst = [], 0.0
+    blocks = [(j, s) for j in comps for s in (1.0, -1.0)]
+    nb = len(blocks)
+    for i in range(0, len(K), chunk):
+        Kc = K[i:i + chunk]
+        N, m, n = Kc.shape
+        B = N * nb
+        Kb = np.repeat(Kc, nb, axis=0)                                 # block b belongs to pose b // nb
+        A = np.concatenate([Kb, -Kb], axis=1)                          # K x <= 1, -K x <= 1
+        rows = np.broadcast_to(np.arange(B)[:, None, None] * 2 * m + np.arange(2 * m)[None, :, None], A.shape)
+        cols = np.broadcast_to(np.arange(B)[:, None, None] * n + np.arange(n)[None, None, :], A.shape)
+        Aub = sp.csr_matrix((A.ravel(), (rows.ravel(), cols.ravel())), shape=(2 * m * B, n * B))
+        c = np.zeros((B, n))
+        for k, (j, s) in enumerate(blocks):
+            c[k::nb, j] = -s                                           # minimize -(+-x_j)
+        r = linprog(c.ravel(), A_ub=Aub, b_ub=np.ones(2 * m * B), bounds=(None, None), method="highs")
+        assert r.status == 0, r.message
+        x = r.x.reshape(B, n)
+        out.append((-(c * x).sum(axis=1)).reshape(N, nb).max(axis=1))
+        worst = max(worst, float(np.abs(np.einsum("bmn,bn->bm", Kb, x)).max() - 1.0))
+    return np.concatenate(out), worst
+
+
+def vertex_sigma(K, tol=1e-9):
+    """The four indices by vertex enumeration of ``{x : |K x|_inf <= 1}`` (every n-row subset ``S``, all
+    2^n sign vectors, feasible if the other rows give ``|k_w x| <= 1 + tol``): a dict
+    ``(index, norm) -> (N,)`` of the max of ``||x_pos||_f`` / ``||x_rot||_f`` over the vertices."""
+    N, m, n = K.shape
+    signs = np.array(list(itertools.product((1.0, -1.0), repeat=n)))
+    keys = [(i, f) for i in ("point", "rotation") for f in ("inf", "2")]
+    out = {key: np.zeros(N) for key in keys}
+    for S in itertools.combinations(range(m), n):
+        rest = [i for i in range(m) if i not in S]
+        KS = K[:, S, :]
+        det_ok = np.abs(np.linalg.det(KS)) > 1e-300
+        KS = np.where(det_ok[:, None, None], KS, np.eye(n))
+        V = np.swapaxes(np.linalg.solve(KS, np.broadcast_to(signs.T, (N, n, len(signs)))), 1, 2)   # (N, 2^n, n)
+        feas = det_ok[:, None]
+        if rest:
+            feas = feas & np.all(np.abs(np.einsum("nij,nvj->nvi", K[:, rest, :], V)) <= 1 + tol, axis=-1)
+        for index, norm in keys:
+            x = V[..., list(POS if index == "point" else ROT)]
+            q = np.abs(x).max(axis=-1) if norm == "inf" else np.linalg.norm(x, axis=-1)
+            out[index, norm] = np.maximum(out[index, norm], np.where(feas, q, 0.0).max(axis=1))
+    return out
+
+
+def spatial_boxes(n, rng, wmin=-6, wmax=-0.7):
+    """Random position boxes inside the IPAnema 1 frame, half-widths log-uniform in [10^wmin, 10^wmax]."""
+    c = rng.uniform([-1.2, -0.9, 0.3], [1.2, 0.9, 1.7], (n, 3))
+    w = 10.0 ** rng.uniform(wmin, wmax, (n, 1))
+    return c - w, c + w
+
+
+def sample_boxes(lo, hi, k, rng):
+    """k poses per box: two opposite corners and k - 2 uniform points, shape (len(lo), k, 3)."""
+    pts = lo[:, None, :] + rng.random((len(lo), k, lo.shape[1])) * (hi - lo)[:, None, :]
+    pts[:, 0], pts[:, 1] = lo, hi
+    return pts
+
+
+def test_ref_rotation_matches_zyx_convention():
+    # the documented convention R = Rz Ry Rx against the interval enclosure of the module
+    for ang in [(0, 0, 0), (10, -20, 30), (45, 5, -170), (90, 90, 0)]:
+        R = ref_rotation(*ang)
+        kin = sens.SpatialKinematics(IP8, ang)
+        assert np.all(kin.Rlo <= R + 1e-15) and np.all(R <= kin.Rhi + 1e-15)
+        assert np.allclose(R @ R.T, np.eye(3)) and abs(np.linalg.det(R) - 1) < 1e-12
+    assert np.allclose(ref_rotation(0, 0, 90) @ [1, 0, 0], [0, 1, 0])      # rz turns x into y
+    assert np.allclose(ref_rotation(90, 0, 0) @ [0, 1, 0], [0, 0, 1])      # rx turns y into z
+
+
+def test_ref_jacobian6_is_the_gradient_of_half_squared_lengths():
+    # central differences of rho_i^2 / 2 along [dp; omega] (omega: rotation R <- Rot(omega) R)
+    rng = np.random.default_rng(1)
+    ang = (10, -20, 30)
+    a = np.array([[float(v) for v in c.base] for c in IP8.cables])
+    b = np.array([[float(v) for v in c.platform] for c in IP8.cables])
+    R0 = ref_rotation(*ang)
+
+    def half_sq(p, om):
+        t = np.linalg.norm(om)
+        W = np.array([[0, -om[2], om[1]], [om[2], 0, -om[0]], [-om[1], om[0], 0]])
+        Rot = np.eye(3) + (math.sin(t) / t * W + (1 - math.cos(t)) / t ** 2 * W @ W if t else 0)
+        return 0.5 * ((p + b @ (Rot @ R0).T - a) ** 2).sum(axis=1)
+
+    for p in rng.uniform([-1, -1, 0.3], [1, 1, 1.7], (5, 3)):
+        K = ref_jacobian6(IP8, p[None], ang)[0]
+        h = 1e-6
+        for j in range(6):
+            d = np.zeros(6)
+            d[j] = h
+            fd = (half_sq(p + d[:3], d[3:]) - half_sq(p - d[:3], -d[3:])) / (2 * h)
+            assert np.allclose(fd, K[:, j], atol=1e-7)
+    # and the module's float Jacobian agrees with it
+    P = rng.uniform([-1, -1, 0.3], [1, 1, 1.7], (50, 3))
+    for unit in (False, True):
+        kin = sens.SpatialKinematics(IP8, ang, unit)
+        assert np.allclose(kin.jacobian_float(P), ref_jacobian6(IP8, P, ang, unit), atol=1e-13)
+        Klo, Khi = kin.jacobian(P, P)
+        K = ref_jacobian6(IP8, P, ang, unit)
+        assert np.all(Klo <= K + 1e-13) and np.all(K <= Khi + 1e-13)
+
+
+def test_lp_reference_agrees_with_vertex_enumeration():
+    # the two float references (LP, vertex enumeration) agree on sigma_p and sigma_r, f = inf
+    rng = np.random.default_rng(2)
+    P = rng.uniform([-1.2, -0.9, 0.3], [1.2, 0.9, 1.7], (300, 3))
+    for robot in (IP8, IP6):
+        K = ref_jacobian6(robot, P, (5, -5, 10))
+        for comps in (POS, ROT):
+            lp, viol = lp_sigma_inf(K, comps)
+            ve = vertex_sigma(K)["point" if comps == POS else "rotation", "inf"]
+            assert viol < 1e-9 and np.allclose(lp, ve, rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("robot,angles,unit,seed", [
+    (IP8, (0.0, 0.0, 0.0), False, 1), (IP8, (10.0, -15.0, 20.0), True, 2),
+    (IP6, (0.0, 0.0, 0.0), False, 3), (IP6, (5.0, 10.0, -10.0), True, 4),
+])
+def test_spatial_bounds_contain_lp_and_vertex_values(robot, angles, unit, seed):
+    """lower <= sigma(p) <= upper at sampled poses (corners included) of random boxes, square (m = 6) and
+    redundant (m = 8) K, unit and non-unit legs. sigma_p (f = inf) by LP at 2500 poses per case (10^4 over
+    the four cases), sigma_r (f = inf) by LP at 400; all four indices by vertex enumeration at the 2500.
+    Slack: 1e-9 relative (the LP's and the enumeration's own tolerance)."""
+    rng = np.random.default_rng(seed)
+    nbox, k = 100, 25
+    lo, hi = spatial_boxes(nbox, rng)
+    pts = sample_boxes(lo, hi, k, rng).reshape(-1, 3)
+    kin = sens.SpatialKinematics(robot, angles, unit)
+    K = ref_jacobian6(robot, pts, angles, unit)
+    ve = vertex_sigma(K)
+    for index, norm in (("point", "inf"), ("rotation", "inf"), ("point", "2"), ("rotation", "2")):
+        comps = POS if index == "point" else ROT
+        lower, upper = sens.sensitivity_bounds(kin, lo, hi, index, norm)
+        checks = [ve[index, norm].reshape(nbox, k)]
+        if norm == "inf":
+            take = k if index == "point" else 4                   # poses per box for the LP
+            Kt = K.reshape(nbox, k, *K.shape[1:])[:, :take].reshape(-1, *K.shape[1:])
+            lp, viol = lp_sigma_inf(Kt, comps)
+            assert viol < 1e-9
+            checks.append(lp.reshape(nbox, take))
+        assert np.all(lower <= upper)
+        for v in checks:
+            assert np.all(lower[:, None] <= v * (1 + 1e-9)), (index, norm)
+            assert np.all(v <= upper[:, None] * (1 + 1e-9)), (index, norm)
+        # informative bounds: finite on most boxes, tight on the small ones
+        small = (hi - lo).max(axis=1) < 1e-4
+        assert np.mean(np.isfinite(upper)) > 0.9 and small.sum() > 10
+        assert np.all(upper[small] <= lower[small] * (1 + 1e-2)), (index, norm)
+
+
+def test_spatial_bounds_orientation_box():
+    """With an orientation box the bounds hold at every (position, orientation) of the product box."""
+    rng = np.random.default_rng(6)
+    box = [(0.0, 2.0), (-1.0, 1.0), (5.0, 6.0)]
+    kin = sens.SpatialKinematics(IP8, box)
+    assert not kin.fixed_orientation
+    lo, hi = spatial_boxes(30, rng, -5, -1.3)
+    k = 20
+    pts = sample_boxes(lo, hi, k, rng)
+    angs = np.stack([rng.uniform(a, b, (30, k)) for a, b in box], axis=-1)
+    vals = {key: np.zeros((30, k)) for key in [("point", "inf"), ("rotation", "2")]}
+    for i in range(30):
+        for j in range(k):
+            ve = vertex_sigma(ref_jacobian6(IP8, pts[i, j][None], tuple(angs[i, j])))
+            for key in vals:
+                vals[key][i, j] = ve[key][0]
+    for (index, norm), v in vals.items():
+        lower, upper = sens.sensitivity_bounds(kin, lo, hi, index, norm)
+        assert np.all(lower[:, None] <= v * (1 + 1e-9)) and np.all(v <= upper[:, None] * (1 + 1e-9))
+        assert np.all(np.isfinite(upper)) and np.all(lower > 0)
+
+
+def test_spatial_kinematics_input_checks():
+    with pytest.raises(ValueError, match="at least 6 cables"):
+        sens.SpatialKinematics(load_robot("carricato2012-4cable"), (0, 0, 0))
+    with pytest.raises(ValueError, match="three angles"):
+        sens.SpatialKinematics(IP8, (0, 0))
+    with pytest.raises(ValueError, match="one angle"):
+        sens.make_kinematics(R3, (0, 0, 0))
+    with pytest.raises(ValueError, match="non-empty"):
+        sens.SpatialKinematics(IP8, [(1, 0), 0, 0])
+    mixed = sens.SpatialKinematics(IP8, [0.0, (1.0, 2.0), 3.0])       # floats and intervals mixed
+    R = ref_rotation(0, 1.5, 3)
+    assert np.all(mixed.Rlo <= R) and np.all(R <= mixed.Rhi)
+
+
+@pytest.mark.parametrize("robot,angles,index,norm,sigma_d,dom,eps", [
+    (IP8, (0.0, 0.0, 0.0), "point", "inf", 1.0, ([-0.9, -0.6, 0.4], [-0.3, 0.0, 1.0]), 0.08),   # redundant
+    (IP6, (5.0, -5.0, 10.0), "point", "2", 1.5, ([-0.6, -0.5, 0.6], [0.6, 0.5, 1.4]), 0.1),     # square
+])
+def test_spatial_map_soundness(robot, angles, index, norm, sigma_d, dom, eps):
+    """Sampled poses of inner boxes have sigma <= sigma_d, of outer boxes sigma > sigma_d (vertex
+    enumeration at 3000 poses per kind, and the LP at 500 for f = inf), and the per-box bounds of
+    every kind contain them: 0 violations."""
+    res = sens.sensitivity_map(robot, angles, index, norm, sigma_d, (np.array(dom[0]), np.array(dom[1])), eps)
+    pv = res.paving
+    assert pv.complete and len(pv.inner_lo) and len(pv.outer_lo) and pv.inner_lo.shape[1] == 3
+    rng = np.random.default_rng(8)
+    comps = POS if index == "point" else ROT
+    for kind in ("inner", "outer", "boundary"):
+        lo, hi = getattr(pv, f"{kind}_lo"), getattr(pv, f"{kind}_hi")
+        n = 3000 if kind != "boundary" else 500
+        idx = rng.integers(0, len(lo), n)
+        pts = lo[idx] + rng.random((n, 3)) * (hi[idx] - lo[idx])
+        K = ref_jacobian6(robot, pts, angles)
+        s = vertex_sigma(K)[index, norm]
+        checks = [(s, idx)]
+        if norm == "inf" and kind != "boundary":
+            lp, viol = lp_sigma_inf(K[:500], comps)
+            assert viol < 1e-9
+            checks.append((lp, idx[:500]))
+        blo, bhi = res.bounds[kind]
+        for v, ix in checks:
+            assert np.all(blo[ix] <= v * (1 + 1e-9)) and np.all(v <= bhi[ix] * (1 + 1e-9)), kind
+            if kind == "inner":
+                assert np.all(v <= sigma_d * (1 + 1e-9))
+            if kind == "outer":
+                assert np.all(v > sigma_d * (1 - 1e-9))
+    assert np.all(res.bounds["inner"][1] <= sigma_d) and np.all(res.bounds["outer"][0] > sigma_d)
+
+
+# ----------------------------------------------------------------------------
+# CLI, spatial robots (through intervalcdpr.cli.main)
+# ----------------------------------------------------------------------------
+
+def test_cli_spatial_map(tmp_path, capsys):
+    from intervalcdpr.cli import main
+
+    out, png = tmp_path / "s.npz", tmp_path / "s.png"
+    rc = main(["sensitivity", "ipanema1", "--index", "point", "--norm", "inf", "--sigma-d", "1.0",
+               "--orientation=-5,0,10", "--domain", "x=[-0.9,-0.3],y=[-0.6,0],z=[0.4,1.0]", "--eps", "0.1",
+               "--out", str(out), "--plot", str(png)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "ipanema1" in text and "complete: true" in text and "volume" in text
+    z = np.load(out)
+    for kind in ("inner", "outer", "boundary"):
+        assert z[f"{kind}_lo"].shape[1:] == (3,) and len(z[f"{kind}_sigma_upper"]) == len(z[f"{kind}_lo"])
+    assert len(z["inner_lo"]) and len(z["outer_lo"])
+    assert np.all(z["inner_sigma_upper"] <= 1.0) and np.all(z["outer_sigma_lower"] > 1.0)
+    meta = json.loads((tmp_path / "s.json").read_text())
+    assert meta["orientation_deg"] == [-5.0, 0.0, 10.0] and meta["robot"] == "ipanema1"
+    assert meta["domain_lo"] == [-0.9, -0.6, 0.4] and meta["domain_hi"] == [-0.3, 0.0, 1.0]
+    assert meta["complete"] is True and meta["unit_legs"] is False and meta["index"] == "point"
+    # the saved boxes against the float reference, at the orientation that was asked for
+    rng = np.random.default_rng(9)
+    for kind in ("inner", "outer"):
+        lo, hi = z[f"{kind}_lo"], z[f"{kind}_hi"]
+        idx = rng.integers(0, len(lo), 500)
+        s = vertex_sigma(ref_jacobian6(IP8, lo[idx] + rng.random((500, 3)) * (hi[idx] - lo[idx]), (-5, 0, 10)))
+        assert np.all(s["point", "inf"] <= 1.0) if kind == "inner" else np.all(s["point", "inf"] > 1.0)
+    assert png.stat().st_size > 1000
+    pv = load_paving(str(out))
+    assert pv.complete and pv.inner_lo.shape == z["inner_lo"].shape
+
+
+@pytest.mark.parametrize("robot,argv,word", [
+    ("ipanema1", ["--orientation", "0,0"], "--orientation"),
+    ("ipanema1", ["--orientation", "0"], "--orientation"),
+    ("ipanema1", ["--orientation", "0,0,0,0"], "--orientation"),
+    ("ipanema1", ["--orientation", "a,b,c"], "--orientation"),
+    ("ipanema1", ["--orientation", "0,nan,0"], "--orientation"),
+    ("khalilpour2012-3rpr", ["--orientation", "0,0,0"], "--orientation"),
+    ("ipanema1", ["--orientation", "0,0,0", "--controllable"], "--controllable"),
+    ("ipanema1", ["--orientation", "0,0,0", "--domain", "x=[0,1],y=[0,1]"], "--domain"),
+    ("ipanema1", ["--orientation", "0,0,0", "--domain", "x=[0,1],y=[0,1],z=[1,0]"], "--domain"),
+    ("carricato2012-4cable", ["--orientation", "0,0,0"], "6"),
+])
+def test_cli_spatial_bad_input(robot, argv, word, capsys):
+    from intervalcdpr.cli import main
+
+    rc = main(["sensitivity", robot, "--sigma-d", "1.0"] + argv)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and word in err and "\n" not in err, err
+
+
+def test_parse_domain_and_orientation():
+    lo, hi = sens.parse_domain("x=[-1,1], y=[0,2], z=[0.5,1.5]", 3)
+    assert lo.tolist() == [-1, 0, 0.5] and hi.tolist() == [1, 2, 1.5]
+    lo, hi = sens.parse_domain("x=[-1,1],y=[0,2]")
+    assert lo.tolist() == [-1, 0] and hi.tolist() == [1, 2]
+    assert sens.parse_orientation("45", 3) == 45.0
+    assert sens.parse_orientation("-5, 0,10", 6) == (-5.0, 0.0, 10.0)
+    for text, dof in (("1,2", 6), ("1,2,3", 3), ("", 6)):
+        with pytest.raises(UsageError, match="--orientation"):
+            sens.parse_orientation(text, dof)
+
+
+def test_abs_sum_bound_against_sampling():
+    """max sum_k |a_k + sum_i b_ik d_i + e_k| over sampled a, b, e in their ranges and d at the vertices
+    of the box (the function is convex in d) never exceeds the signed-linearization bound."""
+    rng = np.random.default_rng(12)
+    N, n, m = 400, 6, 3
+    am = rng.normal(size=(N, n)) * np.where(rng.random((N, 1)) < 0.5, 1.0, 1e-3)   # some uncertain signs
+    ar = rng.random((N, n)) * 1e-3
+    bm = [rng.normal(size=(N, n)) for _ in range(m)]
+    br = [rng.random((N, n)) * 1e-2 for _ in range(m)]
+    r = rng.random((N, n)) * 1e-3
+    h = [rng.random((N, 1)) * 10.0 ** rng.uniform(-4, -1, (N, 1)) for _ in range(m)]
+    bound = sens._abs_sum_bound(am, ar, bm, br, r, h, axis=-1)
+    worst = np.zeros(N)
+    for d in itertools.product((-1.0, 1.0), repeat=m):
+        for _ in range(20):
+            a = am + ar * rng.uniform(-1, 1, (N, n))
+            c = a + r * rng.uniform(-1, 1, (N, n))
+            for i in range(m):
+                c = c + (bm[i] + br[i] * rng.uniform(-1, 1, (N, n))) * d[i] * h[i]
+            worst = np.maximum(worst, np.abs(c).sum(axis=1))
+    assert np.all(worst <= bound)
+    assert np.median(bound / worst) < 1.05                   # and it is not a trivial bound
+
+
+def test_cover_directions_cover_the_sphere():
+    """Every unit y (up to sign) is within the angle of its coarse cell's centre and of one of that cell's
+    sub-cell centres (the refinement keeps a cover)."""
+    G, F, cG, cF = sens._cover_directions()
+    n = sens._COVER_N
+    rng = np.random.default_rng(13)
+    y = rng.normal(size=(100_000, 3))
+    y /= np.linalg.norm(y, axis=1, keepdims=True)
+    k = np.argmax(np.abs(y), axis=1)
+    z = y / y[np.arange(len(y)), k][:, None]                       # on the face z_k = +1 (y or -y)
+    rest = np.array([[1, 2], [0, 2], [0, 1]])[k]
+    u, w = z[np.arange(len(y)), rest[:, 0]], z[np.arange(len(y)), rest[:, 1]]
+    i = np.minimum(((u + 1) / 2 * n).astype(int), n - 1)
+    j = np.minimum(((w + 1) / 2 * n).astype(int), n - 1)
+    cell = k * n * n + i * n + j
+
+    def cos(a, b):
+        return np.abs((a * b).sum(-1)) / np.linalg.norm(b, axis=-1)
+
+    assert np.all(cos(y, G[cell]) >= cG)
+    assert np.all(cos(y[:, None, :], F[cell]).max(axis=1) >= cF)
+    assert 0.97 < cG < cF < 1
+
+
+def test_spatial_bounds_across_singularity():
+    """Square K (6 of the IPAnema 1 cables at ry = 30 deg, where det K changes sign inside the frame):
+    boxes around singular poses. A box whose sampled poses have both signs of det K contains a singular
+    pose, where sigma_p is unbounded: its upper bound must be inf; elsewhere the float values lie in the
+    bounds."""
+    ang = (0.0, 30.0, 0.0)
+    rng = np.random.default_rng(14)
+    # singular poses: bisection of det K along random segments with a sign change
+    a = rng.uniform([-1.5, -1.2, 0.1], [1.5, 1.2, 1.9], (8000, 3))
+    b = rng.uniform([-1.5, -1.2, 0.1], [1.5, 1.2, 1.9], (8000, 3))
+    det = lambda P: np.linalg.det(ref_jacobian6(IP6, P, ang))          # noqa: E731
+    da, db = det(a), det(b)
+    keep = np.sign(da) != np.sign(db)
+    a, b, da = a[keep][:60], b[keep][:60], da[keep][:60]
+    for _ in range(50):
+        m = 0.5 * (a + b)
+        dm = det(m)
+        same = np.sign(dm) == np.sign(da)
+        a = np.where(same[:, None], m, a)
+        b = np.where(same[:, None], b, m)
+        da = np.where(same, dm, da)
+    sing = 0.5 * (a + b)
+    n = len(sing)
+    assert n >= 40
+    w = 10.0 ** rng.uniform(-5, -1.5, (n, 1))
+    c = sing + w * rng.uniform(-4.0, 4.0, (n, 3))           # some boxes contain the singular pose, some not
+    lo, hi = c - w, c + w
+    pts = sample_boxes(lo, hi, 30, rng)
+    d = det(pts.reshape(-1, 3)).reshape(n, 30)
+    straddle = (d.min(axis=1) < 0) & (d.max(axis=1) > 0)
+    assert straddle.sum() >= 10 and (~straddle).sum() >= 10
+    kin = sens.SpatialKinematics(IP6, ang)
+    K = ref_jacobian6(IP6, pts.reshape(-1, 3), ang)
+    trusted = (np.linalg.cond(K) < 1e7).reshape(n, 30)       # where the float reference is reliable
+    assert trusted.mean() > 0.5
+    with np.errstate(all="ignore"):
+        ve = vertex_sigma(K)
+    for index, norm in (("point", "inf"), ("point", "2"), ("rotation", "inf")):
+        lower, upper = sens.sensitivity_bounds(kin, lo, hi, index, norm)
+        if index == "point":
+            assert np.all(np.isinf(upper[straddle]))
+        s = ve[index, norm].reshape(n, 30)
+        assert np.all(((lower[:, None] <= s * (1 + 1e-9)) & (s <= upper[:, None] * (1 + 1e-9))) | ~trusted)
+        assert np.all(lower <= upper)
+        assert np.all(lower[:, None] <= np.where(trusted, s, np.inf) * (1 + 1e-9))
