@@ -1778,6 +1778,9 @@ def add_parser(subparsers):
                    help="serial (default), loky (joblib processes) or dask (with --scheduler)")
     s.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address")
     s.add_argument("--out", metavar="MAP.npz", help="paving + per-box bounds (NPZ) and a JSON sidecar")
+    s.add_argument("--certificate", metavar="CERT.json",
+                   help="planar robots: write a certificate of the inner and outer boxes (re-check: "
+                        "intervalcdpr verify CERT.json)")
     s.add_argument("--plot", metavar="OUT.png")
     s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (result: complete false)")
     s.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
@@ -1813,6 +1816,8 @@ def cmd_sensitivity(args) -> int:
         raise UsageError(f"--controllable: only planar robots (3 DOF, 4 cables) are supported; {robot.name} is spatial")
     if args.controllable and robot.m != 4:
         raise UsageError(f"--controllable: needs 4 cables (n + 1), {robot.name} has {robot.m}")
+    if getattr(args, "certificate", None) and robot.dof != 3:
+        raise UsageError(f"--certificate: only planar robots are supported; {robot.name} is spatial")
     orientation = parse_orientation(args.orientation, robot.dof)
     domain = parse_domain(args.domain, robot.dim) if args.domain else None
     if domain is not None and np.any((domain[1] - domain[0]) / args.eps > 1e5):
@@ -1855,4 +1860,16 @@ def cmd_sensitivity(args) -> int:
         res.save(args.out)
     if args.plot:
         plot_map(res, args.plot, robot)
+    if getattr(args, "certificate", None):
+        from intervalcdpr.certificate import sensitivity_certificate, write_certificate
+
+        t1 = time.perf_counter()
+        cert, rep = sensitivity_certificate(robot, res, meta={"complete": pv.complete})
+        write_certificate(args.certificate, cert)
+        if not args.quiet:
+            left = ", ".join(f"{rep[k][1] - rep[k][0]} {k}" for k in rep if rep[k][0] < rep[k][1])
+            print(f"wrote {args.certificate}: {rep['inner'][0]} inner and {rep['outer'][0]} outer boxes, each "
+                  f"re-checked in arb ({time.perf_counter() - t1:.2f} s)"
+                  + (f"; left out (not re-proven): {left}" if left else "")
+                  + f"; check with: intervalcdpr verify {args.certificate}")
     return 0
