@@ -1728,6 +1728,26 @@ def parse_domain(text: str, dim: int = 2):
     return lo, hi
 
 
+def check_robot(robot, controllable: bool = False, flag: str = "controllable") -> None:
+    """Raise UsageError unless ``robot`` can be mapped: planar with 3 or 4 legs, or spatial with at
+    least 6 cables; ``controllable`` (named ``flag`` in the message) needs a planar robot with 4."""
+    from intervalcdpr.cli import UsageError
+
+    if robot.dof == 3:
+        if robot.m not in (3, 4):
+            raise UsageError(f"robot: {robot.name} has {robot.m} legs; 3 or 4 are supported")
+    elif robot.dof == 6:
+        if robot.m < 6:
+            raise UsageError(f"robot: {robot.name} has {robot.m} cables; a spatial robot needs at least 6 "
+                             f"(the sensitivity polytope is unbounded otherwise)")
+    else:
+        raise UsageError(f"robot: {robot.name} has dof {robot.dof}; planar (3) or spatial (6) robots are supported")
+    if controllable and robot.dof != 3:
+        raise UsageError(f"{flag}: only planar robots (3 DOF, 4 cables) are supported; {robot.name} is spatial")
+    if controllable and robot.m != 4:
+        raise UsageError(f"{flag}: needs 4 cables (n + 1), {robot.name} has {robot.m}")
+
+
 def parse_orientation(text: str, dof: int):
     """``--orientation``: ``"PHI"`` (planar, degrees) -> float; ``"RX,RY,RZ"`` (spatial, degrees,
     ``R = Rz(rz) Ry(ry) Rx(rx)``) -> tuple of three floats; raises UsageError naming --orientation."""
@@ -1803,19 +1823,7 @@ def cmd_sensitivity(args) -> int:
     if args.backend == "dask" and not args.scheduler:
         raise UsageError("--backend dask: give the cluster with --scheduler ADDR")
     robot = load_robot(args.robot)
-    if robot.dof == 3:
-        if robot.m not in (3, 4):
-            raise UsageError(f"robot: {robot.name} has {robot.m} legs; 3 or 4 are supported")
-    elif robot.dof == 6:
-        if robot.m < 6:
-            raise UsageError(f"robot: {robot.name} has {robot.m} cables; a spatial robot needs at least 6 "
-                             f"(the sensitivity polytope is unbounded otherwise)")
-    else:
-        raise UsageError(f"robot: {robot.name} has dof {robot.dof}; planar (3) or spatial (6) robots are supported")
-    if args.controllable and robot.dof != 3:
-        raise UsageError(f"--controllable: only planar robots (3 DOF, 4 cables) are supported; {robot.name} is spatial")
-    if args.controllable and robot.m != 4:
-        raise UsageError(f"--controllable: needs 4 cables (n + 1), {robot.name} has {robot.m}")
+    check_robot(robot, args.controllable, "--controllable")
     if getattr(args, "certificate", None) and robot.dof != 3:
         raise UsageError(f"--certificate: only planar robots are supported; {robot.name} is spatial")
     orientation = parse_orientation(args.orientation, robot.dof)

@@ -48,11 +48,13 @@ strings as for ``intervalcdpr wfw``):
   ``payload``, ``base``, ``platform``, ``orientation``, ``domain``, ``eps``
   (a variant's ``base``/``platform`` entries are merged into the job's).
 
-Keys of a ``sensitivity`` job (planar kinematic-sensitivity map / FKS,
+Keys of a ``sensitivity`` job (kinematic-sensitivity map / FKS,
 :func:`certify.sensitivity.sensitivity_map`): ``sigma_d`` (required),
-``orientation`` (required, degrees), ``index`` (``point`` | ``rotation``),
-``norm`` (``"inf"`` | ``"2"``), ``domain`` (``"x=[a,b],y=[c,d]"``), ``eps``
-(default 0.05), ``controllable``, ``unit_legs`` (bools).
+``orientation`` (required, degrees: an angle for planar robots, ``[rx, ry, rz]``
+for spatial ones, R = Rz Ry Rx), ``index`` (``point`` | ``rotation``),
+``norm`` (``"inf"`` | ``"2"``), ``domain`` (``"x=[a,b],y=[c,d]"``, spatial
+``"x=[a,b],y=[c,d],z=[e,f]"``), ``eps`` (default 0.05), ``controllable``
+(planar, 4 cables), ``unit_legs`` (bools).
 
 Errors in the manifest itself (malformed TOML, unknown key or kind, missing
 or mistyped value) stop the batch before anything is written: one line naming
@@ -319,8 +321,10 @@ def _check_job(job, k: int, path: str, seen: set) -> dict:
         if "orientation" not in job:
             raise UsageError(f"{where}: missing key 'orientation' (degrees)")
         _positive(job, "sigma_d", where)
-        if not _is_num(job["orientation"]):
-            raise UsageError(f"{where}: orientation: expected an angle in degrees, got {job['orientation']!r}")
+        o = job["orientation"]
+        if not (_is_num(o) or (isinstance(o, list) and len(o) == 3 and all(_is_num(v) for v in o))):
+            raise UsageError(f"{where}: orientation: expected an angle in degrees (planar) or [rx, ry, rz] "
+                             f"(spatial), got {o!r}")
         _choice(job, "index", where, ("point", "rotation"))
         if "norm" in job and str(job["norm"]) not in ("inf", "2"):
             raise UsageError(f"{where}: norm: expected \"inf\" or \"2\", got {job['norm']!r}")
@@ -549,17 +553,18 @@ def _resolve_sensitivity(robot, p: dict) -> tuple:
 
     from certify import sensitivity as sens
 
-    if robot.dof != 3:
-        raise UsageError(f"robot: {robot.name} is not a planar 3-DOF robot (dof {robot.dof})")
-    if robot.m not in (3, 4):
-        raise UsageError(f"robot: {robot.name} has {robot.m} legs; 3 or 4 are supported")
-    if p.get("controllable") and robot.m != 4:
-        raise UsageError(f"controllable: needs 4 cables (n + 1), {robot.name} has {robot.m}")
+    sens.check_robot(robot, bool(p.get("controllable")))
     eps = float(p.get("eps", 0.05))
-    domain = sens.parse_domain(p["domain"]) if "domain" in p else None
+    orient = p["orientation"]
+    text = ",".join(str(v) for v in orient) if isinstance(orient, list) else str(orient)
+    try:
+        orientation = sens.parse_orientation(text, robot.dof)
+    except UsageError as exc:
+        raise UsageError("orientation" + str(exc).removeprefix("--orientation")) from None
+    domain = sens.parse_domain(p["domain"], robot.dim) if "domain" in p else None
     if domain is not None and np.any((domain[1] - domain[0]) / eps > 1e5):
         raise UsageError(f"eps: {eps} is too small for the domain (more than 1e5 cells per side)")
-    call = {"phi": float(p["orientation"]), "index": p.get("index", "point"), "norm": str(p.get("norm", "inf")),
+    call = {"phi": orientation, "index": p.get("index", "point"), "norm": str(p.get("norm", "inf")),
             "sigma_d": float(p["sigma_d"]), "domain": domain, "eps": eps, "unit_legs": bool(p.get("unit_legs", False)),
             "controllable": bool(p.get("controllable", False)), "time_limit": p.get("time_limit")}
     return robot, call

@@ -357,3 +357,20 @@ def test_exception_in_a_job_is_recorded_and_thumbnails(tmp_path, monkeypatch):
     monkeypatch.setitem(batch._RUNNERS, "dgp", real)
     assert main(["batch", str(m), "--out", str(out), "--quiet", "--require-complete"]) == 1   # c incomplete
     assert _records(str(out))["a"]["status"] == "complete"                                   # a retried
+
+
+def test_spatial_sensitivity_jobs(tmp_path):
+    """A spatial sensitivity job takes [rx, ry, rz]; one angle for a spatial robot fails that job alone."""
+    m = tmp_path / "s.toml"
+    m.write_text('[[job]]\nid = "ip"\nkind = "sensitivity"\nrobot = "ipanema1"\nsigma_d = 1.0\n'
+                 'orientation = [0, 0, 10]\ndomain = "x=[-0.2,0.2],y=[-0.2,0.2],z=[-0.2,0.2]"\neps = 0.1\n'
+                 '[[job]]\nid = "one-angle"\nkind = "sensitivity"\nrobot = "ipanema1"\nsigma_d = 1.0\n'
+                 'orientation = 5\n')
+    out = tmp_path / "out"
+    assert main(["batch", str(m), "--out", str(out), "--quiet"]) == 1     # a job failed
+    recs = _records(str(out))
+    assert recs["ip"]["status"] == "complete" and recs["ip"]["complete"] is True
+    assert recs["one-angle"]["status"] == "failed" and recs["one-angle"]["reason"].startswith("orientation:")
+    assert "RX,RY,RZ" in recs["one-angle"]["reason"]
+    with np.load(next(str(p) for p in (out / "jobs").glob("ip-*.npz"))) as z:
+        assert z["inner_lo"].shape[1] == 3
