@@ -347,7 +347,7 @@ class CtcNewton(Contractor):
         return f"CtcNewton(max_width={np.asarray(self.max_width).tolist()})"
 
     def contract(self, lo, hi):
-        from .linalg import inv_mid, matmul_point
+        from .linalg import inv_mid, matmul_midrad
 
         lo = np.array(lo, dtype=np.float64)
         hi = np.array(hi, dtype=np.float64)
@@ -377,9 +377,10 @@ class CtcNewton(Contractor):
         # the mean-value argument needs f C¹ on the whole box and f(c) finite
         # (as in krawczyk()); elsewhere the box is returned unchanged
         ok = ok & defined & np.all(np.isfinite(fclo) & np.isfinite(fchi), axis=1)
-        alo, ahi = matmul_point(Y, jlo, jhi)
-        blo, bhi = matmul_point(Y, fclo, fchi)
-        blo, bhi = -bhi, -blo
+        # midpoint-radius with BLAS: for a point Y as tight as the endpoint product, much faster
+        alo, ahi = matmul_midrad(Y, Y, jlo, jhi)
+        blo, bhi = matmul_midrad(Y, Y, fclo[..., None], fchi[..., None])
+        blo, bhi = -bhi[..., 0], -blo[..., 0]
         zlo, zhi = ia.sub(xlo[:, V], xhi[:, V], c, c)
         n = len(V)
         for i in range(n):

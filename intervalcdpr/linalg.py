@@ -450,7 +450,7 @@ def solve(alo, ahi, blo, bhi, max_iter: int = 20) -> tuple[np.ndarray, np.ndarra
 # inertia of symmetric interval matrices
 # --------------------------------------------------------------------------
 
-__all__ += ["certify_inertia"]
+__all__ += ["certify_inertia", "matmul_midrad"]
 
 
 def _eigh_batch(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -608,3 +608,66 @@ def certify_inertia(alo, ahi):
     if not batch:
         return int(n_pos), int(n_neg)
     return n_pos, n_neg
+
+# --------------------------------------------------------------------------
+# midpoint-radius products (float BLAS products with a-priori error bounds)
+# --------------------------------------------------------------------------
+
+_TINY = 2.0 ** -1074
+_UPF = 1.0 + 2.0 ** -51
+
+
+def _upnn(x):
+    """A float ``>=`` every real whose round-to-nearest value is ``x``, for ``x >= 0`` (or +inf, NaN).
+
+    ``fl(x (1 + 2^-51)) >= x + ulp(x)`` for normal ``x`` (``ulp(x) <= x 2^-52``), and adding the
+    smallest subnormal covers the subnormal range; the rounding error of ``x`` was at most half an
+    ulp. Two operations instead of the general :func:`intervalcdpr._rounding.up`."""
+    return x * _UPF + _TINY
+
+
+def _ups(x):
+    """Signed version of :func:`_upnn`: ``x + d`` with ``d = fl(|x| 2^-52) + 2^-1074 >= ulp(x)``
+    (``-inf`` gives NaN: callers treat non-finite results as unbounded)."""
+    return x + (np.abs(x) * 2.0 ** -52 + _TINY)
+
+
+def _dns(x):
+    """``x - d``, ``d >= ulp(x)``: a float ``<=`` every real whose round-to-nearest value is ``x``."""
+    return x - (np.abs(x) * 2.0 ** -52 + _TINY)
+
+
+_U53 = 2.0 ** -53
+
+
+def _gamma(k: int) -> float:
+    """``gamma_k = k u / (1 - k u)`` (Higham), rounded up generously."""
+    return 1.01 * k * _U53 / (1 - k * _U53)
+
+
+def matmul_midrad(alo, ahi, blo, bhi) -> _Pair:
+    """Enclosure of ``{A B : A in [A], B in [B]}`` by midpoint-radius arithmetic (Rump 1999) with
+    float (BLAS) products and a-priori rounding-error bounds; shapes as ``numpy.matmul``.
+
+    With ``[A] ⊆ ma ± ra`` and ``[B] ⊆ mb ± rb`` (``ra`` rounded up), ``A B ∈ ma mb ± (|ma| rb +
+    ra (|mb| + rb))`` and ``|fl(ma mb) - ma mb| <= gamma_k |ma| |mb|``; the radius, a nonnegative
+    expression of at most ``2k + 4`` rounded operations per term, is evaluated in floats and
+    multiplied by ``1 + 2 gamma_{2k+4}`` (``exact <= fl / (1 - gamma)`` for sums of nonnegative
+    products), plus ``4k`` subnormal units for underflow. Non-finite inputs give ``[-inf, inf]``.
+    At most a factor 1.5 wider than the endpoint product (Rump), usually much less.
+    """
+    with np.errstate(all="ignore"):
+        ma = 0.5 * alo + 0.5 * ahi
+        ra = np.maximum(_ups(ahi - ma), _ups(ma - alo))
+        mb = 0.5 * blo + 0.5 * bhi
+        rb = np.maximum(_ups(bhi - mb), _ups(mb - blo))
+        k = alo.shape[-1]
+        c = ma @ mb
+        am, bm = np.abs(ma), np.abs(mb)
+        S = am @ rb + ra @ (bm + rb) + (am @ bm) * _gamma(k)
+        R = _upnn(_upnn(S * (1 + 2 * _gamma(2 * k + 4))) + 4 * k * _TINY)
+        lo, hi = _dns(c - R), _ups(c + R)
+        bad = ~(np.isfinite(lo) & np.isfinite(hi))
+    if bad.any():
+        lo, hi = np.where(bad, -_INF, lo), np.where(bad, _INF, hi)
+    return lo, hi

@@ -17,7 +17,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from intervalcdpr import Interval, linalg
-from intervalcdpr.linalg import certify_regular, inv_mid, matmul, matmul_point, norm_inf_upper, solve
+from intervalcdpr.linalg import (certify_regular, inv_mid, matmul, matmul_midrad, matmul_point, norm_inf_upper,
+                                 solve)
 
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 FEW = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -192,6 +193,37 @@ def test_matmul_point_contains_exact_products(n, k, m, as_vector, seed):
             assert_encloses(lo[:, None], hi[:, None], frac_matmul(a, b[:, None]))
         else:
             assert_encloses(lo, hi, frac_matmul(a, b))
+
+
+@SETTINGS
+@given(dims, dims, dims, st.booleans(), seeds)
+def test_matmul_midrad_contains_exact_products(n, k, m, point, seed):
+    """Midpoint-radius products enclose every exact product; with a point left factor they are
+    as tight as the endpoint product up to a few rounding errors."""
+    rng = np.random.default_rng(seed)
+    if point:
+        alo = ahi = rand_floats(rng, (n, k))
+    else:
+        alo, ahi = rand_interval_matrix(rng, (n, k))
+    blo, bhi = rand_interval_matrix(rng, (k, m))
+    lo, hi = matmul_midrad(alo, ahi, blo, bhi)
+    assert lo.shape == hi.shape == (n, m) and (lo <= hi).all()
+    for trial in range(3):
+        a = pick_inside(rng, alo, ahi, vertex=trial == 0)
+        b = pick_inside(rng, blo, bhi, vertex=trial == 1)
+        assert_encloses(lo, hi, frac_matmul(a, b))
+
+
+def test_matmul_midrad_with_a_point_factor_is_as_tight_as_the_endpoint_product():
+    rng = np.random.default_rng(3)
+    P = rng.uniform(-10, 10, (200, 6, 6))
+    blo = rng.uniform(-10, 10, (200, 6, 6))
+    bhi = blo + rng.uniform(0, 1, (200, 6, 6))
+    lo, hi = matmul_midrad(P, P, blo, bhi)
+    plo, phi = matmul_point(P, blo, bhi)
+    scale = np.abs(P) @ np.maximum(np.abs(blo), np.abs(bhi))
+    assert np.all(lo <= plo + 1e-12 * scale) and np.all(phi - 1e-12 * scale <= hi)
+    assert np.max(((hi - lo) - (phi - plo)) / scale) < 1e-13
 
 
 def test_products_exact_zero_and_empty():
