@@ -328,6 +328,117 @@ _MAX_TREE_DEPTH = 60
 _MAX_FAILURE_LINES = 20
 
 
+class _PavingModel:
+    """What the paving kinds share: a claim about a box is proven by a leaf proof or by a split
+    into two boxes whose claims are proven. Subclasses set ``d`` (box dimension) and ``PREC`` (arb
+    bits) and define ``inner_leaf(X, proof, where, lo, hi)`` / ``outer_leaf(...)`` on the list
+    ``X`` of arb balls containing the closed box."""
+
+    d: int
+    PREC: int
+
+    def check(self, claim: str, lo: list, hi: list, proof, where: str, depth: int = 0) -> str:
+        """Check one claim on the box ``[lo, hi]`` (floats) recursively; '' if proven, else why not."""
+        from flint import arb
+
+        from .rigorous import working_precision
+
+        if depth > _MAX_TREE_DEPTH:
+            raise CertificateError(f"{where}: proof tree deeper than {_MAX_TREE_DEPTH}")
+        if not isinstance(proof, dict):
+            raise CertificateError(f"{where}: expected a table")
+        if "split" in proof:
+            k = _index(proof["split"], self.d, f"{where}.split")
+            at = _hex_vector([_req(proof, "at", where)], 1, f"{where}.at")[0]
+            parts = _req(proof, "parts", where)
+            if not isinstance(parts, list) or len(parts) != 2:
+                raise CertificateError(f"{where}.parts: expected two proofs")
+            if not lo[k] < at < hi[k]:
+                return f"split point {at!r} not inside the box along coordinate {k}"
+            left_hi = list(hi)
+            left_hi[k] = at
+            right_lo = list(lo)
+            right_lo[k] = at
+            return (self.check(claim, lo, left_hi, parts[0], f"{where}.parts[0]", depth + 1)
+                    or self.check(claim, right_lo, hi, parts[1], f"{where}.parts[1]", depth + 1))
+        with working_precision(self.PREC):
+            X = [arb(a).union(arb(b)) for a, b in zip(lo, hi)]
+            leaf = self.inner_leaf if claim == "inner" else self.outer_leaf
+            return leaf(X, proof, where, lo, hi)
+
+
+def _verify_boxes(model: _PavingModel, data: dict, what: dict, header: str) -> Verification:
+    """Check every claim box of a paving certificate; the report lines and ``ok``."""
+    import numpy as np
+
+    boxes = _req(data, "boxes", "")
+    if not isinstance(boxes, list):
+        raise CertificateError("boxes: expected a list")
+    d = model.d
+    fails = []
+    total = {"inner": 0, "outer": 0}
+    proven = {"inner": 0, "outer": 0}
+    vol = {"inner": 0, "outer": 0}
+    los, his = [], []
+    for i, box in enumerate(boxes):
+        where = f"boxes[{i}]"
+        claim = _req(box, "claim", where)
+        if claim not in ("inner", "outer"):
+            raise CertificateError(f"{where}.claim: expected 'inner' or 'outer'")
+        lo = _hex_vector(_req(box, "lo", where), d, f"{where}.lo")
+        hi = _hex_vector(_req(box, "hi", where), d, f"{where}.hi")
+        if any(a > b for a, b in zip(lo, hi)):
+            raise CertificateError(f"{where}: empty box (lo > hi)")
+        total[claim] += 1
+        why = model.check(claim, lo, hi, _req(box, "proof", where), f"{where}.proof")
+        if why:
+            fails.append(f"{claim} box {i}: NOT proven ({why})")
+        else:
+            proven[claim] += 1
+            vol[claim] += _box_volume(lo, hi)
+        los.append(lo)
+        his.append(hi)
+    ok = not fails
+    measure, unit = ("area", "m^2") if d == 2 else ("volume", "m^3")
+    lines = [header]
+    for k in ("inner", "outer"):
+        lines.append(f"  {k}: {proven[k]} of {total[k]} boxes proven ({what[k]}); "
+                     f"proven {measure} {float(vol[k]):.6g} {unit}")
+    lines.extend("  " + f for f in fails[:_MAX_FAILURE_LINES])
+    if len(fails) > _MAX_FAILURE_LINES:
+        lines.append(f"  ... and {len(fails) - _MAX_FAILURE_LINES} more boxes not proven")
+    pair = _overlapping_pair(np.array(los, float).reshape(-1, d), np.array(his, float).reshape(-1, d))
+    if pair is not None:
+        ok = False
+        lines.append(f"  boxes {min(pair)} and {max(pair)} overlap: the {measure}s are not proven "
+                     f"(claim boxes must have disjoint interiors)")
+    n_total, n_proven = sum(total.values()), sum(proven.values())
+    lines.append(f"{n_proven} of {n_total} claims proven; {'all hold' if ok else 'NOT all hold'}")
+    return Verification(ok, lines)
+
+
+def _write_boxes(cert: dict, model: _PavingModel, paving, makers: dict, max_depth: int) -> dict:
+    """Append the proven INNER/OUTER boxes of ``paving`` to ``cert["boxes"]`` (leaves from
+    ``makers[claim]``, re-checked in arb, split up to ``max_depth`` times); boxes left unproven are
+    counted in ``cert["meta"]["left_out"]``. Returns ``{claim: [written, of]}``."""
+    import numpy as np
+
+    report = {}
+    for claim, lo, hi in (("inner", paving.inner_lo, paving.inner_hi), ("outer", paving.outer_lo, paving.outer_hi)):
+        lo, hi = np.asarray(lo, float).reshape(-1, model.d), np.asarray(hi, float).reshape(-1, model.d)
+        proofs = _proofs_with_splits(model, claim, lo, hi, makers[claim], max_depth) if len(lo) else []
+        kept = 0
+        for i, pr in enumerate(proofs):
+            if pr is None:
+                continue
+            kept += 1
+            cert["boxes"].append({"claim": claim, "lo": [float(v).hex() for v in lo[i]],
+                                  "hi": [float(v).hex() for v in hi[i]], "proof": pr})
+        report[claim] = [kept, len(lo)]
+    cert["meta"]["left_out"] = {k: v[1] - v[0] for k, v in report.items()}
+    return report
+
+
 def _req(data, key: str, where: str):
     if not isinstance(data, dict):
         raise CertificateError(f"{where}: expected a table")
@@ -384,8 +495,10 @@ def _arb_constants(items: list[tuple[str, str]]) -> list:
     return vals
 
 
-class _WfwModel:
+class _WfwModel(_PavingModel):
     """The robot, tensions and wrench set of a wfw-paving certificate, in arb (no float tier)."""
+
+    PREC = WFW_PREC
 
     def __init__(self, data: dict):
         from .rigorous import working_precision
@@ -472,7 +585,7 @@ class _WfwModel:
         return tot.sqrt()
 
     # -- the two leaf proofs ----------------------------------------------------
-    def inner_leaf(self, X: list, proof: dict, where: str) -> str:
+    def inner_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
         """'' if proven, else the reason. See the module docstring (INNER leaf)."""
         from flint import arb, arb_mat
 
@@ -622,36 +735,6 @@ class _WfwModel:
             return f"vertex {p + 1}: separating hyperplane not proven (c.t <= max c.W(x) tau)"
         return ""
 
-    def check(self, claim: str, lo: list, hi: list, proof, where: str, depth: int = 0) -> str:
-        """Check one claim on the box ``[lo, hi]`` (floats) recursively; '' if proven."""
-        from flint import arb
-
-        from .rigorous import working_precision
-
-        if depth > _MAX_TREE_DEPTH:
-            raise CertificateError(f"{where}: proof tree deeper than {_MAX_TREE_DEPTH}")
-        if not isinstance(proof, dict):
-            raise CertificateError(f"{where}: expected a table")
-        if "split" in proof:
-            k = _index(proof["split"], self.d, f"{where}.split")
-            at = _hex_vector([_req(proof, "at", where)], 1, f"{where}.at")[0]
-            parts = _req(proof, "parts", where)
-            if not isinstance(parts, list) or len(parts) != 2:
-                raise CertificateError(f"{where}.parts: expected two proofs")
-            if not lo[k] < at < hi[k]:
-                return f"split point {at!r} not inside the box along coordinate {k}"
-            left_hi = list(hi)
-            left_hi[k] = at
-            right_lo = list(lo)
-            right_lo[k] = at
-            return (self.check(claim, lo, left_hi, parts[0], f"{where}.parts[0]", depth + 1)
-                    or self.check(claim, right_lo, hi, parts[1], f"{where}.parts[1]", depth + 1))
-        with working_precision(WFW_PREC):
-            X = [arb(a).union(arb(b)) for a, b in zip(lo, hi)]
-            if claim == "inner":
-                return self.inner_leaf(X, proof, where)
-            return self.outer_leaf(X, proof, where, lo, hi)
-
 
 def _sqr(t):
     """Enclosure of ``{v^2 : v in t}`` (``[0, |t|^2]`` when ``t`` may contain 0)."""
@@ -690,60 +773,15 @@ def _overlapping_pair(lo: "np.ndarray", hi: "np.ndarray"):
 
 
 def _verify_wfw(data: dict) -> Verification:
-    import numpy as np
-
     kv = data.get("kind_version")
     if kv != WFW_KIND_VERSION:
         raise CertificateError(f"kind_version: {kv!r} is not supported (this verifier reads {WFW_KIND} "
                                f"version {WFW_KIND_VERSION})")
     model = _WfwModel(data)
-    boxes = _req(data, "boxes", "")
-    if not isinstance(boxes, list):
-        raise CertificateError("boxes: expected a list")
-    d = model.d
-    lines, fails = [], []
-    total = {"inner": 0, "outer": 0}
-    proven = {"inner": 0, "outer": 0}
-    vol = {"inner": 0, "outer": 0}
-    los, his = [], []
-    for i, box in enumerate(boxes):
-        where = f"boxes[{i}]"
-        claim = _req(box, "claim", where)
-        if claim not in ("inner", "outer"):
-            raise CertificateError(f"{where}.claim: expected 'inner' or 'outer'")
-        lo = _hex_vector(_req(box, "lo", where), d, f"{where}.lo")
-        hi = _hex_vector(_req(box, "hi", where), d, f"{where}.hi")
-        if any(a > b for a, b in zip(lo, hi)):
-            raise CertificateError(f"{where}: empty box (lo > hi)")
-        total[claim] += 1
-        why = model.check(claim, lo, hi, _req(box, "proof", where), f"{where}.proof")
-        if why:
-            fails.append(f"{claim} box {i}: NOT proven ({why})")
-        else:
-            proven[claim] += 1
-            vol[claim] += _box_volume(lo, hi)
-        los.append(lo)
-        his.append(hi)
-    ok = not fails
-    unit = "m^2" if d == 2 else "m^3"
-    what = {"inner": "every pose of the box is wrench-feasible",
-            "outer": "no pose of the box is wrench-feasible"}
-    lines.append(f"{WFW_KIND} of {model.name}: {model.m} cables, {model.P} wrench vertices, "
-                 f"tensions in [{min(model.tmin_f):g}, {max(model.tmax_f):g}]")
-    for k in ("inner", "outer"):
-        lines.append(f"  {k}: {proven[k]} of {total[k]} boxes proven ({what[k]}); "
-                     f"proven {'area' if d == 2 else 'volume'} {float(vol[k]):.6g} {unit}")
-    lines.extend("  " + f for f in fails[:_MAX_FAILURE_LINES])
-    if len(fails) > _MAX_FAILURE_LINES:
-        lines.append(f"  ... and {len(fails) - _MAX_FAILURE_LINES} more boxes not proven")
-    pair = _overlapping_pair(np.array(los, float).reshape(-1, d), np.array(his, float).reshape(-1, d))
-    if pair is not None:
-        ok = False
-        lines.append(f"  boxes {min(pair)} and {max(pair)} overlap: the volumes are not proven "
-                     f"(claim boxes must have disjoint interiors)")
-    n_total, n_proven = sum(total.values()), sum(proven.values())
-    lines.append(f"{n_proven} of {n_total} claims proven; {'all hold' if ok else 'NOT all hold'}")
-    return Verification(ok, lines)
+    header = (f"{WFW_KIND} of {model.name}: {model.m} cables, {model.P} wrench vertices, "
+              f"tensions in [{min(model.tmin_f):g}, {max(model.tmax_f):g}]")
+    return _verify_boxes(model, data, {"inner": "every pose of the box is wrench-feasible",
+                                       "outer": "no pose of the box is wrench-feasible"}, header)
 
 
 # ----------------------------------------------------------------------------
@@ -982,20 +1020,8 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
     }
     model = _WfwModel(cert)
     writer = _WfwWriter(robot, classifier, rot)
-    report = {}
-    for claim, lo, hi, makers in (("inner", paving.inner_lo, paving.inner_hi, [writer.inner]),
-                                  ("outer", paving.outer_lo, paving.outer_hi, [writer.outer, writer.outer_constant])):
-        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-        proofs = _proofs_with_splits(model, claim, lo, hi, makers, max_depth) if len(lo) else []
-        kept = 0
-        for i, pr in enumerate(proofs):
-            if pr is None:
-                continue
-            kept += 1
-            cert["boxes"].append({"claim": claim, "lo": [float(v).hex() for v in lo[i]],
-                                  "hi": [float(v).hex() for v in hi[i]], "proof": pr})
-        report[claim] = [kept, len(lo)]
-    cert["meta"]["left_out"] = {k: v[1] - v[0] for k, v in report.items()}
+    report = _write_boxes(cert, model, paving, {"inner": [writer.inner],
+                                                "outer": [writer.outer, writer.outer_constant]}, max_depth)
     return cert, report
 
 
@@ -1096,12 +1122,14 @@ def _arb_solve(A, B):
     return out
 
 
-class _SensModel:
+class _SensModel(_PavingModel):
     """The robot, orientation and criterion of a sensitivity-paving certificate, in arb only.
 
     Every method that takes a box takes ``X``, a list of two arb balls containing the closed
     position box, and proves its statements for every position of ``X``.
     """
+
+    PREC = SENS_PREC
 
     def __init__(self, data: dict):
         from .rigorous import working_precision
@@ -1338,7 +1366,7 @@ class _SensModel:
         return out
 
     # -- the two claims ------------------------------------------------------------------
-    def inner_leaf(self, X: list, proof: dict, where: str) -> str:
+    def inner_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
         if proof.get("recompute") is not True or len(proof) != 1:
             raise CertificateError(f"{where}: an inner leaf is {{\"recompute\": true}}")
         if self.sigma_d is not None:
@@ -1353,7 +1381,7 @@ class _SensModel:
                 return "controllability not proven (signed minors not all of one strict sign)"
         return ""
 
-    def outer_leaf(self, X: list, proof: dict, where: str) -> str:
+    def outer_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
         from flint import arb
 
         keys = set(proof)
@@ -1429,96 +1457,23 @@ class _SensModel:
             return ""
         raise CertificateError(f"{where}: an outer leaf has one of witness, vertex, uncontrollable")
 
-    def check(self, claim: str, lo: list, hi: list, proof, where: str, depth: int = 0) -> str:
-        """Check one claim on the box ``[lo, hi]`` (floats) recursively; '' if proven."""
-        from flint import arb
-
-        from .rigorous import working_precision
-
-        if depth > _MAX_TREE_DEPTH:
-            raise CertificateError(f"{where}: proof tree deeper than {_MAX_TREE_DEPTH}")
-        if not isinstance(proof, dict):
-            raise CertificateError(f"{where}: expected a table")
-        if "split" in proof:
-            k = _index(proof["split"], 2, f"{where}.split")
-            at = _hex_vector([_req(proof, "at", where)], 1, f"{where}.at")[0]
-            parts = _req(proof, "parts", where)
-            if not isinstance(parts, list) or len(parts) != 2:
-                raise CertificateError(f"{where}.parts: expected two proofs")
-            if not lo[k] < at < hi[k]:
-                return f"split point {at!r} not inside the box along coordinate {k}"
-            left_hi = list(hi)
-            left_hi[k] = at
-            right_lo = list(lo)
-            right_lo[k] = at
-            return (self.check(claim, lo, left_hi, parts[0], f"{where}.parts[0]", depth + 1)
-                    or self.check(claim, right_lo, hi, parts[1], f"{where}.parts[1]", depth + 1))
-        with working_precision(SENS_PREC):
-            X = [arb(a).union(arb(b)) for a, b in zip(lo, hi)]
-            if claim == "inner":
-                return self.inner_leaf(X, proof, where)
-            return self.outer_leaf(X, proof, where)
-
 
 def _verify_sens(data: dict) -> Verification:
-    import numpy as np
-
     kv = data.get("kind_version")
     if kv != SENS_KIND_VERSION:
         raise CertificateError(f"kind_version: {kv!r} is not supported (this verifier reads {SENS_KIND} "
                                f"version {SENS_KIND_VERSION})")
     model = _SensModel(data)
-    boxes = _req(data, "boxes", "")
-    if not isinstance(boxes, list):
-        raise CertificateError("boxes: expected a list")
-    fails = []
-    total = {"inner": 0, "outer": 0}
-    proven = {"inner": 0, "outer": 0}
-    area = {"inner": 0, "outer": 0}
-    los, his = [], []
-    for i, box in enumerate(boxes):
-        where = f"boxes[{i}]"
-        claim = _req(box, "claim", where)
-        if claim not in ("inner", "outer"):
-            raise CertificateError(f"{where}.claim: expected 'inner' or 'outer'")
-        lo = _hex_vector(_req(box, "lo", where), 2, f"{where}.lo")
-        hi = _hex_vector(_req(box, "hi", where), 2, f"{where}.hi")
-        if any(a > b for a, b in zip(lo, hi)):
-            raise CertificateError(f"{where}: empty box (lo > hi)")
-        total[claim] += 1
-        why = model.check(claim, lo, hi, _req(box, "proof", where), f"{where}.proof")
-        if why:
-            fails.append(f"{claim} box {i}: NOT proven ({why})")
-        else:
-            proven[claim] += 1
-            area[claim] += _box_volume(lo, hi)
-        los.append(lo)
-        his.append(hi)
-    ok = not fails
     parts = []
     if model.sigma_d is not None:
         parts.append(f"{model.index} sensitivity (c = inf, f = {model.norm}, "
                      f"{'unit' if model.unit_legs else 'non-normalized'} legs) <= sigma_d = {model.sigma_d_f!r}")
     if model.controllable:
         parts.append("controllable (signed minors)")
-    crit = " and ".join(parts)
-    lines = [f"{SENS_KIND} of {model.name}: {model.m} legs, phi = {model.phi_deg!r} deg; criterion: {crit}"]
-    what = {"inner": "the criterion holds at every position of the box",
-            "outer": "the criterion fails at every position of the box"}
-    for k in ("inner", "outer"):
-        lines.append(f"  {k}: {proven[k]} of {total[k]} boxes proven ({what[k]}); "
-                     f"proven area {float(area[k]):.6g} m^2")
-    lines.extend("  " + f for f in fails[:_MAX_FAILURE_LINES])
-    if len(fails) > _MAX_FAILURE_LINES:
-        lines.append(f"  ... and {len(fails) - _MAX_FAILURE_LINES} more boxes not proven")
-    pair = _overlapping_pair(np.array(los, float).reshape(-1, 2), np.array(his, float).reshape(-1, 2))
-    if pair is not None:
-        ok = False
-        lines.append(f"  boxes {min(pair)} and {max(pair)} overlap: the areas are not proven "
-                     f"(claim boxes must have disjoint interiors)")
-    n_total, n_proven = sum(total.values()), sum(proven.values())
-    lines.append(f"{n_proven} of {n_total} claims proven; {'all hold' if ok else 'NOT all hold'}")
-    return Verification(ok, lines)
+    header = (f"{SENS_KIND} of {model.name}: {model.m} legs, phi = {model.phi_deg!r} deg; "
+              f"criterion: {' and '.join(parts)}")
+    return _verify_boxes(model, data, {"inner": "the criterion holds at every position of the box",
+                                       "outer": "the criterion fails at every position of the box"}, header)
 
 
 # ----------------------------------------------------------------------------
@@ -1703,18 +1658,5 @@ def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict |
     outer_makers = ([writer.outer_uncontrollable] if controllable else []) + \
         ([writer.outer_witness, writer.outer_vertex, writer.outer_witness_interval] if sens is not None else [])
     inner_maker = lambda lo, hi: [{"recompute": True} for _ in range(len(lo))]  # noqa: E731
-    report = {}
-    for claim, lo, hi, makers in (("inner", paving.inner_lo, paving.inner_hi, [inner_maker]),
-                                  ("outer", paving.outer_lo, paving.outer_hi, outer_makers)):
-        lo, hi = np.asarray(lo, float).reshape(-1, 2), np.asarray(hi, float).reshape(-1, 2)
-        proofs = _proofs_with_splits(model, claim, lo, hi, makers, max_depth) if len(lo) else []
-        kept = 0
-        for i, pr in enumerate(proofs):
-            if pr is None:
-                continue
-            kept += 1
-            cert["boxes"].append({"claim": claim, "lo": [float(v).hex() for v in lo[i]],
-                                  "hi": [float(v).hex() for v in hi[i]], "proof": pr})
-        report[claim] = [kept, len(lo)]
-    cert["meta"]["left_out"] = {k: v[1] - v[0] for k, v in report.items()}
+    report = _write_boxes(cert, model, paving, {"inner": [inner_maker], "outer": outer_makers}, max_depth)
     return cert, report
