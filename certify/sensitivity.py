@@ -1813,15 +1813,11 @@ def cmd_sensitivity(args) -> int:
     if args.plot:
         plot_map(res, args.plot, robot)
     if getattr(args, "certificate", None):
-        from intervalcdpr.certificate import sensitivity_certificate, write_certificate
+        from intervalcdpr.certificate import sensitivity_certificate, write_certificate, written_line
 
         t1 = time.perf_counter()
         cert, rep = sensitivity_certificate(robot, res, meta={"complete": pv.complete})
         write_certificate(args.certificate, cert)
         if not args.quiet:
-            left = ", ".join(f"{rep[k][1] - rep[k][0]} {k}" for k in rep if rep[k][0] < rep[k][1])
-            print(f"wrote {args.certificate}: {rep['inner'][0]} inner and {rep['outer'][0]} outer boxes, each "
-                  f"re-checked in arb ({time.perf_counter() - t1:.2f} s)"
-                  + (f"; left out (not re-proven): {left}" if left else "")
-                  + f"; check with: intervalcdpr verify {args.certificate}")
+            print(written_line(args.certificate, rep, time.perf_counter() - t1))
     return 0

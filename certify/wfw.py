@@ -1296,18 +1296,14 @@ def cmd_wfw(args) -> int:
         if not args.quiet:
             print(f"wrote {args.plot}")
     if getattr(args, "certificate", None):
-        from intervalcdpr.certificate import wfw_certificate, write_certificate
+        from intervalcdpr.certificate import wfw_certificate, write_certificate, written_line
 
         t1 = time.perf_counter()
         cert, rep = wfw_certificate(robot, clf, pav, {"domain": {"lo": domain[0].tolist(), "hi": domain[1].tolist()},
                                                       "eps": eps, "test": test, "complete": pav.complete})
         write_certificate(args.certificate, cert)
         if not args.quiet:
-            left = ", ".join(f"{rep[k][1] - rep[k][0]} {k}" for k in rep if rep[k][0] < rep[k][1])
-            print(f"wrote {args.certificate}: {rep['inner'][0]} inner and {rep['outer'][0]} outer boxes, each "
-                  f"re-checked in arb ({time.perf_counter() - t1:.2f} s)"
-                  + (f"; left out (not re-proven): {left}" if left else "")
-                  + f"; check with: intervalcdpr verify {args.certificate}")
+            print(written_line(args.certificate, rep, time.perf_counter() - t1))
     return 0
 
 

@@ -1025,6 +1025,14 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
     return cert, report
 
 
+def written_line(path: str, report: dict, seconds: float) -> str:
+    """The line the CLI prints after writing a paving certificate (``report`` from the writer)."""
+    left = ", ".join(f"{v[1] - v[0]} {k}" for k, v in report.items() if v[0] < v[1])
+    return (f"wrote {path}: {report['inner'][0]} inner and {report['outer'][0]} outer boxes, each "
+            f"re-checked in arb ({seconds:.2f} s)" + (f"; left out (not re-proven): {left}" if left else "")
+            + f"; check with: intervalcdpr verify {path}")
+
+
 def write_certificate(path: str, cert: dict) -> None:
     """Write a certificate as JSON, atomically (temporary file, then rename)."""
     from .atomic import atomic_write_text
