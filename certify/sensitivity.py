@@ -1641,9 +1641,90 @@ def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = 
                           f"c = inf, f = {d['norm']}, sigma_d = {d['sigma_d']:g}, {where}",
                  fontsize=8)
     ax.legend(loc="upper right", fontsize=7)
+    _save_figure(fig, plt, path)
+
+
+def _save_figure(fig, plt, path: str) -> None:
+    import os
+
+    from intervalcdpr.atomic import atomic_path
+
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    try:
+        with atomic_path(path, os.path.splitext(path)[1] or ".png") as tmp:
+            fig.savefig(tmp, dpi=150)
+    finally:
+        plt.close(fig)
+
+
+#: most cells of a bound map (memory and time: about 10^5 boxes per second for planar robots)
+_BOUND_GRID_MAX = 250_000
+
+
+def bound_grid(kin, domain, cell: float, index: str = "point", norm: str = "inf", slice_z: float | None = None):
+    """Certified bounds of sigma on a uniform grid of boxes of side ``cell`` covering ``domain``
+    (planar; spatial: the layer of boxes ``z in [slice_z - cell/2, slice_z + cell/2]``).
+    Returns ``(lo, hi, lower, upper)`` with ``lower <= sigma <= upper`` on each box."""
+    dlo, dhi = np.asarray(domain[0], float), np.asarray(domain[1], float)
+    nx, ny = (max(1, int(np.ceil((dhi[k] - dlo[k]) / cell))) for k in (0, 1))
+    if nx * ny > _BOUND_GRID_MAX:
+        raise ValueError(f"bound map: {nx} x {ny} cells is too fine (cell {cell:g}); use a larger cell")
+    xs, ys = np.linspace(dlo[0], dhi[0], nx + 1), np.linspace(dlo[1], dhi[1], ny + 1)
+    X0, Y0 = np.meshgrid(xs[:-1], ys[:-1], indexing="ij")
+    X1, Y1 = np.meshgrid(xs[1:], ys[1:], indexing="ij")
+    lo = np.stack([X0.ravel(), Y0.ravel()], 1)
+    hi = np.stack([X1.ravel(), Y1.ravel()], 1)
+    if len(dlo) == 3:
+        zc = 0.5 * (dlo[2] + dhi[2]) if slice_z is None else slice_z
+        lo = np.hstack([lo, np.full((len(lo), 1), zc - cell / 2)])
+        hi = np.hstack([hi, np.full((len(hi), 1), zc + cell / 2)])
+    lower, upper = sensitivity_bounds(kin, lo, hi, index, norm)
+    return lo, hi, lower, upper
+
+
+def plot_bound_map(result: SensitivityMap, path: str, cell: float | None = None,
+                   slice_z: float | None = None) -> None:
+    """Colour map of the certified upper bound of sigma over a uniform grid of boxes of side
+    ``cell`` (default the map's eps) covering the map's domain (:func:`bound_grid`): each box is
+    filled by its proven upper bound (grey where the bound is infinite, e.g. across a singularity)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PolyCollection
+
+    clf = result.classifier
+    spatial = np.asarray(result.domain[0]).shape[-1] == 3
+    lo, hi, _, up = bound_grid(clf.kin, result.domain, cell or result.eps, clf.index, clf.norm, slice_z)
+    if spatial:
+        slice_z = 0.5 * (lo[0, 2] + hi[0, 2])
+    fig, ax = plt.subplots(figsize=(6.6, 6))
+    fin = np.isfinite(up)
+    verts = np.stack([np.stack([lo[:, 0], lo[:, 1]], 1), np.stack([hi[:, 0], lo[:, 1]], 1),
+                      np.stack([hi[:, 0], hi[:, 1]], 1), np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
+    if (~fin).any():
+        ax.add_collection(PolyCollection(verts[~fin], facecolors="#999999", edgecolors="none",
+                                         label="unbounded (singular)"))
+    if fin.any():
+        from matplotlib.colors import LogNorm
+
+        vals = up[fin]
+        pc = PolyCollection(verts[fin], array=vals, cmap="viridis", edgecolors="none",
+                            norm=LogNorm(vmin=max(float(vals.min()), 1e-12), vmax=max(float(vals.max()), 1e-12)))
+        ax.add_collection(pc)
+        fig.colorbar(pc, ax=ax, label="certified upper bound of sigma over the box (log scale)")
+    dlo, dhi = result.domain
+    ax.set_xlim(dlo[0], dhi[0])
+    ax.set_ylim(dlo[1], dhi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    d = result.classifier.describe()
+    ax.set_title(f"{d['robot']}: certified upper bound of the {d['index']} sensitivity (f = {d['norm']})"
+                 + (f", slice z = {slice_z:g}" if spatial else ""), fontsize=8)
+    if (~fin).any():
+        ax.legend(loc="upper right", fontsize=7)
+    _save_figure(fig, plt, path)
 
 
 # ----------------------------------------------------------------------------
@@ -1746,6 +1827,8 @@ def add_parser(subparsers):
                    help="planar robots: write a certificate of the inner and outer boxes (re-check: "
                         "intervalcdpr verify CERT.json)")
     s.add_argument("--plot", metavar="OUT.png")
+    s.add_argument("--bound-plot", metavar="OUT.png",
+                   help="colour map of the certified upper bound of sigma on a grid of boxes of side --eps")
     s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (result: complete false)")
     s.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
     s.set_defaults(func=cmd_sensitivity)
@@ -1774,6 +1857,12 @@ def cmd_sensitivity(args) -> int:
     domain = parse_domain(args.domain, robot.dim) if args.domain else None
     if domain is not None and np.any((domain[1] - domain[0]) / args.eps > 1e5):
         raise UsageError(f"--eps: {args.eps} is too small for the domain (more than 1e5 cells per side)")
+    if getattr(args, "bound_plot", None):
+        blo, bhi = domain if domain is not None else default_domain(robot, orientation)
+        cells = np.prod(np.maximum(1, np.ceil((np.asarray(bhi) - np.asarray(blo))[:2] / args.eps)))
+        if cells > _BOUND_GRID_MAX:
+            raise UsageError(f"--bound-plot: {int(cells)} cells of side --eps {args.eps:g} is too fine "
+                             f"(at most {_BOUND_GRID_MAX}); use a larger --eps")
     bar = ProgressBar("sensitivity", args.quiet)
     res = sensitivity_map(robot, orientation, args.index, args.norm, args.sigma_d, domain, args.eps,
                           args.unit_legs, args.controllable, args.backend, args.jobs, args.scheduler,
@@ -1812,6 +1901,11 @@ def cmd_sensitivity(args) -> int:
         res.save(args.out)
     if args.plot:
         plot_map(res, args.plot, robot)
+    if getattr(args, "bound_plot", None):
+        try:
+            plot_bound_map(res, args.bound_plot)
+        except ValueError as exc:
+            raise UsageError(f"--bound-plot: {exc}") from None
     if getattr(args, "certificate", None):
         from intervalcdpr.certificate import sensitivity_certificate, write_certificate, written_line
 

@@ -839,3 +839,40 @@ def test_spatial_bounds_across_singularity():
         assert np.all(((lower[:, None] <= s * (1 + 1e-9)) & (s <= upper[:, None] * (1 + 1e-9))) | ~trusted)
         assert np.all(lower <= upper)
         assert np.all(lower[:, None] <= np.where(trusted, s, np.inf) * (1 + 1e-9))
+
+
+def test_bound_grid_encloses_sampled_sigma_across_the_singularity_circle():
+    """The colour map's per-cell bounds hold at sampled poses (vertex enumeration), and cells across
+    the singularity circle r = 4.3507 (phi = 45 deg) get an infinite upper bound, never a finite one."""
+    robot = load_robot("khalilpour2012-3rpr")
+    kin = sens.PlanarKinematics(robot, 45.0)
+    lo, hi, lower, upper = sens.bound_grid(kin, (np.array([-5.0, -5.0]), np.array([5.0, 5.0])), 0.25)
+    assert len(lo) == 40 * 40
+    rng = np.random.default_rng(5)
+    pts = lo[:, None, :] + (hi - lo)[:, None, :] * rng.random((len(lo), 8, 2))
+    s = sens.float_sensitivity(kin, pts.reshape(-1, 2)).reshape(len(lo), 8)
+    fin = np.isfinite(s)
+    assert np.all((lower[:, None] <= s * (1 + 1e-9)) | ~fin) and np.all((s <= upper[:, None] * (1 + 1e-9)) | ~fin)
+    r_lo = np.linalg.norm(np.clip(0.0, lo, hi), axis=1)                 # distance of the nearest point
+    corners = np.stack([lo, hi, np.stack([lo[:, 0], hi[:, 1]], 1), np.stack([hi[:, 0], lo[:, 1]], 1)])
+    r_hi = np.max(np.linalg.norm(corners, axis=2), axis=0)
+    across = (r_lo <= 4.3507) & (4.3507 <= r_hi)
+    assert across.sum() > 20 and np.all(np.isinf(upper[across]))
+    assert np.all(np.isfinite(upper[np.linalg.norm(0.5 * (lo + hi), axis=1) < 2.0]))
+
+
+def test_cli_bound_plot(tmp_path, capsys):
+    png = tmp_path / "bound.png"
+    rc = _run(["sensitivity", "khalilpour2012-3rpr", "--sigma-d", "0.35", "--orientation", "45",
+               "--domain", "x=[-1,1],y=[-1,1]", "--eps", "0.1", "--bound-plot", str(png), "--quiet"])
+    assert rc == 0 and png.read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bound.png"]
+    from intervalcdpr.cli import main
+
+    capsys.readouterr()
+    rc = main(["sensitivity", "khalilpour2012-3rpr", "--sigma-d", "0.35", "--orientation", "45",
+               "--domain", "x=[-1,1],y=[-1,1]", "--eps", "0.001", "--bound-plot", str(tmp_path / "b2.png"),
+               "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--bound-plot" in err and err.count("\n") == 1
+    assert not (tmp_path / "b2.png").exists()
