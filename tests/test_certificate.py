@@ -88,3 +88,21 @@ def test_cli_verify_exit_codes(cert, tmp_path, capsys):
     broken.write_text("{")
     assert main(["verify", str(broken)]) == 2
     assert "malformed JSON" in capsys.readouterr().err
+
+
+def test_dgp_certificate_with_a_changed_cable_length_is_rejected(tmp_path, capsys):
+    """The certificate of `intervalcdpr demo` (a point mass on Berti's 3 cables) verifies; with cable
+    1 lengthened from 7.5 to 7.6 (or the root box moved) the verifier rejects it (exit 1)."""
+    path = tmp_path / "demo.json"
+    assert main(["demo", "--quiet", "--certificate", str(path)]) == 0
+    good = json.loads(path.read_text())
+    assert verify(good).ok
+    eqs = good["problems"][0]["equations"]
+    assert eqs[0] == "x**2 + y**2 + z**2 - 225/4"               # |P - A_1|^2 = 7.5^2
+    bad = json.loads(json.dumps(good))
+    bad["problems"][0]["equations"][0] = "x**2 + y**2 + z**2 - 1444/25"     # 7.6^2
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    capsys.readouterr()
+    assert main(["verify", str(tmp_path / "bad.json")]) == 1
+    assert "NOT" in capsys.readouterr().out
+    assert not verify(_moved(good, 0, 2.0)).ok
