@@ -8,7 +8,8 @@ holds everything needed to re-prove its claims without the solver::
       "problems": [                                          # e.g. one per taut-cable set
         {"variables": ["x1", "y1", ...],
          "equations": ["(-x1 + x2)**2 + ... - 2", ...],    # sympy syntax, exact rationals
-         "roots": [{"unique": {"lo": ["0x1.68p+1", ...], "hi": [...]}}, ...],
+         "roots": [{"unique": {"lo": ["0x1.68p+1", ...], "hi": [...]},
+                    "exist": {"lo": [...], "hi": [...]}}, ...],    # "exist" optional
          "meta": {...}},                                    # free-form context (robot, taut set, ...)
         ...],
       "meta": {...}
@@ -16,7 +17,10 @@ holds everything needed to re-prove its claims without the solver::
 
 Box endpoints are written with ``float.hex`` so that they are the exact
 binary numbers the claims are about. Each root claims: *the system has
-exactly one zero in the closed box* ``[lo, hi]``. :func:`verify` re-checks
+exactly one zero in the closed box* ``unique``; with ``exist`` (a box inside
+``unique``, optional), also *that zero lies in* ``exist`` (both are proven by
+the Krawczyk test, so a changed equation whose zero leaves the tight box is
+caught even when the isolating box still holds one). :func:`verify` re-checks
 every claim with the Krawczyk test in ball arithmetic
 (:class:`intervalcdpr.rigorous.ArbSystem`), using nothing of the float tier.
 Equations may use + - * / **, sqrt, sin, cos, tan, exp, log, atan, asin,
@@ -172,13 +176,23 @@ def _exact(expr: sympy.Expr) -> sympy.Expr:
     return expr.replace(lambda e: e.is_Float, lambda e: sympy.Rational(e))
 
 
-def root_problem(equations, symbols, boxes, meta: dict | None = None) -> dict:
-    """One problem of a certificate: ``boxes`` (pairs ``(lo, hi)``), each claimed to hold exactly one zero."""
+def root_problem(equations, symbols, boxes, meta: dict | None = None, exist=None) -> dict:
+    """One problem of a certificate: ``boxes`` (pairs ``(lo, hi)``), each claimed to hold exactly one zero.
+
+    ``exist`` (optional, one pair per box, each inside its box): tight boxes each claimed to hold
+    that zero, so that the certificate also locates the zero, not only isolates it.
+    """
+    roots = []
+    for k, (lo, hi) in enumerate(boxes):
+        r = {"unique": {"lo": [float(v).hex() for v in lo], "hi": [float(v).hex() for v in hi]}}
+        if exist is not None:
+            elo, ehi = exist[k]
+            r["exist"] = {"lo": [float(v).hex() for v in elo], "hi": [float(v).hex() for v in ehi]}
+        roots.append(r)
     return {
         "variables": [str(s) for s in symbols],
         "equations": [str(_exact(sympy.sympify(e))) for e in equations],
-        "roots": [{"unique": {"lo": [float(v).hex() for v in lo], "hi": [float(v).hex() for v in hi]}}
-                  for lo, hi in boxes],
+        "roots": roots,
         "meta": meta or {},
     }
 
@@ -285,10 +299,29 @@ def _verify_problem(data: dict, where: str):
         if len(lo) != len(var_names) or len(hi) != len(var_names):
             raise CertificateError(f"{where}.roots[{k}]: box has the wrong number of coordinates")
         proof = arb.krawczyk_check(np.array(lo), np.array(hi))
-        ok &= bool(proof.proven)
+        proven = bool(proof.proven)
+        status = "proven: exactly one zero in the box" if proven else f"NOT proven ({proof.reason})"
+        if proven and "exist" in r:
+            # the zero is also located: a Krawczyk proof on the tight box inside the isolating one
+            try:
+                elo = _hexes(r["exist"]["lo"], f"{where}.roots[{k}].exist.lo")
+                ehi = _hexes(r["exist"]["hi"], f"{where}.roots[{k}].exist.hi")
+            except (KeyError, TypeError) as exc:
+                raise CertificateError(f"{where}.roots[{k}].exist: expected lo and hi") from exc
+            if len(elo) != len(var_names) or len(ehi) != len(var_names):
+                raise CertificateError(f"{where}.roots[{k}].exist: box has the wrong number of coordinates")
+            width = max(b - a for a, b in zip(elo, ehi))
+            if not all(a <= c <= d <= b for a, c, d, b in zip(lo, elo, ehi, hi)):
+                proven, status = False, "NOT proven (the exist box is not inside the unique box)"
+            else:
+                eproof = arb.krawczyk_check(np.array(elo), np.array(ehi))
+                if eproof.proven:
+                    status += f", located in a box of width {width:.1e}"
+                else:
+                    proven, status = False, f"NOT proven: no zero proven in the exist box ({eproof.reason})"
+        ok &= proven
         boxes.append((np.array(lo), np.array(hi)))
         kboxes.append((np.asarray(proof.k_lo), np.asarray(proof.k_hi)))
-        status = "proven: exactly one zero in the box" if proof.proven else f"NOT proven ({proof.reason})"
         lines.append(f"root {k + 1}: {status}")
     # distinct claims: where two boxes overlap, the zero of one (inside its
     # Krawczyk image K) must be proven outside the other box

@@ -205,7 +205,8 @@ def cmd_demo(args) -> int:
         prob = root_problem(system.equations, system.symbols,
                             [(s.unique_lo, s.unique_hi) for s in res.solutions if s.certified],
                             {"label": "point mass on the 3 cables of berti2012-ex1",
-                             "search_box": [lo.tolist(), hi.tolist()]})
+                             "search_box": [lo.tolist(), hi.tolist()]},
+                            exist=[(s.exist_lo, s.exist_hi) for s in res.solutions if s.certified])
         cert = root_certificate([prob], {"complete": res.complete})
         _write_json(args.certificate, cert)
     return 0 if res.complete else 1

@@ -325,7 +325,8 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
 
             certs.append(root_problem(form.system.equations, form.system.symbols,
                                       [(q.unique_lo, q.unique_hi) for q in e if q.certified],
-                                      {"label": "taut " + ",".join(str(i + 1) for i in W), "tension_mode": form.mode}))
+                                      {"label": "taut " + ",".join(str(i + 1) for i in W), "tension_mode": form.mode},
+                                      exist=[(q.exist_lo, q.exist_hi) for q in e if q.certified]))
         eqs.extend(e)
         und.extend(u)
         boxes += res.stats.boxes

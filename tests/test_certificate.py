@@ -106,3 +106,10 @@ def test_dgp_certificate_with_a_changed_cable_length_is_rejected(tmp_path, capsy
     assert main(["verify", str(tmp_path / "bad.json")]) == 1
     assert "NOT" in capsys.readouterr().out
     assert not verify(_moved(good, 0, 2.0)).ok
+    assert "located in a box of width" in verify(good).lines[0]
+    moved = json.loads(json.dumps(good))                     # the tight box moved by 100 of its widths
+    ex = moved["problems"][0]["roots"][0]["exist"]
+    lo, hi = (np.array([float.fromhex(v) for v in ex[k]]) for k in ("lo", "hi"))
+    ex["lo"], ex["hi"] = [float(v).hex() for v in lo + 100 * (hi - lo)], [float(v).hex() for v in hi + 100 * (hi - lo)]
+    v = verify(moved)
+    assert not v.ok and "no zero proven in the exist box" in v.lines[0]
