@@ -129,8 +129,14 @@ def cmd_dgp(args) -> int:
     if args.eps is not None and not (args.eps > 0):
         raise UsageError(f"--eps: must be positive, got {args.eps}")
     bar = ProgressBar("dgp", args.quiet)
-    res = solve_dgp(robot, lengths, taut, tension, args.sign_free, eps=args.eps or 1e-8, backend=args.backend,
-                    n_jobs=args.jobs, scheduler=args.scheduler, time_limit=args.time_limit, progress=bar)
+    try:
+        res = solve_dgp(robot, lengths, taut, tension, args.sign_free, eps=args.eps or 1e-8, backend=args.backend,
+                        n_jobs=args.jobs, scheduler=args.scheduler, time_limit=args.time_limit, progress=bar,
+                        checkpoint=args.checkpoint)
+    except ValueError as exc:
+        if str(exc).startswith("checkpoint "):
+            raise UsageError(f"--checkpoint: {exc}") from None
+        raise
     bar.done()
     out = res.to_dict()
     if not args.quiet:
@@ -261,6 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", metavar="OUT.json")
     s.add_argument("--plot", metavar="OUT.png")
     s.add_argument("--certificate", metavar="CERT.json", help="write the certificates (re-check: intervalcdpr verify)")
+    s.add_argument("--checkpoint", metavar="DIR",
+                   help="keep finished parts of the search in DIR; the same command run again resumes there")
     s.add_argument("--require-complete", action="store_true", help="exit 1 if the run is not complete")
     s.set_defaults(func=cmd_dgp)
 

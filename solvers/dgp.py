@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -147,8 +148,11 @@ DGP_BATCH = 4096
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
                  eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
                  time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 20000,
-                 progress: Callable | None = None):
-    """Solve one taut set with |W| >= 2: (accepted equilibria, undecided boxes, SolveResult, Formulation)."""
+                 progress: Callable | None = None, checkpoint: str | None = None):
+    """Solve one taut set with |W| >= 2: (accepted equilibria, undecided boxes, SolveResult, Formulation).
+
+    ``checkpoint``: a directory where finished chunks of the search are kept; a later call with the
+    same problem and settings skips them (:func:`intervalcdpr.parallel.run`)."""
     from .stability import stability
 
     form = build(robot, lengths, taut, tension, sign_free)
@@ -157,7 +161,7 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
     solver = Solver(form.system, dgp_contractor(form), Smear(), eps=eps, batch=DGP_BATCH)
     res = run(SolveJob(solver), form.lo, form.hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
               client=client, chunk_boxes=chunk_boxes, max_boxes=max_boxes, time_limit=time_limit,
-              progress=progress)
+              progress=progress, checkpoint=checkpoint)
     eqs: list[Equilibrium] = []
     undecided = [{"taut": [i + 1 for i in form.taut], "lo": a.tolist(), "hi": b.tolist()}
                  for a, b in zip(res.undecided_lo, res.undecided_hi)]
@@ -280,14 +284,17 @@ def _merge_arcs(lo: np.ndarray, hi: np.ndarray) -> list:
 
 def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: bool = False, eps: float = 1e-8,
               backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
-              time_limit: float | None = None, progress: Callable | None = None) -> DGPResult:
+              time_limit: float | None = None, progress: Callable | None = None,
+              checkpoint: str | None = None) -> DGPResult:
     """Every equilibrium of ``robot`` for the cable lengths (default: the robot file's).
 
     ``taut``: ``"all"`` or a list of 0-based taut sets. ``tension``: a (lo, hi)
     range for the tensions (default: the robot file's common range if every
     cable has one, else unbounded, through homogeneous coordinates).
     ``sign_free`` drops the sign condition on tensions (homogeneous mode only).
-    ``time_limit`` applies to each taut set.
+    ``time_limit`` applies to each taut set. ``checkpoint``: a directory keeping the finished
+    chunks of every taut set's search (one subdirectory per set), so that an interrupted or
+    budget-stopped run started again with the same arguments resumes where it stopped.
     """
     if lengths is None:
         if any(c.length is None for c in robot.cables):
@@ -318,8 +325,9 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
             reports.append(SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
                                         len(fund), 0, time.perf_counter() - ts, "closed form"))
             continue
+        ck = None if checkpoint is None else os.path.join(checkpoint, "taut-" + "-".join(str(i + 1) for i in W))
         e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
-                                       client, time_limit, progress=progress)
+                                       client, time_limit, progress=progress, checkpoint=ck)
         if e:
             from intervalcdpr.certificate import root_problem
 

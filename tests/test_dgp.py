@@ -144,7 +144,7 @@ def test_carricato_cables_1_3_taut_give_the_one_stable_equilibrium():
     assert np.all(np.abs(d[[0, 2]] - L[[0, 2]]) < 1e-9) and np.all(d[[1, 3]] < L[[1, 3]])
 
 
-def _dgp_json(path, backend: str) -> dict:
+def _dgp_json(path, backend: str, more=()) -> dict:
     """`intervalcdpr dgp` on Carricato's pair {1, 3} (tensions in [0, 3]) with ``backend``; the JSON
     without its timing fields."""
     from intervalcdpr.cli import main
@@ -160,7 +160,7 @@ def _dgp_json(path, backend: str) -> dict:
         extra = ["--backend", "dask", "--scheduler", cluster.scheduler_address]
     try:
         rc = main(["dgp", "carricato2012-4cable", "--taut", "1,3", "--tension-max", "3", "--quiet",
-                   "--json", str(path), *extra])
+                   "--json", str(path), *extra, *more])
     finally:
         if cluster is not None:
             cluster.close()
@@ -185,3 +185,21 @@ def test_dgp_json_is_the_same_serial_loky_and_dask(tmp_path, backend, serial_dgp
     """The same equilibria, boxes and verdicts whatever the backend (up to timing fields)."""
     assert len(serial_dgp_json["equilibria"]) == 1 and serial_dgp_json["complete"] is True
     assert _dgp_json(tmp_path / f"{backend}.json", backend) == serial_dgp_json
+
+
+def test_dgp_budget_stopped_run_resumes_from_its_checkpoint(tmp_path, serial_dgp_json):
+    """A run stopped by --time-limit keeps its finished chunks; the same command again completes
+    and gives the uninterrupted result (up to timing fields)."""
+    from intervalcdpr.cli import main
+
+    ck = tmp_path / "ck"
+    args = ["dgp", "carricato2012-4cable", "--taut", "1,3", "--tension-max", "3", "--quiet", "--checkpoint", str(ck)]
+    assert main(args + ["--time-limit", "2", "--json", str(tmp_path / "a.json")]) == 0
+    first = json.loads((tmp_path / "a.json").read_text())
+    assert first["complete"] is False
+    assert any(p.name.startswith("chunk-") for p in (ck / "taut-1-3").iterdir())
+    resumed = _dgp_json(tmp_path / "b.json", "serial", ["--checkpoint", str(ck)])
+    assert resumed == serial_dgp_json
+    # a checkpoint of other settings is refused with one line, exit 2
+    assert main(["dgp", "carricato2012-4cable", "--taut", "1,3", "--tension-max", "2.5", "--quiet",
+                 "--checkpoint", str(ck)]) == 2
