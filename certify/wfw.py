@@ -1265,9 +1265,14 @@ def cmd_wfw(args) -> int:
 
     bar = ProgressBar("wfw", args.quiet)
     t0 = time.perf_counter()
-    pav = wfw_paving(robot, domain=domain, eps=eps, backend=args.backend, n_jobs=args.jobs,
-                     scheduler=args.scheduler, time_limit=args.time_limit, classifier=clf, progress=bar,
-                     max_boxes=getattr(args, "max_boxes", None))
+    try:
+        pav = wfw_paving(robot, domain=domain, eps=eps, backend=args.backend, n_jobs=args.jobs,
+                         scheduler=args.scheduler, time_limit=args.time_limit, classifier=clf, progress=bar,
+                         max_boxes=getattr(args, "max_boxes", None), checkpoint=getattr(args, "checkpoint", None))
+    except ValueError as exc:
+        if str(exc).startswith("checkpoint "):
+            raise _usage_error(f"--checkpoint: {exc}") from None
+        raise
     bar.done()
     elapsed = time.perf_counter() - t0
     vols = pav.volumes()
@@ -1344,6 +1349,8 @@ def add_parser(subparsers):
     s.add_argument("--plot", metavar="OUT.png", help="draw the paving")
     s.add_argument("--slice-z", type=float, metavar="Z", help="spatial robots: plot the slice at height Z")
     s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (complete: false)")
+    s.add_argument("--checkpoint", metavar="DIR",
+                   help="keep finished parts of the paving in DIR; the same command run again resumes there")
     s.add_argument("--certificate", metavar="CERT.json",
                    help="write a certificate of the inner and outer boxes (constant orientation; re-check: "
                         "intervalcdpr verify CERT.json)")

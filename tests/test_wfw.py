@@ -457,3 +457,24 @@ def test_orientation_classifier_rejects_bad_input():
         OrientationWFWClassifier(rb, 1, 2, V, (10.0, -10.0))
     with pytest.raises(ValueError, match="test"):
         WFWClassifier(rb, 1, 2, V, test="lp")
+
+
+def test_cli_wfw_checkpoint_resumes_to_the_same_paving(tmp_path):
+    """A paving stopped by --time-limit resumes from --checkpoint to the uninterrupted boxes."""
+    import numpy as np
+
+    from intervalcdpr.cli import main
+
+    base = ["wfw", "planar4-crossed", "--wrench", "box: fx=[-5,5], fy=[-5,5], mz=[-1,1]", "--tension", "1,20",
+            "--orientation", "fixed:0", "--eps", "0.01", "--quiet"]
+    ck = str(tmp_path / "ck")
+    assert main(base + ["--time-limit", "0.5", "--checkpoint", ck, "--out", str(tmp_path / "a.npz")]) == 0
+    assert main(base + ["--checkpoint", ck, "--out", str(tmp_path / "b.npz")]) == 0
+    assert main(base + ["--out", str(tmp_path / "c.npz")]) == 0
+    b, c = np.load(tmp_path / "b.npz"), np.load(tmp_path / "c.npz")
+
+    def rows(a):
+        return sorted(map(tuple, a.tolist()))
+    for k in ("inner_lo", "inner_hi", "outer_lo", "outer_hi", "boundary_lo", "boundary_hi"):
+        assert rows(b[k]) == rows(c[k]), k
+    assert len(c["inner_lo"]) > 100
