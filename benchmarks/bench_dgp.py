@@ -54,7 +54,7 @@ def _matched(boxes, rows, tol=1e-3):
     return int(sum(any(np.all(lo - tol <= r) and np.all(r <= hi + tol) for lo, hi in boxes) for r in rows))
 
 
-def run_berti(time_limit: float) -> list[dict]:
+def run_berti(time_limit: float, generic: bool = True) -> list[dict]:
     robot = load_robot("berti2012-ex1")
     rows = _berti_rows()
     out = []
@@ -66,6 +66,8 @@ def run_berti(time_limit: float) -> list[dict]:
                 "equilibria": len(res.equilibria), "certified": sum(e.certified for e in res.equilibria),
                 "published_matched": _matched([(e.exist_lo, e.exist_hi) for e in res.equilibria], rows),
                 "published_s": {"R1": 202, "R3": 101}})
+    if not generic:
+        return out
     form = build(robot, robot.lengths(), [0, 1, 2], (0, 2))
     t0 = time.process_time()
     gen = Solver(form.system, eps=1e-8, time_limit=time_limit).solve(form.lo, form.hi)
@@ -116,8 +118,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     results = []
     ours = None
-    if "berti" in args.only:
-        results += run_berti(args.time_limit)
+    if "berti" in args.only or "codac" in args.only:
+        # the Codac ratio needs our time on the same problem in the same run
+        results += run_berti(args.time_limit, generic="berti" in args.only)
         ours = results[0]["cpu_s"] if results[0]["complete"] else None
     if "codac" in args.only:
         results += run_codac(args.time_limit, ours)
