@@ -147,12 +147,15 @@ DGP_BATCH = 4096
 
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
                  eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
-                 time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 20000,
+                 time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 200_000,
                  progress: Callable | None = None, checkpoint: str | None = None):
     """Solve one taut set with |W| >= 2: (accepted equilibria, undecided boxes, SolveResult, Formulation).
 
     ``checkpoint``: a directory where finished chunks of the search are kept; a later call with the
-    same problem and settings skips them (:func:`intervalcdpr.parallel.run`)."""
+    same problem and settings skips them (:func:`intervalcdpr.parallel.run`). ``chunk_boxes``: boxes
+    a chunk may process before its rest is split into new chunks; every chunk restarts the search
+    with small batches, so small chunks cost time (Berti all-taut, serial: 49.5 s CPU with 200 000,
+    77.5 s with 20 000, benchmarks/bench_dgp.py)."""
     from .stability import stability
 
     form = build(robot, lengths, taut, tension, sign_free)
