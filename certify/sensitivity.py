@@ -1627,12 +1627,7 @@ def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = 
             ax.add_patch(Circle((0, 0), r, fill=False, ls="--", color="k", lw=1.2,
                                 label=f"singularity circle r = {r:.4f}"))
         ax.plot(clf.kin.base[:, 0], clf.kin.base[:, 1], "k^", ms=6, label="base anchors")
-    lo, hi = result.domain
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    _frame(ax, result.domain)
     d = clf.describe()
     name = {"point": "point-displacement", "rotation": "rotational"}[d["index"]]
     where = (f"phi = {d['phi_deg']:g} deg" if not spatial else
@@ -1642,6 +1637,16 @@ def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = 
                  fontsize=8)
     ax.legend(loc="upper right", fontsize=7)
     _save_figure(fig, plt, path)
+
+
+def _frame(ax, domain) -> None:
+    """The xy view of a map: the domain's extent, equal axes."""
+    dlo, dhi = domain
+    ax.set_xlim(dlo[0], dhi[0])
+    ax.set_ylim(dlo[1], dhi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
 
 
 def _save_figure(fig, plt, path: str) -> None:
@@ -1713,12 +1718,7 @@ def plot_bound_map(result: SensitivityMap, path: str, cell: float | None = None,
                             norm=LogNorm(vmin=max(float(vals.min()), 1e-12), vmax=max(float(vals.max()), 1e-12)))
         ax.add_collection(pc)
         fig.colorbar(pc, ax=ax, label="certified upper bound of sigma over the box (log scale)")
-    dlo, dhi = result.domain
-    ax.set_xlim(dlo[0], dhi[0])
-    ax.set_ylim(dlo[1], dhi[1])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    _frame(ax, result.domain)
     d = result.classifier.describe()
     ax.set_title(f"{d['robot']}: certified upper bound of the {d['index']} sensitivity (f = {d['norm']})"
                  + (f", slice z = {slice_z:g}" if spatial else ""), fontsize=8)
