@@ -370,6 +370,12 @@ class _PavingModel:
     d: int
     PREC: int
 
+    def __init__(self, data: dict):
+        from .rigorous import working_precision
+
+        with working_precision(self.PREC):
+            self._init(data)
+
     def check(self, claim: str, lo: list, hi: list, proof, where: str, depth: int = 0) -> str:
         """Check one claim on the box ``[lo, hi]`` (floats) recursively; '' if proven, else why not."""
         from flint import arb
@@ -532,12 +538,6 @@ class _WfwModel(_PavingModel):
     """The robot, tensions and wrench set of a wfw-paving certificate, in arb (no float tier)."""
 
     PREC = WFW_PREC
-
-    def __init__(self, data: dict):
-        from .rigorous import working_precision
-
-        with working_precision(WFW_PREC):
-            self._init(data)
 
     def _init(self, data: dict):
         from flint import arb
@@ -1171,12 +1171,6 @@ class _SensModel(_PavingModel):
     """
 
     PREC = SENS_PREC
-
-    def __init__(self, data: dict):
-        from .rigorous import working_precision
-
-        with working_precision(SENS_PREC):
-            self._init(data)
 
     def _init(self, data: dict):
         from flint import arb
