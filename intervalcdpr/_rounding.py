@@ -130,8 +130,13 @@ def enclose_real(value) -> tuple[float, float]:
     # Irrational (or not recognised as rational): a 300-bit approximation v
     # with |v - value| < 2^-250 |value|, and then the floats around it. The
     # side is decided only when v is clearly away from the nearest float.
+    num = sympy.N(expr, 90)
+    re_part, im_part = num.as_real_imag()
+    # sympy leaves is_real undecided for e.g. sin(sqrt(cos(2))) (= 0.69 i): decide it numerically
+    if im_part != 0 and abs(im_part) > sympy.Float(10) ** -80 * max(1, abs(re_part)):
+        raise ValueError(f"not a finite real constant: {value!r} (its value is {sympy.N(expr, 6)})")
     with mpmath.workprec(300):
-        v = mpmath.mpf(sympy.N(expr, 90))
+        v = mpmath.mpf(sympy.N(re_part, 90))
         if v == 0:
             # sympy could not prove it zero, and 90 digits do not separate it.
             tiny = float(np.nextafter(0.0, 1.0))

@@ -112,8 +112,11 @@ def compile_iv(e):
     if not e.free_symbols:
         # constant subexpression (2**(1/4), exp(1/3), pi, ...): 90 digits, then a 2^-240 relative ball
         v = sp.N(e, 90)
-        if not v.is_real:
-            raise OutOfDomain
+        if v.is_real is not True:      # e.g. sqrt(cos(2)): off the real domain wherever it is used
+
+            def off_domain(env):
+                raise OutOfDomain
+            return off_domain
         m = mpmath.mpf(mpmath.mpmathify(str(v)))
         r = abs(m) * mpmath.mpf(2) ** -240 + mpmath.mpf(2) ** -1000
         lo, hi = m - r, m + r
@@ -144,10 +147,11 @@ def compile_iv(e):
 
 
 def exact_at(fn, env):
-    """``fn(env)`` (an iv enclosure of the exact value), or None off the domain."""
+    """``fn(env)`` (an iv enclosure of the exact value), or None off the domain, or when mpmath
+    cannot represent the value (e.g. exp(exp(1/z)) at z = 5e-53: an exponent of 10^52 digits)."""
     try:
         return fn(env)
-    except (OutOfDomain, ZeroDivisionError, ValueError):
+    except (OutOfDomain, ZeroDivisionError, ValueError, OverflowError):
         return None
 
 

@@ -308,3 +308,25 @@ def test_enclose_real_undecided_side_is_still_enclosing():
 def test_enclose_real_rejects_non_finite_or_non_real(value):
     with pytest.raises(ValueError):
         enclose_real(value)
+
+
+def test_non_real_constants_are_refused_with_a_value_error():
+    """Was: sin(sqrt(cos(2))) (= 0.69 i, sympy cannot decide is_real) crashed with a TypeError deep in
+    mpmath; the expression compiler relies on ValueError for constants it cannot enclose."""
+    import sympy as sp
+
+    from intervalcdpr._rounding import enclose_real
+    from intervalcdpr.expr import System
+
+    x = sp.Symbol("x")
+    for c in (sp.sin(sp.sqrt(sp.cos(2))), sp.exp(sp.sqrt(sp.cos(2)))):
+        with pytest.raises(ValueError):
+            enclose_real(c)
+        with pytest.raises(ValueError):
+            System([x + c], [x])
+    lo, hi = enclose_real(sp.cos(sp.sqrt(sp.cos(2))))    # = cosh(sqrt(-cos 2)): real, kept
+    import mpmath
+
+    with mpmath.workprec(300):
+        exact = mpmath.cosh(mpmath.sqrt(-mpmath.cos(2)))
+        assert lo < hi and mpmath.mpf(lo) <= exact <= mpmath.mpf(hi)
