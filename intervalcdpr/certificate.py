@@ -269,6 +269,18 @@ def verify(data: dict) -> Verification:
     return Verification(ok, lines)
 
 
+def _root_box(root, key: str, n: int, where: str) -> tuple[list[float], list[float]]:
+    """The box ``root[key]`` (``lo``, ``hi``: ``n`` hexadecimal floats each)."""
+    try:
+        lo = _hexes(root[key]["lo"], f"{where}.{key}.lo")
+        hi = _hexes(root[key]["hi"], f"{where}.{key}.hi")
+    except (KeyError, TypeError) as exc:
+        raise CertificateError(f"{where}: expected {key}.lo and {key}.hi") from exc
+    if len(lo) != n or len(hi) != n:
+        raise CertificateError(f"{where}.{key}: box has the wrong number of coordinates")
+    return lo, hi
+
+
 def _verify_problem(data: dict, where: str):
     from .rigorous import ArbSystem
 
@@ -291,25 +303,13 @@ def _verify_problem(data: dict, where: str):
     lines, ok = [], True
     boxes, kboxes = [], []
     for k, r in enumerate(roots):
-        try:
-            lo = _hexes(r["unique"]["lo"], f"{where}.roots[{k}].unique.lo")
-            hi = _hexes(r["unique"]["hi"], f"{where}.roots[{k}].unique.hi")
-        except (KeyError, TypeError) as exc:
-            raise CertificateError(f"{where}.roots[{k}]: expected unique.lo and unique.hi") from exc
-        if len(lo) != len(var_names) or len(hi) != len(var_names):
-            raise CertificateError(f"{where}.roots[{k}]: box has the wrong number of coordinates")
+        lo, hi = _root_box(r, "unique", len(var_names), f"{where}.roots[{k}]")
         proof = arb.krawczyk_check(np.array(lo), np.array(hi))
         proven = bool(proof.proven)
         status = "proven: exactly one zero in the box" if proven else f"NOT proven ({proof.reason})"
         if proven and "exist" in r:
             # the zero is also located: a Krawczyk proof on the tight box inside the isolating one
-            try:
-                elo = _hexes(r["exist"]["lo"], f"{where}.roots[{k}].exist.lo")
-                ehi = _hexes(r["exist"]["hi"], f"{where}.roots[{k}].exist.hi")
-            except (KeyError, TypeError) as exc:
-                raise CertificateError(f"{where}.roots[{k}].exist: expected lo and hi") from exc
-            if len(elo) != len(var_names) or len(ehi) != len(var_names):
-                raise CertificateError(f"{where}.roots[{k}].exist: box has the wrong number of coordinates")
+            elo, ehi = _root_box(r, "exist", len(var_names), f"{where}.roots[{k}]")
             width = max(b - a for a, b in zip(elo, ehi))
             if not all(a <= c <= d <= b for a, c, d, b in zip(lo, elo, ehi, hi)):
                 proven, status = False, "NOT proven (the exist box is not inside the unique box)"
