@@ -17,6 +17,8 @@ from intervalcdpr.certificate import CertificateError, _WfwModel, verify, verify
 from intervalcdpr.cli import main
 from intervalcdpr.robot import load_robot
 
+from certificate_checks import copy, floats, hexes, not_proven
+
 BOX = ([-5.0, -5.0, -1.0], [5.0, 5.0, 1.0])
 DOMAIN = ([-2.0, -2.0], [2.0, 2.0])
 WRENCH = "box: fx=[-5,5], fy=[-5,5], mz=[-1,1]"
@@ -32,20 +34,8 @@ def made():
     return rb, V, pav, json.loads(json.dumps(cert)), report
 
 
-def copy(c):
-    return json.loads(json.dumps(c))
-
-
 def boxes_of(cert, claim, leaf=False):
     return [i for i, b in enumerate(cert["boxes"]) if b["claim"] == claim and not (leaf and "split" in b["proof"])]
-
-
-def hexes(v):
-    return [float(t).hex() for t in v]
-
-
-def floats(v):
-    return np.array([float.fromhex(t) for t in v])
 
 
 def test_certificate_verifies(made):
@@ -80,22 +70,12 @@ def test_cli_certificate_needs_constant_orientation(tmp_path, capsys):
     assert rc == 2 and "--certificate" in capsys.readouterr().err
 
 
-def _not_proven(cert, claim=None):
-    v = verify(cert)
-    assert not v.ok
-    bad = [ln for ln in v.lines if "NOT proven (" in ln]
-    assert bad, v.lines
-    if claim:
-        assert any(ln.strip().startswith(claim) for ln in bad), bad
-    return v
-
-
 def test_inner_box_moved_into_outer_region_is_rejected(made):
     cert = copy(made[3])
     i, o = boxes_of(cert, "inner")[0], boxes_of(cert, "outer")[0]
     cert["boxes"][i]["lo"], cert["boxes"][i]["hi"] = cert["boxes"][o]["lo"], cert["boxes"][o]["hi"]
     cert["boxes"].pop(o)                        # no overlap: only the claim is wrong
-    _not_proven(cert, "inner")
+    not_proven(cert, "inner")
 
 
 def test_enlarged_inner_box_is_rejected(made):
@@ -105,7 +85,7 @@ def test_enlarged_inner_box_is_rejected(made):
     c, w = 0.5 * (lo + hi), hi - lo
     cert["boxes"] = [cert["boxes"][i]]
     cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(c - 8 * w), hexes(c + 8 * w)
-    _not_proven(cert, "inner")
+    not_proven(cert, "inner")
 
 
 def test_enlarged_outer_box_is_rejected(made):
@@ -113,32 +93,32 @@ def test_enlarged_outer_box_is_rejected(made):
     o = boxes_of(cert, "outer")[0]
     cert["boxes"] = [cert["boxes"][o]]
     cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(DOMAIN[0]), hexes(DOMAIN[1])
-    _not_proven(cert, "outer")
+    not_proven(cert, "outer")
 
 
 @pytest.mark.parametrize("key, value", [("max", 8.0), ("min", 6.0)])
 def test_changed_tension_limit_is_rejected(made, key, value):
     cert = copy(made[3])
     cert["tension"][key][1] = float(value).hex()
-    _not_proven(cert, "inner")
+    not_proven(cert, "inner")
 
 
 def test_changed_anchor_is_rejected(made):
     cert = copy(made[3])
     cert["robot"]["base"][0] = ["-1", "1"]
-    _not_proven(cert)
+    not_proven(cert)
     cert = copy(made[3])
     cert["robot"]["platform"][2] = ["0", "0"]
-    _not_proven(cert)
+    not_proven(cert)
 
 
 def test_changed_orientation_and_wrench_are_rejected(made):
     cert = copy(made[3])
     cert["orientation"]["angles_deg"] = [(-10.0).hex()]
-    _not_proven(cert)
+    not_proven(cert)
     cert = copy(made[3])
     cert["wrench"]["vertices"][0] = hexes([40.0, 0.0, 0.0])
-    _not_proven(cert, "inner")
+    not_proven(cert, "inner")
 
 
 def test_tampered_proofs_are_rejected(made):
@@ -146,12 +126,12 @@ def test_tampered_proofs_are_rejected(made):
     o = boxes_of(cert, "outer", leaf=True)[0]
     pr = cert["boxes"][o]["proof"]
     pr["normal"] = hexes(-floats(pr["normal"]))
-    _not_proven(cert, "outer")
+    not_proven(cert, "outer")
     cert = copy(made[3])
     i = boxes_of(cert, "inner", leaf=True)[0]
     pr = cert["boxes"][i]["proof"]
     pr["free"] = [hexes(np.array([float.fromhex(t) for t in row]) * 40) for row in pr["free"]]
-    _not_proven(cert, "inner")
+    not_proven(cert, "inner")
 
 
 def test_duplicated_box_is_rejected(made):

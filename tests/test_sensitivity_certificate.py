@@ -22,22 +22,12 @@ from intervalcdpr.cli import main
 from intervalcdpr.paver import Paver
 from intervalcdpr.robot import load_robot
 
+from certificate_checks import copy, floats, hexes, not_proven
+
 R3 = load_robot("khalilpour2012-3rpr")
 R4 = load_robot("khalilpour2012-4rpr")
 RC = load_robot("planar4-crossed")
 DOMAIN = (np.array([-1.25, -1.25]), np.array([1.25, 1.25]))
-
-
-def copy(c):
-    return json.loads(json.dumps(c))
-
-
-def hexes(v):
-    return [float(t).hex() for t in v]
-
-
-def floats(v):
-    return np.array([float.fromhex(t) for t in v])
 
 
 def make(robot, phi, index="point", norm="inf", sigma_d=0.35, domain=DOMAIN, eps=0.1, unit_legs=False,
@@ -366,7 +356,7 @@ def test_controllable_workspace_alone():
     i, o = boxes_of(cert, "inner")[0], boxes_of(cert, "outer")[0]
     cert["boxes"][i]["lo"], cert["boxes"][i]["hi"] = cert["boxes"][o]["lo"], cert["boxes"][o]["hi"]
     cert["boxes"].pop(o)
-    _not_proven(cert, "inner")
+    not_proven(cert, "inner")
 
 
 def test_writer_refuses_what_it_cannot_express():
@@ -386,22 +376,12 @@ def test_writer_refuses_what_it_cannot_express():
 # tampering
 # ----------------------------------------------------------------------------
 
-def _not_proven(cert, claim=None):
-    v = verify(cert)
-    assert not v.ok
-    bad = [ln for ln in v.lines if "NOT proven (" in ln]
-    assert bad, v.lines
-    if claim:
-        assert any(ln.strip().startswith(claim) for ln in bad), bad
-    return v
-
-
 def test_inner_box_moved_into_outer_region_is_rejected(made):
     cert = copy(made[1])
     i, o = boxes_of(cert, "inner")[0], boxes_of(cert, "outer")[0]
     cert["boxes"][i]["lo"], cert["boxes"][i]["hi"] = cert["boxes"][o]["lo"], cert["boxes"][o]["hi"]
     cert["boxes"].pop(o)                        # no overlap: only the claim is wrong
-    _not_proven(cert, "inner")
+    not_proven(cert, "inner")
 
 
 def test_outer_box_moved_onto_the_origin_is_rejected(made):
@@ -409,7 +389,7 @@ def test_outer_box_moved_onto_the_origin_is_rejected(made):
     o = boxes_of(cert, "outer")[0]
     cert["boxes"] = [cert["boxes"][o]]          # sigma(0, 0) = 0.305 <= 0.35
     cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes([-0.01, -0.01]), hexes([0.01, 0.01])
-    _not_proven(cert, "outer")
+    not_proven(cert, "outer")
 
 
 def test_enlarged_boxes_are_rejected(made):
@@ -419,44 +399,44 @@ def test_enlarged_boxes_are_rejected(made):
     c, w = 0.5 * (lo + hi), hi - lo
     cert["boxes"] = [cert["boxes"][i]]
     cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(c - 8 * w), hexes(c + 8 * w)
-    _not_proven(cert, "inner")
+    not_proven(cert, "inner")
     cert = copy(made[1])
     o = boxes_of(cert, "outer")[0]
     cert["boxes"] = [cert["boxes"][o]]
     cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(DOMAIN[0]), hexes(DOMAIN[1])
-    _not_proven(cert, "outer")
+    not_proven(cert, "outer")
 
 
 @pytest.mark.parametrize("sigma_d, claim", [(0.30, "inner"), (0.40, "outer")])
 def test_changed_sigma_d_is_rejected(made, sigma_d, claim):
     cert = copy(made[1])
     cert["criterion"]["sensitivity"]["sigma_d"] = float(sigma_d).hex()
-    _not_proven(cert, claim)
+    not_proven(cert, claim)
 
 
 def test_changed_index_norm_and_legs_are_rejected(made):
     for key, value in (("index", "rotation"), ("unit_legs", True)):
         cert = copy(made[1])
         cert["criterion"]["sensitivity"][key] = value
-        _not_proven(cert)
+        not_proven(cert)
 
 
 def test_changed_anchor_is_rejected(made):
     cert = copy(made[1])
     cert["robot"]["base"][0] = ["0", "6/5"]
-    _not_proven(cert)
+    not_proven(cert)
     cert = copy(made[1])
     cert["robot"]["platform"][1] = ["-4", "-5/2"]
-    _not_proven(cert)
+    not_proven(cert)
 
 
 def test_changed_phi_is_rejected(made):
     cert = copy(made[1])
     cert["orientation"]["phi_deg"] = (30.0).hex()
-    _not_proven(cert)
+    not_proven(cert)
     cert = copy(made[1])
     cert["orientation"]["phi_deg"] = (60.0).hex()
-    _not_proven(cert)
+    not_proven(cert)
 
 
 def test_forged_witnesses_are_rejected(made):
@@ -464,17 +444,17 @@ def test_forged_witnesses_are_rejected(made):
     o = boxes_of(cert, "outer", "witness")[0]
     w = floats(cert["boxes"][o]["proof"]["witness"])
     cert["boxes"][o]["proof"]["witness"] = hexes([w[1], w[0], -w[2]])
-    _not_proven(cert, "outer")
+    not_proven(cert, "outer")
     cert = copy(made[1])
     cert["boxes"][o]["proof"]["witness"] = hexes(1e6 * w)      # scaling does not help (ratio test)
     assert verify(cert).ok
     cert["boxes"][o]["proof"]["witness"] = hexes([0.0, 0.0, 0.0])
-    _not_proven(cert, "outer")
+    not_proven(cert, "outer")
     cert = copy(made[1])
     o = boxes_of(cert, "outer", "vertex")[0]
     pr = cert["boxes"][o]["proof"]["vertex"]
     pr["signs"] = [pr["signs"][0], -pr["signs"][1], -pr["signs"][2]]
-    _not_proven(cert, "outer")
+    not_proven(cert, "outer")
 
 
 @pytest.fixture(scope="module")
