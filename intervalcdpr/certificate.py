@@ -805,11 +805,14 @@ def _overlapping_pair(lo: "np.ndarray", hi: "np.ndarray"):
     return None
 
 
-def _verify_wfw(data: dict) -> Verification:
+def _check_kind_version(data: dict, kind: str, version: int) -> None:
     kv = data.get("kind_version")
-    if kv != WFW_KIND_VERSION:
-        raise CertificateError(f"kind_version: {kv!r} is not supported (this verifier reads {WFW_KIND} "
-                               f"version {WFW_KIND_VERSION})")
+    if kv != version:
+        raise CertificateError(f"kind_version: {kv!r} is not supported (this verifier reads {kind} version {version})")
+
+
+def _verify_wfw(data: dict) -> Verification:
+    _check_kind_version(data, WFW_KIND, WFW_KIND_VERSION)
     model = _WfwModel(data)
     header = (f"{WFW_KIND} of {model.name}: {model.m} cables, {model.P} wrench vertices, "
               f"tensions in [{min(model.tmin_f):g}, {max(model.tmax_f):g}]")
@@ -1494,10 +1497,7 @@ class _SensModel(_PavingModel):
 
 
 def _verify_sens(data: dict) -> Verification:
-    kv = data.get("kind_version")
-    if kv != SENS_KIND_VERSION:
-        raise CertificateError(f"kind_version: {kv!r} is not supported (this verifier reads {SENS_KIND} "
-                               f"version {SENS_KIND_VERSION})")
+    _check_kind_version(data, SENS_KIND, SENS_KIND_VERSION)
     model = _SensModel(data)
     parts = []
     if model.sigma_d is not None:
