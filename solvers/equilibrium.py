@@ -63,6 +63,9 @@ class CtcEquilibrium(Contractor):
         exprs = [Amat[r, c] for r in range(6) for c in range(self.k)] + bvec
         self.evaluator = System(exprs, S.symbols)
         self.subsets = np.array(list(itertools.combinations(range(6), self.k)), dtype=np.int64)
+        #: the rows left out by each subset, in increasing order
+        self.complements = np.array([[r for r in range(6) if r not in row] for row in self.subsets],
+                                    dtype=np.int64).reshape(len(self.subsets), 6 - self.k)
 
     def __repr__(self):
         return f"CtcEquilibrium(taut={list(self.form.taut)}, mode={self.form.mode})"
@@ -87,8 +90,8 @@ class CtcEquilibrium(Contractor):
         As = Am / np.where(scale > 0, scale, 1.0)
         sub = As[:, self.subsets, :]                            # (n, C, k, k)
         dets = np.abs(np.linalg.det(sub))
-        best = self.subsets[np.argmax(dets, axis=1)]            # (n, k)
-        rest = np.array([[r for r in range(6) if r not in row] for row in best], dtype=np.int64)
+        pick = np.argmax(dets, axis=1)
+        best, rest = self.subsets[pick], self.complements[pick]   # (n, k), (n, 6 - k)
         take = lambda M, rows: np.take_along_axis(M, rows[:, :, None], axis=1)  # noqa: E731
         Slo, Shi = take(Alo, best), take(Ahi, best)
         rhs_lo = -np.take_along_axis(bhi, best, axis=1)
