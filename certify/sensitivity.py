@@ -1496,9 +1496,13 @@ class SensitivityMap:
 def sensitivity_map(robot, phi_deg: float, index: str = "point", norm: str = "inf", sigma_d: float = 0.35,
                     domain=None, eps: float = 0.05, unit_legs: bool = False, controllable: bool = False,
                     backend: str = "serial", n_jobs: int = 2, scheduler=None, time_limit=None,
-                    progress=None) -> SensitivityMap:
+                    progress=None, checkpoint: str | None = None) -> SensitivityMap:
     """Pave ``domain`` (``(lo, hi)`` of the positions; default :func:`default_domain`) into boxes proven
-    ``sigma <= sigma_d`` (inner), proven ``sigma > sigma_d`` (outer) and boundary boxes, with per-box bounds."""
+    ``sigma <= sigma_d`` (inner), proven ``sigma > sigma_d`` (outer) and boundary boxes, with per-box bounds.
+
+    ``checkpoint``: a directory where finished chunks of the paving are kept
+    (:func:`intervalcdpr.parallel.run`); a run stopped by ``time_limit`` or killed, started again with
+    the same directory and settings, resumes there and gives the same boxes as an uninterrupted run."""
     from intervalcdpr.parallel import PaveJob, fingerprint_of, run
     from intervalcdpr.paver import Paver
 
@@ -1509,7 +1513,7 @@ def sensitivity_map(robot, phi_deg: float, index: str = "point", norm: str = "in
     t0 = time.perf_counter()
     fp = fingerprint_of("sensitivity", clf.describe(), robot.base_points().tolist(), robot.platform_points().tolist())
     paving = run(PaveJob(Paver(clf, eps), fp), lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
-                 time_limit=time_limit, progress=progress)
+                 time_limit=time_limit, progress=progress, checkpoint=checkpoint)
     bounds = {}
     for kind in ("inner", "outer", "boundary"):
         blo, bhi = getattr(paving, f"{kind}_lo"), getattr(paving, f"{kind}_hi")
@@ -1823,8 +1827,10 @@ def add_parser(subparsers):
                    help="serial (default), loky (joblib processes) or dask (with --scheduler)")
     s.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address")
     s.add_argument("--out", metavar="MAP.npz", help="paving + per-box bounds (NPZ) and a JSON sidecar")
+    s.add_argument("--checkpoint", metavar="DIR",
+                   help="keep finished parts of the paving in DIR; the same command run again resumes there")
     s.add_argument("--certificate", metavar="CERT.json",
-                   help="planar robots: write a certificate of the inner and outer boxes (re-check: "
+                   help="write a certificate of the inner and outer boxes (re-check: "
                         "intervalcdpr verify CERT.json)")
     s.add_argument("--plot", metavar="OUT.png")
     s.add_argument("--bound-plot", metavar="OUT.png",
@@ -1851,8 +1857,6 @@ def cmd_sensitivity(args) -> int:
         raise UsageError("--backend dask: give the cluster with --scheduler ADDR")
     robot = load_robot(args.robot)
     check_robot(robot, args.controllable, "--controllable")
-    if getattr(args, "certificate", None) and robot.dof != 3:
-        raise UsageError(f"--certificate: only planar robots are supported; {robot.name} is spatial")
     orientation = parse_orientation(args.orientation, robot.dof)
     domain = parse_domain(args.domain, robot.dim) if args.domain else None
     if domain is not None and np.any((domain[1] - domain[0]) / args.eps > 1e5):
@@ -1864,9 +1868,14 @@ def cmd_sensitivity(args) -> int:
             raise UsageError(f"--bound-plot: {int(cells)} cells of side --eps {args.eps:g} is too fine "
                              f"(at most {_BOUND_GRID_MAX}); use a larger --eps")
     bar = ProgressBar("sensitivity", args.quiet)
-    res = sensitivity_map(robot, orientation, args.index, args.norm, args.sigma_d, domain, args.eps,
-                          args.unit_legs, args.controllable, args.backend, args.jobs, args.scheduler,
-                          args.time_limit, progress=bar)
+    try:
+        res = sensitivity_map(robot, orientation, args.index, args.norm, args.sigma_d, domain, args.eps,
+                              args.unit_legs, args.controllable, args.backend, args.jobs, args.scheduler,
+                              args.time_limit, progress=bar, checkpoint=getattr(args, "checkpoint", None))
+    except ValueError as exc:
+        if str(exc).startswith("checkpoint "):
+            raise UsageError(f"--checkpoint: {exc}") from None
+        raise
     bar.done()
     pv = res.paving
     di = None

@@ -67,7 +67,8 @@ with ``r`` as an interval parameter), so INNER means every pose of ``[p] x [phi]
 wrench-feasible and OUTER that none is. :class:`OrientationWFWClassifier` builds the
 total-orientation (for every phi) and maximal-orientation (for some phi) workspaces over
 position boxes from an adaptively bisected cover of the orientation box (``wfw --orientation
-box:phi=[a,b] --orientation-mode total|maximal``).
+box:phi=[a,b] --orientation-mode total|maximal``; ``--certificate`` writes a ``wfw-paving``
+certificate of ``kind_version`` 2, see :mod:`intervalcdpr.certificate`).
 
 Second test (§5.3 (c)): ``WFWClassifier(..., test="margin")`` encloses the capacity margin
 (:meth:`WFWClassifier.capacity_margin`, unit columns, natural extension) and certifies INNER
@@ -1248,8 +1249,6 @@ def cmd_wfw(args) -> int:
     test = getattr(args, "test", None) or "hyperplane"
     if test not in ("hyperplane", "margin"):
         raise _usage_error(f"--test: expected hyperplane or margin, got {test!r}")
-    if getattr(args, "certificate", None) and isinstance(rot, np.ndarray):
-        raise _usage_error("--certificate: only constant orientations (--orientation fixed:...) are supported")
     if isinstance(rot, np.ndarray):
         mode = mode or "total"
         npc = getattr(args, "orientation_pieces", None) or 64
@@ -1305,7 +1304,8 @@ def cmd_wfw(args) -> int:
 
         t1 = time.perf_counter()
         cert, rep = wfw_certificate(robot, clf, pav, {"domain": {"lo": domain[0].tolist(), "hi": domain[1].tolist()},
-                                                      "eps": eps, "test": test, "complete": pav.complete})
+                                                      "eps": eps, "test": test, "complete": pav.complete,
+                                                      "orientation_mode": mode or "constant"})
         write_certificate(args.certificate, cert)
         if not args.quiet:
             print(written_line(args.certificate, rep, time.perf_counter() - t1))
@@ -1352,8 +1352,8 @@ def add_parser(subparsers):
     s.add_argument("--checkpoint", metavar="DIR",
                    help="keep finished parts of the paving in DIR; the same command run again resumes there")
     s.add_argument("--certificate", metavar="CERT.json",
-                   help="write a certificate of the inner and outer boxes (constant orientation; re-check: "
-                        "intervalcdpr verify CERT.json)")
+                   help="write a certificate of the inner and outer boxes (constant orientation, or an "
+                        "orientation box in total / maximal mode; re-check: intervalcdpr verify CERT.json)")
     s.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
     s.set_defaults(func=cmd_wfw)
     return s

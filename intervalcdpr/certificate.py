@@ -88,6 +88,47 @@ claim is proven. Writing: every leaf is re-checked in arb before it is
 written; a box whose leaf fails is bisected (up to 4 times) and a box still
 not proven is left out (counted in ``meta.left_out``).
 
+Kind ``wfw-paving``, ``kind_version`` 2: orientation boxes
+------------------------------------------------------------
+Version 2 adds pavings over a set of orientations, written by ``intervalcdpr wfw ...
+--orientation box:... --orientation-mode total|maximal --certificate CERT.json``. The verifier
+reads versions 1 and 2; constant-orientation certificates are still written as version 1 (a
+version-2 file may hold ``angles_deg``, with the meaning above). With an orientation box::
+
+      "kind_version": 2,
+      "orientation": {"box_deg": [["lo", "hi"], ...],     # hex, degrees: planar [phi]; spatial
+                      "mode": "total" | "maximal"},       #   [rx, ry, rz] (R = Rz Ry Rx), lo <= hi
+
+and the rest as in version 1. ``O`` denotes the orientation box. A *pose* ``(x, o)`` is
+wrench-feasible as above with ``r_j = R(o) b_j``. Claims about the closed position box ``B = [lo, hi]``:
+
+* ``total``:   ``inner``: every pose of ``B x O`` is wrench-feasible (every position, EVERY
+  orientation); ``outer``: for every position of ``B`` SOME orientation of ``O`` is infeasible;
+* ``maximal``: ``inner``: for every position of ``B`` SOME orientation of ``O`` is feasible;
+  ``outer``: no pose of ``B x O`` is wrench-feasible.
+
+Proofs work on *product boxes* ``[x] x [o]`` (``d + k`` coordinates: the ``d`` positions, then the
+``k`` angles in degrees, k = 1 planar, 3 spatial). A *product proof* is a version-1 leaf or a split
+``{"split": s, "at": hex, "parts": [P1, P2]}`` with ``s`` in ``0 .. d + k - 1`` (``s >= d`` splits
+the angle ``s - d``: the two parts cover the piece, so a tree of such splits is a cover of the
+orientations by pieces, checked by construction). The version-1 leaves are checked as above with
+every ``r_j`` enclosed over the angles of the product box (``R`` from the interval cos / sin in
+arb), so a leaf holds for every pose of its product box (for the inner leaf, ``sigma_S(m)``, ``A``
+and ``G_p`` are then enclosures over the orientations, and the identities hold at each one).
+
+* the universal claim (``total``: inner; ``maximal``: outer): ``PROOF`` is a product proof of the
+  claim on ``B x O``;
+* the existential claim (``total``: outer; ``maximal``: inner): ``PROOF`` is a tree of position
+  splits (``s < d``) whose leaves are ``{"orientation": {"lo": [hex x k], "hi": [hex x k]},
+  "proof": P}``: a piece inside ``O`` (``lo = hi`` for a single orientation) and a product proof
+  ``P`` of the same claim for every pose of ``[box] x [piece]``.
+
+Writing: the float search bisects ``O`` as the paving's classifier does (midpoint of the relatively
+widest angle, down to its smallest piece); every product leaf is re-checked in arb, a failing
+product box is bisected up to 2 times, the whole proof of each position box is re-checked in arb
+before it is written, a failing position box is bisected up to 4 times and a box still not proven
+is left out (``meta.left_out``).
+
 Kind ``sensitivity-paving`` (``kind_version`` 1): kinematic-sensitivity / FKS maps
 -----------------------------------------------------------------------------------
 Written by :func:`sensitivity_certificate` (``intervalcdpr sensitivity ... --certificate
@@ -152,6 +193,78 @@ chosen by float heuristics, every leaf is re-checked in arb before it is written
 bisected up to 4 times, and a box still not proven is left out (``meta.left_out``). The claims are
 about the binary ``phi`` written (the map itself reads a decimal angle exactly: the same for
 integers and other binary fractions such as 45 or 22.5).
+
+Kind ``sensitivity-paving``, ``kind_version`` 2: adds spatial robots
+--------------------------------------------------------------------
+Version 2 reads every version-1 file unchanged (planar maps are still written as version 1) and
+adds spatial robots (``robot.dof`` 6; a version-1 file with ``dof`` 6 is refused). Written by
+:func:`sensitivity_certificate` for a spatial map at a fixed orientation (``intervalcdpr
+sensitivity ROBOT --norm inf --certificate CERT.json``), over position boxes ``[lo, hi]`` in
+``(x, y, z)``::
+
+    {
+      "format": "intervalcdpr-certificate", "version": 1,
+      "kind": "sensitivity-paving", "kind_version": 2,
+      "robot": {"name": "ipanema1", "dof": 6,
+                "base": [["-9/5", "3/2", "2"], ...],          # a_i, one row per cable (m >= 6): exact
+                "platform": [["-1/10", "1/10", "0"], ...]},   #   constant expressions; b_i
+      "orientation": {"angles_deg": [hex, hex, hex]},         # rx, ry, rz in degrees, R = Rz(rz) Ry(ry) Rx(rx)
+      "criterion": {"sensitivity": {"index": "point" | "rotation", "norm": "inf" | "2",
+                                    "unit_legs": false, "sigma_d": hex},
+                    "controllable": false},                   # spatial: always false
+      "boxes": [{"claim": "inner" | "outer", "lo": [hex x 3], "hi": [hex x 3], "proof": PROOF}, ...],
+      "meta": {...}
+    }
+
+Model. With ``r_i = R b_i`` and, at a position ``p``, ``n_i = p + r_i - a_i``, row ``i`` of ``K(p)``
+(``m x 6``) is ``u_i = [n_i, r_i x n_i]`` (``= [n_i, r_i x (p - a_i)]``: the gradient of
+``rho_i^2 / 2`` with respect to ``[p; omega]``) or ``u_i / |n_i|`` (``unit_legs``).
+``P(p) = {v in R^6 : |K(p) v|_inf <= 1}``, ``sigma(p) = sup over P(p) of g(v)``, ``g(v) =
+|v_c|_f`` with ``v_c = (v_0, v_1, v_2)`` (index ``point``) or ``(v_3, v_4, v_5)`` (``rotation``)
+and ``f`` the norm (``inf``: largest magnitude; ``2``: Euclidean). Claims as in version 1
+(``inner``: ``sigma <= sigma_d`` at every position of the box; ``outer``: it fails at every
+position). Splits as in version 1 (``split`` in 0..2). Leaves:
+
+* inner, norm ``inf``: ``{"subsets": [S_0, S_1, S_2]}``: one list of 6 distinct cable indices per component
+  ``c`` of the index (``c = 0, 1, 2`` or ``3, 4, 5``). ``P(p)`` lies in the parallelotope
+  ``|K_S(p) v|_inf <= 1`` of every 6-row subset ``S``, on which ``max |v_c| = ||row c of
+  K_S(p)^-1||_1`` (``v = K_S^-1 y``, ``|y|_inf <= 1``). The verifier proves ``K_{S_c}`` regular on
+  the box and ``||row c of K_{S_c}(p)^-1||_1 <= sigma_d`` for every ``p`` of it, for each ``c``.
+  Enclosure of ``K_S^-1`` over the box: the verified solve in arb with the ball matrix, intersected
+  with the second-order form of :meth:`_SpatialSensModel.inverse` (non-unit rows are affine in
+  ``p``: ``K_S^-1 = M - sum_k G_k (p_k - m_k) + Rem``, Neumann remainder bounded with a weight
+  vector, ``m`` the box centre; unit legs: columns times ``|n_{S_b}|``); the row norm is bounded
+  with the signs of the entries that are proven constant on the box (the linear terms summed
+  before their magnitude is taken).
+* inner, norm ``2``: ``{"cover": {"n": n, "split": s, "refine": [t, ...]}, "subsets": [S_0, ...],
+  "cells": [q_0, ...]}``: a cover of the directions. The faces ``y_f = 1`` (``f = 0, 1, 2``) of the
+  cube ``[-1, 1]^3`` are cut into ``n x n`` squares (``2 <= n <= 64``), coarse cell
+  ``t = f n^2 + i n + j`` of centre ``g`` with ``g_f = 1`` and the other two coordinates, in
+  increasing axis order, ``(2 i + 1 - n) / n`` and ``(2 j + 1 - n) / n``, half-side ``h = 1 / n``; the
+  coarse cells listed in ``refine`` (distinct) are cut into ``s x s`` cells (``1 <= s <= 16``,
+  fine indices ``i s + a, j s + b``, ``k = n s`` in place of ``n``). ``cells`` gives, for the coarse
+  cells not refined in increasing ``t`` and then for the sub-cells of each refined cell (in the order
+  of ``refine``, ``a`` then ``b``), an index into ``subsets`` (6 distinct cable indices each, 1 to 64
+  of them). Every ``x_c != 0`` has ``x_c`` or ``-x_c`` on the ray of a point ``z`` of a cell, and
+  ``|z - g| <= h sqrt 2`` gives ``|x_c| <= g . x_c / sqrt(|g|^2 - 2 h^2)``; ``P(p)`` is symmetric and
+  lies in the parallelotope of the cell's subset ``S``, so ``max over P(p) of g . x_c <= ||sum_c g_c
+  (row c of K_S(p)^-1)||_1``. The verifier proves, for every cell, ``K_S`` regular on the box and
+  that bound divided by ``sqrt(|g|^2 - 2 h^2)`` ``<= sigma_d`` over the box (the enclosures and
+  signed sums of the ``inf`` leaf; the centres are exact rationals, enclosed in arb).
+* outer ``{"witness": [v_0, ..., v_5]}`` (hex): a constant point with ``g(v) > sigma_d |K(p) v|_inf``
+  proven for every ``p`` of the box (``K_i(p) v = n_i(p) . (v_pos + v_rot x r_i)``, affine in ``p``
+  with each coordinate once: its exact range; unit legs: divided by ``|n_i|``, natural form
+  intersected with the mean-value form); ``v / |K(p) v|_inf`` is in ``P(p)``, so ``sigma(p) > sigma_d``.
+* outer ``{"vertex": {"rows": S, "signs": s}}`` (6 distinct cable indices, 6 signs 1 or -1): with
+  ``v(p) = K_S(p)^-1 s`` (``K_S`` proven regular on the box; ``v`` enclosed by the enclosures of the
+  inner leaf, the sign vector applied before the magnitudes), ``mig g(v) > sigma_d max(1, mag
+  |K_w v|)`` over the box for the other rows ``w``; ``v / max(1, |K_w v|_inf)`` is in ``P(p)``.
+
+Everything in arb at :data:`SENS_PREC` bits, the angles as ``angles_deg * pi / 180`` in arb; the
+claims are about the binary angles written (``meta.angles_deg_decimal`` keeps the typed values).
+Writing as in version 1 (float heuristics pick the subsets, cells and witnesses, every leaf
+re-checked in arb, up to 4 bisections, ``meta.left_out``). Not expressible (the writer refuses):
+an orientation box, the controllable workspace.
 """
 from __future__ import annotations
 
@@ -354,7 +467,9 @@ def verify_file(path: str) -> Verification:
 # ============================================================================
 
 WFW_KIND = "wfw-paving"
-WFW_KIND_VERSION = 1
+#: the newest wfw-paving version (2: orientation boxes); version 1 files are still read, and
+#: constant-orientation certificates are still written as version 1
+WFW_KIND_VERSION = 2
 #: arb working precision (bits) of the wfw-paving checks
 WFW_PREC = 128
 _MAX_TREE_DEPTH = 60
@@ -562,25 +677,8 @@ class _WfwModel(_PavingModel):
         vals = _arb_constants(items)
         self.a = [vals[j * d:(j + 1) * d] for j in range(m)]
         b = [vals[(m + j) * d:(m + j + 1) * d] for j in range(m)]
-        # rotation R (R = Rz Ry Rx for spatial robots), angles in degrees
-        orient = _req(data, "orientation", "orientation")
-        ang = _hex_vector(_req(orient, "angles_deg", "orientation"), 1 if dof == 3 else 3, "orientation.angles_deg")
-        cs = []
-        for deg in ang:
-            t = arb(deg) * arb.pi() / 180
-            cs.append((t.cos(), t.sin()))
-        zero, one = arb(0), arb(1)
-        if dof == 3:
-            (c, s), = cs
-            R = [[c, -s], [s, c]]
-        else:
-            (cx, sx), (cy, sy), (cz, sz) = cs
-            Rx = [[one, zero, zero], [zero, cx, -sx], [zero, sx, cx]]
-            Ry = [[cy, zero, sy], [zero, one, zero], [-sy, zero, cy]]
-            Rz = [[cz, -sz, zero], [sz, cz, zero], [zero, zero, one]]
-            mul = lambda P, Q: [[sum((P[i][k] * Q[k][j] for k in range(3)), zero) for j in range(3)] for i in range(3)]
-            R = mul(Rz, mul(Ry, Rx))
-        self.r = [[sum((R[i][k] * b[j][k] for k in range(d)), zero) for i in range(d)] for j in range(m)]
+        self.b = b
+        self._orientation(_req(data, "orientation", "orientation"))
         ten = _req(data, "tension", "tension")
         tmin = _hex_vector(_req(ten, "min", "tension"), m, "tension.min")
         tmax = _hex_vector(_req(ten, "max", "tension"), m, "tension.max")
@@ -597,6 +695,37 @@ class _WfwModel(_PavingModel):
         self.wrench_vertices = W
         # the cables must produce t_p = -w_p
         self.targets = [[-arb(v) for v in w] for w in W]
+
+    def _orientation(self, orient: dict) -> None:
+        """A constant rotation: ``angles_deg`` (planar [phi]; spatial [rx, ry, rz], R = Rz Ry Rx)."""
+        from flint import arb
+
+        ang = _hex_vector(_req(orient, "angles_deg", "orientation"), 1 if self.dof == 3 else 3,
+                          "orientation.angles_deg")
+        self.r = self.rotated([arb(v) for v in ang])
+
+    def rotated(self, angles_deg: list) -> list:
+        """``r_j = R b_j`` for every cable, R the rotation of the angles (arb balls, degrees): for a
+        ball of angles, an enclosure of ``r_j`` over every rotation of the ball."""
+        from flint import arb
+
+        cs = []
+        for deg in angles_deg:
+            t = deg * arb.pi() / 180
+            cs.append((t.cos(), t.sin()))
+        zero, one = arb(0), arb(1)
+        if self.dof == 3:
+            (c, s), = cs
+            R = [[c, -s], [s, c]]
+        else:
+            (cx, sx), (cy, sy), (cz, sz) = cs
+            Rx = [[one, zero, zero], [zero, cx, -sx], [zero, sx, cx]]
+            Ry = [[cy, zero, sy], [zero, one, zero], [-sy, zero, cy]]
+            Rz = [[cz, -sz, zero], [sz, cz, zero], [zero, zero, one]]
+            mul = lambda P, Q: [[sum((P[i][k] * Q[k][j] for k in range(3)), zero) for j in range(3)] for i in range(3)]
+            R = mul(Rz, mul(Ry, Rx))
+        d = self.d
+        return [[sum((R[i][k] * bj[k] for k in range(d)), zero) for i in range(d)] for bj in self.b]
 
     # -- geometry over a box or at a point (lists of d arb balls) ----------------
     def lam(self, j: int, X: list) -> list:
@@ -769,6 +898,78 @@ class _WfwModel(_PavingModel):
         return ""
 
 
+class _WfwProductModel(_PavingModel):
+    """Claims about product boxes ``[positions] x [angles]`` (``d + k`` coordinates, angles in
+    degrees) of a wfw-paving over an orientation box: the leaves of :class:`_WfwModel`, with every
+    ``r_j`` enclosed over the angles of the box, so that a leaf holds for every pose of the box."""
+
+    PREC = WFW_PREC
+
+    def __init__(self, base: "_WfwOrientationModel"):
+        self.base, self.dpos, self.d = base, base.d, base.d + base.k
+
+    def _view(self, X: list) -> "_WfwModel":
+        import copy
+
+        view = copy.copy(self.base)
+        view.r = self.base.rotated(X[self.dpos:])
+        return view
+
+    def inner_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
+        dp = self.dpos
+        return _WfwModel.inner_leaf(self._view(X), X[:dp], proof, where, lo[:dp], hi[:dp])
+
+    def outer_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
+        dp = self.dpos
+        return _WfwModel.outer_leaf(self._view(X), X[:dp], proof, where, lo[:dp], hi[:dp])
+
+
+class _WfwOrientationModel(_WfwModel):
+    """A wfw-paving (``kind_version`` 2) over an orientation box ``orientation.box_deg`` with
+    ``orientation.mode`` total or maximal (module docstring). Claim boxes are position boxes; the
+    universal claim (total: inner, maximal: outer) is proven on ``[box] x [orientation box]`` by a
+    proof tree of :class:`_WfwProductModel`; the existential one by position splits whose leaves
+    name an orientation piece inside the box and prove the claim on ``[box] x [piece]``."""
+
+    def _orientation(self, orient: dict) -> None:
+        k = 1 if self.dof == 3 else 3
+        box = _req(orient, "box_deg", "orientation")
+        if not isinstance(box, list) or len(box) != k:
+            raise CertificateError(f"orientation.box_deg: expected {k} angle interval(s) [lo, hi] (degrees)")
+        rows = [_hex_vector(row, 2, f"orientation.box_deg[{i}]") for i, row in enumerate(box)]
+        if any(a > b for a, b in rows):
+            raise CertificateError("orientation.box_deg: empty angle interval (lo > hi)")
+        mode = _req(orient, "mode", "orientation")
+        if mode not in ("total", "maximal"):
+            raise CertificateError("orientation.mode: expected 'total' or 'maximal'")
+        self.k, self.mode = k, mode
+        self.olo, self.ohi = [a for a, _ in rows], [b for _, b in rows]
+        self.r = None
+        #: the claim that holds for every orientation of the box (the other: for some orientation)
+        self.universal = "inner" if mode == "total" else "outer"
+        self.product = _WfwProductModel(self)
+
+    def check(self, claim: str, lo: list, hi: list, proof, where: str, depth: int = 0) -> str:
+        if claim == self.universal:
+            return self.product.check(claim, list(lo) + self.olo, list(hi) + self.ohi, proof, where, depth)
+        return super().check(claim, lo, hi, proof, where, depth)
+
+    def _witness(self, claim: str, proof: dict, where: str, lo: list, hi: list) -> str:
+        piece = _req(proof, "orientation", where)
+        plo = _hex_vector(_req(piece, "lo", f"{where}.orientation"), self.k, f"{where}.orientation.lo")
+        phi = _hex_vector(_req(piece, "hi", f"{where}.orientation"), self.k, f"{where}.orientation.hi")
+        if not all(a <= c <= e <= b for a, c, e, b in zip(self.olo, plo, phi, self.ohi)):
+            return "the orientation piece is not inside the orientation box"
+        return self.product.check(claim, list(lo) + plo, list(hi) + phi, _req(proof, "proof", where),
+                                  f"{where}.proof")
+
+    def inner_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
+        return self._witness("inner", proof, where, lo, hi)
+
+    def outer_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
+        return self._witness("outer", proof, where, lo, hi)
+
+
 def _sqr(t):
     """Enclosure of ``{v^2 : v in t}`` (``[0, |t|^2]`` when ``t`` may contain 0)."""
     from flint import arb
@@ -805,19 +1006,33 @@ def _overlapping_pair(lo: "np.ndarray", hi: "np.ndarray"):
     return None
 
 
-def _check_kind_version(data: dict, kind: str, version: int) -> None:
+def _check_kind_version(data: dict, kind: str, version) -> int:
+    """The file's ``kind_version`` if it is ``version`` (an int, or a tuple of the versions read)."""
+    versions = version if isinstance(version, tuple) else (version,)
     kv = data.get("kind_version")
-    if kv != version:
-        raise CertificateError(f"kind_version: {kv!r} is not supported (this verifier reads {kind} version {version})")
+    if isinstance(kv, bool) or kv not in versions:
+        raise CertificateError(f"kind_version: {kv!r} is not supported (this verifier reads {kind} version "
+                               f"{', '.join(map(str, versions))})")
+    return kv
 
 
 def _verify_wfw(data: dict) -> Verification:
-    _check_kind_version(data, WFW_KIND, WFW_KIND_VERSION)
-    model = _WfwModel(data)
+    # version 1 files (constant orientation) are still read
+    kv = _check_kind_version(data, WFW_KIND, (1, WFW_KIND_VERSION))
+    orient = data.get("orientation")
+    boxed = kv == 2 and isinstance(orient, dict) and "box_deg" in orient
+    model = _WfwOrientationModel(data) if boxed else _WfwModel(data)
     header = (f"{WFW_KIND} of {model.name}: {model.m} cables, {model.P} wrench vertices, "
               f"tensions in [{min(model.tmin_f):g}, {max(model.tmax_f):g}]")
-    return _verify_boxes(model, data, {"inner": "every pose of the box is wrench-feasible",
-                                       "outer": "no pose of the box is wrench-feasible"}, header)
+    what = {"inner": "every pose of the box is wrench-feasible", "outer": "no pose of the box is wrench-feasible"}
+    if boxed:
+        names = ("phi",) if model.k == 1 else ("rx", "ry", "rz")
+        header += (f", {model.mode}-orientation workspace over "
+                   + ", ".join(f"{t} in [{a:g}, {b:g}] deg" for t, a, b in zip(names, model.olo, model.ohi)))
+        some, every = "at some orientation of the set", "at every orientation of the set"
+        what = {"inner": f"every position of the box is wrench-feasible {every if model.mode == 'total' else some}",
+                "outer": f"every position of the box is infeasible {some if model.mode == 'total' else every}"}
+    return _verify_boxes(model, data, what, header)
 
 
 # ----------------------------------------------------------------------------
@@ -871,20 +1086,42 @@ def _max_margin_tensions(W, T, tmin, tmax, chunk: int = 500):
 
 
 class _WfwWriter:
-    def __init__(self, robot, clf, rotation):
+    """Float leaves for position boxes at the constant ``rotation``; with ``angles = k > 0``, for
+    product boxes (positions, then ``k`` angles in degrees) at the midpoint orientation of each box."""
+
+    def __init__(self, robot, clf, rotation, angles: int = 0):
         import numpy as np
 
-        from certify.wfw import wrench_matrix
-
-        self.robot, self.clf, self.rotation = robot, clf, rotation
+        self.robot, self.clf, self.rotation, self.k = robot, clf, rotation, angles
         self.n, self.m = clf.n, clf.m
         self.tmin, self.tmax = np.asarray(clf.tmin, float), np.asarray(clf.tmax, float)
         self.T = -np.asarray(clf.wrench_vertices, float)            # (P, n) targets
-        self._W = lambda x: wrench_matrix(robot, x, rotation)
         import itertools
 
         self.bases = np.array(list(itertools.combinations(range(self.m), self.n)))
         self.facets = np.array(list(itertools.combinations(range(self.m), self.n - 1)))
+
+    def _groups(self, z):
+        """``(rotation, rows, positions)`` for each distinct orientation of the points ``z``."""
+        import numpy as np
+
+        if not self.k:
+            return [(self.rotation, slice(None), z)]
+        d = z.shape[1] - self.k
+        rows = {}
+        for i, ang in enumerate(z[:, d:].tolist()):
+            rows.setdefault(tuple(ang), []).append(i)
+        return [(key[0] if self.k == 1 else key, np.array(ix), z[ix, :d]) for key, ix in rows.items()]
+
+    def _W(self, z):
+        import numpy as np
+
+        from certify.wfw import wrench_matrix
+
+        out = np.empty((len(z), self.n, self.m))
+        for rot, ix, x in self._groups(z):
+            out[ix] = wrench_matrix(self.robot, x, rot)
+        return out
 
     def _geometry(self, lo, hi):
         import numpy as np
@@ -895,8 +1132,10 @@ class _WfwWriter:
         b = self.robot.platform_points()
         from certify.wfw import rotation_matrix
 
-        R = rotation_matrix(self.robot.dof, self.rotation)
-        L = np.linalg.norm(a[None] - mid[:, None, :] - (b @ R.T)[None], axis=2)   # (N, m)
+        L = np.empty((len(mid), self.m))
+        for rot, ix, x in self._groups(mid):
+            R = rotation_matrix(self.robot.dof, rot)
+            L[ix] = np.linalg.norm(a[None] - x[:, None, :] - (b @ R.T)[None], axis=2)   # (N, m)
         return W, L
 
     def inner(self, lo, hi) -> list:
@@ -941,7 +1180,7 @@ class _WfwWriter:
         # with c(x) = c0 + C1 (x - m), c(x) . w_j(x) = O(|x - m|^2) for the cables j of the facet
         mid = lo + 0.5 * (hi - lo)
         I = self.facets[k]                                                                # (N, n-1)
-        d = mid.shape[1]
+        d = mid.shape[1] - self.k                       # positions (the slope is in the position only)
         C1 = np.zeros((N, self.n, d))
         for q in range(d):
             step = 1e-6 * np.maximum(1.0, np.abs(mid[:, q]))
@@ -960,7 +1199,7 @@ class _WfwWriter:
             leaf = {"vertex": int(p[i]), "normal": [float(v).hex() for v in c0[i]]}
             if slope:
                 leaf.update(slope=[[float(v).hex() for v in row] for row in C1[i]],
-                            center=[float(v).hex() for v in mid[i]])
+                            center=[float(v).hex() for v in mid[i, :d]])
             out.append(leaf)
         return out
 
@@ -1013,40 +1252,52 @@ def _proofs_with_splits(model, claim, lo, hi, makers, depth):
 
 
 def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_depth: int = 4) -> tuple[dict, dict]:
-    """A ``wfw-paving`` certificate of the INNER and OUTER boxes of a constant-orientation paving.
+    """A ``wfw-paving`` certificate of the INNER and OUTER boxes of a paving.
 
-    ``classifier``: the :class:`certify.wfw.WFWClassifier` that made the paving (its tensions,
-    wrench vertices and fixed rotation are written; its anchors must be the robot's exact
-    anchors). Every box's proof is re-checked in arb before it is written; a box whose proof
+    ``classifier``: the :class:`certify.wfw.WFWClassifier` that made a constant-orientation paving
+    (its tensions, wrench vertices and fixed rotation are written: ``kind_version`` 1), or the
+    :class:`certify.wfw.OrientationWFWClassifier` of a total / maximal-orientation paving (its
+    orientation box and mode are written: ``kind_version`` 2); its anchors must be the robot's
+    exact anchors. Every box's proof is re-checked in arb before it is written; a box whose proof
     fails is bisected up to ``max_depth`` times, and a box still not proven is left out.
     Returns ``(certificate, report)`` with ``report = {"inner": [written, of], "outer": [...]}``.
     """
     import numpy as np
 
-    from certify.wfw import WFWClassifier
+    from certify.wfw import OrientationWFWClassifier, WFWClassifier
 
-    if type(classifier) is not WFWClassifier:
-        raise ValueError("certificate: only constant-orientation pavings (WFWClassifier) are supported")
-    rot = classifier.rotation
-    if rot is None:
-        angles = [0.0] if robot.dof == 3 else [0.0, 0.0, 0.0]
+    boxed = type(classifier) is OrientationWFWClassifier
+    if boxed:
+        orientation = {"box_deg": [[float(a).hex(), float(b).hex()] for a, b in zip(classifier.olo, classifier.ohi)],
+                       "mode": classifier.mode}
+        kind_version, orient_clf = 2, classifier.base_classifier
+    elif type(classifier) is WFWClassifier:
+        rot = classifier.rotation
+        if rot is None:
+            angles = [0.0] if robot.dof == 3 else [0.0, 0.0, 0.0]
+        else:
+            arr = np.asarray(rot, dtype=float).ravel()
+            if arr.size != (1 if robot.dof == 3 else 3):
+                raise ValueError("certificate: the rotation must be given by angles in degrees (fixed orientation)"
+                                 " or by an orientation box (OrientationWFWClassifier)")
+            angles = arr.tolist()
+        orientation = {"angles_deg": [float(v).hex() for v in angles]}
+        kind_version, orient_clf = 1, classifier
     else:
-        arr = np.asarray(rot, dtype=float).ravel()
-        if arr.size != (1 if robot.dof == 3 else 3):
-            raise ValueError("certificate: the rotation must be given by angles in degrees (fixed orientation)")
-        angles = arr.tolist()
+        raise ValueError("certificate: only WFWClassifier and OrientationWFWClassifier pavings are supported")
+    orientation["convention"] = "planar R(phi); spatial R = Rz(rz) Ry(ry) Rx(rx); degrees"
     alo, ahi = robot.base_enclosure()
     blo, bhi = robot.platform_enclosure()
-    if not (np.array_equal(alo, classifier.alo) and np.array_equal(ahi, classifier.ahi)
-            and np.array_equal(blo, classifier.blo) and np.array_equal(bhi, classifier.bhi)):
+    if not (np.array_equal(alo, orient_clf.alo) and np.array_equal(ahi, orient_clf.ahi)
+            and np.array_equal(blo, orient_clf.blo) and np.array_equal(bhi, orient_clf.bhi)):
         raise ValueError("certificate: uncertain (interval) anchors are not supported; use the robot's anchors")
+    classifier, clf = orient_clf, classifier
     cert = {
-        "format": FORMAT, "version": VERSION, "kind": WFW_KIND, "kind_version": WFW_KIND_VERSION,
+        "format": FORMAT, "version": VERSION, "kind": WFW_KIND, "kind_version": kind_version,
         "robot": {"name": robot.name, "dof": robot.dof,
                   "base": [[str(_exact(sympy.sympify(v))) for v in c.base] for c in robot.cables],
                   "platform": [[str(_exact(sympy.sympify(v))) for v in c.platform] for c in robot.cables]},
-        "orientation": {"angles_deg": [float(v).hex() for v in angles],
-                        "convention": "planar R(phi); spatial R = Rz(rz) Ry(ry) Rx(rx); degrees"},
+        "orientation": orientation,
         "tension": {"min": [float(v).hex() for v in classifier.tmin],
                     "max": [float(v).hex() for v in classifier.tmax]},
         "wrench": {"vertices": [[float(v).hex() for v in w] for w in np.asarray(classifier.wrench_vertices, float)],
@@ -1054,11 +1305,160 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
         "boxes": [],
         "meta": dict(meta or {}),
     }
-    model = _WfwModel(cert)
-    writer = _WfwWriter(robot, classifier, rot)
-    report = _write_boxes(cert, model, paving, {"inner": [writer.inner],
-                                                "outer": [writer.outer, writer.outer_constant]}, max_depth)
+    if boxed:
+        model = _WfwOrientationModel(cert)
+        ow = _WfwOrientationWriter(robot, clf, model, max_depth)
+        makers = {c: [ow.universal if c == model.universal else ow.existential] for c in ("inner", "outer")}
+    else:
+        model = _WfwModel(cert)
+        writer = _WfwWriter(robot, classifier, rot)
+        makers = {"inner": [writer.inner], "outer": [writer.outer, writer.outer_constant]}
+    report = _write_boxes(cert, model, paving, makers, max_depth)
     return cert, report
+
+
+class _WfwOrientationWriter:
+    """Proofs of the position boxes of a total / maximal-orientation paving (untrusted float search,
+    every leaf checked in arb on its product box ``[positions] x [piece]``). The orientation box is
+    bisected as :class:`certify.wfw.OrientationWFWClassifier` does (midpoint of the relatively
+    widest angle, down to its ``min_piece``), guided by the float verdicts of its piece classifiers;
+    a piece whose leaf fails in arb is bisected further."""
+
+    def __init__(self, robot, clf, model: "_WfwOrientationModel", depth: int):
+        from intervalcdpr.paver import PavingVerdict
+
+        # bisections of a product box whose leaf fails (a failing piece is also bisected by the
+        # orientation search, and a failing position box by the caller)
+        self.robot, self.clf, self.model, self.depth = robot, clf, model, min(2, depth)
+        self.product, self.d, self.k = model.product, model.d, model.k
+        self.olo = tuple(float(v) for v in clf.olo)
+        self.ohi = tuple(float(v) for v in clf.ohi)
+        inner, outer = int(PavingVerdict.INNER), int(PavingVerdict.OUTER)
+        self.unknown = int(PavingVerdict.UNKNOWN)
+        # float verdict of the universal claim and of the existential one
+        self.A, self.E = (inner, outer) if clf.mode == "total" else (outer, inner)
+        self.existential_claim = "outer" if model.universal == "inner" else "inner"
+        #: float leaves for product boxes, at the midpoint orientation of each box
+        self.writer = w = _WfwWriter(robot, clf.base_classifier, None, angles=self.k)
+        self.leaf_makers = {"inner": [w.inner], "outer": [w.outer, w.outer_constant]}
+
+    def _prove(self, claim: str, lo, hi, plo, phi) -> list:
+        """Arb-checked proofs of ``claim`` on the product boxes ``[lo_i, hi_i] x [plo, phi]`` (None: failed)."""
+        import numpy as np
+
+        t = np.tile(np.array(plo, float), (len(lo), 1)), np.tile(np.array(phi, float), (len(lo), 1))
+        return _proofs_with_splits(self.product, claim, np.hstack([lo, t[0]]), np.hstack([hi, t[1]]),
+                                   self.leaf_makers[claim], self.depth)
+
+    def _split(self, plo, phi):
+        """The halves of a piece (None if it is not to be split)."""
+        j = self.clf._splittable(plo, phi)
+        if j is None:
+            return None
+        m = 0.5 * (plo[j] + phi[j])
+        if not plo[j] < m < phi[j]:
+            return None
+        return j, m, ((plo, phi[:j] + (m,) + phi[j + 1:]), (plo[:j] + (m,) + plo[j + 1:], phi))
+
+    def _fallback(self, claim: str, lo, hi) -> list:
+        """Well-formed proofs on the whole orientation box (they fail in arb: the box gets bisected)."""
+        import numpy as np
+
+        t = np.tile(np.array(self.olo), (len(lo), 1)), np.tile(np.array(self.ohi), (len(lo), 1))
+        return self.leaf_makers[claim][0](np.hstack([lo, t[0]]), np.hstack([hi, t[1]]))
+
+    def universal(self, lo, hi) -> list:
+        """Proofs that the universal claim holds on ``[lo_i, hi_i] x [orientation box]``: a tree of
+        orientation splits (the cover) over arb-checked product proofs."""
+        import numpy as np
+
+        claim, N = self.model.universal, len(lo)
+        found, splits = {}, {}
+        queue = {(self.olo, self.ohi): np.arange(N)}
+        while queue:
+            nxt = {}
+            for (plo, phi), idx in queue.items():
+                v = self.clf._piece_classifier(plo, phi).classify(lo[idx], hi[idx])
+                cand = idx[v == self.A]
+                if len(cand):
+                    for i, pr in zip(cand, self._prove(claim, lo[cand], hi[cand], plo, phi)):
+                        if pr is not None:
+                            found[(int(i), plo, phi)] = pr
+                rest = np.array([i for i in idx if (int(i), plo, phi) not in found], int)
+                sp = self._split(plo, phi) if len(rest) else None
+                if sp is None:
+                    continue
+                j, m, halves = sp
+                for i in rest:
+                    splits[(int(i), plo, phi)] = (j, m)
+                for h in halves:
+                    nxt[h] = np.concatenate([nxt[h], rest]) if h in nxt else rest
+            queue = nxt
+
+        def tree(i, plo, phi):
+            key = (i, plo, phi)
+            if key in found:
+                return found[key]
+            if key not in splits:
+                return None
+            j, m = splits[key]
+            left = tree(i, plo, phi[:j] + (m,) + phi[j + 1:])
+            right = tree(i, plo[:j] + (m,) + plo[j + 1:], phi) if left is not None else None
+            if right is None:
+                return None
+            return {"split": self.d + j, "at": float(m).hex(), "parts": [left, right]}
+
+        out = [tree(i, self.olo, self.ohi) for i in range(N)]
+        bad = [i for i, pr in enumerate(out) if pr is None]
+        if bad:
+            for i, pr in zip(bad, self._fallback(claim, lo[bad], hi[bad])):
+                out[i] = pr
+        return out
+
+    def existential(self, lo, hi) -> list:
+        """Proofs that the existential claim holds on ``[lo_i, hi_i]``: an orientation piece (or a
+        single orientation, a piece's midpoint) where the claim is proven on the product box."""
+        import numpy as np
+
+        claim, N = self.existential_claim, len(lo)
+        out = [None] * N
+        queue = {(self.olo, self.ohi): np.arange(N)}
+        while queue:
+            nxt = {}
+            for (plo, phi), idx in queue.items():
+                idx = np.array([i for i in idx if out[i] is None], int)
+                if not len(idx):
+                    continue
+                v = self.clf._piece_classifier(plo, phi).classify(lo[idx], hi[idx])
+                mid = tuple(a + 0.5 * (b - a) for a, b in zip(plo, phi))
+                for qlo, qhi in ((plo, phi), (mid, mid)):
+                    if qlo is mid:
+                        # the piece's midpoint: where the piece is undecided or its proof failed in arb
+                        rest = np.array([i for i, vi in zip(idx, v) if out[i] is None and vi != self.A], int)
+                        if plo == phi or not len(rest):
+                            continue
+                        cand = rest[self.clf._piece_classifier(mid, mid).classify(lo[rest], hi[rest]) == self.E]
+                    else:
+                        cand = idx[v == self.E]
+                    if not len(cand):
+                        continue
+                    for i, pr in zip(cand, self._prove(claim, lo[cand], hi[cand], qlo, qhi)):
+                        if pr is not None:
+                            out[i] = {"orientation": {"lo": [float(t).hex() for t in qlo],
+                                                      "hi": [float(t).hex() for t in qhi]}, "proof": pr}
+                und = np.array([i for i, vi in zip(idx, v) if out[i] is None and vi != self.A], int)
+                sp = self._split(plo, phi) if len(und) else None
+                if sp is None:
+                    continue
+                for h in sp[2]:
+                    nxt[h] = np.concatenate([nxt[h], und]) if h in nxt else und
+            queue = nxt
+        bad = [i for i, pr in enumerate(out) if pr is None]
+        if bad:
+            for i, pr in zip(bad, self._fallback(claim, lo[bad], hi[bad])):
+                out[i] = {"orientation": {"lo": [float(t).hex() for t in self.olo],
+                                          "hi": [float(t).hex() for t in self.ohi]}, "proof": pr}
+        return out
 
 
 def written_line(path: str, report: dict, seconds: float) -> str:
@@ -1082,6 +1482,8 @@ def write_certificate(path: str, cert: dict) -> None:
 
 SENS_KIND = "sensitivity-paving"
 SENS_KIND_VERSION = 1
+#: kind_version 2 adds spatial robots (dof 6); planar maps are still written as version 1
+SENS_KIND_VERSION_SPATIAL = 2
 #: arb working precision (bits) of the sensitivity-paving checks
 SENS_PREC = 128
 _SENS_INDICES = ("point", "rotation")
@@ -1166,6 +1568,45 @@ def _arb_solve(A, B):
     return out
 
 
+def _read_sens_criterion(model, sens) -> None:
+    """Set ``index``, ``norm``, ``unit_legs``, ``sigma_d`` (arb) and ``sigma_d_f`` of a sensitivity model
+    from ``criterion.sensitivity`` (a table)."""
+    from flint import arb
+
+    model.index = _req(sens, "index", "criterion.sensitivity")
+    if model.index not in _SENS_INDICES:
+        raise CertificateError(f"criterion.sensitivity.index: expected one of {_SENS_INDICES}")
+    model.norm = _req(sens, "norm", "criterion.sensitivity")
+    if model.norm not in _SENS_NORMS:
+        raise CertificateError(f"criterion.sensitivity.norm: expected one of {_SENS_NORMS}")
+    model.unit_legs = _req(sens, "unit_legs", "criterion.sensitivity")
+    if not isinstance(model.unit_legs, bool):
+        raise CertificateError("criterion.sensitivity.unit_legs: expected true or false")
+    sd = _hex_vector([_req(sens, "sigma_d", "criterion.sensitivity")], 1, "criterion.sensitivity.sigma_d")[0]
+    if not sd > 0:
+        raise CertificateError("criterion.sensitivity.sigma_d: must be positive")
+    model.sigma_d_f = sd
+    model.sigma_d = arb(sd)
+
+
+def _arb_rotation(angles_deg: list) -> list:
+    """``R = Rz(rz) Ry(ry) Rx(rx)`` (3 x 3 lists of arb balls) of the angles ``[rx, ry, rz]`` in degrees."""
+    from flint import arb
+
+    cs = []
+    for deg in angles_deg:
+        t = arb(deg) * arb.pi() / 180
+        cs.append((t.cos(), t.sin()))
+    zero, one = arb(0), arb(1)
+    (cx, sx), (cy, sy), (cz, sz) = cs
+    Rx = [[one, zero, zero], [zero, cx, -sx], [zero, sx, cx]]
+    Ry = [[cy, zero, sy], [zero, one, zero], [-sy, zero, cy]]
+    Rz = [[cz, -sz, zero], [sz, cz, zero], [zero, zero, one]]
+    def mul(P, Q):
+        return [[sum((P[i][k] * Q[k][j] for k in range(3)), zero) for j in range(3)] for i in range(3)]
+    return mul(Rz, mul(Ry, Rx))
+
+
 class _SensModel(_PavingModel):
     """The robot, orientation and criterion of a sensitivity-paving certificate, in arb only.
 
@@ -1219,20 +1660,7 @@ class _SensModel(_PavingModel):
             self.unit_legs = False
             self.sigma_d = None
         else:
-            self.index = _req(sens, "index", "criterion.sensitivity")
-            if self.index not in _SENS_INDICES:
-                raise CertificateError(f"criterion.sensitivity.index: expected one of {_SENS_INDICES}")
-            self.norm = _req(sens, "norm", "criterion.sensitivity")
-            if self.norm not in _SENS_NORMS:
-                raise CertificateError(f"criterion.sensitivity.norm: expected one of {_SENS_NORMS}")
-            self.unit_legs = _req(sens, "unit_legs", "criterion.sensitivity")
-            if not isinstance(self.unit_legs, bool):
-                raise CertificateError("criterion.sensitivity.unit_legs: expected true or false")
-            sd = _hex_vector([_req(sens, "sigma_d", "criterion.sensitivity")], 1, "criterion.sensitivity.sigma_d")[0]
-            if not sd > 0:
-                raise CertificateError("criterion.sensitivity.sigma_d: must be positive")
-            self.sigma_d_f = sd
-            self.sigma_d = arb(sd)
+            _read_sens_criterion(self, sens)
 
     # -- Jacobian over a ball ------------------------------------------------------
     def _nonunit(self, i: int, X: list) -> list:
@@ -1497,7 +1925,13 @@ class _SensModel(_PavingModel):
 
 
 def _verify_sens(data: dict) -> Verification:
-    _check_kind_version(data, SENS_KIND, SENS_KIND_VERSION)
+    kv = _check_kind_version(data, SENS_KIND, (SENS_KIND_VERSION, SENS_KIND_VERSION_SPATIAL))
+    rb = _req(data, "robot", "robot")
+    if _req(rb, "dof", "robot") == 6:
+        if kv < SENS_KIND_VERSION_SPATIAL:
+            raise CertificateError(f"robot.dof: 6 (spatial) needs kind_version {SENS_KIND_VERSION_SPATIAL} "
+                                   f"(version {kv} is planar only)")
+        return _verify_sens_spatial(data)
     model = _SensModel(data)
     parts = []
     if model.sigma_d is not None:
@@ -1627,7 +2061,8 @@ class _SensWriter:
 
 def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict | None = None,
                             max_depth: int = 4) -> tuple[dict, dict]:
-    """A ``sensitivity-paving`` certificate of the INNER and OUTER boxes of a planar sensitivity map.
+    """A ``sensitivity-paving`` certificate of the INNER and OUTER boxes of a sensitivity map (planar:
+    kind_version 1; spatial: kind_version 2).
 
     ``smap_or_classifier``: a :class:`certify.sensitivity.SensitivityMap` (its classifier and paving
     are used), or a :class:`~certify.sensitivity.SensitivityClassifier` /
@@ -1639,8 +2074,10 @@ def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict |
     (counted in ``meta.left_out``).
 
     Returns ``(certificate, report)``, ``report = {"inner": [written, of], "outer": [written, of]}``.
-    Raises ValueError for what the format cannot express: spatial robots (``SpatialKinematics``), a
-    classifier made for another robot than ``robot``, a missing paving. Every planar option of
+    Raises ValueError for what the format cannot express: a spatial map (``SpatialKinematics``) over an
+    orientation box, a classifier made for another robot than ``robot``, a missing
+    paving. Spatial maps: index point / rotation, norm inf / 2, unit or non-normalized legs, 6 cables or
+    more, at a fixed orientation (the float angles ``kin.orientation`` are written). Every planar option of
     :func:`certify.sensitivity.sensitivity_map` is supported: index point / rotation, norm inf / 2,
     unit or non-normalized legs, 3 legs or more (redundant), ``controllable`` (4 legs), and the
     controllable workspace alone (:class:`~certify.sensitivity.ControllableClassifier`).
@@ -1661,9 +2098,10 @@ def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict |
     if not isinstance(clf, (SensitivityClassifier, ControllableClassifier)):
         raise ValueError("certificate: expected a SensitivityMap, SensitivityClassifier or ControllableClassifier")
     kin = clf.kin
-    if kin.n != 3 or robot.dof != 3:
-        raise ValueError("certificate: sensitivity-paving certificates support planar robots only "
-                         "(spatial robots: not supported)")
+    if kin.n != robot.dof:
+        raise ValueError("certificate: the map was not made for this robot (planar and spatial differ)")
+    if kin.n == 6:
+        return _spatial_sensitivity_certificate(robot, clf, paving, extra, meta, max_depth)
     if (kin.robot_name != robot.name or kin.m != robot.m or not np.array_equal(kin.base, robot.base_points())
             or not np.array_equal(kin.platform, robot.platform_points())):
         raise ValueError("certificate: the map was not made for this robot (anchors differ)")
@@ -1694,4 +2132,605 @@ def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict |
         ([writer.outer_witness, writer.outer_vertex, writer.outer_witness_interval] if sens is not None else [])
     inner_maker = lambda lo, hi: [{"recompute": True} for _ in range(len(lo))]  # noqa: E731
     report = _write_boxes(cert, model, paving, {"inner": [inner_maker], "outer": outer_makers}, max_depth)
+    return cert, report
+
+
+# ----------------------------------------------------------------------------
+# sensitivity-paving, kind_version 2: spatial robots (6 DOF, m >= 6 cables)
+# ----------------------------------------------------------------------------
+
+class _SpatialSensModel(_PavingModel):
+    """A spatial sensitivity-paving certificate (kind_version 2, ``robot.dof`` 6) in arb only.
+
+    ``X`` is a list of three arb balls containing the closed position box; every statement is
+    proven for every position of ``X`` (see the module docstring, kind_version 2)."""
+
+    PREC = SENS_PREC
+    d = 3
+
+    def _init(self, data: dict):
+        from flint import arb
+
+        rb = _req(data, "robot", "robot")
+        if _req(rb, "dof", "robot") != 6:
+            raise CertificateError("robot.dof: expected 6 (spatial) in this certificate")
+        self.name = str(rb.get("name", "robot"))
+        base, plat = _req(rb, "base", "robot"), _req(rb, "platform", "robot")
+        if not isinstance(base, list) or not isinstance(plat, list) or len(base) != len(plat) or len(base) < 6:
+            raise CertificateError("robot.base, robot.platform: expected one anchor per cable (at least 6)")
+        self.m = m = len(base)
+        items = []
+        for key, rows in (("base", base), ("platform", plat)):
+            for j, row in enumerate(rows):
+                if not isinstance(row, list) or len(row) != 3 or not all(isinstance(t, str) for t in row):
+                    raise CertificateError(f"robot.{key}[{j}]: expected 3 expressions (strings)")
+                items.extend((t, f"robot.{key}[{j}][{k}]") for k, t in enumerate(row))
+        vals = _arb_constants(items)
+        a = [vals[3 * j:3 * j + 3] for j in range(m)]
+        b = [vals[3 * (m + j):3 * (m + j) + 3] for j in range(m)]
+        orient = _req(data, "orientation", "orientation")
+        self.angles_deg = _hex_vector(_req(orient, "angles_deg", "orientation"), 3, "orientation.angles_deg")
+        R = _arb_rotation(self.angles_deg)
+        zero = arb(0)
+        self.a = a
+        self.r = [[sum((R[i][k] * bj[k] for k in range(3)), zero) for i in range(3)] for bj in b]
+        self.e = [[self.r[j][k] - a[j][k] for k in range(3)] for j in range(m)]       # n_j = p + e_j
+        crit = _req(data, "criterion", "criterion")
+        if _req(crit, "controllable", "criterion") is not False:
+            raise CertificateError("criterion.controllable: expected false (the controllable workspace is "
+                                   "for planar robots only)")
+        self.controllable = False
+        sens = _req(crit, "sensitivity", "criterion")
+        if not isinstance(sens, dict):
+            raise CertificateError("criterion.sensitivity: a spatial map needs a sensitivity criterion (a table)")
+        _read_sens_criterion(self, sens)
+        self.comps = (0, 1, 2) if self.index == "point" else (3, 4, 5)
+        one = arb(1)
+        # dK_i/dp_k = [e_k, r_i x e_k] (non-unit rows): (r x e_k)_{k+1} = r_{k+2}, (r x e_k)_{k+2} = -r_{k+1}
+        self.du = []
+        for i in range(m):
+            r = self.r[i]
+            rows = []
+            for k in range(3):
+                row = [zero] * 6
+                row[k] = one
+                row[3 + (k + 1) % 3] = r[(k + 2) % 3]
+                row[3 + (k + 2) % 3] = -r[(k + 1) % 3]
+                rows.append(row)
+            self.du.append(rows)
+
+    # -- Jacobian over a ball --------------------------------------------------------
+    def jacobian(self, X: list, unit: bool | None = None):
+        """``(K, D)``: ``K[i]`` the 6 entries of row ``i`` over the ball, ``D[i][k]`` those of ``dK_i/dp_k``;
+        ``None`` if a leg length is not proven positive (unit legs; ``unit`` overrides them). Non-unit rows
+        ``[n_i, r_i x (p - a_i)]``: each coordinate of ``p`` occurs once per entry (exact range)."""
+        K, D = [], []
+        for i in range(self.m):
+            n = [X[k] + self.e[i][k] for k in range(3)]
+            q = [X[k] - self.a[i][k] for k in range(3)]
+            r = self.r[i]
+            u = n + [r[(k + 1) % 3] * q[(k + 2) % 3] - r[(k + 2) % 3] * q[(k + 1) % 3] for k in range(3)]
+            du = self.du[i]
+            if not (self.unit_legs if unit is None else unit):
+                K.append(u)
+                D.append(du)
+                continue
+            L = (_sqr(n[0]) + _sqr(n[1]) + _sqr(n[2])).sqrt()
+            if not L > 0:
+                return None
+            L3 = L * L * L
+            K.append([t / L for t in u])
+            # d(u / L)/dp_k = du_k / L - u n_k / L^3  (dL/dp_k = n_k / L)
+            D.append([[du[k][j] / L - u[j] * n[k] / L3 for j in range(6)] for k in range(3)])
+        return K, D
+
+    def inverse(self, S, J, Jm, X, delta):
+        """Enclosures over the ball of the entries of ``K_S(p)^-1`` (unit legs: of the unit rows) and the
+        data of the signed row sums; ``None`` if ``K_S`` is not proven regular on the ball.
+
+        Second-order form (non-unit rows are affine in ``p``): ``K_S(p) = A + sum_k D_k d_k``
+        (``d = p - m``, ``A = K_S(m)``, ``D_k = dK_S/dp_k`` constant), ``[M] ⊇ A^-1`` (verified solve),
+        ``E = A^-1 sum_k D_k d_k ∈ [E] = sum_k ([M] D_k) d_k``, ``Ē = mag [E]``, ``Ē v <= q v`` (``v > 0``). If
+        ``q < 1`` every ``K_S(p) = A (I + E)`` is regular and ``K_S^-1 = M - sum_k G_k d_k + Rem`` with
+        ``G_k = M D_k M`` and ``|Rem| = |sum_{i>=2} (-E)^i M| <= Z + q / (1 - q) v c^T`` entrywise,
+        ``Z = Ē^2 mag[M]``, ``c_b = max_i Z_ib / v_i`` (``Z_.b <= c_b v``, ``Ē^i v <= q^i v``; also
+        ``rho(|E|) <= rho(Ē) <= q``, Perron-Frobenius). The verified solve with the
+        ball matrix ``K_S(X)`` is intersected with it (and proves regularity alone where ``q >= 1``).
+        Unit legs: ``K_S,unit^-1 = K_S^-1 diag(|n_S|)``, column ``b`` times ``|n_{S_b}|`` over the ball.
+        Returns ``(T, lin)``: ``T`` 6 x 6 balls; ``lin = (M, [G_k], Rem)`` for the signed sums (non-unit
+        rows with ``q < 1``), else ``None``."""
+        from flint import arb, arb_mat
+
+        (K, _), (Km, _) = J, Jm
+        eye = arb_mat([[1 if i == j else 0 for j in range(6)] for i in range(6)])
+        if self.unit_legs:
+            Km = self.jacobian([x.mid() for x in X], unit=False)[0]
+        M = _arb_solve(arb_mat([[Km[i][j] for j in range(6)] for i in S]), eye)
+        T = lin = None
+        if M is not None:
+            Dk = [arb_mat([[self.du[i][k][j] for j in range(6)] for i in S]) for k in range(3)]
+            MD = [M * Dk[k] for k in range(3)]
+            E = MD[0] * delta[0] + MD[1] * delta[1] + MD[2] * delta[2]
+            Eb = arb_mat([[E[i, j].abs_upper() for j in range(6)] for i in range(6)])
+            # a positive weight vector v (any is valid; a few float power steps make it good)
+            Ef = [[float(Eb[i, j]) for j in range(6)] for i in range(6)]
+            v = [1.0] * 6
+            for _ in range(8):
+                v = [sum(Ef[i][j] * v[j] for j in range(6)) for i in range(6)]
+                top = max(v)
+                if not (math.isfinite(top) and top > 0):
+                    v = [1.0] * 6
+                    break
+                v = [t / top + 1e-6 for t in v]
+            Z = Eb * Eb * arb_mat([[M[i, j].abs_upper() for j in range(6)] for i in range(6)])
+            Rem, q = None, None
+            for w in (v, [1.0] * 6):          # each valid weight vector gives a bound: keep the smaller
+                va = [arb(t) for t in w]
+                Ev = Eb * arb_mat([[t] for t in va])
+                qw = _arb_max([(Ev[i, 0] / va[i]).upper() for i in range(6)])
+                if not qw < 1:
+                    continue
+                fac = (qw / (1 - qw)).upper()
+                col = [_arb_max([(Z[i, b] / va[i]).upper() for i in range(6)]) for b in range(6)]
+                Rw = [[(Z[i, b].upper() + fac * col[b] * va[i]).upper() for b in range(6)] for i in range(6)]
+                Rem = Rw if Rem is None else [[a if a < b else b for a, b in zip(r1, r2)] for r1, r2 in zip(Rem, Rw)]
+                q = qw if q is None or qw < q else q
+            if Rem is not None:
+                G = [MD[k] * M for k in range(3)]
+                C = M - (G[0] * delta[0] + G[1] * delta[1] + G[2] * delta[2])
+                T = [[C[i, b] + arb(0, Rem[i][b]) for b in range(6)] for i in range(6)]
+                if self.unit_legs:
+                    L = [(_sqr(X[0] + self.e[i][0]) + _sqr(X[1] + self.e[i][1]) + _sqr(X[2] + self.e[i][2])).sqrt()
+                         for i in S]
+                    T = [[T[i][b] * L[b] for b in range(6)] for i in range(6)]
+                else:
+                    lin = (M, G, Rem)
+                if q <= 0.25:
+                    return T, lin
+        nat = _arb_solve(arb_mat([[K[i][j] for j in range(6)] for i in S]), eye)
+        if nat is None:
+            return None if T is None else (T, lin)
+        if T is None:
+            return [[nat[i, b] for b in range(6)] for i in range(6)], None
+        return [[_meet(nat[i, b], T[i][b]) for b in range(6)] for i in range(6)], lin
+
+    def signed_sum(self, j: int, inv, s, d):
+        """Enclosure over the ball of ``sum_b s_b (K_S(p)^-1)_jb`` (``s_b`` in -1, 0, 1): the sum of the entry
+        enclosures, intersected, with the second-order form, with ``s.M_j - sum_k (s.G_kj) d_k`` widened by
+        ``sum_{s_b != 0} Rem_jb`` (the cancellations of the linear terms are kept)."""
+        from flint import arb
+
+        T, lin = inv
+        nat = sum((T[j][b] * s[b] for b in range(6) if s[b]), arb(0))
+        if lin is None:
+            return nat
+        M, G, Rem = lin
+        f = sum((M[j, b] * s[b] for b in range(6) if s[b]), arb(0))
+        for k in range(3):
+            f -= sum((G[k][j, b] * s[b] for b in range(6) if s[b]), arb(0)) * d[k]
+        f += arb(0, sum((Rem[j][b] for b in range(6) if s[b]), arb(0)).upper())
+        return _meet(nat, f)
+
+    def row_norm_upper(self, j: int, inv, d):
+        """Upper bound (exact arb point) of ``||row j of K_S(p)^-1||_1`` over the ball. With ``s_b`` the sign
+        of entry ``b`` where it is proven constant on the ball (0 elsewhere), the norm is
+        ``sum_b s_b c_b(p) + sum_{s_b = 0} |c_b(p)|`` (:meth:`signed_sum`)."""
+        from flint import arb
+
+        row = inv[0][j]
+        s = [1 if t > 0 else (-1 if t < 0 else 0) for t in row]
+        nat = sum((t.abs_upper() for t in row), arb(0)).upper()
+        f = (self.signed_sum(j, inv, s, d).upper()
+             + sum((row[b].abs_upper() for b in range(6) if s[b] == 0), arb(0))).upper()
+        return f if f < nat else nat
+
+    # -- the two claims ------------------------------------------------------------------
+    def g_lower(self, v):
+        """Lower bound (exact arb point) of the index norm ``g`` over the enclosures ``v`` (6 balls)."""
+        from flint import arb
+
+        if self.norm == "inf":
+            return _arb_max([v[c].abs_lower() for c in self.comps])
+        return sum((v[c].abs_lower() * v[c].abs_lower() for c in self.comps), arb(0)).sqrt().lower()
+
+    def _prepare(self, X):
+        """``(J, Jm, delta)`` of the ball, or ``None`` if a leg length is not proven positive."""
+        J = self.jacobian(X)
+        M = [x.mid() for x in X]
+        Jm = self.jacobian(M)
+        if J is None or Jm is None:
+            return None
+        return J, Jm, [x - q for x, q in zip(X, M)]
+
+    def inner_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
+        if self.norm == "2":
+            return self._cover_leaf(X, proof, where)
+        subsets = _req(proof, "subsets", where)
+        if len(proof) != 1 or not isinstance(subsets, list) or len(subsets) != 3:
+            raise CertificateError(f"{where}: an inner leaf is {{\"subsets\": [S_0, S_1, S_2]}} (one list of 6 "
+                                   f"cable indices per component of the index)")
+        for c, S in enumerate(subsets):
+            if (not isinstance(S, list) or len(S) != 6
+                    or len({_index(i, self.m, f"{where}.subsets[{c}]") for i in S}) != 6):
+                raise CertificateError(f"{where}.subsets[{c}]: expected 6 distinct cable indices")
+        J = self.jacobian(X)
+        if J is None:
+            return "leg length not proven positive on the box"
+        M = [x.mid() for x in X]
+        Jm = self.jacobian(M)
+        if Jm is None:
+            return "leg length not proven positive on the box"
+        delta = [x - q for x, q in zip(X, M)]
+        invs, ups = {}, []
+        for c, S in enumerate(subsets):
+            key = tuple(S)
+            if key not in invs:
+                invs[key] = self.inverse(S, J, Jm, X, delta)
+            if invs[key] is None:
+                return f"rows {sorted(S)} not proven regular on the box"
+            ups.append(self.row_norm_upper(self.comps[c], invs[key], delta))
+        # |x_j| <= ||row j of K_S^-1||_1 on the parallelotope |K_S x|_inf <= 1, which contains P(p)
+        up = _arb_max(ups)
+        if not up <= self.sigma_d:
+            return f"sigma not proven <= sigma_d (upper bound {float(up):.6g})"
+        return ""
+
+    def outer_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
+        from flint import arb
+
+        if set(proof) == {"vertex"}:
+            return self._vertex_leaf(X, proof["vertex"], where)
+        if set(proof) != {"witness"}:
+            raise CertificateError(f"{where}: an outer leaf is {{\"witness\": [v_0, ..., v_5]}} or "
+                                   f"{{\"vertex\": {{\"rows\": [...], \"signs\": [...]}}}}")
+        v = [arb(t) for t in _hex_vector(proof["witness"], 6, f"{where}.witness")]
+        glo = self.g_lower(v)
+        M = [x.mid() for x in X]
+        delta = [x - q for x, q in zip(X, M)]
+        om = v[3:]
+        hs = []
+        for i in range(self.m):
+            r = self.r[i]
+            # K_i v = n_i . (v_p + omega x r_i): affine in p, each coordinate once (exact range)
+            w = [v[k] + om[(k + 1) % 3] * r[(k + 2) % 3] - om[(k + 2) % 3] * r[(k + 1) % 3] for k in range(3)]
+            n = [X[k] + self.e[i][k] for k in range(3)]
+            h = sum((n[k] * w[k] for k in range(3)), arb(0))
+            if self.unit_legs:
+                L = (_sqr(n[0]) + _sqr(n[1]) + _sqr(n[2])).sqrt()
+                nm = [M[k] + self.e[i][k] for k in range(3)]
+                Lm = (nm[0] * nm[0] + nm[1] * nm[1] + nm[2] * nm[2]).sqrt()
+                if not (L > 0 and Lm > 0):
+                    return "leg length not proven positive on the box"
+                nat = h / L
+                # mean-value form: d(n.w / L)/dp_k = w_k / L - (n.w) n_k / L^3
+                cen = sum((nm[k] * w[k] for k in range(3)), arb(0)) / Lm
+                L3 = L * L * L
+                for k in range(3):
+                    cen += (w[k] / L - h * n[k] / L3) * delta[k]
+                h = _meet(nat, cen)
+            hs.append(h.abs_upper())
+        # v / |K(p) v|_inf is in P(p), so sigma(p) >= g(v) / |K(p) v|_inf > sigma_d
+        if not glo > self.sigma_d * _arb_max(hs):
+            return "witness point not proven to give sigma > sigma_d on the box"
+        return ""
+
+    @staticmethod
+    def cover_cells(n: int, split: int, refine: list) -> list:
+        """The cells of a direction cover (see the module docstring): ``(face, ia, ib, parts)`` per cell in
+        the order of the leaf's ``cells``, ``parts`` the number of sub-cells per side of a coarse cell
+        (1 for a coarse cell, whose ``ia, ib`` are then coarse indices, else fine ones)."""
+        skip = set(refine)
+        out = [(t // (n * n), (t // n) % n, t % n, 1) for t in range(3 * n * n) if t not in skip]
+        for t in refine:
+            f, ia, ib = t // (n * n), (t // n) % n, t % n
+            out.extend((f, ia * split + i, ib * split + j, split) for i in range(split) for j in range(split))
+        return out
+
+    def _cover_leaf(self, X: list, proof: dict, where: str) -> str:
+        """Inner leaf of f = 2: a cover of the directions, one 6-row subset per cell (module docstring)."""
+        from flint import arb, arb_mat
+
+        if set(proof) != {"cover", "subsets", "cells"}:
+            raise CertificateError(f"{where}: an inner leaf of norm 2 is {{\"cover\": {{...}}, \"subsets\": [...], "
+                                   f"\"cells\": [...]}}")
+        cov = proof["cover"]
+        n, split = _req(cov, "n", f"{where}.cover"), _req(cov, "split", f"{where}.cover")
+        refine = _req(cov, "refine", f"{where}.cover")
+        if set(cov) != {"n", "split", "refine"} or any(isinstance(t, bool) or not isinstance(t, int)
+                                                       for t in (n, split)) or not (2 <= n <= 64 and 1 <= split <= 16):
+            raise CertificateError(f"{where}.cover: expected n in [2, 64], split in [1, 16] and refine")
+        if not isinstance(refine, list) or len({_index(t, 3 * n * n, f"{where}.cover.refine") for t in refine}) \
+                != len(refine):
+            raise CertificateError(f"{where}.cover.refine: expected distinct coarse cell indices")
+        subsets = proof["subsets"]
+        if not isinstance(subsets, list) or not 1 <= len(subsets) <= 64:
+            raise CertificateError(f"{where}.subsets: expected a list of 1 to 64 subsets")
+        for q, S in enumerate(subsets):
+            if (not isinstance(S, list) or len(S) != 6
+                    or len({_index(i, self.m, f"{where}.subsets[{q}]") for i in S}) != 6):
+                raise CertificateError(f"{where}.subsets[{q}]: expected 6 distinct cable indices")
+        cells = self.cover_cells(n, split, refine)
+        use = proof["cells"]
+        if not isinstance(use, list) or len(use) != len(cells):
+            raise CertificateError(f"{where}.cells: expected one subset index per cell ({len(cells)})")
+        use = [_index(q, len(subsets), f"{where}.cells") for q in use]
+        prep = self._prepare(X)
+        if prep is None:
+            return "leg length not proven positive on the box"
+        J, Jm, delta = prep
+        comps = list(self.comps)
+        for q in sorted(set(use)):
+            inv = self.inverse(subsets[q], J, Jm, X, delta)
+            if inv is None:
+                return f"rows {sorted(subsets[q])} not proven regular on the box"
+            T, lin = inv
+            mine = [c for c, u in zip(cells, use) if u == q]
+            # centres g (the face coordinate 1, the other two in increasing order) and half-sides h
+            G, H2 = [], []
+            for f, ia, ib, parts in mine:
+                k = n * parts
+                ab = [arb(2 * ia + 1 - k) / k, arb(2 * ib + 1 - k) / k]
+                ab.insert(f, arb(1))
+                G.append(ab)
+                H2.append(2 / arb(k * k))                                   # 2 h^2, h = 1 / (n parts)
+            C = arb_mat(G)
+            Hn = C * arb_mat([[T[j][b] for b in range(6)] for j in comps])        # (cells, 6): g^T K_S^-1
+            if lin is not None:
+                M, Gk, Rem = lin
+                CM = C * arb_mat([[M[j, b] for b in range(6)] for j in comps])
+                CG = [C * arb_mat([[Gk[k][j, b] for b in range(6)] for j in comps]) for k in range(3)]
+                CR = arb_mat([[t.abs_upper() for t in row] for row in G]) * arb_mat([[Rem[j][b] for b in range(6)]
+                                                                                     for j in comps])
+            for t in range(len(mine)):
+                h = [Hn[t, b] for b in range(6)]
+                s = [1 if x > 0 else (-1 if x < 0 else 0) for x in h]
+                up = sum((x.abs_upper() for x in h), arb(0)).upper()
+                if lin is not None:
+                    fl = sum((CM[t, b] * s[b] for b in range(6) if s[b]), arb(0))
+                    for k in range(3):
+                        fl -= sum((CG[k][t, b] * s[b] for b in range(6) if s[b]), arb(0)) * delta[k]
+                    fl = (fl.upper() + sum((CR[t, b] for b in range(6) if s[b]), arb(0))
+                          + sum((h[b].abs_upper() for b in range(6) if s[b] == 0), arb(0))).upper()
+                    up = fl if fl < up else up
+                # max_P g.x_c <= up; an x_c (or -x_c) of P in the cell's cone has
+                # |x_c| <= g.x_c / sqrt(|g|^2 - 2 h^2)
+                g2 = sum((x * x for x in G[t]), arb(0))
+                den = (g2 - H2[t]).sqrt().lower()
+                if not (den > 0 and (up / den).upper() <= self.sigma_d):
+                    return f"sigma not proven <= sigma_d on direction cell {t} of subset {q}"
+        return ""
+
+    def _vertex_leaf(self, X: list, vx, where: str) -> str:
+        """Outer leaf ``{"vertex": {"rows": S, "signs": s}}``: ``v(p) = K_S(p)^-1 s`` (``K_S`` proven regular on
+        the box) has ``|K_S v| = 1``, so ``v / max(1, |K_w v|)`` is in ``P(p)``; proven:
+        ``mig g(v) > sigma_d max(1, mag |K_w v|)`` over the box (``w`` the other rows)."""
+        from flint import arb
+
+        if not isinstance(vx, dict):
+            raise CertificateError(f"{where}.vertex: expected a table with rows and signs")
+        S = _req(vx, "rows", f"{where}.vertex")
+        if (not isinstance(S, list) or len(S) != 6
+                or len({_index(i, self.m, f"{where}.vertex.rows") for i in S}) != 6):
+            raise CertificateError(f"{where}.vertex.rows: expected 6 distinct cable indices")
+        sg = _req(vx, "signs", f"{where}.vertex")
+        if not isinstance(sg, list) or len(sg) != 6 or any(isinstance(t, bool) or t not in (1, -1) for t in sg):
+            raise CertificateError(f"{where}.vertex.signs: expected 6 signs, each 1 or -1")
+        J = self.jacobian(X)
+        M = [x.mid() for x in X]
+        Jm = self.jacobian(M)
+        if J is None or Jm is None:
+            return "leg length not proven positive on the box"
+        delta = [x - q for x, q in zip(X, M)]
+        inv = self.inverse(S, J, Jm, X, delta)
+        if inv is None:
+            return f"rows {sorted(S)} not proven regular on the box"
+        v = [self.signed_sum(j, inv, sg, delta) for j in range(6)]
+        glo = self.g_lower(v)
+        K = J[0]
+        scale = _arb_max([arb(1)] + [sum((K[w][j] * v[j] for j in range(6)), arb(0)).abs_upper()
+                                     for w in range(self.m) if w not in S])
+        if not glo > self.sigma_d * scale:
+            return "witness vertex not proven to give sigma > sigma_d on the box"
+        return ""
+
+
+def _verify_sens_spatial(data: dict) -> Verification:
+    model = _SpatialSensModel(data)
+    header = (f"{SENS_KIND} of {model.name}: {model.m} cables, (rx, ry, rz) = "
+              f"({', '.join(repr(v) for v in model.angles_deg)}) deg; criterion: {model.index} sensitivity "
+              f"(c = inf, f = {model.norm}, {'unit' if model.unit_legs else 'non-normalized'} legs) "
+              f"<= sigma_d = {model.sigma_d_f!r}")
+    return _verify_boxes(model, data, {"inner": "the criterion holds at every position of the box",
+                                       "outer": "the criterion fails at every position of the box"}, header)
+
+
+class _SpatialSensWriter:
+    """Float heuristics choosing the leaves of a spatial map (the arb verifier decides)."""
+
+    def __init__(self, kin, index, norm):
+        import itertools
+
+        import numpy as np
+
+        self.kin, self.norm, self.m = kin, norm, kin.m
+        self.comps = list(kin.pos if index == "point" else kin.rot)
+        self.subsets = np.array(list(itertools.combinations(range(self.m), 6)))
+        self.signs = np.array([(1.0,) + t for t in itertools.product((1.0, -1.0), repeat=5)])
+
+    def _inverses(self, K):
+        """Float ``K_S^-1`` for every 6-row subset: ``(N, nS, 6, 6)`` (NaN where singular)."""
+        import numpy as np
+
+        KS = K[:, self.subsets]                                                    # (N, nS, 6, 6)
+        with np.errstate(all="ignore"):
+            ok = np.abs(np.linalg.det(KS)) > 1e-300
+            inv = np.linalg.inv(np.where(ok[..., None, None], KS, np.eye(6)))
+        return np.where(ok[..., None, None] & np.isfinite(inv), inv, np.nan)
+
+    def _pick(self, norms):
+        """Leaves from row norms ``(N, nS, 6)``: per component the subset of the smallest norm."""
+        import numpy as np
+
+        best = np.argmin(np.nan_to_num(norms[:, :, self.comps], nan=np.inf), axis=1)         # (N, 3)
+        return [{"subsets": [[int(t) for t in self.subsets[q]] for q in row]} for row in best]
+
+    def inner_centre(self, lo, hi) -> list:
+        import numpy as np
+
+        if len(lo) == 0:
+            return []
+        inv = self._inverses(self.kin.jacobian_float(lo + 0.5 * (hi - lo)))
+        return self._pick(np.abs(inv).sum(axis=-1))
+
+    def inner_corners(self, lo, hi) -> list:
+        """The subset of the smallest largest row norm over the corners and the centre."""
+        import itertools
+
+        import numpy as np
+
+        if len(lo) == 0:
+            return []
+        norms = np.abs(self._inverses(self.kin.jacobian_float(lo + 0.5 * (hi - lo)))).sum(axis=-1)
+        for c in itertools.product((0, 1), repeat=3):
+            p = np.where(np.array(c, bool), hi, lo)
+            norms = np.fmax(norms, np.abs(self._inverses(self.kin.jacobian_float(p))).sum(axis=-1))
+        return self._pick(norms)
+
+    def outer_witness(self, lo, hi, chunk: int = 64) -> list:
+        """Constant witness points: the vertex ``K_S(centre)^-1 s`` maximizing ``g(v) / max mag([K] v)``
+        over the box (float interval Jacobian; the verifier decides)."""
+        import numpy as np
+
+        from certify.sensitivity import _mag_times_point
+
+        out = []
+        for s0 in range(0, len(lo), chunk):
+            blo, bhi = lo[s0:s0 + chunk], hi[s0:s0 + chunk]
+            N = len(blo)
+            inv = self._inverses(self.kin.jacobian_float(blo + 0.5 * (bhi - blo)))
+            V = np.einsum("nsij,cj->nsci", np.nan_to_num(inv), self.signs).reshape(N, -1, 1, 6)
+            Klo, Khi = self.kin.jacobian(blo, bhi)
+            prod = _mag_times_point(Klo, Khi, V).max(axis=-1)[:, :, 0]             # (N, C)
+            g = self._g(V[:, :, 0])
+            with np.errstate(all="ignore"):
+                score = np.where(prod > 0, g / prod, 0.0)
+            best = np.argmax(np.nan_to_num(score, nan=0.0, posinf=0.0), axis=1)
+            out.extend({"witness": [float(t).hex() for t in V[i, best[i], 0]]} for i in range(N))
+        return out
+
+    def _g(self, V):
+        import numpy as np
+
+        x = np.abs(V[..., self.comps])
+        return x.max(axis=-1) if self.norm == "inf" else np.sqrt((x * x).sum(axis=-1))
+
+    def _cells(self, n, split, refine):
+        """Float centres ``(nc, 3)`` and ``2 h^2`` of the cells of :meth:`_SpatialSensModel.cover_cells`."""
+        import numpy as np
+
+        cells = _SpatialSensModel.cover_cells(n, split, refine)
+        G = np.empty((len(cells), 3))
+        h2 = np.empty(len(cells))
+        for t, (f, ia, ib, parts) in enumerate(cells):
+            k = n * parts
+            G[t] = np.insert([(2 * ia + 1 - k) / k, (2 * ib + 1 - k) / k], f, 1.0)
+            h2[t] = 2.0 / (k * k)
+        return G, h2
+
+    def inner_cover(self, lo, hi, n: int = 6, split: int = 3, refine: int = 12) -> list:
+        """f = 2: per box, the ``refine`` coarse cells of the largest bounds at the centre are split; each
+        cell takes the subset of the smallest ``||K_S^-T g||_1`` there."""
+        import numpy as np
+
+        from certify.sensitivity import _InverseVertices
+
+        out = []
+        Gc, hc = self._cells(n, split, [])
+        for i in range(len(lo)):
+            # enclosures of K_S^-1 over the box (float tier: only to choose; the verifier decides)
+            blo, bhi = lo[i:i + 1], hi[i:i + 1]
+            pm = blo + 0.5 * (bhi - blo)
+            V = _InverseVertices(self.kin, blo, bhi, *self.kin.jacobian(blo, bhi), self.subsets,
+                                 *self.kin.jacobian(pm, pm))
+            with np.errstate(all="ignore"):
+                Im = 0.5 * (V.ilo[0] + V.ihi[0])[:, self.comps, :]                                    # (nS, 3, 6)
+                Ir = 0.5 * (V.ihi[0] - V.ilo[0])[:, self.comps, :]
+
+            def best(G, h2):
+                with np.errstate(all="ignore"):
+                    h = (np.abs(np.einsum("tj,sjb->stb", G, Im))
+                         + np.einsum("tj,sjb->stb", np.abs(G), Ir)).sum(axis=-1)                      # (nS, nc)
+                    h = np.where(V.ok[0][:, None], np.nan_to_num(h, nan=np.inf), np.inf)
+                    q = np.argmin(h, axis=0)
+                    return q, h[q, np.arange(len(G))] / np.sqrt((G * G).sum(axis=1) - h2)
+
+            _, bc = best(Gc, hc)
+            top = [int(t) for t in np.argsort(-bc, kind="stable")[:refine]]
+            q, _ = best(*self._cells(n, split, top))
+            used = sorted(set(int(t) for t in q))
+            out.append({"cover": {"n": n, "split": split, "refine": top},
+                        "subsets": [[int(t) for t in self.subsets[u]] for u in used],
+                        "cells": [used.index(int(t)) for t in q]})
+        return out
+
+    def inner_cover_fine(self, lo, hi) -> list:
+        return self.inner_cover(lo, hi, refine=36)
+
+    def outer_vertex(self, lo, hi) -> list:
+        """Vertex witnesses: the ``(S, s)`` maximizing ``g(v) / max(1, |K_w v|)`` at the centre."""
+        import numpy as np
+
+        if len(lo) == 0:
+            return []
+        K = self.kin.jacobian_float(lo + 0.5 * (hi - lo))                            # (N, m, 6)
+        V = np.einsum("nsij,cj->nsci", np.nan_to_num(self._inverses(K)), self.signs)  # (N, nS, C, 6)
+        scale = np.maximum(1.0, np.abs(np.einsum("nmj,nscj->nscm", K, V)).max(axis=-1))
+        score = np.nan_to_num(self._g(V) / scale, nan=0.0).reshape(len(lo), -1)
+        best = np.argmax(score, axis=1)
+        out = []
+        for i in range(len(lo)):
+            q, c = divmod(int(best[i]), len(self.signs))
+            out.append({"vertex": {"rows": [int(t) for t in self.subsets[q]],
+                                   "signs": [int(t) for t in self.signs[c]]}})
+        return out
+
+
+def _spatial_sensitivity_certificate(robot, clf, paving, extra: dict, meta: dict | None,
+                                     max_depth: int) -> tuple[dict, dict]:
+    """The spatial branch of :func:`sensitivity_certificate` (kind_version 2)."""
+    import numpy as np
+
+    kin = clf.kin
+    if getattr(clf, "controllable", False):
+        raise ValueError("certificate: the controllable workspace is for planar robots only")
+    if not kin.fixed_orientation:
+        raise ValueError("certificate: spatial maps are certified at a fixed orientation (three angles), "
+                         "not over an orientation box")
+    if (kin.robot_name != robot.name or kin.m != robot.m or not np.array_equal(kin.base, robot.base_points())
+            or not np.array_equal(kin.platform, robot.platform_points())):
+        raise ValueError("certificate: the map was not made for this robot (anchors differ)")
+    if not (math.isfinite(clf.sigma_d) and clf.sigma_d > 0):
+        raise ValueError("certificate: sigma_d must be positive and finite")
+    angles = [float(v) for v in kin.orientation]
+    cert = {
+        "format": FORMAT, "version": VERSION, "kind": SENS_KIND, "kind_version": SENS_KIND_VERSION_SPATIAL,
+        "robot": {"name": robot.name, "dof": 6,
+                  "base": [[str(_exact(sympy.sympify(v))) for v in c.base] for c in robot.cables],
+                  "platform": [[str(_exact(sympy.sympify(v))) for v in c.platform] for c in robot.cables]},
+        "orientation": {"angles_deg": [v.hex() for v in angles],
+                        "convention": "R = Rz(rz) Ry(ry) Rx(rx); degrees"},
+        "criterion": {"sensitivity": {"index": clf.index, "norm": clf.norm, "unit_legs": bool(kin.unit_legs),
+                                      "sigma_d": float(clf.sigma_d).hex()},
+                      "controllable": False,
+                      "convention": "c = inf; rows [n_i, r_i x n_i], n_i = p + R b_i - a_i "
+                                    "(divided by |n_i| with unit_legs)"},
+        "boxes": [],
+        "meta": {**extra, **dict(meta or {}), "angles_deg_decimal": [repr(v) for v in angles]},
+    }
+    model = _SpatialSensModel(cert)
+    writer = _SpatialSensWriter(kin, clf.index, clf.norm)
+    inner = [writer.inner_centre, writer.inner_corners] if clf.norm == "inf" else \
+        [writer.inner_cover, writer.inner_cover_fine]
+    report = _write_boxes(cert, model, paving, {"inner": inner, "outer": [writer.outer_witness, writer.outer_vertex]},
+                          max_depth)
     return cert, report

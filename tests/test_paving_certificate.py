@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
 
-from certify.wfw import WFWClassifier, lp_feasible, wfw_paving, wrench_box_vertices
+from certify.wfw import OrientationWFWClassifier, WFWClassifier, lp_feasible, wfw_paving, wrench_box_vertices
 from intervalcdpr.certificate import CertificateError, _WfwModel, verify, verify_file, wfw_certificate
 from intervalcdpr.cli import main
 from intervalcdpr.robot import load_robot
@@ -64,10 +65,19 @@ def test_cli_writes_atomically_and_verifies(tmp_path, capsys):
     assert "all hold" in out and "inner:" in out and "outer:" in out
 
 
-def test_cli_certificate_needs_constant_orientation(tmp_path, capsys):
+def test_cli_orientation_box_certificate(tmp_path, capsys):
+    path = tmp_path / "c.json"
     rc = main(["wfw", "planar4-crossed", "--wrench", WRENCH, "--tension", "1,20", "--orientation",
-               "box:phi=[0,5]", "--certificate", str(tmp_path / "c.json"), "--quiet"])
-    assert rc == 2 and "--certificate" in capsys.readouterr().err
+               "box:phi=[-10,10]", "--orientation-mode", "maximal", "--orientation-pieces", "8",
+               "--domain", "x=[-2,2],y=[-2,2]", "--eps", "0.25", "--certificate", str(path)])
+    out = capsys.readouterr().out
+    assert rc == 0 and f"wrote {path}:" in out and "left out" not in out, out
+    cert = json.loads(path.read_text())
+    assert cert["kind_version"] == 2 and cert["orientation"]["mode"] == "maximal"
+    assert cert["meta"]["orientation_mode"] == "maximal" and cert["meta"]["left_out"] == {"inner": 0, "outer": 0}
+    assert main(["verify", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "maximal-orientation workspace over phi in [-10, 10] deg" in out and "all hold" in out
 
 
 def test_inner_box_moved_into_outer_region_is_rejected(made):
@@ -181,7 +191,7 @@ def test_verifier_agrees_with_lp_on_modified_data(made, tmax, claim):
 
 @pytest.mark.parametrize("mutate, field", [
     (lambda c: c.pop("tension"), "tension"),
-    (lambda c: c.update(kind_version=2), "kind_version"),
+    (lambda c: c.update(kind_version=3), "kind_version"),
     (lambda c: c.update(kind="wfw-other"), "kind"),
     (lambda c: c["robot"]["base"][0].__setitem__(0, "__import__('os')"), "robot.base[0][0]"),
     (lambda c: c["robot"]["base"][1].__setitem__(1, "q + 1"), "unknown name"),
@@ -216,3 +226,242 @@ def test_cli_exit_codes(made, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "boxes[0].proof" in err
     assert verify_file(str(good)).ok
+
+
+# ----------------------------------------------------------------------------
+# kind_version 2: pavings over an orientation box (total / maximal orientation)
+# ----------------------------------------------------------------------------
+PHI = (-10.0, 10.0)
+UNIVERSAL = {"total": "inner", "maximal": "outer"}       # the claim for every orientation of the box
+EXISTENTIAL = {"total": "outer", "maximal": "inner"}     # the claim for some orientation of it
+
+
+@pytest.fixture(scope="module")
+def oriented():
+    rb = load_robot("planar4-crossed")
+    V = wrench_box_vertices(*BOX)
+    out = {}
+    for mode in ("total", "maximal"):
+        clf = OrientationWFWClassifier(rb, 1.0, 20.0, V, PHI, mode=mode, min_piece=1 / 8)
+        pav = wfw_paving(rb, domain=DOMAIN, eps=0.25, classifier=clf)
+        cert, report = wfw_certificate(rb, clf, pav, {"note": "test"})
+        out[mode] = (pav, json.loads(json.dumps(cert)), report)
+    return rb, V, out
+
+
+def _leaves(proof):
+    """The version-1 leaves of a proof (through splits and orientation witnesses)."""
+    if "split" in proof:
+        for p in proof["parts"]:
+            yield from _leaves(p)
+    elif "orientation" in proof:
+        yield from _leaves(proof["proof"])
+    else:
+        yield proof
+
+
+def _witnesses(proof, lo, hi):
+    """``(lo, hi, piece_lo, piece_hi)`` for the orientation witnesses of an existential proof."""
+    if "split" in proof:
+        k, at = proof["split"], float.fromhex(proof["at"])
+        lhi, rlo = hi.copy(), lo.copy()
+        lhi[k] = rlo[k] = at
+        yield from _witnesses(proof["parts"][0], lo, lhi)
+        yield from _witnesses(proof["parts"][1], rlo, hi)
+    else:
+        o = proof["orientation"]
+        yield lo, hi, floats(o["lo"]), floats(o["hi"])
+
+
+@pytest.mark.parametrize("mode", ["total", "maximal"])
+def test_orientation_certificate_verifies(oriented, mode):
+    pav, cert, report = oriented[2][mode]
+    assert report == {"inner": [len(pav.inner_lo)] * 2, "outer": [len(pav.outer_lo)] * 2}
+    assert cert["meta"]["left_out"] == {"inner": 0, "outer": 0}
+    assert len(pav.inner_lo) > 10 and len(pav.outer_lo) > 10
+    assert cert["kind_version"] == 2 and cert["orientation"]["mode"] == mode
+    assert floats(cert["orientation"]["box_deg"][0]).tolist() == list(PHI)
+    v = verify(cert)
+    text = "\n".join(v.lines)
+    assert v.ok, text
+    assert f"{mode}-orientation workspace over phi in [-10, 10] deg" in text
+    for claim, lo in (("inner", pav.inner_lo), ("outer", pav.outer_lo)):
+        assert f"{claim}: {len(lo)} of {len(lo)} boxes proven" in text
+    assert f"{pav.volumes()['inner']:.6g} m^2" in text
+    # the universal claims are proven on a cover of the orientations, the existential ones by witnesses
+    uni = [b for b in cert["boxes"] if b["claim"] == UNIVERSAL[mode]]
+    assert any(b["proof"].get("split") == 2 for b in uni)
+    assert all("orientation" not in lf for b in uni for lf in _leaves(b["proof"]))
+    ex = [b for b in cert["boxes"] if b["claim"] == EXISTENTIAL[mode]]
+    assert all(len(list(_witnesses(b["proof"], floats(b["lo"]), floats(b["hi"])))) for b in ex)
+
+
+def _lp_check(rb, V, x, phi, want_feasible):
+    feas, marginal, _ = lp_feasible(rb, x, V, 1.0, 20.0, float(phi))
+    return int(((feas != want_feasible) & ~marginal).sum())
+
+
+@pytest.mark.parametrize("mode", ["total", "maximal"])
+def test_orientation_claims_agree_with_lp(oriented, mode):
+    """Sampled poses of accepted boxes: universal claims at random orientations of the whole box,
+    existential claims at random orientations of their witness pieces (LP, scipy HiGHS)."""
+    rb, V = oriented[0], oriented[1]
+    pav, cert, _ = oriented[2][mode]
+    rng = np.random.default_rng(5)
+    want = {"inner": True, "outer": False}
+    bad = checked = 0
+    for b in cert["boxes"]:
+        lo, hi = floats(b["lo"]), floats(b["hi"])
+        if b["claim"] == UNIVERSAL[mode]:
+            x = lo + (hi - lo) * rng.random((4, 2))
+            phi = rng.uniform(*PHI)
+            bad += _lp_check(rb, V, np.vstack([lo, hi, x]), phi, want[b["claim"]])
+            checked += 6
+        else:
+            for wlo, whi, plo, phi_hi in _witnesses(b["proof"], lo, hi):
+                x = wlo + (whi - wlo) * rng.random((4, 2))
+                phi = plo[0] + (phi_hi[0] - plo[0]) * rng.random()
+                bad += _lp_check(rb, V, np.vstack([wlo, whi, x]), phi, want[b["claim"]])
+                checked += 6
+    assert checked > 300 and bad == 0
+
+
+def _orientation_split(proof):
+    """The first node of a proof that splits the orientation (None if there is none)."""
+    if "split" not in proof:
+        return None
+    if proof["split"] >= 2:
+        return proof
+    return _orientation_split(proof["parts"][0]) or _orientation_split(proof["parts"][1])
+
+
+@pytest.mark.parametrize("mode", ["total", "maximal"])
+def test_orientation_box_tampering_is_rejected(oriented, mode):
+    _, cert0, _ = oriented[2][mode]
+    uni, ex = UNIVERSAL[mode], EXISTENTIAL[mode]
+    # a box moved onto a box of the other claim
+    cert = copy(cert0)
+    i, o = boxes_of(cert, "inner")[0], boxes_of(cert, "outer")[0]
+    cert["boxes"][i]["lo"], cert["boxes"][i]["hi"] = cert["boxes"][o]["lo"], cert["boxes"][o]["hi"]
+    cert["boxes"].pop(o)
+    not_proven(cert, "inner")
+    # enlarged boxes
+    for claim in ("inner", "outer"):
+        cert = copy(cert0)
+        k = boxes_of(cert, claim)[0]
+        cert["boxes"] = [cert["boxes"][k]]
+        cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(DOMAIN[0]), hexes(DOMAIN[1])
+        not_proven(cert, claim)
+    # a shifted orientation box: the universal claims are about other orientations
+    cert = copy(cert0)
+    cert["boxes"] = [b for b in cert["boxes"] if b["claim"] == uni]
+    cert["orientation"]["box_deg"] = [hexes([5.0, 25.0])]
+    not_proven(cert, uni)
+    # a narrowed orientation box: the witnesses of the existential claims leave it
+    cert = copy(cert0)
+    cert["boxes"] = [b for b in cert["boxes"] if b["claim"] == ex]
+    cert["orientation"]["box_deg"] = [hexes([1.0, 10.0])]
+    v = not_proven(cert, ex)
+    assert any("not inside the orientation box" in ln for ln in v.lines)
+    # a witness piece widened beyond the orientation box
+    cert = copy(cert0)
+    k = boxes_of(cert, ex)[0]
+    node = cert["boxes"][k]["proof"]
+    while "split" in node:
+        node = node["parts"][0]
+    node["orientation"]["lo"] = hexes([-11.0])
+    not_proven(cert, ex)
+    # a piece removed from the orientation cover of universal claims: the other piece's proof is
+    # then claimed on the whole of the split node's box
+    cert = copy(cert0)
+    nodes = [s for s in (_orientation_split(cert["boxes"][k]["proof"]) for k in boxes_of(cert, uni)) if s]
+    assert len(nodes) > 5
+    for s in nodes:
+        keep = s["parts"][1]
+        s.clear()
+        s.update(keep)
+    v = not_proven(cert, uni)
+    proven, total = (int(t) for t in re.search(rf"{uni}: (\d+) of (\d+) boxes", "\n".join(v.lines)).groups())
+    assert total - proven >= len(nodes) // 2
+    cert = copy(cert0)
+    s = [s for s in (_orientation_split(cert["boxes"][k]["proof"]) for k in boxes_of(cert, uni)) if s][0]
+    s["parts"].pop()
+    with pytest.raises(CertificateError, match="parts"):
+        verify(cert)
+
+
+@pytest.mark.parametrize("mode", ["total", "maximal"])
+def test_orientation_box_forged_data_is_rejected(oriented, mode):
+    _, cert0, _ = oriented[2][mode]
+    # changed tension limits
+    for key, value in (("max", 8.0), ("min", 6.0)):
+        cert = copy(cert0)
+        cert["tension"][key][1] = float(value).hex()
+        not_proven(cert, "inner")
+    # forged hyperplanes (every normal of one outer box reversed)
+    cert = copy(cert0)
+    k = boxes_of(cert, "outer")[0]
+    for lf in _leaves(cert["boxes"][k]["proof"]):
+        lf["normal"] = hexes(-floats(lf["normal"]))
+    not_proven(cert, "outer")
+    # forged tension witnesses
+    cert = copy(cert0)
+    k = boxes_of(cert, "inner")[0]
+    for lf in _leaves(cert["boxes"][k]["proof"]):
+        lf["free"] = [hexes(floats(row) * 40) for row in lf["free"]]
+    not_proven(cert, "inner")
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda c: c["orientation"].update(mode="some"), "orientation.mode"),
+    (lambda c: c["orientation"].update(box_deg=[]), "orientation.box_deg"),
+    (lambda c: c["orientation"].update(box_deg=[hexes([3.0, 1.0])]), "orientation.box_deg"),
+    (lambda c: c["orientation"].pop("mode"), "orientation.mode"),
+    (lambda c: c.update(kind_version=1), "orientation.angles_deg"),       # version 1: constant only
+    (lambda c: c.update(kind_version=3), "kind_version"),
+])
+def test_malformed_orientation_certificate_names_the_field(oriented, mutate, field):
+    cert = copy(oriented[2]["total"][1])
+    mutate(cert)
+    with pytest.raises(CertificateError) as exc:
+        verify(cert)
+    assert field in str(exc.value)
+
+
+def test_version_1_files_are_still_read(made):
+    cert = copy(made[3])
+    assert cert["kind_version"] == 1 and verify(cert).ok
+    cert["kind_version"] = 2                       # version 2 keeps the constant-orientation format
+    assert verify(cert).ok
+
+
+def test_spatial_orientation_box_witnesses():
+    """Spatial robot, box of three angles: the some-orientation claims (total: outer, maximal:
+    inner) are written and re-proven; a narrowed orientation box loses their witnesses. (The boxes
+    are classified directly: a spatial orientation-box paving takes minutes.)"""
+    from types import SimpleNamespace
+
+    rb = load_robot("ipanema1")
+    g = -9.81 * 3.0
+    V = wrench_box_vertices([-2.0, -2.0, g, 0.0, 0.0, -0.1], [2.0, 2.0, g, 0.0, 0.0, 0.1])
+    rot = np.array([(-0.5, 0.5), (0.0, 0.0), (0.0, 1.0)])
+    rng = np.random.default_rng(2)
+    lo = np.vstack([rng.uniform([0.1, 0.1, 0.9], [0.3, 0.3, 1.1], (8, 3)), rng.uniform([-1, -1, 2.5], [1, 1, 3], (4, 3))])
+    hi = lo + 0.01
+    for mode, claim in (("total", "outer"), ("maximal", "inner")):
+        clf = OrientationWFWClassifier(rb, 1.0, 3000.0, V, rot, mode=mode, min_piece=1 / 2, balance=None)
+        v = clf.classify(lo, hi)
+        code = 1 if claim == "inner" else 0
+        keep = v == code
+        assert keep.sum() >= 4
+        none = np.zeros((0, 3))
+        pav = SimpleNamespace(inner_lo=lo[keep] if code else none, inner_hi=hi[keep] if code else none,
+                              outer_lo=none if code else lo[keep], outer_hi=none if code else hi[keep])
+        cert, report = wfw_certificate(rb, clf, pav)
+        cert = copy(cert)
+        assert report[claim] == [int(keep.sum())] * 2
+        assert len(cert["orientation"]["box_deg"]) == 3
+        res = verify(cert)
+        assert res.ok and f"{claim}: {int(keep.sum())} of {int(keep.sum())} boxes proven" in "\n".join(res.lines)
+        cert["orientation"]["box_deg"][2] = hexes([0.75, 1.0])
+        not_proven(cert, claim)

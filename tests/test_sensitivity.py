@@ -10,6 +10,7 @@ import dataclasses
 import itertools
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -386,6 +387,66 @@ def test_cli_time_limit_incomplete(tmp_path):
                  "--domain", "x=[-1,1],y=[-1,1]", "--time-limit", "0.2", "--quiet", "--out", str(tmp_path / "t.npz")]) == 0
     meta = json.loads((tmp_path / "t.json").read_text())
     assert meta["complete"] is False and meta["sigma_max_over_domain"][1] == math.inf
+
+
+def test_cli_checkpoint_resumes_to_the_uninterrupted_map(tmp_path, capsys):
+    """A map stopped by --time-limit resumes from --checkpoint to the boxes and per-box bounds of an
+    uninterrupted run; a checkpoint of other settings is refused (one line, exit 2)."""
+    base = ["sensitivity", "khalilpour2012-3rpr", "--sigma-d", "0.35", "--orientation", "45", "--eps", "0.005",
+            "--domain", "x=[-1.25,1.25],y=[-1.25,1.25]", "--quiet"]
+    ck = str(tmp_path / "ck")
+    assert _run(base + ["--time-limit", "0.3", "--checkpoint", ck, "--out", str(tmp_path / "a.npz")]) == 0
+    assert json.loads((tmp_path / "a.json").read_text())["complete"] is False
+    assert any(n.startswith("chunk-") for n in os.listdir(ck))
+    assert _run(base + ["--checkpoint", ck, "--out", str(tmp_path / "b.npz")]) == 0
+    assert _run(base + ["--out", str(tmp_path / "c.npz")]) == 0
+    b, c = np.load(tmp_path / "b.npz"), np.load(tmp_path / "c.npz")
+    assert json.loads((tmp_path / "b.json").read_text())["complete"] is True
+    for kind in ("inner", "outer", "boundary"):
+        rb = sorted(zip(map(tuple, b[f"{kind}_lo"].tolist()), map(tuple, b[f"{kind}_hi"].tolist()),
+                        b[f"{kind}_sigma_lower"].tolist(), b[f"{kind}_sigma_upper"].tolist()))
+        rc = sorted(zip(map(tuple, c[f"{kind}_lo"].tolist()), map(tuple, c[f"{kind}_hi"].tolist()),
+                        c[f"{kind}_sigma_lower"].tolist(), c[f"{kind}_sigma_upper"].tolist()))
+        assert rb == rc, kind
+    assert len(c["inner_lo"]) > 100 and len(c["unexplored_lo"]) == 0
+    assert json.loads((tmp_path / "b.json").read_text())["stats"]["boxes"] == \
+        json.loads((tmp_path / "c.json").read_text())["stats"]["boxes"]
+    # a run killed (SIGKILL) after some chunks were written resumes to the same map
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    ck2 = tmp_path / "ck2"
+    code = f"import sys; from intervalcdpr.cli import main; sys.exit(main({base + ['--checkpoint', str(ck2)]!r}))"
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=root, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if ck2.is_dir() and sum(f.startswith("chunk-") for f in os.listdir(ck2)) >= 2:
+                break
+            time.sleep(0.01)
+        assert proc.poll() is None, "the run ended before it could be killed: " + proc.stderr.read().decode()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert _run(base + ["--checkpoint", str(ck2), "--out", str(tmp_path / "d.npz")]) == 0
+    d = np.load(tmp_path / "d.npz")
+    for k in ("inner_lo", "inner_hi", "outer_lo", "outer_hi", "boundary_lo", "boundary_hi"):
+        assert sorted(map(tuple, d[k].tolist())) == sorted(map(tuple, c[k].tolist())), k
+    from intervalcdpr.cli import main
+
+    capsys.readouterr()
+    assert main(base[:3] + ["0.4"] + base[4:] + ["--checkpoint", ck]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--checkpoint" in err
 
 
 @pytest.mark.parametrize("robot,phi,unit", [(R3, 45, False), (R3, 45, True), (R4, 30, False), (R4, 30, True),

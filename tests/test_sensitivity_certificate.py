@@ -368,8 +368,12 @@ def test_writer_refuses_what_it_cannot_express():
         sensitivity_certificate(R4, clf, empty)
     with pytest.raises(ValueError, match="paving"):
         sensitivity_certificate(R3, clf)
-    with pytest.raises(ValueError, match="planar robots only"):
-        sensitivity_certificate(spatial, SensitivityClassifier(spatial, (0.0, 0.0, 0.0), sigma_d=1.0), empty)
+    empty3 = type("P", (), {"inner_lo": np.zeros((0, 3)), "inner_hi": np.zeros((0, 3)),
+                            "outer_lo": np.zeros((0, 3)), "outer_hi": np.zeros((0, 3))})()
+    with pytest.raises(ValueError, match="orientation box"):
+        sensitivity_certificate(spatial, SensitivityClassifier(spatial, ((0.0, 1.0), 0.0, 0.0), sigma_d=1.0), empty3)
+    with pytest.raises(ValueError, match="planar and spatial"):
+        sensitivity_certificate(R3, SensitivityClassifier(spatial, (0.0, 0.0, 0.0), sigma_d=1.0), empty3)
 
 
 # ----------------------------------------------------------------------------
@@ -527,7 +531,7 @@ def test_split_proofs(made):
 
 @pytest.mark.parametrize("mutate, field", [
     (lambda c: c.pop("criterion"), "criterion"),
-    (lambda c: c.update(kind_version=2), "kind_version"),
+    (lambda c: c.update(kind_version=3), "kind_version"),
     (lambda c: c["robot"].update(dof=6), "robot.dof"),
     (lambda c: c["robot"]["base"][0].__setitem__(0, "__import__('os')"), "robot.base[0][0]"),
     (lambda c: c["robot"]["base"][1].__setitem__(1, "q + 1"), "unknown name"),
@@ -597,3 +601,341 @@ def test_cli_sensitivity_certificate(tmp_path, capsys):
     assert main(["verify", str(path)]) == 0
     out = capsys.readouterr().out
     assert "sensitivity-paving of khalilpour2012-3rpr" in out and "all hold" in out
+
+
+# ----------------------------------------------------------------------------
+# spatial robots (kind_version 2): ipanema1 (8 cables) and a 6-cable variant, f = inf
+# ----------------------------------------------------------------------------
+
+from test_sensitivity import IP6, POS, ROT, lp_sigma_inf, ref_jacobian6, vertex_sigma  # noqa: E402
+
+IP8 = load_robot("ipanema1")
+ANG6 = (-5.0, 0.0, 10.0)
+DOM6 = (np.array([-0.9, -0.6, 0.4]), np.array([-0.3, 0.0, 1.0]))
+
+
+def make6(robot=IP8, angles=ANG6, index="point", sigma_d=0.95, domain=DOM6, eps=0.1, unit_legs=False, norm="inf"):
+    m = sensitivity_map(robot, angles, index, norm, sigma_d, domain, eps, unit_legs)
+    cert, report = sensitivity_certificate(robot, m, meta={"note": "test"})
+    return m, copy(cert), report
+
+
+@pytest.fixture(scope="module")
+def made6():
+    """ipanema1 at (rx, ry, rz) = (-5, 0, 10) deg, point displacement, f = inf, sigma_d = 0.95."""
+    return make6()
+
+
+def empty6():
+    z = np.zeros((0, 3))
+    return type("P", (), {"inner_lo": z, "inner_hi": z, "outer_lo": z, "outer_hi": z})()
+
+
+def ref_sigma6(robot, pts, cert):
+    """Float sigma (vertex enumeration, own Jacobian) at points ``(N, 3)`` for the certificate's criterion."""
+    sens = cert["criterion"]["sensitivity"]
+    ang = [float.fromhex(t) for t in cert["orientation"]["angles_deg"]]
+    K = ref_jacobian6(robot, pts, ang, sens["unit_legs"])
+    return vertex_sigma(K)[sens["index"], sens["norm"]], K
+
+
+def check_samples6(robot, cert, boxes, rng, per_box=10, lp_per_box=2):
+    """Every sample point (corners and uniform points) of every given box agrees with its claim: by
+    vertex enumeration at all points, and (f = inf) by the LP at ``lp_per_box`` points per box."""
+    sd = float.fromhex(cert["criterion"]["sensitivity"]["sigma_d"])
+    comps = POS if cert["criterion"]["sensitivity"]["index"] == "point" else ROT
+    pts, want = [], []
+    for b in boxes:
+        lo, hi = floats(b["lo"]), floats(b["hi"])
+        p = lo + (hi - lo) * rng.random((per_box, 3))
+        p[0], p[1] = lo, hi
+        pts.append(p)
+        want.append(np.full(per_box, b["claim"] == "inner"))
+    pts, want = np.concatenate(pts), np.concatenate(want)
+    s, K = ref_sigma6(robot, pts, cert)
+    unsure = np.abs(s - sd) < 1e-9 * max(1.0, sd)
+    assert np.all(((s <= sd) == want) | unsure)
+    if cert["criterion"]["sensitivity"]["norm"] != "inf":
+        return len(pts)
+    take = np.concatenate([np.arange(lp_per_box) + i * per_box for i in range(len(boxes))])
+    lp, viol = lp_sigma_inf(K[take], comps)
+    assert viol < 1e-9 and np.allclose(lp, s[take], rtol=1e-7, atol=1e-12)
+    unsure = np.abs(lp - sd) < 1e-7 * max(1.0, sd)
+    assert np.all(((lp <= sd) == want[take]) | unsure)
+    return len(pts)
+
+
+def test_spatial_certificate_verifies_with_counts(made6):
+    m, cert, report = made6
+    c = m.paving.counts()
+    assert c["inner"] > 20 and c["outer"] > 10
+    assert report == {"inner": [c["inner"]] * 2, "outer": [c["outer"]] * 2}
+    assert cert["meta"]["left_out"] == {"inner": 0, "outer": 0}
+    v = verify(cert)
+    text = "\n".join(v.lines)
+    assert v.ok, text
+    assert "sensitivity-paving of ipanema1: 8 cables" in text
+    assert f"inner: {c['inner']} of {c['inner']} boxes proven" in text
+    assert f"outer: {c['outer']} of {c['outer']} boxes proven" in text
+    assert f"proven volume {m.paving.volumes()['inner']:.6g} m^3" in text
+    assert cert["kind"] == "sensitivity-paving" and cert["kind_version"] == 2 and cert["robot"]["dof"] == 6
+    assert cert["orientation"]["angles_deg"] == hexes(ANG6)
+    assert cert["robot"]["base"][0] == ["-9/5", "3/2", "2"]
+    assert cert["criterion"] == {**cert["criterion"], "controllable": False,
+                                 "sensitivity": {"index": "point", "norm": "inf", "unit_legs": False,
+                                                 "sigma_d": (0.95).hex()}}
+    leaves = json.dumps([b["proof"] for b in cert["boxes"]])
+    assert '"subsets"' in leaves and '"witness"' in leaves
+
+
+def test_spatial_accepted_boxes_agree_with_lp_and_vertex_reference(made6):
+    _, cert, _ = made6
+    assert check_samples6(IP8, cert, cert["boxes"], np.random.default_rng(10)) > 1000
+
+
+def test_planar_file_read_as_version_2(made):
+    cert = copy(made[1])
+    cert["kind_version"] = 2                 # version 2 reads planar maps unchanged
+    assert verify(cert).ok
+
+
+@pytest.mark.parametrize("robot, angles, kw", [
+    (IP8, ANG6, {}),
+    (IP8, (5.0, -5.0, 10.0), {"index": "rotation", "sigma_d": 12.0}),
+    (IP8, ANG6, {"unit_legs": True, "sigma_d": 2.3}),
+    (IP6, (5.0, -5.0, 10.0), {"sigma_d": 1.5}),                                   # square K (m = 6)
+    (IP8, ANG6, {"norm": "2", "sigma_d": 1.1}),                                   # f = 2: direction covers
+    (IP8, ANG6, {"norm": "2", "unit_legs": True, "sigma_d": 2.3}),
+])
+def test_spatial_verifier_on_random_boxes_agrees_with_float_reference(robot, angles, kw):
+    """Random boxes the writer never saw, claimed both ways with every leaf kind: whatever the verifier
+    accepts holds at sample points (vertex enumeration and LP)."""
+    from intervalcdpr.certificate import _SpatialSensModel, _SpatialSensWriter
+
+    clf = SensitivityClassifier(robot, angles, kw.get("index", "point"), kw.get("norm", "inf"),
+                                kw.get("sigma_d", 0.95), kw.get("unit_legs", False))
+    cert, _ = sensitivity_certificate(robot, clf, empty6())
+    model = _SpatialSensModel(cert)
+    writer = _SpatialSensWriter(clf.kin, clf.index, clf.norm)
+    rng = np.random.default_rng(11)
+    c = rng.uniform([-1.0, -0.7, 0.4], [1.0, 0.7, 1.4], (60, 3))
+    w = 10.0 ** rng.uniform(-2.3, -0.9, (60, 1))
+    lo, hi = c - w, c + w
+    accepted = {"inner": [], "outer": []}
+    for i in range(len(lo)):
+        box = {"lo": hexes(lo[i]), "hi": hexes(hi[i])}
+        inner = [writer.inner_centre, writer.inner_corners] if clf.norm == "inf" else [writer.inner_cover]
+        for claim, makers in (("inner", inner),
+                              ("outer", [writer.outer_witness, writer.outer_vertex])):
+            for mk in makers:
+                if not model.check(claim, lo[i].tolist(), hi[i].tolist(), mk(lo[i:i + 1], hi[i:i + 1])[0], "t"):
+                    accepted[claim].append(dict(box, claim=claim))
+                    break
+    assert len(accepted["inner"]) >= 3 and len(accepted["outer"]) >= 3, {k: len(v) for k, v in accepted.items()}
+    check_samples6(robot, cert, accepted["inner"] + accepted["outer"], rng, per_box=8)
+
+
+@pytest.mark.parametrize("robot, angles, kw", [
+    (IP8, (5.0, -5.0, 10.0), {"index": "rotation", "sigma_d": 10.0}),
+    (IP8, ANG6, {"unit_legs": True, "sigma_d": 1.5}),                             # outer boxes, unit legs
+    (IP8, ANG6, {"unit_legs": True, "sigma_d": 2.3}),                             # inner boxes, unit legs
+    (IP6, (5.0, -5.0, 10.0), {"sigma_d": 1.5, "domain": (np.array([-0.6, -0.5, 0.6]), np.array([0.6, 0.5, 1.4])),
+                              "eps": 0.2}),
+    (IP6, (5.0, -5.0, 10.0), {"norm": "2", "sigma_d": 1.5, "eps": 0.2,
+                              "domain": (np.array([-0.6, -0.5, 0.6]), np.array([0.6, 0.5, 1.4]))}),
+])
+def test_spatial_other_options_verify(robot, angles, kw):
+    m, cert, report = make6(robot, angles, **kw)
+    c = m.paving.counts()
+    assert c["inner"] + c["outer"] > 20
+    assert cert["meta"]["left_out"] == {"inner": 0, "outer": 0}
+    v = verify(cert)
+    assert v.ok, "\n".join(v.lines)
+    written = report["inner"][0] + report["outer"][0]
+    assert written == c["inner"] + c["outer"] and f"{written} of {written} claims proven; all hold" in v.lines[-1]
+    check_samples6(robot, cert, cert["boxes"], np.random.default_rng(12), per_box=4, lp_per_box=1)
+
+
+def test_spatial_tampered_boxes_are_rejected(made6):
+    _, good, _ = made6
+    # an inner box moved onto an outer one (no overlap left)
+    cert = copy(good)
+    i, o = boxes_of(cert, "inner")[0], boxes_of(cert, "outer")[0]
+    cert["boxes"][i]["lo"], cert["boxes"][i]["hi"] = cert["boxes"][o]["lo"], cert["boxes"][o]["hi"]
+    cert["boxes"].pop(o)
+    not_proven(cert, "inner")
+    # an outer box moved onto an inner one
+    cert = copy(good)
+    i, o = boxes_of(cert, "inner")[0], boxes_of(cert, "outer")[0]
+    cert["boxes"][o]["lo"], cert["boxes"][o]["hi"] = cert["boxes"][i]["lo"], cert["boxes"][i]["hi"]
+    cert["boxes"].pop(i)
+    not_proven(cert, "outer")
+    # enlarged boxes
+    for claim in ("inner", "outer"):
+        cert = copy(good)
+        k = boxes_of(cert, claim)[0]
+        cert["boxes"] = [cert["boxes"][k]]
+        cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(DOM6[0]), hexes(DOM6[1])
+        not_proven(cert, claim)
+    # a duplicated box
+    cert = copy(good)
+    cert["boxes"].append(cert["boxes"][0])
+    v = verify(cert)
+    assert not v.ok and any("overlap" in ln for ln in v.lines)
+
+
+@pytest.mark.parametrize("sigma_d, claim", [(0.85, "inner"), (1.1, "outer")])
+def test_spatial_changed_sigma_d_is_rejected(made6, sigma_d, claim):
+    cert = copy(made6[1])
+    cert["criterion"]["sensitivity"]["sigma_d"] = float(sigma_d).hex()
+    not_proven(cert, claim)
+
+
+def test_spatial_changed_orientation_anchors_and_criterion_are_rejected(made6):
+    good = made6[1]
+    for angles in ([5.0, 0.0, 10.0], [-5.0, 10.0, 10.0], [-5.0, 0.0, 40.0]):
+        cert = copy(good)
+        cert["orientation"]["angles_deg"] = hexes(angles)
+        not_proven(cert)
+    for key, row in (("base", ["-9/5", "3/2", "1"]), ("platform", ["-1/5", "1/10", "0"])):
+        cert = copy(good)
+        cert["robot"][key][0] = row
+        not_proven(cert)
+    for key, value in (("index", "rotation"), ("unit_legs", True)):
+        cert = copy(good)
+        cert["criterion"]["sensitivity"][key] = value
+        not_proven(cert)
+
+
+def test_spatial_forged_witnesses_are_rejected(made6):
+    from intervalcdpr.certificate import _SpatialSensModel
+
+    good = made6[1]
+    o = boxes_of(good, "outer", "witness")[0]
+    w = floats(good["boxes"][o]["proof"]["witness"])
+    for forged in ([w[1], w[2], w[0], w[3], w[4], w[5]], [0.0] * 6, [w[0], w[1], w[2], 0.0, 0.0, 0.0]):
+        cert = copy(good)
+        cert["boxes"][o]["proof"]["witness"] = hexes(forged)
+        not_proven(cert, "outer")
+    cert = copy(good)
+    cert["boxes"][o]["proof"]["witness"] = hexes(1e6 * w)          # scaling does not help: a ratio test
+    assert verify(cert).ok
+    # inner leaves with other subsets: each accepted one is sound (checked above); a bad choice fails
+    cert = copy(good)
+    model = _SpatialSensModel(cert)
+    i = boxes_of(cert, "inner", "subsets")[0]
+    b = cert["boxes"][i]
+    lo, hi = floats(b["lo"]).tolist(), floats(b["hi"]).tolist()
+    fails = 0
+    for S in itertools.combinations(range(8), 6):
+        fails += bool(model.check("inner", lo, hi, {"subsets": [list(S)] * 3}, "t"))
+    assert fails > 10
+    # a vertex witness with flipped signs on an inner box is refused
+    for S in list(itertools.combinations(range(8), 6))[:6]:
+        for sg in ([1, 1, 1, 1, 1, 1], [1, -1, 1, -1, 1, -1]):
+            assert model.check("outer", lo, hi, {"vertex": {"rows": list(S), "signs": sg}}, "t")
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda c: c.update(kind_version=1), "robot.dof"),
+    (lambda c: c["criterion"]["sensitivity"].update(norm="1"), "criterion.sensitivity.norm"),
+    (lambda c: c["criterion"].update(controllable=True), "criterion.controllable"),
+    (lambda c: c["criterion"].update(sensitivity=None), "criterion.sensitivity"),
+    (lambda c: c["orientation"].update(angles_deg=["0x0p+0"] * 2), "orientation.angles_deg"),
+    (lambda c: c["robot"]["platform"][0].pop(), "robot.platform[0]"),
+    (lambda c: c["robot"].update(base=c["robot"]["base"][:5], platform=c["robot"]["platform"][:5]), "robot.base"),
+    (lambda c: c["boxes"][0].update(lo=["0x0p+0"] * 2), "boxes[0].lo"),
+    (lambda c: c["boxes"][0].update(proof={"recompute": True}), "boxes[0].proof"),
+    (lambda c: c["boxes"][0].update(proof={"subsets": [[0, 1, 2, 3, 4, 5]] * 2}), "boxes[0].proof"),
+    (lambda c: c["boxes"][0].update(proof={"subsets": [[0, 1, 2, 3, 4, 4]] * 3}), "subsets[0]"),
+    (lambda c: c["boxes"][0].update(proof={"subsets": [[0, 1, 2, 3, 4, 8]] * 3}), "subsets[0]"),
+    (lambda c: c["boxes"][-1].update(proof={"witness": ["0x1p+0"] * 3}), "witness"),
+    (lambda c: c["boxes"][-1].update(proof={"vertex": {"rows": [0, 1, 2], "signs": [1, 1, 1]}}), "vertex.rows"),
+    (lambda c: c["boxes"][-1].update(proof={"vertex": {"rows": [0, 1, 2, 3, 4, 5], "signs": [1] * 5}}),
+     "vertex.signs"),
+])
+def test_spatial_malformed_certificate_names_the_field(made6, mutate, field):
+    cert = copy(made6[1])
+    cert["boxes"].sort(key=lambda b: b["claim"] != "inner")    # boxes[0] inner, boxes[-1] outer
+    mutate(cert)
+    with pytest.raises(CertificateError) as exc:
+        verify(cert)
+    assert field in str(exc.value)
+
+
+def test_cli_spatial_sensitivity_certificate(tmp_path, capsys):
+    path = tmp_path / "cert6.json"
+    base = ["sensitivity", "ipanema1", "--sigma-d", "0.95", "--orientation=-5,0,10",
+            "--domain", "x=[-0.9,-0.3],y=[-0.6,0],z=[0.4,1.0]", "--eps", "0.1"]
+    assert main(base + ["--certificate", str(path), "--quiet"]) == 0
+    assert main(["verify", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "sensitivity-paving of ipanema1" in out and "all hold" in out
+    data = json.loads(path.read_text())
+    assert data["kind_version"] == 2 and data["meta"]["left_out"] == {"inner": 0, "outer": 0}
+    # f = 2 (direction-cover leaves)
+    path2 = tmp_path / "cert6-2.json"
+    assert main(base[:3] + ["1.1"] + base[4:] + ["--norm", "2", "--eps", "0.2", "--certificate", str(path2),
+                                                  "--quiet"]) == 0
+    assert main(["verify", str(path2)]) == 0
+    out = capsys.readouterr().out
+    assert "f = 2" in out and "all hold" in out
+    assert '"cover"' in path2.read_text()
+
+
+@pytest.fixture(scope="module")
+def made6_2():
+    """ipanema1 at (-5, 0, 10) deg, point displacement, f = 2 (Euclidean), sigma_d = 1.0."""
+    return make6(norm="2", sigma_d=1.0)
+
+
+def test_spatial_f2_certificate_verifies_and_tampering_is_rejected(made6_2):
+    m, good, report = made6_2
+    c = m.paving.counts()
+    assert c["inner"] > 20 and c["outer"] > 10
+    assert report == {"inner": [c["inner"]] * 2, "outer": [c["outer"]] * 2}
+    v = verify(good)
+    assert v.ok, "\n".join(v.lines)
+    assert "f = 2" in v.lines[0] and good["criterion"]["sensitivity"]["norm"] == "2"
+    check_samples6(IP8, good, good["boxes"], np.random.default_rng(13), per_box=6)
+    for sigma_d, claim in ((0.9, "inner"), (1.2, "outer")):
+        cert = copy(good)
+        cert["criterion"]["sensitivity"]["sigma_d"] = float(sigma_d).hex()
+        not_proven(cert, claim)
+    cert = copy(good)
+    cert["criterion"]["sensitivity"]["norm"] = "inf"           # an f = 2 leaf is not an f = inf leaf
+    with pytest.raises(CertificateError, match="subsets"):
+        verify(cert)
+    # every cell pointed at one subset: refused on some boxes (the cells' subsets are checked, not trusted)
+    cert = copy(good)
+    for b in cert["boxes"]:
+        if b["claim"] == "inner" and "cells" in b["proof"]:
+            b["proof"]["subsets"] = [[0, 1, 2, 3, 4, 5]]
+            b["proof"]["cells"] = [0] * len(b["proof"]["cells"])
+    not_proven(cert, "inner")
+    # an enlarged inner box
+    cert = copy(good)
+    i = boxes_of(cert, "inner")[0]
+    cert["boxes"] = [cert["boxes"][i]]
+    cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(DOM6[0]), hexes(DOM6[1])
+    not_proven(cert, "inner")
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda p: p.update(cells=p["cells"][:-1]), "cells"),
+    (lambda p: p.update(cells=[len(p["subsets"])] * len(p["cells"])), "cells"),
+    (lambda p: p["cover"].update(n=1), "cover"),
+    (lambda p: p["cover"].update(split=0), "cover"),
+    (lambda p: p["cover"].update(refine=[0, 0]), "cover.refine"),
+    (lambda p: p["cover"].update(refine=[3 * 36]), "cover.refine"),
+    (lambda p: p.update(subsets=[]), "subsets"),
+    (lambda p: p["subsets"].__setitem__(0, [0, 1, 2, 3, 4]), "subsets[0]"),
+    (lambda p: p.pop("cover"), "norm 2"),
+])
+def test_spatial_f2_malformed_cover_names_the_field(made6_2, mutate, field):
+    cert = copy(made6_2[1])
+    cert["boxes"].sort(key=lambda b: b["claim"] != "inner" or "split" in b["proof"])
+    mutate(cert["boxes"][0]["proof"])
+    with pytest.raises(CertificateError) as exc:
+        verify(cert)
+    assert field in str(exc.value) and "boxes[0].proof" in str(exc.value)
