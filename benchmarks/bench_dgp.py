@@ -8,6 +8,9 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
   (``HC4 & CtcEquilibrium & CtcNewton``, Smear bisection, batches of 4096) and, for comparison, the
   engine's generic configuration (``Fixpoint(HC4 & CtcNewton)``, largest-first bisection, batches of
   256) under a time limit. Published: 202 s (R1) / 101 s (R3), ALIAS-C++ on a 2010 laptop (i7 M620).
+* ``r3``: the same problem with the R3 formulation (``--formulation r3``: 9 point unknowns, the
+  three rank minors of Berti eqs 15-17, tensions recovered and proven afterwards,
+  :mod:`solvers.formulation_r3`).
 * ``codac``: the same R1 system solved by Codac in the same run (``benchmarks/codac_dgp.py``; needs
   ``pip install '.[bench]'``), and the ratio of CPU times.
 * ``carricato``: ``carricato2012-4cable``, every taut set (15), homogeneous tensions; total time
@@ -19,6 +22,7 @@ on stdout::
 
     python benchmarks/bench_dgp.py                          # all runs
     python benchmarks/bench_dgp.py --only berti codac --time-limit 600
+    python benchmarks/bench_dgp.py --only r3 --time-limit 600 --out benchmarks/results/dgp-r3.json
 """
 from __future__ import annotations
 
@@ -79,6 +83,23 @@ def run_berti(time_limit: float, generic: bool = True) -> list[dict]:
     return out
 
 
+def run_berti_r3(time_limit: float) -> list[dict]:
+    """The same problem with the R3 formulation (9 point unknowns, rank M <= 3 minors, tensions
+    filtered in the search and recovered, proven and lifted to R1 afterwards)."""
+    robot = load_robot("berti2012-ex1")
+    rows = _berti_rows()
+    t0 = time.process_time()
+    res = solve_dgp(robot, taut=[(0, 1, 2)], time_limit=time_limit, formulation="r3")
+    cpu = time.process_time() - t0
+    sub = res.subsets[0]
+    return [{"run": "berti all-taut, R3, ours (HC4 & tension filter & Newton on eqs 5, 6, 15-17, Smear)",
+             "complete": res.complete, "cpu_s": cpu, "boxes": res.stats["boxes"],
+             "r3_zeros": sub.solutions, "equilibria": len(res.equilibria),
+             "certified": sum(e.certified for e in res.equilibria),
+             "published_matched": _matched([(e.exist_lo, e.exist_hi) for e in res.equilibria], rows),
+             "published_s": {"R1": 202, "R3": 101}}]
+
+
 def run_codac(time_limit: float, ours_cpu: float | None) -> list[dict]:
     try:
         from codac_dgp import solve_with_codac
@@ -112,7 +133,7 @@ def run_carricato(time_limit: float) -> list[dict]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", nargs="*", default=["berti", "codac", "carricato"])
+    ap.add_argument("--only", nargs="*", default=["berti", "r3", "codac", "carricato"])
     ap.add_argument("--time-limit", type=float, default=900.0, help="per run (per taut set for carricato)")
     ap.add_argument("--out", default=str(HERE / "results" / "dgp.json"))
     args = ap.parse_args(argv)
@@ -122,6 +143,8 @@ def main(argv=None) -> int:
         # the Codac ratio needs our time on the same problem in the same run
         results += run_berti(args.time_limit, generic="berti" in args.only)
         ours = results[0]["cpu_s"] if results[0]["complete"] else None
+    if "r3" in args.only:
+        results += run_berti_r3(args.time_limit)
     if "codac" in args.only:
         results += run_codac(args.time_limit, ours)
     if "carricato" in args.only:

@@ -709,21 +709,7 @@ class _WfwModel(_PavingModel):
         ball of angles, an enclosure of ``r_j`` over every rotation of the ball."""
         from flint import arb
 
-        cs = []
-        for deg in angles_deg:
-            t = deg * arb.pi() / 180
-            cs.append((t.cos(), t.sin()))
-        zero, one = arb(0), arb(1)
-        if self.dof == 3:
-            (c, s), = cs
-            R = [[c, -s], [s, c]]
-        else:
-            (cx, sx), (cy, sy), (cz, sz) = cs
-            Rx = [[one, zero, zero], [zero, cx, -sx], [zero, sx, cx]]
-            Ry = [[cy, zero, sy], [zero, one, zero], [-sy, zero, cy]]
-            Rz = [[cz, -sz, zero], [sz, cz, zero], [zero, zero, one]]
-            mul = lambda P, Q: [[sum((P[i][k] * Q[k][j] for k in range(3)), zero) for j in range(3)] for i in range(3)]
-            R = mul(Rz, mul(Ry, Rx))
+        R, zero = _arb_rotation(angles_deg), arb(0)
         d = self.d
         return [[sum((R[i][k] * bj[k] for k in range(d)), zero) for i in range(d)] for bj in self.b]
 
@@ -1590,18 +1576,24 @@ def _read_sens_criterion(model, sens) -> None:
 
 
 def _arb_rotation(angles_deg: list) -> list:
-    """``R = Rz(rz) Ry(ry) Rx(rx)`` (3 x 3 lists of arb balls) of the angles ``[rx, ry, rz]`` in degrees."""
+    """The rotation matrix (lists of arb balls) of angles in degrees (floats or arb balls): planar
+    ``[phi]`` gives the 2 x 2 rotation, spatial ``[rx, ry, rz]`` gives ``R = Rz(rz) Ry(ry) Rx(rx)``;
+    for balls of angles, an enclosure of every rotation of the balls."""
     from flint import arb
 
     cs = []
     for deg in angles_deg:
         t = arb(deg) * arb.pi() / 180
         cs.append((t.cos(), t.sin()))
+    if len(cs) == 1:
+        (c, s), = cs
+        return [[c, -s], [s, c]]
     zero, one = arb(0), arb(1)
     (cx, sx), (cy, sy), (cz, sz) = cs
     Rx = [[one, zero, zero], [zero, cx, -sx], [zero, sx, cx]]
     Ry = [[cy, zero, sy], [zero, one, zero], [-sy, zero, cy]]
     Rz = [[cz, -sz, zero], [sz, cz, zero], [zero, zero, one]]
+
     def mul(P, Q):
         return [[sum((P[i][k] * Q[k][j] for k in range(3)), zero) for j in range(3)] for i in range(3)]
     return mul(Rz, mul(Ry, Rx))

@@ -132,7 +132,7 @@ def cmd_dgp(args) -> int:
     try:
         res = solve_dgp(robot, lengths, taut, tension, args.sign_free, eps=args.eps or 1e-8, backend=args.backend,
                         n_jobs=args.jobs, scheduler=args.scheduler, time_limit=args.time_limit, progress=bar,
-                        checkpoint=args.checkpoint)
+                        checkpoint=args.checkpoint, formulation=args.formulation)
     except ValueError as exc:
         if str(exc).startswith("checkpoint "):
             raise UsageError(f"--checkpoint: {exc}") from None
@@ -263,6 +263,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--tension-max", type=float, metavar="T", help="tensions in [0, T] (default: the file's range, else unbounded)")
     s.add_argument("--sign-free", action="store_true", help="allow negative tensions (lists every real solution)")
     s.add_argument("--eps", type=float, help="width below which undecided boxes are not split (default 1e-8)")
+    s.add_argument("--formulation", choices=("r1", "r3"), default="r1",
+                   help="r1: points and tensions (default); r3: for 3 taut cables, points only with rank M <= 3 "
+                        "(Berti et al.), tensions recovered and proven afterwards")
     _common(s)
     s.add_argument("--json", metavar="OUT.json")
     s.add_argument("--plot", metavar="OUT.png")
@@ -322,4 +325,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # run the imported module's main: the analysis modules raise intervalcdpr.cli.UsageError,
+    # a different class from this __main__ copy's
+    from intervalcdpr.cli import main as _main
+
+    sys.exit(_main())

@@ -86,11 +86,13 @@ class SubsetReport:
     boxes: int
     time: float
     mode: str
+    formulation: str = "r1"
 
     def to_dict(self) -> dict:
         return {"taut": [i + 1 for i in self.taut], "status": self.status, "complete": self.complete,
                 "solutions": self.solutions, "equilibria": self.accepted, "undecided": self.undecided,
-                "boxes": self.boxes, "time_s": self.time, "tension_mode": self.mode}
+                "boxes": self.boxes, "time_s": self.time, "tension_mode": self.mode,
+                "formulation": self.formulation}
 
 
 @dataclass
@@ -148,8 +150,11 @@ DGP_BATCH = 4096
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
                  eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
                  time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 200_000,
-                 progress: Callable | None = None, checkpoint: str | None = None):
+                 progress: Callable | None = None, checkpoint: str | None = None, formulation: str = "r1"):
     """Solve one taut set with |W| >= 2: (accepted equilibria, undecided boxes, SolveResult, Formulation).
+
+    ``formulation``: ``"r1"`` (points and tensions) or ``"r3"`` (tension-free rank condition,
+    :mod:`solvers.formulation_r3`; used for taut sets of 3 cables, R1 for the others).
 
     ``checkpoint``: a directory where finished chunks of the search are kept; a later call with the
     same problem and settings skips them (:func:`intervalcdpr.parallel.run`). ``chunk_boxes``: boxes
@@ -158,6 +163,13 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
     77.5 s with 20 000, benchmarks/bench_dgp.py)."""
     from .stability import stability
 
+    if formulation not in ("r1", "r3"):
+        raise ValueError(f"formulation: expected 'r1' or 'r3', got {formulation!r}")
+    if formulation == "r3" and len(taut) == 3:
+        from .formulation_r3 import solve_subset_r3
+
+        return solve_subset_r3(robot, lengths, taut, tension, sign_free, eps, backend, n_jobs, scheduler, client,
+                               time_limit, max_boxes, chunk_boxes, progress, checkpoint)
     form = build(robot, lengths, taut, tension, sign_free)
     # Smear splits where the equations vary most; on the reference robots it needs far fewer
     # boxes than splitting the widest variable (benchmarks/bench_dgp.py measures both)
@@ -288,8 +300,11 @@ def _merge_arcs(lo: np.ndarray, hi: np.ndarray) -> list:
 def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: bool = False, eps: float = 1e-8,
               backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
               time_limit: float | None = None, progress: Callable | None = None,
-              checkpoint: str | None = None) -> DGPResult:
+              checkpoint: str | None = None, formulation: str = "r1") -> DGPResult:
     """Every equilibrium of ``robot`` for the cable lengths (default: the robot file's).
+
+    ``formulation``: ``"r1"`` (default) or ``"r3"`` for the taut sets of 3 cables (the
+    tension-free rank condition of :mod:`solvers.formulation_r3`; other taut sets use R1).
 
     ``taut``: ``"all"`` or a list of 0-based taut sets. ``tension``: a (lo, hi)
     range for the tensions (default: the robot file's common range if every
@@ -328,9 +343,11 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
             reports.append(SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
                                         len(fund), 0, time.perf_counter() - ts, "closed form"))
             continue
-        ck = None if checkpoint is None else os.path.join(checkpoint, "taut-" + "-".join(str(i + 1) for i in W))
+        fname = "r3" if formulation == "r3" and len(W) == 3 else "r1"
+        ck = None if checkpoint is None else os.path.join(
+            checkpoint, "taut-" + "-".join(str(i + 1) for i in W) + ("-r3" if fname == "r3" else ""))
         e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
-                                       client, time_limit, progress=progress, checkpoint=ck)
+                                       client, time_limit, progress=progress, checkpoint=ck, formulation=formulation)
         if e:
             from intervalcdpr.certificate import root_problem
 
@@ -343,7 +360,7 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
         boxes += res.stats.boxes
         complete = res.complete and all(s.feasible is True or s.feasible is None for s in res.solutions) and not u
         reports.append(SubsetReport(W, res.status.name.lower(), complete, len(res.solutions), len(e), len(u),
-                                    res.stats.boxes, time.perf_counter() - ts, form.mode))
+                                    res.stats.boxes, time.perf_counter() - ts, form.mode, fname))
     stats = {"boxes": boxes, "time_s": time.perf_counter() - t0, "subsets": len(reports)}
     return DGPResult(robot.name, [float(v) for v in lengths], eqs, und, reports, stats, certs)
 

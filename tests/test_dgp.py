@@ -203,3 +203,93 @@ def test_dgp_budget_stopped_run_resumes_from_its_checkpoint(tmp_path, serial_dgp
     # a checkpoint of other settings is refused with one line, exit 2
     assert main(["dgp", "carricato2012-4cable", "--taut", "1,3", "--tension-max", "2.5", "--quiet",
                  "--checkpoint", str(ck)]) == 2
+
+
+# --- R3: tension-free rank condition (Berti et al. eqs 15-17), tensions recovered afterwards ---
+
+#: a real zero of the R3 system of berti2012-ex1 with all tensions negative (found by Newton multistart,
+#: 4 decimals; tensions about -0.571, -0.485, -0.559): not an admissible equilibrium
+BERTI_NEGATIVE_R3_ZERO = [3.3572, 3.8149, -5.516, 2.1466, 3.1011, -5.3579, 2.129, 4.5125, -5.4456]
+
+
+def _r3_root(f, x0):
+    from intervalcdpr.krawczyk import inflate, newton_polish
+
+    r = inflate(f.system, newton_polish(f.system, np.asarray(x0, float))[None])[0]
+    assert r is not None
+    arb = ArbSystem(f.system.equations, f.system.symbols)
+    assert arb.krawczyk_check(r.unique_lo, r.unique_hi).proven
+    return r
+
+
+def test_r3_published_equilibria_are_certified_and_their_tensions_recovered():
+    from solvers.formulation_r3 import build_r3, recover
+
+    f = build_r3(load_robot("berti2012-ex1"), tension=(0, 2))
+    assert f.system.is_square and f.system.nvars == 9 and f.names == build(load_robot("berti2012-ex1")).names[:9]
+    rows = berti_rows()
+    assert np.all((f.lo <= rows[:, :9]) & (rows[:, :9] <= f.hi))
+    for row in rows:
+        r = _r3_root(f, row[:9])
+        assert np.max(np.abs(r.x - row[:9])) < 1e-3
+        rec = recover(f, r.x, r.exist_lo, r.exist_hi, r.unique_lo, r.unique_hi)
+        assert rec.verdict == "accepted" and rec.lift_certified, rec.reason
+        assert np.all(rec.tension_lo >= 0) and np.all(rec.tension_hi <= 2)
+        assert np.max(rec.tension_hi - rec.tension_lo) < 1e-9
+        assert np.max(np.abs(rec.tension_lo - row[9:])) < 1e-3          # published to 4 decimals
+        # the lifted R1 root is the same zero, with the same tensions
+        assert np.all((r.unique_lo <= rec.exist_lo[:9]) & (rec.exist_hi[:9] <= r.unique_hi))
+
+
+def test_r3_zero_with_negative_tensions_is_rejected_not_promoted():
+    from solvers.formulation_r3 import build_r3, recover
+
+    robot = load_robot("berti2012-ex1")
+    f = build_r3(robot, tension=(0, 2))
+    r = _r3_root(f, BERTI_NEGATIVE_R3_ZERO)
+    rec = recover(f, r.x, r.exist_lo, r.exist_hi, r.unique_lo, r.unique_hi)
+    assert rec.verdict == "rejected" and np.all(rec.tension_hi < 0), (rec.verdict, rec.reason)
+    # without the sign condition the same zero is a (certified) equilibrium
+    g = build_r3(robot, sign_free=True)
+    rec = recover(g, r.x, r.exist_lo, r.exist_hi, r.unique_lo, r.unique_hi)
+    assert rec.verdict == "accepted" and rec.lift_certified and np.all(rec.tension_hi < 0)
+
+
+def test_r3_search_on_a_sub_box_finds_the_published_equilibria_certified():
+    """R3 solve (HC4 & tension filter & Newton, Krawczyk, arb re-check, lift to R1) on the hull of
+    published rows 4 and 5 widened by 0.05: complete, exactly those two, tensions and stability as
+    published (row 4 stable, row 5 not). The full-box run is in benchmarks/bench_dgp.py."""
+    from intervalcdpr.certificate import root_certificate, root_problem, verify
+    from solvers.formulation_r3 import solve_subset_r3
+
+    robot = load_robot("berti2012-ex1")
+    rows = berti_rows()
+    P = rows[[3, 4], :9]
+    lo, hi = P.min(axis=0) - 0.05, P.max(axis=0) + 0.05
+    assert [k for k in range(6) if np.all((lo <= rows[k, :9]) & (rows[k, :9] <= hi))] == [3, 4]
+    eqs, und, res, form = solve_subset_r3(robot, robot.lengths(), (0, 1, 2), (0, 2), domain=(lo, hi))
+    assert res.complete and und == [] and res.rejected == []
+    assert len(eqs) == 2 and all(e.certified and e.taut == (0, 1, 2) for e in eqs)
+    hits = _published_rows_matched(eqs, rows)
+    assert [len(h) for h in hits] == [0, 0, 0, 1, 1, 0]
+    by_row = {3: eqs[hits[3][0]], 4: eqs[hits[4][0]]}
+    for k, e in by_row.items():
+        assert np.max(np.abs(e.tensions - rows[k, 9:])) < 1e-3
+        assert np.all(e.tension_lo >= 0) and np.all(e.tension_hi <= 2)
+        assert e.to_dict()["box"]["variables"] == build(robot, tension=(0, 2)).names   # the R1 output form
+    assert by_row[3].stable is True and by_row[4].stable in (False, None)
+    # the certificate (lifted R1 equations and boxes) is re-proven by the arb verifier
+    cert = root_certificate([root_problem(form.system.equations, form.system.symbols,
+                                          [(e.unique_lo, e.unique_hi) for e in eqs],
+                                          exist=[(e.exist_lo, e.exist_hi) for e in eqs])])
+    assert verify(json.loads(json.dumps(cert))).ok
+
+
+def test_dgp_formulation_option():
+    from intervalcdpr.cli import main
+    from solvers.dgp import solve_subset
+
+    r = load_robot("berti2012-ex1")
+    with pytest.raises(ValueError, match="formulation"):
+        solve_subset(r, r.lengths(), (0, 1, 2), (0, 2), formulation="r2")
+    assert main(["dgp", "berti2012-ex1", "--formulation", "r2"]) == 2      # usage error, one line
