@@ -73,16 +73,27 @@ class RoundRobin:
 
 
 class Smear:
-    """Kearfott's smear: ``argmax_j max_i mag(J_ij(X)) · w(X_j)`` (relative widths).
+    """Kearfott's smear: split ``argmax_j agg_i mag(J_ij(X)) · w(X_j)``.
 
-    Falls back to the largest relative width where the Jacobian is unbounded.
+    ``aggregate="max"`` takes the largest impact of ``x_j`` on one equation (ibex's SmearMax);
+    ``"sum"`` adds its impacts on every equation (SmearSum), which favours unknowns that many
+    equations share. Falls back to the largest relative width where the Jacobian is unbounded.
     """
+
+    def __init__(self, aggregate: str = "max"):
+        if aggregate not in ("max", "sum"):
+            raise ValueError(f"Smear aggregate: expected 'max' or 'sum', got {aggregate!r}")
+        self.aggregate = aggregate
+
+    def __repr__(self):
+        return f"Smear(aggregate={self.aggregate!r})"
 
     def choose(self, lo, hi, w0, system=None, depth=None) -> np.ndarray:
         jlo, jhi = system.jacobian(lo, hi)
         mag = np.maximum(np.abs(jlo), np.abs(jhi))
         w = (hi - lo)
-        score = np.max(mag * w[:, None, :], axis=1)
+        impact = mag * w[:, None, :]
+        score = np.max(impact, axis=1) if self.aggregate == "max" else np.sum(impact, axis=1)
         bad = ~np.all(np.isfinite(score), axis=1)
         choice = np.argmax(score, axis=1)
         choice[bad] = np.argmax(((hi - lo) / w0)[bad], axis=1)

@@ -171,9 +171,11 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
         return solve_subset_r3(robot, lengths, taut, tension, sign_free, eps, backend, n_jobs, scheduler, client,
                                time_limit, max_boxes, chunk_boxes, progress, checkpoint)
     form = build(robot, lengths, taut, tension, sign_free)
-    # Smear splits where the equations vary most; on the reference robots it needs far fewer
-    # boxes than splitting the widest variable (benchmarks/bench_dgp.py measures both)
-    solver = Solver(form.system, dgp_contractor(form), Smear(), eps=eps, batch=DGP_BATCH)
+    # Smear splits where the equations vary most; summing a variable's impact over every equation
+    # (rather than taking its largest) splits the unknowns many equations share first. Measured
+    # (benchmarks/bench_dgp.py, one core): Berti all-taut 33 s / 192 k boxes instead of 40 s / 210 k;
+    # Carricato all-taut, tensions in [0, 2], complete in 333 s where the max form was not in 600 s
+    solver = Solver(form.system, dgp_contractor(form), Smear("sum"), eps=eps, batch=DGP_BATCH)
     res = run(SolveJob(solver), form.lo, form.hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
               client=client, chunk_boxes=chunk_boxes, max_boxes=max_boxes, time_limit=time_limit,
               progress=progress, checkpoint=checkpoint)
