@@ -664,19 +664,8 @@ class _WfwModel(_PavingModel):
         self.name = str(rb.get("name", "robot"))
         self.dof, self.d, self.n = dof, (2 if dof == 3 else 3), (3 if dof == 3 else 6)
         d, n = self.d, self.n
-        base, plat = _req(rb, "base", "robot"), _req(rb, "platform", "robot")
-        if not isinstance(base, list) or not isinstance(plat, list) or len(base) != len(plat) or len(base) < n:
-            raise CertificateError(f"robot.base, robot.platform: expected one anchor per cable (at least {n})")
-        self.m = m = len(base)
-        items = []
-        for key, rows in (("base", base), ("platform", plat)):
-            for j, row in enumerate(rows):
-                if not isinstance(row, list) or len(row) != d or not all(isinstance(t, str) for t in row):
-                    raise CertificateError(f"robot.{key}[{j}]: expected {d} expressions (strings)")
-                items.extend((t, f"robot.{key}[{j}][{k}]") for k, t in enumerate(row))
-        vals = _arb_constants(items)
-        self.a = [vals[j * d:(j + 1) * d] for j in range(m)]
-        b = [vals[(m + j) * d:(m + j + 1) * d] for j in range(m)]
+        self.a, b = _read_anchors(rb, d, n)
+        self.m = m = len(b)
         self.b = b
         self._orientation(_req(data, "orientation", "orientation"))
         ten = _req(data, "tension", "tension")
@@ -954,6 +943,23 @@ class _WfwOrientationModel(_WfwModel):
 
     def outer_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
         return self._witness("outer", proof, where, lo, hi)
+
+
+def _read_anchors(rb: dict, d: int, at_least: int, noun: str = "cable") -> tuple[list, list]:
+    """The base and platform anchors ``a_j``, ``b_j`` (lists of ``d`` arb balls) of ``robot``:
+    exact constant expressions, one row of each per cable, at least ``at_least`` cables."""
+    base, plat = _req(rb, "base", "robot"), _req(rb, "platform", "robot")
+    if not isinstance(base, list) or not isinstance(plat, list) or len(base) != len(plat) or len(base) < at_least:
+        raise CertificateError(f"robot.base, robot.platform: expected one anchor per {noun} (at least {at_least})")
+    m = len(base)
+    items = []
+    for key, rows in (("base", base), ("platform", plat)):
+        for j, row in enumerate(rows):
+            if not isinstance(row, list) or len(row) != d or not all(isinstance(t, str) for t in row):
+                raise CertificateError(f"robot.{key}[{j}]: expected {d} expressions (strings)")
+            items.extend((t, f"robot.{key}[{j}][{k}]") for k, t in enumerate(row))
+    vals = _arb_constants(items)
+    return [vals[j * d:(j + 1) * d] for j in range(m)], [vals[(m + j) * d:(m + j + 1) * d] for j in range(m)]
 
 
 def _sqr(t):
@@ -1616,19 +1622,8 @@ class _SensModel(_PavingModel):
             raise CertificateError("robot.dof: sensitivity-paving certificates are planar (dof 3)")
         self.name = str(rb.get("name", "robot"))
         self.d = 2
-        base, plat = _req(rb, "base", "robot"), _req(rb, "platform", "robot")
-        if not isinstance(base, list) or not isinstance(plat, list) or len(base) != len(plat) or len(base) < 3:
-            raise CertificateError("robot.base, robot.platform: expected one anchor per leg (at least 3)")
-        self.m = m = len(base)
-        items = []
-        for key, rows in (("base", base), ("platform", plat)):
-            for j, row in enumerate(rows):
-                if not isinstance(row, list) or len(row) != 2 or not all(isinstance(t, str) for t in row):
-                    raise CertificateError(f"robot.{key}[{j}]: expected 2 expressions (strings)")
-                items.extend((t, f"robot.{key}[{j}][{k}]") for k, t in enumerate(row))
-        vals = _arb_constants(items)
-        a = [vals[2 * j:2 * j + 2] for j in range(m)]
-        b = [vals[2 * (m + j):2 * (m + j) + 2] for j in range(m)]
+        a, b = _read_anchors(rb, 2, 3, "leg")
+        self.m = m = len(b)
         orient = _req(data, "orientation", "orientation")
         self.phi_deg = _hex_vector([_req(orient, "phi_deg", "orientation")], 1, "orientation.phi_deg")[0]
         t = arb(self.phi_deg) * arb.pi() / 180
@@ -2147,19 +2142,8 @@ class _SpatialSensModel(_PavingModel):
         if _req(rb, "dof", "robot") != 6:
             raise CertificateError("robot.dof: expected 6 (spatial) in this certificate")
         self.name = str(rb.get("name", "robot"))
-        base, plat = _req(rb, "base", "robot"), _req(rb, "platform", "robot")
-        if not isinstance(base, list) or not isinstance(plat, list) or len(base) != len(plat) or len(base) < 6:
-            raise CertificateError("robot.base, robot.platform: expected one anchor per cable (at least 6)")
-        self.m = m = len(base)
-        items = []
-        for key, rows in (("base", base), ("platform", plat)):
-            for j, row in enumerate(rows):
-                if not isinstance(row, list) or len(row) != 3 or not all(isinstance(t, str) for t in row):
-                    raise CertificateError(f"robot.{key}[{j}]: expected 3 expressions (strings)")
-                items.extend((t, f"robot.{key}[{j}][{k}]") for k, t in enumerate(row))
-        vals = _arb_constants(items)
-        a = [vals[3 * j:3 * j + 3] for j in range(m)]
-        b = [vals[3 * (m + j):3 * (m + j) + 3] for j in range(m)]
+        a, b = _read_anchors(rb, 3, 6)
+        self.m = m = len(b)
         orient = _req(data, "orientation", "orientation")
         self.angles_deg = _hex_vector(_req(orient, "angles_deg", "orientation"), 3, "orientation.angles_deg")
         R = _arb_rotation(self.angles_deg)
