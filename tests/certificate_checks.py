@@ -29,3 +29,13 @@ def not_proven(cert: dict, claim: str | None = None):
     if claim:
         assert any(ln.strip().startswith(claim) for ln in bad), bad
     return v
+
+
+def enlarged_boxes_rejected(cert0: dict, domain) -> None:
+    """Assert that the first box of each claim, enlarged to the whole ``domain`` (lo, hi), is not proven."""
+    for claim in ("inner", "outer"):
+        cert = copy(cert0)
+        k = next(i for i, b in enumerate(cert["boxes"]) if b["claim"] == claim)
+        cert["boxes"] = [cert["boxes"][k]]
+        cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(domain[0]), hexes(domain[1])
+        not_proven(cert, claim)

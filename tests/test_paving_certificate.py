@@ -18,7 +18,7 @@ from intervalcdpr.certificate import CertificateError, _WfwModel, verify, verify
 from intervalcdpr.cli import main
 from intervalcdpr.robot import load_robot
 
-from certificate_checks import copy, floats, hexes, not_proven
+from certificate_checks import copy, enlarged_boxes_rejected, floats, hexes, not_proven
 
 BOX = ([-5.0, -5.0, -1.0], [5.0, 5.0, 1.0])
 DOMAIN = ([-2.0, -2.0], [2.0, 2.0])
@@ -345,13 +345,7 @@ def test_orientation_box_tampering_is_rejected(oriented, mode):
     cert["boxes"][i]["lo"], cert["boxes"][i]["hi"] = cert["boxes"][o]["lo"], cert["boxes"][o]["hi"]
     cert["boxes"].pop(o)
     not_proven(cert, "inner")
-    # enlarged boxes
-    for claim in ("inner", "outer"):
-        cert = copy(cert0)
-        k = boxes_of(cert, claim)[0]
-        cert["boxes"] = [cert["boxes"][k]]
-        cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(DOMAIN[0]), hexes(DOMAIN[1])
-        not_proven(cert, claim)
+    enlarged_boxes_rejected(cert0, DOMAIN)
     # a shifted orientation box: the universal claims are about other orientations
     cert = copy(cert0)
     cert["boxes"] = [b for b in cert["boxes"] if b["claim"] == uni]

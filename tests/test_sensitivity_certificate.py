@@ -22,7 +22,7 @@ from intervalcdpr.cli import main
 from intervalcdpr.paver import Paver
 from intervalcdpr.robot import load_robot
 
-from certificate_checks import copy, floats, hexes, not_proven
+from certificate_checks import copy, enlarged_boxes_rejected, floats, hexes, not_proven
 
 R3 = load_robot("khalilpour2012-3rpr")
 R4 = load_robot("khalilpour2012-4rpr")
@@ -770,13 +770,7 @@ def test_spatial_tampered_boxes_are_rejected(made6):
     cert["boxes"][o]["lo"], cert["boxes"][o]["hi"] = cert["boxes"][i]["lo"], cert["boxes"][i]["hi"]
     cert["boxes"].pop(i)
     not_proven(cert, "outer")
-    # enlarged boxes
-    for claim in ("inner", "outer"):
-        cert = copy(good)
-        k = boxes_of(cert, claim)[0]
-        cert["boxes"] = [cert["boxes"][k]]
-        cert["boxes"][0]["lo"], cert["boxes"][0]["hi"] = hexes(DOM6[0]), hexes(DOM6[1])
-        not_proven(cert, claim)
+    enlarged_boxes_rejected(good, DOM6)
     # a duplicated box
     cert = copy(good)
     cert["boxes"].append(cert["boxes"][0])
