@@ -1496,7 +1496,7 @@ class SensitivityMap:
 def sensitivity_map(robot, phi_deg: float, index: str = "point", norm: str = "inf", sigma_d: float = 0.35,
                     domain=None, eps: float = 0.05, unit_legs: bool = False, controllable: bool = False,
                     backend: str = "serial", n_jobs: int = 2, scheduler=None, time_limit=None,
-                    progress=None, checkpoint: str | None = None) -> SensitivityMap:
+                    progress=None, checkpoint: str | None = None, max_boxes: int | None = None) -> SensitivityMap:
     """Pave ``domain`` (``(lo, hi)`` of the positions; default :func:`default_domain`) into boxes proven
     ``sigma <= sigma_d`` (inner), proven ``sigma > sigma_d`` (outer) and boundary boxes, with per-box bounds.
 
@@ -1513,7 +1513,7 @@ def sensitivity_map(robot, phi_deg: float, index: str = "point", norm: str = "in
     t0 = time.perf_counter()
     fp = fingerprint_of("sensitivity", clf.describe(), robot.base_points().tolist(), robot.platform_points().tolist())
     paving = run(PaveJob(Paver(clf, eps), fp), lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
-                 time_limit=time_limit, progress=progress, checkpoint=checkpoint)
+                 time_limit=time_limit, max_boxes=max_boxes, progress=progress, checkpoint=checkpoint)
     bounds = {}
     for kind in ("inner", "outer", "boundary"):
         blo, bhi = getattr(paving, f"{kind}_lo"), getattr(paving, f"{kind}_hi")
@@ -1836,6 +1836,7 @@ def add_parser(subparsers):
     s.add_argument("--bound-plot", metavar="OUT.png",
                    help="colour map of the certified upper bound of sigma on a grid of boxes of side --eps")
     s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (result: complete false)")
+    s.add_argument("--max-boxes", type=int, metavar="N", help="stop after N boxes (result: complete false)")
     s.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
     s.set_defaults(func=cmd_sensitivity)
     return s
@@ -1853,6 +1854,8 @@ def cmd_sensitivity(args) -> int:
         raise UsageError("--jobs: must be at least 1")
     if args.time_limit is not None and not (args.time_limit > 0):
         raise UsageError("--time-limit: must be positive")
+    if getattr(args, "max_boxes", None) is not None and args.max_boxes < 1:
+        raise UsageError("--max-boxes: must be at least 1")
     if args.backend == "dask" and not args.scheduler:
         raise UsageError("--backend dask: give the cluster with --scheduler ADDR")
     robot = load_robot(args.robot)
@@ -1871,7 +1874,8 @@ def cmd_sensitivity(args) -> int:
     try:
         res = sensitivity_map(robot, orientation, args.index, args.norm, args.sigma_d, domain, args.eps,
                               args.unit_legs, args.controllable, args.backend, args.jobs, args.scheduler,
-                              args.time_limit, progress=bar, checkpoint=getattr(args, "checkpoint", None))
+                              args.time_limit, progress=bar, checkpoint=getattr(args, "checkpoint", None),
+                              max_boxes=getattr(args, "max_boxes", None))
     except ValueError as exc:
         if str(exc).startswith("checkpoint "):
             raise UsageError(f"--checkpoint: {exc}") from None

@@ -1241,6 +1241,8 @@ def cmd_wfw(args) -> int:
         raise _usage_error("--backend dask: give the cluster with --scheduler ADDR")
     if args.time_limit is not None and not (args.time_limit > 0):
         raise _usage_error("--time-limit: must be positive")
+    if getattr(args, "max_boxes", None) is not None and args.max_boxes < 1:
+        raise _usage_error("--max-boxes: must be at least 1")
     if robot.m < len(WRENCH_NAMES[robot.dof]):
         raise RobotFileError(f"{robot.name}: the WFW needs at least {len(WRENCH_NAMES[robot.dof])} cables")
     mode = getattr(args, "orientation_mode", None)
@@ -1349,6 +1351,7 @@ def add_parser(subparsers):
     s.add_argument("--plot", metavar="OUT.png", help="draw the paving")
     s.add_argument("--slice-z", type=float, metavar="Z", help="spatial robots: plot the slice at height Z")
     s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (complete: false)")
+    s.add_argument("--max-boxes", type=int, metavar="N", help="stop after N boxes (complete: false)")
     s.add_argument("--checkpoint", metavar="DIR",
                    help="keep finished parts of the paving in DIR; the same command run again resumes there")
     s.add_argument("--certificate", metavar="CERT.json",

@@ -132,7 +132,7 @@ def cmd_dgp(args) -> int:
     try:
         res = solve_dgp(robot, lengths, taut, tension, args.sign_free, eps=args.eps or 1e-8, backend=args.backend,
                         n_jobs=args.jobs, scheduler=args.scheduler, time_limit=args.time_limit, progress=bar,
-                        checkpoint=args.checkpoint, formulation=args.formulation)
+                        checkpoint=args.checkpoint, formulation=args.formulation, max_boxes=args.max_boxes)
     except ValueError as exc:
         if str(exc).startswith("checkpoint "):
             raise UsageError(f"--checkpoint: {exc}") from None
@@ -293,6 +293,7 @@ def _common(s) -> None:
                    help="serial (default), loky (joblib processes) or dask (with --scheduler)")
     s.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://10.0.0.1:8786")
     s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (result: complete false)")
+    s.add_argument("--max-boxes", type=int, metavar="N", help="stop after N boxes (result: complete false)")
     s.add_argument("--quiet", action="store_true", help="no table, no progress bar")
 
 
@@ -312,6 +313,8 @@ def main(argv=None) -> int:
             raise UsageError("--jobs: must be at least 1")
         if getattr(args, "time_limit", None) is not None and not (args.time_limit > 0):
             raise UsageError("--time-limit: must be positive")
+        if getattr(args, "max_boxes", None) is not None and args.max_boxes < 1:
+            raise UsageError("--max-boxes: must be at least 1")
         return args.func(args)
     except (UsageError, RobotFileError, CertificateError) as exc:
         print(f"intervalcdpr: error: {exc}", file=sys.stderr)

@@ -11,7 +11,9 @@ order in which chunks finished: serial, joblib and Dask runs are identical.
 With a ``checkpoint`` directory, each finished chunk is written there
 (temporary file, then rename) together with the chunks it spawned; a run
 started again with the same checkpoint skips every finished chunk, so an
-interrupted run (Ctrl-C, SIGKILL) loses at most the chunks in flight.
+interrupted run (Ctrl-C, SIGKILL) loses at most the chunks in flight and
+the chunks a budget stopped early. A resumed run therefore gives the result of
+an uninterrupted run, box counts included.
 """
 from __future__ import annotations
 
@@ -201,7 +203,11 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
         if len(out.remaining_lo):
             for k, (clo, chi) in enumerate(split_boxes(out.remaining_lo, out.remaining_hi, fanout)):
                 children.append((cid + (k,), clo, chi))
-        if ck:
+        # A chunk stopped by the run's budget (time, or a box budget below chunk_boxes) is used in
+        # this run's result but not kept: its leftover differs from the leftover of the full chunk,
+        # so a resumed run reruns it and follows the same chunk tree as an uninterrupted run.
+        cut_short = len(out.remaining_lo) > 0 and out.boxes < chunk_boxes
+        if ck and not cut_short:
             ck.save(cid, out, children)
         done[cid] = {"id": list(cid), "output": out, "children": children}
         for child_id, clo, chi in children:

@@ -302,7 +302,8 @@ def _merge_arcs(lo: np.ndarray, hi: np.ndarray) -> list:
 def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: bool = False, eps: float = 1e-8,
               backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
               time_limit: float | None = None, progress: Callable | None = None,
-              checkpoint: str | None = None, formulation: str = "r1") -> DGPResult:
+              checkpoint: str | None = None, formulation: str = "r1",
+              max_boxes: int | None = None) -> DGPResult:
     """Every equilibrium of ``robot`` for the cable lengths (default: the robot file's).
 
     ``formulation``: ``"r1"`` (default) or ``"r3"`` for the taut sets of 3 cables (the
@@ -312,7 +313,7 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
     range for the tensions (default: the robot file's common range if every
     cable has one, else unbounded, through homogeneous coordinates).
     ``sign_free`` drops the sign condition on tensions (homogeneous mode only).
-    ``time_limit`` applies to each taut set. ``checkpoint``: a directory keeping the finished
+    ``time_limit`` and ``max_boxes`` apply to each taut set. ``checkpoint``: a directory keeping the finished
     chunks of every taut set's search (one subdirectory per set), so that an interrupted or
     budget-stopped run started again with the same arguments resumes where it stopped.
     """
@@ -349,7 +350,8 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
         ck = None if checkpoint is None else os.path.join(
             checkpoint, "taut-" + "-".join(str(i + 1) for i in W) + ("-r3" if fname == "r3" else ""))
         e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
-                                       client, time_limit, progress=progress, checkpoint=ck, formulation=formulation)
+                                       client, time_limit, max_boxes=max_boxes, progress=progress, checkpoint=ck,
+                                       formulation=formulation)
         if e:
             from intervalcdpr.certificate import root_problem
 

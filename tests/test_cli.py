@@ -52,6 +52,7 @@ def test_bad_robot_file_one_line_exit_2(tmp_path, name, capsys):
     (["dgp", "berti2012-ex1", "--backend", "dask"], "--scheduler"),
     (["dgp", "berti2012-ex1", "--jobs", "0"], "--jobs"),
     (["dgp", "berti2012-ex1", "--time-limit", "0"], "--time-limit"),
+    (["dgp", "berti2012-ex1", "--max-boxes", "0"], "--max-boxes"),
     (["dgp", "ipanema1"], "length"),
     (["nosuchcommand"], "invalid choice"),
 ])

@@ -210,13 +210,15 @@ def test_dgp_json_is_the_same_serial_loky_and_dask(tmp_path, backend, serial_dgp
 
 
 def test_dgp_budget_stopped_run_resumes_from_its_checkpoint(tmp_path, serial_dgp_json):
-    """A run stopped by --time-limit keeps its finished chunks; the same command again completes
-    and gives the uninterrupted result (up to timing fields)."""
+    """A run stopped by a budget keeps its finished chunks; the same command again completes
+    and gives the uninterrupted result, box counts included (up to timing fields)."""
     from intervalcdpr.cli import main
 
     ck = tmp_path / "ck"
     args = ["dgp", "carricato2012-4cable", "--taut", "1,3", "--tension-max", "3", "--quiet", "--checkpoint", str(ck)]
-    assert main(args + ["--time-limit", "2", "--json", str(tmp_path / "a.json")]) == 0
+    # a box budget, so that the run stops at the same place on every machine (the chunk it cuts
+    # short is not kept)
+    assert main(args + ["--max-boxes", "300", "--json", str(tmp_path / "a.json")]) == 0
     first = json.loads((tmp_path / "a.json").read_text())
     assert first["complete"] is False
     assert any(p.name.startswith("chunk-") for p in (ck / "taut-1-3").iterdir())

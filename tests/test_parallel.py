@@ -262,6 +262,19 @@ def test_checkpoint_restart_skips_finished_chunks(tmp_path, serial):
     assert_same_solve(first, again)
 
 
+@pytest.mark.parametrize("max_boxes", [130, 250])
+def test_run_stopped_by_a_budget_resumes_to_the_uninterrupted_result(tmp_path, serial, max_boxes):
+    """A chunk cut short by a budget is not kept: the resumed run follows the chunk tree of an
+    uninterrupted run, so its boxes and bisections are counted exactly as there (regression: CI
+    stopped a DGP mid-chunk and the resumed run counted 2 boxes more)."""
+    ck = str(tmp_path / "ck")
+    first = run(pave_job(), *PAVE_DOMAIN, **PAVE_KW, checkpoint=ck, max_boxes=max_boxes)
+    assert not first.complete and first.stats.boxes == max_boxes   # the last chunk was cut short
+    resumed = run(pave_job(), *PAVE_DOMAIN, **PAVE_KW, checkpoint=ck)
+    assert_same_paving(serial["pave"], resumed)
+    assert resumed.stats.bisections == serial["pave"].stats.bisections
+
+
 def test_checkpoint_of_another_problem_or_settings_is_refused(tmp_path):
     ck = str(tmp_path / "ck")
     run(solve_job(), *DOMAIN, **SOLVE_KW, checkpoint=ck, max_boxes=3)

@@ -358,6 +358,7 @@ def test_cli_fks_quiet(tmp_path, capsys):
     (["--index", "speed"], "--index"),
     (["--jobs", "0"], "--jobs"),
     (["--time-limit", "-3"], "--time-limit"),
+    (["--max-boxes", "0"], "--max-boxes"),
 ])
 def test_cli_usage_errors(argv, word):
     base = ["sensitivity", "khalilpour2012-3rpr", "--sigma-d", "0.35", "--orientation", "45"]
@@ -390,12 +391,13 @@ def test_cli_time_limit_incomplete(tmp_path):
 
 
 def test_cli_checkpoint_resumes_to_the_uninterrupted_map(tmp_path, capsys):
-    """A map stopped by --time-limit resumes from --checkpoint to the boxes and per-box bounds of an
+    """A map stopped by a budget resumes from --checkpoint to the boxes and per-box bounds of an
     uninterrupted run; a checkpoint of other settings is refused (one line, exit 2)."""
     base = ["sensitivity", "khalilpour2012-3rpr", "--sigma-d", "0.35", "--orientation", "45", "--eps", "0.005",
             "--domain", "x=[-1.25,1.25],y=[-1.25,1.25]", "--quiet"]
     ck = str(tmp_path / "ck")
-    assert _run(base + ["--time-limit", "0.3", "--checkpoint", ck, "--out", str(tmp_path / "a.npz")]) == 0
+    # a box budget (about half the map), so the run stops at the same place on every machine
+    assert _run(base + ["--max-boxes", "4000", "--checkpoint", ck, "--out", str(tmp_path / "a.npz")]) == 0
     assert json.loads((tmp_path / "a.json").read_text())["complete"] is False
     assert any(n.startswith("chunk-") for n in os.listdir(ck))
     assert _run(base + ["--checkpoint", ck, "--out", str(tmp_path / "b.npz")]) == 0

@@ -259,6 +259,7 @@ def test_cli_spatial_vertices_file_and_slice(tmp_path):
       "--orientation-mode", "some"], "--orientation-mode"),
     (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--orientation-mode", "total"], "--orientation-mode"),
     (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--test", "lp"], "--test"),
+    (["--wrench", "box: fx=[0,1]", "--tension", "1,20", "--max-boxes", "0"], "--max-boxes"),
 ])
 def test_cli_errors_name_the_option(argv, option):
     with pytest.raises((UsageError, RobotFileError)) as exc:
@@ -460,7 +461,7 @@ def test_orientation_classifier_rejects_bad_input():
 
 
 def test_cli_wfw_checkpoint_resumes_to_the_same_paving(tmp_path):
-    """A paving stopped by --time-limit resumes from --checkpoint to the uninterrupted boxes."""
+    """A paving stopped by a budget resumes from --checkpoint to the uninterrupted boxes and box count."""
     import numpy as np
 
     from intervalcdpr.cli import main
@@ -468,9 +469,12 @@ def test_cli_wfw_checkpoint_resumes_to_the_same_paving(tmp_path):
     base = ["wfw", "planar4-crossed", "--wrench", "box: fx=[-5,5], fy=[-5,5], mz=[-1,1]", "--tension", "1,20",
             "--orientation", "fixed:0", "--eps", "0.01", "--quiet"]
     ck = str(tmp_path / "ck")
-    assert main(base + ["--time-limit", "0.5", "--checkpoint", ck, "--out", str(tmp_path / "a.npz")]) == 0
+    assert main(base + ["--max-boxes", "9000", "--checkpoint", ck, "--out", str(tmp_path / "a.npz")]) == 0
+    assert json.loads((tmp_path / "a.json").read_text())["complete"] is False
     assert main(base + ["--checkpoint", ck, "--out", str(tmp_path / "b.npz")]) == 0
     assert main(base + ["--out", str(tmp_path / "c.npz")]) == 0
+    assert json.loads((tmp_path / "b.json").read_text())["stats"]["boxes"] == \
+        json.loads((tmp_path / "c.json").read_text())["stats"]["boxes"]
     b, c = np.load(tmp_path / "b.npz"), np.load(tmp_path / "c.npz")
 
     def rows(a):
