@@ -157,6 +157,21 @@ class CtcFwdBwd(Contractor):
         return f"CtcFwdBwd({self.index})"
 
 
+_BWD_CONST = (ADD, SUB, MUL)
+
+
+def _project_onto_variable(op, zlo, zhi, xlo, xhi, clo, chi, c_first: bool):
+    """``X'`` for ``z = x op c`` (``c_first``: ``z = c op x``) with a constant ``c``: the points of
+    ``X`` for which some ``c`` gives a ``z`` in ``Z`` (the projection of :mod:`.backward` onto x)."""
+    if op == MUL:
+        return ia.div_to(zlo, zhi, clo, chi, xlo, xhi)
+    if op == ADD:
+        return ia.intersect(xlo, xhi, *ia.sub(zlo, zhi, clo, chi))
+    if c_first:        # z = c - x: x = c - z
+        return ia.intersect(xlo, xhi, *ia.sub(clo, chi, zlo, zhi))
+    return ia.intersect(xlo, xhi, *ia.add(zlo, zhi, clo, chi))     # z = x - c: x = z + c
+
+
 def revise(system: System, c: int, lo: np.ndarray, hi: np.ndarray, plan: np.ndarray | None = None):
     """One forward-backward pass of constraint ``c`` on a batch (see :class:`CtcFwdBwd`)."""
     tape = system.tape
@@ -180,6 +195,12 @@ def revise(system: System, c: int, lo: np.ndarray, hi: np.ndarray, plan: np.ndar
         a = nd.a
         if op in _BWD_BINARY:
             b = nd.b
+            if op in _BWD_CONST and (nodes[b].op == CONST or nodes[a].op == CONST) and a != b:
+                # a constant operand needs no projection of its own: project onto the other one only
+                # (half the work; a product's projection is HC4's most expensive step)
+                v, c, c_first = (a, b, False) if nodes[b].op == CONST else (b, a, True)
+                vlo[v], vhi[v] = _project_onto_variable(op, zlo, zhi, vlo[v], vhi[v], vlo[c], vhi[c], c_first)
+                continue
             xlo, xhi, ylo, yhi = _BWD_BINARY[op](zlo, zhi, vlo[a], vhi[a], vlo[b], vhi[b])
             if a == b:
                 xlo, xhi = ia.intersect(xlo, xhi, ylo, yhi)

@@ -143,6 +143,11 @@ class Tape:
                 vlo[k], vhi[k] = lo[:, nd.a], hi[:, nd.a]
             elif op == CONST:
                 vlo[k], vhi[k] = nd.lo, nd.hi
+            elif op == MUL and nodes[nd.b].op == CONST:
+                # scalar constant: ia.mul's two-product path
+                vlo[k], vhi[k] = ia.mul(vlo[nd.a], vhi[nd.a], nodes[nd.b].lo, nodes[nd.b].hi)
+            elif op == MUL and nodes[nd.a].op == CONST:
+                vlo[k], vhi[k] = ia.mul(vlo[nd.b], vhi[nd.b], nodes[nd.a].lo, nodes[nd.a].hi)
             elif op in _BINARY:
                 vlo[k], vhi[k] = _BINARY[op](vlo[nd.a], vhi[nd.a], vlo[nd.b], vhi[nd.b])
             elif op == POW:

@@ -182,6 +182,9 @@ def mul(alo, ahi, blo, bhi):
     underflowed product keeps its sign, so +0 is a valid lower bound and -0
     a valid upper one.
     """
+    if np.ndim(blo) == 0 and np.ndim(bhi) == 0 and math.isfinite(blo) and math.isfinite(bhi) \
+            and (blo > 0 or bhi < 0):
+        return _mul_by_constant(_arr(alo), _arr(ahi), float(blo), float(bhi))
     alo, ahi, blo, bhi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi))
     A = np.stack((alo, alo, ahi, ahi))
     B = np.stack((blo, bhi, blo, bhi))
@@ -196,25 +199,44 @@ def mul(alo, ahi, blo, bhi):
     return _mark_empty(lo, hi, (alo > ahi) | (blo > bhi))
 
 
-def _div_regular(alo, ahi, blo, bhi):
-    """``A / B`` for ``0 ∉ B`` (not checked): hull of the four endpoint quotients.
+def _mul_by_constant(alo, ahi, c: float, d: float):
+    """``A * [c, d]`` for a finite constant ``[c, d]`` not containing 0: the two endpoint products
+    that bound it (by the signs), with the zero rules of :func:`mul`."""
+    if c > 0:
+        nl, ml = alo, np.where(alo >= 0, c, d)
+        nh, mh = ahi, np.where(ahi >= 0, d, c)
+    else:
+        nl, ml = ahi, np.where(ahi >= 0, c, d)
+        nh, mh = alo, np.where(alo >= 0, d, c)
+    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
+        pl, ph = nl * ml, nh * mh
+    lo = np.where((pl == 0.0) & ((nl == 0.0) | ~np.signbit(pl)), 0.0, down(pl))
+    hi = np.where((ph == 0.0) & ((nh == 0.0) | np.signbit(ph)), 0.0, up(ph))
+    return _mark_empty(lo, hi, alo > ahi)
 
-    ``inf / inf`` carries no information and is skipped; a zero quotient is
-    exact when the numerator is zero, and an underflowed (or ``a / inf``) one
-    keeps its sign.
+
+def _div_regular(alo, ahi, blo, bhi):
+    """``A / B`` for ``0 ∉ B`` (not checked): the quotient of the two endpoint pairs that bound it.
+
+    For ``B > 0`` the lower bound is ``a/d`` (``a >= 0``) or ``a/c`` (``a < 0``) and the upper bound
+    ``b/c`` (``b >= 0``) or ``b/d``, for ``A = [a, b]``, ``B = [c, d]``; mirrored for ``B < 0``.
+    A zero quotient is exact when the numerator is zero, and an underflowed (or ``a / inf``) one
+    keeps its sign. ``inf / inf`` (only for the degenerate intervals ``[±inf, ±inf]``) gives an
+    unbounded end.
     """
     alo, ahi, blo, bhi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi))
-    A = np.stack((alo, alo, ahi, ahi))
-    B = np.stack((blo, bhi, blo, bhi))
+    bpos = blo > 0
+    nl = np.where(bpos, alo, ahi)
+    nh = np.where(bpos, ahi, alo)
+    dl = np.where(nl >= 0, bhi, blo)
+    dh = np.where(nh >= 0, blo, bhi)
     with np.errstate(invalid="ignore", over="ignore", under="ignore", divide="ignore"):
-        Q = A / B
-    bad = Q != Q
-    zero = Q == 0.0
-    exact = zero & (A == 0.0)
-    neg0 = np.signbit(Q)
-    lo = np.where(bad, _INF, np.where(zero & (exact | ~neg0), 0.0, down(Q))).min(axis=0)
-    hi = np.where(bad, -_INF, np.where(zero & (exact | neg0), 0.0, up(Q))).max(axis=0)
-    return lo, hi
+        ql = nl / dl
+        qh = nh / dh
+    zl, zh = ql == 0.0, qh == 0.0
+    lo = np.where(zl & ((nl == 0.0) | ~np.signbit(ql)), 0.0, down(ql))
+    hi = np.where(zh & ((nh == 0.0) | np.signbit(qh)), 0.0, up(qh))
+    return np.where(ql != ql, -_INF, lo), np.where(qh != qh, _INF, hi)
 
 
 def div_pieces(alo, ahi, blo, bhi):
@@ -277,17 +299,44 @@ def div_to(alo, ahi, blo, bhi, tlo, thi):
     """Hull of ``(A / B) ∩ T`` with the relational quotient, keeping its two pieces apart.
 
     This is the division used by backward projections: if ``z*b = a`` with
-    ``a ∈ A``, ``b ∈ B`` and ``z ∈ T``, then ``z`` is in the result.
+    ``a ∈ A``, ``b ∈ B`` and ``z ∈ T``, then ``z`` is in the result. It is
+    ``hull((P1 ∩ T) ∪ (P2 ∩ T))`` for the pieces ``P1, P2`` of
+    :func:`div_pieces`, except that ``B = [0, 0]`` with ``0 ∈ A`` keeps all of
+    ``T`` (``z*0 = 0`` holds for every ``z``); computed in one pass (it is the
+    hot operation of HC4's projections of products), with the same bounds.
     """
-    lo1, hi1, lo2, hi2 = div_pieces(alo, ahi, blo, bhi)
-    l1, h1 = intersect(lo1, hi1, tlo, thi)
-    l2, h2 = intersect(lo2, hi2, tlo, thi)
-    lo, hi = hull(l1, h1, l2, h2)
-    # B = [0, 0] with 0 ∈ A: z*0 = 0 holds for every z, so all of T is kept
-    # (div_pieces follows the evaluation convention X / [0, 0] = empty).
-    alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
-    every = (blo == 0) & (bhi == 0) & (alo <= 0) & (0 <= ahi)
-    return np.where(every, tlo, lo), np.where(every, thi, hi)
+    alo, ahi, blo, bhi, tlo, thi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi),
+                                                       _arr(tlo), _arr(thi))
+    emp = (alo > ahi) | (blo > bhi)
+    zero_in_b = (blo <= 0) & (0 <= bhi)
+    if not np.any(zero_in_b):
+        # the common case: no divisor contains 0, one piece
+        qlo, qhi = _div_regular(alo, ahi, blo, bhi)
+        lo, hi = np.maximum(qlo, tlo), np.minimum(qhi, thi)
+        return _mark_empty(lo, hi, emp | (lo > hi))
+    regular = ~zero_in_b
+    qlo, qhi = _div_regular(alo, ahi, np.where(regular, blo, 1.0), np.where(regular, bhi, 1.0))
+    pos = alo > 0                     # A > 0 (else A < 0 or 0 ∈ A)
+    signed = pos | (ahi < 0)          # 0 ∉ A: the quotient leaves a gap around 0
+    num = np.where(pos, alo, ahi)
+    # the piece (-inf, L]: A > 0 with c < 0 (L = a/c), A < 0 with d > 0 (L = b/d), for B = [c, d];
+    # the piece [R, +inf): A > 0 with d > 0 (R = a/d), A < 0 with c < 0 (R = b/c)
+    has_l = zero_in_b & signed & np.where(pos, blo < 0, bhi > 0)
+    has_r = zero_in_b & signed & np.where(pos, bhi > 0, blo < 0)
+    with np.errstate(invalid="ignore", over="ignore", under="ignore", divide="ignore"):
+        L = up(num / np.where(has_l, np.where(pos, blo, bhi), 1.0))
+        R = down(num / np.where(has_r, np.where(pos, bhi, blo), 1.0))
+    l_hi = np.minimum(thi, L)
+    r_lo = np.maximum(tlo, R)
+    left = has_l & (tlo <= l_hi)
+    right = has_r & (r_lo <= thi)
+    glo = np.where(left, tlo, np.where(right, r_lo, _INF))
+    ghi = np.where(right, thi, np.where(left, l_hi, -_INF))
+    # 0 ∈ A and 0 ∈ B (B = [0, 0] included): every z, so all of T
+    whole = zero_in_b & ~signed
+    lo = np.where(regular, np.maximum(qlo, tlo), np.where(whole, tlo, glo))
+    hi = np.where(regular, np.minimum(qhi, thi), np.where(whole, thi, ghi))
+    return _mark_empty(lo, hi, emp | (lo > hi))
 
 
 def div(alo, ahi, blo, bhi):

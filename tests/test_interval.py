@@ -440,6 +440,27 @@ def test_div_pieces_and_div_to_relational(a, b, t, data):
         assert_in(z, canon(l, h), f"div_to({a}, {b}, {tt}) ∋ {z}")
 
 
+def _div_to_from_pieces(alo, ahi, blo, bhi, tlo, thi):
+    """div_to spelled out from its definition: the pieces of div_pieces intersected with T and
+    hulled, and all of T for B = [0, 0] with 0 ∈ A."""
+    lo1, hi1, lo2, hi2 = ia.div_pieces(alo, ahi, blo, bhi)
+    lo, hi = ia.hull(*ia.intersect(lo1, hi1, tlo, thi), *ia.intersect(lo2, hi2, tlo, thi))
+    every = (blo == 0) & (bhi == 0) & (alo <= 0) & (0 <= ahi)
+    return ia.normalize(np.where(every, tlo, lo), np.where(every, thi, hi))
+
+
+@SETTINGS
+@given(st.lists(st.tuples(intervals(), intervals(), intervals()), min_size=1, max_size=12))
+def test_div_to_is_its_definition_bound_for_bound(rows):
+    """The one-pass div_to gives exactly the bounds of its definition from div_pieces, on batches
+    that mix divisors with and without 0 (so both of its code paths run)."""
+    a, b, t = (np.array([r[k] for r in rows], dtype=np.float64) for k in range(3))
+    got = ia.div_to(a[:, 0], a[:, 1], b[:, 0], b[:, 1], t[:, 0], t[:, 1])
+    want = _div_to_from_pieces(a[:, 0], a[:, 1], b[:, 0], b[:, 1], t[:, 0], t[:, 1])
+    for g, w in zip(got, want):
+        assert np.array_equal(g, w), (rows, got, want)
+
+
 # --------------------------------------------------------------------------
 # conventions and reference tables (IEEE 1788 set-based flavour)
 # --------------------------------------------------------------------------
@@ -820,3 +841,18 @@ def test_interval_operators_route_through_kernels():
 def test_module_doctests():
     result = doctest.testmod(ia, verbose=False)
     assert result.attempted > 0 and result.failed == 0
+
+
+@SETTINGS
+@given(st.lists(intervals(), min_size=1, max_size=12), intervals())
+def test_mul_by_a_constant_is_the_general_product(xs, c):
+    """The two-product path of mul (a scalar constant without 0) gives exactly the bounds of the
+    four-product hull."""
+    if not (math.isfinite(c[0]) and math.isfinite(c[1]) and c[0] <= c[1] and not c[0] <= 0 <= c[1]):
+        return
+    lo = np.array([x[0] for x in xs])
+    hi = np.array([x[1] for x in xs])
+    got = ia.mul(lo, hi, c[0], c[1])
+    want = ia.mul(lo, hi, np.full(len(xs), c[0]), np.full(len(xs), c[1]))
+    for g, w in zip(got, want):
+        assert np.array_equal(g, w), (xs, c, got, want)
