@@ -37,7 +37,9 @@ class Job(Protocol):
 
     def run_chunk(self, lo: np.ndarray, hi: np.ndarray, w0: np.ndarray, max_boxes: int,
                   domain: tuple[np.ndarray, np.ndarray] | None = None,
-                  time_limit: float | None = None) -> "ChunkOutput": ...
+                  time_limit: float | None = None,
+                  on_batch: Callable[[int, float], None] | None = None) -> "ChunkOutput":
+        """Process one chunk; ``on_batch(boxes, volume_done)``, if given, after each batch (serial runs)."""
 
     def merge(self, outputs: list["ChunkOutput"], unexplored_lo: np.ndarray, unexplored_hi: np.ndarray,
               budget_stopped: bool) -> Any: ...
@@ -105,8 +107,8 @@ def _chunk_name(cid: tuple) -> str:
     return "chunk-" + "-".join(str(c) for c in cid) + ".pkl"
 
 
-def _execute(job: Job, lo, hi, w0, max_boxes, domain=None, time_limit=None) -> ChunkOutput:
-    return job.run_chunk(lo, hi, w0, max_boxes, domain, time_limit)
+def _execute(job: Job, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
+    return job.run_chunk(lo, hi, w0, max_boxes, domain, time_limit, on_batch)
 
 
 class _Checkpoint:
@@ -228,13 +230,22 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
         return max(0.01, time_limit - (time.perf_counter() - t0))
 
     if backend == "serial":
+        def within_chunk(chunk_boxes_done: int, chunk_volume_done: float):
+            # a serial run reports inside its chunks too, so that long chunks show progress
+            if progress is not None:
+                el = time.perf_counter() - t0
+                b = boxes + chunk_boxes_done
+                progress(RunProgress(len(done), len(pending) + 1, b,
+                                     min(1.0, (vdone + chunk_volume_done) / vol0) if vol0 else 1.0,
+                                     b / el if el > 0 else 0.0, el))
+
         while pending:
             if over_budget():
                 budget_stopped = True
                 break
             cid = min(pending)
             clo, chi = pending.pop(cid)
-            finish(cid, _execute(job, clo, chi, w0, budget_for_chunk(), domain, time_left()))
+            finish(cid, _execute(job, clo, chi, w0, budget_for_chunk(), domain, time_left(), within_chunk))
     elif backend in ("loky", "dask"):
         if backend == "loky":
             from joblib.externals.loky import get_reusable_executor
@@ -330,6 +341,13 @@ def describe(obj: Any, _depth: int = 0) -> Any:
                    if not k.startswith("_") and not isinstance(v, System)}]
 
 
+def _batch_reporter(on_batch, chunk_volume: float):
+    """A solver/paver progress callback passing (boxes, volume done in the w0 scale) to ``on_batch``."""
+    if on_batch is None:
+        return None
+    return lambda p: on_batch(p.boxes, p.volume_decided * chunk_volume)
+
+
 class SolveJob:
     """A :class:`~intervalcdpr.solver.Solver` run as a chunked :class:`Job`."""
 
@@ -341,14 +359,14 @@ class SolveJob:
         return fingerprint_of("solve", [str(c.expr) for c in s.system.constraints], s.system.c_lo, s.system.c_hi,
                               s.eps, s.eps_rel, s.order, s.batch, describe(s.bisector), describe(s.contractor))
 
-    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None) -> ChunkOutput:
+    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
         from .solver import Solver
 
         s = self.solver
         local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
                        time_limit=time_limit, batch=s.batch, rigorous=False)
         it = local.iterate(lo, hi, w0=w0, recheck=False, domain=domain)
-        res = drain(it)
+        res = drain(it, _batch_reporter(on_batch, _vol(lo, hi, w0)))
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
         partial = (res.solutions, res.undecided_lo, res.undecided_hi, res.stats)
         return ChunkOutput(partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
@@ -384,14 +402,14 @@ class PaveJob:
         p = self.paver
         return fingerprint_of("pave", self._fp, p.eps, p.eps_rel, p.batch, describe(p.bisector))
 
-    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None) -> ChunkOutput:
+    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
         from .paver import Paver
 
         p = self.paver
         local = Paver(p.classifier, p.eps, p.eps_rel, p.bisector, max_boxes=max_boxes, time_limit=time_limit,
                       batch=p.batch)
         it = local.iterate(lo, hi, w0=w0)
-        res = drain(it)
+        res = drain(it, _batch_reporter(on_batch, _vol(lo, hi, w0)))
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
         res_partial = (res.inner_lo, res.inner_hi, res.outer_lo, res.outer_hi, res.boundary_lo, res.boundary_hi,
                        res.stats)

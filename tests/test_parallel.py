@@ -179,9 +179,22 @@ def test_progress_counts_every_chunk_once(serial):
     seen = []
     res = run(pave_job(), *PAVE_DOMAIN, **PAVE_KW, progress=seen.append)
     assert_same_paving(serial["pave"], res)
-    assert [p.chunks_done for p in seen] == list(range(1, len(seen) + 1))
+    done = [p.chunks_done for p in seen]
+    assert done == sorted(done) and set(range(1, done[-1] + 1)) <= set(done)   # each chunk once
     assert seen[-1].chunks_pending == 0 and seen[-1].boxes == res.stats.boxes
     assert seen[-1].volume_decided == pytest.approx(1.0)
+    for a, b in zip(seen, seen[1:]):      # boxes and decided volume never go back
+        assert a.boxes <= b.boxes and a.volume_decided <= b.volume_decided + 1e-12
+
+
+def test_serial_run_reports_progress_inside_a_chunk():
+    """One chunk for the whole paving: the serial run still reports after each batch."""
+    seen = []
+    res = run(pave_job(), *PAVE_DOMAIN, chunk_boxes=10 ** 6, fanout=4, initial_chunks=1, progress=seen.append)
+    inside = [p for p in seen if p.chunks_done == 0]
+    assert len(inside) >= 5 and inside[0].boxes < inside[-1].boxes <= res.stats.boxes
+    assert inside[0].volume_decided < inside[-1].volume_decided < 1
+    assert seen[-1].chunks_done == 1 and seen[-1].volume_decided == pytest.approx(1.0)
 
 
 def test_unknown_backend_or_missing_scheduler_is_an_error():
