@@ -15,6 +15,9 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
   ``pip install '.[bench]'``), and the ratio of CPU times.
 * ``carricato``: ``carricato2012-4cable``, every taut set (15), homogeneous tensions; total time
   and the equilibria found. Published: 9 min with Bertini for the all-taut case alone.
+* ``carricato-signfree``: the same robot, all 4 cables taut, tension signs left free (homogeneous
+  coordinates on the whole sphere): every real solution of the all-taut equations, certified.
+  Published: 8 real solutions out of 216 complex ones (Bertini).
 
 Every run says whether it finished (``complete``); a run stopped by its time limit says so and its
 time is then a lower bound. Results go to ``benchmarks/results/dgp.json`` and a Markdown table
@@ -131,6 +134,20 @@ def run_carricato(time_limit: float) -> list[dict]:
              "subsets": subsets}]
 
 
+def run_carricato_signfree(time_limit: float) -> list[dict]:
+    robot = load_robot("carricato2012-4cable")
+    t0 = time.process_time()
+    res = solve_dgp(robot, taut=[(0, 1, 2, 3)], sign_free=True, time_limit=time_limit)
+    cpu = time.process_time() - t0
+    eqs = res.equilibria
+    return [{"run": "carricato 4-cable, all taut, tension signs free", "complete": res.complete, "cpu_s": cpu,
+             "boxes": res.stats["boxes"], "equilibria": len(eqs), "certified": sum(bool(e.certified) for e in eqs),
+             "nonnegative": sum(bool(min(e.tensions) >= 0) for e in eqs),
+             "undecided": len(res.undecided_boxes),
+             "solutions": [{"com": list(map(float, e.com)), "tensions": list(map(float, e.tensions))} for e in eqs],
+             "published": "8 real solutions (216 complex), 2 with nonnegative tensions"}]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="*", default=["berti", "r3", "codac", "carricato"])
@@ -149,6 +166,8 @@ def main(argv=None) -> int:
         results += run_codac(args.time_limit, ours)
     if "carricato" in args.only:
         results += run_carricato(args.time_limit)
+    if "carricato-signfree" in args.only:
+        results += run_carricato_signfree(args.time_limit)
     doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,
            "results": results}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -144,26 +144,33 @@ def test_carricato_cables_1_3_taut_give_the_one_stable_equilibrium():
     assert np.all(np.abs(d[[0, 2]] - L[[0, 2]]) < 1e-9) and np.all(d[[1, 3]] < L[[1, 3]])
 
 
-def test_carricato_all_taut_gives_the_two_unstable_equilibria():
-    """Carricato & Abbasnejad 2012, Table 3: with all 4 cables taut, exactly 2 equilibria with
-    nonnegative tensions, both unstable. The search bounds the tensions by [0, 2] (the published
-    ones are below 1.6) to keep the test near 3 minutes on 2 cores; the unbounded search
-    (homogeneous tensions) is benchmarks/bench_dgp.py's ``carricato`` run."""
+def test_carricato_all_15_taut_sets_give_the_three_published_equilibria():
+    """Carricato & Abbasnejad 2012, Table 3, over every taut set (15): exactly 3 equilibria with
+    nonnegative tensions whose slack cables are slack: the 2 with all 4 cables taut, both
+    unstable, and the one with cables {1, 3} taut, stable. The search bounds the tensions by
+    [0, 2] (the published ones are below 1.6) to keep the test within minutes on 2 cores; the
+    unbounded search (homogeneous tensions) is benchmarks/bench_dgp.py's ``carricato`` run."""
     from solvers.dgp import solve_dgp
 
-    exp = [e for e in carricato_expected()["equilibria_with_nonnegative_tensions"] if e["taut"] == [1, 2, 3, 4]]
     robot = load_robot("carricato2012-4cable")
-    res = solve_dgp(robot, taut=[(0, 1, 2, 3)], tension=(0, 2), backend="loky", n_jobs=2)
-    assert res.complete and res.undecided_boxes == []
-    assert len(res.equilibria) == 2 and all(e.certified and e.taut == (0, 1, 2, 3) for e in res.equilibria)
-    found = sorted(res.equilibria, key=lambda e: e.com[1])
-    for e, x in zip(found, sorted(exp, key=lambda x: x["x"][1])):
+    res = solve_dgp(robot, taut="all", tension=(0, 2), backend="loky", n_jobs=2)
+    assert len(res.subsets) == 15 and res.complete and res.undecided_boxes == []
+    assert sorted(tuple(e.taut) for e in res.equilibria) == [(0, 1, 2, 3), (0, 1, 2, 3), (0, 2)]
+    L = np.array([float(v) for v in robot.lengths()])
+    found = sorted(res.equilibria, key=lambda e: (len(e.taut), e.com[1]))
+    published = sorted(carricato_expected()["equilibria_with_nonnegative_tensions"],
+                       key=lambda x: (len(x["taut"]), x["x"][1]))
+    for e, x in zip(found, published):
+        assert [i + 1 for i in e.taut] == x["taut"] and e.certified
         assert np.max(np.abs(e.com - x["x"])) < 1e-5
         assert np.max(np.abs(e.tensions - x["tau"])) < 1e-5
         assert np.all(e.tension_lo >= 0) and np.all(e.tension_hi <= 2)
-        assert e.stable is False and x["stable"] is False
+        assert e.stable is x["stable"]
         d = np.linalg.norm(e.points - robot.base_points(), axis=1)
-        assert np.all(np.abs(d - np.array([float(v) for v in robot.lengths()])) < 1e-9)
+        taut = np.zeros(4, dtype=bool)
+        taut[list(e.taut)] = True
+        assert np.all(np.abs(d[taut] - L[taut]) < 1e-9) and np.all(d[~taut] < L[~taut])
+        assert np.all(e.tensions[~taut] == 0)
 
 
 def _dgp_json(path, backend: str, more=()) -> dict:
