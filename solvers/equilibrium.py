@@ -138,13 +138,21 @@ class CtcEquilibrium(Contractor):
 #: DGP boxes narrower than this fraction of the search domain (per variable) get interval Newton
 DGP_NEWTON_WIDTH = 0.2
 
+#: sweeps of HC4 over the DGP constraints per box. HC4's own default (30, to a near fixpoint)
+#: costs more than the bisections it saves. Measured, serial, one core, the two cores shared by
+#: two such runs: Carricato all-taut (tensions in [0, 2]) 503.6 s / 1 300 446 boxes with 30,
+#: 321.5 s / 1 351 438 with 5, 321.5 s / 1 541 200 with 3, 363.0 s / 3 216 346 with 1; Berti
+#: all-taut 32.2 s / 192 758 boxes with 5, 34.7 s / 194 336 with 4, 38.5 s / 198 308 with 3
+DGP_HC4_PASSES = 5
+
 
 def dgp_contractor(form: Formulation) -> Contractor:
     """The contractor of the DGP searches: HC4, the equilibrium contractor and gated interval Newton.
 
     ``HC4 & CtcEquilibrium & CtcNewton`` on the formulation's square system, one
-    pass per box (iterating to a fixpoint costs more than the extra bisections it
-    saves, benchmarks/bench_dgp.py); Newton runs only on boxes narrower than
+    pass per box and at most :data:`DGP_HC4_PASSES` sweeps of HC4 (iterating to a
+    fixpoint costs more than the extra bisections it saves, benchmarks/bench_dgp.py);
+    Newton runs only on boxes narrower than
     :data:`DGP_NEWTON_WIDTH` times the search box (wider ones contract nothing
     and cost a Jacobian). Every part keeps every zero of the system in the box,
     so the composition does.
@@ -153,4 +161,4 @@ def dgp_contractor(form: Formulation) -> Contractor:
 
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    return HC4(S) & CtcEquilibrium(form) & CtcNewton(S, max_width=DGP_NEWTON_WIDTH * w0)
+    return HC4(S, max_passes=DGP_HC4_PASSES) & CtcEquilibrium(form) & CtcNewton(S, max_width=DGP_NEWTON_WIDTH * w0)

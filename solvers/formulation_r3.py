@@ -215,12 +215,17 @@ R3_NEWTON_WIDTH = 0.2
 
 
 def r3_contractor(form: R3Formulation) -> Contractor:
-    """``HC4 & CtcTensionFilter & CtcNewton`` on the R3 system (one pass per box, as the R1 DGP)."""
+    """``HC4 & CtcTensionFilter & CtcNewton`` on the R3 system (one pass per box and the HC4 sweeps
+    of the R1 DGP; with HC4's default 30 sweeps, Berti all-taut took 122.4 s instead of 86.1 s CPU
+    for about the same boxes, 277 220 against 278 712, under load)."""
     from intervalcdpr.contractors import HC4, CtcNewton
+
+    from .equilibrium import DGP_HC4_PASSES
 
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    return HC4(S) & CtcTensionFilter(form) & CtcNewton(S, max_width=R3_NEWTON_WIDTH * w0)
+    return (HC4(S, max_passes=DGP_HC4_PASSES) & CtcTensionFilter(form)
+            & CtcNewton(S, max_width=R3_NEWTON_WIDTH * w0))
 
 
 @dataclass
