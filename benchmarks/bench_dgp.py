@@ -128,6 +128,7 @@ def run_carricato(time_limit: float) -> list[dict]:
                 "equilibria": r.accepted, "time_s": r.time} for r in res.subsets]
     return [{"run": "carricato 4-cable, all 15 taut sets", "complete": res.complete, "cpu_s": cpu,
              "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
+             "certified": sum(bool(e.certified) for e in res.equilibria),
              "stable": sum(e.stable is True for e in res.equilibria),
              "taut_sets": [[i + 1 for i in e.taut] for e in res.equilibria],
              "published": "3 equilibria (2 all-taut unstable, {1,3} stable); Bertini 9 min for all-taut alone",
