@@ -198,8 +198,8 @@ def revise(system: System, c: int, lo: np.ndarray, hi: np.ndarray, plan: np.ndar
             if op in _BWD_CONST and (nodes[b].op == CONST or nodes[a].op == CONST) and a != b:
                 # a constant operand needs no projection of its own: project onto the other one only
                 # (half the work; a product's projection is HC4's most expensive step)
-                v, c, c_first = (a, b, False) if nodes[b].op == CONST else (b, a, True)
-                vlo[v], vhi[v] = _project_onto_variable(op, zlo, zhi, vlo[v], vhi[v], vlo[c], vhi[c], c_first)
+                v, k_c, c_first = (a, b, False) if nodes[b].op == CONST else (b, a, True)
+                vlo[v], vhi[v] = _project_onto_variable(op, zlo, zhi, vlo[v], vhi[v], vlo[k_c], vhi[k_c], c_first)
                 continue
             xlo, xhi, ylo, yhi = _BWD_BINARY[op](zlo, zhi, vlo[a], vhi[a], vlo[b], vhi[b])
             if a == b:
