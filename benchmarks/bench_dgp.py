@@ -15,6 +15,9 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
   ``pip install '.[bench]'``), and the ratio of CPU times.
 * ``carricato``: ``carricato2012-4cable``, every taut set (15), homogeneous tensions; total time
   and the equilibria found. Published: 9 min with Bertini for the all-taut case alone.
+* ``sweeps``: the HC4 sweeps per box of the DGP contractor (``solvers.equilibrium.DGP_HC4_PASSES``,
+  default 5) against HC4's own default of 30, one after the other in this process: Berti all-taut
+  and Carricato all-taut with tensions in [0, 2].
 * ``carricato-signfree``: the same robot, all 4 cables taut, tension signs left free (homogeneous
   coordinates on the whole sphere): every real solution of the all-taut equations, certified.
   Published: 8 real solutions out of 216 complex ones (Bertini).
@@ -135,6 +138,27 @@ def run_carricato(time_limit: float) -> list[dict]:
              "subsets": subsets}]
 
 
+def run_sweeps(time_limit: float) -> list[dict]:
+    import solvers.equilibrium as eq
+
+    out = []
+    default = eq.DGP_HC4_PASSES
+    try:
+        for name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
+            robot = load_robot(name)
+            for passes in (default, 30):
+                eq.DGP_HC4_PASSES = passes
+                t0 = time.process_time()
+                res = solve_dgp(robot, taut=[taut], tension=(0, 2), time_limit=time_limit)
+                out.append({"run": f"{name} all-taut, tensions in [0, 2], {passes} HC4 sweeps per box",
+                            "complete": res.complete, "cpu_s": time.process_time() - t0,
+                            "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
+                            "certified": sum(bool(e.certified) for e in res.equilibria)})
+    finally:
+        eq.DGP_HC4_PASSES = default
+    return out
+
+
 def run_carricato_signfree(time_limit: float) -> list[dict]:
     robot = load_robot("carricato2012-4cable")
     t0 = time.process_time()
@@ -167,6 +191,8 @@ def main(argv=None) -> int:
         results += run_codac(args.time_limit, ours)
     if "carricato" in args.only:
         results += run_carricato(args.time_limit)
+    if "sweeps" in args.only:
+        results += run_sweeps(args.time_limit)
     if "carricato-signfree" in args.only:
         results += run_carricato_signfree(args.time_limit)
     doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,

@@ -139,7 +139,9 @@ class CtcEquilibrium(Contractor):
 DGP_NEWTON_WIDTH = 0.2
 
 #: sweeps of HC4 over the DGP constraints per box. HC4's own default (30, to a near fixpoint)
-#: costs more than the bisections it saves. Measured, serial, one core, the two cores shared by
+#: costs more than the bisections it saves (``python benchmarks/bench_dgp.py --only sweeps``: Berti
+#: all-taut 27.2 s against 33.4 s CPU, Carricato all-taut 253.1 s against 361.4 s, for about the
+#: same boxes). Also measured, serial, one core, the two cores shared by
 #: two such runs: Carricato all-taut (tensions in [0, 2]) 503.6 s / 1 300 446 boxes with 30,
 #: 321.5 s / 1 351 438 with 5, 321.5 s / 1 541 200 with 3, 363.0 s / 3 216 346 with 1; Berti
 #: all-taut 32.2 s / 192 758 boxes with 5, 34.7 s / 194 336 with 4, 38.5 s / 198 308 with 3
