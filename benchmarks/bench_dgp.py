@@ -18,6 +18,9 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
 * ``sweeps``: the HC4 sweeps per box of the DGP contractor (``solvers.equilibrium.DGP_HC4_PASSES``,
   default 5) against HC4's own default of 30, one after the other in this process: Berti all-taut
   and Carricato all-taut with tensions in [0, 2].
+* ``cid``: the DGP contractor followed by constructive interval disjunction on 1 and 2 unknowns
+  per box (``solvers.equilibrium.DGP_CID_VARIABLES``, 3 slices) against without it (the default),
+  one after the other in this process: Berti all-taut and Carricato all-taut with tensions in [0, 2].
 * ``carricato-signfree``: the same robot, all 4 cables taut, tension signs left free (homogeneous
   coordinates on the whole sphere): every real solution of the all-taut equations, certified.
   Published: 8 real solutions out of 216 complex ones (Bertini).
@@ -159,6 +162,27 @@ def run_sweeps(time_limit: float) -> list[dict]:
     return out
 
 
+def run_cid(time_limit: float) -> list[dict]:
+    import solvers.equilibrium as eq
+
+    out = []
+    default = eq.DGP_CID_VARIABLES
+    try:
+        for name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
+            robot = load_robot(name)
+            for k in (0, 1, 2):
+                eq.DGP_CID_VARIABLES = k
+                t0 = time.process_time()
+                res = solve_dgp(robot, taut=[taut], tension=(0, 2), time_limit=time_limit)
+                out.append({"run": f"{name} all-taut, tensions in [0, 2], CID on {k} unknowns per box",
+                            "complete": res.complete, "cpu_s": time.process_time() - t0,
+                            "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
+                            "certified": sum(bool(e.certified) for e in res.equilibria)})
+    finally:
+        eq.DGP_CID_VARIABLES = default
+    return out
+
+
 def run_carricato_signfree(time_limit: float) -> list[dict]:
     robot = load_robot("carricato2012-4cable")
     t0 = time.process_time()
@@ -193,6 +217,8 @@ def main(argv=None) -> int:
         results += run_carricato(args.time_limit)
     if "sweeps" in args.only:
         results += run_sweeps(args.time_limit)
+    if "cid" in args.only:
+        results += run_cid(args.time_limit)
     if "carricato-signfree" in args.only:
         results += run_carricato_signfree(args.time_limit)
     doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,

@@ -14,6 +14,7 @@ no solution comes back empty: the whole row is ``[+inf, -inf]``.
 * :class:`HC4` — propagation of :class:`CtcFwdBwd` over a set of constraints,
   waking only the constraints whose variables shrank (§2.3).
 * :class:`Ctc3B` — 3B shaving with Berti's delta-doubling (§2.4).
+* :class:`CID` — constructive interval disjunction: hull of the contracted slices.
 * :class:`CtcNewton` — preconditioned interval Gauss–Seidel Newton (§2.5).
 * :class:`CtcKrawczyk` — ``X ∩ K(X)`` (§2.5).
 * ``a & b`` (sequence), ``a | b`` (hull of the two results), :class:`Fixpoint`.
@@ -322,6 +323,70 @@ class Ctc3B(Contractor):
             mark_empty(lo, hi, r[whole])
             step[r] *= 2.0
             todo = r[~whole]
+
+
+class CID(Contractor):
+    """Constructive interval disjunction: slice a box, contract every slice, keep their hull.
+
+    For each box X, the ``variables`` unknowns of largest smear impact over X
+    (:meth:`System.impact`, summed over the equations) are taken in turn. X is
+    cut along the variable into ``slices`` slices of equal width, the slices are
+    contracted by ``sub`` and X is replaced by the hull of the contracted
+    slices (the empty box when ``sub`` refutes them all). This is the CID of
+    Trombettoni & Chabert (CP 2007), ibex's ``CtcCID``, with ibex's ACID choice
+    of variables by smear; all slices of all boxes go to ``sub`` as one batch.
+
+    Contract: the slices cover X (consecutive slices share their cut), and
+    ``sub`` keeps every point of ``S`` in each slice, so the hull keeps
+    ``X ∩ S``; it lies in X, since every contracted slice does. Variables of
+    non-finite width or impact over a box are not sliced for that box.
+    """
+
+    def __init__(self, sub: Contractor, system: System, slices: int = 3, variables: int = 1):
+        if slices < 2 or variables < 1:
+            raise ValueError(f"CID needs slices >= 2 and variables >= 1, got {slices} and {variables}")
+        self.sub, self.system = sub, system
+        self.slices, self.variables = int(slices), min(int(variables), system.nvars)
+
+    def __repr__(self):
+        return f"CID({self.sub!r}, slices={self.slices}, variables={self.variables})"
+
+    def contract(self, lo, hi):
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
+        live = np.flatnonzero(~empty_rows(lo, hi))
+        if live.size == 0:
+            return lo, hi
+        xlo, xhi = lo[live], hi[live]
+        with np.errstate(all="ignore"):
+            score = self.system.impact(xlo, xhi, "sum")
+        score = np.where(np.isfinite(score) & np.isfinite(xhi - xlo), score, -np.inf)
+        order = np.argsort(-score, axis=1, kind="stable")[:, : self.variables]
+        s = self.slices
+        frac = np.arange(s + 1) / s
+        for r in range(self.variables):
+            j = order[:, r]
+            rows = np.flatnonzero(~empty_rows(xlo, xhi) & np.isfinite(score[np.arange(len(j)), j]))
+            if rows.size == 0:
+                break
+            j = j[rows]
+            a, b = xlo[rows, j], xhi[rows, j]
+            cuts = a[:, None] + (b - a)[:, None] * frac       # nondecreasing in the slice index
+            cuts[:, 0], cuts[:, -1] = a, b
+            n, d = rows.size, xlo.shape[1]
+            slo, shi = np.repeat(xlo[rows], s, axis=0), np.repeat(xhi[rows], s, axis=0)
+            flat = np.arange(n * s)
+            jj = np.repeat(j, s)
+            slo[flat, jj] = cuts[:, :-1].ravel()
+            shi[flat, jj] = cuts[:, 1:].ravel()
+            clo, chi = self.sub.contract(slo, shi)
+            dead = empty_rows(clo, chi)
+            clo[dead], chi[dead] = np.inf, -np.inf
+            xlo[rows] = np.maximum(xlo[rows], clo.reshape(n, s, d).min(axis=1))
+            xhi[rows] = np.minimum(xhi[rows], chi.reshape(n, s, d).max(axis=1))
+        lo[live], hi[live] = xlo, xhi
+        mark_empty(lo, hi, empty_rows(lo, hi))
+        return lo, hi
 
 
 class CtcNewton(Contractor):

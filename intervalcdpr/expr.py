@@ -340,6 +340,19 @@ class System:
         n = np.shape(lo)[0]
         return (vlo[flat].T.reshape(n, *J.shape).copy(), vhi[flat].T.reshape(n, *J.shape).copy())
 
+    def impact(self, lo, hi, aggregate: str = "sum") -> np.ndarray:
+        """Kearfott's smear impact of each variable over each box, shape (N, nvars).
+
+        ``mag(J_ij(X)) · w(X_j)`` bounds how much equation i can vary with x_j over X;
+        ``aggregate`` combines it over the equations: ``"max"`` (ibex's SmearMax) or
+        ``"sum"`` (SmearSum). Non-finite where the Jacobian is unbounded over the box.
+        """
+        if aggregate not in ("max", "sum"):
+            raise ValueError(f"smear aggregate: expected 'max' or 'sum', got {aggregate!r}")
+        jlo, jhi = self.jacobian(lo, hi)
+        impact = np.maximum(np.abs(jlo), np.abs(jhi)) * (np.asarray(hi) - np.asarray(lo))[:, None, :]
+        return np.max(impact, axis=1) if aggregate == "max" else np.sum(impact, axis=1)
+
     def eval_and_jacobian(self, lo, hi, with_defined: bool = False):
         """Equations and Jacobian in one pass over the shared tape.
 

@@ -89,11 +89,7 @@ class Smear:
         return f"Smear(aggregate={self.aggregate!r})"
 
     def choose(self, lo, hi, w0, system=None, depth=None) -> np.ndarray:
-        jlo, jhi = system.jacobian(lo, hi)
-        mag = np.maximum(np.abs(jlo), np.abs(jhi))
-        w = (hi - lo)
-        impact = mag * w[:, None, :]
-        score = np.max(impact, axis=1) if self.aggregate == "max" else np.sum(impact, axis=1)
+        score = system.impact(lo, hi, self.aggregate)
         bad = ~np.all(np.isfinite(score), axis=1)
         choice = np.argmax(score, axis=1)
         choice[bad] = np.argmax(((hi - lo) / w0)[bad], axis=1)

@@ -148,6 +148,12 @@ DGP_NEWTON_WIDTH = 0.2
 DGP_HC4_PASSES = 5
 
 
+#: unknowns per box sliced by constructive interval disjunction (:class:`~intervalcdpr.contractors.CID`,
+#: 3 slices each) after the first contraction; 0 leaves CID out. CID removes boxes but costs about as
+#: much time as it saves on the DGP (``python benchmarks/bench_dgp.py --only cid``), so it is off
+DGP_CID_VARIABLES = 0
+
+
 def dgp_contractor(form: Formulation) -> Contractor:
     """The contractor of the DGP searches: HC4, the equilibrium contractor and gated interval Newton.
 
@@ -156,11 +162,15 @@ def dgp_contractor(form: Formulation) -> Contractor:
     fixpoint costs more than the extra bisections it saves, benchmarks/bench_dgp.py);
     Newton runs only on boxes narrower than
     :data:`DGP_NEWTON_WIDTH` times the search box (wider ones contract nothing
-    and cost a Jacobian). Every part keeps every zero of the system in the box,
+    and cost a Jacobian). With :data:`DGP_CID_VARIABLES` > 0, the first two
+    are followed by their CID on that many unknowns. Every part keeps every zero of the system in the box,
     so the composition does.
     """
-    from intervalcdpr.contractors import HC4, CtcNewton
+    from intervalcdpr.contractors import CID, HC4, CtcNewton
 
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    return HC4(S, max_passes=DGP_HC4_PASSES) & CtcEquilibrium(form) & CtcNewton(S, max_width=DGP_NEWTON_WIDTH * w0)
+    first = HC4(S, max_passes=DGP_HC4_PASSES) & CtcEquilibrium(form)
+    if DGP_CID_VARIABLES:
+        first = first & CID(first, S, slices=3, variables=DGP_CID_VARIABLES)
+    return first & CtcNewton(S, max_width=DGP_NEWTON_WIDTH * w0)

@@ -30,7 +30,7 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from intervalcdpr.contractors import (HC4, Contractor, Ctc3B, CtcFwdBwd, CtcKrawczyk, CtcNewton, Fixpoint,
+from intervalcdpr.contractors import (CID, HC4, Contractor, Ctc3B, CtcFwdBwd, CtcKrawczyk, CtcNewton, Fixpoint,
                                       Sequence_, Union, empty_rows)
 from intervalcdpr.expr import System
 
@@ -105,6 +105,8 @@ def contractors(S: System) -> dict[str, Contractor]:
         "3b_fwdbwd_x": Ctc3B(fb[0], S.nvars, variables=[0], delta=0.05),
         "fix_3b": Fixpoint(Ctc3B(Sequence_(fb), S.nvars), ratio=0.1, max_iter=2),
         "union_fb": Union(fb) if k > 1 else fb[0] | HC4(S),
+        "cid_hc4": CID(HC4(S, max_passes=2), S, slices=3, variables=2),
+        "cid_fb": CID(fb[0], S, slices=4),
     }
     if S.is_square:
         out.update({
@@ -365,6 +367,40 @@ def test_3b_refutes_what_one_revise_cannot():
     assert l3[0, 0] > l1[0, 0] + 0.05 and h3[0, 0] < h1[0, 0] - 0.05
     # and the full propagation refutes [0, 1]
     assert empty_rows(*HC4(_X_X2, ratio=0.0).contract(np.array([[0.0]]), np.array([[1.0]]))).all()
+
+
+def test_cid_refutes_and_contracts_what_its_sub_contractor_cannot():
+    fb = CtcFwdBwd(_X_X2, 0)
+    lo, hi = np.array([[0.4], [0.0]]), np.array([[0.7], [1.0]])
+    l1, h1 = fb.contract(lo, hi)
+    assert not empty_rows(l1, h1).any()
+    lc, hc = CID(fb, _X_X2, slices=3).contract(lo, hi)
+    assert empty_rows(lc[:1], hc[:1]).all()              # every slice of [0.4, 0.7] refuted
+    assert lc[1, 0] > l1[1, 0] + 0.1                     # [0, 1]: hull of three revised slices
+    assert np.isposinf(lc[0, 0]) and np.isneginf(hc[0, 0])
+    # circle and diagonal: one HC4 sweep stops at [-1, 1]^2, the slices' hull is tighter and
+    # still holds both roots ±(1/√2, 1/√2)
+    S = system("circle_line")
+    sub = HC4(S, max_passes=1)
+    box = np.array([[-2.0, -2.0]]), np.array([[2.0, 2.0]])
+    l1, h1 = sub.contract(*box)
+    lc, hc = CID(sub, S, slices=4, variables=2).contract(*box)
+    assert np.all(hc - lc < h1 - l1 - 0.2)
+    r = 1 / np.sqrt(2)
+    assert np.all(lc <= -r) and np.all(r <= hc)
+
+
+def test_cid_does_not_slice_unbounded_variables():
+    S = system("circle_line")
+    sub = CtcFwdBwd(S, 1)                                # x - y = 0 alone: nothing to refute
+    lo, hi = np.array([[-np.inf, 0.0]]), np.array([[np.inf, 1.0]])
+    lc, hc = CID(sub, S, slices=3, variables=2).contract(lo, hi)
+    assert not empty_rows(lc, hc).any()
+    # y sliced, x (infinite width) not: the hull is [0, 1]^2 up to outward rounding
+    np.testing.assert_allclose(np.vstack([lc, hc]), np.array([[0.0, 0.0], [1.0, 1.0]]), atol=1e-12)
+    assert lc[0, 1] == 0.0 and hc[0, 1] == 1.0
+    with pytest.raises(ValueError):
+        CID(sub, S, slices=1)
 
 
 def test_3b_skips_narrow_and_unlisted_variables():

@@ -546,3 +546,16 @@ def test_defined_mask():
     hi = np.array([[0.5, 0.5], [0.5, 0.5], [0.5, 0.5], [1.5, 0.7], [3.0, 2.0]])
     *_, ok = S.eval_and_jacobian(lo, hi, with_defined=True)
     assert ok.tolist() == [True, False, False, False, True]
+
+
+def test_impact_is_the_smear_of_each_variable():
+    x, y = sp.symbols("x y")
+    S = System([x * y - 1, x + 3 * y], [x, y])
+    lo, hi = np.array([[1.0, -2.0], [0.0, 0.0]]), np.array([[2.0, 1.0], [0.5, 4.0]])
+    # J = [[y, x], [1, 3]]: mag(J_ij) * w(X_j), summed or maxed over the equations i
+    mag = np.array([[[2.0, 2.0], [1.0, 3.0]], [[4.0, 0.5], [1.0, 3.0]]])
+    want = mag * (hi - lo)[:, None, :]
+    np.testing.assert_allclose(S.impact(lo, hi, "sum"), want.sum(axis=1))
+    np.testing.assert_allclose(S.impact(lo, hi, "max"), want.max(axis=1))
+    with pytest.raises(ValueError, match="aggregate"):
+        S.impact(lo, hi, "mean")
