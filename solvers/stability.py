@@ -226,10 +226,10 @@ def _verdict(k: int, inertia: tuple[int, int], mlo, mhi) -> tuple[bool | None, s
     bad_neg = np.flatnonzero(mhi < 0)
     unsure = np.flatnonzero(~(mlo > 0))
     if bad_neg.size:
-        return None, (f"tension of taut cable(s) {list(bad_neg + 1)} (in taut order) proven negative: "
+        return None, (f"tension of taut cable(s) {[int(i) + 1 for i in bad_neg]} (in taut order) proven negative: "
                       "not an equilibrium of a cable robot"), None
     if unsure.size:
-        return None, (f"tension of taut cable(s) {list(unsure + 1)} (in taut order) not proven positive: "
+        return None, (f"tension of taut cable(s) {[int(i) + 1 for i in unsure]} (in taut order) not proven positive: "
                       "a zero multiplier needs the critical-cone test"), None
     if k > 6:
         return None, f"{k} taut cables: the constraint gradients cannot be independent", None

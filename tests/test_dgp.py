@@ -173,6 +173,51 @@ def test_carricato_all_15_taut_sets_give_the_three_published_equilibria():
         assert np.all(e.tensions[~taut] == 0)
 
 
+SIGN_FREE_RUN = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "dgp-carricato-signfree.json"
+
+
+def test_carricato_sign_free_run_gives_the_8_real_all_taut_solutions_each_reproven():
+    """Carricato & Abbasnejad 2012, §4: with all 4 cables taut and tension signs free, 8 real
+    solutions (of 216 complex ones), 2 of them with nonnegative tensions (Table 3, unstable).
+
+    The complete search takes about 50 minutes (15 million boxes), too long for the suite, so its
+    recorded output is checked here: ``intervalcdpr dgp carricato2012-4cable --taut 1,2,3,4
+    --sign-free --backend serial --checkpoint DIR --json
+    benchmarks/results/dgp-carricato-signfree.json``. Each of its 8 uniqueness boxes is re-proven
+    in arb on the sign-free system built here; the boxes are disjoint, so the 8 solutions are
+    distinct; exactly 2 have nonnegative tensions, and they are the published rows."""
+    run = json.loads(SIGN_FREE_RUN.read_text())
+    robot = load_robot("carricato2012-4cable")
+    f = build(robot, taut=(0, 1, 2, 3), sign_free=True)
+    assert run["robot"] == "carricato2012-4cable" and run["complete"] is True
+    assert run["undecided"]["count"] == 0 and run["lengths"] == [float(v) for v in robot.lengths()]
+    eqs = run["equilibria"]
+    assert len(eqs) == carricato_expected()["real_solutions_all_taut"] == 8
+    arb = ArbSystem(f.system.equations, f.system.symbols)
+    boxes = []
+    for e in eqs:
+        assert e["taut"] == [1, 2, 3, 4] and e["certified"] is True and e["box"]["variables"] == f.names
+        ulo, uhi = (np.array(v) for v in e["box"]["unique"])
+        assert np.all((f.lo <= ulo) & (uhi <= f.hi))
+        assert arb.krawczyk_check(ulo, uhi).proven
+        boxes.append((ulo, uhi))
+    for i in range(8):
+        for j in range(i):
+            assert np.any((boxes[i][1] < boxes[j][0]) | (boxes[j][1] < boxes[i][0])), (i, j)
+    nonneg = sorted((e for e in eqs if min(e["tensions"]) >= 0), key=lambda e: e["com"][1])
+    published = sorted((x for x in carricato_expected()["equilibria_with_nonnegative_tensions"]
+                        if x["taut"] == [1, 2, 3, 4]), key=lambda x: x["x"][1])
+    assert len(nonneg) == len(published) == 2
+    for e, x in zip(nonneg, published):
+        assert np.max(np.abs(np.array(e["com"]) - x["x"])) < 1e-5
+        assert np.max(np.abs(np.array(e["tensions"]) - x["tau"])) < 1e-5
+        assert e["stable"] is x["stable"] is False
+    # the other 6 have a tension proven negative (not cable-robot equilibria: stability null)
+    for e in eqs:
+        if e not in nonneg:
+            assert min(e["tension_bounds"][1]) < 0 and e["stable"] is None
+
+
 def _dgp_json(path, backend: str, more=()) -> dict:
     """`intervalcdpr dgp` on Carricato's pair {1, 3} (tensions in [0, 3]) with ``backend``; the JSON
     without its timing fields."""

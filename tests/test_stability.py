@@ -245,10 +245,12 @@ def test_tension_not_proven_positive_gives_none(ca4_cases):
     lo2[j] = 0.0
     got = stability(form, lo2, hi)
     assert got.stable is None and "not proven positive" in got.reason
+    assert "cable(s) [1] (in taut order)" in got.reason        # plain numbers, as the JSON shows them
     lo3, hi3 = lo.copy(), hi.copy()
     lo3[j], hi3[j] = -0.2, -0.1
     got = stability(form, lo3, hi3)
     assert got.stable is None and "proven negative" in got.reason
+    assert "cable(s) [1] (in taut order)" in got.reason
 
 
 # --------------------------------------------------------------------------
