@@ -150,7 +150,9 @@ DGP_HC4_PASSES = 5
 
 #: unknowns per box sliced by constructive interval disjunction (:class:`~intervalcdpr.contractors.CID`,
 #: 3 slices each) after the first contraction; 0 leaves CID out. CID removes boxes but costs about as
-#: much time as it saves on the DGP (``python benchmarks/bench_dgp.py --only cid``), so it is off
+#: much time as it saves on the DGP (``python benchmarks/bench_dgp.py --only cid``, all taut, tensions
+#: in [0, 2], CPU s / boxes for 0, 1, 2 unknowns: Berti 26.5 / 192 758, 28.6 / 100 978, 34.8 / 77 498;
+#: Carricato 235.9 / 1 351 438, 230.8 / 524 666, 247.2 / 338 826), so it is off
 DGP_CID_VARIABLES = 0
 
 
