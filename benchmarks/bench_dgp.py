@@ -5,7 +5,7 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
 
 * ``berti``: ``berti2012-ex1``, all 3 cables taut, tensions in [0, 2], R1 point formulation
   (12 unknowns), with the DGP configuration of :func:`solvers.dgp.solve_subset`
-  (``HC4 & CtcEquilibrium & CtcNewton``, Smear bisection, batches of 4096) and, for comparison, the
+  (``HC4 & CtcEquilibrium & CtcNewton``, Smear bisection, batches of 16384) and, for comparison, the
   engine's generic configuration (``Fixpoint(HC4 & CtcNewton)``, largest-first bisection, batches of
   256) under a time limit. Published: 202 s (R1) / 101 s (R3), ALIAS-C++ on a 2010 laptop (i7 M620).
 * ``r3``: the same problem with the R3 formulation (``--formulation r3``: 9 point unknowns, the
@@ -21,6 +21,9 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
 * ``cid``: the DGP contractor followed by constructive interval disjunction on 1 and 2 unknowns
   per box (``solvers.equilibrium.DGP_CID_VARIABLES``, 3 slices) against without it (the default),
   one after the other in this process: Berti all-taut and Carricato all-taut with tensions in [0, 2].
+* ``batch``: boxes per solver batch of the DGP searches (``solvers.dgp.DGP_BATCH``, default 16384)
+  at 4096, 16384 and 65536, one after the other in this process: Berti all-taut and Carricato
+  all-taut with tensions in [0, 2].
 * ``carricato-signfree``: the same robot, all 4 cables taut, tension signs left free (homogeneous
   coordinates on the whole sphere): every real solution of the all-taut equations, certified.
   Published: 8 real solutions out of 216 complex ones (Bertini).
@@ -183,6 +186,27 @@ def run_cid(time_limit: float) -> list[dict]:
     return out
 
 
+def run_batch(time_limit: float) -> list[dict]:
+    import solvers.dgp as dgp
+
+    out = []
+    default = dgp.DGP_BATCH
+    try:
+        for name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
+            robot = load_robot(name)
+            for size in (4096, 16384, 65536):
+                dgp.DGP_BATCH = size
+                t0 = time.process_time()
+                res = solve_dgp(robot, taut=[taut], tension=(0, 2), time_limit=time_limit)
+                out.append({"run": f"{name} all-taut, tensions in [0, 2], batches of {size} boxes",
+                            "complete": res.complete, "cpu_s": time.process_time() - t0,
+                            "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
+                            "certified": sum(bool(e.certified) for e in res.equilibria)})
+    finally:
+        dgp.DGP_BATCH = default
+    return out
+
+
 def run_carricato_signfree(time_limit: float) -> list[dict]:
     robot = load_robot("carricato2012-4cable")
     t0 = time.process_time()
@@ -219,6 +243,8 @@ def main(argv=None) -> int:
         results += run_sweeps(args.time_limit)
     if "cid" in args.only:
         results += run_cid(args.time_limit)
+    if "batch" in args.only:
+        results += run_batch(args.time_limit)
     if "carricato-signfree" in args.only:
         results += run_carricato_signfree(args.time_limit)
     doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,

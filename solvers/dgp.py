@@ -143,8 +143,10 @@ def _tension_enclosure(form: Formulation, lo, hi):
     return tlo[0], thi[0]
 
 
-#: boxes per solver batch in the DGP searches (large batches amortize numpy's per-call overhead)
-DGP_BATCH = 4096
+#: boxes per solver batch in the DGP searches. Large batches amortize numpy's per-call overhead,
+#: also on the sub-batches the contractors select (``python benchmarks/bench_dgp.py --only batch``;
+#: all taut, tensions in [0, 2], the same boxes for every size)
+DGP_BATCH = 16384
 
 
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
