@@ -144,67 +144,43 @@ def run_carricato(time_limit: float) -> list[dict]:
              "subsets": subsets}]
 
 
-def run_sweeps(time_limit: float) -> list[dict]:
-    import solvers.equilibrium as eq
-
+def _setting_runs(time_limit: float, module, name: str, values, label: str) -> list[dict]:
+    """Berti and Carricato all-taut (tensions in [0, 2]) with ``module.name`` set to each value in
+    turn, one after the other in this process; ``label`` formats a value for the run's name."""
     out = []
-    default = eq.DGP_HC4_PASSES
+    default = getattr(module, name)
     try:
-        for name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
-            robot = load_robot(name)
-            for passes in (default, 30):
-                eq.DGP_HC4_PASSES = passes
+        for robot_name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
+            robot = load_robot(robot_name)
+            for v in values:
+                setattr(module, name, v)
                 t0 = time.process_time()
                 res = solve_dgp(robot, taut=[taut], tension=(0, 2), time_limit=time_limit)
-                out.append({"run": f"{name} all-taut, tensions in [0, 2], {passes} HC4 sweeps per box",
+                out.append({"run": f"{robot_name} all-taut, tensions in [0, 2], {label.format(v)}",
                             "complete": res.complete, "cpu_s": time.process_time() - t0,
                             "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
                             "certified": sum(bool(e.certified) for e in res.equilibria)})
     finally:
-        eq.DGP_HC4_PASSES = default
+        setattr(module, name, default)
     return out
+
+
+def run_sweeps(time_limit: float) -> list[dict]:
+    import solvers.equilibrium as eq
+
+    return _setting_runs(time_limit, eq, "DGP_HC4_PASSES", (eq.DGP_HC4_PASSES, 30), "{} HC4 sweeps per box")
 
 
 def run_cid(time_limit: float) -> list[dict]:
     import solvers.equilibrium as eq
 
-    out = []
-    default = eq.DGP_CID_VARIABLES
-    try:
-        for name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
-            robot = load_robot(name)
-            for k in (0, 1, 2):
-                eq.DGP_CID_VARIABLES = k
-                t0 = time.process_time()
-                res = solve_dgp(robot, taut=[taut], tension=(0, 2), time_limit=time_limit)
-                out.append({"run": f"{name} all-taut, tensions in [0, 2], CID on {k} unknowns per box",
-                            "complete": res.complete, "cpu_s": time.process_time() - t0,
-                            "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
-                            "certified": sum(bool(e.certified) for e in res.equilibria)})
-    finally:
-        eq.DGP_CID_VARIABLES = default
-    return out
+    return _setting_runs(time_limit, eq, "DGP_CID_VARIABLES", (0, 1, 2), "CID on {} unknowns per box")
 
 
 def run_batch(time_limit: float) -> list[dict]:
     import solvers.dgp as dgp
 
-    out = []
-    default = dgp.DGP_BATCH
-    try:
-        for name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
-            robot = load_robot(name)
-            for size in (4096, 16384, 65536):
-                dgp.DGP_BATCH = size
-                t0 = time.process_time()
-                res = solve_dgp(robot, taut=[taut], tension=(0, 2), time_limit=time_limit)
-                out.append({"run": f"{name} all-taut, tensions in [0, 2], batches of {size} boxes",
-                            "complete": res.complete, "cpu_s": time.process_time() - t0,
-                            "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
-                            "certified": sum(bool(e.certified) for e in res.equilibria)})
-    finally:
-        dgp.DGP_BATCH = default
-    return out
+    return _setting_runs(time_limit, dgp, "DGP_BATCH", (4096, 16384, 65536), "batches of {} boxes")
 
 
 def run_carricato_signfree(time_limit: float) -> list[dict]:

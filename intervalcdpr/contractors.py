@@ -40,6 +40,14 @@ def empty_rows(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.any(lo > hi, axis=1)
 
 
+def live_copy(lo, hi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Float64 copies of a batch (a contractor's output, to be narrowed in place) and the
+    indices of its nonempty boxes."""
+    lo = np.array(lo, dtype=np.float64)
+    hi = np.array(hi, dtype=np.float64)
+    return lo, hi, np.flatnonzero(~empty_rows(lo, hi))
+
+
 def mark_empty(lo: np.ndarray, hi: np.ndarray, rows: np.ndarray) -> None:
     """Set the given rows to the canonical empty box, in place."""
     lo[rows] = np.inf
@@ -352,9 +360,7 @@ class CID(Contractor):
         return f"CID({self.sub!r}, slices={self.slices}, variables={self.variables})"
 
     def contract(self, lo, hi):
-        lo = np.array(lo, dtype=np.float64)
-        hi = np.array(hi, dtype=np.float64)
-        live = np.flatnonzero(~empty_rows(lo, hi))
+        lo, hi, live = live_copy(lo, hi)
         if live.size == 0:
             return lo, hi
         xlo, xhi = lo[live], hi[live]

@@ -28,7 +28,7 @@ import numpy as np
 import sympy
 
 from intervalcdpr import interval as ia
-from intervalcdpr.contractors import Contractor, empty_rows, mark_empty
+from intervalcdpr.contractors import Contractor, empty_rows, live_copy, mark_empty
 from intervalcdpr.expr import System
 from intervalcdpr.linalg import solve
 
@@ -71,9 +71,7 @@ class CtcEquilibrium(Contractor):
         return f"CtcEquilibrium(taut={list(self.form.taut)}, mode={self.form.mode})"
 
     def contract(self, lo, hi):
-        lo = np.array(lo, dtype=np.float64)
-        hi = np.array(hi, dtype=np.float64)
-        live = np.flatnonzero(~empty_rows(lo, hi))
+        lo, hi, live = live_copy(lo, hi)
         if live.size == 0:
             return lo, hi
         k = self.k

@@ -50,7 +50,7 @@ import numpy as np
 import sympy
 
 from intervalcdpr import interval as ia
-from intervalcdpr.contractors import Contractor, empty_rows, mark_empty
+from intervalcdpr.contractors import Contractor, empty_rows, live_copy, mark_empty
 from intervalcdpr.expr import System
 from intervalcdpr.linalg import solve as verified_solve
 from intervalcdpr.robot import Robot, RobotFileError
@@ -199,9 +199,7 @@ class CtcTensionFilter(Contractor):
         return f"CtcTensionFilter(taut={list(f.taut)}, tension=[{f.tension_lo}, {f.tension_hi}])"
 
     def contract(self, lo, hi):
-        lo = np.array(lo, dtype=np.float64)
-        hi = np.array(hi, dtype=np.float64)
-        live = np.flatnonzero(~empty_rows(lo, hi))
+        lo, hi, live = live_copy(lo, hi)
         if live.size == 0:
             return lo, hi
         tlo, thi, ok, spurious = self.tens.enclose(lo[live], hi[live])
