@@ -50,7 +50,7 @@ import numpy as np
 import sympy
 
 from intervalcdpr import interval as ia
-from intervalcdpr.contractors import Contractor, empty_rows, live_copy, mark_empty
+from intervalcdpr.contractors import Contractor, live_copy, mark_empty
 from intervalcdpr.expr import System
 from intervalcdpr.linalg import solve as verified_solve
 from intervalcdpr.robot import Robot, RobotFileError
