@@ -144,6 +144,22 @@ def test_carricato_cables_1_3_taut_give_the_one_stable_equilibrium():
     assert np.all(np.abs(d[[0, 2]] - L[[0, 2]]) < 1e-9) and np.all(d[[1, 3]] < L[[1, 3]])
 
 
+def test_dgp_with_cid_finds_the_same_equilibrium_in_fewer_boxes(monkeypatch):
+    """The DGP contractor followed by CID (``DGP_CID_VARIABLES``, off by default) on Carricato's
+    pair {1, 3}: the same certified equilibrium, complete, and fewer boxes than without it."""
+    import solvers.equilibrium as eq
+    from solvers.dgp import solve_dgp
+
+    robot = load_robot("carricato2012-4cable")
+    plain = solve_dgp(robot, taut=[(0, 2)])
+    monkeypatch.setattr(eq, "DGP_CID_VARIABLES", 1)
+    res = solve_dgp(robot, taut=[(0, 2)])
+    assert res.complete and plain.complete and len(res.equilibria) == len(plain.equilibria) == 1
+    e, p = res.equilibria[0], plain.equilibria[0]
+    assert e.certified and e.stable is True and np.max(np.abs(e.com - p.com)) < 1e-9
+    assert res.stats["boxes"] < plain.stats["boxes"]
+
+
 def test_carricato_all_15_taut_sets_give_the_three_published_equilibria():
     """Carricato & Abbasnejad 2012, Table 3, over every taut set (15): exactly 3 equilibria with
     nonnegative tensions whose slack cables are slack: the 2 with all 4 cables taut, both
