@@ -1,7 +1,7 @@
 """Contractors (:mod:`intervalcdpr.contractors`).
 
-For every contractor C (HC4-revise, HC4, 3B, Newton, Krawczyk, ``&``, ``|``,
-Fixpoint) and every test system with a known solution set (circle ∩ line, two
+For every contractor C (HC4-revise, HC4, 3B, CID, Newton, Krawczyk, the
+polytope hull of the corner linearization, ``&``, ``|``, Fixpoint) and every test system with a known solution set (circle ∩ line, two
 circles, the same with square roots, a cubic with three roots, a pole
 (1/x = x), a double root, the unit disc x² + y² <= 1, an annulus, a segment),
 on random batches of boxes (hypothesis):
@@ -33,6 +33,7 @@ from hypothesis import strategies as st
 from intervalcdpr.contractors import (CID, HC4, Contractor, Ctc3B, CtcFwdBwd, CtcKrawczyk, CtcNewton, Fixpoint,
                                       Sequence_, Union, empty_rows)
 from intervalcdpr.expr import System
+from intervalcdpr.polytope import PolytopeHull
 
 x, y = sp.symbols("x y")
 INF = np.inf
@@ -117,6 +118,9 @@ def contractors(S: System) -> dict[str, Contractor]:
             "fix_hc4_newton": Fixpoint(HC4(S) & CtcNewton(S)),
             "fix_krawczyk": Fixpoint(CtcKrawczyk(S), ratio=0.0, max_iter=10),
             "3b_newton": Ctc3B(CtcNewton(S), S.nvars, delta=0.1),
+            "polytope": PolytopeHull(S),
+            "polytope_x": PolytopeHull(S, variables=[0], iterations=3),
+            "hc4_and_polytope": HC4(S, max_passes=2) & PolytopeHull(S),
         })
     return out
 
