@@ -17,6 +17,8 @@ no solution comes back empty: the whole row is ``[+inf, -inf]``.
 * :class:`CID` — constructive interval disjunction: hull of the contracted slices.
 * :class:`CtcNewton` — preconditioned interval Gauss–Seidel Newton (§2.5).
 * :class:`CtcKrawczyk` — ``X ∩ K(X)`` (§2.5).
+* :class:`QuadraticKrawczyk` — the Krawczyk operator of a quadratic system with its exact
+  second-order remainder (no Jacobian over the box).
 * ``a & b`` (sequence), ``a | b`` (hull of the two results), :class:`Fixpoint`.
 """
 from __future__ import annotations
@@ -489,6 +491,108 @@ class CtcNewton(Contractor):
         nlo[:, V], nhi[:, V] = vlo, vhi
         keep = ~ok  # singular preconditioner: no information
         nlo[keep], nhi[keep] = xlo[keep], xhi[keep]
+        lo[live], hi[live] = nlo, nhi
+        mark_empty(lo, hi, empty_rows(lo, hi))
+        return lo, hi
+
+
+class QuadraticKrawczyk(Contractor):
+    """The Krawczyk operator of a quadratic system with its exact second-order remainder.
+
+    For equations f that are polynomials of degree at most 2, Taylor's formula at a
+    point c is exact: ``f(c + d) = f(c) + J(c) d + q(d)``, where q is the
+    homogeneous degree-2 part of f (constant coefficients, the halved Hessians).
+    For a zero x = c + d of a box X, c = mid X and any float matrix Y ≈ J(c)⁻¹,
+
+        d = (I − Y J(c)) d − Y (f(c) + q(d))  ∈  (I − Y J(c)) D − Y (f(c) + q(D)),
+
+    with D = X − c. ``f(c)`` and ``J(c)`` are enclosed on the point c, ``q(D)`` by
+    interval monomials ``D_j²`` and ``D_j D_k`` times enclosures of the
+    coefficients, the products by rigorous midpoint-radius arithmetic; X is
+    intersected with ``c +`` that enclosure, so every zero of X stays. Unlike
+    :class:`CtcKrawczyk` and :class:`CtcNewton` no Jacobian is enclosed over the
+    box: the remainder is the exact quadratic form, about half as wide as
+    ``(I − Y J(X)) D`` and nonnegative where it is a square, so the operator
+    contracts and refutes on wider boxes around a zero.
+
+    Raises ValueError unless the system is square and every equation is a
+    polynomial of degree at most 2 in its unknowns. Boxes wider than ``max_width``
+    (scalar or per variable), unbounded boxes and boxes whose float J(c) is
+    singular are returned unchanged.
+    """
+
+    def __init__(self, system: System, max_width=np.inf):
+        import sympy
+
+        from ._rounding import enclose_real
+
+        if not system.is_square:
+            raise ValueError("the Krawczyk operator needs as many equations as variables")
+        pairs: dict[tuple[int, int], dict[int, object]] = {}
+        for i, e in enumerate(system.equations):
+            try:
+                poly = sympy.Poly(sympy.expand(e), *system.symbols)
+            except sympy.PolynomialError as err:
+                raise ValueError(f"equation {i + 1}: not a polynomial in the unknowns ({err})") from None
+            if poly.total_degree() > 2 or any(not c.is_number for c in poly.coeffs()):
+                raise ValueError(f"equation {i + 1}: not a polynomial of degree <= 2 in the unknowns")
+            for mon, coef in poly.terms():
+                if sum(mon) == 2:
+                    j, k = [v for v, m in enumerate(mon) for _ in range(m)]
+                    pairs.setdefault((j, k), {})[i] = coef
+        self.system = system
+        self.max_width = max_width
+        keys = sorted(pairs)
+        #: the degree-2 monomials x_j x_k (j <= k) of the system, and their coefficients per equation
+        self.pj = np.array([j for j, _ in keys], dtype=np.int64)
+        self.pk = np.array([k for _, k in keys], dtype=np.int64)
+        self.coef_lo = np.zeros((len(keys), system.neq))
+        self.coef_hi = np.zeros((len(keys), system.neq))
+        for r, key in enumerate(keys):
+            for i, coef in pairs[key].items():
+                self.coef_lo[r, i], self.coef_hi[r, i] = enclose_real(coef)
+
+    def __repr__(self):
+        return f"QuadraticKrawczyk(max_width={np.asarray(self.max_width).tolist()})"
+
+    def contract(self, lo, hi):
+        from .linalg import matmul_midrad
+
+        lo = np.array(lo, dtype=np.float64)
+        hi = np.array(hi, dtype=np.float64)
+        live = np.flatnonzero(~empty_rows(lo, hi) & np.all(np.isfinite(lo) & np.isfinite(hi), axis=1)
+                              & np.all(hi - lo <= self.max_width, axis=1))
+        if live.size == 0:
+            return lo, hi
+        S = self.system
+        xlo, xhi = lo[live], hi[live]
+        n = S.nvars
+        c = ia.mid(xlo, xhi)
+        fclo, fchi, jlo, jhi = S.eval_and_jacobian(c, c)
+        ok = np.all(np.isfinite(jlo) & np.isfinite(jhi), axis=(1, 2)) & np.all(np.isfinite(fclo) & np.isfinite(fchi), axis=1)
+        eye = np.eye(n)
+        with np.errstate(all="ignore"):
+            jm = np.where(ok[:, None, None], 0.5 * jlo + 0.5 * jhi, eye)
+            ok &= np.abs(np.linalg.det(jm)) > 0
+            Y = np.linalg.inv(np.where(ok[:, None, None], jm, eye))
+        ok &= np.all(np.isfinite(Y), axis=(1, 2))
+        Y = np.where(ok[:, None, None], Y, 0.0)
+        dlo, dhi = ia.sub(xlo, xhi, c, c)
+        sq = self.pj == self.pk
+        mlo = np.empty((len(live), len(self.pj)))
+        mhi = np.empty_like(mlo)
+        mlo[:, sq], mhi[:, sq] = ia.sqr(dlo[:, self.pj[sq]], dhi[:, self.pj[sq]])
+        a, b = self.pj[~sq], self.pk[~sq]
+        mlo[:, ~sq], mhi[:, ~sq] = ia.mul(dlo[:, a], dhi[:, a], dlo[:, b], dhi[:, b])
+        qlo, qhi = matmul_midrad(mlo, mhi, self.coef_lo, self.coef_hi)            # q(D), (N, n)
+        rlo, rhi = ia.add(fclo, fchi, qlo, qhi)
+        tlo, thi = matmul_midrad(Y, Y, rlo[..., None], rhi[..., None])            # Y (f(c) + q(D))
+        ylo, yhi = matmul_midrad(Y, Y, jlo, jhi)
+        elo, ehi = ia.sub(eye, eye, ylo, yhi)                                      # I - Y J(c)
+        glo, ghi = matmul_midrad(elo, ehi, dlo[..., None], dhi[..., None])
+        zlo, zhi = ia.sub(glo[..., 0], ghi[..., 0], tlo[..., 0], thi[..., 0])
+        nlo, nhi = ia.intersect(*ia.add(c, c, zlo, zhi), xlo, xhi)
+        nlo[~ok], nhi[~ok] = xlo[~ok], xhi[~ok]
         lo[live], hi[live] = nlo, nhi
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi

@@ -538,12 +538,22 @@ class Solver:
         roots = inflate(self.system, pts)
         for i, r in enumerate(roots):
             ulo, uhi, elo, ehi = xlo[i], xhi[i], klo[i], khi[i]
-            if r is not None and np.all((r.unique_lo <= elo) & (ehi <= r.unique_hi)):
+            if r is None:
+                pass
+            elif np.all((r.unique_lo <= elo) & (ehi <= r.unique_hi)):
                 # The inflated box holds exactly one zero and contains K(X), so it is
                 # this zero: both boxes are uniqueness boxes of it; keep the larger.
                 if np.prod(r.unique_hi - r.unique_lo) > np.prod(uhi - ulo):
                     ulo, uhi = r.unique_lo, r.unique_hi
                 elo, ehi = ia.intersect(elo, ehi, r.exist_lo, r.exist_hi)
+            elif np.all((ulo <= r.exist_lo) & (r.exist_hi <= uhi)):
+                # X holds exactly one zero and the inflation's existence box, inside X, holds
+                # one: it is this zero (a K(X) much wider than the zero's inflation box)
+                elo, ehi = ia.intersect(elo, ehi, r.exist_lo, r.exist_hi)
+            if feas[i] == -1 and not np.any(elo > ehi):
+                feas[i] = self._feasibility(elo[None], ehi[None])[0]
+                if feas[i] == 0:
+                    continue
             self._merge(Solution(pts[i].copy(), elo.copy(), ehi.copy(), ulo.copy(), uhi.copy(),
                                  feasible=True if feas[i] == 1 else None), sols)
 

@@ -133,7 +133,10 @@ class CtcEquilibrium(Contractor):
         return lo, hi
 
 
-#: DGP boxes narrower than this fraction of the search domain (per variable) get interval Newton
+#: DGP boxes narrower than this fraction of the search domain (per variable) get the Krawczyk-type
+#: step (:func:`dgp_contractor`). Berti all-taut, tensions in [0, 2], two runs sharing the 2 cores:
+#: 0.05: 21.7 s CPU / 204 126 boxes, 0.1: 14.4 s / 95 590, 0.2: 12.1 s / 73 066, 0.3: 12.8 s / 72 706,
+#: 0.5: 13.2 s / 72 658, 1: 16.4 s / 72 658 (ad-hoc runs; ``bench_dgp.py --only newton`` measures it)
 DGP_NEWTON_WIDTH = 0.2
 
 #: sweeps of HC4 over the DGP constraints per box. HC4's own default (30, to a near fixpoint)
@@ -153,24 +156,46 @@ DGP_HC4_PASSES = 5
 #: Carricato 235.9 / 1 351 438, 230.8 / 524 666, 247.2 / 338 826), so it is off
 DGP_CID_VARIABLES = 0
 
+#: DGP boxes narrower than this fraction of the search domain get the polytope hull of the corner
+#: linearization (:class:`~intervalcdpr.polytope.PolytopeHull`, 2 linear programs per unknown in
+#: :data:`DGP_POLYTOPE_VARIABLES`); 0 leaves it out. It halves the boxes of Berti all-taut and leaves
+#: Carricato's about the same, at about the time it saves (``bench_dgp.py --only polytope``), so it is off
+DGP_POLYTOPE_WIDTH = 0.0
+
+#: the unknowns whose bounds the polytope hull computes (one is enough to refute a box)
+DGP_POLYTOPE_VARIABLES = (0,)
+
 
 def dgp_contractor(form: Formulation) -> Contractor:
-    """The contractor of the DGP searches: HC4, the equilibrium contractor and gated interval Newton.
+    """The contractor of the DGP searches: HC4, the equilibrium contractor and a Krawczyk-type step.
 
-    ``HC4 & CtcEquilibrium & CtcNewton`` on the formulation's square system, one
+    ``HC4 & CtcEquilibrium & QuadraticKrawczyk`` on the formulation's square system, one
     pass per box and at most :data:`DGP_HC4_PASSES` sweeps of HC4 (iterating to a
-    fixpoint costs more than the extra bisections it saves, benchmarks/bench_dgp.py);
-    Newton runs only on boxes narrower than
-    :data:`DGP_NEWTON_WIDTH` times the search box (wider ones contract nothing
-    and cost a Jacobian). With :data:`DGP_CID_VARIABLES` > 0, the first two
-    are followed by their CID on that many unknowns. Every part keeps every zero of the system in the box,
-    so the composition does.
+    fixpoint costs more than the extra bisections it saves, benchmarks/bench_dgp.py).
+    The point formulation's equations are all of degree 2, so the Krawczyk operator
+    with the exact quadratic remainder applies (:class:`~intervalcdpr.contractors.QuadraticKrawczyk`);
+    it contracts boxes around an equilibrium from about 4 times the width at which
+    interval Newton does, and replaces it (a system of higher degree gets
+    :class:`~intervalcdpr.contractors.CtcNewton`). It runs only on boxes narrower than
+    :data:`DGP_NEWTON_WIDTH` times the search box (wider ones contract nothing and
+    cost an evaluation). With :data:`DGP_CID_VARIABLES` > 0, the first two are
+    followed by their CID on that many unknowns; with :data:`DGP_POLYTOPE_WIDTH` > 0
+    the polytope hull (:class:`~intervalcdpr.polytope.PolytopeHull`) runs before the
+    last step on boxes narrower than that fraction of the search box. Every part keeps
+    every zero of the system in the box, so the composition does.
     """
-    from intervalcdpr.contractors import CID, HC4, CtcNewton
+    from intervalcdpr.contractors import CID, HC4, CtcNewton, QuadraticKrawczyk
+    from intervalcdpr.polytope import PolytopeHull
 
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
     first = HC4(S, max_passes=DGP_HC4_PASSES) & CtcEquilibrium(form)
     if DGP_CID_VARIABLES:
         first = first & CID(first, S, slices=3, variables=DGP_CID_VARIABLES)
-    return first & CtcNewton(S, max_width=DGP_NEWTON_WIDTH * w0)
+    if DGP_POLYTOPE_WIDTH:
+        first = first & PolytopeHull(S, max_width=DGP_POLYTOPE_WIDTH * w0, variables=DGP_POLYTOPE_VARIABLES)
+    try:
+        last: Contractor = QuadraticKrawczyk(S, max_width=DGP_NEWTON_WIDTH * w0)
+    except ValueError:
+        last = CtcNewton(S, max_width=DGP_NEWTON_WIDTH * w0)
+    return first & last

@@ -31,7 +31,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from intervalcdpr.contractors import (CID, HC4, Contractor, Ctc3B, CtcFwdBwd, CtcKrawczyk, CtcNewton, Fixpoint,
-                                      Sequence_, Union, empty_rows)
+                                      QuadraticKrawczyk, Sequence_, Union, empty_rows)
 from intervalcdpr.expr import System
 from intervalcdpr.polytope import PolytopeHull
 
@@ -122,6 +122,11 @@ def contractors(S: System) -> dict[str, Contractor]:
             "polytope_x": PolytopeHull(S, variables=[0], iterations=3),
             "hc4_and_polytope": HC4(S, max_passes=2) & PolytopeHull(S),
         })
+        try:
+            out["quadratic_krawczyk"] = QuadraticKrawczyk(S)
+            out["hc4_and_quadratic_krawczyk"] = HC4(S, max_passes=2) & QuadraticKrawczyk(S, max_width=1.0)
+        except ValueError:        # not a quadratic system
+            pass
     return out
 
 
@@ -443,6 +448,40 @@ def test_newton_and_krawczyk_refute_small_boxes_near_roots():
     hi = np.array([[r + 2e-3, r + 1e-3], [-r - 1e-3, -r + 2e-3]])
     for C in (CtcNewton(S), CtcKrawczyk(S)):
         assert empty_rows(*C.contract(lo, hi)).all(), C
+
+
+def test_quadratic_krawczyk_needs_a_square_quadratic_system():
+    for name in ("cubic", "pole", "two_circles_sqrt", "three_halves"):
+        with pytest.raises(ValueError, match="equation"):
+            QuadraticKrawczyk(system(name))
+    with pytest.raises(ValueError, match="as many equations"):
+        QuadraticKrawczyk(System([x**2 + y**2 - 1], [x, y]))
+    assert {"quadratic_krawczyk", "hc4_and_quadratic_krawczyk"} <= set(ctcs("circle_line"))
+
+
+@pytest.mark.parametrize("name", ["circle_line", "two_circles"])
+def test_quadratic_krawczyk_contracts_wider_boxes_than_newton_and_krawczyk(name):
+    """Boxes of half-width 0.05 to 0.4 around a root: the exact quadratic remainder contracts them at
+    least as much as interval Newton and Krawczyk, strictly more on the wider ones, and to a few
+    ulps when iterated."""
+    S = system(name)
+    root = np.array([float(v) for v in SYSTEMS[name][2][0]])
+    rng = np.random.default_rng(1)
+    for r in (0.05, 0.1, 0.2, 0.4):
+        off = rng.uniform(-0.5, 0.5, (20, 2)) * r
+        lo, hi = root + off - r, root + off + r
+        q = QuadraticKrawczyk(S).contract(lo, hi)
+        wq = np.sum(q[1] - q[0], axis=1)
+        for other in (CtcNewton(S), CtcKrawczyk(S)):
+            o = other.contract(lo, hi)
+            wo = np.sum(o[1] - o[0], axis=1)
+            assert np.all(wq <= wo + 1e-12), (name, r, other)
+            if r >= 0.2:
+                assert np.sum(wq) < 0.95 * np.sum(wo), (name, r, other)
+    lo, hi = root - 0.2, root + 0.2
+    for _ in range(8):
+        lo, hi = QuadraticKrawczyk(S).contract(lo[None] if lo.ndim == 1 else lo, hi[None] if hi.ndim == 1 else hi)
+    assert np.all(hi - lo < 1e-12) and np.all((lo <= root + 1e-15) & (root - 1e-15 <= hi))
 
 
 def test_double_root_kept_and_newton_cannot_certify_it():
