@@ -16,7 +16,7 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
 * ``carricato``: ``carricato2012-4cable``, every taut set (15), homogeneous tensions; total time
   and the equilibria found. Published: 9 min with Bertini for the all-taut case alone.
 * ``sweeps``: the HC4 sweeps per box of the DGP contractor (``solvers.equilibrium.DGP_HC4_PASSES``,
-  default 5) against HC4's own default of 30, one after the other in this process: Berti all-taut
+  default 3) against HC4's own default of 30, one after the other in this process: Berti all-taut
   and Carricato all-taut with tensions in [0, 2].
 * ``cid``: the DGP contractor followed by constructive interval disjunction on 1 and 2 unknowns
   per box (``solvers.equilibrium.DGP_CID_VARIABLES``, 3 slices) against without it (the default),
@@ -24,6 +24,11 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
 * ``batch``: boxes per solver batch of the DGP searches (``solvers.dgp.DGP_BATCH``, default 16384)
   at 4096, 16384 and 65536, one after the other in this process: Berti all-taut and Carricato
   all-taut with tensions in [0, 2].
+* ``newton``: the last step of the DGP contractor, the quadratic Krawczyk operator
+  (``solvers.equilibrium.DGP_QUADRATIC``, the default) against interval Newton, one after the
+  other in this process: Berti all-taut and Carricato all-taut with tensions in [0, 2].
+* ``polytope``: the polytope hull of the corner linearization (``DGP_POLYTOPE_WIDTH``, off by
+  default) on boxes under 0.2 of the domain against without it, the same two problems.
 * ``carricato-signfree``: the same robot, all 4 cables taut, tension signs left free (homogeneous
   coordinates on the whole sphere): every real solution of the all-taut equations, certified.
   Published: 8 real solutions out of 216 complex ones (Bertini).
@@ -183,6 +188,20 @@ def run_batch(time_limit: float) -> list[dict]:
     return _setting_runs(time_limit, dgp, "DGP_BATCH", (4096, 16384, 65536), "batches of {} boxes")
 
 
+def run_newton(time_limit: float) -> list[dict]:
+    import solvers.equilibrium as eq
+
+    return _setting_runs(time_limit, eq, "DGP_QUADRATIC", (True, False),
+                         "quadratic Krawczyk as the last step (else interval Newton): {}")
+
+
+def run_polytope(time_limit: float) -> list[dict]:
+    import solvers.equilibrium as eq
+
+    return _setting_runs(time_limit, eq, "DGP_POLYTOPE_WIDTH", (0.0, 0.2),
+                         "polytope hull on boxes under {} of the domain (0: off)")
+
+
 def run_carricato_signfree(time_limit: float) -> list[dict]:
     robot = load_robot("carricato2012-4cable")
     t0 = time.process_time()
@@ -221,6 +240,10 @@ def main(argv=None) -> int:
         results += run_cid(args.time_limit)
     if "batch" in args.only:
         results += run_batch(args.time_limit)
+    if "newton" in args.only:
+        results += run_newton(args.time_limit)
+    if "polytope" in args.only:
+        results += run_polytope(args.time_limit)
     if "carricato-signfree" in args.only:
         results += run_carricato_signfree(args.time_limit)
     doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,

@@ -139,14 +139,16 @@ class CtcEquilibrium(Contractor):
 #: 0.5: 13.2 s / 72 658, 1: 16.4 s / 72 658 (ad-hoc runs; ``bench_dgp.py --only newton`` measures it)
 DGP_NEWTON_WIDTH = 0.2
 
+#: the last step of the DGP contractor: the quadratic Krawczyk operator where every equation has
+#: degree <= 2 (True), or interval Newton (False; ``bench_dgp.py --only newton`` compares them)
+DGP_QUADRATIC = True
+
 #: sweeps of HC4 over the DGP constraints per box. HC4's own default (30, to a near fixpoint)
-#: costs more than the bisections it saves (``python benchmarks/bench_dgp.py --only sweeps``: Berti
-#: all-taut 27.2 s against 33.4 s CPU, Carricato all-taut 253.1 s against 361.4 s, for about the
-#: same boxes). Also measured, serial, one core, the two cores shared by
-#: two such runs: Carricato all-taut (tensions in [0, 2]) 503.6 s / 1 300 446 boxes with 30,
-#: 321.5 s / 1 351 438 with 5, 321.5 s / 1 541 200 with 3, 363.0 s / 3 216 346 with 1; Berti
-#: all-taut 32.2 s / 192 758 boxes with 5, 34.7 s / 194 336 with 4, 38.5 s / 198 308 with 3
-DGP_HC4_PASSES = 5
+#: costs more than the bisections it saves (``python benchmarks/bench_dgp.py --only sweeps``).
+#: With the quadratic Krawczyk step (serial, one core each, the other core busy; all taut, tensions
+#: in [0, 2]): Berti 13.4 s CPU / 72 658 boxes with 5 sweeps, 11.3 s / 74 270 with 3, 11.1 s / 77 220
+#: with 2, 11.5 s / 91 766 with 1; Carricato 54.2 s / 183 282 with 5, 44.1 s / 190 132 with 3
+DGP_HC4_PASSES = 3
 
 
 #: unknowns per box sliced by constructive interval disjunction (:class:`~intervalcdpr.contractors.CID`,
@@ -173,14 +175,16 @@ def dgp_contractor(form: Formulation) -> Contractor:
     pass per box and at most :data:`DGP_HC4_PASSES` sweeps of HC4 (iterating to a
     fixpoint costs more than the extra bisections it saves, benchmarks/bench_dgp.py).
     The point formulation's equations are all of degree 2, so the Krawczyk operator
-    with the exact quadratic remainder applies (:class:`~intervalcdpr.contractors.QuadraticKrawczyk`);
-    it contracts boxes around an equilibrium from about 4 times the width at which
-    interval Newton does, and replaces it (a system of higher degree gets
-    :class:`~intervalcdpr.contractors.CtcNewton`). It runs only on boxes narrower than
-    :data:`DGP_NEWTON_WIDTH` times the search box (wider ones contract nothing and
-    cost an evaluation). With :data:`DGP_CID_VARIABLES` > 0, the first two are
-    followed by their CID on that many unknowns; with :data:`DGP_POLYTOPE_WIDTH` > 0
-    the polytope hull (:class:`~intervalcdpr.polytope.PolytopeHull`) runs before the
+    with the exact quadratic remainder applies
+    (:class:`~intervalcdpr.contractors.QuadraticKrawczyk`); it contracts boxes around
+    an equilibrium from about 4 times the width at which interval Newton does, and
+    replaces it (a system of higher degree, or :data:`DGP_QUADRATIC` False, gets
+    :class:`~intervalcdpr.contractors.CtcNewton`). It runs only on boxes whose platform
+    points are narrower than :data:`DGP_NEWTON_WIDTH` times the search box (wider
+    ones contract nothing and cost an evaluation), whatever the widths of the
+    tension unknowns. With :data:`DGP_CID_VARIABLES` > 0, the first two are followed
+    by their CID on that many unknowns; with :data:`DGP_POLYTOPE_WIDTH` > 0 the
+    polytope hull (:class:`~intervalcdpr.polytope.PolytopeHull`) runs before the
     last step on boxes narrower than that fraction of the search box. Every part keeps
     every zero of the system in the box, so the composition does.
     """
@@ -194,8 +198,18 @@ def dgp_contractor(form: Formulation) -> Contractor:
         first = first & CID(first, S, slices=3, variables=DGP_CID_VARIABLES)
     if DGP_POLYTOPE_WIDTH:
         first = first & PolytopeHull(S, max_width=DGP_POLYTOPE_WIDTH * w0, variables=DGP_POLYTOPE_VARIABLES)
-    try:
-        last: Contractor = QuadraticKrawczyk(S, max_width=DGP_NEWTON_WIDTH * w0)
-    except ValueError:
-        last = CtcNewton(S, max_width=DGP_NEWTON_WIDTH * w0)
+    # the gate looks at the platform points only: the tension unknowns follow from the points
+    # (linearly), and a box whose points are narrow is worth the step however wide its tensions
+    # (Carricato all-taut, tensions in [0, 2]: 47.4 s CPU / 183 282 boxes against 201.0 s /
+    # 1 345 518 with the tensions gated too, the other core busy)
+    gate = DGP_NEWTON_WIDTH * w0
+    gate[3 * form.robot.m:] = np.inf
+    last: Contractor | None = None
+    if DGP_QUADRATIC:
+        try:
+            last = QuadraticKrawczyk(S, max_width=gate)
+        except ValueError:
+            pass
+    if last is None:
+        last = CtcNewton(S, max_width=gate)
     return first & last

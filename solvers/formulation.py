@@ -7,7 +7,10 @@ platform point G. Following the R1 formulation of Berti, Merlet & Carricato
 (CableCon 2012, eq. 11) and its extension to 4 cables (PROBLEMS.md §4.6):
 
 * unknowns: B_p, B_q, B_r of a non-collinear triple of platform anchors; every
-  other anchor B_j as its own unknown; one tension unknown per taut cable;
+  other anchor B_j as its own unknown; one tension unknown per taut cable; with
+  homogeneous tensions and a load point G off the plane of the triple, G too
+  (three unknowns and G = B_p + α_G u + β_G v + γ_G u × v), so that every
+  equation has degree at most 2;
 * rigid body: |B_q − B_p|² = |b_q − b_p|² (three pairs of the triple), and
   B_j = B_p + α_j (B_q − B_p) + β_j (B_r − B_p) + γ_j (B_q − B_p) × (B_r − B_p)
   for the others, with (α_j, β_j, γ_j) from the platform frame (Berti eq. 8)
@@ -43,7 +46,7 @@ import sympy
 
 from intervalcdpr.expr import System
 from intervalcdpr.robot import Robot, RobotFileError
-from intervalcdpr._rounding import enclose_real
+from intervalcdpr._rounding import enclose_real, up as _up
 
 #: the floats just below 0: ``g <= STRICT`` proves ``g < 0``
 STRICT = float(np.nextafter(0.0, -1.0))
@@ -167,6 +170,17 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
         eqs.extend(expr)
     g_al, g_be, g_ga = affine_coords(P[p], P[q], P[r], sympy.Matrix(robot.point))
     G = B[p] + g_al * u + g_be * v + g_ga * n
+    # With homogeneous tensions the load's moment is u0 G × F/|F|: of degree 3 when G is not affine
+    # in the points (g_ga != 0). The load point then gets three unknowns of its own, tied to the
+    # points by G_var = G (degree 2), so that every equation has degree <= 2 (the quadratic
+    # Krawczyk step of the DGP contractor needs it); G stays an expression of the points elsewhere.
+    G_load = G
+    if tension is None and g_ga != 0:
+        gsyms = sympy.symbols("gx gy gz")
+        syms.extend(gsyms)
+        names.extend(str(v) for v in gsyms)
+        G_load = sympy.Matrix(gsyms)
+        eqs.extend(G_load - G)
     for i in taut:
         eqs.append((B[i] - A[i]).dot(B[i] - A[i]) - rho[i] ** 2)
     # tension unknowns
@@ -186,7 +200,7 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
         load_scale = u0
         tension_exprs = [Fnorm * tvars[taut.index(i)] / u0 if i in taut else sympy.Integer(0) for i in range(m)]
     force = sum((coef[i] * (A[i] - B[i]) for i in taut), sympy.zeros(3, 1)) + load_scale * Fuse
-    moment = sum((coef[i] * _cross(B[i], A[i]) for i in taut), sympy.zeros(3, 1)) + load_scale * _cross(G, Fuse)
+    moment = sum((coef[i] * _cross(B[i], A[i]) for i in taut), sympy.zeros(3, 1)) + load_scale * _cross(G_load, Fuse)
     eqs.extend(force)
     eqs.extend(moment)
     syms.extend(tvars)
@@ -207,8 +221,20 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
             alo, _ = enclose_real(A[i][k] - rho[i])
             _, ahi = enclose_real(A[i][k] + rho[i])
             lo[var], hi[var] = alo, ahi
+    if G_load is not G:
+        # the load point's box: G over the points' box
+        glo, ghi = System(list(G), syms[:3 * m]).eval(lo[None, :3 * m], hi[None, :3 * m])
+        glo, ghi = glo[0], ghi[0]
+        # and the rigid body: G lies within |g - b_i| (platform frame) of every B_i
+        g_plat = sympy.Matrix(robot.point)
+        for i in range(m):
+            _, dist = enclose_real(sympy.sqrt((g_plat - P[i]).dot(g_plat - P[i])))
+            bl, bh = lo[list(point_idx[i])], hi[list(point_idx[i])]
+            glo = np.maximum(glo, -_up(dist - bl))
+            ghi = np.minimum(ghi, _up(bh + dist))
+        lo[3 * m:3 * m + 3], hi[3 * m:3 * m + 3] = glo, ghi
     nt = len(taut)
-    base = 3 * m
+    base = 3 * m + (3 if G_load is not G else 0)
     if tension is not None:
         tlo, _ = enclose_real(sympy.sympify(tension[0]))
         _, thi = enclose_real(sympy.sympify(tension[1]))

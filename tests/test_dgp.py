@@ -48,10 +48,13 @@ def test_formulation_domain_contains_every_equilibrium():
 
 def test_homogeneous_tensions_represent_the_same_equilibria():
     f = build(load_robot("berti2012-ex1"))   # no tension bound: homogeneous coordinates
+    # the load point is off the anchors' plane: it has unknowns of its own (degree 2 equations)
+    assert f.names[9:12] == ["gx", "gy", "gz"]
     rows = berti_rows()
     tau = rows[:, 9:]
     u0 = 1 / np.sqrt(1 + np.sum(tau ** 2, axis=1))
-    x = np.hstack([rows[:, :9], tau * u0[:, None], u0[:, None]])
+    G = np.array([f.com(np.r_[r[:9], np.zeros(7)]) for r in rows])
+    x = np.hstack([rows[:, :9], G, tau * u0[:, None], u0[:, None]])
     assert np.all((f.lo <= x) & (x <= f.hi))
     res = np.array([f.system.f_float(newton_polish(f.system, xi)) for xi in x])
     assert np.max(np.abs(res)) < 1e-10
@@ -158,6 +161,27 @@ def test_dgp_with_cid_finds_the_same_equilibrium_in_fewer_boxes(monkeypatch):
     e, p = res.equilibria[0], plain.equilibria[0]
     assert e.certified and e.stable is True and np.max(np.abs(e.com - p.com)) < 1e-9
     assert res.stats["boxes"] < plain.stats["boxes"]
+
+
+@pytest.mark.parametrize("setting, value", [("DGP_QUADRATIC", False), ("DGP_POLYTOPE_WIDTH", 0.2)])
+def test_dgp_last_step_and_polytope_settings_find_the_same_equilibrium(monkeypatch, setting, value):
+    """Carricato's pair {1, 3} with interval Newton instead of the quadratic Krawczyk operator, and with
+    the polytope hull on: the same certified stable equilibrium, complete. The quadratic operator
+    (the default) needs fewer boxes than Newton; the polytope hull, added, no more."""
+    import solvers.equilibrium as eq
+    from solvers.dgp import solve_dgp
+
+    robot = load_robot("carricato2012-4cable")
+    plain = solve_dgp(robot, taut=[(0, 2)])
+    monkeypatch.setattr(eq, setting, value)
+    res = solve_dgp(robot, taut=[(0, 2)])
+    assert res.complete and plain.complete and len(res.equilibria) == len(plain.equilibria) == 1
+    e, p = res.equilibria[0], plain.equilibria[0]
+    assert e.certified and p.certified and e.stable is True and np.max(np.abs(e.com - p.com)) < 1e-9
+    if setting == "DGP_QUADRATIC":
+        assert plain.stats["boxes"] < res.stats["boxes"]
+    else:
+        assert res.stats["boxes"] <= plain.stats["boxes"]
 
 
 def test_carricato_all_15_taut_sets_give_the_three_published_equilibria():
