@@ -128,6 +128,8 @@ def ca4_point(form, row):
     for i in range(rob.m):
         for c, ax in zip(B[i], "xyz"):
             val[f"{ax}{i + 1}"] = c
+    for c, ax in zip(row["x"], "xyz"):
+        val[f"g{ax}"] = c                 # the load point's unknowns, where the formulation has them
     F = np.linalg.norm([float(v) for v in rob.force])
     taut = [i - 1 for i in row["taut"]]
     if form.mode == "bounded":
@@ -286,7 +288,8 @@ def test_sign_free_negative_tension_gives_none():
     pts = [3.357172, 3.814925, -5.515953, 2.146609, 3.101084, -5.357941, 2.12897, 4.512469, -5.445582]
     tau = np.array([-0.570723, -0.484838, -0.559092])
     u0 = 1.0 / np.sqrt(1.0 + tau @ tau)
-    x, lo, hi = certify(form, np.concatenate([pts, tau * u0, [u0]]))
+    G = form.com(np.r_[pts, np.zeros(len(form.names) - 9)])
+    x, lo, hi = certify(form, np.concatenate([pts, G, tau * u0, [u0]]))
     assert np.all(form.tensions(x) < 0)
     res = stability(form, lo, hi)
     assert res.stable is None and "proven negative" in res.reason
