@@ -50,6 +50,17 @@ def live_copy(lo, hi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return lo, hi, np.flatnonzero(~empty_rows(lo, hi))
 
 
+def narrow_copy(lo, hi, max_width) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Float64 copies of a batch and the indices of its boxes that are nonempty, bounded and
+    no wider than ``max_width`` (scalar or per variable): the boxes a linearizing contractor
+    works on (on wider ones a linearization contracts nothing and costs an evaluation)."""
+    lo = np.array(lo, dtype=np.float64)
+    hi = np.array(hi, dtype=np.float64)
+    live = np.flatnonzero(~empty_rows(lo, hi) & np.all(np.isfinite(lo) & np.isfinite(hi), axis=1)
+                          & np.all(hi - lo <= max_width, axis=1))
+    return lo, hi, live
+
+
 def mark_empty(lo: np.ndarray, hi: np.ndarray, rows: np.ndarray) -> None:
     """Set the given rows to the canonical empty box, in place."""
     lo[rows] = np.inf
@@ -443,10 +454,7 @@ class CtcNewton(Contractor):
     def contract(self, lo, hi):
         from .linalg import inv_mid, matmul_midrad
 
-        lo = np.array(lo, dtype=np.float64)
-        hi = np.array(hi, dtype=np.float64)
-        live = np.flatnonzero(~empty_rows(lo, hi) & np.all(np.isfinite(lo) & np.isfinite(hi), axis=1)
-                              & np.all(hi - lo <= self.max_width, axis=1))
+        lo, hi, live = narrow_copy(lo, hi, self.max_width)
         if live.size == 0:
             return lo, hi
         S = self.system
@@ -558,10 +566,7 @@ class QuadraticKrawczyk(Contractor):
     def contract(self, lo, hi):
         from .linalg import matmul_midrad
 
-        lo = np.array(lo, dtype=np.float64)
-        hi = np.array(hi, dtype=np.float64)
-        live = np.flatnonzero(~empty_rows(lo, hi) & np.all(np.isfinite(lo) & np.isfinite(hi), axis=1)
-                              & np.all(hi - lo <= self.max_width, axis=1))
+        lo, hi, live = narrow_copy(lo, hi, self.max_width)
         if live.size == 0:
             return lo, hi
         S = self.system

@@ -28,7 +28,7 @@ from typing import Sequence
 import numpy as np
 
 from . import interval as ia
-from .contractors import Contractor, empty_rows, mark_empty
+from .contractors import Contractor, empty_rows, mark_empty, narrow_copy
 from .expr import System
 from .linalg import matmul_midrad
 
@@ -206,10 +206,7 @@ class PolytopeHull(Contractor):
         return f"PolytopeHull(iterations={self.iterations})"
 
     def contract(self, lo, hi):
-        lo = np.array(lo, dtype=np.float64)
-        hi = np.array(hi, dtype=np.float64)
-        live = np.flatnonzero(~empty_rows(lo, hi) & np.all(np.isfinite(lo) & np.isfinite(hi), axis=1)
-                              & np.all(hi - lo <= self.max_width, axis=1))
+        lo, hi, live = narrow_copy(lo, hi, self.max_width)
         if live.size == 0:
             return lo, hi
         # slices bound the memory of the batched LPs (about 100 kB per box for 12 unknowns)
