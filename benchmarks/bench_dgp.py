@@ -5,7 +5,7 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
 
 * ``berti``: ``berti2012-ex1``, all 3 cables taut, tensions in [0, 2], R1 point formulation
   (12 unknowns), with the DGP configuration of :func:`solvers.dgp.solve_subset`
-  (``HC4 & CtcEquilibrium & CtcNewton``, Smear bisection, batches of 16384) and, for comparison, the
+  (``HC4 & CtcEquilibrium & QuadraticKrawczyk``, Smear bisection, batches of 16384) and, for comparison, the
   engine's generic configuration (``Fixpoint(HC4 & CtcNewton)``, largest-first bisection, batches of
   256) under a time limit. Published: 202 s (R1) / 101 s (R3), ALIAS-C++ on a 2010 laptop (i7 M620).
 * ``r3``: the same problem with the R3 formulation (``--formulation r3``: 9 point unknowns, the
@@ -82,7 +82,7 @@ def run_berti(time_limit: float, generic: bool = True) -> list[dict]:
     t0 = time.process_time()
     res = solve_dgp(robot, taut=[(0, 1, 2)], time_limit=time_limit)
     cpu = time.process_time() - t0
-    out.append({"run": "berti all-taut, DGP configuration (HC4 & equilibrium & Newton, Smear)",
+    out.append({"run": "berti all-taut, DGP configuration (HC4 & equilibrium & quadratic Krawczyk, Smear)",
                 "complete": res.complete, "cpu_s": cpu, "boxes": res.stats["boxes"],
                 "equilibria": len(res.equilibria), "certified": sum(e.certified for e in res.equilibria),
                 "published_matched": _matched([(e.exist_lo, e.exist_hi) for e in res.equilibria], rows),
