@@ -160,8 +160,9 @@ DGP_CID_VARIABLES = 0
 
 #: DGP boxes narrower than this fraction of the search domain get the polytope hull of the corner
 #: linearization (:class:`~intervalcdpr.polytope.PolytopeHull`, 2 linear programs per unknown in
-#: :data:`DGP_POLYTOPE_VARIABLES`); 0 leaves it out. It halves the boxes of Berti all-taut and leaves
-#: Carricato's about the same, at about the time it saves (``bench_dgp.py --only polytope``), so it is off
+#: :data:`DGP_POLYTOPE_VARIABLES`); 0 leaves it out. ``bench_dgp.py --only polytope`` (all taut,
+#: tensions in [0, 2], off / 0.2): Berti 14.2 s CPU / 74 270 boxes against 29.8 s / 55 852; Carricato
+#: 44.8 s / 190 132 against 44.7 s / 190 098 (its tensions stay wider than the gate). So it is off
 DGP_POLYTOPE_WIDTH = 0.0
 
 #: the unknowns whose bounds the polytope hull computes (one is enough to refute a box)
