@@ -61,7 +61,7 @@ def linearize(system: System, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarra
         a_up = jhi if sign_pos else jlo      # f(x) <= f(v) + a_up (x - v)
         # f(x) = 0:   a_low x <= a_low v - f_lo(v)   and   -a_up x <= f_hi(v) - a_up v
         dlo, dhi = matmul_midrad(a_low, a_low, corner[:, :, None], corner[:, :, None])
-        ulo, uhi = matmul_midrad(a_up, a_up, corner[:, :, None], corner[:, :, None])
+        ulo, _ = matmul_midrad(a_up, a_up, corner[:, :, None], corner[:, :, None])
         _, b1 = ia.sub(dlo[..., 0], dhi[..., 0], flo, flo)
         _, b2 = ia.sub(fhi, fhi, ulo[..., 0], ulo[..., 0])
         rows += [a_low, -a_up]
@@ -165,7 +165,6 @@ def safe_lower_bounds(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarr
     X by interval products, all outward rounded. ``nlo > nhi`` proves the
     polytope (hence the box's zero set) empty.
     """
-    N, K, M = lam.shape
     n = A.shape[2]
     bb = np.where(np.isfinite(b), b, 0.0)
     rlo, rhi = matmul_midrad(lam, lam, A, A)                       # (N, K, n): (Aᵀλ)_j per objective
@@ -174,7 +173,7 @@ def safe_lower_bounds(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarr
     rlo[:, 2 * q, var], rhi[:, 2 * q, var] = ia.add(rlo[:, 2 * q, var], rhi[:, 2 * q, var], 1.0, 1.0)
     rlo[:, 2 * q + 1, var], rhi[:, 2 * q + 1, var] = ia.sub(rlo[:, 2 * q + 1, var], rhi[:, 2 * q + 1, var], 1.0, 1.0)
     plo, _ = ia.mul(rlo, rhi, lo[:, None, :], hi[:, None, :])
-    tot_lo, tot_hi = plo[..., 0], plo[..., 0]
+    tot_lo = plo[..., 0]
     for j in range(1, n):
         tot_lo, _ = ia.add(tot_lo, tot_lo, plo[..., j], plo[..., j])
     _, lb_hi = matmul_midrad(lam[..., None, :], lam[..., None, :], bb[:, None, :, None], bb[:, None, :, None])
