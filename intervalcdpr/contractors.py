@@ -559,12 +559,15 @@ class QuadraticKrawczyk(Contractor):
         for r, key in enumerate(keys):
             for i, coef in pairs[key].items():
                 self.coef_lo[r, i], self.coef_hi[r, i] = enclose_real(coef)
+        # one array twice when every coefficient is a float: a point factor of the product
+        exact = np.array_equal(self.coef_lo, self.coef_hi)
+        self.coef = (self.coef_lo, self.coef_lo if exact else self.coef_hi)
 
     def __repr__(self):
         return f"QuadraticKrawczyk(max_width={np.asarray(self.max_width).tolist()})"
 
     def contract(self, lo, hi):
-        from .linalg import matmul_midrad
+        from .linalg import _enclose_mr, _upnn, matmul_midrad, matmul_mr, midrad
 
         lo, hi, live = narrow_copy(lo, hi, self.max_width)
         if live.size == 0:
@@ -578,8 +581,12 @@ class QuadraticKrawczyk(Contractor):
         eye = np.eye(n)
         with np.errstate(all="ignore"):
             jm = np.where(ok[:, None, None], 0.5 * jlo + 0.5 * jhi, eye)
-            ok &= np.abs(np.linalg.det(jm)) > 0
-            Y = np.linalg.inv(np.where(ok[:, None, None], jm, eye))
+            try:
+                Y = np.linalg.inv(jm)
+            except np.linalg.LinAlgError:
+                # an exactly singular J(c) makes the batched inverse raise: leave those boxes out
+                ok &= np.abs(np.linalg.det(jm)) > 0
+                Y = np.linalg.inv(np.where(ok[:, None, None], jm, eye))
         ok &= np.all(np.isfinite(Y), axis=(1, 2))
         Y = np.where(ok[:, None, None], Y, 0.0)
         dlo, dhi = ia.sub(xlo, xhi, c, c)
@@ -589,12 +596,16 @@ class QuadraticKrawczyk(Contractor):
         mlo[:, sq], mhi[:, sq] = ia.sqr(dlo[:, self.pj[sq]], dhi[:, self.pj[sq]])
         a, b = self.pj[~sq], self.pk[~sq]
         mlo[:, ~sq], mhi[:, ~sq] = ia.mul(dlo[:, a], dhi[:, a], dlo[:, b], dhi[:, b])
-        qlo, qhi = matmul_midrad(mlo, mhi, self.coef_lo, self.coef_hi)            # q(D), (N, n)
+        qlo, qhi = matmul_midrad(mlo, mhi, *self.coef)                              # q(D), (N, n)
         rlo, rhi = ia.add(fclo, fchi, qlo, qhi)
         tlo, thi = matmul_midrad(Y, Y, rlo[..., None], rhi[..., None])            # Y (f(c) + q(D))
-        ylo, yhi = matmul_midrad(Y, Y, jlo, jhi)
-        elo, ehi = ia.sub(eye, eye, ylo, yhi)                                      # I - Y J(c)
-        glo, ghi = matmul_midrad(elo, ehi, dlo[..., None], dhi[..., None])
+        # I - Y J(c) in midpoint-radius form: Y J(c) ⊆ p ± R, so I - Y J(c) ⊆ fl(I - p) ± (R + e),
+        # e >= the rounding error of I - p (none where the difference is subnormal)
+        p, R = matmul_mr(Y, None, *midrad(jlo, jhi))
+        with np.errstate(all="ignore"):
+            em = eye - p
+            er = _upnn(R + np.abs(em) * 2.0 ** -52)
+        glo, ghi = _enclose_mr(*matmul_mr(em, er, *midrad(dlo[..., None], dhi[..., None])))
         zlo, zhi = ia.sub(glo[..., 0], ghi[..., 0], tlo[..., 0], thi[..., 0])
         nlo, nhi = ia.intersect(*ia.add(c, c, zlo, zhi), xlo, xhi)
         nlo[~ok], nhi[~ok] = xlo[~ok], xhi[~ok]

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import numpy as np
 
-from ._rounding import down, down_libm, enclose_real, up, up_libm
+from ._rounding import _step_down, _step_up, down, down_libm, enclose_real, up, up_libm
 
 __all__ = [
     "EMPTY", "PI", "Interval",
@@ -156,11 +156,19 @@ def mig(lo, hi) -> np.ndarray:
 def add(alo, ahi, blo, bhi):
     """``A + B``. A zero sum of floats is exact, so it is not widened."""
     alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
-    with np.errstate(invalid="ignore", over="ignore"):
+    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
         slo, shi = alo + blo, ahi + bhi
-    lo = np.where(slo == 0.0, 0.0, down(slo))
-    hi = np.where(shi == 0.0, 0.0, up(shi))
-    return _mark_empty(lo, hi, (alo > ahi) | (blo > bhi))
+        lo, hi = _step_down(slo, 1), _step_up(shi, 1)
+    zero = slo == 0.0
+    if zero.any():
+        lo[zero] = 0.0
+    zero = shi == 0.0
+    if zero.any():
+        hi[zero] = 0.0
+    empty = (alo > ahi) | (blo > bhi)
+    if empty.any():
+        return _mark_empty(lo, hi, empty)
+    return lo, hi
 
 
 def sub(alo, ahi, blo, bhi):
@@ -177,15 +185,34 @@ def neg(alo, ahi):
 def mul(alo, ahi, blo, bhi):
     """``A * B`` = hull of the four endpoint products (with ``0 * inf = 0``).
 
-    The four products are computed as one stacked array (one pass of each
-    numpy operation). A zero product is exact when a factor is zero; an
-    underflowed product keeps its sign, so +0 is a valid lower bound and -0
-    a valid upper one.
+    Rounding is monotone, so the hull's bounds are the smallest product moved down and the
+    largest moved up. Where the smallest or largest product is zero or NaN (``0 * inf``) the
+    rules of :func:`_mul_zero_rules` decide instead: a zero product is exact when a factor is
+    zero, and an underflowed one keeps its sign, so +0 is a valid lower bound and -0 a valid
+    upper one.
     """
     if np.ndim(blo) == 0 and np.ndim(bhi) == 0 and math.isfinite(blo) and math.isfinite(bhi) \
             and (blo > 0 or bhi < 0):
         return _mul_by_constant(_arr(alo), _arr(ahi), float(blo), float(bhi))
     alo, ahi, blo, bhi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi))
+    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
+        p1, p2, p3, p4 = alo * blo, alo * bhi, ahi * blo, ahi * bhi
+        m = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))     # NaN if some product is
+        M = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+    lo, hi = down(m), up(M)
+    care = (m != m) | (m == 0.0) | (M == 0.0)
+    if care.any():
+        lo[care], hi[care] = _mul_zero_rules(alo[care], ahi[care], blo[care], bhi[care])
+    empty = (alo > ahi) | (blo > bhi)
+    if empty.any():
+        lo[empty], hi[empty] = _INF, -_INF
+    return lo, hi
+
+
+def _mul_zero_rules(alo, ahi, blo, bhi):
+    """``A * B`` for nonempty 1-d batches, endpoint product by endpoint product: ``0 * inf = 0``;
+    a zero product is exact when a factor is zero; an underflowed product keeps its sign, so
+    +0 is a valid lower bound and -0 a valid upper one."""
     A = np.stack((alo, alo, ahi, ahi))
     B = np.stack((blo, bhi, blo, bhi))
     with np.errstate(invalid="ignore", over="ignore", under="ignore"):
@@ -196,7 +223,7 @@ def mul(alo, ahi, blo, bhi):
     neg0 = np.signbit(P)
     lo = np.where(zero & (exact | ~neg0), 0.0, down(P)).min(axis=0)
     hi = np.where(zero & (exact | neg0), 0.0, up(P)).max(axis=0)
-    return _mark_empty(lo, hi, (alo > ahi) | (blo > bhi))
+    return lo, hi
 
 
 def _mul_by_constant(alo, ahi, c: float, d: float):

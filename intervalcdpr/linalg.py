@@ -251,6 +251,22 @@ def norm_inf_upper(lo, hi) -> np.ndarray:
     return np.max(rows, axis=-1)
 
 
+def _inv_each(m: np.ndarray) -> np.ndarray:
+    """Inverses of a batch of float matrices, NaN for those LAPACK finds singular."""
+    try:
+        return np.linalg.inv(m)
+    except np.linalg.LinAlgError:
+        n = m.shape[-1]
+        flat = m.reshape((-1, n, n))
+        c = np.empty_like(flat)
+        for i in range(flat.shape[0]):
+            try:
+                c[i] = np.linalg.inv(flat[i])
+            except np.linalg.LinAlgError:
+                c[i] = np.nan
+        return c.reshape(m.shape)
+
+
 def inv_mid(alo, ahi) -> tuple[np.ndarray, np.ndarray]:
     """Float inverses ``C ≈ mid([A])^-1`` of a batch of square interval matrices.
 
@@ -273,23 +289,15 @@ def inv_mid(alo, ahi) -> tuple[np.ndarray, np.ndarray]:
     finite = np.isfinite(m).all(axis=(-2, -1))
     m = np.where(finite[..., None, None], m, eye)
     with np.errstate(all="ignore"):
-        # exactly singular midpoints would make the batched inverse raise for
-        # the whole batch: replace them by the identity first (marked not ok below)
-        singular = np.linalg.det(m) == 0 if n else np.zeros(m.shape[:-2], dtype=bool)
-        finite = finite & ~singular
-        m = np.where(singular[..., None, None], eye, m)
         try:
             c = np.linalg.inv(m)
         except np.linalg.LinAlgError:
-            # An exactly singular matrix in the batch: invert item by item.
-            flat = m.reshape((-1, n, n))
-            c = np.empty_like(flat)
-            for i in range(flat.shape[0]):
-                try:
-                    c[i] = np.linalg.inv(flat[i])
-                except np.linalg.LinAlgError:
-                    c[i] = np.nan
-            c = c.reshape(m.shape)
+            # an exactly singular midpoint makes the batched inverse raise for the whole
+            # batch: replace those by the identity (marked not ok below) and invert again
+            singular = np.linalg.det(m) == 0
+            finite = finite & ~singular
+            m = np.where(singular[..., None, None], eye, m)
+            c = _inv_each(m)
         good = finite & np.isfinite(c).all(axis=(-2, -1))
         norm_m = np.max(np.sum(np.abs(m), axis=-1), axis=-1) if n else np.zeros(m.shape[:-2])
         norm_c = np.max(np.sum(np.abs(np.where(good[..., None, None], c, 0.0)), axis=-1), axis=-1) if n else norm_m
@@ -450,7 +458,7 @@ def solve(alo, ahi, blo, bhi, max_iter: int = 20) -> tuple[np.ndarray, np.ndarra
 # inertia of symmetric interval matrices
 # --------------------------------------------------------------------------
 
-__all__ += ["certify_inertia", "matmul_midrad"]
+__all__ += ["certify_inertia", "matmul_midrad", "matmul_mr", "midrad"]
 
 
 def _eigh_batch(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -645,27 +653,60 @@ def _gamma(k: int) -> float:
     return 1.01 * k * _U53 / (1 - k * _U53)
 
 
-def matmul_midrad(alo, ahi, blo, bhi) -> _Pair:
-    """Enclosure of ``{A B : A in [A], B in [B]}`` by midpoint-radius arithmetic (Rump 1999) with
-    float (BLAS) products and a-priori rounding-error bounds; shapes as ``numpy.matmul``.
+def midrad(lo, hi) -> _Pair:
+    """``(m, r)`` with ``[lo, hi] ⊆ m ± r`` elementwise (m the float midpoint, r rounded up)."""
+    with np.errstate(all="ignore"):
+        m = 0.5 * lo + 0.5 * hi
+        r = np.maximum(_ups(hi - m), _ups(m - lo))
+    return m, r
 
-    With ``[A] ⊆ ma ± ra`` and ``[B] ⊆ mb ± rb`` (``ra`` rounded up), ``A B ∈ ma mb ± (|ma| rb +
-    ra (|mb| + rb))`` and ``|fl(ma mb) - ma mb| <= gamma_k |ma| |mb|``; the radius, a nonnegative
-    expression of at most ``2k + 4`` rounded operations per term, is evaluated in floats and
-    multiplied by ``1 + 2 gamma_{2k+4}`` (``exact <= fl / (1 - gamma)`` for sums of nonnegative
-    products), plus ``4k`` subnormal units for underflow. Non-finite inputs give ``[-inf, inf]``.
-    At most a factor 1.5 wider than the endpoint product (Rump), usually much less.
+
+def matmul_mr(ma, ra, mb, rb) -> _Pair:
+    """``(c, R)``: ``c = fl(ma mb)`` and ``R >= 0`` with ``|A B - c| <= R`` (elementwise) for every
+    ``A ∈ ma ± ra``, ``B ∈ mb ± rb``; a radius given as None is zero (a point factor, which saves
+    two of the four float products). Shapes as ``numpy.matmul``; non-finite inputs give an
+    infinite (or NaN) R.
+
+    Rump's midpoint-radius product (1999): ``A B ∈ ma mb ± (|ma| rb + ra (|mb| + rb))``, and
+    ``|fl(ma mb) - ma mb| <= gamma_k |ma| |mb|``. The radius is a nonnegative expression of at
+    most ``2k + 4`` rounded operations per term, evaluated in floats and multiplied by
+    ``1 + 2 gamma_{2k+4}`` (``exact <= fl / (1 - gamma)`` for sums of nonnegative products),
+    plus ``4k`` subnormal units for underflow.
     """
     with np.errstate(all="ignore"):
-        ma = 0.5 * alo + 0.5 * ahi
-        ra = np.maximum(_ups(ahi - ma), _ups(ma - alo))
-        mb = 0.5 * blo + 0.5 * bhi
-        rb = np.maximum(_ups(bhi - mb), _ups(mb - blo))
-        k = alo.shape[-1]
+        k = ma.shape[-1]
+        g = _gamma(k)
         c = ma @ mb
         am, bm = np.abs(ma), np.abs(mb)
-        S = am @ rb + ra @ (bm + rb) + (am @ bm) * _gamma(k)
+        if ra is None and rb is None:
+            S = (am @ bm) * g
+        elif ra is None:
+            S = am @ (rb + g * bm)
+        elif rb is None:
+            S = (ra + g * am) @ bm
+        else:
+            S = am @ rb + ra @ (bm + rb) + (am @ bm) * g
         R = _upnn(_upnn(S * (1 + 2 * _gamma(2 * k + 4))) + 4 * k * _TINY)
+    return c, R
+
+
+def matmul_midrad(alo, ahi, blo, bhi) -> _Pair:
+    """Enclosure of ``{A B : A in [A], B in [B]}`` by midpoint-radius arithmetic (:func:`matmul_mr`)
+    with float (BLAS) products and a-priori rounding-error bounds; shapes as ``numpy.matmul``.
+
+    A factor passed as the same array twice (``alo is ahi``) is a point matrix. Non-finite
+    inputs give ``[-inf, inf]``. At most a factor 1.5 wider than the endpoint product (Rump),
+    usually much less.
+    """
+    ma, ra = (alo, None) if alo is ahi else midrad(alo, ahi)
+    mb, rb = (blo, None) if blo is bhi else midrad(blo, bhi)
+    c, R = matmul_mr(ma, ra, mb, rb)
+    return _enclose_mr(c, R)
+
+
+def _enclose_mr(c, R) -> _Pair:
+    """``[lo, hi] ⊇ c ± R`` in floats (``[-inf, inf]`` where not finite)."""
+    with np.errstate(all="ignore"):
         lo, hi = _dns(c - R), _ups(c + R)
         bad = ~(np.isfinite(lo) & np.isfinite(hi))
     if bad.any():

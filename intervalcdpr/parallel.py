@@ -357,14 +357,16 @@ class SolveJob:
     def fingerprint(self) -> str:
         s = self.solver
         return fingerprint_of("solve", [str(c.expr) for c in s.system.constraints], s.system.c_lo, s.system.c_hi,
-                              s.eps, s.eps_rel, s.order, s.batch, describe(s.bisector), describe(s.contractor))
+                              s.eps, s.eps_rel, s.order, s.batch, s.certify_width, s.multisect, describe(s.bisector),
+                              describe(s.contractor))
 
     def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
         from .solver import Solver
 
         s = self.solver
         local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
-                       time_limit=time_limit, batch=s.batch, rigorous=False)
+                       time_limit=time_limit, batch=s.batch, rigorous=False, certify_width=s.certify_width,
+                       multisect=s.multisect)
         it = local.iterate(lo, hi, w0=w0, recheck=False, domain=domain)
         res = drain(it, _batch_reporter(on_batch, _vol(lo, hi, w0)))
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)

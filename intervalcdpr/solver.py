@@ -344,13 +344,23 @@ class Solver:
       width is ≤ max(eps, eps_rel · initial width));
     * ``max_boxes`` [None], ``time_limit`` [None, seconds] — budgets;
     * ``batch`` [256] — boxes processed together (vectorized);
-    * ``rigorous`` [True] — re-check every certificate in arb.
+    * ``rigorous`` [True] — re-check every certificate in arb;
+    * ``certify_width`` [:data:`NEWTON_WIDTH`] — the Krawczyk existence and
+      uniqueness test runs on boxes whose widths are all at most this fraction
+      of the initial domain's (wider boxes are split without it);
+    * ``multisect`` [0: off] — while a batch leaves fewer than this many
+      boxes to split, each is cut into up to 2^MAX_SPLITS pieces (successive
+      bisections with the bisector's choice at each, no contraction in
+      between), so that the next batch holds about this many boxes. Below a
+      few hundred boxes a batch costs about the same whatever its size (the
+      cost is numpy's per-call overhead), so the pieces are nearly free while
+      the number of batches drops.
     """
 
     def __init__(self, system: System, contractor: Contractor | None = None, bisector=None,
                  order: str = "depth", eps: float = 1e-8, eps_rel: float = 1e-10,
                  max_boxes: int | None = None, time_limit: float | None = None, batch: int = 256,
-                 rigorous: bool = True):
+                 rigorous: bool = True, certify_width: float = NEWTON_WIDTH, multisect: int = 0):
         if not system.is_square:
             raise ValueError(f"the solver needs a square system of equations, got {system.neq} equations "
                              f"in {system.nvars} variables")
@@ -360,6 +370,12 @@ class Solver:
         self.order, self.eps, self.eps_rel = order, eps, eps_rel
         self.max_boxes, self.time_limit, self.batch = max_boxes, time_limit, batch
         self.rigorous = rigorous
+        if not certify_width > 0:
+            raise ValueError(f"certify_width must be positive, got {certify_width}")
+        self.certify_width = float(certify_width)
+        if int(multisect) < 0:
+            raise ValueError(f"multisect must be 0 (off) or a number of boxes, got {multisect}")
+        self.multisect = int(multisect)
 
     # ------------------------------------------------------------------
     def solve(self, lo, hi, progress: Callable[[Progress], None] | None = None) -> SolveResult:
@@ -393,7 +409,7 @@ class Solver:
         w0 = np.where((w0 > 0) & np.isfinite(w0), w0, 1.0)
         small_w = np.maximum(self.eps, self.eps_rel * w0)
         contractor = self.contractor if self.contractor is not None else default_contractor(S, w0)
-        newton_w = NEWTON_WIDTH * w0
+        newton_w = self.certify_width * w0
         if domain is None:
             dom_lo, dom_hi = lo, hi
         else:
@@ -470,7 +486,12 @@ class Solver:
                 (alo, ahi), (rlo, rhi) = bisect(slo, shi, var)
                 stats.bisections += len(slo)
                 # right child pushed first so the left one comes out first (depth-first)
-                buf.push(np.concatenate([rlo, alo]), np.concatenate([rhi, ahi]), np.concatenate([sd + 1, sd + 1]))
+                plo, phi = np.concatenate([rlo, alo]), np.concatenate([rhi, ahi])
+                pd = np.concatenate([sd + 1, sd + 1])
+                for _ in range(self._extra_splits(len(slo))):
+                    plo, phi, pd, nb = self._split_again(plo, phi, pd, w0, small_w)
+                    stats.bisections += nb
+                buf.push(plo, phi, pd)
             stats.time["bisect"] += time.perf_counter() - t
             el = time.perf_counter() - t0
             yield Progress(stats.boxes, len(buf), len(sols), sum(len(u) for u in und_lo),
@@ -480,6 +501,32 @@ class Solver:
         uhi = np.concatenate(und_hi) if und_hi else np.empty((0, S.nvars))
         return self.result(sols, ulo, uhi, buf.lo.copy(), buf.hi.copy(), stats,
                            status is SolveStatus.BUDGET, self.rigorous if recheck is None else recheck)
+
+    #: at most this many bisections in a row without contracting in between (8 pieces per box)
+    MAX_SPLITS = 3
+
+    def _extra_splits(self, n: int) -> int:
+        """Further bisections of the ``2 n`` children of a batch of ``n`` boxes, so that the
+        next batch holds about ``multisect`` boxes (none once it does, at most MAX_SPLITS - 1)."""
+        if not self.multisect or 2 * n >= self.multisect:
+            return 0
+        return int(min(self.MAX_SPLITS - 1, np.floor(np.log2(self.multisect / (2 * n)))))
+
+    def _split_again(self, lo, hi, depth, w0, small_w):
+        """Bisect every box of a batch once more (boxes that are small or cannot be cut are kept
+        whole): (lo, hi, depth, number of boxes bisected)."""
+        cut = np.flatnonzero(~np.all(hi - lo <= small_w, axis=1))
+        if cut.size == 0:
+            return lo, hi, depth, 0
+        var = self.bisector.choose(lo[cut], hi[cut], w0, self.system, depth[cut])
+        var, ok = splittable_choice(lo[cut], hi[cut], var, w0)
+        cut, var = cut[ok], var[ok]
+        keep = np.ones(len(lo), dtype=bool)
+        keep[cut] = False
+        (alo, ahi), (rlo, rhi) = bisect(lo[cut], hi[cut], var)
+        d = depth[cut] + 1
+        return (np.concatenate([lo[keep], rlo, alo]), np.concatenate([hi[keep], rhi, ahi]),
+                np.concatenate([depth[keep], d, d]), len(cut))
 
     def result(self, sols: list[Solution], ulo, uhi, xlo, xhi, stats: Stats, budget_stopped: bool,
                recheck: bool) -> SolveResult:

@@ -148,6 +148,14 @@ def _tension_enclosure(form: Formulation, lo, hi):
 #: all taut, tensions in [0, 2], the same boxes for every size)
 DGP_BATCH = 16384
 
+#: the solver's Krawczyk existence test runs on DGP boxes narrower than this fraction of the
+#: search box (:class:`~intervalcdpr.solver.Solver` ``certify_width``)
+DGP_CERTIFY_WIDTH = 0.05
+
+#: batches leaving fewer boxes than this to split have them cut into up to 8 pieces
+#: (:class:`~intervalcdpr.solver.Solver` ``multisect``; 0 is off)
+DGP_MULTISECT = 0
+
 
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
                  eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
@@ -177,7 +185,8 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
     # (rather than taking its largest) splits the unknowns many equations share first. Measured
     # (benchmarks/bench_dgp.py, one core): Berti all-taut 33 s / 192 k boxes instead of 40 s / 210 k;
     # Carricato all-taut, tensions in [0, 2], complete in 333 s where the max form was not in 600 s
-    solver = Solver(form.system, dgp_contractor(form), Smear("sum"), eps=eps, batch=DGP_BATCH)
+    solver = Solver(form.system, dgp_contractor(form), Smear("sum"), eps=eps, batch=DGP_BATCH,
+                    certify_width=DGP_CERTIFY_WIDTH, multisect=DGP_MULTISECT)
     res = run(SolveJob(solver), form.lo, form.hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
               client=client, chunk_boxes=chunk_boxes, max_boxes=max_boxes, time_limit=time_limit,
               progress=progress, checkpoint=checkpoint)

@@ -92,12 +92,21 @@ def _cross(u: sympy.Matrix, v: sympy.Matrix) -> sympy.Matrix:
     return u.cross(v)
 
 
+def _nonzero(v: sympy.Expr) -> bool:
+    """Is the exact constant ``v`` nonzero? (30 digits decide it at once unless it is tiny.)"""
+    if v.is_Rational:
+        return v != 0
+    if abs(sympy.N(v, 30)) > sympy.Float("1e-20"):
+        return True
+    return sympy.simplify(v) != 0
+
+
 def choose_triple(robot: Robot) -> tuple[int, int, int]:
     """The first non-collinear triple of platform anchors (in cable order)."""
     P = [sympy.Matrix(c.platform) for c in robot.cables]
     for p, q, r in itertools.combinations(range(robot.m), 3):
         n = _cross(P[q] - P[p], P[r] - P[p])
-        if any(sympy.simplify(v) != 0 for v in n):
+        if any(_nonzero(v) for v in n):
             return p, q, r
     raise RobotFileError("cable platform anchors: all collinear; the platform pose is not determined by them")
 

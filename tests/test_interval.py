@@ -856,3 +856,25 @@ def test_mul_by_a_constant_is_the_general_product(xs, c):
     want = ia.mul(lo, hi, np.full(len(xs), c[0]), np.full(len(xs), c[1]))
     for g, w in zip(got, want):
         assert np.array_equal(g, w), (xs, c, got, want)
+
+
+def test_mul_fast_path_equals_the_endpoint_rules_on_special_values():
+    """``mul`` takes the extreme float products and rounds them; it must give exactly the bounds of
+    the full endpoint-by-endpoint rules (0 * inf = 0, exact and underflowed zeros, infinities)."""
+    from intervalcdpr.interval import _mul_zero_rules
+
+    special = np.array([0.0, -0.0, np.inf, -np.inf, 1e-310, -1e-310, 5e-324, -5e-324, 1e-170, -1e-170,
+                        1e200, -1e200, 1.0, -1.0, -3.5, np.finfo(float).max, -np.finfo(float).max])
+    rng = np.random.default_rng(7)
+    n = 20000
+    x, y = rng.choice(special, (2, n))
+    u, v = rng.choice(special, (2, n))
+    mixed = rng.random(n) < 0.3
+    u = np.where(mixed, rng.normal(size=n), u)
+    alo, ahi = np.minimum(x, y), np.maximum(x, y)
+    blo, bhi = np.minimum(u, v), np.maximum(u, v)
+    lo, hi = ia.mul(alo, ahi, blo, bhi)
+    rlo, rhi = _mul_zero_rules(alo, ahi, blo, bhi)
+    for got, ref in ((lo, rlo), (hi, rhi)):
+        same = ((got == ref) | (np.isnan(got) & np.isnan(ref))) & (np.signbit(got) == np.signbit(ref))
+        assert same.all(), (alo[~same][:3], ahi[~same][:3], blo[~same][:3], bhi[~same][:3])

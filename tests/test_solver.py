@@ -107,6 +107,31 @@ def test_other_bisectors_and_buffer_orders_are_complete(bisector, order):
         check_complete(res, S, roots)
 
 
+@pytest.mark.parametrize("contractor,width", [("default", 0.001), ("hc4", 0.001), ("none", 0.02)])
+@pytest.mark.parametrize("name", sorted(PROBLEMS))
+def test_multisection_and_a_narrow_certify_gate_are_complete(name, contractor, width):
+    """Cutting small batches into up to 8 pieces per box, and running the Krawczyk test only on
+    boxes narrower than ``width`` of the domain, still find every zero once, certified."""
+    eqs, lo, hi, roots = PROBLEMS[name]
+    S = System(eqs, [x, y])
+    res = Solver(S, contractor=make_contractor(contractor, S), multisect=64, certify_width=width).solve(lo, hi)
+    check_complete(res, S, roots)
+
+
+def test_multisection_cuts_small_batches_into_pieces():
+    """The first batch (one box) is cut into 8 boxes, and a batch that leaves as many boxes as
+    ``multisect`` (or more) gets plain bisection; the bisection count says so."""
+    eqs, lo, hi, _ = PROBLEMS["zero-at-centre"]
+    S = System(eqs, [x, y])
+    solver = Solver(S, contractor=NoContraction(), multisect=1024, max_boxes=1)
+    res = solver.solve(lo, hi)
+    assert res.stats.boxes == 1 and res.stats.bisections == 1 + 2 + 4
+    assert len(res.unexplored_lo) == 8
+    assert np.isclose(np.sum(np.prod(res.unexplored_hi - res.unexplored_lo, axis=1)), 4.0)
+    assert [solver._extra_splits(n) for n in (1, 64, 128, 256, 511, 512)] == [2, 2, 2, 1, 0, 0]
+    assert Solver(S)._extra_splits(1) == 0
+
+
 def test_zero_on_a_split_face_is_reported_once_from_both_sides():
     # no contraction: the zero (C, C) lies on the faces of the first two cuts, so
     # several neighbouring boxes touch it; it must come out as one solution
@@ -265,6 +290,14 @@ def test_buffer_orders():
     assert b.pop(1, w0)[0].ravel().tolist() == [1.0]        # the widest box
     with pytest.raises(ValueError, match="buffer order"):
         Buffer(1, "random")
+
+
+def test_invalid_solver_settings_are_rejected():
+    S = System([x - y, x + y], [x, y])
+    with pytest.raises(ValueError, match="certify_width"):
+        Solver(S, certify_width=0.0)
+    with pytest.raises(ValueError, match="multisect"):
+        Solver(S, multisect=-1)
 
 
 def test_invalid_inputs_are_rejected():
