@@ -537,6 +537,8 @@ class QuadraticKrawczyk(Contractor):
         if not system.is_square:
             raise ValueError("the Krawczyk operator needs as many equations as variables")
         pairs: dict[tuple[int, int], dict[int, object]] = {}
+        linear: dict[tuple[int, int], object] = {}
+        const: dict[int, object] = {}
         for i, e in enumerate(system.equations):
             try:
                 poly = sympy.Poly(sympy.expand(e), *system.symbols)
@@ -545,23 +547,61 @@ class QuadraticKrawczyk(Contractor):
             if poly.total_degree() > 2 or any(not c.is_number for c in poly.coeffs()):
                 raise ValueError(f"equation {i + 1}: not a polynomial of degree <= 2 in the unknowns")
             for mon, coef in poly.terms():
-                if sum(mon) == 2:
+                deg = sum(mon)
+                if deg == 2:
                     j, k = [v for v, m in enumerate(mon) for _ in range(m)]
                     pairs.setdefault((j, k), {})[i] = coef
+                elif deg == 1:
+                    linear[(i, mon.index(1))] = coef
+                else:
+                    const[i] = coef
         self.system = system
         self.max_width = max_width
+        n, neq = system.nvars, system.neq
         keys = sorted(pairs)
         #: the degree-2 monomials x_j x_k (j <= k) of the system, and their coefficients per equation
         self.pj = np.array([j for j, _ in keys], dtype=np.int64)
         self.pk = np.array([k for _, k in keys], dtype=np.int64)
-        self.coef_lo = np.zeros((len(keys), system.neq))
-        self.coef_hi = np.zeros((len(keys), system.neq))
+        coef = [[0] * neq for _ in keys]
+        # J(x) = B + Σ_k x_k H_k (flattened per equation row): x_j x_k adds its coefficient to
+        # ∂f_i/∂x_j (times x_k) and to ∂f_i/∂x_k (times x_j); x_j² adds twice it to ∂f_i/∂x_j
+        hess = [[0] * (neq * n) for _ in range(n)]
         for r, key in enumerate(keys):
-            for i, coef in pairs[key].items():
-                self.coef_lo[r, i], self.coef_hi[r, i] = enclose_real(coef)
-        # one array twice when every coefficient is a float: a point factor of the product
-        exact = np.array_equal(self.coef_lo, self.coef_hi)
-        self.coef = (self.coef_lo, self.coef_lo if exact else self.coef_hi)
+            j, k = key
+            for i, q in pairs[key].items():
+                coef[r][i] = q
+                if j == k:
+                    hess[j][i * n + j] = 2 * q
+                else:
+                    hess[k][i * n + j] = q
+                    hess[j][i * n + k] = q
+        lin = [[linear.get((i, j), 0) for j in range(n)] for i in range(neq)]
+
+        def enclosed(rows, shape):
+            """``(mid, radius or None)`` of exact constants, radius None when all are floats."""
+            lo, hi = np.zeros(shape), np.zeros(shape)
+            for idx in np.ndindex(*shape):
+                v = rows
+                for t in idx:
+                    v = v[t]
+                if v != 0:
+                    lo[idx], hi[idx] = enclose_real(v)
+            if np.array_equal(lo, hi):
+                return lo, None
+            from .linalg import midrad
+            return midrad(lo, hi)
+
+        #: q's coefficients (monomials × equations), H (n × neq·n), Bᵀ (n × neq) and the constant
+        #: terms, each as (midpoint, radius or None for exact floats)
+        self.coef = enclosed(coef, (len(keys), neq))
+        self.hess = enclosed(hess, (n, neq * n))
+        self.lin = enclosed(lin, (neq, n))
+        self.lin_t = (self.lin[0].T.copy(), None if self.lin[1] is None else self.lin[1].T.copy())
+        self.lin_flat = (self.lin[0].ravel(), None if self.lin[1] is None else self.lin[1].ravel())
+        clo, chi = np.zeros(neq), np.zeros(neq)
+        for i, v in const.items():
+            clo[i], chi[i] = enclose_real(v)
+        self.const = (clo, chi)
 
     def __repr__(self):
         return f"QuadraticKrawczyk(max_width={np.asarray(self.max_width).tolist()})"
@@ -574,13 +614,23 @@ class QuadraticKrawczyk(Contractor):
             return lo, hi
         S = self.system
         xlo, xhi = lo[live], hi[live]
-        n = S.nvars
+        N, n, neq = len(live), S.nvars, S.neq
         c = ia.mid(xlo, xhi)
-        fclo, fchi, jlo, jhi = S.eval_and_jacobian(c, c)
-        ok = np.all(np.isfinite(jlo) & np.isfinite(jhi), axis=(1, 2)) & np.all(np.isfinite(fclo) & np.isfinite(fchi), axis=1)
+        ok = np.all(np.isfinite(c), axis=1)
+        c = np.where(ok[:, None], c, 0.0)
         eye = np.eye(n)
         with np.errstate(all="ignore"):
-            jm = np.where(ok[:, None, None], 0.5 * jlo + 0.5 * jhi, eye)
+            # J(c) = B + c H ⊆ jm ± jr: the product's enclosure, plus B's radius and the rounding
+            # error of the sum B + p
+            p, R = matmul_mr(c, None, *self.hess)
+            jm = self.lin_flat[0] + p
+            jr = R + np.abs(jm) * 2.0 ** -52
+            if self.lin_flat[1] is not None:
+                jr = jr + self.lin_flat[1]
+            jr = _upnn(jr)
+            jm, jr = jm.reshape(N, neq, n), jr.reshape(N, neq, n)
+            ok &= np.all(np.isfinite(jm) & np.isfinite(jr), axis=(1, 2))
+            jm = np.where(ok[:, None, None], jm, eye)
             try:
                 Y = np.linalg.inv(jm)
             except np.linalg.LinAlgError:
@@ -590,28 +640,47 @@ class QuadraticKrawczyk(Contractor):
         ok &= np.all(np.isfinite(Y), axis=(1, 2))
         Y = np.where(ok[:, None, None], Y, 0.0)
         dlo, dhi = ia.sub(xlo, xhi, c, c)
+        # f(c) + q(D) = a + B c + q(c) + q(D): q is linear in the monomials, so their values at c
+        # and over D are added first
         sq = self.pj == self.pk
-        mlo = np.empty((len(live), len(self.pj)))
-        mhi = np.empty_like(mlo)
-        mlo[:, sq], mhi[:, sq] = ia.sqr(dlo[:, self.pj[sq]], dhi[:, self.pj[sq]])
         a, b = self.pj[~sq], self.pk[~sq]
-        mlo[:, ~sq], mhi[:, ~sq] = ia.mul(dlo[:, a], dhi[:, a], dlo[:, b], dhi[:, b])
-        qlo, qhi = matmul_midrad(mlo, mhi, *self.coef)                              # q(D), (N, n)
-        rlo, rhi = ia.add(fclo, fchi, qlo, qhi)
+        mlo = np.empty((N, len(self.pj)))
+        mhi = np.empty_like(mlo)
+        for vlo, vhi in ((c, c), (dlo, dhi)):
+            slo, shi = ia.sqr(vlo[:, self.pj[sq]], vhi[:, self.pj[sq]])
+            plo, phi = ia.mul(vlo[:, a], vhi[:, a], vlo[:, b], vhi[:, b])
+            if vlo is c:
+                mlo[:, sq], mhi[:, sq], mlo[:, ~sq], mhi[:, ~sq] = slo, shi, plo, phi
+            else:
+                mlo[:, sq], mhi[:, sq] = ia.add(mlo[:, sq], mhi[:, sq], slo, shi)
+                mlo[:, ~sq], mhi[:, ~sq] = ia.add(mlo[:, ~sq], mhi[:, ~sq], plo, phi)
+        qlo, qhi = matmul_midrad(mlo, mhi, *self._pair(self.coef))                  # q(c) + q(D)
+        llo, lhi = _enclose_mr(*matmul_mr(c, None, *self.lin_t))                     # B c
+        rlo, rhi = ia.add(*ia.add(llo, lhi, *self.const), qlo, qhi)
         tlo, thi = matmul_midrad(Y, Y, rlo[..., None], rhi[..., None])            # Y (f(c) + q(D))
         # I - Y J(c) in midpoint-radius form: Y J(c) ⊆ p ± R, so I - Y J(c) ⊆ fl(I - p) ± (R + e),
         # e >= the rounding error of I - p (none where the difference is subnormal)
-        p, R = matmul_mr(Y, None, *midrad(jlo, jhi))
+        p, R = matmul_mr(Y, None, jm, jr)
         with np.errstate(all="ignore"):
             em = eye - p
             er = _upnn(R + np.abs(em) * 2.0 ** -52)
         glo, ghi = _enclose_mr(*matmul_mr(em, er, *midrad(dlo[..., None], dhi[..., None])))
         zlo, zhi = ia.sub(glo[..., 0], ghi[..., 0], tlo[..., 0], thi[..., 0])
+        ok &= np.all(np.isfinite(zlo) & np.isfinite(zhi), axis=1)
         nlo, nhi = ia.intersect(*ia.add(c, c, zlo, zhi), xlo, xhi)
         nlo[~ok], nhi[~ok] = xlo[~ok], xhi[~ok]
         lo[live], hi[live] = nlo, nhi
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi
+
+    @staticmethod
+    def _pair(mr):
+        """``(lo, hi)`` of a (midpoint, radius) pair; the same array twice for a point."""
+        m, r = mr
+        if r is None:
+            return m, m
+        from .linalg import _enclose_mr
+        return _enclose_mr(m, r)
 
 
 class CtcKrawczyk(Contractor):

@@ -93,12 +93,19 @@ def newton_polish(system: System, x0: np.ndarray, tol: float = 1e-15, max_iter: 
     A heuristic (no proof): its only role is to centre the boxes that
     :func:`inflate` then certifies.
     """
+    def at(x):
+        # the tape at the point x (midpoints of the point enclosures): no compiled float copy needed
+        flo, fhi, jlo, jhi = system.eval_and_jacobian(x[None], x[None])
+        with np.errstate(invalid="ignore"):
+            f, J = 0.5 * flo[0] + 0.5 * fhi[0], 0.5 * jlo[0] + 0.5 * jhi[0]
+        ok = np.all(np.isfinite(f)) and np.all(flo[0] <= fhi[0])
+        return (f if ok else None), J
+
     x = np.array(x0, dtype=np.float64)
     for _ in range(max_iter):
-        f = system.f_float(x)
-        if not np.all(np.isfinite(f)):
+        f, J = at(x)
+        if f is None:
             return None
-        J = system.jac_float(x)
         try:
             step = np.linalg.solve(J, f)
         except np.linalg.LinAlgError:
@@ -108,7 +115,7 @@ def newton_polish(system: System, x0: np.ndarray, tol: float = 1e-15, max_iter: 
         x = x - step
         if np.max(np.abs(step)) <= tol * (1.0 + np.max(np.abs(x))):
             break
-    return x if np.all(np.isfinite(system.f_float(x))) else None
+    return x if np.all(np.isfinite(x)) and at(x)[0] is not None else None
 
 
 @dataclass

@@ -35,6 +35,23 @@ from intervalcdpr.linalg import solve
 from .formulation import Formulation
 
 
+def _det(M: np.ndarray) -> np.ndarray:
+    """Float determinants of a batch of k × k matrices (..., k, k): the cofactor formula for
+    k <= 3 (a few array operations instead of one LU per matrix), LAPACK otherwise. Only used to
+    pick well-conditioned rows, so rounding does not matter."""
+    k = M.shape[-1]
+    if k == 1:
+        return M[..., 0, 0]
+    if k == 2:
+        return M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
+    if k == 3:
+        a, b, c = M[..., 0, 0], M[..., 0, 1], M[..., 0, 2]
+        d, e, f = M[..., 1, 0], M[..., 1, 1], M[..., 1, 2]
+        g, h, i = M[..., 2, 0], M[..., 2, 1], M[..., 2, 2]
+        return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return np.linalg.det(M)
+
+
 class CtcEquilibrium(Contractor):
     """Contract the tension unknowns and refute boxes from the linear equilibrium (see module docstring)."""
 
@@ -87,7 +104,7 @@ class CtcEquilibrium(Contractor):
         scale = np.linalg.norm(Am, axis=2, keepdims=True)
         As = Am / np.where(scale > 0, scale, 1.0)
         sub = As[:, self.subsets, :]                            # (n, C, k, k)
-        dets = np.abs(np.linalg.det(sub))
+        dets = np.abs(_det(sub))
         pick = np.argmax(dets, axis=1)
         best, rest = self.subsets[pick], self.complements[pick]   # (n, k), (n, 6 - k)
         take = lambda M, rows: np.take_along_axis(M, rows[:, :, None], axis=1)  # noqa: E731
@@ -150,6 +167,11 @@ DGP_QUADRATIC = True
 #: with 2, 11.5 s / 91 766 with 1; Carricato 54.2 s / 183 282 with 5, 44.1 s / 190 132 with 3
 DGP_HC4_PASSES = 3
 
+#: the constraints HC4 revises in the DGP contractor: ``"all"``, or ``"geometric"`` (all but the six
+#: force and moment equations, which CtcEquilibrium and the Krawczyk-type step handle as linear
+#: systems; their bilinear terms τ_i x_i give HC4 little to project)
+DGP_HC4_CONSTRAINTS = "all"
+
 
 #: unknowns per box sliced by constructive interval disjunction (:class:`~intervalcdpr.contractors.CID`,
 #: 3 slices each) after the first contraction; 0 leaves CID out. CID removes boxes but costs about as
@@ -194,7 +216,12 @@ def dgp_contractor(form: Formulation) -> Contractor:
 
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    first = HC4(S, max_passes=DGP_HC4_PASSES) & CtcEquilibrium(form)
+    cons = None
+    if DGP_HC4_CONSTRAINTS == "geometric":
+        cons = [c for c in range(len(S.constraints)) if c not in form.equilibrium]
+    elif DGP_HC4_CONSTRAINTS != "all":
+        raise ValueError(f"DGP_HC4_CONSTRAINTS: expected 'all' or 'geometric', got {DGP_HC4_CONSTRAINTS!r}")
+    first = HC4(S, constraints=cons, max_passes=DGP_HC4_PASSES) & CtcEquilibrium(form)
     if DGP_CID_VARIABLES:
         first = first & CID(first, S, slices=3, variables=DGP_CID_VARIABLES)
     if DGP_POLYTOPE_WIDTH:

@@ -73,18 +73,32 @@ class Formulation:
     g_expr: sympy.Matrix         # the load point G
     tension_exprs: list          # sympy expressions of τ_i (0 for slack), in the variables
     names: list[str]
+    equilibrium: tuple[int, ...] = ()    # indices of the six force and moment equations
+
+    def __getstate__(self):
+        # lambdified functions do not pickle (loky and Dask workers get the formulation): rebuilt there
+        state = self.__dict__.copy()
+        state.pop("_lambdified", None)
+        return state
+
+    def _float(self, key: str, exprs) -> np.ndarray:
+        # lambdified once per formulation (sympy's lambdify costs more than many evaluations)
+        cache = self.__dict__.setdefault("_lambdified", {})
+        if key not in cache:
+            cache[key] = sympy.lambdify([self.system.symbols], exprs, "numpy")
+        return cache[key]
 
     def points(self, x: np.ndarray) -> np.ndarray:
         """Float platform points B_i (m, 3) at a float solution ``x``."""
-        f = sympy.lambdify([self.system.symbols], [list(p) for p in self.point_exprs], "numpy")
+        f = self._float("points", [list(p) for p in self.point_exprs])
         return np.array(f(np.asarray(x, float)), dtype=float)
 
     def tensions(self, x: np.ndarray) -> np.ndarray:
-        f = sympy.lambdify([self.system.symbols], self.tension_exprs, "numpy")
+        f = self._float("tensions", self.tension_exprs)
         return np.array(f(np.asarray(x, float)), dtype=float)
 
     def com(self, x: np.ndarray) -> np.ndarray:
-        f = sympy.lambdify([self.system.symbols], list(self.g_expr), "numpy")
+        f = self._float("com", list(self.g_expr))
         return np.array(f(np.asarray(x, float)), dtype=float)
 
 
@@ -210,6 +224,7 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
         tension_exprs = [Fnorm * tvars[taut.index(i)] / u0 if i in taut else sympy.Integer(0) for i in range(m)]
     force = sum((coef[i] * (A[i] - B[i]) for i in taut), sympy.zeros(3, 1)) + load_scale * Fuse
     moment = sum((coef[i] * _cross(B[i], A[i]) for i in taut), sympy.zeros(3, 1)) + load_scale * _cross(G_load, Fuse)
+    equilibrium = tuple(range(len(eqs), len(eqs) + 6))
     eqs.extend(force)
     eqs.extend(moment)
     syms.extend(tvars)
@@ -253,4 +268,5 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
         hi[base:base + nt] = 1.0
         lo[base + nt], hi[base + nt] = 0.0, 1.0
     mode = "bounded" if tension is not None else ("homogeneous-signed" if sign_free else "homogeneous")
-    return Formulation(system, lo, hi, taut, (p, q, r), mode, robot, tuple(rho), B, G, tension_exprs, names)
+    return Formulation(system, lo, hi, taut, (p, q, r), mode, robot, tuple(rho), B, G, tension_exprs, names,
+                       equilibrium)
