@@ -29,9 +29,17 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
   other in this process: Berti all-taut and Carricato all-taut with tensions in [0, 2].
 * ``polytope``: the polytope hull of the corner linearization (``DGP_POLYTOPE_WIDTH``, off by
   default) on boxes under 0.2 of the domain against without it, the same two problems.
+* ``multisect``, ``certify``, ``gate``: the solver's multisection of small batches
+  (``solvers.dgp.DGP_MULTISECT``), the width under which the solver runs the Krawczyk existence
+  test (``DGP_CERTIFY_WIDTH``) and the quadratic Krawczyk step's gate
+  (``solvers.equilibrium.DGP_NEWTON_WIDTH``), each at its default against its previous value,
+  the same two problems.
 * ``carricato-signfree``: the same robot, all 4 cables taut, tension signs left free (homogeneous
   coordinates on the whole sphere): every real solution of the all-taut equations, certified.
   Published: 8 real solutions out of 216 complex ones (Bertini).
+
+CPU seconds are those of one core: the benchmark sets ``OPENBLAS_NUM_THREADS=1`` (and the OpenMP
+and MKL equivalents) unless they are set already.
 
 Every run says whether it finished (``complete``); a run stopped by its time limit says so and its
 time is then a lower bound. Results go to ``benchmarks/results/dgp.json`` and a Markdown table
@@ -45,11 +53,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# One core means one core: OpenBLAS would otherwise run its small products on a second thread,
+# whose spinning process_time() counts (Berti: 8.1 s CPU for 6.5 s of wall time). Set before
+# numpy loads.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
@@ -154,6 +169,9 @@ def _setting_runs(time_limit: float, module, name: str, values, label: str) -> l
     turn, one after the other in this process; ``label`` formats a value for the run's name."""
     out = []
     default = getattr(module, name)
+    # the first solve of a process pays one-time costs (sympy's caches, compiling float functions):
+    # a small warm-up solve goes first so that every value is measured on the same terms
+    solve_dgp(load_robot("carricato2012-4cable"), taut=[(1, 2)], tension=(0, 2), time_limit=time_limit)
     try:
         for robot_name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
             robot = load_robot(robot_name)
@@ -202,6 +220,27 @@ def run_polytope(time_limit: float) -> list[dict]:
                          "polytope hull on boxes under {} of the domain (0: off)")
 
 
+def run_multisect(time_limit: float) -> list[dict]:
+    import solvers.dgp as dgp
+
+    return _setting_runs(time_limit, dgp, "DGP_MULTISECT", (dgp.DGP_MULTISECT, 0),
+                         "small batches cut into up to 16 pieces per box up to {} boxes (0: plain bisection)")
+
+
+def run_certify(time_limit: float) -> list[dict]:
+    import solvers.dgp as dgp
+
+    return _setting_runs(time_limit, dgp, "DGP_CERTIFY_WIDTH", (dgp.DGP_CERTIFY_WIDTH, 0.05),
+                         "Krawczyk existence test on boxes under {} of the domain")
+
+
+def run_gate(time_limit: float) -> list[dict]:
+    import solvers.equilibrium as eq
+
+    return _setting_runs(time_limit, eq, "DGP_NEWTON_WIDTH", (eq.DGP_NEWTON_WIDTH, 0.2),
+                         "quadratic Krawczyk step on boxes whose points are under {} of the domain")
+
+
 def run_carricato_signfree(time_limit: float) -> list[dict]:
     robot = load_robot("carricato2012-4cable")
     t0 = time.process_time()
@@ -244,6 +283,12 @@ def main(argv=None) -> int:
         results += run_newton(args.time_limit)
     if "polytope" in args.only:
         results += run_polytope(args.time_limit)
+    if "multisect" in args.only:
+        results += run_multisect(args.time_limit)
+    if "certify" in args.only:
+        results += run_certify(args.time_limit)
+    if "gate" in args.only:
+        results += run_gate(args.time_limit)
     if "carricato-signfree" in args.only:
         results += run_carricato_signfree(args.time_limit)
     doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,

@@ -264,6 +264,8 @@ class HC4(Contractor):
         hi = np.array(hi, dtype=np.float64)
         alive = ~empty_rows(lo, hi)
         active = np.repeat(alive[:, None], len(self.cons), axis=1)
+        dep_t = self.dep.T.astype(np.uint8)
+        n = len(lo)
         for _ in range(self.max_passes):
             worked = False
             for ci, rv in enumerate(self.revisers):
@@ -271,13 +273,18 @@ class HC4(Contractor):
                 if rows.size == 0:
                     continue
                 worked = True
-                olo, ohi = lo[rows], hi[rows]
+                every = rows.size == n
+                # revise copies its input, so the whole batch is passed as it is
+                olo, ohi = (lo, hi) if every else (lo[rows], hi[rows])
                 nlo, nhi = rv.contract(olo, ohi)
-                lo[rows], hi[rows] = nlo, nhi
-                active[rows, ci] = False
                 dead = empty_rows(nlo, nhi)
                 shrink = _shrunk(olo, ohi, nlo, nhi, self.ratio)
-                wake = (shrink.astype(np.uint8) @ self.dep.T.astype(np.uint8)) > 0
+                if every:
+                    lo, hi = nlo, nhi
+                else:
+                    lo[rows], hi[rows] = nlo, nhi
+                active[rows, ci] = False
+                wake = (shrink.astype(np.uint8) @ dep_t) > 0
                 wake[dead] = False
                 active[rows] |= wake
                 active[rows[dead]] = False
@@ -530,78 +537,11 @@ class QuadraticKrawczyk(Contractor):
     """
 
     def __init__(self, system: System, max_width=np.inf):
-        import sympy
-
-        from ._rounding import enclose_real
-
         if not system.is_square:
             raise ValueError("the Krawczyk operator needs as many equations as variables")
-        pairs: dict[tuple[int, int], dict[int, object]] = {}
-        linear: dict[tuple[int, int], object] = {}
-        const: dict[int, object] = {}
-        for i, e in enumerate(system.equations):
-            try:
-                poly = sympy.Poly(sympy.expand(e), *system.symbols)
-            except sympy.PolynomialError as err:
-                raise ValueError(f"equation {i + 1}: not a polynomial in the unknowns ({err})") from None
-            if poly.total_degree() > 2 or any(not c.is_number for c in poly.coeffs()):
-                raise ValueError(f"equation {i + 1}: not a polynomial of degree <= 2 in the unknowns")
-            for mon, coef in poly.terms():
-                deg = sum(mon)
-                if deg == 2:
-                    j, k = [v for v, m in enumerate(mon) for _ in range(m)]
-                    pairs.setdefault((j, k), {})[i] = coef
-                elif deg == 1:
-                    linear[(i, mon.index(1))] = coef
-                else:
-                    const[i] = coef
         self.system = system
         self.max_width = max_width
-        n, neq = system.nvars, system.neq
-        keys = sorted(pairs)
-        #: the degree-2 monomials x_j x_k (j <= k) of the system, and their coefficients per equation
-        self.pj = np.array([j for j, _ in keys], dtype=np.int64)
-        self.pk = np.array([k for _, k in keys], dtype=np.int64)
-        coef = [[0] * neq for _ in keys]
-        # J(x) = B + Σ_k x_k H_k (flattened per equation row): x_j x_k adds its coefficient to
-        # ∂f_i/∂x_j (times x_k) and to ∂f_i/∂x_k (times x_j); x_j² adds twice it to ∂f_i/∂x_j
-        hess = [[0] * (neq * n) for _ in range(n)]
-        for r, key in enumerate(keys):
-            j, k = key
-            for i, q in pairs[key].items():
-                coef[r][i] = q
-                if j == k:
-                    hess[j][i * n + j] = 2 * q
-                else:
-                    hess[k][i * n + j] = q
-                    hess[j][i * n + k] = q
-        lin = [[linear.get((i, j), 0) for j in range(n)] for i in range(neq)]
-
-        def enclosed(rows, shape):
-            """``(mid, radius or None)`` of exact constants, radius None when all are floats."""
-            lo, hi = np.zeros(shape), np.zeros(shape)
-            for idx in np.ndindex(*shape):
-                v = rows
-                for t in idx:
-                    v = v[t]
-                if v != 0:
-                    lo[idx], hi[idx] = enclose_real(v)
-            if np.array_equal(lo, hi):
-                return lo, None
-            from .linalg import midrad
-            return midrad(lo, hi)
-
-        #: q's coefficients (monomials × equations), H (n × neq·n), Bᵀ (n × neq) and the constant
-        #: terms, each as (midpoint, radius or None for exact floats)
-        self.coef = enclosed(coef, (len(keys), neq))
-        self.hess = enclosed(hess, (n, neq * n))
-        self.lin = enclosed(lin, (neq, n))
-        self.lin_t = (self.lin[0].T.copy(), None if self.lin[1] is None else self.lin[1].T.copy())
-        self.lin_flat = (self.lin[0].ravel(), None if self.lin[1] is None else self.lin[1].ravel())
-        clo, chi = np.zeros(neq), np.zeros(neq)
-        for i, v in const.items():
-            clo[i], chi[i] = enclose_real(v)
-        self.const = (clo, chi)
+        self.form = system.quadratic()
 
     def __repr__(self):
         return f"QuadraticKrawczyk(max_width={np.asarray(self.max_width).tolist()})"
@@ -614,21 +554,14 @@ class QuadraticKrawczyk(Contractor):
             return lo, hi
         S = self.system
         xlo, xhi = lo[live], hi[live]
-        N, n, neq = len(live), S.nvars, S.neq
+        N, n = len(live), S.nvars
         c = ia.mid(xlo, xhi)
         ok = np.all(np.isfinite(c), axis=1)
         c = np.where(ok[:, None], c, 0.0)
         eye = np.eye(n)
+        Q = self.form
+        jm, jr = Q.jacobian_mr(c)                                                  # J(c) ⊆ jm ± jr
         with np.errstate(all="ignore"):
-            # J(c) = B + c H ⊆ jm ± jr: the product's enclosure, plus B's radius and the rounding
-            # error of the sum B + p
-            p, R = matmul_mr(c, None, *self.hess)
-            jm = self.lin_flat[0] + p
-            jr = R + np.abs(jm) * 2.0 ** -52
-            if self.lin_flat[1] is not None:
-                jr = jr + self.lin_flat[1]
-            jr = _upnn(jr)
-            jm, jr = jm.reshape(N, neq, n), jr.reshape(N, neq, n)
             ok &= np.all(np.isfinite(jm) & np.isfinite(jr), axis=(1, 2))
             jm = np.where(ok[:, None, None], jm, eye)
             try:
@@ -642,21 +575,21 @@ class QuadraticKrawczyk(Contractor):
         dlo, dhi = ia.sub(xlo, xhi, c, c)
         # f(c) + q(D) = a + B c + q(c) + q(D): q is linear in the monomials, so their values at c
         # and over D are added first
-        sq = self.pj == self.pk
-        a, b = self.pj[~sq], self.pk[~sq]
-        mlo = np.empty((N, len(self.pj)))
+        sq = Q.pj == Q.pk
+        a, b = Q.pj[~sq], Q.pk[~sq]
+        mlo = np.empty((N, len(Q.pj)))
         mhi = np.empty_like(mlo)
         for vlo, vhi in ((c, c), (dlo, dhi)):
-            slo, shi = ia.sqr(vlo[:, self.pj[sq]], vhi[:, self.pj[sq]])
+            slo, shi = ia.sqr(vlo[:, Q.pj[sq]], vhi[:, Q.pj[sq]])
             plo, phi = ia.mul(vlo[:, a], vhi[:, a], vlo[:, b], vhi[:, b])
             if vlo is c:
                 mlo[:, sq], mhi[:, sq], mlo[:, ~sq], mhi[:, ~sq] = slo, shi, plo, phi
             else:
                 mlo[:, sq], mhi[:, sq] = ia.add(mlo[:, sq], mhi[:, sq], slo, shi)
                 mlo[:, ~sq], mhi[:, ~sq] = ia.add(mlo[:, ~sq], mhi[:, ~sq], plo, phi)
-        qlo, qhi = matmul_midrad(mlo, mhi, *self._pair(self.coef))                  # q(c) + q(D)
-        llo, lhi = _enclose_mr(*matmul_mr(c, None, *self.lin_t))                     # B c
-        rlo, rhi = ia.add(*ia.add(llo, lhi, *self.const), qlo, qhi)
+        qlo, qhi = matmul_midrad(mlo, mhi, *Q.coef_pair)                  # q(c) + q(D)
+        llo, lhi = _enclose_mr(*matmul_mr(c, None, *Q.lin_t))                     # B c
+        rlo, rhi = ia.add(*ia.add(llo, lhi, *Q.const), qlo, qhi)
         tlo, thi = matmul_midrad(Y, Y, rlo[..., None], rhi[..., None])            # Y (f(c) + q(D))
         # I - Y J(c) in midpoint-radius form: Y J(c) ⊆ p ± R, so I - Y J(c) ⊆ fl(I - p) ± (R + e),
         # e >= the rounding error of I - p (none where the difference is subnormal)
@@ -672,16 +605,6 @@ class QuadraticKrawczyk(Contractor):
         lo[live], hi[live] = nlo, nhi
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi
-
-    @staticmethod
-    def _pair(mr):
-        """``(lo, hi)`` of a (midpoint, radius) pair; the same array twice for a point."""
-        m, r = mr
-        if r is None:
-            return m, m
-        from .linalg import _enclose_mr
-        return _enclose_mr(m, r)
-
 
 class CtcKrawczyk(Contractor):
     """``X ← X ∩ K(X)`` with the Krawczyk operator of :func:`intervalcdpr.krawczyk.krawczyk`."""

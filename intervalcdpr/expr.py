@@ -266,6 +266,117 @@ class Constraint:
         return self.lo == 0.0 and self.hi == 0.0
 
 
+class QuadraticForm:
+    """The equations of a system as exact polynomials of degree at most 2, in matrix form.
+
+    ``f_i(x) = a_i + Σ_j B_ij x_j + Σ_{j<=k} q_ijk x_j x_k`` with the constants enclosed
+    (rationals and algebraic numbers outward, floats exactly). The Jacobian is affine:
+    ``J(x) = B + Σ_k x_k H_k``, so over a box it is one product of floats with a rigorous
+    error bound (:func:`intervalcdpr.linalg.matmul_mr`) instead of a tape evaluation.
+
+    Raises ValueError (naming the equation) unless every equation is such a polynomial.
+    """
+
+    def __init__(self, system: "System"):
+        from ._rounding import enclose_real
+        from .linalg import midrad
+
+        pairs: dict[tuple[int, int], dict[int, object]] = {}
+        linear: dict[tuple[int, int], object] = {}
+        const: dict[int, object] = {}
+        for i, e in enumerate(system.equations):
+            try:
+                poly = sympy.Poly(sympy.expand(e), *system.symbols)
+            except sympy.PolynomialError as err:
+                raise ValueError(f"equation {i + 1}: not a polynomial in the unknowns ({err})") from None
+            if poly.total_degree() > 2 or any(not c.is_number for c in poly.coeffs()):
+                raise ValueError(f"equation {i + 1}: not a polynomial of degree <= 2 in the unknowns")
+            for mon, coef in poly.terms():
+                deg = sum(mon)
+                if deg == 2:
+                    j, k = [v for v, m in enumerate(mon) for _ in range(m)]
+                    pairs.setdefault((j, k), {})[i] = coef
+                elif deg == 1:
+                    linear[(i, mon.index(1))] = coef
+                else:
+                    const[i] = coef
+        n, neq = system.nvars, system.neq
+        self.n, self.neq = n, neq
+        keys = sorted(pairs)
+        #: the degree-2 monomials x_j x_k (j <= k) of the system
+        self.pj = np.array([j for j, _ in keys], dtype=np.int64)
+        self.pk = np.array([k for _, k in keys], dtype=np.int64)
+        coef = [[0] * neq for _ in keys]
+        # J(x) = B + Σ_k x_k H_k (flattened per equation row): x_j x_k adds its coefficient to
+        # ∂f_i/∂x_j (times x_k) and to ∂f_i/∂x_k (times x_j); x_j² adds twice it to ∂f_i/∂x_j
+        hess = [[0] * (neq * n) for _ in range(n)]
+        for r, key in enumerate(keys):
+            j, k = key
+            for i, q in pairs[key].items():
+                coef[r][i] = q
+                if j == k:
+                    hess[j][i * n + j] = 2 * q
+                else:
+                    hess[k][i * n + j] = q
+                    hess[j][i * n + k] = q
+        lin = [[linear.get((i, j), 0) for j in range(n)] for i in range(neq)]
+
+        def enclosed(rows, shape):
+            # (midpoint, radius), the radius None when every constant is a float
+            lo, hi = np.zeros(shape), np.zeros(shape)
+            for idx in np.ndindex(*shape):
+                v = rows
+                for t in idx:
+                    v = v[t]
+                if v != 0:
+                    lo[idx], hi[idx] = enclose_real(v)
+            if np.array_equal(lo, hi):
+                return lo, None
+            return midrad(lo, hi)
+
+        #: q's coefficients (monomials × equations), H (n × neq·n), B (neq × n), each as
+        #: (midpoint, radius or None); the constant terms a as (lo, hi)
+        self.coef = enclosed(coef, (len(keys), neq))
+        self.hess = enclosed(hess, (n, neq * n))
+        self.lin = enclosed(lin, (neq, n))
+        self.lin_t = (self.lin[0].T.copy(), None if self.lin[1] is None else self.lin[1].T.copy())
+        clo, chi = np.zeros(neq), np.zeros(neq)
+        for i, v in const.items():
+            clo[i], chi[i] = enclose_real(v)
+        self.const = (clo, chi)
+        m, r = self.coef
+        self.coef_pair = (m, m) if r is None else _enclose(m, r)
+
+    def jacobian_mr(self, xm, xr=None):
+        """``(jm, jr)`` of shape (N, neq, n) with ``J(x) ∈ jm ± jr`` for every ``x ∈ xm ± xr``
+        (``xr`` None: the points ``xm``)."""
+        from .linalg import _upnn, matmul_mr
+
+        N = len(xm)
+        with np.errstate(all="ignore"):
+            p, R = matmul_mr(xm, xr, *self.hess)
+            bm, br = self.lin
+            jm = bm.ravel() + p
+            # the product's bound, B's radius and the rounding error of the sum B + p
+            jr = R + np.abs(jm) * 2.0 ** -52
+            if br is not None:
+                jr = jr + br.ravel()
+            jr = _upnn(jr)
+        return jm.reshape(N, self.neq, self.n), jr.reshape(N, self.neq, self.n)
+
+    def jacobian(self, lo, hi):
+        """Interval Jacobian over each box, ``(Jlo, Jhi)`` of shape (N, neq, n)."""
+        from .linalg import _enclose_mr, midrad
+
+        return _enclose_mr(*self.jacobian_mr(*midrad(np.asarray(lo, float), np.asarray(hi, float))))
+
+
+def _enclose(m, r):
+    from .linalg import _enclose_mr
+
+    return _enclose_mr(m, r)
+
+
 class System:
     """Constraints ``f_i(x) ∈ [lo_i, hi_i]`` over the variables ``symbols``, compiled to one tape.
 
@@ -299,6 +410,7 @@ class System:
         self._jac_nodes: np.ndarray | None = None
         self._float_f = None
         self._float_j = None
+        self._quadratic: QuadraticForm | ValueError | None = None
         # which variables each constraint reads (for propagation wake-ups)
         self.depends = np.zeros((len(cons), self.nvars), dtype=bool)
         for i, node in enumerate(self.f_nodes):
@@ -325,6 +437,18 @@ class System:
             self._jac_nodes = J
         return self._jac_nodes
 
+    def quadratic(self) -> QuadraticForm:
+        """The equations as a :class:`QuadraticForm` (built once); ValueError if some equation is
+        not a polynomial of degree at most 2."""
+        if self._quadratic is None:
+            try:
+                self._quadratic = QuadraticForm(self)
+            except ValueError as err:
+                self._quadratic = err
+        if isinstance(self._quadratic, ValueError):
+            raise ValueError(str(self._quadratic))
+        return self._quadratic
+
     # ------------------------------------------------------------------
     def eval(self, lo, hi, which: Sequence[int] | None = None):
         """Natural extension of the constraint functions: ``(flo, fhi)`` of shape (N, k)."""
@@ -349,7 +473,15 @@ class System:
         """
         if aggregate not in ("max", "sum"):
             raise ValueError(f"smear aggregate: expected 'max' or 'sum', got {aggregate!r}")
-        jlo, jhi = self.jacobian(lo, hi)
+        jlo = None
+        if self.is_square and np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+            try:
+                # a quadratic system's Jacobian is affine: one float product instead of the tape
+                jlo, jhi = self.quadratic().jacobian(lo, hi)
+            except ValueError:
+                pass
+        if jlo is None:
+            jlo, jhi = self.jacobian(lo, hi)
         impact = np.maximum(np.abs(jlo), np.abs(jhi)) * (np.asarray(hi) - np.asarray(lo))[:, None, :]
         return np.max(impact, axis=1) if aggregate == "max" else np.sum(impact, axis=1)
 

@@ -67,7 +67,13 @@ def krawczyk(system: System, lo: np.ndarray, hi: np.ndarray) -> KrawczykResult:
     slo, shi = lo, hi
     c = ia.mid(slo, shi)
     fclo, fchi = system.eval(c, c, range(system.neq))
-    _, _, jlo, jhi, defined = system.eval_and_jacobian(slo, shi, with_defined=True)
+    try:
+        # equations of degree <= 2: the Jacobian is affine, enclosed by one float product
+        # (and defined everywhere); no tape of the derivatives is needed
+        jlo, jhi = system.quadratic().jacobian(slo, shi)
+        defined = np.ones(n, dtype=bool)
+    except ValueError:
+        _, _, jlo, jhi, defined = system.eval_and_jacobian(slo, shi, with_defined=True)
     Y, ok = inv_mid(jlo, jhi)
     valid = finite & defined & ok & np.all(np.isfinite(fclo) & np.isfinite(fchi), axis=1)
     yflo, yfhi = matmul_point(Y, fclo, fchi)
@@ -93,13 +99,25 @@ def newton_polish(system: System, x0: np.ndarray, tol: float = 1e-15, max_iter: 
     A heuristic (no proof): its only role is to centre the boxes that
     :func:`inflate` then certifies.
     """
+    try:
+        quadratic = system.quadratic()
+    except ValueError:
+        quadratic = None
+
     def at(x):
-        # the tape at the point x (midpoints of the point enclosures): no compiled float copy needed
-        flo, fhi, jlo, jhi = system.eval_and_jacobian(x[None], x[None])
+        # the tape at the point x (midpoints of the point enclosures; a quadratic system's
+        # Jacobian from its matrix form): no compiled float copy needed
+        if quadratic is not None:
+            flo, fhi = system.eval(x[None], x[None], range(system.neq))
+            J = quadratic.jacobian_mr(x[None])[0]
+        else:
+            flo, fhi, jlo, jhi = system.eval_and_jacobian(x[None], x[None])
+            with np.errstate(invalid="ignore"):
+                J = 0.5 * jlo + 0.5 * jhi
         with np.errstate(invalid="ignore"):
-            f, J = 0.5 * flo[0] + 0.5 * fhi[0], 0.5 * jlo[0] + 0.5 * jhi[0]
+            f = 0.5 * flo[0] + 0.5 * fhi[0]
         ok = np.all(np.isfinite(f)) and np.all(flo[0] <= fhi[0])
-        return (f if ok else None), J
+        return (f if ok else None), J[0]
 
     x = np.array(x0, dtype=np.float64)
     for _ in range(max_iter):

@@ -349,7 +349,7 @@ class Solver:
       uniqueness test runs on boxes whose widths are all at most this fraction
       of the initial domain's (wider boxes are split without it);
     * ``multisect`` [0: off] — while a batch leaves fewer than this many
-      boxes to split, each is cut into up to 2^MAX_SPLITS pieces (successive
+      boxes to split, each is cut into up to 2^MAX_SPLITS (16) pieces (successive
       bisections with the bisector's choice at each, no contraction in
       between), so that the next batch holds about this many boxes. Below a
       few hundred boxes a batch costs about the same whatever its size (the
@@ -502,8 +502,8 @@ class Solver:
         return self.result(sols, ulo, uhi, buf.lo.copy(), buf.hi.copy(), stats,
                            status is SolveStatus.BUDGET, self.rigorous if recheck is None else recheck)
 
-    #: at most this many bisections in a row without contracting in between (8 pieces per box)
-    MAX_SPLITS = 3
+    #: at most this many bisections in a row without contracting in between (16 pieces per box)
+    MAX_SPLITS = 4
 
     def _extra_splits(self, n: int) -> int:
         """Further bisections of the ``2 n`` children of a batch of ``n`` boxes, so that the
@@ -653,6 +653,8 @@ class Solver:
         """Re-check each uniqueness certificate in arb: ``certified`` is True only if arb proves it."""
         from .rigorous import ArbSystem
 
+        if not sols:
+            return      # building the arb system (symbolic derivatives) costs more than the search of a small set
         arb = ArbSystem(self.system.equations, self.system.symbols)
         for s in sols:
             proof = arb.krawczyk_check(s.unique_lo, s.unique_hi)

@@ -149,12 +149,16 @@ def _tension_enclosure(form: Formulation, lo, hi):
 DGP_BATCH = 16384
 
 #: the solver's Krawczyk existence test runs on DGP boxes narrower than this fraction of the
-#: search box (:class:`~intervalcdpr.solver.Solver` ``certify_width``)
-DGP_CERTIFY_WIDTH = 0.05
+#: search box (:class:`~intervalcdpr.solver.Solver` ``certify_width``). The quadratic Krawczyk
+#: step of the contractor refutes boxes on its own, so the test is left to boxes that are nearly
+#: solutions (``benchmarks/bench_dgp.py --only certify`` compares it with the former 0.05)
+DGP_CERTIFY_WIDTH = 0.005
 
-#: batches leaving fewer boxes than this to split have them cut into up to 8 pieces
-#: (:class:`~intervalcdpr.solver.Solver` ``multisect``; 0 is off)
-DGP_MULTISECT = 0
+#: batches leaving fewer boxes than this to split have them cut into up to 16 pieces
+#: (:class:`~intervalcdpr.solver.Solver` ``multisect``; 0 is off): below a few thousand boxes a
+#: batch costs about the same whatever its size, and every chunk of a run and every small taut
+#: set starts from one box (``bench_dgp.py --only multisect``)
+DGP_MULTISECT = 2048
 
 
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,

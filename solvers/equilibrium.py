@@ -150,11 +150,11 @@ class CtcEquilibrium(Contractor):
         return lo, hi
 
 
-#: DGP boxes narrower than this fraction of the search domain (per variable) get the Krawczyk-type
-#: step (:func:`dgp_contractor`). Berti all-taut, tensions in [0, 2], two runs sharing the 2 cores:
-#: 0.05: 21.7 s CPU / 204 126 boxes, 0.1: 14.4 s / 95 590, 0.2: 12.1 s / 73 066, 0.3: 12.8 s / 72 706,
-#: 0.5: 13.2 s / 72 658, 1: 16.4 s / 72 658 (ad-hoc runs; ``bench_dgp.py --only newton`` measures it)
-DGP_NEWTON_WIDTH = 0.2
+#: DGP boxes whose platform points are narrower than this fraction of the search domain get the
+#: Krawczyk-type step (:func:`dgp_contractor`); 1 gives it to every box. Since the step reads f(c)
+#: and J(c) from the quadratic form (one float product per batch) it costs less than the boxes it
+#: saves even on wide boxes (``bench_dgp.py --only gate`` compares it with the former 0.2)
+DGP_NEWTON_WIDTH = 1.0
 
 #: the last step of the DGP contractor: the quadratic Krawczyk operator where every equation has
 #: degree <= 2 (True), or interval Newton (False; ``bench_dgp.py --only newton`` compares them)
@@ -162,15 +162,10 @@ DGP_QUADRATIC = True
 
 #: sweeps of HC4 over the DGP constraints per box. HC4's own default (30, to a near fixpoint)
 #: costs more than the bisections it saves (``python benchmarks/bench_dgp.py --only sweeps``).
-#: With the quadratic Krawczyk step (serial, one core each, the other core busy; all taut, tensions
-#: in [0, 2]): Berti 13.4 s CPU / 72 658 boxes with 5 sweeps, 11.3 s / 74 270 with 3, 11.1 s / 77 220
-#: with 2, 11.5 s / 91 766 with 1; Carricato 54.2 s / 183 282 with 5, 44.1 s / 190 132 with 3
-DGP_HC4_PASSES = 3
-
-#: the constraints HC4 revises in the DGP contractor: ``"all"``, or ``"geometric"`` (all but the six
-#: force and moment equations, which CtcEquilibrium and the Krawczyk-type step handle as linear
-#: systems; their bilinear terms τ_i x_i give HC4 little to project)
-DGP_HC4_CONSTRAINTS = "all"
+#: Ad-hoc runs with the settings of this version (one core): Berti all-taut, tensions in [0, 2],
+#: 4.7 s CPU / 79 138 boxes with 2 sweeps, 4.4 s / 93 696 with 1; Carricato all-taut, homogeneous
+#: tensions, 69.5 s / 560 540 with 2, 72.4 s / 746 028 with 1
+DGP_HC4_PASSES = 2
 
 
 #: unknowns per box sliced by constructive interval disjunction (:class:`~intervalcdpr.contractors.CID`,
@@ -202,10 +197,10 @@ def dgp_contractor(form: Formulation) -> Contractor:
     (:class:`~intervalcdpr.contractors.QuadraticKrawczyk`); it contracts boxes around
     an equilibrium from about 4 times the width at which interval Newton does, and
     replaces it (a system of higher degree, or :data:`DGP_QUADRATIC` False, gets
-    :class:`~intervalcdpr.contractors.CtcNewton`). It runs only on boxes whose platform
-    points are narrower than :data:`DGP_NEWTON_WIDTH` times the search box (wider
-    ones contract nothing and cost an evaluation), whatever the widths of the
-    tension unknowns. With :data:`DGP_CID_VARIABLES` > 0, the first two are followed
+    :class:`~intervalcdpr.contractors.CtcNewton`). It runs on boxes whose platform
+    points are narrower than :data:`DGP_NEWTON_WIDTH` times the search box (by default
+    every box: the quadratic step costs less than what it refutes; interval Newton is
+    gated at the same fraction), whatever the widths of the tension unknowns. With :data:`DGP_CID_VARIABLES` > 0, the first two are followed
     by their CID on that many unknowns; with :data:`DGP_POLYTOPE_WIDTH` > 0 the
     polytope hull (:class:`~intervalcdpr.polytope.PolytopeHull`) runs before the
     last step on boxes narrower than that fraction of the search box. Every part keeps
@@ -216,12 +211,7 @@ def dgp_contractor(form: Formulation) -> Contractor:
 
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    cons = None
-    if DGP_HC4_CONSTRAINTS == "geometric":
-        cons = [c for c in range(len(S.constraints)) if c not in form.equilibrium]
-    elif DGP_HC4_CONSTRAINTS != "all":
-        raise ValueError(f"DGP_HC4_CONSTRAINTS: expected 'all' or 'geometric', got {DGP_HC4_CONSTRAINTS!r}")
-    first = HC4(S, constraints=cons, max_passes=DGP_HC4_PASSES) & CtcEquilibrium(form)
+    first = HC4(S, max_passes=DGP_HC4_PASSES) & CtcEquilibrium(form)
     if DGP_CID_VARIABLES:
         first = first & CID(first, S, slices=3, variables=DGP_CID_VARIABLES)
     if DGP_POLYTOPE_WIDTH:

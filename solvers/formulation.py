@@ -73,7 +73,6 @@ class Formulation:
     g_expr: sympy.Matrix         # the load point G
     tension_exprs: list          # sympy expressions of τ_i (0 for slack), in the variables
     names: list[str]
-    equilibrium: tuple[int, ...] = ()    # indices of the six force and moment equations
 
     def __getstate__(self):
         # lambdified functions do not pickle (loky and Dask workers get the formulation): rebuilt there
@@ -224,7 +223,6 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
         tension_exprs = [Fnorm * tvars[taut.index(i)] / u0 if i in taut else sympy.Integer(0) for i in range(m)]
     force = sum((coef[i] * (A[i] - B[i]) for i in taut), sympy.zeros(3, 1)) + load_scale * Fuse
     moment = sum((coef[i] * _cross(B[i], A[i]) for i in taut), sympy.zeros(3, 1)) + load_scale * _cross(G_load, Fuse)
-    equilibrium = tuple(range(len(eqs), len(eqs) + 6))
     eqs.extend(force)
     eqs.extend(moment)
     syms.extend(tvars)
@@ -268,5 +266,4 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
         hi[base:base + nt] = 1.0
         lo[base + nt], hi[base + nt] = 0.0, 1.0
     mode = "bounded" if tension is not None else ("homogeneous-signed" if sign_free else "homogeneous")
-    return Formulation(system, lo, hi, taut, (p, q, r), mode, robot, tuple(rho), B, G, tension_exprs, names,
-                       equilibrium)
+    return Formulation(system, lo, hi, taut, (p, q, r), mode, robot, tuple(rho), B, G, tension_exprs, names)

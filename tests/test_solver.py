@@ -119,16 +119,17 @@ def test_multisection_and_a_narrow_certify_gate_are_complete(name, contractor, w
 
 
 def test_multisection_cuts_small_batches_into_pieces():
-    """The first batch (one box) is cut into 8 boxes, and a batch that leaves as many boxes as
+    """The first batch (one box) is cut into 16 boxes, and a batch that leaves as many boxes as
     ``multisect`` (or more) gets plain bisection; the bisection count says so."""
     eqs, lo, hi, _ = PROBLEMS["zero-at-centre"]
     S = System(eqs, [x, y])
     solver = Solver(S, contractor=NoContraction(), multisect=1024, max_boxes=1)
+    assert solver.MAX_SPLITS == 4
     res = solver.solve(lo, hi)
-    assert res.stats.boxes == 1 and res.stats.bisections == 1 + 2 + 4
-    assert len(res.unexplored_lo) == 8
+    assert res.stats.boxes == 1 and res.stats.bisections == 1 + 2 + 4 + 8
+    assert len(res.unexplored_lo) == 16
     assert np.isclose(np.sum(np.prod(res.unexplored_hi - res.unexplored_lo, axis=1)), 4.0)
-    assert [solver._extra_splits(n) for n in (1, 64, 128, 256, 511, 512)] == [2, 2, 2, 1, 0, 0]
+    assert [solver._extra_splits(n) for n in (1, 32, 64, 128, 256, 511, 512)] == [3, 3, 3, 2, 1, 0, 0]
     assert Solver(S)._extra_splits(1) == 0
 
 
