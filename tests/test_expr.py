@@ -559,3 +559,46 @@ def test_impact_is_the_smear_of_each_variable():
     np.testing.assert_allclose(S.impact(lo, hi, "max"), want.max(axis=1))
     with pytest.raises(ValueError, match="aggregate"):
         S.impact(lo, hi, "mean")
+
+
+_qx, _qy, _qz = sp.symbols("x y z")
+_QUADRATIC = [sp.Rational(1, 3) * _qx ** 2 - _qy * _qz + sp.sqrt(2) * _qx - 7,
+              (_qx - _qy) * (_qz + sp.Rational(1, 10)) + _qy ** 2,
+              3 * _qx * _qy - _qz ** 2 + sp.Rational(5, 7) * _qz]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.floats(-50, 50), min_size=3, max_size=3), st.lists(st.floats(0, 5), min_size=3, max_size=3),
+       st.lists(st.floats(0, 1), min_size=3, max_size=3))
+def test_quadratic_form_jacobian_encloses_the_exact_jacobian(centre, radius, where):
+    """The matrix form's J(X) = B + X H holds the exact Jacobian (mpmath, 60 digits, the rational and
+    irrational coefficients exact) at points of the box, and J(c) ⊆ jm ± jr at the point c."""
+    S = System(_QUADRATIC, [_qx, _qy, _qz])
+    Q = S.quadratic()
+    c, r = np.array(centre), np.array(radius)
+    lo, hi = c - r, c + r
+    jlo, jhi = Q.jacobian(lo[None], hi[None])
+    p = lo + np.array(where) * (hi - lo)
+    jm, jr = Q.jacobian_mr(p[None])
+    J = sp.Matrix(_QUADRATIC).jacobian([_qx, _qy, _qz])
+    with mpmath.workdps(60):
+        for i in range(3):
+            for j in range(3):
+                exact = mpmath.mpf(sp.N(J[i, j].subs({_qx: sp.Float(p[0], 60), _qy: sp.Float(p[1], 60),
+                                                    _qz: sp.Float(p[2], 60)}), 60))
+                assert jlo[0, i, j] <= exact <= jhi[0, i, j]
+                assert abs(exact - mpmath.mpf(jm[0, i, j])) <= jr[0, i, j]
+
+
+def test_quadratic_form_is_refused_for_higher_degrees_and_cached():
+    x, y = sp.symbols("x y")
+    S = System([x ** 3 - y, x + y], [x, y])
+    with pytest.raises(ValueError, match="equation 1"):
+        S.quadratic()
+    with pytest.raises(ValueError, match="equation 1"):     # the refusal is kept, not recomputed
+        S.quadratic()
+    T = System([sp.sqrt(x) - y, x + y], [x, y])
+    with pytest.raises(ValueError, match="not a polynomial"):
+        T.quadratic()
+    U = System([x * y - 1, x + 3 * y], [x, y])
+    assert U.quadratic() is U.quadratic()
