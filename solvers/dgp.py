@@ -151,13 +151,17 @@ DGP_BATCH = 16384
 #: the solver's Krawczyk existence test runs on DGP boxes narrower than this fraction of the
 #: search box (:class:`~intervalcdpr.solver.Solver` ``certify_width``). The quadratic Krawczyk
 #: step of the contractor refutes boxes on its own, so the test is left to boxes that are nearly
-#: solutions (``benchmarks/bench_dgp.py --only certify`` compares it with the former 0.05)
+#: solutions. ``benchmarks/bench_dgp.py --only certify`` (all taut, tensions in [0, 2], against the
+#: former 0.05): Berti 4.4 s CPU / 79 816 boxes against 5.0 s / 78 952, Carricato 22.1 s / 212 500
+#: against 21.6 s / 212 060
 DGP_CERTIFY_WIDTH = 0.005
 
 #: batches leaving fewer boxes than this to split have them cut into up to 16 pieces
 #: (:class:`~intervalcdpr.solver.Solver` ``multisect``; 0 is off): below a few thousand boxes a
 #: batch costs about the same whatever its size, and every chunk of a run and every small taut
-#: set starts from one box (``bench_dgp.py --only multisect``)
+#: set starts from one box. ``bench_dgp.py --only multisect`` (all taut, tensions in [0, 2], against
+#: plain bisection): Carricato 22.0 s CPU / 212 500 boxes against 29.1 s / 200 758, Berti 5.2 s /
+#: 79 816 against 5.2 s / 77 910; it counts most on the small taut sets of the homogeneous search
 DGP_MULTISECT = 2048
 
 

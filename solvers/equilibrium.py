@@ -152,8 +152,10 @@ class CtcEquilibrium(Contractor):
 
 #: DGP boxes whose platform points are narrower than this fraction of the search domain get the
 #: Krawczyk-type step (:func:`dgp_contractor`); 1 gives it to every box. Since the step reads f(c)
-#: and J(c) from the quadratic form (one float product per batch) it costs less than the boxes it
-#: saves even on wide boxes (``bench_dgp.py --only gate`` compares it with the former 0.2)
+#: and J(c) from the quadratic form (one float product per batch), running it on wide boxes costs
+#: about what it saves: ``bench_dgp.py --only gate`` (all taut, tensions in [0, 2], 1 against the
+#: former 0.2): Berti 4.2 s CPU / 79 816 boxes against 4.3 s / 79 816, Carricato 21.3 s / 212 500
+#: against 21.1 s / 215 450
 DGP_NEWTON_WIDTH = 1.0
 
 #: the last step of the DGP contractor: the quadratic Krawczyk operator where every equation has
