@@ -95,8 +95,22 @@ def _atan(v):
     return iv.atan2(v, iv.mpf(1))
 
 
-_FUNCS = {sp.exp: lambda v: iv.exp(v), sp.log: _log, sp.sin: lambda v: iv.sin(v),
-          sp.cos: lambda v: iv.cos(v), sp.atan: _atan}
+def _trig(f):
+    """``f`` (iv sin or cos), or [-1, 1] for arguments beyond 2^64: mpmath reduces an argument
+    modulo pi with pi to as many bits as the argument has, which for exp(exp(x)) can be more
+    than any run can compute (a hang, not an error), and [-1, 1] holds the exact value anyway
+    (the float tier itself returns it beyond 2^20)."""
+    big = mpmath.mpf(2) ** 64
+
+    def g(v):
+        if abs(v.a) > big or abs(v.b) > big:
+            return iv.mpf([-1, 1])
+        return f(v)
+    return g
+
+
+_FUNCS = {sp.exp: lambda v: iv.exp(v), sp.log: _log, sp.sin: _trig(iv.sin),
+          sp.cos: _trig(iv.cos), sp.atan: _atan}
 
 
 def compile_iv(e):
