@@ -468,11 +468,13 @@ class System:
         """Kearfott's smear impact of each variable over each box, shape (N, nvars).
 
         ``mag(J_ij(X)) · w(X_j)`` bounds how much equation i can vary with x_j over X;
-        ``aggregate`` combines it over the equations: ``"max"`` (ibex's SmearMax) or
-        ``"sum"`` (SmearSum). Non-finite where the Jacobian is unbounded over the box.
+        ``aggregate`` combines it over the equations: ``"max"`` (ibex's SmearMax), ``"sum"``
+        (SmearSum) or ``"sumrel"`` (SmearSumRelative: each equation's impacts divided by their
+        sum over the variables first, so that no equation counts more for its units or scale).
+        Non-finite where the Jacobian is unbounded over the box.
         """
-        if aggregate not in ("max", "sum"):
-            raise ValueError(f"smear aggregate: expected 'max' or 'sum', got {aggregate!r}")
+        if aggregate not in ("max", "sum", "sumrel"):
+            raise ValueError(f"smear aggregate: expected 'max', 'sum' or 'sumrel', got {aggregate!r}")
         jlo = None
         if self.is_square and np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
             try:
@@ -483,7 +485,13 @@ class System:
         if jlo is None:
             jlo, jhi = self.jacobian(lo, hi)
         impact = np.maximum(np.abs(jlo), np.abs(jhi)) * (np.asarray(hi) - np.asarray(lo))[:, None, :]
-        return np.max(impact, axis=1) if aggregate == "max" else np.sum(impact, axis=1)
+        if aggregate == "max":
+            return np.max(impact, axis=1)
+        if aggregate == "sumrel":
+            total = np.sum(impact, axis=2, keepdims=True)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                impact = np.where(total > 0, impact / np.where(total > 0, total, 1.0), 0.0)
+        return np.sum(impact, axis=1)
 
     def eval_and_jacobian(self, lo, hi, with_defined: bool = False):
         """Equations and Jacobian in one pass over the shared tape.

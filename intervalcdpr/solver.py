@@ -77,12 +77,14 @@ class Smear:
 
     ``aggregate="max"`` takes the largest impact of ``x_j`` on one equation (ibex's SmearMax);
     ``"sum"`` adds its impacts on every equation (SmearSum), which favours unknowns that many
-    equations share. Falls back to the largest relative width where the Jacobian is unbounded.
+    equations share; ``"sumrel"`` adds them after dividing each equation's impacts by their sum
+    (SmearSumRelative), so that equations of large magnitude do not decide alone. Falls back to
+    the largest relative width where the Jacobian is unbounded.
     """
 
     def __init__(self, aggregate: str = "max"):
-        if aggregate not in ("max", "sum"):
-            raise ValueError(f"Smear aggregate: expected 'max' or 'sum', got {aggregate!r}")
+        if aggregate not in ("max", "sum", "sumrel"):
+            raise ValueError(f"Smear aggregate: expected 'max', 'sum' or 'sumrel', got {aggregate!r}")
         self.aggregate = aggregate
 
     def __repr__(self):

@@ -148,6 +148,20 @@ def _tension_enclosure(form: Formulation, lo, hi):
 #: all taut, tensions in [0, 2], the same boxes for every size)
 DGP_BATCH = 16384
 
+#: the smear impact aggregate of the DGP bisection per tension mode (:class:`~intervalcdpr.solver.Smear`).
+#: Smear splits where the equations vary most; summing a variable's impact over every equation
+#: (rather than taking its largest) splits the unknowns many equations share first (an earlier
+#: version: Berti all-taut 33 s / 192 k boxes instead of 40 s / 210 k; Carricato all-taut, tensions
+#: in [0, 2], complete in 333 s where the max form was not in 600 s). With homogeneous tensions,
+#: the dimensionless u unknowns have small impacts next to the point coordinates, so they stay
+#: wide unless each equation's impacts are normalized first ("sumrel"). Ad-hoc runs, one core,
+#: "sum" against "sumrel": Carricato homogeneous, all taut 67.6 s / 562 396 boxes (the benchmark)
+#: against 33.7 s / 233 576, {2, 3, 4} 51.1 s / 484 216 against 28.7 s / 248 722, {1, 2, 4}
+#: 14.1 s / 124 000 against 8.3 s / 67 232, {1, 3} 3.8 s / 11 000 against 3.0 s / 4 456; bounded
+#: tensions: Berti 5.2 s / 79 816 against 9.4 s / 197 840, Carricato all-taut in [0, 2] 23.4 s /
+#: 212 500 against 18.5 s / 175 680 (so the bounded mode keeps "sum", for Berti)
+DGP_SMEAR = {"bounded": "sum", "homogeneous": "sumrel", "homogeneous-signed": "sumrel"}
+
 #: the solver's Krawczyk existence test runs on DGP boxes narrower than this fraction of the
 #: search box (:class:`~intervalcdpr.solver.Solver` ``certify_width``). The quadratic Krawczyk
 #: step of the contractor refutes boxes on its own, so the test is left to boxes that are nearly
@@ -189,11 +203,7 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
         return solve_subset_r3(robot, lengths, taut, tension, sign_free, eps, backend, n_jobs, scheduler, client,
                                time_limit, max_boxes, chunk_boxes, progress, checkpoint)
     form = build(robot, lengths, taut, tension, sign_free)
-    # Smear splits where the equations vary most; summing a variable's impact over every equation
-    # (rather than taking its largest) splits the unknowns many equations share first. Measured
-    # (benchmarks/bench_dgp.py, one core): Berti all-taut 33 s / 192 k boxes instead of 40 s / 210 k;
-    # Carricato all-taut, tensions in [0, 2], complete in 333 s where the max form was not in 600 s
-    solver = Solver(form.system, dgp_contractor(form), Smear("sum"), eps=eps, batch=DGP_BATCH,
+    solver = Solver(form.system, dgp_contractor(form), Smear(DGP_SMEAR[form.mode]), eps=eps, batch=DGP_BATCH,
                     certify_width=DGP_CERTIFY_WIDTH, multisect=DGP_MULTISECT)
     res = run(SolveJob(solver), form.lo, form.hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
               client=client, chunk_boxes=chunk_boxes, max_boxes=max_boxes, time_limit=time_limit,

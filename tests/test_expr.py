@@ -616,3 +616,17 @@ def test_quadratic_form_is_refused_for_higher_degrees_and_cached():
         T.quadratic()
     U = System([x * y - 1, x + 3 * y], [x, y])
     assert U.quadratic() is U.quadratic()
+
+
+def test_relative_impact_normalizes_each_equation_first():
+    x, y = sp.symbols("x y")
+    S = System([x * y - 1, x + 3 * y], [x, y])
+    lo, hi = np.array([[1.0, -2.0]]), np.array([[2.0, 1.0]])
+    # impacts mag(J_ij) w_j: [[2 * 1, 2 * 3], [1 * 1, 3 * 3]] = [[2, 6], [1, 9]]; rows divided by
+    # their sums 8 and 10, then summed over the equations
+    want = np.array([[2 / 8 + 1 / 10, 6 / 8 + 9 / 10]])
+    np.testing.assert_allclose(S.impact(lo, hi, "sumrel"), want)
+    # a scaled equation changes the plain sum but not the relative one
+    T = System([1000 * (x * y - 1), x + 3 * y], [x, y])
+    np.testing.assert_allclose(T.impact(lo, hi, "sumrel"), want)
+    assert not np.allclose(T.impact(lo, hi, "sum"), S.impact(lo, hi, "sum"))
