@@ -220,7 +220,7 @@ def test_carricato_sign_free_run_gives_the_8_real_all_taut_solutions_each_reprov
     """Carricato & Abbasnejad 2012, §4: with all 4 cables taut and tension signs free, 8 real
     solutions (of 216 complex ones), 2 of them with nonnegative tensions (Table 3, unstable).
 
-    The complete search takes about 7 minutes (3.8 million boxes), too long for the suite, so its
+    The complete search takes about 4 minutes (1.9 million boxes), too long for the suite, so its
     recorded output is checked here: ``intervalcdpr dgp carricato2012-4cable --taut 1,2,3,4
     --sign-free --backend serial --checkpoint DIR --json
     benchmarks/results/dgp-carricato-signfree.json``. Each of its 8 uniqueness boxes is re-proven
