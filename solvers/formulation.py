@@ -74,31 +74,26 @@ class Formulation:
     tension_exprs: list          # sympy expressions of τ_i (0 for slack), in the variables
     names: list[str]
 
-    def __getstate__(self):
-        # lambdified functions do not pickle (loky and Dask workers get the formulation): rebuilt there
-        state = self.__dict__.copy()
-        state.pop("_lambdified", None)
-        return state
-
-    def _float(self, key: str, exprs) -> np.ndarray:
-        # lambdified once per formulation (sympy's lambdify costs more than many evaluations)
-        cache = self.__dict__.setdefault("_lambdified", {})
-        if key not in cache:
-            cache[key] = sympy.lambdify([self.system.symbols], exprs, "numpy")
-        return cache[key]
+    def _value(self, key: str, exprs: list, x: np.ndarray) -> np.ndarray:
+        """Float values of ``exprs`` at the point ``x``: midpoints of their interval enclosures on
+        the tape (a tape is compiled once per formulation; sympy's lambdify would cost more)."""
+        tapes = self.__dict__.setdefault("_tapes", {})
+        if key not in tapes:
+            tapes[key] = System([sympy.sympify(e) for e in exprs], self.system.symbols)
+        x = np.asarray(x, float)[None]
+        lo, hi = tapes[key].eval(x, x)
+        with np.errstate(invalid="ignore", over="ignore"):
+            return 0.5 * lo[0] + 0.5 * hi[0]
 
     def points(self, x: np.ndarray) -> np.ndarray:
         """Float platform points B_i (m, 3) at a float solution ``x``."""
-        f = self._float("points", [list(p) for p in self.point_exprs])
-        return np.array(f(np.asarray(x, float)), dtype=float)
+        return self._value("points", [v for p in self.point_exprs for v in p], x).reshape(-1, 3)
 
     def tensions(self, x: np.ndarray) -> np.ndarray:
-        f = self._float("tensions", self.tension_exprs)
-        return np.array(f(np.asarray(x, float)), dtype=float)
+        return self._value("tensions", list(self.tension_exprs), x)
 
     def com(self, x: np.ndarray) -> np.ndarray:
-        f = self._float("com", list(self.g_expr))
-        return np.array(f(np.asarray(x, float)), dtype=float)
+        return self._value("com", list(self.g_expr), x)
 
 
 def _cross(u: sympy.Matrix, v: sympy.Matrix) -> sympy.Matrix:

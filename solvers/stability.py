@@ -140,10 +140,6 @@ class _Compiled:
             slots.append(("mu", j, 0))
         self.slots = slots
         self.system = System(exprs, form.system.symbols)
-        syms = [form.system.symbols]
-        self.points_f = sympy.lambdify(syms, [list(p) for p in form.point_exprs], "numpy")
-        self.com_f = sympy.lambdify(syms, list(form.g_expr), "numpy")
-        self.tensions_f = sympy.lambdify(syms, list(form.tension_exprs), "numpy")
 
     def evaluate(self, lo, hi):
         """Interval K (N, 6+k, 6+k) and μ (N, k) over boxes (N, d)."""
@@ -186,10 +182,7 @@ def _skew_f(v) -> np.ndarray:
 def kkt_float(form: Formulation, x) -> tuple[np.ndarray, np.ndarray]:
     """Float ``H`` (6×6) and ``G`` (6×k) at a float point ``x`` of the formulation's variables."""
     x = np.asarray(x, float)
-    comp = _compiled(form)
-    B = np.array(comp.points_f(x), dtype=float)
-    Gp = np.array(comp.com_f(x), dtype=float)
-    tau = np.array(comp.tensions_f(x), dtype=float)
+    B, Gp, tau = form.points(x), form.com(x), form.tensions(x)
     H = np.zeros((6, 6))
     cols = []
     for i in form.taut:
