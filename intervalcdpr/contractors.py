@@ -521,7 +521,8 @@ class QuadraticKrawczyk(Contractor):
 
         d = (I − Y J(c)) d − Y (f(c) + q(d))  ∈  (I − Y J(c)) D − Y (f(c) + q(D)),
 
-    with D = X − c. ``f(c)`` and ``J(c)`` are enclosed on the point c, ``q(D)`` by
+    with D = X − c. ``f(c)`` and ``J(c)`` are enclosed from the equations' matrix form
+    (:meth:`System.quadratic`: J(c) = B + c H is one float product with its error bound), ``q(D)`` by
     interval monomials ``D_j²`` and ``D_j D_k`` times enclosures of the
     coefficients, the products by rigorous midpoint-radius arithmetic; X is
     intersected with ``c +`` that enclosure, so every zero of X stays. Unlike
