@@ -548,14 +548,14 @@ class QuadraticKrawczyk(Contractor):
         return f"QuadraticKrawczyk(max_width={np.asarray(self.max_width).tolist()})"
 
     def contract(self, lo, hi):
-        from .linalg import _enclose_mr, _upnn, matmul_midrad, matmul_mr, midrad
+        from .linalg import _enclose_mr, _inv_each, _upnn, matmul_midrad, matmul_mr, midrad
 
         lo, hi, live = narrow_copy(lo, hi, self.max_width)
         if live.size == 0:
             return lo, hi
         S = self.system
         xlo, xhi = lo[live], hi[live]
-        N, n = len(live), S.nvars
+        n = S.nvars
         c = ia.mid(xlo, xhi)
         ok = np.all(np.isfinite(c), axis=1)
         c = np.where(ok[:, None], c, 0.0)
@@ -565,29 +565,13 @@ class QuadraticKrawczyk(Contractor):
         with np.errstate(all="ignore"):
             ok &= np.all(np.isfinite(jm) & np.isfinite(jr), axis=(1, 2))
             jm = np.where(ok[:, None, None], jm, eye)
-            try:
-                Y = np.linalg.inv(jm)
-            except np.linalg.LinAlgError:
-                # an exactly singular J(c) makes the batched inverse raise: leave those boxes out
-                ok &= np.abs(np.linalg.det(jm)) > 0
-                Y = np.linalg.inv(np.where(ok[:, None, None], jm, eye))
+            Y = _inv_each(jm)                          # NaN where J(c) is singular: left out below
         ok &= np.all(np.isfinite(Y), axis=(1, 2))
         Y = np.where(ok[:, None, None], Y, 0.0)
         dlo, dhi = ia.sub(xlo, xhi, c, c)
         # f(c) + q(D) = a + B c + q(c) + q(D): q is linear in the monomials, so their values at c
         # and over D are added first
-        sq = Q.pj == Q.pk
-        a, b = Q.pj[~sq], Q.pk[~sq]
-        mlo = np.empty((N, len(Q.pj)))
-        mhi = np.empty_like(mlo)
-        for vlo, vhi in ((c, c), (dlo, dhi)):
-            slo, shi = ia.sqr(vlo[:, Q.pj[sq]], vhi[:, Q.pj[sq]])
-            plo, phi = ia.mul(vlo[:, a], vhi[:, a], vlo[:, b], vhi[:, b])
-            if vlo is c:
-                mlo[:, sq], mhi[:, sq], mlo[:, ~sq], mhi[:, ~sq] = slo, shi, plo, phi
-            else:
-                mlo[:, sq], mhi[:, sq] = ia.add(mlo[:, sq], mhi[:, sq], slo, shi)
-                mlo[:, ~sq], mhi[:, ~sq] = ia.add(mlo[:, ~sq], mhi[:, ~sq], plo, phi)
+        mlo, mhi = ia.add(*Q.monomials(c, c), *Q.monomials(dlo, dhi))
         qlo, qhi = matmul_midrad(mlo, mhi, *Q.coef_pair)                  # q(c) + q(D)
         llo, lhi = _enclose_mr(*matmul_mr(c, None, *Q.lin_t))                     # B c
         rlo, rhi = ia.add(*ia.add(llo, lhi, *Q.const), qlo, qhi)

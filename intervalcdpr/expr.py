@@ -279,7 +279,7 @@ class QuadraticForm:
 
     def __init__(self, system: "System"):
         from ._rounding import enclose_real
-        from .linalg import midrad
+        from .linalg import _enclose_mr, midrad
 
         pairs: dict[tuple[int, int], dict[int, object]] = {}
         linear: dict[tuple[int, int], object] = {}
@@ -345,7 +345,18 @@ class QuadraticForm:
             clo[i], chi[i] = enclose_real(v)
         self.const = (clo, chi)
         m, r = self.coef
-        self.coef_pair = (m, m) if r is None else _enclose(m, r)
+        self.coef_pair = (m, m) if r is None else _enclose_mr(m, r)
+
+    def monomials(self, lo, hi):
+        """Enclosures ``(lo, hi)`` of the monomials x_j x_k (in the order of ``pj``, ``pk``) over
+        each box (N, n): squares as squares, so they are nonnegative."""
+        sq = self.pj == self.pk
+        mlo = np.empty((len(lo), len(self.pj)))
+        mhi = np.empty_like(mlo)
+        mlo[:, sq], mhi[:, sq] = ia.sqr(lo[:, self.pj[sq]], hi[:, self.pj[sq]])
+        a, b = self.pj[~sq], self.pk[~sq]
+        mlo[:, ~sq], mhi[:, ~sq] = ia.mul(lo[:, a], hi[:, a], lo[:, b], hi[:, b])
+        return mlo, mhi
 
     def jacobian_mr(self, xm, xr=None):
         """``(jm, jr)`` of shape (N, neq, n) with ``J(x) ∈ jm ± jr`` for every ``x ∈ xm ± xr``
@@ -370,11 +381,6 @@ class QuadraticForm:
 
         return _enclose_mr(*self.jacobian_mr(*midrad(np.asarray(lo, float), np.asarray(hi, float))))
 
-
-def _enclose(m, r):
-    from .linalg import _enclose_mr
-
-    return _enclose_mr(m, r)
 
 
 class System:
