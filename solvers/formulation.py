@@ -109,10 +109,19 @@ def _nonzero(v: sympy.Expr) -> bool:
     return sympy.simplify(v) != 0
 
 
-def choose_triple(robot: Robot) -> tuple[int, int, int]:
-    """The first non-collinear triple of platform anchors (in cable order)."""
+def choose_triple(robot: Robot, prefer: tuple[int, ...] = ()) -> tuple[int, int, int]:
+    """A non-collinear triple of platform anchors: among those with the most cables of ``prefer``
+    (the taut set), the first in cable order.
+
+    The triple's points are the unknowns the rigid body is written in. Taut cables put their
+    points on spheres, slack ones only inside balls, so a triple of taut cables gives HC4 and the
+    quadratic step surfaces to work on: Carricato's {2, 3, 4} 7.6 s CPU / 49 046 boxes with the
+    triple (2, 3, 4), 40.2 s / 248 722 with (1, 2, 3); {2, 4} 0.85 s / 3 384 against 5.8 s / 47 784.
+    """
     P = [sympy.Matrix(c.platform) for c in robot.cables]
-    for p, q, r in itertools.combinations(range(robot.m), 3):
+    want = set(prefer)
+    triples = sorted(itertools.combinations(range(robot.m), 3), key=lambda t: -len(want.intersection(t)))
+    for p, q, r in triples:
         n = _cross(P[q] - P[p], P[r] - P[p])
         if any(_nonzero(v) for v in n):
             return p, q, r
@@ -155,7 +164,7 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
         raise RobotFileError("load.force: the DGP needs a non-zero load (the platform weight)")
     A = [sympy.Matrix(c.base) for c in robot.cables]
     P = [sympy.Matrix(c.platform) for c in robot.cables]
-    p, q, r = choose_triple(robot)
+    p, q, r = choose_triple(robot, taut)
     names: list[str] = []
     syms: list[sympy.Symbol] = []
     point_idx: list = [None] * m
