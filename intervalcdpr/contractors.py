@@ -257,6 +257,7 @@ class HC4(Contractor):
         self.cons = list(range(len(system.constraints))) if constraints is None else [int(c) for c in constraints]
         self.revisers = [CtcFwdBwd(system, c) for c in self.cons]
         self.dep = system.depends[self.cons]            # (k, d)
+        self.cols = [np.flatnonzero(row) for row in self.dep]   # each constraint's variables
         self.ratio, self.max_passes = ratio, max_passes
 
     def contract(self, lo, hi):
@@ -264,7 +265,8 @@ class HC4(Contractor):
         hi = np.array(hi, dtype=np.float64)
         alive = ~empty_rows(lo, hi)
         active = np.repeat(alive[:, None], len(self.cons), axis=1)
-        dep_t = self.dep.T.astype(np.uint8)
+        # float32 0/1 products are exact here and run on BLAS (integer matmul does not)
+        dep_t = self.dep.T.astype(np.float32)
         n = len(lo)
         for _ in range(self.max_passes):
             worked = False
@@ -277,14 +279,17 @@ class HC4(Contractor):
                 # revise copies its input, so the whole batch is passed as it is
                 olo, ohi = (lo, hi) if every else (lo[rows], hi[rows])
                 nlo, nhi = rv.contract(olo, ohi)
-                dead = empty_rows(nlo, nhi)
-                shrink = _shrunk(olo, ohi, nlo, nhi, self.ratio)
+                # a revise writes only its constraint's variables, and empties whole boxes
+                cols = self.cols[ci]
+                clo, chi = nlo[:, cols], nhi[:, cols]
+                dead = np.any(clo > chi, axis=1)
+                shrink = _shrunk(olo[:, cols], ohi[:, cols], clo, chi, self.ratio)
                 if every:
                     lo, hi = nlo, nhi
                 else:
                     lo[rows], hi[rows] = nlo, nhi
                 active[rows, ci] = False
-                wake = (shrink.astype(np.uint8) @ dep_t) > 0
+                wake = (shrink.astype(np.float32) @ dep_t[cols]) > 0
                 wake[dead] = False
                 active[rows] |= wake
                 active[rows[dead]] = False
@@ -511,6 +516,13 @@ class CtcNewton(Contractor):
         return lo, hi
 
 
+#: boxes per slice of :class:`QuadraticKrawczyk`'s step. Its (N, n, n) matrices for a whole
+#: batch of 16 384 boxes and 20 unknowns take 52 MB each; in slices they stay in the caches.
+#: Carricato all-taut, a captured batch of 15 310 boxes, three alternating rounds: 762-1121 ms
+#: whole, 256-559 ms in slices of 2048, 252-416 ms in slices of 512 (ad hoc, one core)
+KRAWCZYK_SLICE = 1024
+
+
 class QuadraticKrawczyk(Contractor):
     """The Krawczyk operator of a quadratic system with its exact second-order remainder.
 
@@ -548,14 +560,20 @@ class QuadraticKrawczyk(Contractor):
         return f"QuadraticKrawczyk(max_width={np.asarray(self.max_width).tolist()})"
 
     def contract(self, lo, hi):
+        lo, hi, live = narrow_copy(lo, hi, self.max_width)
+        # slices of KRAWCZYK_SLICE boxes: the step's (N, n, n) intermediates of a whole batch
+        # outgrow the caches (each box is contracted on its own, so the result is the same)
+        for start in range(0, live.size, KRAWCZYK_SLICE):
+            rows = live[start:start + KRAWCZYK_SLICE]
+            lo[rows], hi[rows] = self._step(lo[rows], hi[rows])
+        mark_empty(lo, hi, empty_rows(lo, hi))
+        return lo, hi
+
+    def _step(self, xlo, xhi):
+        """The contracted boxes ``X ∩ (c + K)`` of a batch of bounded boxes (class docstring)."""
         from .linalg import _enclose_mr, _inv_each, _upnn, matmul_midrad, matmul_mr, midrad
 
-        lo, hi, live = narrow_copy(lo, hi, self.max_width)
-        if live.size == 0:
-            return lo, hi
-        S = self.system
-        xlo, xhi = lo[live], hi[live]
-        n = S.nvars
+        n = self.system.nvars
         c = ia.mid(xlo, xhi)
         ok = np.all(np.isfinite(c), axis=1)
         c = np.where(ok[:, None], c, 0.0)
@@ -587,9 +605,8 @@ class QuadraticKrawczyk(Contractor):
         ok &= np.all(np.isfinite(zlo) & np.isfinite(zhi), axis=1)
         nlo, nhi = ia.intersect(*ia.add(c, c, zlo, zhi), xlo, xhi)
         nlo[~ok], nhi[~ok] = xlo[~ok], xhi[~ok]
-        lo[live], hi[live] = nlo, nhi
-        mark_empty(lo, hi, empty_rows(lo, hi))
-        return lo, hi
+        return nlo, nhi
+
 
 class CtcKrawczyk(Contractor):
     """``X ← X ∩ K(X)`` with the Krawczyk operator of :func:`intervalcdpr.krawczyk.krawczyk`."""

@@ -484,6 +484,33 @@ def test_quadratic_krawczyk_contracts_wider_boxes_than_newton_and_krawczyk(name)
     assert np.all(hi - lo < 1e-12) and np.all((lo <= root + 1e-15) & (root - 1e-15 <= hi))
 
 
+def test_quadratic_krawczyk_slices_give_the_result_of_each_box_alone(monkeypatch):
+    """The step runs on slices of KRAWCZYK_SLICE boxes: whatever the slice size, every box of a
+    batch (some empty, some unbounded, some wider than the gate) comes out as it does alone."""
+    import intervalcdpr.contractors as C
+
+    S = system("two_circles")
+    root = np.array([float(v) for v in SYSTEMS["two_circles"][2][0]])
+    rng = np.random.default_rng(7)
+    n = 150
+    r = rng.uniform(0.01, 0.6, (n, 1))
+    lo = root + rng.uniform(-0.5, 0.5, (n, 2)) * r - r
+    hi = lo + 2 * r
+    lo[3], hi[3] = np.inf, -np.inf                 # empty
+    hi[5, 1] = np.inf                              # unbounded
+    q = QuadraticKrawczyk(S, max_width=0.8)
+    alone = [q.contract(lo[i:i + 1], hi[i:i + 1]) for i in range(n)]
+    alo = np.concatenate([a for a, _ in alone])
+    ahi = np.concatenate([b for _, b in alone])
+    refuted = empty_rows(alo, ahi)
+    assert 0 < refuted.sum() < n - 1 and np.any(alo[~refuted] > lo[~refuted])   # the batch is not trivial
+    for size in (1, 7, 64, 10**6):
+        monkeypatch.setattr(C, "KRAWCZYK_SLICE", size)
+        nlo, nhi = q.contract(lo, hi)
+        assert np.array_equal(empty_rows(nlo, nhi), refuted), size
+        assert np.array_equal(nlo[~refuted], alo[~refuted]) and np.array_equal(nhi[~refuted], ahi[~refuted]), size
+
+
 def test_double_root_kept_and_newton_cannot_certify_it():
     S = system("double_root")
     lo, hi = np.array([[0.5, -0.5], [0.9, -1e-3]]), np.array([[1.7, 0.5], [1.3, 1e-3]])
