@@ -28,6 +28,7 @@ from typing import Sequence
 import numpy as np
 
 from . import backward as bw
+from . import expr as _expr
 from . import interval as ia
 from .expr import ABS, ACOS, ADD, ASIN, ATAN, CONST, COS, DIV, EXP, LOG, MAX, MIN, MUL, NEG, POW, SIN, SQR, SQRT, SUB, TAN, VAR, System
 
@@ -516,13 +517,6 @@ class CtcNewton(Contractor):
         return lo, hi
 
 
-#: boxes per slice of :class:`QuadraticKrawczyk`'s step. Its (N, n, n) matrices for a whole
-#: batch of 16 384 boxes and 20 unknowns take 52 MB each; in slices they stay in the caches.
-#: Carricato all-taut, a captured batch of 15 310 boxes, three alternating rounds: 762-1121 ms
-#: whole, 256-559 ms in slices of 2048, 252-416 ms in slices of 512 (ad hoc, one core)
-KRAWCZYK_SLICE = 1024
-
-
 class QuadraticKrawczyk(Contractor):
     """The Krawczyk operator of a quadratic system with its exact second-order remainder.
 
@@ -561,10 +555,10 @@ class QuadraticKrawczyk(Contractor):
 
     def contract(self, lo, hi):
         lo, hi, live = narrow_copy(lo, hi, self.max_width)
-        # slices of KRAWCZYK_SLICE boxes: the step's (N, n, n) intermediates of a whole batch
-        # outgrow the caches (each box is contracted on its own, so the result is the same)
-        for start in range(0, live.size, KRAWCZYK_SLICE):
-            rows = live[start:start + KRAWCZYK_SLICE]
+        # in slices (expr.MATRIX_SLICE): each box is contracted on its own, so the result is the same
+        step = _expr.MATRIX_SLICE
+        for start in range(0, live.size, step):
+            rows = live[start:start + step]
             lo[rows], hi[rows] = self._step(lo[rows], hi[rows])
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi

@@ -39,6 +39,14 @@ import sympy
 from . import interval as ia
 from ._rounding import enclose_real
 
+#: boxes per slice of the computations on (N, neq, n) matrices (the smear impact, the quadratic
+#: Krawczyk step): for a whole batch of 16 384 boxes and 20 unknowns each such matrix takes 52 MB,
+#: in slices they stay in the caches. A captured batch of Carricato's all-taut search (ad hoc, one
+#: core, three alternating rounds): the Krawczyk step on 15 310 boxes 762-1121 ms whole, 233-271
+#: ms in slices of 512; the relative smear impact on 9 188 boxes 129-193 ms whole, 81-108 ms in
+#: slices of 1024, 62-65 ms in slices of 256. Slices of 128 to 1024 measure about the same
+MATRIX_SLICE = 512
+
 # Opcodes. Unary ops read ``a``; binary ops read ``a`` and ``b``; POW reads ``n``.
 VAR, CONST, ADD, SUB, MUL, DIV, NEG, SQR, POW, SQRT, EXP, LOG, SIN, COS, TAN, ATAN, ASIN, ACOS, ABS, MIN, MAX = range(21)
 OPNAMES = ["var", "const", "add", "sub", "mul", "div", "neg", "sqr", "pow", "sqrt", "exp", "log", "sin", "cos",
@@ -481,16 +489,29 @@ class System:
         """
         if aggregate not in ("max", "sum", "sumrel"):
             raise ValueError(f"smear aggregate: expected 'max', 'sum' or 'sumrel', got {aggregate!r}")
-        jlo = None
-        if self.is_square and np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+        if len(lo) > MATRIX_SLICE:
+            return np.concatenate([self.impact(lo[i:i + MATRIX_SLICE], hi[i:i + MATRIX_SLICE], aggregate)
+                                   for i in range(0, len(lo), MATRIX_SLICE)])
+        lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+        quad = None
+        if self.is_square:
             try:
-                # a quadratic system's Jacobian is affine: one float product instead of the tape
-                jlo, jhi = self.quadratic().jacobian(lo, hi)
+                quad = self.quadratic()
             except ValueError:
                 pass
-        if jlo is None:
+        # a quadratic system's Jacobian is affine: one float product instead of the tape, on
+        # bounded boxes (decided per box, so a box's impact does not depend on its batch)
+        fin = np.all(np.isfinite(lo) & np.isfinite(hi), axis=1)
+        if quad is None or not fin.any():
             jlo, jhi = self.jacobian(lo, hi)
-        impact = np.maximum(np.abs(jlo), np.abs(jhi)) * (np.asarray(hi) - np.asarray(lo))[:, None, :]
+        elif fin.all():
+            jlo, jhi = quad.jacobian(lo, hi)
+        else:
+            jlo = np.empty((len(lo), self.neq, self.nvars))
+            jhi = np.empty_like(jlo)
+            jlo[fin], jhi[fin] = quad.jacobian(lo[fin], hi[fin])
+            jlo[~fin], jhi[~fin] = self.jacobian(lo[~fin], hi[~fin])
+        impact = np.maximum(np.abs(jlo), np.abs(jhi)) * (hi - lo)[:, None, :]
         if aggregate == "max":
             return np.max(impact, axis=1)
         if aggregate == "sumrel":

@@ -485,9 +485,9 @@ def test_quadratic_krawczyk_contracts_wider_boxes_than_newton_and_krawczyk(name)
 
 
 def test_quadratic_krawczyk_slices_give_the_result_of_each_box_alone(monkeypatch):
-    """The step runs on slices of KRAWCZYK_SLICE boxes: whatever the slice size, every box of a
+    """The step runs on slices of expr.MATRIX_SLICE boxes: whatever the slice size, every box of a
     batch (some empty, some unbounded, some wider than the gate) comes out as it does alone."""
-    import intervalcdpr.contractors as C
+    from intervalcdpr import expr
 
     S = system("two_circles")
     root = np.array([float(v) for v in SYSTEMS["two_circles"][2][0]])
@@ -505,7 +505,7 @@ def test_quadratic_krawczyk_slices_give_the_result_of_each_box_alone(monkeypatch
     refuted = empty_rows(alo, ahi)
     assert 0 < refuted.sum() < n - 1 and np.any(alo[~refuted] > lo[~refuted])   # the batch is not trivial
     for size in (1, 7, 64, 10**6):
-        monkeypatch.setattr(C, "KRAWCZYK_SLICE", size)
+        monkeypatch.setattr(expr, "MATRIX_SLICE", size)
         nlo, nhi = q.contract(lo, hi)
         assert np.array_equal(empty_rows(nlo, nhi), refuted), size
         assert np.array_equal(nlo[~refuted], alo[~refuted]) and np.array_equal(nhi[~refuted], ahi[~refuted]), size

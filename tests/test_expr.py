@@ -630,3 +630,24 @@ def test_relative_impact_normalizes_each_equation_first():
     T = System([1000 * (x * y - 1), x + 3 * y], [x, y])
     np.testing.assert_allclose(T.impact(lo, hi, "sumrel"), want)
     assert not np.allclose(T.impact(lo, hi, "sum"), S.impact(lo, hi, "sum"))
+
+
+def test_impact_of_a_batch_in_slices_is_each_box_own(monkeypatch):
+    """Batches longer than MATRIX_SLICE are scored slice by slice: each box gets its own impact,
+    also in a batch where a box is unbounded (that box is scored from the tape's Jacobian)."""
+    import intervalcdpr.expr as E
+
+    x, y, z = sp.symbols("x y z")
+    S = System([x * y - z, x ** 2 + y ** 2 + z ** 2 - 4, x - 2 * y * z], [x, y, z])
+    rng = np.random.default_rng(3)
+    lo = rng.uniform(-2, 1, (40, 3))
+    hi = lo + rng.uniform(0.01, 1.5, (40, 3))
+    hi[11, 2] = np.inf
+    for agg in ("max", "sum", "sumrel"):
+        alone = np.concatenate([S.impact(lo[i:i + 1], hi[i:i + 1], agg) for i in range(len(lo))])
+        assert not np.all(np.isfinite(alone[11])) and np.all(np.isfinite(np.delete(alone, 11, axis=0)))
+        for size in (1, 6, 1000):
+            monkeypatch.setattr(E, "MATRIX_SLICE", size)
+            got = S.impact(lo, hi, agg)
+            np.testing.assert_array_equal(got[np.isfinite(alone)], alone[np.isfinite(alone)])
+            assert np.array_equal(np.isfinite(got), np.isfinite(alone)), (agg, size)
