@@ -20,6 +20,24 @@ def git_commit() -> str | None:
         return None
 
 
+def speed_probe(rounds: int = 5) -> float:
+    """CPU milliseconds of a fixed numpy workload shaped like the solvers' (elementwise passes over
+    arrays of 16 384 floats), the fastest of ``rounds``: this machine is a shared virtual one whose
+    speed drifts by up to 2x within an hour, so benchmarks record it before and after their runs."""
+    import time
+
+    a = np.linspace(1.0, 2.0, 16384)
+    b = a[::-1].copy()
+    best = float("inf")
+    for _ in range(rounds):
+        t = time.process_time()
+        for _ in range(400):
+            c = np.where(a > b, a * b + a, a - b)
+            np.minimum(c, b, out=c)
+        best = min(best, time.process_time() - t)
+    return 1e3 * best
+
+
 def environment(modules=()) -> dict:
     """Facts of this run; ``modules`` adds the versions of those packages."""
     try:

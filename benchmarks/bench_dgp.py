@@ -70,7 +70,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
-from _env import environment  # noqa: E402
+from _env import environment, speed_probe  # noqa: E402
 from intervalcdpr.robot import load_robot  # noqa: E402
 from intervalcdpr.solver import Solver  # noqa: E402
 from solvers.dgp import solve_dgp  # noqa: E402
@@ -261,6 +261,7 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=900.0, help="per run (per taut set for carricato)")
     ap.add_argument("--out", default=str(HERE / "results" / "dgp.json"))
     args = ap.parse_args(argv)
+    probe_start = speed_probe()
     results = []
     ours = None
     if "berti" in args.only or "codac" in args.only:
@@ -292,7 +293,7 @@ def main(argv=None) -> int:
     if "carricato-signfree" in args.only:
         results += run_carricato_signfree(args.time_limit)
     doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,
-           "results": results}
+           "speed_probe_ms": {"start": probe_start, "end": speed_probe()}, "results": results}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(doc, indent=1, default=float))
     print("| run | complete | CPU s | boxes | equilibria (certified) | published rows matched |")

@@ -179,6 +179,17 @@ DGP_CERTIFY_WIDTH = 0.005
 DGP_MULTISECT = 2048
 
 
+#: chunks the search box of a taut set is cut into before the search (:func:`intervalcdpr.parallel.run`
+#: ``initial_chunks``; its default is 8). Every chunk starts from one box, so it pays a few
+#: iterations on tiny batches (about 40 ms each, whatever their size) and a tail of its own, and
+#: the cut is by widest coordinate, not by the solver's bisector. Two chunks keep both cores of
+#: ``--jobs 2`` busy from the start; larger sets split further after ``chunk_boxes`` boxes. Ad hoc,
+#: one core, serial, 8 / 2 / 1 chunks: Carricato's pairs and {1, 2, 3} 19.4-20.1 s / 39 150 boxes,
+#: 9.0-9.2 s / 25 370, 6.9-7.9 s / 24 731; all taut 36.3 s / 233 576, 32.4 s / 227 272, 31.6 s /
+#: 228 541; Berti 5.9 s / 79 816, 5.6-6.0 s / 79 876, 5.1-5.7 s / 79 875 (a slow phase of the machine)
+DGP_INITIAL_CHUNKS = 2
+
+
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
                  eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
                  time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 200_000,
@@ -206,8 +217,8 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
     solver = Solver(form.system, dgp_contractor(form), Smear(DGP_SMEAR[form.mode]), eps=eps, batch=DGP_BATCH,
                     certify_width=DGP_CERTIFY_WIDTH, multisect=DGP_MULTISECT)
     res = run(SolveJob(solver), form.lo, form.hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
-              client=client, chunk_boxes=chunk_boxes, max_boxes=max_boxes, time_limit=time_limit,
-              progress=progress, checkpoint=checkpoint)
+              client=client, chunk_boxes=chunk_boxes, initial_chunks=DGP_INITIAL_CHUNKS, max_boxes=max_boxes,
+              time_limit=time_limit, progress=progress, checkpoint=checkpoint)
     eqs: list[Equilibrium] = []
     undecided = [{"taut": [i + 1 for i in form.taut], "lo": a.tolist(), "hi": b.tolist()}
                  for a, b in zip(res.undecided_lo, res.undecided_hi)]

@@ -317,15 +317,15 @@ def solve_subset_r3(robot: Robot, lengths, taut, tension=None, sign_free: bool =
     from intervalcdpr.rigorous import ArbSystem
     from intervalcdpr.solver import Smear, Solver
 
-    from .dgp import DGP_BATCH, Equilibrium, _rotation_from_points
+    from .dgp import DGP_BATCH, DGP_INITIAL_CHUNKS, Equilibrium, _rotation_from_points
     from .stability import stability
 
     form = build_r3(robot, lengths, taut, tension, sign_free)
     solver = Solver(form.system, r3_contractor(form), Smear(), eps=eps, batch=DGP_BATCH)
     lo, hi = (form.lo, form.hi) if domain is None else (np.asarray(domain[0], float), np.asarray(domain[1], float))
     res = run(SolveJob(solver), lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
-              client=client, chunk_boxes=chunk_boxes, max_boxes=max_boxes, time_limit=time_limit,
-              progress=progress, checkpoint=checkpoint)
+              client=client, chunk_boxes=chunk_boxes, initial_chunks=DGP_INITIAL_CHUNKS, max_boxes=max_boxes,
+              time_limit=time_limit, progress=progress, checkpoint=checkpoint)
     r1 = form.r1
     lab = [i + 1 for i in form.taut]
     undecided = [{"taut": lab, "lo": a.tolist(), "hi": b.tolist()}

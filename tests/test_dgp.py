@@ -310,7 +310,7 @@ def test_dgp_budget_stopped_run_resumes_from_its_checkpoint(tmp_path, serial_dgp
     args = ["dgp", "carricato2012-4cable", "--taut", "1,3", "--tension-max", "3", "--quiet", "--checkpoint", str(ck)]
     # a box budget, so that the run stops at the same place on every machine (the chunk it cuts
     # short is not kept)
-    assert main(args + ["--max-boxes", "300", "--json", str(tmp_path / "a.json")]) == 0
+    assert main(args + ["--max-boxes", "1000", "--json", str(tmp_path / "a.json")]) == 0
     first = json.loads((tmp_path / "a.json").read_text())
     assert first["complete"] is False
     assert any(p.name.startswith("chunk-") for p in (ck / "taut-1-3").iterdir())
