@@ -188,10 +188,22 @@ DGP_POLYTOPE_WIDTH = 0.0
 DGP_POLYTOPE_VARIABLES = (0,)
 
 
+#: tension modes whose DGP contractor includes :class:`CtcEquilibrium`. With homogeneous tensions
+#: t = u/u_0 and u_0 ∈ [0, 1], so the tension domain it intersects with is unbounded until u_0 is
+#: narrow: it refuted 2 336 of the 227 272 boxes of Carricato's all-taut search (HC4 56 850, the
+#: quadratic step 62 012) for a fifth of the time. Ad hoc, one core, two runs side by side, without
+#: / with: Carricato all taut 26.0 s / 230 440 boxes against 32.2 s / 227 272, {2, 3, 4} 5.2 s
+#: against 5.8 s, {1, 3} 1.5 s against 2.0 s, every pair and triple faster; sign-free all taut,
+#: 250 000 boxes, 25.2 s against 30.0 s. Bounded tensions keep it: Berti 116 230 boxes without it,
+#: 79 876 with it, in about the same time (5.4-6.7 s against 6.1-6.6 s)
+DGP_EQUILIBRIUM = {"bounded": True, "homogeneous": False, "homogeneous-signed": False}
+
+
 def dgp_contractor(form: Formulation) -> Contractor:
     """The contractor of the DGP searches: HC4, the equilibrium contractor and a Krawczyk-type step.
 
-    ``HC4 & CtcEquilibrium & QuadraticKrawczyk`` on the formulation's square system, one
+    ``HC4 & CtcEquilibrium & QuadraticKrawczyk`` on the formulation's square system
+    (CtcEquilibrium only for the tension modes of :data:`DGP_EQUILIBRIUM`), one
     pass per box and at most :data:`DGP_HC4_PASSES` sweeps of HC4 (iterating to a
     fixpoint costs more than the extra bisections it saves, benchmarks/bench_dgp.py).
     The point formulation's equations are all of degree 2, so the Krawczyk operator
@@ -213,7 +225,9 @@ def dgp_contractor(form: Formulation) -> Contractor:
 
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    first = HC4(S, max_passes=DGP_HC4_PASSES) & CtcEquilibrium(form)
+    first = HC4(S, max_passes=DGP_HC4_PASSES)
+    if DGP_EQUILIBRIUM[form.mode]:
+        first = first & CtcEquilibrium(form)
     if DGP_CID_VARIABLES:
         first = first & CID(first, S, slices=3, variables=DGP_CID_VARIABLES)
     if DGP_POLYTOPE_WIDTH:
