@@ -275,12 +275,14 @@ from dataclasses import dataclass
 
 import sympy
 
+from .errors import InputError
+
 FORMAT = "intervalcdpr-certificate"
 VERSION = 1
 _ALLOWED = {"sqrt", "sin", "cos", "tan", "exp", "log", "atan", "asin", "acos", "pi"}
 
 
-class CertificateError(ValueError):
+class CertificateError(InputError):
     """A certificate file is malformed (names the field)."""
 
 

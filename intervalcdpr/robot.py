@@ -33,6 +33,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .errors import InputError
+
 import numpy as np
 import sympy
 
@@ -41,7 +43,7 @@ from ._rounding import enclose_real
 __all__ = ["Robot", "Cable", "RobotFileError", "load_robot", "builtin_names", "parse_number"]
 
 
-class RobotFileError(ValueError):
+class RobotFileError(InputError):
     """A robot description is malformed; the message names the field."""
 
 
