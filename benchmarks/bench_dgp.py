@@ -16,25 +16,23 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
   ``pip install '.[bench]'``), and the ratio of CPU times.
 * ``carricato``: ``carricato2012-4cable``, every taut set (15), homogeneous tensions; total time
   and the equilibria found. Published: 9 min with Bertini for the all-taut case alone.
-* ``sweeps``: the HC4 sweeps per box of the DGP contractor (``solvers.equilibrium.DGP_HC4_PASSES``,
-  default 3) against HC4's own default of 30, one after the other in this process: Berti all-taut
-  and Carricato all-taut with tensions in [0, 2].
-* ``cid``: the DGP contractor followed by constructive interval disjunction on 1 and 2 unknowns
-  per box (``solvers.equilibrium.DGP_CID_VARIABLES``, 3 slices) against without it (the default),
-  one after the other in this process: Berti all-taut and Carricato all-taut with tensions in [0, 2].
-* ``batch``: boxes per solver batch of the DGP searches (``solvers.dgp.DGP_BATCH``, default 16384)
-  at 4096, 16384 and 65536, one after the other in this process: Berti all-taut and Carricato
-  all-taut with tensions in [0, 2].
-* ``newton``: the last step of the DGP contractor, the quadratic Krawczyk operator
-  (``solvers.equilibrium.DGP_QUADRATIC``, the default) against interval Newton, one after the
-  other in this process: Berti all-taut and Carricato all-taut with tensions in [0, 2].
-* ``polytope``: the polytope hull of the corner linearization (``DGP_POLYTOPE_WIDTH``, off by
-  default) on boxes under 0.2 of the domain against without it, the same two problems.
-* ``multisect``, ``certify``, ``gate``: the solver's multisection of small batches
-  (``solvers.dgp.DGP_MULTISECT``), the width under which the solver runs the Krawczyk existence
-  test (``DGP_CERTIFY_WIDTH``) and the quadratic Krawczyk step's gate
-  (``solvers.equilibrium.DGP_NEWTON_WIDTH``), each at its default against its previous value,
-  the same two problems.
+* the settings runs (:data:`SETTING_RUNS`): one field of :class:`solvers.settings.DgpSettings` at
+  several values (``dataclasses.replace(DgpSettings(), field=value)``, the others at their
+  defaults), one after the other in this process, on Berti all-taut and Carricato all-taut with
+  tensions in [0, 2] (docs/tuning.md says what each measured):
+
+  - ``sweeps``: HC4 sweeps per box (``hc4_passes``) at the default against HC4's own 30;
+  - ``cid``: constructive interval disjunction on 0 (the default), 1 and 2 unknowns per box
+    (``cid_variables``, 3 slices);
+  - ``batch``: boxes per solver batch (``batch``) at 4096, 16384 (the default) and 65536;
+  - ``newton``: the last step, the quadratic Krawczyk operator (``quadratic``, the default)
+    against interval Newton;
+  - ``polytope``: the polytope hull of the corner linearization (``polytope_width``) off (the
+    default) against on boxes under 0.2 of the domain;
+  - ``multisect``, ``certify``, ``gate``: the solver's multisection of small batches
+    (``multisect``), the width under which the solver runs the Krawczyk existence test
+    (``certify_width``) and the quadratic Krawczyk step's gate (``newton_width``), each at its
+    default against its previous value.
 * ``carricato-signfree``: the same robot, all 4 cables taut, tension signs left free (homogeneous
   coordinates on the whole sphere): every real solution of the all-taut equations, certified.
   Published: 8 real solutions out of 216 complex ones (Bertini).
@@ -53,6 +51,7 @@ on stdout::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -76,6 +75,7 @@ from intervalcdpr.robot import load_robot  # noqa: E402
 from intervalcdpr.solver import Solver  # noqa: E402
 from solvers.dgp import solve_dgp  # noqa: E402
 from solvers.formulation import build  # noqa: E402
+from solvers.settings import DgpSettings  # noqa: E402
 
 CASES = HERE.parent.parent / "shared" / "cases"
 
@@ -165,81 +165,41 @@ def run_carricato(time_limit: float) -> list[dict]:
              "subsets": subsets}]
 
 
-def _setting_runs(time_limit: float, module, name: str, values, label: str) -> list[dict]:
-    """Berti and Carricato all-taut (tensions in [0, 2]) with ``module.name`` set to each value in
-    turn, one after the other in this process; ``label`` formats a value for the run's name."""
+def _setting_runs(time_limit: float, name: str, values, label: str) -> list[dict]:
+    """Berti and Carricato all-taut (tensions in [0, 2]) with the :class:`DgpSettings` field ``name``
+    set to each value in turn (the other fields at their defaults), one after the other in this
+    process; ``label`` formats a value for the run's name."""
     out = []
-    default = getattr(module, name)
     # the first solve of a process pays one-time costs (sympy's caches, compiling float functions):
     # a small warm-up solve goes first so that every value is measured on the same terms
     solve_dgp(load_robot("carricato2012-4cable"), taut=[(1, 2)], tension=(0, 2), time_limit=time_limit)
-    try:
-        for robot_name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
-            robot = load_robot(robot_name)
-            for v in values:
-                setattr(module, name, v)
-                t0 = time.process_time()
-                res = solve_dgp(robot, taut=[taut], tension=(0, 2), time_limit=time_limit)
-                out.append({"run": f"{robot_name} all-taut, tensions in [0, 2], {label.format(v)}",
-                            "complete": res.complete, "cpu_s": time.process_time() - t0,
-                            "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
-                            "certified": sum(bool(e.certified) for e in res.equilibria)})
-    finally:
-        setattr(module, name, default)
+    for robot_name, taut in (("berti2012-ex1", (0, 1, 2)), ("carricato2012-4cable", (0, 1, 2, 3))):
+        robot = load_robot(robot_name)
+        for v in values:
+            settings = dataclasses.replace(DgpSettings(), **{name: v})
+            t0 = time.process_time()
+            res = solve_dgp(robot, taut=[taut], tension=(0, 2), time_limit=time_limit, settings=settings)
+            out.append({"run": f"{robot_name} all-taut, tensions in [0, 2], {label.format(v)}",
+                        "complete": res.complete, "cpu_s": time.process_time() - t0,
+                        "boxes": res.stats["boxes"], "equilibria": len(res.equilibria),
+                        "certified": sum(bool(e.certified) for e in res.equilibria)})
     return out
 
 
-def run_sweeps(time_limit: float) -> list[dict]:
-    import solvers.equilibrium as eq
-
-    return _setting_runs(time_limit, eq, "DGP_HC4_PASSES", (eq.DGP_HC4_PASSES, 30), "{} HC4 sweeps per box")
-
-
-def run_cid(time_limit: float) -> list[dict]:
-    import solvers.equilibrium as eq
-
-    return _setting_runs(time_limit, eq, "DGP_CID_VARIABLES", (0, 1, 2), "CID on {} unknowns per box")
-
-
-def run_batch(time_limit: float) -> list[dict]:
-    import solvers.dgp as dgp
-
-    return _setting_runs(time_limit, dgp, "DGP_BATCH", (4096, 16384, 65536), "batches of {} boxes")
-
-
-def run_newton(time_limit: float) -> list[dict]:
-    import solvers.equilibrium as eq
-
-    return _setting_runs(time_limit, eq, "DGP_QUADRATIC", (True, False),
-                         "quadratic Krawczyk as the last step (else interval Newton): {}")
-
-
-def run_polytope(time_limit: float) -> list[dict]:
-    import solvers.equilibrium as eq
-
-    return _setting_runs(time_limit, eq, "DGP_POLYTOPE_WIDTH", (0.0, 0.2),
-                         "polytope hull on boxes under {} of the domain (0: off)")
-
-
-def run_multisect(time_limit: float) -> list[dict]:
-    import solvers.dgp as dgp
-
-    return _setting_runs(time_limit, dgp, "DGP_MULTISECT", (dgp.DGP_MULTISECT, 0),
-                         "small batches cut into up to 16 pieces per box up to {} boxes (0: plain bisection)")
-
-
-def run_certify(time_limit: float) -> list[dict]:
-    import solvers.dgp as dgp
-
-    return _setting_runs(time_limit, dgp, "DGP_CERTIFY_WIDTH", (dgp.DGP_CERTIFY_WIDTH, 0.05),
-                         "Krawczyk existence test on boxes under {} of the domain")
-
-
-def run_gate(time_limit: float) -> list[dict]:
-    import solvers.equilibrium as eq
-
-    return _setting_runs(time_limit, eq, "DGP_NEWTON_WIDTH", (eq.DGP_NEWTON_WIDTH, 0.2),
-                         "quadratic Krawczyk step on boxes whose points are under {} of the domain")
+#: the ``--only`` runs that compare one DgpSettings field's values: name -> (field, values, label)
+SETTING_RUNS = {
+    "sweeps": ("hc4_passes", (DgpSettings().hc4_passes, 30), "{} HC4 sweeps per box"),
+    "cid": ("cid_variables", (0, 1, 2), "CID on {} unknowns per box"),
+    "batch": ("batch", (4096, 16384, 65536), "batches of {} boxes"),
+    "newton": ("quadratic", (True, False), "quadratic Krawczyk as the last step (else interval Newton): {}"),
+    "polytope": ("polytope_width", (0.0, 0.2), "polytope hull on boxes under {} of the domain (0: off)"),
+    "multisect": ("multisect", (DgpSettings().multisect, 0),
+                  "small batches cut into up to 16 pieces per box up to {} boxes (0: plain bisection)"),
+    "certify": ("certify_width", (DgpSettings().certify_width, 0.05),
+                "Krawczyk existence test on boxes under {} of the domain"),
+    "gate": ("newton_width", (DgpSettings().newton_width, 0.2),
+             "quadratic Krawczyk step on boxes whose points are under {} of the domain"),
+}
 
 
 def run_carricato_signfree(time_limit: float) -> list[dict]:
@@ -275,22 +235,9 @@ def main(argv=None) -> int:
         results += run_codac(args.time_limit, ours)
     if "carricato" in args.only:
         results += run_carricato(args.time_limit)
-    if "sweeps" in args.only:
-        results += run_sweeps(args.time_limit)
-    if "cid" in args.only:
-        results += run_cid(args.time_limit)
-    if "batch" in args.only:
-        results += run_batch(args.time_limit)
-    if "newton" in args.only:
-        results += run_newton(args.time_limit)
-    if "polytope" in args.only:
-        results += run_polytope(args.time_limit)
-    if "multisect" in args.only:
-        results += run_multisect(args.time_limit)
-    if "certify" in args.only:
-        results += run_certify(args.time_limit)
-    if "gate" in args.only:
-        results += run_gate(args.time_limit)
+    for name, (field, values, label) in SETTING_RUNS.items():
+        if name in args.only:
+            results += _setting_runs(args.time_limit, field, values, label)
     if "carricato-signfree" in args.only:
         results += run_carricato_signfree(args.time_limit)
     doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,

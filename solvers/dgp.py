@@ -18,102 +18,26 @@ import itertools
 import math
 import os
 import time
-from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
 import sympy
 
 from intervalcdpr.expr import System
-from intervalcdpr.parallel import SolveJob, run
+from intervalcdpr.parallel import run
 from intervalcdpr.robot import Robot, RobotFileError
 from intervalcdpr.solver import Smear, Solver
 
 from .equilibrium import dgp_contractor
-from .formulation import Formulation, build
+from .formulation import build
+from .formulation_r3 import solve_subset_r3
+from .result import DGPResult, Equilibrium, SubsetReport, equilibrium_at_root
+from .settings import DgpSettings, SolveJobWithSettings
 
-
-@dataclass
-class Equilibrium:
-    """One equilibrium (or one family, ``family=True``) of the DGP."""
-
-    taut: tuple[int, ...]          # 0-based
-    tensions: np.ndarray           # (m,), 0 for slack cables
-    points: np.ndarray             # (m, 3) platform anchors B_i, base frame
-    com: np.ndarray                # load point G, base frame
-    rotation: np.ndarray           # (3, 3) platform-to-base rotation
-    certified: bool                # existence and uniqueness re-checked in arb
-    stable: bool | None
-    family: bool = False
-    x: np.ndarray | None = None
-    exist_lo: np.ndarray | None = None
-    exist_hi: np.ndarray | None = None
-    unique_lo: np.ndarray | None = None
-    unique_hi: np.ndarray | None = None
-    tension_lo: np.ndarray | None = None
-    tension_hi: np.ndarray | None = None
-    eigenvalues: list | None = None
-    stability_note: str = ""
-    arcs: list | None = None        # families: admissible rotation angles [[a, b], ...] (rad)
-    variables: list | None = None
-
-    def to_dict(self) -> dict:
-        d = {"taut": [i + 1 for i in self.taut], "tensions": [float(v) for v in self.tensions],
-             "points": self.points.tolist(), "com": self.com.tolist(), "rotation": self.rotation.tolist(),
-             "certified": bool(self.certified), "stable": self.stable, "family": self.family}
-        if self.exist_lo is not None:
-            d["box"] = {"variables": self.variables, "exist": [self.exist_lo.tolist(), self.exist_hi.tolist()],
-                        "unique": [self.unique_lo.tolist(), self.unique_hi.tolist()]}
-        if self.tension_lo is not None:
-            d["tension_bounds"] = [self.tension_lo.tolist(), self.tension_hi.tolist()]
-        if self.eigenvalues is not None:
-            d["reduced_hessian_eigenvalues"] = [float(v) for v in self.eigenvalues]
-        if self.stability_note:
-            d["stability_note"] = self.stability_note
-        if self.arcs is not None:
-            d["arcs"] = self.arcs
-        return d
-
-
-@dataclass
-class SubsetReport:
-    taut: tuple[int, ...]
-    status: str
-    complete: bool
-    solutions: int
-    accepted: int
-    undecided: int
-    boxes: int
-    time: float
-    mode: str
-    formulation: str = "r1"
-
-    def to_dict(self) -> dict:
-        return {"taut": [i + 1 for i in self.taut], "status": self.status, "complete": self.complete,
-                "solutions": self.solutions, "equilibria": self.accepted, "undecided": self.undecided,
-                "boxes": self.boxes, "time_s": self.time, "tension_mode": self.mode,
-                "formulation": self.formulation}
-
-
-@dataclass
-class DGPResult:
-    robot: str
-    lengths: list
-    equilibria: list[Equilibrium]
-    undecided_boxes: list          # [{"taut": [...], "lo": [...], "hi": [...]}]
-    subsets: list[SubsetReport]
-    stats: dict = field(default_factory=dict)
-    certificate_problems: list = field(default_factory=list)   #: for intervalcdpr.certificate
-
-    @property
-    def complete(self) -> bool:
-        return all(s.complete for s in self.subsets)
-
-    def to_dict(self) -> dict:
-        return {"robot": self.robot, "lengths": [float(v) for v in self.lengths], "complete": self.complete,
-                "equilibria": [e.to_dict() for e in self.equilibria],
-                "undecided": {"count": len(self.undecided_boxes), "boxes": self.undecided_boxes},
-                "subsets": [s.to_dict() for s in self.subsets], "stats": self.stats}
+#: the public names (the result types are defined in :mod:`solvers.result`, the settings in
+#: :mod:`solvers.settings`, and re-exported here for ``from solvers.dgp import ...``)
+__all__ = ["DGPResult", "DgpSettings", "Equilibrium", "SubsetReport", "single_cable_family", "solve_dgp",
+           "solve_subset", "subsets_of"]
 
 
 def subsets_of(m: int, spec="all") -> list[tuple[int, ...]]:
@@ -126,99 +50,35 @@ def subsets_of(m: int, spec="all") -> list[tuple[int, ...]]:
     return [tuple(sorted(s)) for s in spec]
 
 
-def _rotation_from_points(robot: Robot, form: Formulation, pts: np.ndarray) -> np.ndarray:
-    p, q, r = form.triple
-    P = robot.platform_points()
-    Mb = np.column_stack([pts[q] - pts[p], pts[r] - pts[p], np.cross(pts[q] - pts[p], pts[r] - pts[p])])
-    Mp = np.column_stack([P[q] - P[p], P[r] - P[p], np.cross(P[q] - P[p], P[r] - P[p])])
-    R = Mb @ np.linalg.inv(Mp)
-    u, _, vt = np.linalg.svd(R)   # nearest rotation (removes float noise)
-    return u @ vt
-
-
-def _tension_enclosure(form: Formulation, lo, hi):
-    exprs = [e if e != 0 else sympy.Integer(0) for e in form.tension_exprs]
-    S = System(exprs, form.system.symbols)
-    tlo, thi = S.eval(lo[None], hi[None])
-    return tlo[0], thi[0]
-
-
-#: boxes per solver batch in the DGP searches. Large batches amortize numpy's per-call overhead,
-#: also on the sub-batches the contractors select (``python benchmarks/bench_dgp.py --only batch``;
-#: all taut, tensions in [0, 2], the same boxes for every size)
-DGP_BATCH = 16384
-
-#: the smear impact aggregate of the DGP bisection per tension mode (:class:`~intervalcdpr.solver.Smear`).
-#: Smear splits where the equations vary most; summing a variable's impact over every equation
-#: (rather than taking its largest) splits the unknowns many equations share first (an earlier
-#: version: Berti all-taut 33 s / 192 k boxes instead of 40 s / 210 k; Carricato all-taut, tensions
-#: in [0, 2], complete in 333 s where the max form was not in 600 s). With homogeneous tensions,
-#: the dimensionless u unknowns have small impacts next to the point coordinates, so they stay
-#: wide unless each equation's impacts are normalized first ("sumrel"). Ad-hoc runs, one core,
-#: "sum" against "sumrel": Carricato homogeneous, all taut 67.6 s / 562 396 boxes (the benchmark)
-#: against 33.7 s / 233 576, {2, 3, 4} 51.1 s / 484 216 against 28.7 s / 248 722, {1, 2, 4}
-#: 14.1 s / 124 000 against 8.3 s / 67 232, {1, 3} 3.8 s / 11 000 against 3.0 s / 4 456; bounded
-#: tensions: Berti 5.2 s / 79 816 against 9.4 s / 197 840, Carricato all-taut in [0, 2] 23.4 s /
-#: 212 500 against 18.5 s / 175 680 (so the bounded mode keeps "sum", for Berti)
-DGP_SMEAR = {"bounded": "sum", "homogeneous": "sumrel", "homogeneous-signed": "sumrel"}
-
-#: the solver's Krawczyk existence test runs on DGP boxes narrower than this fraction of the
-#: search box (:class:`~intervalcdpr.solver.Solver` ``certify_width``). The quadratic Krawczyk
-#: step of the contractor refutes boxes on its own, so the test is left to boxes that are nearly
-#: solutions. ``benchmarks/bench_dgp.py --only certify`` (all taut, tensions in [0, 2], against the
-#: former 0.05): Berti 4.4 s CPU / 79 816 boxes against 5.0 s / 78 952, Carricato 22.1 s / 212 500
-#: against 21.6 s / 212 060
-DGP_CERTIFY_WIDTH = 0.005
-
-#: batches leaving fewer boxes than this to split have them cut into up to 16 pieces
-#: (:class:`~intervalcdpr.solver.Solver` ``multisect``; 0 is off): below a few thousand boxes a
-#: batch costs about the same whatever its size, and every chunk of a run and every small taut
-#: set starts from one box. ``bench_dgp.py --only multisect`` (all taut, tensions in [0, 2], against
-#: plain bisection): Carricato 22.0 s CPU / 212 500 boxes against 29.1 s / 200 758, Berti 5.2 s /
-#: 79 816 against 5.2 s / 77 910; it counts most on the small taut sets of the homogeneous search
-DGP_MULTISECT = 2048
-
-
-#: chunks the search box of a taut set is cut into before the search (:func:`intervalcdpr.parallel.run`
-#: ``initial_chunks``; its default is 8). Every chunk starts from one box, so it pays a few
-#: iterations on tiny batches (about 40 ms each, whatever their size) and a tail of its own, and
-#: the cut is by widest coordinate, not by the solver's bisector. Two chunks keep both cores of
-#: ``--jobs 2`` busy from the start; larger sets split further after ``chunk_boxes`` boxes. Ad hoc,
-#: one core, serial, 8 / 2 / 1 chunks: Carricato's pairs and {1, 2, 3} 19.4-20.1 s / 39 150 boxes,
-#: 9.0-9.2 s / 25 370, 6.9-7.9 s / 24 731; all taut 36.3 s / 233 576, 32.4 s / 227 272, 31.6 s /
-#: 228 541; Berti 5.9 s / 79 816, 5.6-6.0 s / 79 876, 5.1-5.7 s / 79 875 (a slow phase of the machine)
-DGP_INITIAL_CHUNKS = 2
-
-
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
                  eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
                  time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 200_000,
-                 progress: Callable | None = None, checkpoint: str | None = None, formulation: str = "r1"):
+                 progress: Callable | None = None, checkpoint: str | None = None, formulation: str = "r1",
+                 settings: DgpSettings | None = None):
     """Solve one taut set with |W| >= 2: (accepted equilibria, undecided boxes, SolveResult, Formulation).
 
     ``formulation``: ``"r1"`` (points and tensions) or ``"r3"`` (tension-free rank condition,
     :mod:`solvers.formulation_r3`; used for taut sets of 3 cables, R1 for the others).
+    ``settings``: the search strategy (:class:`~solvers.settings.DgpSettings`, default
+    ``DgpSettings()``; docs/tuning.md).
 
     ``checkpoint``: a directory where finished chunks of the search are kept; a later call with the
     same problem and settings skips them (:func:`intervalcdpr.parallel.run`). ``chunk_boxes``: boxes
     a chunk may process before its rest is split into new chunks; every chunk restarts the search
     with small batches, so small chunks cost time (Berti all-taut, serial: 49.5 s CPU with 200 000,
     77.5 s with 20 000, benchmarks/bench_dgp.py)."""
-    from .stability import stability
-
     if formulation not in ("r1", "r3"):
         raise ValueError(f"formulation: expected 'r1' or 'r3', got {formulation!r}")
+    settings = DgpSettings() if settings is None else settings
     if formulation == "r3" and len(taut) == 3:
-        from .formulation_r3 import solve_subset_r3
-
         return solve_subset_r3(robot, lengths, taut, tension, sign_free, eps, backend, n_jobs, scheduler, client,
-                               time_limit, max_boxes, chunk_boxes, progress, checkpoint)
+                               time_limit, max_boxes, chunk_boxes, progress, checkpoint, settings=settings)
     form = build(robot, lengths, taut, tension, sign_free)
-    solver = Solver(form.system, dgp_contractor(form), Smear(DGP_SMEAR[form.mode]), eps=eps, batch=DGP_BATCH,
-                    certify_width=DGP_CERTIFY_WIDTH, multisect=DGP_MULTISECT)
-    res = run(SolveJob(solver), form.lo, form.hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
-              client=client, chunk_boxes=chunk_boxes, initial_chunks=DGP_INITIAL_CHUNKS, max_boxes=max_boxes,
-              time_limit=time_limit, progress=progress, checkpoint=checkpoint)
+    solver = Solver(form.system, dgp_contractor(form, settings), Smear(settings.smear_for(form.mode)), eps=eps,
+                    batch=settings.batch, certify_width=settings.certify_width, multisect=settings.multisect)
+    res = run(SolveJobWithSettings(solver, settings), form.lo, form.hi, backend=backend, n_jobs=n_jobs,
+              scheduler=scheduler, client=client, chunk_boxes=chunk_boxes, initial_chunks=settings.initial_chunks,
+              max_boxes=max_boxes, time_limit=time_limit, progress=progress, checkpoint=checkpoint)
     eqs: list[Equilibrium] = []
     undecided = [{"taut": [i + 1 for i in form.taut], "lo": a.tolist(), "hi": b.tolist()}
                  for a, b in zip(res.undecided_lo, res.undecided_hi)]
@@ -227,14 +87,9 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
             undecided.append({"taut": [i + 1 for i in form.taut], "lo": s.exist_lo.tolist(), "hi": s.exist_hi.tolist(),
                               "note": "equilibrium found, slack cables not proven slack"})
             continue
-        pts = form.points(s.x)
-        tens = form.tensions(s.x)
-        tlo, thi = _tension_enclosure(form, s.exist_lo, s.exist_hi)
-        st = stability(form, s.exist_lo, s.exist_hi)
-        eqs.append(Equilibrium(form.taut, tens, pts, form.com(s.x), _rotation_from_points(robot, form, pts),
-                               bool(s.certified), st.stable, False, s.x, s.exist_lo, s.exist_hi, s.unique_lo,
-                               s.unique_hi, tlo, thi, list(st.eigenvalues) if st.eigenvalues is not None else None,
-                               st.reason, None, form.names))
+        tlo, thi = form.tension_enclosure(s.exist_lo, s.exist_hi)
+        eqs.append(equilibrium_at_root(form, s.x, s.exist_lo, s.exist_hi, s.unique_lo, s.unique_hi,
+                                       bool(s.certified), tlo, thi))
     return eqs, undecided, res, form
 
 
@@ -343,11 +198,14 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
               backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
               time_limit: float | None = None, progress: Callable | None = None,
               checkpoint: str | None = None, formulation: str = "r1",
-              max_boxes: int | None = None) -> DGPResult:
+              max_boxes: int | None = None, settings: DgpSettings | None = None) -> DGPResult:
     """Every equilibrium of ``robot`` for the cable lengths (default: the robot file's).
 
     ``formulation``: ``"r1"`` (default) or ``"r3"`` for the taut sets of 3 cables (the
     tension-free rank condition of :mod:`solvers.formulation_r3`; other taut sets use R1).
+    ``settings``: the search strategy (:class:`~solvers.settings.DgpSettings`, default
+    ``DgpSettings()``: the measured defaults, docs/tuning.md); it changes boxes and time, not
+    what is proven.
 
     ``taut``: ``"all"`` or a list of 0-based taut sets. ``tension``: a (lo, hi)
     range for the tensions (default: the robot file's common range if every
@@ -391,7 +249,7 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
             checkpoint, "taut-" + "-".join(str(i + 1) for i in W) + ("-r3" if fname == "r3" else ""))
         e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
                                        client, time_limit, max_boxes=max_boxes, progress=progress, checkpoint=ck,
-                                       formulation=formulation)
+                                       formulation=formulation, settings=settings)
         if e:
             from intervalcdpr.certificate import root_problem
 

@@ -33,6 +33,7 @@ from intervalcdpr.expr import System
 from intervalcdpr.linalg import solve
 
 from .formulation import Formulation
+from .settings import DgpSettings
 
 
 def _det(M: np.ndarray) -> np.ndarray:
@@ -150,96 +151,51 @@ class CtcEquilibrium(Contractor):
         return lo, hi
 
 
-#: DGP boxes whose platform points are narrower than this fraction of the search domain get the
-#: Krawczyk-type step (:func:`dgp_contractor`); 1 gives it to every box. Since the step reads f(c)
-#: and J(c) from the quadratic form (one float product per batch), running it on wide boxes costs
-#: about what it saves: ``bench_dgp.py --only gate`` (all taut, tensions in [0, 2], 1 against the
-#: former 0.2): Berti 4.2 s CPU / 79 816 boxes against 4.3 s / 79 816, Carricato 21.3 s / 212 500
-#: against 21.1 s / 215 450
-DGP_NEWTON_WIDTH = 1.0
+def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Contractor:
+    """The contractor of the R1 DGP searches: HC4, the equilibrium contractor and a Krawczyk-type step.
 
-#: the last step of the DGP contractor: the quadratic Krawczyk operator where every equation has
-#: degree <= 2 (True), or interval Newton (False; ``bench_dgp.py --only newton`` compares them)
-DGP_QUADRATIC = True
+    ``HC4 & CtcEquilibrium & QuadraticKrawczyk`` on the formulation's square system, with
+    ``settings`` (:class:`~solvers.settings.DgpSettings`, default ``DgpSettings()``; what each
+    knob does and what was measured: docs/tuning.md):
 
-#: sweeps of HC4 over the DGP constraints per box. HC4's own default (30, to a near fixpoint)
-#: costs more than the bisections it saves (``python benchmarks/bench_dgp.py --only sweeps``).
-#: Ad-hoc runs with the settings of this version (one core): Berti all-taut, tensions in [0, 2],
-#: 4.7 s CPU / 79 138 boxes with 2 sweeps, 4.4 s / 93 696 with 1; Carricato all-taut, homogeneous
-#: tensions, 69.5 s / 560 540 with 2, 72.4 s / 746 028 with 1
-DGP_HC4_PASSES = 2
+    * HC4 runs at most ``settings.hc4_passes`` sweeps per box;
+    * :class:`CtcEquilibrium` follows for the tension modes of ``settings.equilibrium_modes``;
+    * with ``settings.cid_variables`` > 0, these are followed by their CID on that many unknowns;
+    * with ``settings.polytope_width`` > 0, the polytope hull
+      (:class:`~intervalcdpr.polytope.PolytopeHull`, on ``settings.polytope_variables``) runs on
+      boxes narrower than that fraction of the search box;
+    * the last step is the Krawczyk operator with the exact quadratic remainder
+      (:class:`~intervalcdpr.contractors.QuadraticKrawczyk`; the point formulation's equations
+      are all of degree 2, and it contracts boxes around an equilibrium from about 4 times the
+      width at which interval Newton does), or :class:`~intervalcdpr.contractors.CtcNewton` for a
+      system of higher degree or with ``settings.quadratic`` False. It runs on boxes whose
+      platform points are narrower than ``settings.newton_width`` times the search box,
+      whatever the widths of the tension unknowns.
 
-
-#: unknowns per box sliced by constructive interval disjunction (:class:`~intervalcdpr.contractors.CID`,
-#: 3 slices each) after the first contraction; 0 leaves CID out. CID removes boxes but costs about as
-#: much time as it saves on the DGP (``python benchmarks/bench_dgp.py --only cid``, all taut, tensions
-#: in [0, 2], CPU s / boxes for 0, 1, 2 unknowns: Berti 26.5 / 192 758, 28.6 / 100 978, 34.8 / 77 498;
-#: Carricato 235.9 / 1 351 438, 230.8 / 524 666, 247.2 / 338 826), so it is off
-DGP_CID_VARIABLES = 0
-
-#: DGP boxes narrower than this fraction of the search domain get the polytope hull of the corner
-#: linearization (:class:`~intervalcdpr.polytope.PolytopeHull`, 2 linear programs per unknown in
-#: :data:`DGP_POLYTOPE_VARIABLES`); 0 leaves it out. ``bench_dgp.py --only polytope`` (all taut,
-#: tensions in [0, 2], off / 0.2): Berti 14.2 s CPU / 74 270 boxes against 29.8 s / 55 852; Carricato
-#: 44.8 s / 190 132 against 44.7 s / 190 098 (its tensions stay wider than the gate). So it is off
-DGP_POLYTOPE_WIDTH = 0.0
-
-#: the unknowns whose bounds the polytope hull computes (one is enough to refute a box)
-DGP_POLYTOPE_VARIABLES = (0,)
-
-
-#: tension modes whose DGP contractor includes :class:`CtcEquilibrium`. With homogeneous tensions
-#: t = u/u_0 and u_0 ∈ [0, 1], so the tension domain it intersects with is unbounded until u_0 is
-#: narrow: it refuted 2 336 of the 227 272 boxes of Carricato's all-taut search (HC4 56 850, the
-#: quadratic step 62 012) for a fifth of the time. Ad hoc, one core, two runs side by side, without
-#: / with: Carricato all taut 26.0 s / 230 440 boxes against 32.2 s / 227 272, {2, 3, 4} 5.2 s
-#: against 5.8 s, {1, 3} 1.5 s against 2.0 s, every pair and triple faster; sign-free all taut,
-#: 250 000 boxes, 25.2 s against 30.0 s. Bounded tensions keep it: Berti 116 230 boxes without it,
-#: 79 876 with it, in about the same time (5.4-6.7 s against 6.1-6.6 s)
-DGP_EQUILIBRIUM = {"bounded": True, "homogeneous": False, "homogeneous-signed": False}
-
-
-def dgp_contractor(form: Formulation) -> Contractor:
-    """The contractor of the DGP searches: HC4, the equilibrium contractor and a Krawczyk-type step.
-
-    ``HC4 & CtcEquilibrium & QuadraticKrawczyk`` on the formulation's square system
-    (CtcEquilibrium only for the tension modes of :data:`DGP_EQUILIBRIUM`), one
-    pass per box and at most :data:`DGP_HC4_PASSES` sweeps of HC4 (iterating to a
-    fixpoint costs more than the extra bisections it saves, benchmarks/bench_dgp.py).
-    The point formulation's equations are all of degree 2, so the Krawczyk operator
-    with the exact quadratic remainder applies
-    (:class:`~intervalcdpr.contractors.QuadraticKrawczyk`); it contracts boxes around
-    an equilibrium from about 4 times the width at which interval Newton does, and
-    replaces it (a system of higher degree, or :data:`DGP_QUADRATIC` False, gets
-    :class:`~intervalcdpr.contractors.CtcNewton`). It runs on boxes whose platform
-    points are narrower than :data:`DGP_NEWTON_WIDTH` times the search box (by default
-    every box: the quadratic step costs less than what it refutes; interval Newton is
-    gated at the same fraction), whatever the widths of the tension unknowns. With :data:`DGP_CID_VARIABLES` > 0, the first two are followed
-    by their CID on that many unknowns; with :data:`DGP_POLYTOPE_WIDTH` > 0 the
-    polytope hull (:class:`~intervalcdpr.polytope.PolytopeHull`) runs before the
-    last step on boxes narrower than that fraction of the search box. Every part keeps
-    every zero of the system in the box, so the composition does.
+    Every part keeps every zero of the system in the box, so the composition does.
     """
     from intervalcdpr.contractors import CID, HC4, CtcNewton, QuadraticKrawczyk
     from intervalcdpr.polytope import PolytopeHull
 
+    settings = DgpSettings() if settings is None else settings
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    first = HC4(S, max_passes=DGP_HC4_PASSES)
-    if DGP_EQUILIBRIUM[form.mode]:
+    first = HC4(S, max_passes=settings.hc4_passes)
+    if settings.equilibrium_for(form.mode):
         first = first & CtcEquilibrium(form)
-    if DGP_CID_VARIABLES:
-        first = first & CID(first, S, slices=3, variables=DGP_CID_VARIABLES)
-    if DGP_POLYTOPE_WIDTH:
-        first = first & PolytopeHull(S, max_width=DGP_POLYTOPE_WIDTH * w0, variables=DGP_POLYTOPE_VARIABLES)
+    if settings.cid_variables:
+        first = first & CID(first, S, slices=3, variables=settings.cid_variables)
+    if settings.polytope_width:
+        first = first & PolytopeHull(S, max_width=settings.polytope_width * w0,
+                                     variables=settings.polytope_variables)
     # the gate looks at the platform points only: the tension unknowns follow from the points
     # (linearly), and a box whose points are narrow is worth the step however wide its tensions
     # (Carricato all-taut, tensions in [0, 2]: 47.4 s CPU / 183 282 boxes against 201.0 s /
     # 1 345 518 with the tensions gated too, the other core busy)
-    gate = DGP_NEWTON_WIDTH * w0
+    gate = settings.newton_width * w0
     gate[3 * form.robot.m:] = np.inf
     last: Contractor | None = None
-    if DGP_QUADRATIC:
+    if settings.quadratic:
         try:
             last = QuadraticKrawczyk(S, max_width=gate)
         except ValueError:

@@ -51,6 +51,10 @@ from intervalcdpr._rounding import enclose_real, up as _up
 #: the floats just below 0: ``g <= STRICT`` proves ``g < 0``
 STRICT = float(np.nextafter(0.0, -1.0))
 
+#: the tension parametrizations of :func:`build` (``Formulation.mode``): tensions bounded by a
+#: given range; homogeneous, nonnegative; homogeneous, any sign
+TENSION_MODES = ("bounded", "homogeneous", "homogeneous-signed")
+
 
 @dataclass
 class Formulation:
@@ -74,14 +78,18 @@ class Formulation:
     tension_exprs: list          # sympy expressions of τ_i (0 for slack), in the variables
     names: list[str]
 
-    def _value(self, key: str, exprs: list, x: np.ndarray) -> np.ndarray:
-        """Float values of ``exprs`` at the point ``x``: midpoints of their interval enclosures on
-        the tape (a tape is compiled once per formulation; sympy's lambdify would cost more)."""
+    def _tape(self, key: str, exprs: list) -> System:
+        """``exprs`` compiled to a tape in the formulation's variables, once per formulation (sympy's
+        lambdify would cost more)."""
         tapes = self.__dict__.setdefault("_tapes", {})
         if key not in tapes:
             tapes[key] = System([sympy.sympify(e) for e in exprs], self.system.symbols)
+        return tapes[key]
+
+    def _value(self, key: str, exprs: list, x: np.ndarray) -> np.ndarray:
+        """Float values of ``exprs`` at the point ``x``: midpoints of their interval enclosures."""
         x = np.asarray(x, float)[None]
-        lo, hi = tapes[key].eval(x, x)
+        lo, hi = self._tape(key, exprs).eval(x, x)
         with np.errstate(invalid="ignore", over="ignore"):
             return 0.5 * lo[0] + 0.5 * hi[0]
 
@@ -90,10 +98,32 @@ class Formulation:
         return self._value("points", [v for p in self.point_exprs for v in p], x).reshape(-1, 3)
 
     def tensions(self, x: np.ndarray) -> np.ndarray:
+        """Float tensions τ_i (m,), 0 for the slack cables, at a float solution ``x``."""
         return self._value("tensions", list(self.tension_exprs), x)
 
+    def tension_enclosure(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds ``(tlo, thi)``, each (m,), with ``tlo <= τ(x) <= thi`` for every x in the box
+        ``[lo, hi]`` (outward-rounded natural interval extension; [0, 0] for the slack cables)."""
+        tlo, thi = self._tape("tensions", list(self.tension_exprs)).eval(np.asarray(lo, float)[None],
+                                                                          np.asarray(hi, float)[None])
+        return tlo[0], thi[0]
+
     def com(self, x: np.ndarray) -> np.ndarray:
+        """The float load point G (3,) at a float solution ``x``."""
         return self._value("com", list(self.g_expr), x)
+
+    def rotation(self, points: np.ndarray) -> np.ndarray:
+        """The platform-to-base rotation (3, 3) of float platform points ``points`` (m, 3) (those of
+        :meth:`points`): the frame of the triple's points mapped onto the platform frame's, made
+        the nearest rotation (float; for reporting)."""
+        p, q, r = self.triple
+        P = self.robot.platform_points()
+        pts = np.asarray(points, float)
+        Mb = np.column_stack([pts[q] - pts[p], pts[r] - pts[p], np.cross(pts[q] - pts[p], pts[r] - pts[p])])
+        Mp = np.column_stack([P[q] - P[p], P[r] - P[p], np.cross(P[q] - P[p], P[r] - P[p])])
+        R = Mb @ np.linalg.inv(Mp)
+        u, _, vt = np.linalg.svd(R)   # nearest rotation (removes float noise)
+        return u @ vt
 
 
 def _cross(u: sympy.Matrix, v: sympy.Matrix) -> sympy.Matrix:

@@ -57,6 +57,8 @@ from intervalcdpr.robot import Robot, RobotFileError
 from intervalcdpr._rounding import enclose_real
 
 from .formulation import STRICT, Formulation, build
+from .result import Equilibrium, equilibrium_at_root
+from .settings import DgpSettings, SolveJobWithSettings
 
 
 @dataclass
@@ -208,22 +210,18 @@ class CtcTensionFilter(Contractor):
         return lo, hi
 
 
-#: R3 boxes narrower than this fraction of the search domain (per variable) get interval Newton
-R3_NEWTON_WIDTH = 0.2
-
-
-def r3_contractor(form: R3Formulation) -> Contractor:
-    """``HC4 & CtcTensionFilter & CtcNewton`` on the R3 system (one pass per box and the HC4 sweeps
-    of the R1 DGP; with HC4's default 30 sweeps, Berti all-taut took 122.4 s instead of 86.1 s CPU
-    for about the same boxes, 277 220 against 278 712, under load)."""
+def r3_contractor(form: R3Formulation, settings: DgpSettings | None = None) -> Contractor:
+    """``HC4 & CtcTensionFilter & CtcNewton`` on the R3 system, with ``settings``
+    (:class:`~solvers.settings.DgpSettings`, default ``DgpSettings()``): at most
+    ``settings.hc4_passes`` sweeps of HC4 per box (those of the R1 DGP), interval Newton on boxes
+    narrower than ``settings.r3_newton_width`` times the search box (per variable)."""
     from intervalcdpr.contractors import HC4, CtcNewton
 
-    from .equilibrium import DGP_HC4_PASSES
-
+    settings = DgpSettings() if settings is None else settings
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    return (HC4(S, max_passes=DGP_HC4_PASSES) & CtcTensionFilter(form)
-            & CtcNewton(S, max_width=R3_NEWTON_WIDTH * w0))
+    return (HC4(S, max_passes=settings.hc4_passes) & CtcTensionFilter(form)
+            & CtcNewton(S, max_width=settings.r3_newton_width * w0))
 
 
 @dataclass
@@ -303,7 +301,8 @@ def recover(form: R3Formulation, x, exist_lo, exist_hi, unique_lo, unique_hi, ar
 def solve_subset_r3(robot: Robot, lengths, taut, tension=None, sign_free: bool = False, eps: float = 1e-8,
                     backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
                     time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 200_000,
-                    progress=None, checkpoint: str | None = None, domain=None):
+                    progress=None, checkpoint: str | None = None, domain=None,
+                    settings: DgpSettings | None = None):
     """:func:`solvers.dgp.solve_subset` with the R3 formulation (a taut set of 3 cables).
 
     Returns ``(accepted equilibria, undecided boxes, SolveResult of the R3 search, R1 Formulation)``:
@@ -312,25 +311,26 @@ def solve_subset_r3(robot: Robot, lengths, taut, tension=None, sign_free: bool =
     range, or spurious) are dropped; the others that are not accepted are listed as undecided
     with the reason. ``domain``: a sub-box ``(lo, hi)`` of the point variables to search instead
     of the whole geometric box (tests, local studies; the run is then complete only for it).
+    ``settings``: the search strategy (:class:`~solvers.settings.DgpSettings`; the R3 search uses
+    its ``batch``, ``initial_chunks``, ``hc4_passes`` and ``r3_newton_width``, and the solver's
+    default smear aggregate).
     """
-    from intervalcdpr.parallel import SolveJob, run
+    from intervalcdpr.parallel import run
     from intervalcdpr.rigorous import ArbSystem
     from intervalcdpr.solver import Smear, Solver
 
-    from .dgp import DGP_BATCH, DGP_INITIAL_CHUNKS, Equilibrium, _rotation_from_points
-    from .stability import stability
-
+    settings = DgpSettings() if settings is None else settings
     form = build_r3(robot, lengths, taut, tension, sign_free)
-    solver = Solver(form.system, r3_contractor(form), Smear(), eps=eps, batch=DGP_BATCH)
+    solver = Solver(form.system, r3_contractor(form, settings), Smear(), eps=eps, batch=settings.batch)
     lo, hi = (form.lo, form.hi) if domain is None else (np.asarray(domain[0], float), np.asarray(domain[1], float))
-    res = run(SolveJob(solver), lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
-              client=client, chunk_boxes=chunk_boxes, initial_chunks=DGP_INITIAL_CHUNKS, max_boxes=max_boxes,
+    res = run(SolveJobWithSettings(solver, settings), lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
+              client=client, chunk_boxes=chunk_boxes, initial_chunks=settings.initial_chunks, max_boxes=max_boxes,
               time_limit=time_limit, progress=progress, checkpoint=checkpoint)
     r1 = form.r1
     lab = [i + 1 for i in form.taut]
     undecided = [{"taut": lab, "lo": a.tolist(), "hi": b.tolist()}
                  for a, b in zip(res.undecided_lo, res.undecided_hi)]
-    eqs: list = []
+    eqs: list[Equilibrium] = []
     rejected: list = []
     arb = ArbSystem(r1.system.equations, r1.system.symbols) if res.solutions else None
     for s in res.solutions:
@@ -346,17 +346,11 @@ def solve_subset_r3(robot: Robot, lengths, taut, tension=None, sign_free: bool =
             undecided.append({"taut": lab, "lo": s.exist_lo.tolist(), "hi": s.exist_hi.tolist(),
                               "note": f"R3 zero: {rec.reason}"})
             continue
-        pts = r1.points(rec.x)
-        tens = r1.tensions(rec.x)
         tlo = np.zeros(robot.m)
         thi = np.zeros(robot.m)
         tlo[list(form.taut)], thi[list(form.taut)] = rec.tension_lo, rec.tension_hi
-        st = stability(r1, rec.exist_lo, rec.exist_hi)
-        eqs.append(Equilibrium(form.taut, tens, pts, r1.com(rec.x), _rotation_from_points(robot, r1, pts),
-                               bool(s.certified) and rec.lift_certified, st.stable, False, rec.x, rec.exist_lo,
-                               rec.exist_hi, rec.unique_lo, rec.unique_hi, tlo, thi,
-                               list(st.eigenvalues) if st.eigenvalues is not None else None, st.reason, None,
-                               r1.names))
+        eqs.append(equilibrium_at_root(r1, rec.x, rec.exist_lo, rec.exist_hi, rec.unique_lo, rec.unique_hi,
+                                       bool(s.certified) and rec.lift_certified, tlo, thi))
     res.rejected = rejected     # zeros proven inadmissible, with the reason (not an equilibrium)
     # the R1 formulation the roots were lifted to; its mode names the R3 tension range
     return eqs, undecided, res, dataclasses.replace(r1, mode=form.mode)

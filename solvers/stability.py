@@ -63,7 +63,7 @@ from intervalcdpr.linalg import certify_inertia
 
 from .formulation import Formulation
 
-__all__ = ["StabilityResult", "stability", "reduced_hessian_float", "kkt_float"]
+__all__ = ["StabilityResult", "stability", "reduced_hessian_float", "kkt_float", "kkt_enclosure"]
 
 
 @dataclass
@@ -171,6 +171,14 @@ def _compiled(form: Formulation) -> _Compiled:
     return c
 
 
+def kkt_enclosure(form: Formulation, lo, hi) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(klo, khi, mlo, mhi)`` over boxes ``[lo, hi]`` (N, d) of the formulation's variables: for
+    every point x of box j, the bordered KKT matrix ``K(x) = [[H, G], [Gᵀ, 0]]`` lies in
+    ``[klo[j], khi[j]]`` (N, 6+k, 6+k) and ``μ(x)`` in ``[mlo[j], mhi[j]]`` (N, k) (natural
+    interval extension, compiled once per formulation)."""
+    return _compiled(form).evaluate(lo, hi)
+
+
 # --------------------------------------------------------------------------
 # float formula (reporting)
 # --------------------------------------------------------------------------
@@ -258,10 +266,9 @@ def stability(form: Formulation, exist_lo, exist_hi):
     hi = np.asarray(exist_hi, float)
     single = lo.ndim == 1
     lo, hi = np.atleast_2d(lo), np.atleast_2d(hi)
-    comp = _compiled(form)
-    k = comp.k
+    k = len(form.taut)
     with np.errstate(all="ignore"):
-        klo, khi, mlo, mhi = comp.evaluate(lo, hi)
+        klo, khi, mlo, mhi = kkt_enclosure(form, lo, hi)
         npos, nneg = certify_inertia(klo, khi)
     out = []
     for j in range(lo.shape[0]):

@@ -1,4 +1,5 @@
 """The DGP: the formulation's equations hold at the published equilibria; single-cable families."""
+import dataclasses
 import json
 import pathlib
 
@@ -10,6 +11,7 @@ from intervalcdpr.rigorous import ArbSystem
 from intervalcdpr.robot import load_robot
 from solvers.dgp import single_cable_family, subsets_of
 from solvers.formulation import build
+from solvers.settings import DgpSettings
 
 CASES = pathlib.Path(__file__).resolve().parents[2] / "shared" / "cases"
 
@@ -147,38 +149,34 @@ def test_carricato_cables_1_3_taut_give_the_one_stable_equilibrium():
     assert np.all(np.abs(d[[0, 2]] - L[[0, 2]]) < 1e-9) and np.all(d[[1, 3]] < L[[1, 3]])
 
 
-def test_dgp_with_cid_finds_the_same_equilibrium_in_fewer_boxes(monkeypatch):
-    """The DGP contractor followed by CID (``DGP_CID_VARIABLES``, off by default) on Carricato's
-    pair {1, 3}: the same certified equilibrium, complete, and fewer boxes than without it."""
-    import solvers.equilibrium as eq
+def test_dgp_with_cid_finds_the_same_equilibrium_in_fewer_boxes():
+    """The DGP contractor followed by CID (``DgpSettings.cid_variables``, off by default) on
+    Carricato's pair {1, 3}: the same certified equilibrium, complete, and fewer boxes than without it."""
     from solvers.dgp import solve_dgp
 
     robot = load_robot("carricato2012-4cable")
     plain = solve_dgp(robot, taut=[(0, 2)])
-    monkeypatch.setattr(eq, "DGP_CID_VARIABLES", 1)
-    res = solve_dgp(robot, taut=[(0, 2)])
+    res = solve_dgp(robot, taut=[(0, 2)], settings=dataclasses.replace(DgpSettings(), cid_variables=1))
     assert res.complete and plain.complete and len(res.equilibria) == len(plain.equilibria) == 1
     e, p = res.equilibria[0], plain.equilibria[0]
     assert e.certified and e.stable is True and np.max(np.abs(e.com - p.com)) < 1e-9
     assert res.stats["boxes"] < plain.stats["boxes"]
 
 
-@pytest.mark.parametrize("setting, value", [("DGP_QUADRATIC", False), ("DGP_POLYTOPE_WIDTH", 0.2)])
-def test_dgp_last_step_and_polytope_settings_find_the_same_equilibrium(monkeypatch, setting, value):
+@pytest.mark.parametrize("setting, value", [("quadratic", False), ("polytope_width", 0.2)])
+def test_dgp_last_step_and_polytope_settings_find_the_same_equilibrium(setting, value):
     """Carricato's pair {1, 3} with interval Newton instead of the quadratic Krawczyk operator, and with
     the polytope hull on: the same certified stable equilibrium, complete. The quadratic operator
     (the default) needs fewer boxes than Newton; the polytope hull, added, no more."""
-    import solvers.equilibrium as eq
     from solvers.dgp import solve_dgp
 
     robot = load_robot("carricato2012-4cable")
     plain = solve_dgp(robot, taut=[(0, 2)])
-    monkeypatch.setattr(eq, setting, value)
-    res = solve_dgp(robot, taut=[(0, 2)])
+    res = solve_dgp(robot, taut=[(0, 2)], settings=dataclasses.replace(DgpSettings(), **{setting: value}))
     assert res.complete and plain.complete and len(res.equilibria) == len(plain.equilibria) == 1
     e, p = res.equilibria[0], plain.equilibria[0]
     assert e.certified and p.certified and e.stable is True and np.max(np.abs(e.com - p.com)) < 1e-9
-    if setting == "DGP_QUADRATIC":
+    if setting == "quadratic":
         assert plain.stats["boxes"] < res.stats["boxes"]
     else:
         assert res.stats["boxes"] <= plain.stats["boxes"]
@@ -319,6 +317,45 @@ def test_dgp_budget_stopped_run_resumes_from_its_checkpoint(tmp_path, serial_dgp
     # a checkpoint of other settings is refused with one line, exit 2
     assert main(["dgp", "carricato2012-4cable", "--taut", "1,3", "--tension-max", "2.5", "--quiet",
                  "--checkpoint", str(ck)]) == 2
+
+
+@pytest.mark.parametrize("field, value", [("batch", 0), ("hc4_passes", 1.5), ("multisect", -1),
+                                          ("certify_width", 0.0), ("newton_width", float("nan")),
+                                          ("quadratic", 1), ("smear", (("bounded", "sum"),)),
+                                          ("smear", (("bounded", "mean"), ("homogeneous", "sumrel"),
+                                                     ("homogeneous-signed", "sumrel"))),
+                                          ("equilibrium_modes", ("taut",)), ("polytope_variables", ())])
+def test_dgp_settings_refuse_bad_values_naming_the_field(field, value):
+    from intervalcdpr.errors import InputError
+
+    with pytest.raises(InputError, match=f"DgpSettings.{field}"):
+        dataclasses.replace(DgpSettings(), **{field: value})
+
+
+def test_dgp_settings_are_frozen_and_read_per_tension_mode():
+    s = DgpSettings()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.batch = 4096
+    assert s.smear_for("bounded") == "sum" and s.smear_for("homogeneous") == "sumrel"
+    assert s.equilibrium_for("bounded") and not s.equilibrium_for("homogeneous-signed")
+    # sequences are kept in one normal form, so equal settings have one fingerprint
+    assert dataclasses.replace(s, polytope_variables=[0], equilibrium_modes=["bounded"]) == s
+
+
+@pytest.mark.parametrize("field, value", [("hc4_passes", 3), ("r3_newton_width", 0.1)])
+def test_dgp_checkpoint_of_other_settings_is_refused(tmp_path, field, value):
+    """The settings are part of the checkpoint's fingerprint: a checkpoint written with other
+    :class:`DgpSettings` is refused, not reused, even when the field changed is one this search does
+    not read (the R3 gate, in an R1 search); with the same settings it is resumed."""
+    from solvers.dgp import solve_dgp
+
+    robot = load_robot("carricato2012-4cable")
+    ck = str(tmp_path / "ck")
+    first = solve_dgp(robot, taut=[(0, 2)], max_boxes=200, checkpoint=ck)
+    assert not first.complete
+    with pytest.raises(ValueError, match="other settings"):
+        solve_dgp(robot, taut=[(0, 2)], checkpoint=ck, settings=dataclasses.replace(DgpSettings(), **{field: value}))
+    assert solve_dgp(robot, taut=[(0, 2)], checkpoint=ck, settings=DgpSettings()).complete
 
 
 # --- R3: tension-free rank condition (Berti et al. eqs 15-17), tensions recovered afterwards ---

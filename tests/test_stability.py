@@ -297,13 +297,12 @@ def test_sign_free_negative_tension_gives_none():
 
 def test_kkt_float_matches_interval_enclosure(berti_form, berti_cases):
     """The compiled interval K contains the float K at the polished point."""
-    from solvers.stability import _compiled
+    from solvers.stability import kkt_enclosure
 
-    comp = _compiled(berti_form)
     for row, x, lo, hi, res in berti_cases:
         H, G = kkt_float(berti_form, x)
         K = np.block([[H, G], [G.T, np.zeros((3, 3))]])
-        klo, khi, _, _ = comp.evaluate(lo[None], hi[None])
+        klo, khi, _, _ = kkt_enclosure(berti_form, lo[None], hi[None])
         tol = 1e-9 * (1 + np.abs(K))
         assert np.all(klo[0] - tol <= K) and np.all(K <= khi[0] + tol)
         assert np.max(khi - klo) < 1e-8
