@@ -77,7 +77,7 @@ Rows ``[n_i, r_i x n_i]`` (``x = [p; omega]``), square (m = 6) or redundant (m >
 non-normalized legs (non-normalized by default, as for planar robots). Per box and per 6-row
 subset ``S`` a verified enclosure of ``K_S^-1`` (a second-order Taylor form about the box centre,
 which is exact up to a Neumann remainder because ``K`` is affine in ``p``, with the verified solve
-over the box where that form does not apply: :class:`_InverseVertices`). Upper bounds by LP
+over the box where that form does not apply: :class:`InverseVertices`). Upper bounds by LP
 duality, ``max_P |x_j| = min_S ||K_S^-T e_j||_1`` (f = inf) and the same along a cover of the
 directions (f = 2); candidate vertices ``K_S^-1 s`` with the rigorous feasibility test of the
 redundant case (and a bounding-box exclusion); lower bounds from float points proven feasible at
@@ -109,7 +109,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import re
 import time
 from dataclasses import dataclass, field
 
@@ -126,7 +125,7 @@ __all__ = [
     "INDICES", "NORMS", "PlanarKinematics", "SensitivityClassifier", "ControllableClassifier",
     "sensitivity_bounds", "signed_minors", "controllable_verdict", "float_sensitivity", "float_controllable",
     "singularity_circle_radius", "default_domain", "sensitivity_map", "SensitivityMap",
-    "design_index", "DesignIndex", "plot_map", "add_parser", "cmd_sensitivity", "parse_domain",
+    "design_index", "DesignIndex", "plot_map",
 ]
 
 INDICES = ("point", "rotation")
@@ -463,7 +462,7 @@ def _point_lower(Klo, Khi, index: str, norm: str, kin=None) -> np.ndarray:
         tlo, thi = _dot(Klo[:, None, None], Khi[:, None, None], V[..., None, :], V[..., None, :])  # (N, nS, ns, m)
         tmax = np.maximum(1.0, mag(tlo, thi).max(axis=-1))
     else:
-        tmax = np.maximum(1.0, _mag_times_point(Klo, Khi, V).max(axis=-1))
+        tmax = np.maximum(1.0, mag_times_point(Klo, Khi, V).max(axis=-1))
     c = _components(index, kin)
     if len(c) == 1:
         g = np.abs(V[..., c[0]])
@@ -478,7 +477,7 @@ def _point_lower(Klo, Khi, index: str, norm: str, kin=None) -> np.ndarray:
     return np.where(np.isfinite(q), q, 0.0).max(axis=(1, 2))
 
 
-def _mag_times_point(Klo, Khi, V):
+def mag_times_point(Klo, Khi, V):
     """Upper bound of ``max |K v|`` (per row) over ``K ∈ [K]`` for float vectors ``v``: ``(N, ..., m)``.
 
     ``[K]`` ``(N, m, n)``, ``V`` ``(N, a, b, n)``. Midpoint-radius: ``|K v| <= |Kc v| + Kr |v|`` with
@@ -759,7 +758,7 @@ def _upmatmul(a, b):
         return _upnn(_upnn(_upnn(a @ b) * (1 + 2 * _gamma(k + 2))) + k * _TINY)
 
 
-class _InverseVertices:
+class InverseVertices:
     """Verified enclosures of ``K_S^-1`` over boxes for every n-row subset ``S`` (spatial robots), and
     from them the candidate vertices ``v_s = K_S^-1 s`` and the row products ``K_W v_s``.
 
@@ -936,7 +935,7 @@ _VERTICES_FOR_INF = False
 #: the same for f = 2 (where the support-function bound of :func:`_direction_cover_bound` is the tight one)
 _VERTICES_FOR_2 = True
 
-#: the natural verified enclosure of ``K_S^-1`` over a box (:class:`_InverseVertices`): "fallback" (only
+#: the natural verified enclosure of ``K_S^-1`` over a box (:class:`InverseVertices`): "fallback" (only
 #: where the Taylor form fails; it rarely adds anything where that one succeeds) or "always"
 _NATURAL_INVERSE = "fallback"
 
@@ -946,7 +945,7 @@ _TAYLOR_Q_SHARP = 0.25
 
 
 def _spatial_bounds(kin, lo, hi, Klo, Khi, Kmlo, Kmhi, index, norm, point_lower):
-    """The bounds of :func:`sensitivity_bounds` for spatial robots (see :class:`_InverseVertices`).
+    """The bounds of :func:`sensitivity_bounds` for spatial robots (see :class:`InverseVertices`).
 
     Upper bounds, all sound, the smallest is kept:
 
@@ -981,7 +980,7 @@ def _spatial_bounds(kin, lo, hi, Klo, Khi, Kmlo, Kmhi, index, norm, point_lower)
     """
     Ss, Ws = _subsets_general(kin.m, kin.n)
     comps = list(_components(index, kin))
-    V = _InverseVertices(kin, lo, hi, Klo, Khi, Ss, Kmlo, Kmhi)
+    V = InverseVertices(kin, lo, hi, Klo, Khi, Ss, Kmlo, Kmhi)
     from intervalcdpr._rounding import up
 
     Uall = V.component_bounds().min(axis=1)                                         # (N, n)
@@ -1100,7 +1099,7 @@ def _support_bounds(V, comps, G, keep: int = 3):
 
     * every subset: ``g^T [I]`` by midpoint-radius with float products,
       ``|g^T I| <= |fl(g^T m)| + |g|^T (r + gamma |m|)`` (bounded up);
-    * where the Taylor form of :class:`_InverseVertices` holds, for the ``keep`` subsets with the
+    * where the Taylor form of :class:`InverseVertices` holds, for the ``keep`` subsets with the
       smallest such bound per (box, direction) (a minimum over fewer subsets is still an upper bound):
       ``g^T K_S^-1(p) ∈ g^T [M] - sum_i (g^T [G0_i]) δ_i ± |g|^T Rem`` through
       :func:`_abs_sum_bound`, which keeps the first-order cancellations.
@@ -1667,7 +1666,7 @@ def _save_figure(fig, plt, path: str) -> None:
 
 
 #: most cells of a bound map (memory and time: about 10^5 boxes per second for planar robots)
-_BOUND_GRID_MAX = 250_000
+BOUND_GRID_MAX = 250_000
 
 
 def bound_grid(kin, domain, cell: float, index: str = "point", norm: str = "inf", slice_z: float | None = None):
@@ -1676,7 +1675,7 @@ def bound_grid(kin, domain, cell: float, index: str = "point", norm: str = "inf"
     Returns ``(lo, hi, lower, upper)`` with ``lower <= sigma <= upper`` on each box."""
     dlo, dhi = np.asarray(domain[0], float), np.asarray(domain[1], float)
     nx, ny = (max(1, int(np.ceil((dhi[k] - dlo[k]) / cell))) for k in (0, 1))
-    if nx * ny > _BOUND_GRID_MAX:
+    if nx * ny > BOUND_GRID_MAX:
         raise ValueError(f"bound map: {nx} x {ny} cells is too fine (cell {cell:g}); use a larger cell")
     xs, ys = np.linspace(dlo[0], dhi[0], nx + 1), np.linspace(dlo[1], dhi[1], ny + 1)
     X0, Y0 = np.meshgrid(xs[:-1], ys[:-1], indexing="ij")
@@ -1729,202 +1728,3 @@ def plot_bound_map(result: SensitivityMap, path: str, cell: float | None = None,
     if (~fin).any():
         ax.legend(loc="upper right", fontsize=7)
     _save_figure(fig, plt, path)
-
-
-# ----------------------------------------------------------------------------
-# CLI
-# ----------------------------------------------------------------------------
-
-_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_DOMAIN_RE = re.compile(rf"^\s*x\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]\s*,\s*y\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]\s*$")
-_DOMAIN3_RE = re.compile(rf"^\s*x\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]\s*,\s*y\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]"
-                         rf"\s*,\s*z\s*=\s*\[\s*({_NUM})\s*,\s*({_NUM})\s*\]\s*$")
-
-
-def parse_domain(text: str, dim: int = 2):
-    """``x=[a,b],y=[c,d]`` (``dim = 2``) or ``x=[a,b],y=[c,d],z=[e,f]`` (``dim = 3``) -> ``(lo, hi)``;
-    raises UsageError naming --domain."""
-    from intervalcdpr.cli import UsageError
-
-    form = "x=[a,b],y=[c,d]" if dim == 2 else "x=[a,b],y=[c,d],z=[e,f]"
-    m = (_DOMAIN_RE if dim == 2 else _DOMAIN3_RE).match(text)
-    if not m:
-        raise UsageError(f"--domain: expected {form}, got {text!r}")
-    v = [float(t) for t in m.groups()]
-    lo, hi = np.array(v[0::2]), np.array(v[1::2])
-    if not (np.all(np.isfinite(v)) and np.all(lo < hi)):
-        raise UsageError(f"--domain: need finite bounds with lower < upper on each axis, got {text!r}")
-    return lo, hi
-
-
-def check_robot(robot, controllable: bool = False, flag: str = "controllable") -> None:
-    """Raise UsageError unless ``robot`` can be mapped: planar with 3 or 4 legs, or spatial with at
-    least 6 cables; ``controllable`` (named ``flag`` in the message) needs a planar robot with 4."""
-    from intervalcdpr.cli import UsageError
-
-    if robot.dof == 3:
-        if robot.m not in (3, 4):
-            raise UsageError(f"robot: {robot.name} has {robot.m} legs; 3 or 4 are supported")
-    elif robot.dof == 6:
-        if robot.m < 6:
-            raise UsageError(f"robot: {robot.name} has {robot.m} cables; a spatial robot needs at least 6 "
-                             f"(the sensitivity polytope is unbounded otherwise)")
-    else:
-        raise UsageError(f"robot: {robot.name} has dof {robot.dof}; planar (3) or spatial (6) robots are supported")
-    if controllable and robot.dof != 3:
-        raise UsageError(f"{flag}: only planar robots (3 DOF, 4 cables) are supported; {robot.name} is spatial")
-    if controllable and robot.m != 4:
-        raise UsageError(f"{flag}: needs 4 cables (n + 1), {robot.name} has {robot.m}")
-
-
-def parse_orientation(text: str, dof: int):
-    """``--orientation``: ``"PHI"`` (planar, degrees) -> float; ``"RX,RY,RZ"`` (spatial, degrees,
-    ``R = Rz(rz) Ry(ry) Rx(rx)``) -> tuple of three floats; raises UsageError naming --orientation."""
-    from intervalcdpr.cli import UsageError
-
-    want, form = (1, "PHI (one angle, degrees)") if dof == 3 else (3, "RX,RY,RZ (three angles, degrees)")
-    try:
-        vals = [float(t) for t in str(text).split(",")]
-    except ValueError:
-        raise UsageError(f"--orientation: expected {form}, got {text!r}") from None
-    if len(vals) != want:
-        raise UsageError(f"--orientation: a robot with {dof} DOF takes {form}, got {len(vals)} value(s) in {text!r}")
-    if not all(math.isfinite(v) for v in vals):
-        raise UsageError(f"--orientation: angles must be finite, got {text!r}")
-    return vals[0] if dof == 3 else tuple(vals)
-
-
-def add_parser(subparsers):
-    """Register ``intervalcdpr sensitivity`` on an argparse subparsers object; returns the subparser."""
-    s = subparsers.add_parser(
-        "sensitivity", help="certified kinematic-sensitivity map / FKS (c = inf), planar or spatial robot",
-        description="Pave the positions (x, y) of a planar robot, or (x, y, z) of a spatial one, at fixed "
-                    "orientation into boxes proven sigma <= sigma_d (inner), proven sigma > sigma_d (outer) and "
-                    "boundary boxes. Jacobian rows use non-normalized leg vectors unless --unit-legs.",
-        epilog="Examples: intervalcdpr sensitivity khalilpour2012-3rpr --index point --norm inf --sigma-d 0.35 "
-               "--orientation 45 --domain x=[-1.25,1.25],y=[-1.25,1.25] --plot map.png;  "
-               "intervalcdpr sensitivity ipanema1 --sigma-d 1.5 --orientation 0,0,0 "
-               "--domain x=[-0.5,0.5],y=[-0.5,0.5],z=[0.5,1.5] --eps 0.1 --out map.npz "
-               "(negative first angle: --orientation=-10,0,0)")
-    s.add_argument("robot", help="built-in name or robot file (.toml/.json): planar with 3 or 4 legs, "
-                                 "or spatial (6 DOF) with at least 6 cables")
-    s.add_argument("--index", default="point", choices=list(INDICES), help="point displacement (default) or rotation")
-    s.add_argument("--norm", default="inf", choices=list(NORMS), help="objective norm f (default inf)")
-    s.add_argument("--sigma-d", type=float, required=True, metavar="S", help="desired sensitivity bound")
-    s.add_argument("--orientation", required=True, metavar="PHI|RX,RY,RZ",
-                   help="platform orientation in degrees: phi (planar), or rx,ry,rz with R = Rz Ry Rx (spatial)")
-    s.add_argument("--controllable", action="store_true",
-                   help="FKS: also require wrench closure (planar robots with 4 cables only)")
-    s.add_argument("--unit-legs", action="store_true", help="normalize the leg vectors (sigma_p >= 1 then)")
-    s.add_argument("--domain", metavar="x=[a,b],y=[c,d][,z=[e,f]]",
-                   help="positions to pave, z too for spatial robots (default: around the anchors)")
-    s.add_argument("--eps", type=float, default=0.05, metavar="E", help="no bisection below this width (default 0.05)")
-    s.add_argument("--design-index", action="store_true",
-                   help="also enclose the smallest sigma_d that covers the whole domain (max of sigma over it; "
-                        "relative tolerance 1e-4 planar, 1e-2 spatial)")
-    s.add_argument("--jobs", type=int, default=2, metavar="N", help="worker processes (default 2)")
-    s.add_argument("--backend", default="serial", choices=["serial", "loky", "dask"],
-                   help="serial (default), loky (joblib processes) or dask (with --scheduler)")
-    s.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address")
-    s.add_argument("--out", metavar="MAP.npz", help="paving + per-box bounds (NPZ) and a JSON sidecar")
-    s.add_argument("--checkpoint", metavar="DIR",
-                   help="keep finished parts of the paving in DIR; the same command run again resumes there")
-    s.add_argument("--certificate", metavar="CERT.json",
-                   help="write a certificate of the inner and outer boxes (re-check: "
-                        "intervalcdpr verify CERT.json)")
-    s.add_argument("--plot", metavar="OUT.png")
-    s.add_argument("--bound-plot", metavar="OUT.png",
-                   help="colour map of the certified upper bound of sigma on a grid of boxes of side --eps")
-    s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (result: complete false)")
-    s.add_argument("--max-boxes", type=int, metavar="N", help="stop after N boxes (result: complete false)")
-    s.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
-    s.set_defaults(func=cmd_sensitivity)
-    return s
-
-
-def cmd_sensitivity(args) -> int:
-    from intervalcdpr.cli import ProgressBar, UsageError
-    from intervalcdpr.robot import load_robot
-
-    if not (math.isfinite(args.sigma_d) and args.sigma_d > 0):
-        raise UsageError(f"--sigma-d: must be a positive number, got {args.sigma_d}")
-    if not (math.isfinite(args.eps) and args.eps > 0):
-        raise UsageError(f"--eps: must be positive, got {args.eps}")
-    if args.jobs is not None and args.jobs < 1:
-        raise UsageError("--jobs: must be at least 1")
-    if args.time_limit is not None and not (args.time_limit > 0):
-        raise UsageError("--time-limit: must be positive")
-    if getattr(args, "max_boxes", None) is not None and args.max_boxes < 1:
-        raise UsageError("--max-boxes: must be at least 1")
-    if args.backend == "dask" and not args.scheduler:
-        raise UsageError("--backend dask: give the cluster with --scheduler ADDR")
-    robot = load_robot(args.robot)
-    check_robot(robot, args.controllable, "--controllable")
-    orientation = parse_orientation(args.orientation, robot.dof)
-    domain = parse_domain(args.domain, robot.dim) if args.domain else None
-    if domain is not None and np.any((domain[1] - domain[0]) / args.eps > 1e5):
-        raise UsageError(f"--eps: {args.eps} is too small for the domain (more than 1e5 cells per side)")
-    if getattr(args, "bound_plot", None):
-        blo, bhi = domain if domain is not None else default_domain(robot, orientation)
-        cells = np.prod(np.maximum(1, np.ceil((np.asarray(bhi) - np.asarray(blo))[:2] / args.eps)))
-        if cells > _BOUND_GRID_MAX:
-            raise UsageError(f"--bound-plot: {int(cells)} cells of side --eps {args.eps:g} is too fine "
-                             f"(at most {_BOUND_GRID_MAX}); use a larger --eps")
-    bar = ProgressBar("sensitivity", args.quiet)
-    try:
-        res = sensitivity_map(robot, orientation, args.index, args.norm, args.sigma_d, domain, args.eps,
-                              args.unit_legs, args.controllable, args.backend, args.jobs, args.scheduler,
-                              args.time_limit, progress=bar, checkpoint=getattr(args, "checkpoint", None),
-                              max_boxes=getattr(args, "max_boxes", None))
-    except ValueError as exc:
-        if str(exc).startswith("checkpoint "):
-            raise UsageError(f"--checkpoint: {exc}") from None
-        raise
-    bar.done()
-    pv = res.paving
-    di = None
-    if args.design_index:
-        dlo, dhi = res.domain
-        # spatial: coarser (the number of boxes grows as (1 / eps)^3 near the maximum)
-        frac, rtol = (1e-3, 1e-4) if robot.dof == 3 else (1e-2, 1e-2)
-        di = design_index(robot, orientation, args.index, args.norm, (dlo, dhi), args.unit_legs,
-                          eps=frac * float(np.max(dhi - dlo)), rtol=rtol)
-        res.extra["design_index"] = {"lower": di.lower, "upper": di.upper, "complete": di.complete,
-                                     "boxes": di.boxes, "argmax_lo": di.argmax_lo, "argmax_hi": di.argmax_hi,
-                                     "meaning": "lower <= max of sigma over the domain <= upper (sensitivity only)"}
-    if not args.quiet:
-        c, v = pv.counts(), pv.volumes()
-        l, u = res.index_enclosure()
-        print(f"{robot.name}: {'FKS ' if args.controllable else ''}{args.index} sensitivity, c = inf, f = {args.norm}, "
-              f"sigma_d = {args.sigma_d:g}, "
-              f"{'phi' if robot.dof == 3 else 'rx, ry, rz'} = {args.orientation} deg, legs "
-              f"{'unit' if args.unit_legs else 'non-normalized'}")
-        area = "area" if robot.dof == 3 else "volume"
-        print(f"  inner (criterion holds everywhere): {c['inner']} boxes, {area} {v['inner']:.4f}")
-        print(f"  outer (criterion fails everywhere): {c['outer']} boxes, {area} {v['outer']:.4f}")
-        print(f"  boundary (undecided at eps {args.eps:g}): {c['boundary']} boxes, {area} {v['boundary']:.4f}")
-        if c["unexplored"]:
-            print(f"  unexplored (budget): {c['unexplored']} boxes, {area} {v['unexplored']:.4f}")
-        print(f"  max sigma over the domain in [{l:.6g}, {u:.6g}] (from this paving)")
-        print(f"  complete: {str(pv.complete).lower()}; boxes: {pv.stats.boxes}; time: {res.elapsed:.2f} s")
-        if di is not None:
-            print(f"  design index (smallest sigma_d covering the domain) in [{di.lower:.6g}, {di.upper:.6g}]"
-                  f"{'' if di.complete else ' (budget reached)'}")
-    if args.out:
-        res.save(args.out)
-    if args.plot:
-        plot_map(res, args.plot, robot)
-    if getattr(args, "bound_plot", None):
-        try:
-            plot_bound_map(res, args.bound_plot)
-        except ValueError as exc:
-            raise UsageError(f"--bound-plot: {exc}") from None
-    if getattr(args, "certificate", None):
-        from intervalcdpr.certificate import sensitivity_certificate, write_certificate, written_line
-
-        t1 = time.perf_counter()
-        cert, rep = sensitivity_certificate(robot, res, meta={"complete": pv.complete})
-        write_certificate(args.certificate, cert)
-        if not args.quiet:
-            print(written_line(args.certificate, rep, time.perf_counter() - t1))
-    return 0

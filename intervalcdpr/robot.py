@@ -24,6 +24,7 @@ cable) that is wrong.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -164,6 +165,29 @@ class Robot:
                 raise RobotFileError(f"lengths[{i + 1}]: cable length must be positive, got {L}")
             new.append(Cable(c.base, c.platform, v, c.tension, c.mass_per_length))
         return Robot(self.name, self.dof, tuple(new), self.force, self.point, self.title, self.source, self.path)
+
+    def with_anchors(self, base: dict | None = None, platform: dict | None = None) -> "Robot":
+        """A copy with some anchors replaced: ``base`` / ``platform`` map cable numbers (from 1, as
+        strings or ints) to coordinate lists (numbers or exact expressions). Validated: the cable
+        exists, the dimension fits, no two cables end up with the same pair of anchors."""
+        cables = list(self.cables)
+        for key, table in (("base", base or {}), ("platform", platform or {})):
+            for k, vec in sorted(table.items(), key=lambda kv: int(kv[0])):
+                i = int(k) - 1
+                if not 0 <= i < self.m:
+                    raise RobotFileError(f"{key}.{k}: {self.name} has {self.m} cables")
+                if len(vec) != self.dim:
+                    raise RobotFileError(f"{key}.{k}: expected {self.dim} coordinates, got {len(vec)}")
+                val = tuple(parse_number(v, f"{key}.{k}") for v in vec)
+                cables[i] = dataclasses.replace(cables[i], **{key: val})
+        if cables == list(self.cables):
+            return self
+        for i in range(len(cables)):
+            for j in range(i):
+                if cables[i].base == cables[j].base and cables[i].platform == cables[j].platform:
+                    raise RobotFileError(f"base/platform: the anchors of cable {i + 1} coincide with those of "
+                                         f"cable {j + 1}")
+        return dataclasses.replace(self, cables=tuple(cables))
 
     def describe(self) -> str:
         lines = [f"{self.name}: {self.title}", f"  dof {self.dof}, {self.m} cables", f"  source: {self.source}",

@@ -7,7 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
-from intervalcdpr import batch
+from certify import batch
 from intervalcdpr.cli import main
 
 # fast problems: closed-form single-cable families (instant), a budget-stopped all-taut solve,

@@ -16,7 +16,9 @@ import numpy as np
 import pytest
 
 from certify import sensitivity as sens
+from certify.options import parse_domain, parse_orientation
 from intervalcdpr.cli import UsageError, _Parser
+from intervalcdpr.cli.sensitivity import add_parser
 from intervalcdpr.paver import PavingVerdict, load_paving
 from intervalcdpr.robot import load_robot
 
@@ -309,7 +311,7 @@ def test_design_index():
 def _parser():
     p = _Parser(prog="intervalcdpr")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
-    sens.add_parser(sub)
+    add_parser(sub)
     return p
 
 
@@ -798,15 +800,15 @@ def test_cli_spatial_bad_input(robot, argv, word, capsys):
 
 
 def test_parse_domain_and_orientation():
-    lo, hi = sens.parse_domain("x=[-1,1], y=[0,2], z=[0.5,1.5]", 3)
+    lo, hi = parse_domain("x=[-1,1], y=[0,2], z=[0.5,1.5]", 3)
     assert lo.tolist() == [-1, 0, 0.5] and hi.tolist() == [1, 2, 1.5]
-    lo, hi = sens.parse_domain("x=[-1,1],y=[0,2]")
+    lo, hi = parse_domain("x=[-1,1],y=[0,2]")
     assert lo.tolist() == [-1, 0] and hi.tolist() == [1, 2]
-    assert sens.parse_orientation("45", 3) == 45.0
-    assert sens.parse_orientation("-5, 0,10", 6) == (-5.0, 0.0, 10.0)
+    assert parse_orientation("45", 3) == 45.0
+    assert parse_orientation("-5, 0,10", 6) == (-5.0, 0.0, 10.0)
     for text, dof in (("1,2", 6), ("1,2,3", 3), ("", 6)):
         with pytest.raises(UsageError, match="--orientation"):
-            sens.parse_orientation(text, dof)
+            parse_orientation(text, dof)
 
 
 def test_abs_sum_bound_against_sampling():

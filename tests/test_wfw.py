@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from certify.wfw import (OrientationWFWClassifier, WFWClassifier, add_parser, lp_feasible, lp_margin,
+from certify.wfw import (OrientationWFWClassifier, WFWClassifier, lp_feasible, lp_margin,
                          mc_volume, rotation_enclosure, wfw_paving, wrench_box_vertices, wrench_matrix)
+from intervalcdpr.cli.wfw import add_parser
 from intervalcdpr.cli import UsageError
 from intervalcdpr.robot import RobotFileError, load_robot
 

@@ -110,23 +110,20 @@ import json
 import math
 import os
 import re
-import sys
 import time
 import tomllib
 import traceback
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-from .cli import UsageError
+from intervalcdpr.errors import InputError
 
-__all__ = ["FORMAT", "KINDS", "load_manifest", "expand", "resolve", "run_unit", "run_batch", "add_parser",
-           "cmd_batch"]
+__all__ = ["FORMAT", "KINDS", "load_manifest", "expand", "resolve", "run_unit", "run_batch"]
 
 FORMAT = 1
 KINDS = ("dgp", "wfw", "sensitivity")
-G = 9.81                    #: gravity for ``payload`` (as in certify.wfw's docstring)
 
 _ID_RE = re.compile(r"^[A-Za-z0-9._-]+$")
 _TAUT_RE = re.compile(r"^\s*\d+(\s*,\s*\d+)*(\s*;\s*\d+(\s*,\s*\d+)*)*\s*$")
@@ -163,7 +160,7 @@ def _allowed(keys) -> str:
 def _check_keys(table: dict, allowed: set, where: str) -> None:
     for k in table:
         if k not in allowed:
-            raise UsageError(f"{where}: unknown key {k!r} (allowed: {_allowed(allowed)})")
+            raise InputError(f"{where}: unknown key {k!r} (allowed: {_allowed(allowed)})")
 
 
 def _positive(table, key, where, integer=False):
@@ -172,24 +169,24 @@ def _positive(table, key, where, integer=False):
     v = table[key]
     if integer:
         if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-            raise UsageError(f"{where}: {key}: expected a positive integer, got {v!r}")
+            raise InputError(f"{where}: {key}: expected a positive integer, got {v!r}")
     elif not _is_num(v) or v <= 0:
-        raise UsageError(f"{where}: {key}: expected a positive number, got {v!r}")
+        raise InputError(f"{where}: {key}: expected a positive number, got {v!r}")
 
 
 def _typed(table, key, where, types, what):
     if key in table and (not isinstance(table[key], types) or isinstance(table[key], bool) and bool not in types):
-        raise UsageError(f"{where}: {key}: expected {what}, got {table[key]!r}")
+        raise InputError(f"{where}: {key}: expected {what}, got {table[key]!r}")
 
 
 def _choice(table, key, where, choices):
     if key in table and table[key] not in choices:
-        raise UsageError(f"{where}: {key}: expected one of {', '.join(map(str, choices))}, got {table[key]!r}")
+        raise InputError(f"{where}: {key}: expected one of {', '.join(map(str, choices))}, got {table[key]!r}")
 
 
 def _check_vector(v, where, key) -> None:
     if not isinstance(v, list) or not v or not all(_is_numlike(x) for x in v):
-        raise UsageError(f"{where}: {key}: expected a list of numbers, got {v!r}")
+        raise InputError(f"{where}: {key}: expected a list of numbers, got {v!r}")
 
 
 def _check_anchors(table, key, where) -> None:
@@ -197,11 +194,11 @@ def _check_anchors(table, key, where) -> None:
         return
     a = table[key]
     if not isinstance(a, dict) or not a:
-        raise UsageError(f"{where}: {key}: expected a table of cable number = [coordinates], "
+        raise InputError(f"{where}: {key}: expected a table of cable number = [coordinates], "
                          f"e.g. {key} = {{1 = [0, 1]}}")
     for k, v in a.items():
         if not re.fullmatch(r"[1-9][0-9]*", k):
-            raise UsageError(f"{where}: {key}: {k!r} is not a cable number (1, 2, ...)")
+            raise InputError(f"{where}: {key}: {k!r} is not a cable number (1, 2, ...)")
         _check_vector(v, where, f"{key}.{k}")
 
 
@@ -209,16 +206,16 @@ def _check_wfw_overrides(t: dict, where: str) -> None:
     if "tension" in t:
         v = t["tension"]
         if not (isinstance(v, list) and len(v) == 2 and all(_is_num(x) for x in v)):
-            raise UsageError(f"{where}: tension: expected [tmin, tmax], got {v!r}")
+            raise InputError(f"{where}: tension: expected [tmin, tmax], got {v!r}")
         if v[0] < 0 or v[0] > v[1]:
-            raise UsageError(f"{where}: tension: need 0 <= tmin <= tmax, got {v!r}")
+            raise InputError(f"{where}: tension: need 0 <= tmin <= tmax, got {v!r}")
     _typed(t, "wrench", where, (str,), 'a string like "box: fx=[-5,5], fy=[-5,5]"')
     if "payload" in t and (not _is_num(t["payload"]) or t["payload"] < 0):
-        raise UsageError(f"{where}: payload: expected a mass >= 0 (kg), got {t['payload']!r}")
+        raise InputError(f"{where}: payload: expected a mass >= 0 (kg), got {t['payload']!r}")
     _check_anchors(t, "base", where)
     _check_anchors(t, "platform", where)
     if "orientation" in t and not (isinstance(t["orientation"], str) or _is_num(t["orientation"])):
-        raise UsageError(f"{where}: orientation: expected a string like \"fixed:0\" or a number (degrees)")
+        raise InputError(f"{where}: orientation: expected a string like \"fixed:0\" or a number (degrees)")
     _typed(t, "domain", where, (str,), 'a string like "x=[-2,2],y=[-2,2]"')
     _positive(t, "eps", where)
 
@@ -226,30 +223,30 @@ def _check_wfw_overrides(t: dict, where: str) -> None:
 def _check_job(job, k: int, path: str, seen: set) -> dict:
     where = f"{path}: job {k}"
     if not isinstance(job, dict):
-        raise UsageError(f"{where}: expected a [[job]] table")
+        raise InputError(f"{where}: expected a [[job]] table")
     jid = job.get("id")
     if jid is None:
-        raise UsageError(f"{where}: missing key 'id'")
+        raise InputError(f"{where}: missing key 'id'")
     if not isinstance(jid, str) or not _ID_RE.match(jid):
-        raise UsageError(f"{where}: id: expected letters, digits, '.', '_' or '-', got {jid!r}")
+        raise InputError(f"{where}: id: expected letters, digits, '.', '_' or '-', got {jid!r}")
     where = f"{path}: job {jid!r}"
     if jid in seen:
-        raise UsageError(f"{where}: id: given to two jobs")
+        raise InputError(f"{where}: id: given to two jobs")
     seen.add(jid)
     kind = job.get("kind")
     if kind is None:
-        raise UsageError(f"{where}: missing key 'kind' ({', '.join(KINDS)})")
+        raise InputError(f"{where}: missing key 'kind' ({', '.join(KINDS)})")
     if kind not in KINDS:
-        raise UsageError(f"{where}: kind: unknown kind {kind!r} (known: {', '.join(KINDS)})")
+        raise InputError(f"{where}: kind: unknown kind {kind!r} (known: {', '.join(KINDS)})")
     _check_keys(job, _KEYS[kind], where)
     if "robot" not in job:
-        raise UsageError(f"{where}: missing key 'robot' (a built-in name or a robot file)")
+        raise InputError(f"{where}: missing key 'robot' (a built-in name or a robot file)")
     if not isinstance(job["robot"], str) or not job["robot"].strip():
-        raise UsageError(f"{where}: robot: expected a built-in name or a file name, got {job['robot']!r}")
+        raise InputError(f"{where}: robot: expected a built-in name or a file name, got {job['robot']!r}")
     _positive(job, "time_limit", where)
     if kind == "dgp":
         if "lengths" in job and "grid" in job:
-            raise UsageError(f"{where}: lengths / grid: give at most one of them")
+            raise InputError(f"{where}: lengths / grid: give at most one of them")
         if "lengths" in job:
             L = job["lengths"]
             if isinstance(L, list) and L and all(isinstance(v, list) for v in L):
@@ -260,24 +257,24 @@ def _check_job(job, k: int, path: str, seen: set) -> dict:
         if "grid" in job:
             g = job["grid"]
             if not isinstance(g, dict):
-                raise UsageError(f"{where}: grid: expected a table {{lo = [...], hi = [...], n = [...]}}")
+                raise InputError(f"{where}: grid: expected a table {{lo = [...], hi = [...], n = [...]}}")
             _check_keys(g, {"lo", "hi", "n"}, f"{where}: grid")
             for key in ("lo", "hi", "n"):
                 if key not in g:
-                    raise UsageError(f"{where}: grid: missing key {key!r}")
+                    raise InputError(f"{where}: grid: missing key {key!r}")
                 if not isinstance(g[key], list) or not g[key] or not all(_is_num(x) for x in g[key]):
-                    raise UsageError(f"{where}: grid.{key}: expected a list of numbers, got {g[key]!r}")
+                    raise InputError(f"{where}: grid.{key}: expected a list of numbers, got {g[key]!r}")
             if not len(g["lo"]) == len(g["hi"]) == len(g["n"]):
-                raise UsageError(f"{where}: grid: lo, hi and n must have the same length (one entry per cable)")
+                raise InputError(f"{where}: grid: lo, hi and n must have the same length (one entry per cable)")
             count = 1
             for i, (a, b, n) in enumerate(zip(g["lo"], g["hi"], g["n"]), 1):
                 if not isinstance(n, int) or n < 1:
-                    raise UsageError(f"{where}: grid.n[{i}]: expected a positive integer, got {n!r}")
+                    raise InputError(f"{where}: grid.n[{i}]: expected a positive integer, got {n!r}")
                 if a > b or (n == 1 and a != b):
-                    raise UsageError(f"{where}: grid: cable {i}: need lo <= hi, and lo = hi when n = 1")
+                    raise InputError(f"{where}: grid: cable {i}: need lo <= hi, and lo = hi when n = 1")
                 count *= n
             if count > _MAX_UNITS:
-                raise UsageError(f"{where}: grid: {count} length vectors (at most {_MAX_UNITS})")
+                raise InputError(f"{where}: grid: {count} length vectors (at most {_MAX_UNITS})")
         if "taut" in job:
             t = job["taut"]
             ok = (isinstance(t, str) and (t.strip() == "all" or (
@@ -285,7 +282,7 @@ def _check_job(job, k: int, path: str, seen: set) -> dict:
                 isinstance(t, list) and t and all(isinstance(s, list) and s and all(
                     isinstance(i, int) and not isinstance(i, bool) and i >= 1 for i in s) for s in t))
             if not ok:
-                raise UsageError(f"{where}: taut: expected \"all\", cable numbers like \"1,2;2,3\" "
+                raise InputError(f"{where}: taut: expected \"all\", cable numbers like \"1,2;2,3\" "
                                  f"or a list of lists [[1, 2], [2, 3]], got {t!r}")
         _positive(job, "tension_max", where)
         _positive(job, "eps", where)
@@ -299,35 +296,35 @@ def _check_job(job, k: int, path: str, seen: set) -> dict:
         if "variant" in job:
             vs = job["variant"]
             if not isinstance(vs, list) or not vs or not all(isinstance(v, dict) for v in vs):
-                raise UsageError(f"{where}: variant: expected [[job.variant]] tables")
+                raise InputError(f"{where}: variant: expected [[job.variant]] tables")
             names = set()
             for i, v in enumerate(vs, 1):
                 vw = f"{where}: variant {i}"
                 name = v.get("name")
                 if not isinstance(name, str) or not _ID_RE.match(name):
-                    raise UsageError(f"{vw}: name: expected letters, digits, '.', '_' or '-', got {name!r}")
+                    raise InputError(f"{vw}: name: expected letters, digits, '.', '_' or '-', got {name!r}")
                 if name in names:
-                    raise UsageError(f"{vw}: name: {name!r} given to two variants")
+                    raise InputError(f"{vw}: name: {name!r} given to two variants")
                 names.add(name)
                 vw = f"{where}: variant {name!r}"
                 _check_keys(v, _VARIANT_KEYS, vw)
                 _check_wfw_overrides(v, vw)
         for key in ("wrench", "tension"):      # in the job or in every variant
             if key not in job and not ("variant" in job and all(key in v for v in job["variant"])):
-                raise UsageError(f"{where}: missing key {key!r}")
+                raise InputError(f"{where}: missing key {key!r}")
     else:
         if "sigma_d" not in job:
-            raise UsageError(f"{where}: missing key 'sigma_d'")
+            raise InputError(f"{where}: missing key 'sigma_d'")
         if "orientation" not in job:
-            raise UsageError(f"{where}: missing key 'orientation' (degrees)")
+            raise InputError(f"{where}: missing key 'orientation' (degrees)")
         _positive(job, "sigma_d", where)
         o = job["orientation"]
         if not (_is_num(o) or (isinstance(o, list) and len(o) == 3 and all(_is_num(v) for v in o))):
-            raise UsageError(f"{where}: orientation: expected an angle in degrees (planar) or [rx, ry, rz] "
+            raise InputError(f"{where}: orientation: expected an angle in degrees (planar) or [rx, ry, rz] "
                              f"(spatial), got {o!r}")
         _choice(job, "index", where, ("point", "rotation"))
         if "norm" in job and str(job["norm"]) not in ("inf", "2"):
-            raise UsageError(f"{where}: norm: expected \"inf\" or \"2\", got {job['norm']!r}")
+            raise InputError(f"{where}: norm: expected \"inf\" or \"2\", got {job['norm']!r}")
         _typed(job, "domain", where, (str,), 'a string like "x=[-1,1],y=[-1,1]"')
         _positive(job, "eps", where)
         _typed(job, "controllable", where, (bool,), "true or false")
@@ -343,24 +340,24 @@ class Manifest:
 
 
 def load_manifest(path: str) -> Manifest:
-    """Read and validate a manifest; raise :class:`~intervalcdpr.cli.UsageError` naming the job and key."""
+    """Read and validate a manifest; raise :class:`~intervalcdpr.cli.InputError` naming the job and key."""
     try:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
     except OSError as exc:
-        raise UsageError(f"{path}: cannot read the manifest ({exc.strerror or exc.__class__.__name__})") from None
+        raise InputError(f"{path}: cannot read the manifest ({exc.strerror or exc.__class__.__name__})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         first = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
-        raise UsageError(f"{path}: malformed TOML ({first})") from None
+        raise InputError(f"{path}: malformed TOML ({first})") from None
     _check_keys(data, _TOP_KEYS, path)
     if data.get("format", FORMAT) != FORMAT:
-        raise UsageError(f"{path}: format: version {data['format']!r} is not supported (this reader knows {FORMAT})")
+        raise InputError(f"{path}: format: version {data['format']!r} is not supported (this reader knows {FORMAT})")
     title = data.get("title", "")
     if not isinstance(title, str):
-        raise UsageError(f"{path}: title: expected a string")
+        raise InputError(f"{path}: title: expected a string")
     jobs = data.get("job")
     if not isinstance(jobs, list) or not jobs:
-        raise UsageError(f"{path}: job: at least one [[job]] table is required")
+        raise InputError(f"{path}: job: at least one [[job]] table is required")
     seen: set = set()
     return Manifest(path, title, [_check_job(j, k, path, seen) for k, j in enumerate(jobs, 1)])
 
@@ -413,7 +410,7 @@ def expand(manifest: Manifest) -> list[Unit]:
         else:
             units.append(Unit(jid, kind, robot, base))
         if len(units) > _MAX_UNITS:
-            raise UsageError(f"{manifest.path}: more than {_MAX_UNITS} jobs after expansion")
+            raise InputError(f"{manifest.path}: more than {_MAX_UNITS} jobs after expansion")
     return units
 
 
@@ -448,12 +445,13 @@ class Task:
     params: dict
     robot_data: dict
     robot: Any = None
-    call: dict = field(default_factory=dict)
+    job: Any = None                #: the validated job (solvers.job.DgpJob, certify.jobs.WfwJob or SensitivityJob)
+    call: dict = field(default_factory=dict)      #: budgets: time_limit, max_boxes
     error: str | None = None       #: resolution failed: the job is recorded as failed with this reason
 
 
 def _robot_spec(spec: str, base_dir: str) -> str:
-    from .robot import builtin_names
+    from intervalcdpr.robot import builtin_names
 
     p = Path(spec)
     if not p.suffix and spec in builtin_names():
@@ -462,112 +460,27 @@ def _robot_spec(spec: str, base_dir: str) -> str:
     return str(near) if not p.is_absolute() and near.exists() else spec
 
 
-def _override_anchors(robot, params):
-    from .robot import RobotFileError, parse_number
 
-    cables = list(robot.cables)
-    for key in ("base", "platform"):
-        for k, vec in sorted(params.get(key, {}).items(), key=lambda kv: int(kv[0])):
-            i = int(k) - 1
-            if i >= robot.m:
-                raise RobotFileError(f"{key}.{k}: {robot.name} has {robot.m} cables")
-            if len(vec) != robot.dim:
-                raise RobotFileError(f"{key}.{k}: expected {robot.dim} coordinates, got {len(vec)}")
-            val = tuple(parse_number(v, f"{key}.{k}") for v in vec)
-            cables[i] = dataclasses.replace(cables[i], **{key: val})
-    if cables == list(robot.cables):
-        return robot
-    for i in range(len(cables)):
-        for j in range(i):
-            if cables[i].base == cables[j].base and cables[i].platform == cables[j].platform:
-                raise RobotFileError(f"base/platform: the anchors of cable {i + 1} coincide with those of "
-                                     f"cable {j + 1}")
-    return dataclasses.replace(robot, cables=tuple(cables))
+def _options(params: dict, names) -> dict:
+    return {k: params[k] for k in names if k in params}
 
 
-def _resolve_dgp(robot, p: dict) -> tuple:
-    from .robot import RobotFileError
+def _resolve_dgp(robot, p: dict):
+    from solvers.job import DGP_OPTIONS, DgpJob
 
-    if "lengths" in p:
-        if len(p["lengths"]) != robot.m:
-            raise RobotFileError(f"lengths: {robot.name} has {robot.m} cables, got {len(p['lengths'])} lengths")
-        robot = robot.with_lengths(p["lengths"])      # validates the values (positive, exact)
-    elif any(c.length is None for c in robot.cables):
-        raise RobotFileError(f"lengths: {robot.name} gives no cable lengths; set lengths or grid")
-    taut = p.get("taut", "all")
-    if taut != "all" and not (isinstance(taut, str) and taut.strip() == "all"):
-        sets = [[int(v) for v in part.split(",")] for part in taut.split(";")] if isinstance(taut, str) else taut
-        out = []
-        for s in sets:
-            if max(s) > robot.m:
-                raise RobotFileError(f"taut: cable numbers must be between 1 and {robot.m}, got {max(s)}")
-            out.append(tuple(sorted({i - 1 for i in s})))
-        taut = out
-    else:
-        taut = "all"
-    tension = None if "tension_max" not in p else (0, repr(float(p["tension_max"])))
-    return robot, {"lengths": None, "taut": taut, "tension": tension, "sign_free": bool(p.get("sign_free", False)),
-                   "eps": float(p.get("eps", 1e-8)), "time_limit": p.get("time_limit")}
+    return DgpJob.from_options(robot, _options(p, DGP_OPTIONS)), {}
 
 
-def _resolve_wfw(robot, p: dict) -> tuple:
-    import numpy as np
+def _resolve_wfw(robot, p: dict):
+    from .jobs import WFW_OPTIONS, WfwJob
 
-    from certify import wfw
-    from .robot import RobotFileError
-
-    if robot.dof not in wfw.WRENCH_NAMES:
-        raise RobotFileError(f"robot: {robot.name}: dof {robot.dof} is not supported")
-    if robot.m < len(wfw.WRENCH_NAMES[robot.dof]):
-        raise RobotFileError(f"robot: {robot.name}: the WFW needs at least {len(wfw.WRENCH_NAMES[robot.dof])} cables")
-    robot = _override_anchors(robot, p)
-    wlo, whi = wfw.parse_wrench_box(p["wrench"], robot.dof)
-    if p.get("payload"):
-        k = 2 if robot.dof == 6 else 1          # fz (spatial) or fy (planar)
-        wlo[k] -= G * float(p["payload"])
-        whi[k] -= G * float(p["payload"])
-    V = wfw.wrench_box_vertices(wlo, whi)
-    tmin, tmax = (float(v) for v in p["tension"])
-    orient = p.get("orientation")
-    if orient is not None and not isinstance(orient, str):
-        if robot.dof != 3:
-            raise UsageError("orientation: a spatial robot takes \"fixed:rx,ry,rz\" or \"box:...\"")
-        orient = f"fixed:{orient!r}"
-    rot = wfw.parse_orientation(orient, robot.dof)
-    domain = wfw.parse_domain(p["domain"], robot.dof) if "domain" in p else wfw.default_domain(robot)
-    mode = p.get("orientation_mode")
-    test = p.get("test", "hyperplane")
-    if isinstance(rot, np.ndarray):
-        mode = mode or "total"
-    elif mode is not None:
-        raise UsageError("orientation_mode: needs an orientation box (orientation = \"box:...\")")
-    eps = float(p["eps"]) if "eps" in p else float(np.max(domain[1] - domain[0])) / 64
-    call = {"tmin": tmin, "tmax": tmax, "V": V, "rot": rot, "mode": mode, "test": test, "domain": domain, "eps": eps,
-            "pieces": int(p.get("orientation_pieces", 64)), "max_boxes": p.get("max_boxes"),
-            "time_limit": p.get("time_limit"), "wdesc": {"box_lo": wlo, "box_hi": whi}}
-    return robot, call
+    return WfwJob.from_options(robot, _options(p, WFW_OPTIONS)), {"max_boxes": p.get("max_boxes")}
 
 
-def _resolve_sensitivity(robot, p: dict) -> tuple:
-    import numpy as np
+def _resolve_sensitivity(robot, p: dict):
+    from .jobs import SENSITIVITY_OPTIONS, SensitivityJob
 
-    from certify import sensitivity as sens
-
-    sens.check_robot(robot, bool(p.get("controllable")))
-    eps = float(p.get("eps", 0.05))
-    orient = p["orientation"]
-    text = ",".join(str(v) for v in orient) if isinstance(orient, list) else str(orient)
-    try:
-        orientation = sens.parse_orientation(text, robot.dof)
-    except UsageError as exc:
-        raise UsageError("orientation" + str(exc).removeprefix("--orientation")) from None
-    domain = sens.parse_domain(p["domain"], robot.dim) if "domain" in p else None
-    if domain is not None and np.any((domain[1] - domain[0]) / eps > 1e5):
-        raise UsageError(f"eps: {eps} is too small for the domain (more than 1e5 cells per side)")
-    call = {"phi": orientation, "index": p.get("index", "point"), "norm": str(p.get("norm", "inf")),
-            "sigma_d": float(p["sigma_d"]), "domain": domain, "eps": eps, "unit_legs": bool(p.get("unit_legs", False)),
-            "controllable": bool(p.get("controllable", False)), "time_limit": p.get("time_limit")}
-    return robot, call
+    return SensitivityJob.from_options(robot, _options(p, SENSITIVITY_OPTIONS)), {}
 
 
 def resolve(unit: Unit, base_dir: str, cache: dict | None = None) -> Task:
@@ -575,8 +488,8 @@ def resolve(unit: Unit, base_dir: str, cache: dict | None = None) -> Task:
 
     ``cache`` (spec -> robot or exception) avoids reading a robot file once per unit.
     """
-    from .certificate import CertificateError
-    from .robot import RobotFileError, load_robot
+    from intervalcdpr.certificate import CertificateError
+    from intervalcdpr.robot import RobotFileError, load_robot
 
     spec = _robot_spec(unit.robot, base_dir)
     cache = {} if cache is None else cache
@@ -597,12 +510,12 @@ def resolve(unit: Unit, base_dir: str, cache: dict | None = None) -> Task:
     key = job_key(unit.kind, unit.params, rd)
     try:
         resolver = {"dgp": _resolve_dgp, "wfw": _resolve_wfw, "sensitivity": _resolve_sensitivity}[unit.kind]
-        robot, call = resolver(robot, unit.params)
-    except (UsageError, RobotFileError, CertificateError) as exc:
+        job, call = resolver(robot, unit.params)
+    except (InputError, RobotFileError, CertificateError) as exc:
         return Task(unit.id, unit.kind, key, unit.params, rd, error=_clean(exc))
     except Exception as exc:  # anything else that the values provoke: this job fails, not the batch
         return Task(unit.id, unit.kind, key, unit.params, rd, error=f"{type(exc).__name__}: {_clean(exc)}")
-    return Task(unit.id, unit.kind, key, unit.params, rd, robot, call)
+    return Task(unit.id, unit.kind, key, unit.params, rd, job.robot, job, {**call, "time_limit": unit.params.get("time_limit")})
 
 
 # ----------------------------------------------------------------------------
@@ -610,19 +523,9 @@ def resolve(unit: Unit, base_dir: str, cache: dict | None = None) -> Task:
 # ----------------------------------------------------------------------------
 
 def _run_dgp(task: Task, progress=None):
-    from solvers.dgp import solve_dgp
-
-    c = task.call
-    res = solve_dgp(task.robot, c["lengths"], taut=c["taut"], tension=c["tension"], sign_free=c["sign_free"],
-                    eps=c["eps"], time_limit=c["time_limit"], progress=progress)
-    reasons = [f"taut {','.join(str(i + 1) for i in s.taut)}: {s.status}" + (
-        f" ({s.undecided} undecided boxes)" if s.undecided and s.status != "undecided" else "")
-        for s in res.subsets if not s.complete]
-    if res.undecided_boxes and not any("undecided" in r for r in reasons):
-        reasons.append(f"{len(res.undecided_boxes)} undecided boxes")
-    summary = {"equilibria": len(res.equilibria), "stable": sum(1 for e in res.equilibria if e.stable is True),
-               "undecided": len(res.undecided_boxes), "boxes": res.stats.get("boxes", 0)}
-    return res.complete, "; ".join(reasons) or None, summary, res.to_dict(), ("dgp", res, None)
+    job = task.job
+    res = job.run(time_limit=task.call["time_limit"], progress=progress)
+    return res.complete, job.incomplete_reason(res), job.summary(res), res.to_dict(), ("dgp", res, None)
 
 
 def _paving_summary(pav) -> dict:
@@ -633,39 +536,22 @@ def _paving_summary(pav) -> dict:
     return out
 
 
-def _run_wfw(task: Task, progress=None):
-    from certify import wfw
+def _incomplete_paving(pav) -> str | None:
+    return None if pav.complete else f"budget reached ({pav.counts()['unexplored']} boxes unexplored)"
 
-    c, robot = task.call, task.robot
-    if c["mode"] is not None:
-        clf = wfw.OrientationWFWClassifier(robot, c["tmin"], c["tmax"], c["V"], c["rot"], mode=c["mode"],
-                                           test=c["test"], min_piece=1.0 / c["pieces"])
-    else:
-        clf = wfw.WFWClassifier(robot, c["tmin"], c["tmax"], c["V"], c["rot"], test=c["test"])
-    pav = wfw.wfw_paving(robot, domain=c["domain"], eps=c["eps"], classifier=clf, time_limit=c["time_limit"],
-                         max_boxes=c["max_boxes"], progress=progress)
-    sidecar = {"robot": robot.name, "parameters": {
-        "tension": [c["tmin"], c["tmax"]], "wrench": c["wdesc"], "wrench_vertices": c["V"], "orientation": c["rot"],
-        "orientation_mode": c["mode"] or "constant", "test": c["test"],
-        "domain": {"lo": c["domain"][0], "hi": c["domain"][1]}, "eps": c["eps"],
-        "convention": "W(x) tau + w_ext = 0 for every w_ext in the required set"},
-        "volumes": pav.volumes(), "complete": pav.complete}
-    result = {**sidecar, **pav.summary()}
-    reason = None if pav.complete else f"budget reached ({pav.counts()['unexplored']} boxes unexplored)"
-    return pav.complete, reason, _paving_summary(pav), result, ("wfw", pav, sidecar)
+
+def _run_wfw(task: Task, progress=None):
+    pav = task.job.run(time_limit=task.call["time_limit"], max_boxes=task.call["max_boxes"], progress=progress)
+    sidecar = task.job.sidecar(pav)
+    return pav.complete, _incomplete_paving(pav), _paving_summary(pav), {**sidecar, **pav.summary()}, (
+        "wfw", pav, sidecar)
 
 
 def _run_sensitivity(task: Task, progress=None):
-    from certify.sensitivity import sensitivity_map
-
-    c = task.call
-    res = sensitivity_map(task.robot, c["phi"], index=c["index"], norm=c["norm"], sigma_d=c["sigma_d"],
-                          domain=c["domain"], eps=c["eps"], unit_legs=c["unit_legs"], controllable=c["controllable"],
-                          time_limit=c["time_limit"], progress=progress)
+    res = task.job.run(time_limit=task.call["time_limit"], progress=progress)
     pav = res.paving
-    result = {**res.sidecar(), **pav.summary()}
-    reason = None if pav.complete else f"budget reached ({pav.counts()['unexplored']} boxes unexplored)"
-    return pav.complete, reason, _paving_summary(pav), result, ("sensitivity", res, None)
+    return pav.complete, _incomplete_paving(pav), _paving_summary(pav), {**res.sidecar(), **pav.summary()}, (
+        "sensitivity", res, None)
 
 
 _RUNNERS = {"dgp": _run_dgp, "wfw": _run_wfw, "sensitivity": _run_sensitivity}
@@ -712,7 +598,9 @@ def _stem(task_id: str, key: str) -> str:
 
 
 class _Out:
-    def __init__(self, out_dir: str, manifest: Manifest, tasks: list[Task], thumbnails: bool = False):
+    def __init__(self, out_dir: str, manifest: Manifest, tasks: list[Task], thumbnails: bool = False,
+                 say: Callable[[str], None] = lambda msg: None):
+        self.say = say
         self.dir = out_dir
         self.jobs_dir = os.path.join(out_dir, "jobs")
         self.manifest = manifest
@@ -733,8 +621,8 @@ class _Out:
         return rec if rec.get("key") == task.key else None
 
     def save(self, task: Task, rec: dict) -> dict:
-        from .atomic import atomic_write_text
-        from .paver import _json_default
+        from intervalcdpr.atomic import atomic_write_text
+        from intervalcdpr.paver import _json_default
 
         os.makedirs(self.jobs_dir, exist_ok=True)
         artifact = rec.pop("_artifact", None)
@@ -755,7 +643,7 @@ class _Out:
                     self._thumbnail(task, kind, obj, png)
                     files["thumbnail"] = f"jobs/{stem}.png"
                 except Exception as exc:  # a picture is optional
-                    print(f"batch: {task.id}: no thumbnail ({type(exc).__name__}: {exc})", file=sys.stderr)
+                    self.say(f"{task.id}: no thumbnail ({type(exc).__name__}: {exc})")
         rec["files"] = files
         rec["finished_at"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
         atomic_write_text(self.record_path(task), json.dumps(rec, indent=2, default=_json_default))
@@ -765,7 +653,7 @@ class _Out:
     @staticmethod
     def _thumbnail(task, kind, obj, png):
         if kind == "dgp":
-            from .plotting import plot_equilibria
+            from intervalcdpr.plotting import plot_equilibria
 
             plot_equilibria(task.robot, obj, png)
         elif kind == "wfw":
@@ -778,7 +666,7 @@ class _Out:
             plot_map(obj, png, task.robot, title=task.id)
 
     def write_summary(self) -> None:
-        from .atomic import atomic_write_text
+        from intervalcdpr.atomic import atomic_write_text
 
         cols = ["id", "kind", "status", "complete", "equilibria", "stable", "undecided", "inner_volume",
                 "boundary_volume", "outer_volume", "unexplored_volume", "boxes", "time_s", "reason", "record"]
@@ -826,21 +714,27 @@ class _Out:
 
 
 def run_batch(manifest_path: str, out_dir: str | None = None, backend: str = "serial", n_jobs: int = 2,
-              scheduler: str | None = None, client=None, force: bool = False, quiet: bool = False,
-              thumbnails: bool = False) -> list[dict]:
-    """Run every job of the manifest not already done; return the records in manifest order."""
+              scheduler: str | None = None, client=None, force: bool = False, thumbnails: bool = False,
+              report: Callable[[str], None] | None = None,
+              progress: Callable[[str], Callable] | None = None) -> list[dict]:
+    """Run every job of the manifest not already done; return the records in manifest order.
+
+    ``report`` receives one line per event (jobs started and finished, a thumbnail that could not be
+    drawn); ``progress(label)`` makes the progress callback of a serial job (its ``done()``, if it has
+    one, is called when the job ends). The library prints nothing itself."""
     if backend not in ("serial", "loky", "dask"):
-        raise UsageError(f"--backend: unknown backend {backend!r} (serial, loky, dask)")
+        raise InputError(f"--backend: unknown backend {backend!r} (serial, loky, dask)")
     manifest = load_manifest(manifest_path)
     units = expand(manifest)
     base_dir = os.path.dirname(os.path.abspath(manifest_path))
     if out_dir is None:
         out_dir = os.path.join(base_dir, Path(manifest_path).stem + "-results")
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
-        raise UsageError(f"--out: {out_dir} exists and is not a directory")
+        raise InputError(f"--out: {out_dir} exists and is not a directory")
+    say = report if report is not None else (lambda msg: None)
     cache: dict = {}
     tasks = [resolve(u, base_dir, cache) for u in units]
-    out = _Out(out_dir, manifest, tasks, thumbnails)
+    out = _Out(out_dir, manifest, tasks, thumbnails, say)
     todo = []
     for t in tasks:
         rec = None if force else out.load_existing(t)
@@ -850,7 +744,6 @@ def run_batch(manifest_path: str, out_dir: str | None = None, backend: str = "se
             todo.append(t)
     os.makedirs(out.jobs_dir, exist_ok=True)
     total = len(tasks)
-    say = (lambda msg: None) if quiet else (lambda msg: (sys.stderr.write(f"batch: {msg}\n"), sys.stderr.flush()))
     say(f"{total} jobs, {total - len(todo)} already done, {len(todo)} to run ({backend}); results in {out_dir}")
     out.write_summary()
     done = total - len(todo)
@@ -873,13 +766,12 @@ def run_batch(manifest_path: str, out_dir: str | None = None, backend: str = "se
             finished(t, run_unit(t))
         todo = [t for t in todo if t.error is None]
         if backend == "serial":
-            from .cli import ProgressBar
-
             for t in todo:
                 say(f"[{done}/{total}] running {t.id} ({t.kind})")
-                bar = ProgressBar(f"  {t.id}", quiet)
+                bar = progress(f"  {t.id}") if progress is not None else None
                 rec = _run_one(t, bar)
-                bar.done()
+                if hasattr(bar, "done"):
+                    bar.done()
                 finished(t, rec)
         elif todo:
             _run_parallel(todo, backend, n_jobs, scheduler, client, finished, say, lambda: done, total)
@@ -932,7 +824,7 @@ def _run_parallel(todo, backend, n_jobs, scheduler, client, finished, say, done,
         own = None
         if client is None:
             if scheduler is None:
-                raise UsageError("--backend dask: give the cluster with --scheduler ADDR")
+                raise InputError("--backend dask: give the cluster with --scheduler ADDR")
             client = own = Client(scheduler)
         try:
             futures = {}
@@ -953,42 +845,3 @@ def _run_parallel(todo, backend, n_jobs, scheduler, client, finished, say, done,
         finally:
             if own is not None:
                 own.close()
-
-
-# ----------------------------------------------------------------------------
-# command line
-# ----------------------------------------------------------------------------
-
-def cmd_batch(args) -> int:
-    records = run_batch(args.manifest, args.out, args.backend, args.jobs, args.scheduler, force=args.force,
-                        quiet=args.quiet, thumbnails=args.thumbnails)
-    failed = [r for r in records if r["status"] == "failed"]
-    incomplete = [r for r in records if r["status"] == "incomplete"]
-    if not args.quiet:
-        print(f"{len(records)} jobs: {len(records) - len(failed) - len(incomplete)} complete, "
-              f"{len(incomplete)} incomplete, {len(failed)} failed")
-    if failed or (incomplete and args.require_complete):
-        return 1
-    return 0
-
-
-def add_parser(subparsers):
-    """Register ``intervalcdpr batch`` on an argparse subparsers object; returns the subparser."""
-    s = subparsers.add_parser(
-        "batch", help="run the certification jobs of a TOML manifest (resumable, serial or parallel)",
-        description="Run dgp, wfw and sensitivity jobs listed in a TOML manifest (format: see the module "
-                    "intervalcdpr.batch and examples/batch-example.toml). Each finished job is written at once; "
-                    "a rerun skips the jobs already done.",
-        epilog="Example: intervalcdpr batch examples/batch-example.toml --backend loky --jobs 2")
-    s.add_argument("manifest", help="the manifest (.toml)")
-    s.add_argument("--out", metavar="DIR", help="output folder (default: MANIFEST-STEM-results next to the manifest)")
-    s.add_argument("--jobs", type=int, default=2, metavar="N", help="jobs run at once (loky; default 2)")
-    s.add_argument("--backend", default="serial", choices=["serial", "loky", "dask"],
-                   help="serial (default), loky (joblib processes) or dask (with --scheduler); one job per worker")
-    s.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://10.0.0.1:8786")
-    s.add_argument("--force", action="store_true", help="rerun every job, even those already done")
-    s.add_argument("--thumbnails", action="store_true", help="draw a PNG per job (paving, or equilibria for dgp), linked from summary.md")
-    s.add_argument("--require-complete", action="store_true", help="exit 1 if a job is incomplete")
-    s.add_argument("--quiet", action="store_true", help="no progress on stderr, no final line")
-    s.set_defaults(func=cmd_batch)
-    return s

@@ -1,0 +1,78 @@
+"""The ``intervalcdpr`` command: a thin layer over the engine, ``solvers`` and ``certify``.
+
+The only module tree that imports every layer. Each subcommand lives in its own
+module (``basic``, ``dgp``, ``wfw``, ``sensitivity``, ``batch``) and builds the
+analysis's job object from its arguments; the library validates and raises
+:class:`~intervalcdpr.errors.InputError`, which this module prints.
+
+Exit status: 0 success, 1 a check failed (e.g. a run that is not complete when
+``--require-complete`` is given), 2 bad input (one line on stderr naming the
+field). Outputs are written to a temporary file and renamed, never half-written.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import __version__
+from ..errors import InputError
+from .options import check_run_options
+from .progress import ProgressBar  # noqa: F401  (re-exported for notebooks and tests)
+
+UsageError = InputError   # alias for one release: the CLI's former error class
+
+__all__ = ["main", "build_parser", "UsageError", "ProgressBar", "format_dgp_table"]
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with its own errors raised as one-line :class:`InputError` (exit 2)."""
+
+    def error(self, message):
+        raise InputError(f"{self.prog}: {message}")
+
+
+_Parser = Parser   # alias for one release
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import basic, batch, dgp, sensitivity, wfw
+
+    p = Parser(prog="intervalcdpr", description="Certified analysis of cable-driven parallel robots by interval arithmetic.",
+               epilog="Example: intervalcdpr dgp berti2012-ex1 --json out.json")
+    p.add_argument("--version", action="version", version=f"intervalcdpr {__version__}")
+    sub = p.add_subparsers(dest="command", parser_class=Parser)
+    basic.add_parsers(sub)
+    dgp.add_parser(sub)
+    wfw.add_parser(sub)
+    sensitivity.add_parser(sub)
+    batch.add_parser(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help()
+            return 0
+        check_run_options(args)
+        return args.func(args)
+    except InputError as exc:
+        print(f"intervalcdpr: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("intervalcdpr: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # output piped into head & co.
+        sys.stderr.close()
+        return 0
+
+
+def __getattr__(name):
+    # the table formatter is the dgp subcommand's; reached lazily so that importing the CLI stays light
+    if name == "format_dgp_table":
+        from .dgp import format_dgp_table
+
+        return format_dgp_table
+    raise AttributeError(name)

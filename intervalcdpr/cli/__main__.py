@@ -1,0 +1,5 @@
+import sys
+
+from intervalcdpr.cli import main
+
+sys.exit(main())

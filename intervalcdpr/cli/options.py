@@ -1,0 +1,47 @@
+"""Helpers shared by the subcommands: number lists, JSON output, the run options (backend, budgets)."""
+from __future__ import annotations
+
+import json
+import math
+
+from ..errors import InputError
+
+
+def floats(text: str, what: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    for v in vals:
+        if not math.isfinite(v):
+            raise InputError(f"{what}: {v} is not a finite number")
+    return vals
+
+
+def write_json(path: str, data: dict) -> None:
+    from ..atomic import atomic_write_text
+    from ..paver import _json_default
+
+    atomic_write_text(path, json.dumps(data, indent=2, default=_json_default))
+
+
+def add_run_options(s) -> None:
+    s.add_argument("--jobs", type=int, default=2, metavar="N", help="worker processes (default 2)")
+    s.add_argument("--backend", default="serial", choices=["serial", "loky", "dask"],
+                   help="serial (default), loky (joblib processes) or dask (with --scheduler)")
+    s.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://10.0.0.1:8786")
+    s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (result: complete false)")
+    s.add_argument("--max-boxes", type=int, metavar="N", help="stop after N boxes (result: complete false)")
+    s.add_argument("--quiet", action="store_true", help="no table, no progress bar")
+
+
+def check_run_options(args) -> None:
+    """The run options shared by the analyses (workers, backend, budgets), checked before any work."""
+    if getattr(args, "jobs", None) is not None and args.jobs < 1:
+        raise InputError("--jobs: must be at least 1")
+    if getattr(args, "backend", None) == "dask" and not getattr(args, "scheduler", None):
+        raise InputError("--backend dask: give the cluster with --scheduler ADDR")
+    if getattr(args, "time_limit", None) is not None and not (args.time_limit > 0):
+        raise InputError("--time-limit: must be positive")
+    if getattr(args, "max_boxes", None) is not None and args.max_boxes < 1:
+        raise InputError("--max-boxes: must be at least 1")

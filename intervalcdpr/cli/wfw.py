@@ -1,0 +1,114 @@
+"""``intervalcdpr wfw``: the certified wrench-feasible workspace, through :class:`certify.jobs.WfwJob`."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .options import add_run_options, check_run_options
+from .progress import ProgressBar
+
+
+def add_parser(subparsers):
+    """Register ``intervalcdpr wfw`` on an argparse ``subparsers`` object; returns the parser."""
+    s = subparsers.add_parser(
+        "wfw", help="certified wrench-feasible workspace at constant orientation",
+        description="Pave the positions where the cables balance every external wrench of the required set "
+                    "(W tau + w_ext = 0) with tensions in [tmin, tmax]. Inner boxes are certified.",
+        epilog='Example: intervalcdpr wfw planar4-crossed --wrench "box: fx=[-5,5], fy=[-5,5], mz=[-1,1]" '
+               "--tension 1,20 --eps 0.05 --plot wfw.png")
+    s.add_argument("robot", help="built-in name or robot file (.toml/.json)")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--wrench", metavar='"box: fx=[a,b], ..."',
+                   help="required external wrench box (planar fx, fy, mz; spatial fx, fy, fz, mx, my, mz; "
+                        "missing components are 0; name=value for a fixed component)")
+    g.add_argument("--wrench-vertices", metavar="FILE", help="vertices of the required wrench set, one per line")
+    s.add_argument("--tension", required=True, metavar="TMIN,TMAX", help="tension bounds in N (0 <= tmin <= tmax)")
+    s.add_argument("--orientation", metavar="fixed:rx,ry,rz|box:phi=[a,b]",
+                   help="constant orientation in degrees: planar fixed:phi, spatial fixed:rx,ry,rz with "
+                        "R = Rz Ry Rx (default 0); or an orientation box, planar box:phi=[a,b], spatial "
+                        "box:rx=[a,b],ry=[c,d],rz=[e,f] (see --orientation-mode)")
+    s.add_argument("--orientation-mode", metavar="total|maximal",
+                   help="with an orientation box: total (feasible for every orientation, default) or "
+                        "maximal (feasible for some orientation)")
+    s.add_argument("--orientation-pieces", type=int, metavar="N",
+                   help="with an orientation box: smallest orientation piece = range / N (default 64)")
+    s.add_argument("--test", metavar="hyperplane|margin",
+                   help="certification test: hyperplane (default, mean-value refined) or margin (interval "
+                        "capacity margin)")
+    s.add_argument("--domain", metavar="x=[a,b],y=[c,d](,z=[e,f])",
+                   help="position box (default: bounding box of the base anchors)")
+    s.add_argument("--eps", type=float, metavar="E", help="smallest box width (default: domain width / 64)")
+    s.add_argument("--out", metavar="PAVING.npz", help="write the paving (NPZ + JSON sidecar)")
+    s.add_argument("--plot", metavar="OUT.png", help="draw the paving")
+    s.add_argument("--slice-z", type=float, metavar="Z", help="spatial robots: plot the slice at height Z")
+    s.add_argument("--checkpoint", metavar="DIR",
+                   help="keep finished parts of the paving in DIR; the same command run again resumes there")
+    s.add_argument("--certificate", metavar="CERT.json",
+                   help="write a certificate of the inner and outer boxes (constant orientation, or an "
+                        "orientation box in total / maximal mode; re-check: intervalcdpr verify CERT.json)")
+    add_run_options(s)
+    s.set_defaults(func=cmd_wfw)
+    return s
+
+
+def cmd_wfw(args) -> int:
+    """Pave, print a summary, optionally save, plot and certify."""
+    from certify.jobs import WfwJob
+    from certify.wfw import plot_paving
+
+    from ..errors import InputError
+    from ..robot import load_robot
+
+    robot = load_robot(args.robot)
+    job = WfwJob.from_options(robot, {
+        "wrench": args.wrench, "wrench_vertices": args.wrench_vertices, "tension": args.tension,
+        "orientation": args.orientation, "orientation_mode": args.orientation_mode,
+        "orientation_pieces": args.orientation_pieces, "test": args.test, "domain": args.domain, "eps": args.eps})
+    check_run_options(args)
+    clf = job.classifier()
+    bar = ProgressBar("wfw", args.quiet)
+    t0 = time.perf_counter()
+    try:
+        pav = job.run(clf, backend=args.backend, n_jobs=args.jobs, scheduler=args.scheduler,
+                      time_limit=args.time_limit, progress=bar, max_boxes=args.max_boxes, checkpoint=args.checkpoint)
+    except ValueError as exc:
+        if str(exc).startswith("checkpoint "):
+            raise InputError(f"--checkpoint: {exc}") from None
+        raise
+    bar.done()
+    elapsed = time.perf_counter() - t0
+    vols = pav.volumes()
+    domain = job.domain
+    if not args.quiet:
+        total = float(np.prod(domain[1] - domain[0]))
+        unit = "m^2" if robot.dof == 3 else "m^3"
+        print(f"wfw {robot.name}: {len(job.vertices)} wrench vertices, tensions [{job.tmin:g}, {job.tmax:g}] N, "
+              f"eps {job.eps:g}")
+        if job.mode is not None:
+            print(f"  {job.mode}-orientation workspace over "
+                  + ", ".join(f"[{a:g}, {b:g}] deg" for a, b in np.asarray(job.rotation)))
+        for k in ("inner", "boundary", "outer", "unexplored"):
+            print(f"  {k:10s} {pav.counts()[k]:8d} boxes  {vols[k]:12.6g} {unit}  ({100 * vols[k] / total:5.1f}%)")
+        print(f"complete: {str(pav.complete).lower()}; boxes: {pav.stats.boxes}; time: {elapsed:.2f} s")
+    if args.out:
+        pav.save(args.out, job.sidecar(pav, args.backend))
+        if not args.quiet:
+            print(f"wrote {args.out}")
+    if args.plot:
+        plot_paving(pav, job.robot, args.plot, slice_z=args.slice_z)
+        if not args.quiet:
+            print(f"wrote {args.plot}")
+    if args.certificate:
+        from certify.wfw_certificate_writer import wfw_certificate
+
+        from ..certificate import write_certificate, written_line
+
+        t1 = time.perf_counter()
+        cert, rep = wfw_certificate(job.robot, clf, pav, {
+            "domain": {"lo": domain[0].tolist(), "hi": domain[1].tolist()}, "eps": job.eps, "test": job.test,
+            "complete": pav.complete, "orientation_mode": job.mode or "constant"})
+        write_certificate(args.certificate, cert)
+        if not args.quiet:
+            print(written_line(args.certificate, rep, time.perf_counter() - t1))
+    return 0
