@@ -50,37 +50,37 @@ class DgpSettings:
     smear: tuple[tuple[str, str], ...] = (("bounded", "sum"), ("homogeneous", "sumrel"),
                                           ("homogeneous-signed", "sumrel"))
     #: the solver's Krawczyk existence test runs on boxes narrower than this fraction of the search
-    #: box (> 0; :class:`~intervalcdpr.solver.Solver` ``certify_width``). docs/tuning.md#certify-width
+    #: box (> 0; :class:`~intervalcdpr.solver.Solver` ``certify_width``). docs/tuning.md#certify_width
     certify_width: float = 0.005
     #: batches leaving fewer boxes than this to split have them cut into up to 16 pieces (0: plain
     #: bisection; :class:`~intervalcdpr.solver.Solver` ``multisect``). docs/tuning.md#multisect
     multisect: int = 2048
     #: chunks the search box of a taut set is cut into before the search (>= 1;
-    #: :func:`intervalcdpr.parallel.run` ``initial_chunks``). docs/tuning.md#initial-chunks
+    #: :func:`intervalcdpr.parallel.run` ``initial_chunks``). docs/tuning.md#initial_chunks
     initial_chunks: int = 2
     #: the last step of the R1 contractor runs on boxes whose platform points are narrower than this
     #: fraction of the search box (1: every box; the tension unknowns are not gated).
-    #: docs/tuning.md#newton-width
+    #: docs/tuning.md#newton_width
     newton_width: float = 1.0
     #: the last step of the R1 contractor: the quadratic Krawczyk operator where every equation has
     #: degree <= 2 (True), else interval Newton. docs/tuning.md#quadratic
     quadratic: bool = True
-    #: at most this many sweeps of HC4 per box (>= 1), R1 and R3. docs/tuning.md#hc4-passes
+    #: at most this many sweeps of HC4 per box (>= 1), R1 and R3. docs/tuning.md#hc4_passes
     hc4_passes: int = 2
     #: unknowns per box sliced by constructive interval disjunction (3 slices each) after the first
-    #: contraction (0: no CID; :class:`~intervalcdpr.contractors.CID`). docs/tuning.md#cid-variables
+    #: contraction (0: no CID; :class:`~intervalcdpr.contractors.CID`). docs/tuning.md#cid_variables
     cid_variables: int = 0
     #: boxes narrower than this fraction of the search box get the polytope hull of the corner
-    #: linearization (0: never; :class:`~intervalcdpr.polytope.PolytopeHull`). docs/tuning.md#polytope
+    #: linearization (0: never; :class:`~intervalcdpr.polytope.PolytopeHull`). docs/tuning.md#polytope_width
     polytope_width: float = 0.0
     #: the unknowns (indices) whose bounds the polytope hull computes, 2 linear programs each.
-    #: docs/tuning.md#polytope
+    #: docs/tuning.md#polytope_variables
     polytope_variables: tuple[int, ...] = (0,)
     #: the tension modes whose R1 contractor includes the equilibrium contractor
-    #: (:class:`solvers.equilibrium.CtcEquilibrium`). docs/tuning.md#equilibrium-modes
+    #: (:class:`solvers.equilibrium.CtcEquilibrium`). docs/tuning.md#equilibrium_modes
     equilibrium_modes: tuple[str, ...] = ("bounded",)
     #: R3 boxes narrower than this fraction of the search box (per variable) get interval Newton.
-    #: docs/tuning.md#r3-newton-width
+    #: docs/tuning.md#r3_newton_width
     r3_newton_width: float = 0.2
 
     def __post_init__(self) -> None:
