@@ -18,6 +18,7 @@ from intervalcdpr.errors import InputError
 from intervalcdpr.robot import Robot, RobotFileError
 
 from .dgp import DGPResult, solve_dgp
+from .settings import DgpSettings
 
 __all__ = ["DgpJob", "DGP_OPTIONS", "parse_taut"]
 
@@ -65,9 +66,10 @@ class DgpJob:
     sign_free: bool = False
     eps: float = 1e-8
     formulation: str = "r1"
+    settings: DgpSettings | None = None      #: the search strategy (None: the measured defaults)
 
     @classmethod
-    def from_options(cls, robot: Robot, options: Mapping[str, Any]) -> "DgpJob":
+    def from_options(cls, robot: Robot, options: Mapping[str, Any], settings: DgpSettings | None = None) -> "DgpJob":
         """Validate ``options`` (keys of :data:`DGP_OPTIONS`, absent or ``None`` = default) for ``robot``."""
         unknown = set(options) - set(DGP_OPTIONS)
         if unknown:
@@ -105,7 +107,7 @@ class DgpJob:
         formulation = options.get("formulation") or "r1"
         if formulation not in ("r1", "r3"):
             raise InputError(f"--formulation: expected r1 or r3, got {formulation!r}")
-        return cls(robot, taut, tension, sign_free, 1e-8 if eps is None else float(eps), formulation)
+        return cls(robot, taut, tension, sign_free, 1e-8 if eps is None else float(eps), formulation, settings)
 
     def run(self, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,
             time_limit: float | None = None, max_boxes: int | None = None, checkpoint: str | None = None,
@@ -114,7 +116,8 @@ class DgpJob:
         taut = self.taut if self.taut == "all" else [list(s) for s in self.taut]
         return solve_dgp(self.robot, None, taut, self.tension, self.sign_free, eps=self.eps, backend=backend,
                          n_jobs=n_jobs, scheduler=scheduler, time_limit=time_limit, progress=progress,
-                         checkpoint=checkpoint, formulation=self.formulation, max_boxes=max_boxes)
+                         checkpoint=checkpoint, formulation=self.formulation, max_boxes=max_boxes,
+                         settings=self.settings)
 
     @staticmethod
     def summary(res: DGPResult) -> dict:
