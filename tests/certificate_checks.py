@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 
-from intervalcdpr.certificate import verify
+from certify.certificates import verify
 
 
 def copy(c: dict) -> dict:

@@ -113,3 +113,20 @@ def test_dgp_certificate_with_a_changed_cable_length_is_rejected(tmp_path, capsy
     ex["lo"], ex["hi"] = [float(v).hex() for v in lo + 100 * (hi - lo)], [float(v).hex() for v in hi + 100 * (hi - lo)]
     v = verify(moved)
     assert not v.ok and "no zero proven in the exist box" in v.lines[0]
+
+
+def test_verify_dispatches_on_the_kind_through_the_registry(cert):
+    """An unknown kind names the kinds known; the entry point of ``certify`` knows every kind; a
+    kind takes one verifier."""
+    from certify.certificates import verify as verify_any
+    from intervalcdpr.certificate import known_kinds, register_kind
+
+    c = json.loads(json.dumps(cert))
+    c["kind"] = "other"
+    with pytest.raises(CertificateError) as exc:
+        verify_any(c)
+    assert "kind: 'other'" in str(exc.value) and "roots" in str(exc.value) and "wfw-paving" in str(exc.value)
+    assert {"roots", "wfw-paving", "sensitivity-paving"} <= set(known_kinds())
+    assert verify_any(cert).ok
+    with pytest.raises(ValueError):
+        register_kind("roots", lambda data: None)

@@ -13,8 +13,11 @@ import re
 import numpy as np
 import pytest
 
+from certify.certificates import verify, verify_file
 from certify.wfw import OrientationWFWClassifier, WFWClassifier, lp_feasible, wfw_paving, wrench_box_vertices
-from intervalcdpr.certificate import CertificateError, _WfwModel, verify, verify_file, wfw_certificate
+from certify.wfw_certificate import WfwModel
+from certify.wfw_certificate_writer import wfw_certificate
+from intervalcdpr.certificate import CertificateError
 from intervalcdpr.cli import main
 from intervalcdpr.robot import load_robot
 
@@ -171,7 +174,7 @@ def test_verifier_agrees_with_lp_on_modified_data(made, tmax, claim):
     rb, V, pav, cert, _ = made
     cert = copy(cert)
     cert["tension"]["max"] = [float(tmax).hex()] * 4
-    model = _WfwModel(cert)
+    model = WfwModel(cert)
     rng = np.random.default_rng(0)
     held = failed = 0
     pts = []

@@ -15,9 +15,11 @@ import math
 import numpy as np
 import pytest
 
+from certify.certificates import verify, verify_file
 from certify.sensitivity import ControllableClassifier, SensitivityClassifier, sensitivity_map
-from intervalcdpr.certificate import (CertificateError, _SensModel, _SensWriter, sensitivity_certificate, verify,
-                                      verify_file, write_certificate)
+from certify.sensitivity_certificate import PlanarSensitivityModel
+from certify.sensitivity_certificate_writer import PlanarSensitivityWriter, sensitivity_certificate
+from intervalcdpr.certificate import CertificateError, write_certificate
 from intervalcdpr.cli import main
 from intervalcdpr.paver import Paver
 from intervalcdpr.robot import load_robot
@@ -152,7 +154,7 @@ def test_verifier_agrees_with_float_reference_on_changed_sigma_d(made, sigma_d, 
     """Claims the verifier still accepts under another sigma_d hold there (float reference at samples)."""
     cert = copy(made[1])
     cert["criterion"]["sensitivity"]["sigma_d"] = float(sigma_d).hex()
-    model = _SensModel(cert)
+    model = PlanarSensitivityModel(cert)
     held, failed = [], 0
     for b in cert["boxes"]:
         if b["claim"] != claim:
@@ -180,8 +182,8 @@ def test_verifier_on_random_boxes_agrees_with_float_reference(robot, phi, kw):
     empty = type("P", (), {"inner_lo": np.zeros((0, 2)), "inner_hi": np.zeros((0, 2)),
                            "outer_lo": np.zeros((0, 2)), "outer_hi": np.zeros((0, 2))})()
     cert, _ = sensitivity_certificate(robot, clf, empty)
-    model = _SensModel(cert)
-    writer = _SensWriter(clf.kin, clf.index, clf.norm)
+    model = PlanarSensitivityModel(cert)
+    writer = PlanarSensitivityWriter(clf.kin, clf.index, clf.norm)
     rng = np.random.default_rng(3)
     c = np.vstack([rng.uniform(-0.5, 0.5, (75, 2)), rng.uniform(-1.8, 1.8, (75, 2))])
     w = rng.uniform(0.005, 0.15, (150, 1))
@@ -208,13 +210,13 @@ def test_upper_bound_encloses_float_sigma(robot, phi, index, norm, unit):
     """The verifier's upper bound of sigma over random boxes is >= the float sigma at sample points."""
     from flint import arb
 
-    from intervalcdpr.certificate import SENS_PREC
+    from certify.sensitivity_certificate import SENS_PREC
     from intervalcdpr.rigorous import working_precision
 
     clf = SensitivityClassifier(robot, phi, index, norm, 1.0, unit)
     empty = type("P", (), {"inner_lo": np.zeros((0, 2)), "inner_hi": np.zeros((0, 2)),
                            "outer_lo": np.zeros((0, 2)), "outer_hi": np.zeros((0, 2))})()
-    model = _SensModel(sensitivity_certificate(robot, clf, empty)[0])
+    model = PlanarSensitivityModel(sensitivity_certificate(robot, clf, empty)[0])
     rng = np.random.default_rng(6)
     finite = 0
     for _ in range(120):
@@ -241,15 +243,15 @@ def test_enclosures_contain_float_values(robot, phi, unit):
     contain the float values at sample points (own Jacobian, own solve, own determinants)."""
     from flint import arb
 
-    from intervalcdpr.certificate import _SENS_SIGNS, SENS_PREC
+    from certify.sensitivity_certificate import SENS_PREC, SENS_SIGNS
     from intervalcdpr.rigorous import working_precision
 
     clf = SensitivityClassifier(robot, phi, "point", "inf", 1.0, unit, controllable=robot is RC)
     empty = type("P", (), {"inner_lo": np.zeros((0, 2)), "inner_hi": np.zeros((0, 2)),
                            "outer_lo": np.zeros((0, 2)), "outer_hi": np.zeros((0, 2))})()
-    model = _SensModel(sensitivity_certificate(robot, clf, empty)[0])
+    model = PlanarSensitivityModel(sensitivity_certificate(robot, clf, empty)[0])
     rng = np.random.default_rng(7)
-    signs = np.array(_SENS_SIGNS, float)
+    signs = np.array(SENS_SIGNS, float)
     n_vert = n_min = 0
     for _ in range(40):
         c, w = rng.uniform(-1.8, 1.8, 2), rng.uniform(0.01, 0.3)
@@ -264,7 +266,7 @@ def test_enclosures_contain_float_values(robot, phi, unit):
             M = [x.mid() for x in X]
             Jm, delta = model.jacobian(M), [x - q for x, q in zip(X, M)]
             for S in itertools.combinations(range(4), 3):
-                vert = model.vertices(S, _SENS_SIGNS, J, Jm, delta)
+                vert = model.vertices(S, SENS_SIGNS, J, Jm, delta)
                 if vert is None:
                     continue
                 V = np.linalg.solve(K[:, list(S)][:, None], np.broadcast_to(signs, (len(pts), 4, 3))[..., None])[..., 0]
@@ -287,7 +289,7 @@ def test_enclosures_contain_float_values(robot, phi, unit):
 def test_arb_solve_encloses_every_matrix_of_the_ball():
     from flint import arb, arb_mat
 
-    from intervalcdpr.certificate import _arb_solve
+    from certify.sensitivity_certificate import arb_solve
 
     rng = np.random.default_rng(8)
     proven = 0
@@ -297,7 +299,7 @@ def test_arb_solve_encloses_every_matrix_of_the_ball():
         B0 = rng.normal(size=(3, 2))
         A = arb_mat([[arb(A0[i, j] - r[i, j]).union(arb(A0[i, j] + r[i, j])) for j in range(3)] for i in range(3)])
         B = arb_mat([[arb(B0[i, j]) for j in range(2)] for i in range(3)])
-        X = _arb_solve(A, B)
+        X = arb_solve(A, B)
         if X is None:
             continue
         proven += 1
@@ -471,7 +473,7 @@ def test_no_vertex_witness_proves_an_inner_box_outer(made4):
     """Redundant case: every candidate vertex (all subsets, all signs), feasible or not, is refused as
     an outer witness on boxes where sigma <= sigma_d (the infeasible ones must be scaled back into P)."""
     m, cert, _ = made4
-    model = _SensModel(cert)
+    model = PlanarSensitivityModel(cert)
     inner = [b for b in cert["boxes"] if b["claim"] == "inner"][:12]
     assert len(inner) == 12
     big = 0
@@ -494,14 +496,14 @@ def test_forged_uncontrollable_witness_is_rejected():
     pav = type("P", (), {"inner_lo": np.zeros((0, 2)), "inner_hi": np.zeros((0, 2)),
                          "outer_lo": np.zeros((0, 2)), "outer_hi": np.zeros((0, 2))})()
     cert, _ = sensitivity_certificate(RC, clf, pav)
-    model = _SensModel(copy(cert))
+    model = PlanarSensitivityModel(copy(cert))
     assert model.check("inner", lo[0].tolist(), hi[0].tolist(), {"recompute": True}, "t") == ""
     for i, j in itertools.permutations(range(4), 2):
         assert "not proven" in model.check("outer", lo[0].tolist(), hi[0].tolist(), {"uncontrollable": [i, j]}, "t")
     bad = copy(cert)
     bad["criterion"]["controllable"] = False
     with pytest.raises(CertificateError, match="uncontrollable"):
-        _SensModel(bad).check("outer", [0.0, 0.0], [0.1, 0.1], {"uncontrollable": [0, 1]}, "boxes[0].proof")
+        PlanarSensitivityModel(bad).check("outer", [0.0, 0.0], [0.1, 0.1], {"uncontrollable": [0, 1]}, "boxes[0].proof")
 
 
 def test_duplicated_box_is_rejected(made):
@@ -710,13 +712,14 @@ def test_planar_file_read_as_version_2(made):
 def test_spatial_verifier_on_random_boxes_agrees_with_float_reference(robot, angles, kw):
     """Random boxes the writer never saw, claimed both ways with every leaf kind: whatever the verifier
     accepts holds at sample points (vertex enumeration and LP)."""
-    from intervalcdpr.certificate import _SpatialSensModel, _SpatialSensWriter
+    from certify.sensitivity_certificate import SpatialSensitivityModel
+    from certify.sensitivity_certificate_writer import SpatialSensitivityWriter
 
     clf = SensitivityClassifier(robot, angles, kw.get("index", "point"), kw.get("norm", "inf"),
                                 kw.get("sigma_d", 0.95), kw.get("unit_legs", False))
     cert, _ = sensitivity_certificate(robot, clf, empty6())
-    model = _SpatialSensModel(cert)
-    writer = _SpatialSensWriter(clf.kin, clf.index, clf.norm)
+    model = SpatialSensitivityModel(cert)
+    writer = SpatialSensitivityWriter(clf.kin, clf.index, clf.norm)
     rng = np.random.default_rng(11)
     c = rng.uniform([-1.0, -0.7, 0.4], [1.0, 0.7, 1.4], (60, 3))
     w = 10.0 ** rng.uniform(-2.3, -0.9, (60, 1))
@@ -802,7 +805,7 @@ def test_spatial_changed_orientation_anchors_and_criterion_are_rejected(made6):
 
 
 def test_spatial_forged_witnesses_are_rejected(made6):
-    from intervalcdpr.certificate import _SpatialSensModel
+    from certify.sensitivity_certificate import SpatialSensitivityModel
 
     good = made6[1]
     o = boxes_of(good, "outer", "witness")[0]
@@ -816,7 +819,7 @@ def test_spatial_forged_witnesses_are_rejected(made6):
     assert verify(cert).ok
     # inner leaves with other subsets: each accepted one is sound (checked above); a bad choice fails
     cert = copy(good)
-    model = _SpatialSensModel(cert)
+    model = SpatialSensitivityModel(cert)
     i = boxes_of(cert, "inner", "subsets")[0]
     b = cert["boxes"][i]
     lo, hi = floats(b["lo"]).tolist(), floats(b["hi"]).tolist()

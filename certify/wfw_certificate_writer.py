@@ -1,0 +1,362 @@
+"""Writing ``wfw-paving`` certificates: proofs of the INNER and OUTER boxes of a wrench-feasible paving.
+
+:func:`wfw_certificate` turns a paving of :func:`certify.wfw.wfw_paving` into a certificate of the
+kind :mod:`certify.wfw_certificate`. The leaves are chosen by untrusted float heuristics (bases of
+largest determinant and max-margin tensions from LPs for the inner boxes, facet normals for the
+outer ones; the orientation box bisected as the classifier does); every leaf is then re-checked by
+the arb verifier and a box whose proof fails is bisected, so that only proven boxes are written.
+"""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from certify.wfw import OrientationWFWClassifier, WFWClassifier, rotation_matrix, wrench_matrix
+from certify.wfw_certificate import WFW_KIND, WfwModel, WfwOrientationModel
+from intervalcdpr.certificate import FORMAT, VERSION, exact_text, proofs_with_splits, write_paving_boxes
+from intervalcdpr.paver import PavingVerdict
+
+
+def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_depth: int = 4) -> tuple[dict, dict]:
+    """A ``wfw-paving`` certificate of the INNER and OUTER boxes of a paving.
+
+    ``classifier``: the :class:`certify.wfw.WFWClassifier` that made a constant-orientation paving
+    (its tensions, wrench vertices and fixed rotation are written: ``kind_version`` 1), or the
+    :class:`certify.wfw.OrientationWFWClassifier` of a total / maximal-orientation paving (its
+    orientation box and mode are written: ``kind_version`` 2); its anchors must be the robot's
+    exact anchors. Every box's proof is re-checked in arb before it is written; a box whose proof
+    fails is bisected up to ``max_depth`` times, and a box still not proven is left out.
+    Returns ``(certificate, report)`` with ``report = {"inner": [written, of], "outer": [...]}``.
+    """
+    boxed = type(classifier) is OrientationWFWClassifier
+    if boxed:
+        orientation = {"box_deg": [[float(a).hex(), float(b).hex()] for a, b in zip(classifier.olo, classifier.ohi)],
+                       "mode": classifier.mode}
+        kind_version, orient_clf = 2, classifier.base_classifier
+    elif type(classifier) is WFWClassifier:
+        rot = classifier.rotation
+        if rot is None:
+            angles = [0.0] if robot.dof == 3 else [0.0, 0.0, 0.0]
+        else:
+            arr = np.asarray(rot, dtype=float).ravel()
+            if arr.size != (1 if robot.dof == 3 else 3):
+                raise ValueError("certificate: the rotation must be given by angles in degrees (fixed orientation)"
+                                 " or by an orientation box (OrientationWFWClassifier)")
+            angles = arr.tolist()
+        orientation = {"angles_deg": [float(v).hex() for v in angles]}
+        kind_version, orient_clf = 1, classifier
+    else:
+        raise ValueError("certificate: only WFWClassifier and OrientationWFWClassifier pavings are supported")
+    orientation["convention"] = "planar R(phi); spatial R = Rz(rz) Ry(ry) Rx(rx); degrees"
+    alo, ahi = robot.base_enclosure()
+    blo, bhi = robot.platform_enclosure()
+    if not (np.array_equal(alo, orient_clf.alo) and np.array_equal(ahi, orient_clf.ahi)
+            and np.array_equal(blo, orient_clf.blo) and np.array_equal(bhi, orient_clf.bhi)):
+        raise ValueError("certificate: uncertain (interval) anchors are not supported; use the robot's anchors")
+    classifier, clf = orient_clf, classifier
+    cert = {
+        "format": FORMAT, "version": VERSION, "kind": WFW_KIND, "kind_version": kind_version,
+        "robot": {"name": robot.name, "dof": robot.dof,
+                  "base": [[exact_text(v) for v in c.base] for c in robot.cables],
+                  "platform": [[exact_text(v) for v in c.platform] for c in robot.cables]},
+        "orientation": orientation,
+        "tension": {"min": [float(v).hex() for v in classifier.tmin],
+                    "max": [float(v).hex() for v in classifier.tmax]},
+        "wrench": {"vertices": [[float(v).hex() for v in w] for w in np.asarray(classifier.wrench_vertices, float)],
+                   "convention": "external wrenches; the cables balance them: W(x) tau + w = 0"},
+        "boxes": [],
+        "meta": dict(meta or {}),
+    }
+    if boxed:
+        model = WfwOrientationModel(cert)
+        ow = _WfwOrientationWriter(robot, clf, model, max_depth)
+        makers = {c: [ow.universal if c == model.universal else ow.existential] for c in ("inner", "outer")}
+    else:
+        model = WfwModel(cert)
+        writer = _WfwWriter(robot, classifier, rot)
+        makers = {"inner": [writer.inner], "outer": [writer.outer, writer.outer_constant]}
+    report = write_paving_boxes(cert, model, paving, makers, max_depth)
+    return cert, report
+
+
+def _max_margin_tensions(W, T, tmin, tmax, chunk: int = 500):
+    """Float tensions ``tau`` (B, m) with ``W_b tau = T_b`` maximizing ``min(tau - tmin, tmax - tau)``
+    (HiGHS, one block LP per chunk; rows of NaN where the LP failed)."""
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    B, n, m = W.shape
+    out = np.full((B, m), np.nan)
+
+    def block(Wb, Tb):
+        b = len(Wb)
+        nv = m + 1
+        rows = (np.arange(b)[:, None, None] * n + np.arange(n)[None, :, None]) + np.zeros((1, 1, m), int)
+        cols = (np.arange(b)[:, None, None] * nv + np.arange(m)[None, None, :]) + np.zeros((1, n, 1), int)
+        Aeq = sp.csr_matrix((Wb.ravel(), (rows.ravel(), cols.ravel())), shape=(b * n, b * nv))
+        tau = (np.arange(b)[:, None] * nv + np.arange(m)[None, :]).ravel()
+        s = np.repeat(np.arange(b) * nv + m, m)
+        k = len(tau)
+        r = np.arange(k)
+        Aub = sp.csr_matrix((np.concatenate([-np.ones(k), np.ones(k), np.ones(k), np.ones(k)]),
+                             (np.concatenate([r, r, r + k, r + k]), np.concatenate([tau, s, tau, s]))),
+                            shape=(2 * k, b * nv))
+        bub = np.concatenate([-np.tile(tmin, b), np.tile(tmax, b)])
+        c = np.zeros(b * nv)
+        c[np.arange(b) * nv + m] = -1.0
+        bounds = np.zeros((b * nv, 2))
+        bounds[:, 0], bounds[:, 1] = -np.inf, np.inf
+        bounds[np.arange(b) * nv + m, 0] = -1e4 * (float(np.max(tmax)) + 1.0)
+        res = linprog(c, A_ub=Aub, b_ub=bub, A_eq=Aeq, b_eq=Tb.ravel(), bounds=bounds, method="highs")
+        return None if res.status != 0 else res.x.reshape(b, nv)[:, :m]
+
+    for s0 in range(0, B, chunk):
+        Wb, Tb = W[s0:s0 + chunk], T[s0:s0 + chunk]
+        x = block(Wb, Tb)
+        if x is None:
+            for i in range(len(Wb)):
+                xi = block(Wb[i:i + 1], Tb[i:i + 1])
+                if xi is not None:
+                    out[s0 + i] = xi[0]
+        else:
+            out[s0:s0 + len(Wb)] = x
+    return out
+
+
+class _WfwWriter:
+    """Float leaves for position boxes at the constant ``rotation``; with ``angles = k > 0``, for
+    product boxes (positions, then ``k`` angles in degrees) at the midpoint orientation of each box."""
+
+    def __init__(self, robot, clf, rotation, angles: int = 0):
+        self.robot, self.clf, self.rotation, self.k = robot, clf, rotation, angles
+        self.n, self.m = clf.n, clf.m
+        self.tmin, self.tmax = np.asarray(clf.tmin, float), np.asarray(clf.tmax, float)
+        self.T = -np.asarray(clf.wrench_vertices, float)            # (P, n) targets
+        self.bases = np.array(list(itertools.combinations(range(self.m), self.n)))
+        self.facets = np.array(list(itertools.combinations(range(self.m), self.n - 1)))
+
+    def _groups(self, z):
+        """``(rotation, rows, positions)`` for each distinct orientation of the points ``z``."""
+        if not self.k:
+            return [(self.rotation, slice(None), z)]
+        d = z.shape[1] - self.k
+        rows = {}
+        for i, ang in enumerate(z[:, d:].tolist()):
+            rows.setdefault(tuple(ang), []).append(i)
+        return [(key[0] if self.k == 1 else key, np.array(ix), z[ix, :d]) for key, ix in rows.items()]
+
+    def _W(self, z):
+        out = np.empty((len(z), self.n, self.m))
+        for rot, ix, x in self._groups(z):
+            out[ix] = wrench_matrix(self.robot, x, rot)
+        return out
+
+    def _geometry(self, lo, hi):
+        mid = lo + 0.5 * (hi - lo)
+        W = self._W(mid)                                                # (N, n, m) unit columns
+        a = self.robot.base_points()
+        b = self.robot.platform_points()
+        L = np.empty((len(mid), self.m))
+        for rot, ix, x in self._groups(mid):
+            R = rotation_matrix(self.robot.dof, rot)
+            L[ix] = np.linalg.norm(a[None] - x[:, None, :] - (b @ R.T)[None], axis=2)   # (N, m)
+        return W, L
+
+    def inner(self, lo, hi) -> list:
+        N, P = len(lo), len(self.T)
+        if N == 0:
+            return []
+        W, L = self._geometry(lo, hi)
+        dets = np.abs(np.linalg.det(np.stack([W[:, :, S] for S in self.bases], axis=1)))   # (N, C)
+        best = self.bases[np.argmax(dets, axis=1)]                                       # (N, n)
+        tau = _max_margin_tensions(np.repeat(W, P, axis=0), np.tile(self.T, (N, 1)), self.tmin, self.tmax)
+        tau = np.nan_to_num(tau.reshape(N, P, self.m))
+        out = []
+        for i in range(N):
+            S = [int(j) for j in best[i]]
+            F = [j for j in range(self.m) if j not in S]
+            sig = tau[i][:, F] / L[i][F]
+            out.append({"basis": S, "free": [[float(v).hex() for v in row] for row in sig]})
+        return out
+
+    def outer(self, lo, hi, slope: bool = True) -> list:
+        """Separating-hyperplane leaves; ``slope=False`` writes the centre's normal as a constant."""
+        N = len(lo)
+        if N == 0:
+            return []
+        W, _ = self._geometry(lo, hi)
+        WI = np.stack([W[:, :, I] for I in self.facets], axis=1)                        # (N, K, n, n-1)
+        c = np.linalg.svd(np.swapaxes(WI, 2, 3))[2][..., -1, :]                          # (N, K, n) unit normals
+        a = np.einsum("nki,nij->nkj", c, W)                                              # (N, K, m)
+        hp = (np.maximum(a, 0) * self.tmax + np.minimum(a, 0) * self.tmin).sum(-1)
+        hm = (np.minimum(a, 0) * self.tmax + np.maximum(a, 0) * self.tmin).sum(-1)
+        cv = c @ self.T.T                                                                # (N, K, P)
+        viol = np.stack([cv - hp[..., None], hm[..., None] - cv], axis=-1)              # (N, K, P, 2)
+        flat = viol.reshape(N, -1).argmax(axis=1)
+        k, p, sgn = np.unravel_index(flat, viol.shape[1:])
+        sign = np.where(sgn == 0, 1.0, -1.0)
+        c0 = c[np.arange(N), k] * sign[:, None]                                          # (N, n)
+        # slope of the facet normal c_I(x) at the centre (central differences, signs aligned):
+        # with c(x) = c0 + C1 (x - m), c(x) . w_j(x) = O(|x - m|^2) for the cables j of the facet
+        mid = lo + 0.5 * (hi - lo)
+        I = self.facets[k]                                                                # (N, n-1)
+        d = mid.shape[1] - self.k                       # positions (the slope is in the position only)
+        C1 = np.zeros((N, self.n, d))
+        for q in range(d):
+            step = 1e-6 * np.maximum(1.0, np.abs(mid[:, q]))
+            cs = []
+            for sg in (1.0, -1.0):
+                x = mid.copy()
+                x[:, q] += sg * step
+                Wq = self._W(x)
+                WIq = np.take_along_axis(Wq, I[:, None, :], axis=2)                      # (N, n, n-1)
+                cq = np.linalg.svd(np.swapaxes(WIq, 1, 2))[2][:, -1, :]
+                cq *= np.where(np.sum(cq * c0, axis=1) < 0, -1.0, 1.0)[:, None]
+                cs.append(cq)
+            C1[:, :, q] = (cs[0] - cs[1]) / (2 * step[:, None])
+        out = []
+        for i in range(N):
+            leaf = {"vertex": int(p[i]), "normal": [float(v).hex() for v in c0[i]]}
+            if slope:
+                leaf.update(slope=[[float(v).hex() for v in row] for row in C1[i]],
+                            center=[float(v).hex() for v in mid[i, :d]])
+            out.append(leaf)
+        return out
+
+    def outer_constant(self, lo, hi) -> list:
+        return self.outer(lo, hi, slope=False)
+
+
+class _WfwOrientationWriter:
+    """Proofs of the position boxes of a total / maximal-orientation paving (untrusted float search,
+    every leaf checked in arb on its product box ``[positions] x [piece]``). The orientation box is
+    bisected as :class:`certify.wfw.OrientationWFWClassifier` does (midpoint of the relatively
+    widest angle, down to its ``min_piece``), guided by the float verdicts of its piece classifiers;
+    a piece whose leaf fails in arb is bisected further."""
+
+    def __init__(self, robot, clf, model: "WfwOrientationModel", depth: int):
+        # bisections of a product box whose leaf fails (a failing piece is also bisected by the
+        # orientation search, and a failing position box by the caller)
+        self.robot, self.clf, self.model, self.depth = robot, clf, model, min(2, depth)
+        self.product, self.d, self.k = model.product, model.d, model.k
+        self.olo = tuple(float(v) for v in clf.olo)
+        self.ohi = tuple(float(v) for v in clf.ohi)
+        inner, outer = int(PavingVerdict.INNER), int(PavingVerdict.OUTER)
+        self.unknown = int(PavingVerdict.UNKNOWN)
+        # float verdict of the universal claim and of the existential one
+        self.A, self.E = (inner, outer) if clf.mode == "total" else (outer, inner)
+        self.existential_claim = "outer" if model.universal == "inner" else "inner"
+        #: float leaves for product boxes, at the midpoint orientation of each box
+        self.writer = w = _WfwWriter(robot, clf.base_classifier, None, angles=self.k)
+        self.leaf_makers = {"inner": [w.inner], "outer": [w.outer, w.outer_constant]}
+
+    def _prove(self, claim: str, lo, hi, plo, phi) -> list:
+        """Arb-checked proofs of ``claim`` on the product boxes ``[lo_i, hi_i] x [plo, phi]`` (None: failed)."""
+        t = np.tile(np.array(plo, float), (len(lo), 1)), np.tile(np.array(phi, float), (len(lo), 1))
+        return proofs_with_splits(self.product, claim, np.hstack([lo, t[0]]), np.hstack([hi, t[1]]),
+                                  self.leaf_makers[claim], self.depth)
+
+    def _split(self, plo, phi):
+        """The halves of a piece (None if it is not to be split)."""
+        j = self.clf._splittable(plo, phi)
+        if j is None:
+            return None
+        m = 0.5 * (plo[j] + phi[j])
+        if not plo[j] < m < phi[j]:
+            return None
+        return j, m, ((plo, phi[:j] + (m,) + phi[j + 1:]), (plo[:j] + (m,) + plo[j + 1:], phi))
+
+    def _fallback(self, claim: str, lo, hi) -> list:
+        """Well-formed proofs on the whole orientation box (they fail in arb: the box gets bisected)."""
+        t = np.tile(np.array(self.olo), (len(lo), 1)), np.tile(np.array(self.ohi), (len(lo), 1))
+        return self.leaf_makers[claim][0](np.hstack([lo, t[0]]), np.hstack([hi, t[1]]))
+
+    def universal(self, lo, hi) -> list:
+        """Proofs that the universal claim holds on ``[lo_i, hi_i] x [orientation box]``: a tree of
+        orientation splits (the cover) over arb-checked product proofs."""
+        claim, N = self.model.universal, len(lo)
+        found, splits = {}, {}
+        queue = {(self.olo, self.ohi): np.arange(N)}
+        while queue:
+            nxt = {}
+            for (plo, phi), idx in queue.items():
+                v = self.clf._piece_classifier(plo, phi).classify(lo[idx], hi[idx])
+                cand = idx[v == self.A]
+                if len(cand):
+                    for i, pr in zip(cand, self._prove(claim, lo[cand], hi[cand], plo, phi)):
+                        if pr is not None:
+                            found[(int(i), plo, phi)] = pr
+                rest = np.array([i for i in idx if (int(i), plo, phi) not in found], int)
+                sp = self._split(plo, phi) if len(rest) else None
+                if sp is None:
+                    continue
+                j, m, halves = sp
+                for i in rest:
+                    splits[(int(i), plo, phi)] = (j, m)
+                for h in halves:
+                    nxt[h] = np.concatenate([nxt[h], rest]) if h in nxt else rest
+            queue = nxt
+
+        def tree(i, plo, phi):
+            key = (i, plo, phi)
+            if key in found:
+                return found[key]
+            if key not in splits:
+                return None
+            j, m = splits[key]
+            left = tree(i, plo, phi[:j] + (m,) + phi[j + 1:])
+            right = tree(i, plo[:j] + (m,) + plo[j + 1:], phi) if left is not None else None
+            if right is None:
+                return None
+            return {"split": self.d + j, "at": float(m).hex(), "parts": [left, right]}
+
+        out = [tree(i, self.olo, self.ohi) for i in range(N)]
+        bad = [i for i, pr in enumerate(out) if pr is None]
+        if bad:
+            for i, pr in zip(bad, self._fallback(claim, lo[bad], hi[bad])):
+                out[i] = pr
+        return out
+
+    def existential(self, lo, hi) -> list:
+        """Proofs that the existential claim holds on ``[lo_i, hi_i]``: an orientation piece (or a
+        single orientation, a piece's midpoint) where the claim is proven on the product box."""
+        claim, N = self.existential_claim, len(lo)
+        out = [None] * N
+        queue = {(self.olo, self.ohi): np.arange(N)}
+        while queue:
+            nxt = {}
+            for (plo, phi), idx in queue.items():
+                idx = np.array([i for i in idx if out[i] is None], int)
+                if not len(idx):
+                    continue
+                v = self.clf._piece_classifier(plo, phi).classify(lo[idx], hi[idx])
+                mid = tuple(a + 0.5 * (b - a) for a, b in zip(plo, phi))
+                for qlo, qhi in ((plo, phi), (mid, mid)):
+                    if qlo is mid:
+                        # the piece's midpoint: where the piece is undecided or its proof failed in arb
+                        rest = np.array([i for i, vi in zip(idx, v) if out[i] is None and vi != self.A], int)
+                        if plo == phi or not len(rest):
+                            continue
+                        cand = rest[self.clf._piece_classifier(mid, mid).classify(lo[rest], hi[rest]) == self.E]
+                    else:
+                        cand = idx[v == self.E]
+                    if not len(cand):
+                        continue
+                    for i, pr in zip(cand, self._prove(claim, lo[cand], hi[cand], qlo, qhi)):
+                        if pr is not None:
+                            out[i] = {"orientation": {"lo": [float(t).hex() for t in qlo],
+                                                      "hi": [float(t).hex() for t in qhi]}, "proof": pr}
+                und = np.array([i for i, vi in zip(idx, v) if out[i] is None and vi != self.A], int)
+                sp = self._split(plo, phi) if len(und) else None
+                if sp is None:
+                    continue
+                for h in sp[2]:
+                    nxt[h] = np.concatenate([nxt[h], und]) if h in nxt else und
+            queue = nxt
+        bad = [i for i, pr in enumerate(out) if pr is None]
+        if bad:
+            for i, pr in zip(bad, self._fallback(claim, lo[bad], hi[bad])):
+                out[i] = {"orientation": {"lo": [float(t).hex() for t in self.olo],
+                                          "hi": [float(t).hex() for t in self.ohi]}, "proof": pr}
+        return out
