@@ -332,6 +332,14 @@ def test_dgp_settings_refuse_bad_values_naming_the_field(field, value):
         dataclasses.replace(DgpSettings(), **{field: value})
 
 
+def test_dgp_settings_doctests():
+    import doctest
+
+    import solvers.settings
+
+    assert doctest.testmod(solvers.settings).failed == 0
+
+
 def test_dgp_settings_are_frozen_and_read_per_tension_mode():
     s = DgpSettings()
     with pytest.raises(dataclasses.FrozenInstanceError):
