@@ -15,7 +15,7 @@ gravity plus a small box):
 Each paving stops after --time-limit seconds (default 110; "complete" false then).
 
 For each of 2 values of eps: paving time, boxes, inner / boundary volume; an LP
-(scipy HiGHS, margin LP of certify.wfw.lp_margin) at every cell centre of a grid of
+(scipy HiGHS, margin LP of certify.wfw_reference.lp_margin) at every cell centre of a grid of
 spacing eps over the domain: its time, the time ratio LP / paving, the LP-feasible
 volume (cells x eps^3) and the fraction of it certified (inner volume / LP-feasible
 volume, and fraction of LP-feasible grid points lying in an inner box).
@@ -38,7 +38,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from certify.wfw import lp_margin, wfw_paving, wrench_box_vertices, wrench_matrix  # noqa: E402
+from certify.wfw import wfw_paving, wrench_box_vertices, wrench_matrix  # noqa: E402
+from certify.wfw_reference import lp_margin  # noqa: E402
 from intervalcdpr.robot import load_robot  # noqa: E402
 
 CASES = [

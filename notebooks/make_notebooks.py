@@ -316,7 +316,8 @@ import tempfile
 
 from IPython.display import Image, display
 
-from certify.wfw import OrientationWFWClassifier, default_domain, mc_volume, plot_paving, wfw_paving, wrench_box_vertices
+from certify.wfw import OrientationWFWClassifier, default_domain, plot_paving, wfw_paving, wrench_box_vertices
+from certify.wfw_reference import mc_volume
 from intervalcdpr.robot import load_robot
 
 ''' + SETTINGS + '''

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from certify.certificates import verify, verify_file
-from certify.wfw import OrientationWFWClassifier, WFWClassifier, lp_feasible, wfw_paving, wrench_box_vertices
+from certify.wfw import OrientationWFWClassifier, WFWClassifier, wfw_paving, wrench_box_vertices
+from certify.wfw_reference import lp_feasible
 from certify.wfw_certificate import WfwModel
 from certify.wfw_certificate_writer import wfw_certificate
 from intervalcdpr.certificate import CertificateError

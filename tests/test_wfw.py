@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from certify.wfw import (OrientationWFWClassifier, WFWClassifier, lp_feasible, lp_margin,
-                         mc_volume, rotation_enclosure, wfw_paving, wrench_box_vertices, wrench_matrix)
+from certify.wfw import (OrientationWFWClassifier, WFWClassifier, rotation_enclosure, wfw_paving,
+                         wrench_box_vertices, wrench_matrix)
+from certify.wfw_reference import lp_feasible, lp_margin, mc_volume
 from intervalcdpr.cli.wfw import add_parser
 from intervalcdpr.cli import UsageError
 from intervalcdpr.robot import RobotFileError, load_robot
