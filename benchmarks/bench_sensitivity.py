@@ -109,7 +109,7 @@ def main(argv=None) -> int:
         print(f"{k}. {label:36s} {wall:7.2f} s (published {pub if pub is not None else '-'} s)  inner {v['inner']:.3f}  "
               f"outer {v['outer']:.3f}  boundary {v['boundary']:.3f} {unit}  boxes {pv.stats.boxes}", flush=True)
         if args.plots:
-            from certify.sensitivity import plot_map
+            from certify.plots import plot_map
 
             os.makedirs(args.plots, exist_ok=True)
             plot_map(res, os.path.join(args.plots, f"table5-run{k}.png"), robot)

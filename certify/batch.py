@@ -657,11 +657,11 @@ class _Out:
 
             plot_equilibria(task.robot, obj, png)
         elif kind == "wfw":
-            from certify.wfw import plot_paving
+            from certify.plots import plot_paving
 
             plot_paving(obj, task.robot, png, title=task.id)
         else:
-            from certify.sensitivity import plot_map
+            from certify.plots import plot_map
 
             plot_map(obj, png, task.robot, title=task.id)
 

@@ -115,9 +115,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy
 
-from intervalcdpr._rounding import enclose_real
+from intervalcdpr.rounding import enclose_real
 from intervalcdpr.interval import add, div, mag, mig, mul, neg, sqr, sqrt, sub
-from intervalcdpr.linalg import _dns, _gamma, _upnn, _ups, solve
+from intervalcdpr.linalg import solve
+from intervalcdpr.rounding import down_finite as _dns, higham_gamma as _gamma, up_finite as _ups, up_nonneg as _upnn
 from intervalcdpr.linalg import matmul_midrad as _mr_matmul
 from intervalcdpr.paver import PavingVerdict
 
@@ -125,7 +126,7 @@ __all__ = [
     "INDICES", "NORMS", "PlanarKinematics", "SensitivityClassifier", "ControllableClassifier",
     "sensitivity_bounds", "signed_minors", "controllable_verdict", "float_sensitivity", "float_controllable",
     "singularity_circle_radius", "default_domain", "sensitivity_map", "SensitivityMap",
-    "design_index", "DesignIndex", "plot_map",
+    "design_index", "DesignIndex", "bound_grid", "BOUND_GRID_MAX",
 ]
 
 INDICES = ("point", "rotation")
@@ -483,7 +484,7 @@ def mag_times_point(Klo, Khi, V):
     ``[K]`` ``(N, m, n)``, ``V`` ``(N, a, b, n)``. Midpoint-radius: ``|K v| <= |Kc v| + Kr |v|`` with
     ``Kc = mid``, ``Kr >= rad`` (rounded up), and ``|fl(Kc v) - Kc v| <= gamma_n |Kc| |v|``; the
     nonnegative part is bounded as in :func:`_upmatmul`. Non-finite entries give ``inf``."""
-    from intervalcdpr._rounding import up
+    from intervalcdpr.rounding import up
 
     N, m, n = Klo.shape
     with np.errstate(all="ignore"):
@@ -814,7 +815,7 @@ class InverseVertices:
         self.D = [tuple(d.reshape(1, nS, n, n) for d in pair) for pair in kin.dK(Ss.reshape(-1))]
         MD = [_mr_matmul(Mlo, Mhi, *d) for d in self.D]
         Ebar = _upsum([_upmul(mag(*MD[j]), h[j]) for j in range(npos)])          # (N, nS, n, n)
-        from intervalcdpr._rounding import down, up
+        from intervalcdpr.rounding import down, up
 
         with np.errstate(all="ignore"):
             # weighted norm: a positive v (power iteration, any v > 0 is valid) with Ē v <= q v
@@ -981,7 +982,7 @@ def _spatial_bounds(kin, lo, hi, Klo, Khi, Kmlo, Kmhi, index, norm, point_lower)
     Ss, Ws = _subsets_general(kin.m, kin.n)
     comps = list(_components(index, kin))
     V = InverseVertices(kin, lo, hi, Klo, Khi, Ss, Kmlo, Kmhi)
-    from intervalcdpr._rounding import up
+    from intervalcdpr.rounding import up
 
     Uall = V.component_bounds().min(axis=1)                                         # (N, n)
     U = Uall[:, comps]                                                              # (N, ncomp)
@@ -1038,7 +1039,7 @@ def _cover_directions(n: int = _COVER_N, split: int = _COVER_SPLIT):
     ``z_k = +1``; a cell of side ``d`` of that face has all its points within ``d / sqrt(2)`` of its
     centre ``g``, and ``sin(angle(z, g)) <= |z - g| / |z| <= d / sqrt(2)`` (``|z| >= 1``; the angle
     is acute). A margin covers the float centres."""
-    from intervalcdpr._rounding import down
+    from intervalcdpr.rounding import down
 
     t = -1.0 + (2.0 * np.arange(n) + 1.0) / n
     a, b = np.meshgrid(t, t, indexing="ij")
@@ -1075,7 +1076,7 @@ def _direction_cover_bound(V, comps, keep: int = 3):
     the max over the cells of a cover; per box, the coarse cells with the largest bounds are replaced
     by their sub-cells (any choice of cells that covers the sphere gives a valid bound).
     """
-    from intervalcdpr._rounding import down, up
+    from intervalcdpr.rounding import down, up
 
     G, F, cG, cF = _cover_directions()
     N = V.ilo.shape[0]
@@ -1592,79 +1593,6 @@ def design_index(robot, phi_deg: float, index: str = "point", norm: str = "inf",
     return DesignIndex(L, U, best[0], best[1], boxes, complete)
 
 
-# ----------------------------------------------------------------------------
-# plotting
-# ----------------------------------------------------------------------------
-
-def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = None,
-             slice_z: float | None = None) -> None:
-    """Paper-style picture: green inner, red outer, blue boundary, dashed singularity circle where known.
-
-    Spatial maps: the boxes whose z-range contains ``slice_z`` (default: the middle of the domain),
-    drawn in the xy-plane."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import PolyCollection
-    from matplotlib.patches import Circle
-
-    pv = result.paving
-    spatial = np.asarray(result.domain[0]).shape[-1] == 3
-    if spatial and slice_z is None:
-        slice_z = 0.5 * float(result.domain[0][2]) + 0.5 * float(result.domain[1][2])
-    fig, ax = plt.subplots(figsize=(6, 6))
-    for kind, color in (("outer", "#d62728"), ("inner", "#2ca02c"), ("boundary", "#1f77b4")):
-        blo, bhi = getattr(pv, f"{kind}_lo"), getattr(pv, f"{kind}_hi")
-        if spatial and len(blo):
-            keep = (blo[:, 2] <= slice_z) & (slice_z <= bhi[:, 2])
-            blo, bhi = blo[keep], bhi[keep]
-        if len(blo):
-            verts = np.stack([np.stack([blo[:, 0], blo[:, 1]], 1), np.stack([bhi[:, 0], blo[:, 1]], 1),
-                              np.stack([bhi[:, 0], bhi[:, 1]], 1), np.stack([blo[:, 0], bhi[:, 1]], 1)], axis=1)
-            ax.add_collection(PolyCollection(verts, facecolors=color, edgecolors="k", linewidths=0.1, label=kind))
-    clf = result.classifier
-    if robot is not None and not spatial:
-        r = singularity_circle_radius(robot, clf.kin.phi_deg)
-        if r is not None:
-            ax.add_patch(Circle((0, 0), r, fill=False, ls="--", color="k", lw=1.2,
-                                label=f"singularity circle r = {r:.4f}"))
-        ax.plot(clf.kin.base[:, 0], clf.kin.base[:, 1], "k^", ms=6, label="base anchors")
-    _frame(ax, result.domain)
-    d = clf.describe()
-    name = {"point": "point-displacement", "rotation": "rotational"}[d["index"]]
-    where = (f"phi = {d['phi_deg']:g} deg" if not spatial else
-             f"(rx, ry, rz) = {tuple(d['orientation_deg'])} deg, slice z = {slice_z:g}")
-    ax.set_title(title or f"{d['robot']}: {'FKS, ' if d['controllable'] else ''}{name} sensitivity, "
-                          f"c = inf, f = {d['norm']}, sigma_d = {d['sigma_d']:g}, {where}",
-                 fontsize=8)
-    ax.legend(loc="upper right", fontsize=7)
-    _save_figure(fig, plt, path)
-
-
-def _frame(ax, domain) -> None:
-    """The xy view of a map: the domain's extent, equal axes."""
-    dlo, dhi = domain
-    ax.set_xlim(dlo[0], dhi[0])
-    ax.set_ylim(dlo[1], dhi[1])
-    ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-
-
-def _save_figure(fig, plt, path: str) -> None:
-    import os
-
-    from intervalcdpr.atomic import atomic_path
-
-    fig.tight_layout()
-    try:
-        with atomic_path(path, os.path.splitext(path)[1] or ".png") as tmp:
-            fig.savefig(tmp, dpi=150)
-    finally:
-        plt.close(fig)
-
-
 #: most cells of a bound map (memory and time: about 10^5 boxes per second for planar robots)
 BOUND_GRID_MAX = 250_000
 
@@ -1688,43 +1616,3 @@ def bound_grid(kin, domain, cell: float, index: str = "point", norm: str = "inf"
         hi = np.hstack([hi, np.full((len(hi), 1), zc + cell / 2)])
     lower, upper = sensitivity_bounds(kin, lo, hi, index, norm)
     return lo, hi, lower, upper
-
-
-def plot_bound_map(result: SensitivityMap, path: str, cell: float | None = None,
-                   slice_z: float | None = None) -> None:
-    """Colour map of the certified upper bound of sigma over a uniform grid of boxes of side
-    ``cell`` (default the map's eps) covering the map's domain (:func:`bound_grid`): each box is
-    filled by its proven upper bound (grey where the bound is infinite, e.g. across a singularity)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import PolyCollection
-
-    clf = result.classifier
-    spatial = np.asarray(result.domain[0]).shape[-1] == 3
-    lo, hi, _, up = bound_grid(clf.kin, result.domain, cell or result.eps, clf.index, clf.norm, slice_z)
-    if spatial:
-        slice_z = 0.5 * (lo[0, 2] + hi[0, 2])
-    fig, ax = plt.subplots(figsize=(6.6, 6))
-    fin = np.isfinite(up)
-    verts = np.stack([np.stack([lo[:, 0], lo[:, 1]], 1), np.stack([hi[:, 0], lo[:, 1]], 1),
-                      np.stack([hi[:, 0], hi[:, 1]], 1), np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)
-    if (~fin).any():
-        ax.add_collection(PolyCollection(verts[~fin], facecolors="#999999", edgecolors="none",
-                                         label="unbounded (singular)"))
-    if fin.any():
-        from matplotlib.colors import LogNorm
-
-        vals = up[fin]
-        pc = PolyCollection(verts[fin], array=vals, cmap="viridis", edgecolors="none",
-                            norm=LogNorm(vmin=max(float(vals.min()), 1e-12), vmax=max(float(vals.max()), 1e-12)))
-        ax.add_collection(pc)
-        fig.colorbar(pc, ax=ax, label="certified upper bound of sigma over the box (log scale)")
-    _frame(ax, result.domain)
-    d = result.classifier.describe()
-    ax.set_title(f"{d['robot']}: certified upper bound of the {d['index']} sensitivity (f = {d['norm']})"
-                 + (f", slice z = {slice_z:g}" if spatial else ""), fontsize=8)
-    if (~fin).any():
-        ax.legend(loc="upper right", fontsize=7)
-    _save_figure(fig, plt, path)

@@ -93,7 +93,7 @@ from .options import WRENCH_NAMES
 
 __all__ = ["WFWClassifier", "OrientationWFWClassifier", "wrench_box_vertices", "rotation_enclosure", "rotation_matrix", "wrench_matrix",
            "wfw_paving", "default_domain",
-           "plot_paving", "WRENCH_NAMES"]
+           "WRENCH_NAMES"]
 
 _U = 2.0 ** -53
 _INNER, _OUTER, _UNKNOWN = int(PavingVerdict.INNER), int(PavingVerdict.OUTER), int(PavingVerdict.UNKNOWN)
@@ -884,55 +884,3 @@ def wfw_paving(robot, tmin=None, tmax=None, wrench_vertices=None, rotation=None,
     job = PaveJob(paver, classifier.fingerprint())
     return run(job, lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler, max_boxes=max_boxes,
                time_limit=time_limit, progress=progress, checkpoint=checkpoint, chunk_boxes=chunk_boxes)
-
-
-# ----------------------------------------------------------------------------
-# plotting
-# ----------------------------------------------------------------------------
-
-def plot_paving(paving, robot, path: str, slice_z: float | None = None, title: str | None = None) -> None:
-    """Draw a paving (green inner, red outer, yellow boundary) and the base anchors into ``path``.
-
-    Spatial robots: the boxes whose z-range contains ``slice_z``, or, without ``slice_z``, the
-    xy-projection of the inner boxes over the boundary boxes.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Rectangle
-
-    fig, ax = plt.subplots(figsize=(7, 6))
-    groups = [("outer", "#e06666"), ("boundary", "#f1c232"), ("inner", "#6aa84f")]
-    for name, color in groups:
-        lo, hi = getattr(paving, f"{name}_lo"), getattr(paving, f"{name}_hi")
-        if lo.shape[1] == 3:
-            if slice_z is not None:
-                keep = (lo[:, 2] <= slice_z) & (slice_z <= hi[:, 2])
-            else:
-                keep = np.ones(len(lo), bool) if name != "outer" else np.zeros(len(lo), bool)
-            lo, hi = lo[keep], hi[keep]
-        rects = [Rectangle((l[0], l[1]), h[0] - l[0], h[1] - l[1]) for l, h in zip(lo, hi)]
-        if rects:
-            ax.add_collection(PatchCollection(rects, facecolor=color, edgecolor=color, linewidth=0.2,
-                                              alpha=0.9 if name == "inner" else 0.7))
-    a = robot.base_points()
-    ax.plot(a[:, 0], a[:, 1], "ks", ms=6, label="base anchors")
-    ax.set_aspect("equal")
-    ax.autoscale_view()
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    what = "" if robot.dof == 3 else (f", slice z = {slice_z:g} m" if slice_z is not None else ", xy projection")
-    ax.set_title(title or f"WFW of {robot.name}{what} (green inner, red outer, yellow boundary)", fontsize=9)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    import os
-
-    from intervalcdpr.atomic import atomic_path
-
-    try:
-        with atomic_path(path, os.path.splitext(path)[1] or ".png") as tmp:
-            fig.savefig(tmp, dpi=120)
-    finally:
-        plt.close(fig)

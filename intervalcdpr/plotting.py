@@ -1,4 +1,6 @@
-"""Pictures with matplotlib (Agg backend; files only): robots and DGP equilibria."""
+"""Pictures with matplotlib (Agg backend; files only): the one figure factory and save helper
+(:func:`new_figure`, :func:`save_figure`) that every picture of the toolkit goes through, and the
+pictures of robots and DGP equilibria."""
 from __future__ import annotations
 
 import os
@@ -6,24 +8,28 @@ import os
 import numpy as np
 
 
-def _figure(three_d: bool):
+def new_figure(figsize: tuple[float, float] = (7, 6), three_d: bool = False):
+    """A figure with one axes (3-D with ``three_d``) on the Agg backend: ``(fig, ax)``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = plt.figure(figsize=(7, 6))
+    fig = plt.figure(figsize=figsize)
     ax = fig.add_subplot(111, projection="3d" if three_d else None)
-    return fig, ax, plt
+    return fig, ax
 
 
-def _save(fig, plt, path: str) -> None:
-    """Write the figure to a temporary file in the target folder, then rename (never half-written)."""
+def save_figure(fig, path: str, dpi: int = 120) -> None:
+    """Write ``fig`` to ``path`` (format from the extension) through a temporary file in the
+    target folder and a rename, so that no half-written picture is left; the figure is closed."""
+    import matplotlib.pyplot as plt
+
     from .atomic import atomic_path
 
     try:
         with atomic_path(path, os.path.splitext(path)[1] or ".png") as tmp:
-            fig.savefig(tmp, dpi=120, bbox_inches="tight")
+            fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
     finally:
         plt.close(fig)
 
@@ -33,7 +39,7 @@ def plot_robot(robot, path: str) -> None:
     A = robot.base_points()
     P = robot.platform_points()
     spatial = robot.dim == 3
-    fig, ax, plt = _figure(spatial)
+    fig, ax = new_figure(three_d=spatial)
     if spatial:
         ax.scatter(*A.T, c="k", marker="s", label="base anchors A_i")
         ax.scatter(*P.T, c="tab:blue", label="platform anchors b_i")
@@ -50,14 +56,16 @@ def plot_robot(robot, path: str) -> None:
     ax.set_ylabel("y")
     ax.set_title(robot.name)
     ax.legend(loc="upper left")
-    _save(fig, plt, path)
+    save_figure(fig, path)
 
 
 def plot_equilibria(robot, result, path: str) -> None:
     """Each equilibrium in 3D: taut cables solid, slack cables dashed, the platform triangle(s)."""
     A = robot.base_points()
-    fig, ax, plt = _figure(True)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, ax = new_figure(three_d=True)
+    import matplotlib
+
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     ax.scatter(*A.T, c="k", marker="s")
     for k, e in enumerate(result.equilibria):
         c = colors[k % len(colors)]
@@ -74,4 +82,4 @@ def plot_equilibria(robot, result, path: str) -> None:
     ax.set_title(f"{robot.name}: {len(result.equilibria)} equilibria (dashed: slack)")
     if result.equilibria:
         ax.legend(loc="upper left", fontsize=8)
-    _save(fig, plt, path)
+    save_figure(fig, path)

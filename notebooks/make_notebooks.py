@@ -74,7 +74,7 @@ import numpy as np
 from IPython.display import Image, display
 
 from intervalcdpr.certificate import root_certificate, verify
-from intervalcdpr.cli import format_dgp_table
+from intervalcdpr.cli.dgp import format_dgp_table
 from intervalcdpr.krawczyk import inflate, newton_polish
 from intervalcdpr.plotting import plot_equilibria, plot_robot
 from intervalcdpr.robot import load_robot
@@ -198,7 +198,7 @@ import tempfile
 from IPython.display import Image, display
 
 from intervalcdpr.certificate import root_certificate, verify
-from intervalcdpr.cli import format_dgp_table
+from intervalcdpr.cli.dgp import format_dgp_table
 from intervalcdpr.plotting import plot_equilibria, plot_robot
 from intervalcdpr.robot import load_robot
 from solvers.dgp import solve_dgp
@@ -316,7 +316,8 @@ import tempfile
 
 from IPython.display import Image, display
 
-from certify.wfw import OrientationWFWClassifier, default_domain, plot_paving, wfw_paving, wrench_box_vertices
+from certify.plots import plot_paving
+from certify.wfw import OrientationWFWClassifier, default_domain, wfw_paving, wrench_box_vertices
 from certify.wfw_reference import mc_volume
 from intervalcdpr.robot import load_robot
 
@@ -445,7 +446,8 @@ import tempfile
 import numpy as np
 from IPython.display import Image, display
 
-from certify.sensitivity import (PlanarKinematics, default_domain, design_index, float_sensitivity, plot_map,
+from certify.plots import plot_map
+from certify.sensitivity import (PlanarKinematics, default_domain, design_index, float_sensitivity,
                                  sensitivity_map, singularity_circle_radius)
 from intervalcdpr.plotting import plot_robot
 from intervalcdpr.robot import load_robot

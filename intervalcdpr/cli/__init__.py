@@ -21,7 +21,7 @@ from .progress import ProgressBar  # noqa: F401  (re-exported for notebooks and 
 
 UsageError = InputError   # alias for one release: the CLI's former error class
 
-__all__ = ["main", "build_parser", "UsageError", "ProgressBar", "format_dgp_table"]
+__all__ = ["main", "build_parser", "UsageError", "ProgressBar"]
 
 
 class Parser(argparse.ArgumentParser):
@@ -67,12 +67,3 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # output piped into head & co.
         sys.stderr.close()
         return 0
-
-
-def __getattr__(name):
-    # the table formatter is the dgp subcommand's; reached lazily so that importing the CLI stays light
-    if name == "format_dgp_table":
-        from .dgp import format_dgp_table
-
-        return format_dgp_table
-    raise AttributeError(name)

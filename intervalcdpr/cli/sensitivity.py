@@ -52,7 +52,8 @@ def add_parser(subparsers):
 
 def cmd_sensitivity(args) -> int:
     from certify.jobs import SensitivityJob
-    from certify.sensitivity import BOUND_GRID_MAX, default_domain, design_index, plot_bound_map, plot_map
+    from certify.plots import plot_bound_map, plot_map
+    from certify.sensitivity import BOUND_GRID_MAX, default_domain, design_index
 
     from ..errors import InputError
     from ..robot import load_robot

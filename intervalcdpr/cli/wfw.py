@@ -55,7 +55,7 @@ def add_parser(subparsers):
 def cmd_wfw(args) -> int:
     """Pave, print a summary, optionally save, plot and certify."""
     from certify.jobs import WfwJob
-    from certify.wfw import plot_paving
+    from certify.plots import plot_paving
 
     from ..errors import InputError
     from ..robot import load_robot
