@@ -31,7 +31,7 @@ The semantics follow ibex's ``bwd_*`` operators (Chabert, ibex-lib,
 
 Every piece bound is computed with the outward-rounded kernels of
 :mod:`intervalcdpr.interval` (π, 2π and π/2 as enclosures), so nothing is
-widened here: :mod:`intervalcdpr._rounding` stays the only widening module.
+widened here: :mod:`intervalcdpr.rounding` stays the only widening module.
 ``min``, ``max``, ``abs``, ``neg`` and the set operations are exact.
 
 All functions take float64 arrays of any broadcast-compatible shapes
@@ -52,10 +52,10 @@ import math
 import numpy as np
 
 from .interval import (
+    HALF_PI,
     PI,
-    _HALF_PI,
-    _TRIG_MAX,
-    _TWO_PI,
+    TRIG_MAX,
+    TWO_PI,
     acos,
     add,
     asin,
@@ -282,7 +282,7 @@ def bwd_atan(zlo, zhi, xlo, xhi):
     """``z = atan x`` (``z ∈ (-π/2, π/2)``): ``x ← x ∩ [tan z̲, tan z̄]``, a bound being infinite
     where ``z`` reaches the asymptote."""
     zlo, zhi, xlo, xhi = _prep(zlo, zhi, xlo, xhi)
-    hp_lo, hp_hi = _HALF_PI                        # hp_lo < π/2 < hp_hi
+    hp_lo, hp_hi = HALF_PI                        # hp_lo < π/2 < hp_hi
     dead = _empty(zlo, zhi) | (zhi <= -hp_hi) | (zlo >= hp_hi)
     lo_fin = zlo >= -hp_lo                         # z̲ > -π/2 for sure: tan(z̲) is finite
     hi_fin = zhi <= hp_lo
@@ -298,7 +298,7 @@ def bwd_atan(zlo, zhi, xlo, xhi):
 def bwd_asin(zlo, zhi, xlo, xhi):
     """``z = asin x``: ``x ← x ∩ [-1, 1] ∩ sin(z ∩ [-π/2, π/2])``."""
     zlo, zhi, xlo, xhi = _prep(zlo, zhi, xlo, xhi)
-    clo, chi = intersect(zlo, zhi, -_HALF_PI[1], _HALF_PI[1])
+    clo, chi = intersect(zlo, zhi, -HALF_PI[1], HALF_PI[1])
     xlo, xhi = intersect(*intersect(xlo, xhi, -1.0, 1.0), *sin(clo, chi))
     return _finish1(xlo, xhi, _empty(clo, chi))
 
@@ -325,7 +325,7 @@ def _bwd_periodic(xlo, xhi, base, pieces, period, span):
     with np.errstate(over="ignore", invalid="ignore"):
         narrow = (xhi - xlo) <= TRIG_MAX_WIDTH
     ok = (np.isfinite(xlo) & np.isfinite(xhi) & (xlo <= xhi) & narrow
-          & (np.maximum(np.abs(xlo), np.abs(xhi)) <= _TRIG_MAX))
+          & (np.maximum(np.abs(xlo), np.abs(xhi)) <= TRIG_MAX))
     a = np.where(ok, xlo, 0.0)
     # First offset whose pieces may reach x (with one to spare for rounding), and
     # enough offsets to cover a domain of the maximal width (plus margin).
@@ -357,7 +357,7 @@ def bwd_sin(zlo, zhi, xlo, xhi):
     with ``[α, β] = asin(z ∩ [-1, 1])``, over the periods meeting ``x``."""
     zlo, zhi, xlo, xhi = _prep(zlo, zhi, xlo, xhi)
     base = asin(zlo, zhi)                 # empty where z misses [-1, 1]
-    xlo, xhi = _bwd_periodic(xlo, xhi, base, _SIN_PIECES, _TWO_PI, (-math.pi / 2, 1.5 * math.pi))
+    xlo, xhi = _bwd_periodic(xlo, xhi, base, _SIN_PIECES, TWO_PI, (-math.pi / 2, 1.5 * math.pi))
     return _finish1(xlo, xhi, _empty(*base))
 
 
@@ -366,7 +366,7 @@ def bwd_cos(zlo, zhi, xlo, xhi):
     with ``[α, β] = acos(z ∩ [-1, 1])``, over the periods meeting ``x``."""
     zlo, zhi, xlo, xhi = _prep(zlo, zhi, xlo, xhi)
     base = acos(zlo, zhi)
-    xlo, xhi = _bwd_periodic(xlo, xhi, base, _COS_PIECES, _TWO_PI, (-math.pi, math.pi))
+    xlo, xhi = _bwd_periodic(xlo, xhi, base, _COS_PIECES, TWO_PI, (-math.pi, math.pi))
     return _finish1(xlo, xhi, _empty(*base))
 
 

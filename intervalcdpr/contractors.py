@@ -31,6 +31,9 @@ from . import backward as bw
 from . import expr as _expr
 from . import interval as ia
 from .expr import ABS, ACOS, ADD, ASIN, ATAN, CONST, COS, DIV, EXP, LOG, MAX, MIN, MUL, NEG, POW, SIN, SQR, SQRT, SUB, TAN, VAR, System
+from .krawczyk import krawczyk
+from .linalg import enclose_midrad, inv_mid, inv_or_nan, matmul_midrad, matmul_mr, midrad
+from .rounding import up_nonneg
 
 _BWD_BINARY = {ADD: bw.bwd_add, SUB: bw.bwd_sub, MUL: bw.bwd_mul, DIV: bw.bwd_div, MIN: bw.bwd_min, MAX: bw.bwd_max}
 _BWD_UNARY = {NEG: bw.bwd_neg, SQR: bw.bwd_sqr, SQRT: bw.bwd_sqrt, EXP: bw.bwd_exp, LOG: bw.bwd_log,
@@ -465,8 +468,6 @@ class CtcNewton(Contractor):
         return f"CtcNewton(max_width={np.asarray(self.max_width).tolist()})"
 
     def contract(self, lo, hi):
-        from .linalg import inv_mid, matmul_midrad
-
         lo, hi, live = narrow_copy(lo, hi, self.max_width)
         if live.size == 0:
             return lo, hi
@@ -565,8 +566,6 @@ class QuadraticKrawczyk(Contractor):
 
     def _step(self, xlo, xhi):
         """The contracted boxes ``X ∩ (c + K)`` of a batch of bounded boxes (class docstring)."""
-        from .linalg import _enclose_mr, _inv_each, _upnn, matmul_midrad, matmul_mr, midrad
-
         n = self.system.nvars
         c = ia.mid(xlo, xhi)
         ok = np.all(np.isfinite(c), axis=1)
@@ -577,7 +576,7 @@ class QuadraticKrawczyk(Contractor):
         with np.errstate(all="ignore"):
             ok &= np.all(np.isfinite(jm) & np.isfinite(jr), axis=(1, 2))
             jm = np.where(ok[:, None, None], jm, eye)
-            Y = _inv_each(jm)                          # NaN where J(c) is singular: left out below
+            Y = inv_or_nan(jm)                          # NaN where J(c) is singular: left out below
         ok &= np.all(np.isfinite(Y), axis=(1, 2))
         Y = np.where(ok[:, None, None], Y, 0.0)
         dlo, dhi = ia.sub(xlo, xhi, c, c)
@@ -585,7 +584,7 @@ class QuadraticKrawczyk(Contractor):
         # and over D are added first
         mlo, mhi = ia.add(*Q.monomials(c, c), *Q.monomials(dlo, dhi))
         qlo, qhi = matmul_midrad(mlo, mhi, *Q.coef_pair)                  # q(c) + q(D)
-        llo, lhi = _enclose_mr(*matmul_mr(c, None, *Q.lin_t))                     # B c
+        llo, lhi = enclose_midrad(*matmul_mr(c, None, *Q.lin_t))                     # B c
         rlo, rhi = ia.add(*ia.add(llo, lhi, *Q.const), qlo, qhi)
         tlo, thi = matmul_midrad(Y, Y, rlo[..., None], rhi[..., None])            # Y (f(c) + q(D))
         # I - Y J(c) in midpoint-radius form: Y J(c) ⊆ p ± R, so I - Y J(c) ⊆ fl(I - p) ± (R + e),
@@ -593,8 +592,8 @@ class QuadraticKrawczyk(Contractor):
         p, R = matmul_mr(Y, None, jm, jr)
         with np.errstate(all="ignore"):
             em = eye - p
-            er = _upnn(R + np.abs(em) * 2.0 ** -52)
-        glo, ghi = _enclose_mr(*matmul_mr(em, er, *midrad(dlo[..., None], dhi[..., None])))
+            er = up_nonneg(R + np.abs(em) * 2.0 ** -52)
+        glo, ghi = enclose_midrad(*matmul_mr(em, er, *midrad(dlo[..., None], dhi[..., None])))
         zlo, zhi = ia.sub(glo[..., 0], ghi[..., 0], tlo[..., 0], thi[..., 0])
         ok &= np.all(np.isfinite(zlo) & np.isfinite(zhi), axis=1)
         nlo, nhi = ia.intersect(*ia.add(c, c, zlo, zhi), xlo, xhi)
@@ -611,8 +610,6 @@ class CtcKrawczyk(Contractor):
         self.system = system
 
     def contract(self, lo, hi):
-        from .krawczyk import krawczyk
-
         lo = np.array(lo, dtype=np.float64)
         hi = np.array(hi, dtype=np.float64)
         res = krawczyk(self.system, lo, hi)

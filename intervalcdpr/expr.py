@@ -37,7 +37,8 @@ import numpy as np
 import sympy
 
 from . import interval as ia
-from ._rounding import enclose_real
+from .linalg import enclose_midrad, matmul, matmul_mr, midrad
+from .rounding import enclose_real, up_nonneg
 
 #: boxes per slice of the computations on (N, neq, n) matrices (the smear impact, the quadratic
 #: Krawczyk step): for a whole batch of 16 384 boxes and 20 unknowns each such matrix takes 52 MB,
@@ -286,9 +287,6 @@ class QuadraticForm:
     """
 
     def __init__(self, system: "System"):
-        from ._rounding import enclose_real
-        from .linalg import _enclose_mr, midrad
-
         pairs: dict[tuple[int, int], dict[int, object]] = {}
         linear: dict[tuple[int, int], object] = {}
         const: dict[int, object] = {}
@@ -353,7 +351,7 @@ class QuadraticForm:
             clo[i], chi[i] = enclose_real(v)
         self.const = (clo, chi)
         m, r = self.coef
-        self.coef_pair = (m, m) if r is None else _enclose_mr(m, r)
+        self.coef_pair = (m, m) if r is None else enclose_midrad(m, r)
 
     def monomials(self, lo, hi):
         """Enclosures ``(lo, hi)`` of the monomials x_j x_k (in the order of ``pj``, ``pk``) over
@@ -369,8 +367,6 @@ class QuadraticForm:
     def jacobian_mr(self, xm, xr=None):
         """``(jm, jr)`` of shape (N, neq, n) with ``J(x) ∈ jm ± jr`` for every ``x ∈ xm ± xr``
         (``xr`` None: the points ``xm``)."""
-        from .linalg import _upnn, matmul_mr
-
         N = len(xm)
         with np.errstate(all="ignore"):
             p, R = matmul_mr(xm, xr, *self.hess)
@@ -380,14 +376,12 @@ class QuadraticForm:
             jr = R + np.abs(jm) * 2.0 ** -52
             if br is not None:
                 jr = jr + br.ravel()
-            jr = _upnn(jr)
+            jr = up_nonneg(jr)
         return jm.reshape(N, self.neq, self.n), jr.reshape(N, self.neq, self.n)
 
     def jacobian(self, lo, hi):
         """Interval Jacobian over each box, ``(Jlo, Jhi)`` of shape (N, neq, n)."""
-        from .linalg import _enclose_mr, midrad
-
-        return _enclose_mr(*self.jacobian_mr(*midrad(np.asarray(lo, float), np.asarray(hi, float))))
+        return enclose_midrad(*self.jacobian_mr(*midrad(np.asarray(lo, float), np.asarray(hi, float))))
 
 
 
@@ -565,8 +559,6 @@ class System:
         ``f(X) ⊆ f(c) + J(X)(X − c)`` with ``c = mid X`` (f(c) enclosed on the
         point box), valid because X is convex and f is C¹ where J(X) is finite.
         """
-        from .linalg import matmul
-
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         c = ia.mid(lo, hi)
         fclo, fchi = self.eval(c, c, range(self.neq))

@@ -18,17 +18,17 @@ and the result is empty exactly when ``X`` meets no point of ``dom f``
   contractors to keep its two pieces apart);
 * ``sqrt``, ``log``, ``asin``, ``acos`` act on ``X`` intersected with their domain.
 
-All widening goes through :mod:`intervalcdpr._rounding`.
+All widening goes through :mod:`intervalcdpr.rounding`.
 """
 from __future__ import annotations
 
 import math
 import numpy as np
 
-from ._rounding import _step_down, _step_up, down, down_libm, enclose_real, up, up_libm
+from .rounding import down, down_libm, enclose_real, step_down, step_up, up, up_libm
 
 __all__ = [
-    "EMPTY", "PI", "Interval",
+    "EMPTY", "PI", "HALF_PI", "TWO_PI", "TRIG_MAX", "Interval",
     "empty_like", "is_empty", "normalize", "add", "sub", "neg", "mul", "div", "div_to", "inv", "sqr", "pow_int",
     "sqrt", "exp", "log", "sin", "cos", "tan", "atan", "asin", "acos", "iabs", "imin", "imax",
     "mid", "rad", "width", "mag", "mig", "hull", "intersect", "is_subset", "is_interior", "contains",
@@ -39,11 +39,13 @@ _INF = np.inf
 EMPTY = (_INF, -_INF)
 #: Enclosure of pi: ``math.pi`` is the float just below pi.
 PI = (math.pi, float(np.nextafter(math.pi, _INF)))
-_HALF_PI = (math.pi / 2, float(np.nextafter(math.pi / 2, _INF)))  # exact halving of PI
-_TWO_PI = (2 * math.pi, float(np.nextafter(2 * math.pi, _INF)))   # exact doubling of PI
-# Beyond this magnitude numpy's argument reduction is not trusted and sin/cos/tan
-# return their full range; robot angles are far below it.
-_TRIG_MAX = 2.0 ** 20
+#: Enclosure of pi/2 (the exact halving of :data:`PI`).
+HALF_PI = (math.pi / 2, float(np.nextafter(math.pi / 2, _INF)))
+#: Enclosure of 2 pi (the exact doubling of :data:`PI`).
+TWO_PI = (2 * math.pi, float(np.nextafter(2 * math.pi, _INF)))
+#: Beyond this magnitude numpy's argument reduction is not trusted and sin/cos/tan
+#: return their full range; robot angles are far below it.
+TRIG_MAX = 2.0 ** 20
 
 
 def _arr(x) -> np.ndarray:
@@ -158,7 +160,7 @@ def add(alo, ahi, blo, bhi):
     alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
     with np.errstate(invalid="ignore", over="ignore", under="ignore"):
         slo, shi = alo + blo, ahi + bhi
-        lo, hi = _step_down(slo, 1), _step_up(shi, 1)
+        lo, hi = step_down(slo, 1), step_up(shi, 1)
     zero = slo == 0.0
     if zero.any():
         lo[zero] = 0.0
@@ -481,16 +483,16 @@ def _trig_range(alo, ahi, f, max_at, min_at):
     """Range of a 2π-periodic sin/cos: endpoints plus the extrema possibly inside."""
     alo, ahi = _arr(alo), _arr(ahi)
     emp = alo > ahi
-    big = ~(np.isfinite(alo) & np.isfinite(ahi)) | (np.maximum(np.abs(alo), np.abs(ahi)) > _TRIG_MAX)
+    big = ~(np.isfinite(alo) & np.isfinite(ahi)) | (np.maximum(np.abs(alo), np.abs(ahi)) > TRIG_MAX)
     a = np.where(big | emp, 0.0, alo)
     b = np.where(big | emp, 0.0, ahi)
-    wide = (b - a) >= _TWO_PI[0]
+    wide = (b - a) >= TWO_PI[0]
     fa, fb = f(a), f(b)
     lo = np.maximum(down_libm(np.minimum(fa, fb)), -1.0)
     hi = np.minimum(up_libm(np.maximum(fa, fb)), 1.0)
-    tlo, thi = _affine_turns(a, b, max_at, _TWO_PI)
+    tlo, thi = _affine_turns(a, b, max_at, TWO_PI)
     hi = np.where(_has_integer(tlo, thi), 1.0, hi)
-    tlo, thi = _affine_turns(a, b, min_at, _TWO_PI)
+    tlo, thi = _affine_turns(a, b, min_at, TWO_PI)
     lo = np.where(_has_integer(tlo, thi), -1.0, lo)
     full = big | wide
     lo, hi = np.where(full, -1.0, lo), np.where(full, 1.0, hi)
@@ -498,12 +500,12 @@ def _trig_range(alo, ahi, f, max_at, min_at):
 
 
 _ZERO = (0.0, 0.0)
-_NEG_HALF_PI = (-_HALF_PI[1], -_HALF_PI[0])
+_NEG_HALF_PI = (-HALF_PI[1], -HALF_PI[0])
 
 
 def sin(alo, ahi):
     """``{sin x : x ∈ A}`` (maxima at π/2 + 2kπ, minima at -π/2 + 2kπ)."""
-    return _trig_range(alo, ahi, np.sin, _HALF_PI, _NEG_HALF_PI)
+    return _trig_range(alo, ahi, np.sin, HALF_PI, _NEG_HALF_PI)
 
 
 def cos(alo, ahi):
@@ -515,10 +517,10 @@ def tan(alo, ahi):
     """``{tan x : x ∈ A, cos x ≠ 0}``: the whole line if a pole may be inside."""
     alo, ahi = _arr(alo), _arr(ahi)
     emp = alo > ahi
-    big = ~(np.isfinite(alo) & np.isfinite(ahi)) | (np.maximum(np.abs(alo), np.abs(ahi)) > _TRIG_MAX)
+    big = ~(np.isfinite(alo) & np.isfinite(ahi)) | (np.maximum(np.abs(alo), np.abs(ahi)) > TRIG_MAX)
     a = np.where(big | emp, 0.0, alo)
     b = np.where(big | emp, 0.0, ahi)
-    tlo, thi = _affine_turns(a, b, _HALF_PI, PI)
+    tlo, thi = _affine_turns(a, b, HALF_PI, PI)
     pole = _has_integer(tlo, thi) | big | ((b - a) >= PI[0])
     lo = np.where(pole, -_INF, down_libm(np.tan(a)))
     hi = np.where(pole, _INF, up_libm(np.tan(b)))
@@ -528,8 +530,8 @@ def tan(alo, ahi):
 def atan(alo, ahi):
     """``{atan x : x ∈ A}`` ⊆ [-π/2, π/2]."""
     alo, ahi = _arr(alo), _arr(ahi)
-    lo = np.maximum(down_libm(np.arctan(alo)), -_HALF_PI[1])
-    hi = np.minimum(up_libm(np.arctan(ahi)), _HALF_PI[1])
+    lo = np.maximum(down_libm(np.arctan(alo)), -HALF_PI[1])
+    hi = np.minimum(up_libm(np.arctan(ahi)), HALF_PI[1])
     lo = np.where(alo == 0, 0.0, lo)
     hi = np.where(ahi == 0, 0.0, hi)
     return _mark_empty(lo, hi, alo > ahi)
@@ -540,8 +542,8 @@ def asin(alo, ahi):
     alo, ahi = _arr(alo), _arr(ahi)
     emp = (alo > ahi) | (ahi < -1) | (alo > 1)
     a, b = np.clip(alo, -1.0, 1.0), np.clip(ahi, -1.0, 1.0)
-    lo = np.maximum(down_libm(np.arcsin(a)), -_HALF_PI[1])
-    hi = np.minimum(up_libm(np.arcsin(b)), _HALF_PI[1])
+    lo = np.maximum(down_libm(np.arcsin(a)), -HALF_PI[1])
+    hi = np.minimum(up_libm(np.arcsin(b)), HALF_PI[1])
     lo = np.where(a == 0, 0.0, lo)
     hi = np.where(b == 0, 0.0, hi)
     return _mark_empty(lo, hi, emp)

@@ -24,6 +24,7 @@ import numpy as np
 
 from . import interval as ia
 from .expr import System
+from .linalg import inv_mid, matmul, matmul_point
 
 
 class Verdict(enum.IntEnum):
@@ -46,8 +47,6 @@ class KrawczykResult:
 
 def krawczyk(system: System, lo: np.ndarray, hi: np.ndarray) -> KrawczykResult:
     """Krawczyk operator and verdict for each box of a batch (square equations only)."""
-    from .linalg import inv_mid, matmul, matmul_point
-
     if not system.is_square:
         raise ValueError("the Krawczyk test needs as many equations as variables")
     lo = np.asarray(lo, dtype=np.float64)

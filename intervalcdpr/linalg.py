@@ -6,7 +6,7 @@ numpy, so a batch of ``N`` Jacobians of a square system is ``(N, n, n)`` and
 the matching boxes are ``(N, n)``. Loops run only over the inner (contracted)
 dimension, never over the batch, and every rounded operation goes through the
 interval kernels of :mod:`intervalcdpr.interval` (or, for a float times an
-interval, through :mod:`intervalcdpr._rounding` directly), so each result is
+interval, through :mod:`intervalcdpr.rounding` directly), so each result is
 an outward-rounded enclosure::
 
     matmul:        { A B : A ∈ [A], B ∈ [B] }          ⊆ [lo, hi]
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._rounding import down, up
+from .rounding import TINY, down, down_finite, higham_gamma, up, up_finite, up_nonneg
 from .interval import add, is_interior, mag, mid, mul, sub
 
 __all__ = [
@@ -251,7 +251,7 @@ def norm_inf_upper(lo, hi) -> np.ndarray:
     return np.max(rows, axis=-1)
 
 
-def _inv_each(m: np.ndarray) -> np.ndarray:
+def inv_or_nan(m: np.ndarray) -> np.ndarray:
     """Inverses of a batch of float matrices, NaN for those LAPACK finds singular."""
     try:
         return np.linalg.inv(m)
@@ -297,7 +297,7 @@ def inv_mid(alo, ahi) -> tuple[np.ndarray, np.ndarray]:
             singular = np.linalg.det(m) == 0
             finite = finite & ~singular
             m = np.where(singular[..., None, None], eye, m)
-            c = _inv_each(m)
+            c = inv_or_nan(m)
         good = finite & np.isfinite(c).all(axis=(-2, -1))
         norm_m = np.max(np.sum(np.abs(m), axis=-1), axis=-1) if n else np.zeros(m.shape[:-2])
         norm_c = np.max(np.sum(np.abs(np.where(good[..., None, None], c, 0.0)), axis=-1), axis=-1) if n else norm_m
@@ -458,7 +458,7 @@ def solve(alo, ahi, blo, bhi, max_iter: int = 20) -> tuple[np.ndarray, np.ndarra
 # inertia of symmetric interval matrices
 # --------------------------------------------------------------------------
 
-__all__ += ["certify_inertia", "matmul_midrad", "matmul_mr", "midrad"]
+__all__ += ["certify_inertia", "matmul_midrad", "matmul_mr", "midrad", "enclose_midrad", "inv_or_nan"]
 
 
 def _eigh_batch(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -621,43 +621,11 @@ def certify_inertia(alo, ahi):
 # midpoint-radius products (float BLAS products with a-priori error bounds)
 # --------------------------------------------------------------------------
 
-_TINY = 2.0 ** -1074
-_UPF = 1.0 + 2.0 ** -51
-
-
-def _upnn(x):
-    """A float ``>=`` every real whose round-to-nearest value is ``x``, for ``x >= 0`` (or +inf, NaN).
-
-    ``fl(x (1 + 2^-51)) >= x + ulp(x)`` for normal ``x`` (``ulp(x) <= x 2^-52``), and adding the
-    smallest subnormal covers the subnormal range; the rounding error of ``x`` was at most half an
-    ulp. Two operations instead of the general :func:`intervalcdpr._rounding.up`."""
-    return x * _UPF + _TINY
-
-
-def _ups(x):
-    """Signed version of :func:`_upnn`: ``x + d`` with ``d = fl(|x| 2^-52) + 2^-1074 >= ulp(x)``
-    (``-inf`` gives NaN: callers treat non-finite results as unbounded)."""
-    return x + (np.abs(x) * 2.0 ** -52 + _TINY)
-
-
-def _dns(x):
-    """``x - d``, ``d >= ulp(x)``: a float ``<=`` every real whose round-to-nearest value is ``x``."""
-    return x - (np.abs(x) * 2.0 ** -52 + _TINY)
-
-
-_U53 = 2.0 ** -53
-
-
-def _gamma(k: int) -> float:
-    """``gamma_k = k u / (1 - k u)`` (Higham), rounded up generously."""
-    return 1.01 * k * _U53 / (1 - k * _U53)
-
-
 def midrad(lo, hi) -> _Pair:
     """``(m, r)`` with ``[lo, hi] ⊆ m ± r`` elementwise (m the float midpoint, r rounded up)."""
     with np.errstate(all="ignore"):
         m = 0.5 * lo + 0.5 * hi
-        r = np.maximum(_ups(hi - m), _ups(m - lo))
+        r = np.maximum(up_finite(hi - m), up_finite(m - lo))
     return m, r
 
 
@@ -675,7 +643,7 @@ def matmul_mr(ma, ra, mb, rb) -> _Pair:
     """
     with np.errstate(all="ignore"):
         k = ma.shape[-1]
-        g = _gamma(k)
+        g = higham_gamma(k)
         c = ma @ mb
         am, bm = np.abs(ma), np.abs(mb)
         if ra is None and rb is None:
@@ -686,7 +654,7 @@ def matmul_mr(ma, ra, mb, rb) -> _Pair:
             S = (ra + g * am) @ bm
         else:
             S = am @ rb + ra @ (bm + rb) + (am @ bm) * g
-        R = _upnn(_upnn(S * (1 + 2 * _gamma(2 * k + 4))) + 4 * k * _TINY)
+        R = up_nonneg(up_nonneg(S * (1 + 2 * higham_gamma(2 * k + 4))) + 4 * k * TINY)
     return c, R
 
 
@@ -701,13 +669,13 @@ def matmul_midrad(alo, ahi, blo, bhi) -> _Pair:
     ma, ra = (alo, None) if alo is ahi else midrad(alo, ahi)
     mb, rb = (blo, None) if blo is bhi else midrad(blo, bhi)
     c, R = matmul_mr(ma, ra, mb, rb)
-    return _enclose_mr(c, R)
+    return enclose_midrad(c, R)
 
 
-def _enclose_mr(c, R) -> _Pair:
+def enclose_midrad(c, R) -> _Pair:
     """``[lo, hi] ⊇ c ± R`` in floats (``[-inf, inf]`` where not finite)."""
     with np.errstate(all="ignore"):
-        lo, hi = _dns(c - R), _ups(c + R)
+        lo, hi = down_finite(c - R), up_finite(c + R)
         bad = ~(np.isfinite(lo) & np.isfinite(hi))
     if bad.any():
         lo, hi = np.where(bad, -_INF, lo), np.where(bad, _INF, hi)

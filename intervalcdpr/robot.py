@@ -39,7 +39,7 @@ from .errors import InputError
 import numpy as np
 import sympy
 
-from ._rounding import enclose_real
+from .rounding import enclose_real
 
 __all__ = ["Robot", "Cable", "RobotFileError", "load_robot", "builtin_names", "parse_number"]
 

@@ -46,7 +46,7 @@ import sympy
 
 from intervalcdpr.expr import System
 from intervalcdpr.robot import Robot, RobotFileError
-from intervalcdpr._rounding import enclose_real, up as _up
+from intervalcdpr.rounding import enclose_real, up as _up
 
 #: the floats just below 0: ``g <= STRICT`` proves ``g < 0``
 STRICT = float(np.nextafter(0.0, -1.0))

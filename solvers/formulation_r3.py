@@ -54,7 +54,7 @@ from intervalcdpr.contractors import Contractor, live_copy, mark_empty
 from intervalcdpr.expr import System
 from intervalcdpr.linalg import solve as verified_solve
 from intervalcdpr.robot import Robot, RobotFileError
-from intervalcdpr._rounding import enclose_real
+from intervalcdpr.rounding import enclose_real
 
 from .formulation import STRICT, Formulation, build
 from .result import Equilibrium, equilibrium_at_root

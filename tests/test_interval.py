@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from intervalcdpr import interval as ia
-from intervalcdpr._rounding import LIBM_ULPS
+from intervalcdpr.rounding import LIBM_ULPS
 from intervalcdpr.interval import Interval
 
 PREC = 256

@@ -348,7 +348,7 @@ def test_import_does_not_touch_flint_context():
 # ------------------------------------------------------------ independence & speed
 def test_independent_of_float_tier():
     src = pathlib.Path(rigorous.__file__).read_text()
-    forbidden = {"interval", "expr", "contractors", "krawczyk", "backward", "linalg", "_rounding"}
+    forbidden = {"interval", "expr", "contractors", "krawczyk", "backward", "linalg", "rounding"}
     for node in ast.walk(ast.parse(src)):
         if isinstance(node, ast.ImportFrom):
             mod = (node.module or "").split(".")

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 import sympy
 
-from intervalcdpr import _rounding as R
-from intervalcdpr._rounding import LIBM_ULPS, enclose_real
+from intervalcdpr import rounding as R
+from intervalcdpr.rounding import LIBM_ULPS, enclose_real
 
 PREC = 200
 MP = mpmath.MPContext()  # private context: the global mpmath.mp is never changed
@@ -205,6 +205,56 @@ def test_steps_are_silent_under_strict_floating_point_errors():
         assert float(R.down(np.float64(INF))) == MAX
 
 
+@pytest.mark.parametrize("x", STEP_POINTS)
+def test_raw_kernels_bound_every_real_rounding_to_x(x):
+    """down_finite / up_finite / up_nonneg: outward by at least one ulp of every real t with fl(t) = x."""
+    arr = np.float64(x)
+    ulp_lo = min(math.ulp(x), math.ulp(math.nextafter(x, -INF))) if x != 0 else TINY
+    ulp_hi = min(math.ulp(x), math.ulp(math.nextafter(x, INF))) if x != 0 else TINY
+    with np.errstate(over="ignore"):
+        d, u, unn = float(R.down_finite(arr)), float(R.up_finite(arr)), float(R.up_nonneg(arr))
+        # step_down/step_up with k = 1 are the same floats where x is finite
+        assert float(R.step_down(arr, 1)) == d and float(R.step_up(arr, 1)) == u
+    assert F(x) - F(d) >= F(ulp_lo)
+    assert u == INF or F(u) - F(x) >= F(ulp_hi)
+    if x >= 0:
+        assert unn == INF or F(unn) - F(x) >= F(ulp_hi)
+
+
+def test_raw_kernels_make_a_moved_infinity_visible():
+    # the raw kernels do not special-case infinities: the one they would move gives NaN, never a finite bound
+    with np.errstate(all="ignore"):
+        assert np.isnan(R.down_finite(np.float64(INF))) and np.isnan(R.up_finite(np.float64(-INF)))
+        assert float(R.down_finite(np.float64(-INF))) == -INF and float(R.up_finite(np.float64(INF))) == INF
+        assert float(R.up_nonneg(np.float64(INF))) == INF
+
+
+def test_higham_gamma_bounds_k_unit_roundoffs():
+    u = F(1, 2 ** 53)
+    for k in (1, 2, 3, 10, 100, 10 ** 6):
+        assert F(R.higham_gamma(k)) >= k * u / (1 - k * u)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nonnegative_sums_and_products_are_upper_bounds(seed):
+    """up_sum_nonneg and up_matmul_nonneg against exact rational arithmetic, tiny and huge magnitudes included."""
+    rng = np.random.default_rng(seed)
+    n, k, m = rng.integers(1, 5, 3)
+    scale = 10.0 ** rng.choice([-310, -150, 0, 150], (n, k))
+    a = rng.uniform(0, 1, (n, k)) * scale
+    b = rng.uniform(0, 1, (k, m)) * 10.0 ** rng.choice([-20, 0, 20], (k, m))
+    b[rng.uniform(size=(k, m)) < 0.2] = 0.0
+    up_ab = R.up_matmul_nonneg(a, b)
+    for i in range(n):
+        for j in range(m):
+            exact = sum(F(float(a[i, t])) * F(float(b[t, j])) for t in range(k))
+            assert F(float(up_ab[i, j])) >= exact
+    terms = [a[:, t] for t in range(k)]
+    total = R.up_sum_nonneg(terms)
+    for i in range(n):
+        assert F(float(total[i])) >= sum(F(float(a[i, t])) for t in range(k))
+
+
 def test_libm_margin_is_a_real_margin():
     assert isinstance(LIBM_ULPS, int) and 1 <= LIBM_ULPS <= 16
 
@@ -315,7 +365,7 @@ def test_non_real_constants_are_refused_with_a_value_error():
     mpmath; the expression compiler relies on ValueError for constants it cannot enclose."""
     import sympy as sp
 
-    from intervalcdpr._rounding import enclose_real
+    from intervalcdpr.rounding import enclose_real
     from intervalcdpr.expr import System
 
     x = sp.Symbol("x")

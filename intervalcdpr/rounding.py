@@ -16,15 +16,38 @@ round-to-nearest and then moved outward:
   mpmath at 200 bits by ``tests/test_rounding.py``; on the proof tier the
   certificates are re-checked in arb (``intervalcdpr.rigorous``) and do not
   depend on it.
+* Midpoint-radius arithmetic (float BLAS products with a-priori error bounds,
+  :mod:`intervalcdpr.linalg`) needs upper bounds of sums and products of
+  nonnegative floats and Higham's constant :func:`higham_gamma`; they are here
+  too (:func:`up_nonneg`, :func:`up_sum_nonneg`, :func:`up_matmul_nonneg`).
 
 No other module widens bounds; everything goes through these functions.
+
+Two families, by cost and by what the caller guarantees:
+
+* :func:`down`, :func:`up`, :func:`down_libm`, :func:`up_libm` take any
+  float64 input (``±inf`` handled, floating-point warnings silenced);
+* :func:`step_down`, :func:`step_up` (``k`` ulps, infinities handled),
+  :func:`down_finite`, :func:`up_finite` and :func:`up_nonneg` are the raw
+  kernels for hot loops: the caller holds ``np.errstate``, and the ``_finite``
+  and ``_nonneg`` ones give NaN (never a wrong finite bound) where their input
+  is an infinity they would have to move.
 """
 from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "LIBM_ULPS", "TINY", "down", "up", "down_libm", "up_libm", "step_down", "step_up",
+    "down_finite", "up_finite", "up_nonneg", "up_sum_nonneg", "up_matmul_nonneg", "higham_gamma",
+    "enclose_real",
+]
+
 #: Outward margin, in ulps, applied to libm results (see module docstring).
 LIBM_ULPS = 4
+
+#: The smallest subnormal float, 2^-1074: one ulp of the subnormal range.
+TINY = 2.0 ** -1074
 
 _NINF = -np.inf
 _PINF = np.inf
@@ -37,19 +60,25 @@ def _quiet():
 
 
 _EPS = 2.0 ** -52            # |x| * 2^-52 >= ulp(x) for every normal x
-_TINY = 2.0 ** -1074         # the smallest subnormal: one ulp of the subnormal range
 _MAX = float(np.finfo(np.float64).max)
+_UP_FACTOR = 1.0 + 2.0 ** -51   # fl(x (1 + 2^-51)) >= x + ulp(x) for normal x >= 0
+_UNIT_ROUNDOFF = 2.0 ** -53
 
 
-def _step_down(x: np.ndarray, k: int) -> np.ndarray:
-    # x - (k |x| 2^-52 + k 2^-1074) rounded to nearest is at least k ulps below x
-    # (round-to-nearest is monotone and x - k ulp(x) is representable), without
-    # the cost of k nextafter calls. +inf -> MAX; -inf stays; NaN stays NaN.
-    return np.where(x == _PINF, _MAX, x - (np.abs(x) * (k * _EPS) + k * _TINY))
+def step_down(x: np.ndarray, k: int) -> np.ndarray:
+    """A float at least ``k`` ulps below ``x`` (``+inf`` -> MAX; ``-inf`` and NaN stay).
+
+    ``x - (k |x| 2^-52 + k 2^-1074)`` rounded to nearest: round-to-nearest is
+    monotone and ``x - k ulp(x)`` is representable, so the result is at least
+    ``k`` ulps below ``x``, without the cost of ``k`` ``nextafter`` calls.
+    ``x`` must be a float64 array; the caller silences overflow (see :func:`down`).
+    """
+    return np.where(x == _PINF, _MAX, x - (np.abs(x) * (k * _EPS) + k * TINY))
 
 
-def _step_up(x: np.ndarray, k: int) -> np.ndarray:
-    return np.where(x == _NINF, -_MAX, x + (np.abs(x) * (k * _EPS) + k * _TINY))
+def step_up(x: np.ndarray, k: int) -> np.ndarray:
+    """A float at least ``k`` ulps above ``x`` (``-inf`` -> -MAX; ``+inf`` and NaN stay); see :func:`step_down`."""
+    return np.where(x == _NINF, -_MAX, x + (np.abs(x) * (k * _EPS) + k * TINY))
 
 
 def down(x: np.ndarray) -> np.ndarray:
@@ -60,25 +89,83 @@ def down(x: np.ndarray) -> np.ndarray:
     Requires gradual underflow (numpy never flushes subnormals to zero).
     """
     with _quiet():
-        return _step_down(np.asarray(x, dtype=np.float64), 1)
+        return step_down(np.asarray(x, dtype=np.float64), 1)
 
 
 def up(x: np.ndarray) -> np.ndarray:
     """A float strictly above ``x`` and at most 2 ulps above (``+inf`` stays, ``-inf`` becomes -MAX)."""
     with _quiet():
-        return _step_up(np.asarray(x, dtype=np.float64), 1)
+        return step_up(np.asarray(x, dtype=np.float64), 1)
 
 
 def down_libm(x: np.ndarray) -> np.ndarray:
     """Lower bound for a libm result: at least ``LIBM_ULPS`` ulps below ``x``."""
     with _quiet():
-        return _step_down(np.asarray(x, dtype=np.float64), LIBM_ULPS)
+        return step_down(np.asarray(x, dtype=np.float64), LIBM_ULPS)
 
 
 def up_libm(x: np.ndarray) -> np.ndarray:
     """Upper bound for a libm result: at least ``LIBM_ULPS`` ulps above ``x``."""
     with _quiet():
-        return _step_up(np.asarray(x, dtype=np.float64), LIBM_ULPS)
+        return step_up(np.asarray(x, dtype=np.float64), LIBM_ULPS)
+
+
+def down_finite(x):
+    """``x - d`` with ``d = fl(|x| 2^-52) + 2^-1074 >= ulp(x)``: a float ``<=`` every real whose
+    round-to-nearest value is ``x``.
+
+    The raw kernel of :func:`down` for hot loops: no conversion, no ``errstate``, and ``+inf``
+    gives NaN (callers treat non-finite results as unbounded).
+    """
+    return x - (np.abs(x) * 2.0 ** -52 + TINY)
+
+
+def up_finite(x):
+    """``x + d`` with ``d = fl(|x| 2^-52) + 2^-1074 >= ulp(x)``: a float ``>=`` every real whose
+    round-to-nearest value is ``x`` (``-inf`` gives NaN; see :func:`down_finite`)."""
+    return x + (np.abs(x) * 2.0 ** -52 + TINY)
+
+
+def up_nonneg(x):
+    """A float ``>=`` every real whose round-to-nearest value is ``x``, for ``x >= 0`` (or +inf, NaN).
+
+    ``fl(x (1 + 2^-51)) >= x + ulp(x)`` for normal ``x`` (``ulp(x) <= x 2^-52``), and adding the
+    smallest subnormal covers the subnormal range; the rounding error of ``x`` was at most half an
+    ulp. Two operations instead of the general :func:`up`.
+    """
+    return x * _UP_FACTOR + TINY
+
+
+def up_sum_nonneg(terms):
+    """Upper bound of the exact sum of a sequence of nonnegative float arrays (broadcast together).
+
+    Each float addition is rounded up with :func:`up_nonneg`, left to right.
+    """
+    acc = terms[0]
+    for t in terms[1:]:
+        acc = up_nonneg(acc + t)
+    return acc
+
+
+def higham_gamma(k: int) -> float:
+    """``gamma_k = k u / (1 - k u)`` with ``u = 2^-53`` (Higham), rounded up generously.
+
+    A sum of ``k`` products evaluated in floats has ``|fl - exact| <= gamma_k sum |terms|``
+    (without underflow); for nonnegative terms ``exact <= fl / (1 - gamma_k) <= fl (1 + 2 gamma_k)``.
+    """
+    return 1.01 * k * _UNIT_ROUNDOFF / (1 - k * _UNIT_ROUNDOFF)
+
+
+def up_matmul_nonneg(a, b):
+    """Upper bound of the exact ``a @ b`` for nonnegative float arrays (``numpy.matmul`` shapes).
+
+    For nonnegative terms ``fl(a b) >= exact (1 - gamma_k)``, so ``fl (1 + 2 gamma_{k+2})``
+    rounded up, plus ``k`` subnormal units for underflow, is an upper bound. NaN and inf
+    propagate (callers mask them).
+    """
+    k = a.shape[-1]
+    with np.errstate(all="ignore"):
+        return up_nonneg(up_nonneg(up_nonneg(a @ b) * (1 + 2 * higham_gamma(k + 2))) + k * TINY)
 
 
 def _float_bracket(r) -> tuple[float, float]:
