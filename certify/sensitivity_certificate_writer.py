@@ -14,7 +14,8 @@ import math
 
 import numpy as np
 
-from certify.sensitivity import ControllableClassifier, InverseVertices, SensitivityClassifier, mag_times_point
+from certify.sensitivity import ControllableClassifier, SensitivityClassifier
+from certify.sensitivity_bounds import InverseVertices, mag_times_point
 from certify.sensitivity_certificate import (SENS_KIND, SENS_KIND_VERSION, SENS_KIND_VERSION_SPATIAL,
                                              PlanarSensitivityModel, SpatialSensitivityModel)
 from intervalcdpr.certificate import FORMAT, VERSION, exact_text, write_paving_boxes

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from certify import sensitivity as sens
+from certify import sensitivity_bounds as sb
 from certify.options import parse_domain, parse_orientation
 from intervalcdpr.cli import UsageError, _Parser
 from intervalcdpr.cli.sensitivity import add_parser
@@ -822,7 +823,7 @@ def test_abs_sum_bound_against_sampling():
     br = [rng.random((N, n)) * 1e-2 for _ in range(m)]
     r = rng.random((N, n)) * 1e-3
     h = [rng.random((N, 1)) * 10.0 ** rng.uniform(-4, -1, (N, 1)) for _ in range(m)]
-    bound = sens._abs_sum_bound(am, ar, bm, br, r, h, axis=-1)
+    bound = sb._abs_sum_bound(am, ar, bm, br, r, h, axis=-1)
     worst = np.zeros(N)
     for d in itertools.product((-1.0, 1.0), repeat=m):
         for _ in range(20):
@@ -838,8 +839,8 @@ def test_abs_sum_bound_against_sampling():
 def test_cover_directions_cover_the_sphere():
     """Every unit y (up to sign) is within the angle of its coarse cell's centre and of one of that cell's
     sub-cell centres (the refinement keeps a cover)."""
-    G, F, cG, cF = sens._cover_directions()
-    n = sens._COVER_N
+    G, F, cG, cF = sb._cover_directions()
+    n = sb._COVER_N
     rng = np.random.default_rng(13)
     y = rng.normal(size=(100_000, 3))
     y /= np.linalg.norm(y, axis=1, keepdims=True)
