@@ -7,4 +7,4 @@ contractors (:mod:`intervalcdpr.contractors`), the Krawczyk test
 """
 __version__ = "0.1.0"
 
-from .interval import Interval  # noqa: F401
+from .interval_array import Interval  # noqa: F401

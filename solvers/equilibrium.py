@@ -30,6 +30,7 @@ import sympy
 from intervalcdpr import interval as ia
 from intervalcdpr.contractors import Contractor, empty_rows, live_copy, mark_empty
 from intervalcdpr.expr import System
+from intervalcdpr.interval_array import Interval
 from intervalcdpr.linalg import solve
 
 from .formulation import Formulation
@@ -67,7 +68,7 @@ class CtcEquilibrium(Contractor):
         self.u0 = names.index("u0") if form.mode != "bounded" else None
         F = sympy.Matrix(form.robot.force)
         self.Fn = sympy.sqrt(F.dot(F))
-        fn_lo, fn_hi = ia.Interval.exact(self.Fn).lo, ia.Interval.exact(self.Fn).hi
+        fn_lo, fn_hi = Interval.exact(self.Fn).lo, Interval.exact(self.Fn).hi
         self.fn = (float(fn_lo), float(fn_hi))
         A = [sympy.Matrix(form.robot.cables[i].base) for i in range(form.robot.m)]
         B = form.point_exprs

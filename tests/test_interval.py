@@ -21,8 +21,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from intervalcdpr import interval as ia
+from intervalcdpr import interval_array
+from intervalcdpr.interval_array import Interval
 from intervalcdpr.rounding import LIBM_ULPS
-from intervalcdpr.interval import Interval
 
 PREC = 256
 MP = mpmath.MPContext()
@@ -839,7 +840,8 @@ def test_interval_operators_route_through_kernels():
 
 
 def test_module_doctests():
-    result = doctest.testmod(ia, verbose=False)
+    results = [doctest.testmod(m, verbose=False) for m in (ia, interval_array)]
+    result = doctest.TestResults(sum(r.failed for r in results), sum(r.attempted for r in results))
     assert result.attempted > 0 and result.failed == 0
 
 
