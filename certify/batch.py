@@ -622,7 +622,7 @@ class _Out:
 
     def save(self, task: Task, rec: dict) -> dict:
         from intervalcdpr.atomic import atomic_write_text
-        from intervalcdpr.paver import _json_default
+        from intervalcdpr.jsonio import json_default as _json_default
 
         os.makedirs(self.jobs_dir, exist_ok=True)
         artifact = rec.pop("_artifact", None)

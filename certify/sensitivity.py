@@ -306,7 +306,8 @@ class SensitivityMap:
         import json
         import os
 
-        from intervalcdpr.paver import _json_default, atomic_write_npz, atomic_write_text
+        from intervalcdpr.jsonio import json_default as _json_default
+        from intervalcdpr.paver import atomic_write_npz, atomic_write_text
 
         arrays = self.paving.arrays()
         for kind, (l, u) in self.bounds.items():

@@ -34,7 +34,7 @@ from flint import arb
 
 from .atomic import atomic_write_text
 from .errors import InputError
-from .rigorous import _F_STRICT, ArbSystem, _Program, working_precision
+from .rigorous import F_STRICT as _F_STRICT, ArbProgram as _Program, ArbSystem, working_precision
 
 FORMAT = "intervalcdpr-certificate"
 VERSION = 1

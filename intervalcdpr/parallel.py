@@ -374,7 +374,7 @@ class SolveJob:
         return ChunkOutput(partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
 
     def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
-        from .solver import Solver, Stats
+        from .solver import Stats, merge_solution
 
         sols: list = []
         ulo, uhi = [], []
@@ -382,7 +382,7 @@ class SolveJob:
         for out in outputs:
             psol, plo, phi, pst = out.partial
             for sol in psol:
-                Solver._merge(sol, sols)
+                merge_solution(sol, sols)
             ulo.append(plo)
             uhi.append(phi)
             stats.add(pst)

@@ -22,6 +22,7 @@ from typing import Callable, Iterator, Protocol
 import numpy as np
 
 from .atomic import atomic_path, atomic_write_text
+from .jsonio import json_default
 from .solver import Buffer, Budget, LargestFirst, SolveStatus, bisect, drain, splittable_choice
 
 
@@ -130,15 +131,7 @@ class Paving:
         meta = dict(sidecar or {})
         meta.update(self.summary())
         atomic_write_npz(path, self.arrays())
-        atomic_write_text(os.path.splitext(path)[0] + ".json", json.dumps(meta, indent=2, default=_json_default))
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(f"cannot serialize {type(o).__name__}")
+        atomic_write_text(os.path.splitext(path)[0] + ".json", json.dumps(meta, indent=2, default=json_default))
 
 
 def atomic_write_npz(path: str, arrays: dict) -> None:

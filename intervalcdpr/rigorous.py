@@ -75,7 +75,7 @@ import numpy as np
 import sympy as sp
 from flint import arb, arb_mat, ctx
 
-__all__ = ["ArbSystem", "KrawczykProof", "working_precision"]
+__all__ = ["ArbSystem", "ArbProgram", "KrawczykProof", "working_precision", "F_STRICT", "J_STRICT", "SET_BASED"]
 
 # exact constants (arb of an integer is exact whatever ctx.prec is)
 _ZERO = arb(0)
@@ -90,10 +90,13 @@ _NARROW_BITS = 20
 #: Absolute radius below which trig functions use the native arb ball routine.
 _TRIG_NARROW = 2.0 ** -20
 
-# evaluation modes
-_F_STRICT = 0   # f for Krawczyk: undefined anywhere on the ball -> nan; jumps (sign) -> nan
-_J_STRICT = 1   # Jacobian: as _F_STRICT, but sign/Heaviside enclose the Clarke gradient
-_SET = 2        # set-based flavour: domain functions act on the argument ∩ domain
+# evaluation modes of an ArbProgram
+#: f for Krawczyk: undefined anywhere on the ball -> nan; jumps (sign) -> nan.
+F_STRICT = 0
+#: Jacobian: as F_STRICT, but sign/Heaviside enclose the Clarke gradient.
+J_STRICT = 1
+#: Set-based flavour: domain functions act on the argument ∩ domain (None where defined nowhere).
+SET_BASED = 2
 
 
 class _Empty(Exception):
@@ -231,7 +234,7 @@ def _on_domain(x: arb, mode: int, g: Callable[[arb], arb], dlo: arb | None, dhi:
     below = dlo is not None and (lo <= dlo if open_lo else lo < dlo)
     above = dhi is not None and hi > dhi
     if below or above:
-        if mode != _SET:
+        if mode != SET_BASED:
             return _NAN
         if (dlo is not None and (hi <= dlo if open_lo else hi < dlo)) or (dhi is not None and lo > dhi):
             raise _Empty
@@ -310,7 +313,7 @@ def _tan(x: arb, mode: int) -> arb:
     return lo.tan().union(hi.tan())
 
 
-def _abs(x: arb, mode: int = _F_STRICT) -> arb:
+def _abs(x: arb, mode: int = F_STRICT) -> arb:
     if not x.is_finite():
         return _NAN
     if x >= 0:
@@ -330,7 +333,7 @@ def _sign(x: arb, mode: int) -> arb:
         return _MONE
     if x.is_zero():
         return _ZERO
-    if mode == _F_STRICT:
+    if mode == F_STRICT:
         return _NAN                           # jump inside the ball: f not continuous
     return _MONE.union(_ONE)                  # Clarke gradient of |.| at 0 / range of sign
 
@@ -429,7 +432,7 @@ class _Compiler:
             if e not in self.index:
                 raise ValueError(f"free symbol {e} is not one of the system's variables")
             i = self.index[e]
-            if self.mode == _SET:
+            if self.mode == SET_BASED:
                 def reg(r: list) -> arb:
                     v = r[i]
                     if v is None:
@@ -509,7 +512,7 @@ class _Compiler:
                 return _ZERO
             if x.is_zero():
                 return c0(r)
-            if mode == _F_STRICT:
+            if mode == F_STRICT:
                 return _NAN
             return _hull(_ZERO, _ONE, c0(r))
         return heaviside
@@ -547,8 +550,15 @@ def _per_prec_closure(f: Closure) -> Closure:
     return const
 
 
-class _Program:
-    """Shared-subexpression program evaluating a list of expressions at once."""
+class ArbProgram:
+    """Shared-subexpression program evaluating a list of sympy expressions at once in arb.
+
+    ``ArbProgram(exprs, symbols, mode)(xs)`` returns one arb ball per expression that contains
+    its value at every point of the balls ``xs`` (one per symbol), at the working precision;
+    ``mode`` is :data:`F_STRICT`, :data:`J_STRICT` or :data:`SET_BASED` (what an expression
+    undefined somewhere on the balls gives: nan, or in the set-based mode the enclosure over the
+    defined points, None where there is none).
+    """
 
     def __init__(self, exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol], mode: int):
         self.mode = mode
@@ -566,7 +576,7 @@ class _Program:
     def __call__(self, xs: Sequence[arb]) -> list:
         r = list(xs) + [None] * len(self.steps)
         d = self.d
-        if self.mode != _SET:
+        if self.mode != SET_BASED:
             for k, f in enumerate(self.steps):
                 r[d + k] = f(r)
             return [f(r) for f in self.outs]
@@ -711,9 +721,9 @@ class ArbSystem:
             for e in row:
                 if e.has(sp.Derivative, sp.DiracDelta, sp.Subs):
                     raise ValueError(f"Jacobian entry {e} is not supported (f must be Lipschitz)")
-        self._f_strict = _Program(self.exprs, real, _F_STRICT)
-        self._f_set = _Program(self.exprs, real, _SET)
-        self._j = _Program([e for row in self.jac for e in row], real, _J_STRICT)
+        self._f_strict = ArbProgram(self.exprs, real, F_STRICT)
+        self._f_set = ArbProgram(self.exprs, real, SET_BASED)
+        self._j = ArbProgram([e for row in self.jac for e in row], real, J_STRICT)
 
     def __reduce__(self):
         # closures do not pickle: rebuild from the sympy source (joblib / Dask workers)

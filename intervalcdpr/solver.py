@@ -219,6 +219,28 @@ class Solution:
                 "certified": self.certified, "feasible": self.feasible}
 
 
+def merge_solution(new: Solution, sols: list[Solution]) -> None:
+    """Add the zero ``new`` to ``sols`` (in place) unless it is a known one.
+
+    Two solutions are the same zero when the existence box of one lies in the uniqueness box of
+    the other (that box holds exactly one zero). The known solution then keeps the larger of the
+    two uniqueness boxes and the intersection of the existence boxes (if not empty). Never a
+    float tolerance: distinct zeros are never merged, so the merge of chunk outputs taken in a
+    fixed order is deterministic.
+    """
+    for s in sols:
+        if np.all((s.unique_lo <= new.exist_lo) & (new.exist_hi <= s.unique_hi)) or \
+           np.all((new.unique_lo <= s.exist_lo) & (s.exist_hi <= new.unique_hi)):
+            # same zero: keep the larger uniqueness box and the tighter existence box
+            elo, ehi = ia.intersect(s.exist_lo, s.exist_hi, new.exist_lo, new.exist_hi)
+            if not np.any(elo > ehi):
+                s.exist_lo, s.exist_hi = elo, ehi
+            if np.prod(new.unique_hi - new.unique_lo) > np.prod(s.unique_hi - s.unique_lo):
+                s.unique_lo, s.unique_hi = new.unique_lo, new.unique_hi
+            return
+    sols.append(new)
+
+
 @dataclass
 class Stats:
     boxes: int = 0            #: boxes taken from the buffer and processed
@@ -603,23 +625,8 @@ class Solver:
                 feas[i] = self._feasibility(elo[None], ehi[None])[0]
                 if feas[i] == 0:
                     continue
-            self._merge(Solution(pts[i].copy(), elo.copy(), ehi.copy(), ulo.copy(), uhi.copy(),
+            merge_solution(Solution(pts[i].copy(), elo.copy(), ehi.copy(), ulo.copy(), uhi.copy(),
                                  feasible=True if feas[i] == 1 else None), sols)
-
-    @staticmethod
-    def _merge(new: Solution, sols: list[Solution]) -> None:
-        """Add a zero unless it is a known one (existence box inside the other's uniqueness box)."""
-        for s in sols:
-            if np.all((s.unique_lo <= new.exist_lo) & (new.exist_hi <= s.unique_hi)) or \
-               np.all((new.unique_lo <= s.exist_lo) & (s.exist_hi <= new.unique_hi)):
-                # same zero: keep the larger uniqueness box and the tighter existence box
-                elo, ehi = ia.intersect(s.exist_lo, s.exist_hi, new.exist_lo, new.exist_hi)
-                if not np.any(elo > ehi):
-                    s.exist_lo, s.exist_hi = elo, ehi
-                if np.prod(new.unique_hi - new.unique_lo) > np.prod(s.unique_hi - s.unique_lo):
-                    s.unique_lo, s.unique_hi = new.unique_lo, new.unique_hi
-                return
-        sols.append(new)
 
     def _settle_small(self, xlo, xhi, dlo, dhi, sols: list[Solution], stats: Stats) -> np.ndarray:
         """Try to decide boxes below eps by inflation from a polished point.
@@ -646,7 +653,7 @@ class Solver:
             elif in_domain:
                 feas = self._feasibility(r.exist_lo[None], r.exist_hi[None])[0]
                 if feas != 0:
-                    self._merge(Solution(r.x, r.exist_lo, r.exist_hi, r.unique_lo, r.unique_hi,
+                    merge_solution(Solution(r.x, r.exist_lo, r.exist_hi, r.unique_lo, r.unique_hi,
                                          feasible=True if feas == 1 else None), sols)
                 settled[i] = True
         return settled

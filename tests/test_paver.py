@@ -218,3 +218,15 @@ def test_atomic_outputs_have_normal_permissions_and_leave_nothing_on_failure(tmp
     except KeyboardInterrupt:
         pass
     assert p.read_text() == "{}" and sorted(os.listdir(tmp_path)) == ["out.json"]
+
+
+def test_json_default_writes_numpy_values_and_refuses_others():
+    import doctest
+
+    from intervalcdpr import jsonio
+
+    assert doctest.testmod(jsonio).failed == 0
+    assert json.loads(json.dumps({"a": np.zeros((2, 1)), "b": np.float32(0.5)}, default=jsonio.json_default)) == \
+        {"a": [[0.0], [0.0]], "b": 0.5}
+    with pytest.raises(TypeError):
+        json.dumps({"x": object()}, default=jsonio.json_default)

@@ -20,7 +20,7 @@ def floats(text: str, what: str) -> list[float]:
 
 def write_json(path: str, data: dict) -> None:
     from ..atomic import atomic_write_text
-    from ..paver import _json_default
+    from ..jsonio import json_default as _json_default
 
     atomic_write_text(path, json.dumps(data, indent=2, default=_json_default))
 
