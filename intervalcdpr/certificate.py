@@ -34,7 +34,7 @@ from flint import arb
 
 from .atomic import atomic_write_text
 from .errors import InputError
-from .rigorous import F_STRICT as _F_STRICT, ArbProgram as _Program, ArbSystem, working_precision
+from .rigorous import F_STRICT, ArbProgram, ArbSystem, working_precision
 
 FORMAT = "intervalcdpr-certificate"
 VERSION = 1
@@ -312,7 +312,7 @@ def arb_constants(items: list[tuple[str, str]]) -> list:
     if not exprs:
         return []
     try:
-        vals = _Program(exprs, [sympy.Symbol("_unused")], _F_STRICT)([arb(0)])
+        vals = ArbProgram(exprs, [sympy.Symbol("_unused")], F_STRICT)([arb(0)])
     except (ArithmeticError, ValueError) as exc:
         raise CertificateError(f"{items[0][1]}: cannot evaluate the robot data ({exc.__class__.__name__})") from exc
     for v, (text, where) in zip(vals, items):
