@@ -8,7 +8,8 @@ returns a :class:`Paving`. Its guarantees::
     ∪ inner ⊆ set,     ∪ outer ∩ set = ∅,     domain = ∪ inner ∪ ∪ outer ∪ ∪ boundary ∪ ∪ unexplored
 
 (``unexplored`` is non-empty only when a budget stopped the run, and then
-``complete`` is False).
+``complete`` is False). The loop is :func:`intervalcdpr.search.branch_and_prune`,
+shared with the solver; the paver supplies the work on each batch.
 """
 from __future__ import annotations
 
@@ -23,7 +24,8 @@ import numpy as np
 
 from .atomic import atomic_path, atomic_write_text
 from .jsonio import json_default
-from .solver import Buffer, Budget, LargestFirst, SolveStatus, bisect, drain, splittable_choice
+from .search import SolveStatus, branch_and_prune, drain
+from .solver import LargestFirst, bisect, splittable_choice
 
 
 class PavingVerdict(enum.IntEnum):
@@ -189,6 +191,11 @@ class Paver:
         return drain(self.iterate(lo, hi), progress)
 
     def iterate(self, lo, hi, w0: np.ndarray | None = None) -> Iterator[PavingProgress]:
+        """Generator over batches; yields :class:`PavingProgress`, returns the :class:`Paving`.
+
+        ``lo``, ``hi`` are one box (d,) or a batch of boxes (k, d), bounded; ``w0`` the widths
+        that ``eps_rel`` and the bisector measure against (default: the hull of the boxes).
+        """
         lo = np.atleast_2d(np.asarray(lo, dtype=np.float64)).copy()
         hi = np.atleast_2d(np.asarray(hi, dtype=np.float64)).copy()
         if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(hi)) or np.any(lo > hi):
@@ -197,64 +204,74 @@ class Paver:
         if w0 is None:
             w0 = hi.max(axis=0) - lo.min(axis=0)
         w0 = np.where(w0 > 0, w0, 1.0)
-        small_w = np.maximum(self.eps, self.eps_rel * w0)
-        vol0 = _volume(lo, hi)
-        buf = Buffer(d, "depth")
-        buf.push(lo, hi, np.zeros(len(lo), dtype=np.int64))
-        out = {k: ([], []) for k in ("inner", "outer", "boundary")}
-        stats = PavingStats()
-        decided = 0.0
-        t0 = time.perf_counter()
-        status = SolveStatus.COMPLETE
-        budget = Budget(self.max_boxes, self.time_limit)
-        while len(buf):
-            if budget.spent(stats.boxes):
-                status = SolveStatus.BUDGET
-                break
-            k = budget.batch(self.batch, stats.boxes)
-            blo, bhi, depth = buf.pop(k, w0)
-            stats.boxes += len(blo)
-            t = time.perf_counter()
-            with np.errstate(all="ignore"):
-                v = np.asarray(self.classifier.classify(blo, bhi))
-            if v.shape != (len(blo),) or not np.all(np.isin(v, (PavingVerdict.OUTER, PavingVerdict.INNER,
-                                                                 PavingVerdict.UNKNOWN))):
-                # a box with any other code would silently vanish from the paving
-                raise ValueError(f"classifier must return one PavingVerdict (0, 1, 2) per box: got shape "
-                                 f"{v.shape} for {len(blo)} boxes, values {np.unique(v)[:5].tolist()}")
-            stats.time["classify"] += time.perf_counter() - t
-            for name, code in (("inner", PavingVerdict.INNER), ("outer", PavingVerdict.OUTER)):
-                m = v == code
-                out[name][0].append(blo[m])
-                out[name][1].append(bhi[m])
-                decided += _volume(blo[m], bhi[m])
-            und = v == PavingVerdict.UNKNOWN
-            small = und & np.all((bhi - blo) <= small_w, axis=1)
-            cand = np.flatnonzero(und & ~small)
-            var = self.bisector.choose(blo[cand], bhi[cand], w0, None, depth[cand]) if cand.size else None
-            if cand.size:
-                # a box that no cut can make smaller (ulp-wide) is not split: boundary
-                var, ok = splittable_choice(blo[cand], bhi[cand], var, w0, 0.5)
-                small[cand[~ok]] = True
-                var = var[ok]
-            out["boundary"][0].append(blo[small])
-            out["boundary"][1].append(bhi[small])
-            split = und & ~small
-            t = time.perf_counter()
-            if split.any():
-                slo, shi, sd = blo[split], bhi[split], depth[split]
-                (alo, ahi), (rlo, rhi) = bisect(slo, shi, var, 0.5)
-                stats.bisections += len(slo)
-                buf.push(np.concatenate([rlo, alo]), np.concatenate([rhi, ahi]), np.concatenate([sd + 1, sd + 1]))
-            stats.time["bisect"] += time.perf_counter() - t
-            el = time.perf_counter() - t0
-            yield PavingProgress(stats.boxes, len(buf), decided / vol0 if vol0 else 1.0,
-                                 stats.boxes / el if el > 0 else 0.0, el)
-        stats.time["total"] += time.perf_counter() - t0
+        stage = _PaveStage(self, w0, _volume(lo, hi))
+        end = yield from branch_and_prune(stage, lo, hi, w0, order="depth", batch=self.batch,
+                                          max_boxes=self.max_boxes, time_limit=self.time_limit)
+        stage.stats.time["total"] += end.elapsed
+        out = stage.out
 
         def cat(name, i):
             parts = out[name][i]
             return np.concatenate(parts) if parts else np.empty((0, d))
 
         return Paving(cat("inner", 0), cat("inner", 1), cat("outer", 0), cat("outer", 1),
-                      cat("boundary", 0), cat("boundary", 1), buf.lo.copy(), buf.hi.copy(), stats, status)
+                      cat("boundary", 0), cat("boundary", 1), end.unexplored_lo, end.unexplored_hi, stage.stats,
+                      end.status)
+
+
+class _PaveStage:
+    """The paver's per-batch work for one run of :meth:`Paver.iterate` (a
+    :class:`~intervalcdpr.search.Stage`): classify, keep the INNER and OUTER boxes, keep the
+    undecided boxes below eps (or that no cut can shrink) as BOUNDARY, bisect the rest (at the
+    middle). It holds the run's boxes by verdict and its statistics."""
+
+    def __init__(self, paver: Paver, w0: np.ndarray, vol0: float):
+        self.classifier, self.bisector = paver.classifier, paver.bisector
+        self.w0 = w0
+        self.small_w = np.maximum(paver.eps, paver.eps_rel * w0)
+        self.vol0 = vol0
+        self.out: dict[str, tuple[list, list]] = {k: ([], []) for k in ("inner", "outer", "boundary")}
+        self.stats = PavingStats()
+        self.decided = 0.0      #: volume proven inner or outer so far
+
+    def process(self, blo, bhi, depth):
+        stats, out, w0 = self.stats, self.out, self.w0
+        stats.boxes += len(blo)
+        t = time.perf_counter()
+        with np.errstate(all="ignore"):
+            v = np.asarray(self.classifier.classify(blo, bhi))
+        if v.shape != (len(blo),) or not np.all(np.isin(v, (PavingVerdict.OUTER, PavingVerdict.INNER,
+                                                             PavingVerdict.UNKNOWN))):
+            # a box with any other code would silently vanish from the paving
+            raise ValueError(f"classifier must return one PavingVerdict (0, 1, 2) per box: got shape "
+                             f"{v.shape} for {len(blo)} boxes, values {np.unique(v)[:5].tolist()}")
+        stats.time["classify"] += time.perf_counter() - t
+        for name, code in (("inner", PavingVerdict.INNER), ("outer", PavingVerdict.OUTER)):
+            m = v == code
+            out[name][0].append(blo[m])
+            out[name][1].append(bhi[m])
+            self.decided += _volume(blo[m], bhi[m])
+        und = v == PavingVerdict.UNKNOWN
+        small = und & np.all((bhi - blo) <= self.small_w, axis=1)
+        cand = np.flatnonzero(und & ~small)
+        var = self.bisector.choose(blo[cand], bhi[cand], w0, None, depth[cand]) if cand.size else None
+        if cand.size:
+            # a box that no cut can make smaller (ulp-wide) is not split: boundary
+            var, ok = splittable_choice(blo[cand], bhi[cand], var, w0, 0.5)
+            small[cand[~ok]] = True
+            var = var[ok]
+        out["boundary"][0].append(blo[small])
+        out["boundary"][1].append(bhi[small])
+        split = und & ~small
+        if not split.any():
+            return None
+        t = time.perf_counter()
+        slo, shi, sd = blo[split], bhi[split], depth[split]
+        (alo, ahi), (rlo, rhi) = bisect(slo, shi, var, 0.5)
+        stats.bisections += len(slo)
+        stats.time["bisect"] += time.perf_counter() - t
+        return np.concatenate([rlo, alo]), np.concatenate([rhi, ahi]), np.concatenate([sd + 1, sd + 1])
+
+    def progress(self, boxes: int, queue: int, elapsed: float) -> PavingProgress:
+        return PavingProgress(boxes, queue, self.decided / self.vol0 if self.vol0 else 1.0,
+                              boxes / elapsed if elapsed > 0 else 0.0, elapsed)

@@ -1,14 +1,15 @@
 """Branch-and-prune solver for square systems of equations (with optional inequalities).
 
-The loop only orchestrates pluggable parts (ARCHITECTURE.md, "The solver loop")::
+The loop is :func:`intervalcdpr.search.branch_and_prune` (shared with the
+paver); the solver's stage supplies the work on each batch, from pluggable parts::
 
-    take a batch of boxes from the buffer
+    take a batch of boxes from the buffer                     (the loop)
     contract          the contractor (default: HC4 fixpoint, then interval Newton)
     discard           boxes proven empty
     certify           Krawczyk: K(X) ⊂ int X proves exactly one zero in X
     stop              boxes below eps that are still undecided -> undecided
     bisect            the rest, back to the buffer
-    until the buffer is empty or a budget is spent
+    until the buffer is empty or a budget is spent            (the loop)
 
 Every certified zero is also given a maximal uniqueness box by
 epsilon-inflation; boxes inside a known uniqueness box hold no other zero and
@@ -22,7 +23,6 @@ the run.
 """
 from __future__ import annotations
 
-import enum
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterator, Sequence
@@ -33,14 +33,7 @@ from . import interval as ia
 from .contractors import HC4, Contractor, CtcNewton, Fixpoint, empty_rows
 from .expr import System
 from .krawczyk import Verdict, inflate, krawczyk, newton_polish
-
-
-class SolveStatus(enum.Enum):
-    """Why a solve ended."""
-
-    COMPLETE = "complete"                   #: all of the domain decided
-    UNDECIDED = "undecided boxes remain"    #: boxes below eps could not be decided
-    BUDGET = "budget exhausted"             #: stopped by max_boxes or time_limit
+from .search import SolveStatus, branch_and_prune, drain
 
 
 # ----------------------------------------------------------------------------
@@ -144,51 +137,6 @@ def splittable_choice(lo, hi, var, w0, ratio: float = SPLIT_RATIO):
         var[bad[has]] = np.argmax(score, axis=1)[has]
         ok[bad[has]] = True
     return var, ok
-
-
-# ----------------------------------------------------------------------------
-# buffers
-# ----------------------------------------------------------------------------
-
-class Buffer:
-    """Boxes waiting to be processed, with their depth. ``order`` picks which come out first.
-
-    * ``"depth"`` (default): last in, first out — memory stays small;
-    * ``"breadth"``: first in, first out;
-    * ``"best"``: largest relative box first.
-    """
-
-    def __init__(self, d: int, order: str = "depth"):
-        if order not in ("depth", "breadth", "best"):
-            raise ValueError(f"unknown buffer order {order!r} (depth, breadth, best)")
-        self.order = order
-        self.lo = np.empty((0, d))
-        self.hi = np.empty((0, d))
-        self.depth = np.empty(0, dtype=np.int64)
-
-    def __len__(self) -> int:
-        return len(self.lo)
-
-    def push(self, lo, hi, depth) -> None:
-        self.lo = np.concatenate([self.lo, lo])
-        self.hi = np.concatenate([self.hi, hi])
-        self.depth = np.concatenate([self.depth, depth])
-
-    def pop(self, k: int, w0: np.ndarray):
-        n = len(self.lo)
-        k = min(k, n)
-        if self.order == "depth":
-            take = np.arange(n - k, n)
-        elif self.order == "breadth":
-            take = np.arange(k)
-        else:
-            size = np.max((self.hi - self.lo) / w0, axis=1)
-            take = np.sort(np.argsort(-size, kind="stable")[:k])
-        keep = np.ones(n, dtype=bool)
-        keep[take] = False
-        out = self.lo[take], self.hi[take], self.depth[take]
-        self.lo, self.hi, self.depth = self.lo[keep], self.hi[keep], self.depth[keep]
-        return out
 
 
 # ----------------------------------------------------------------------------
@@ -328,33 +276,6 @@ def default_contractor(system: System, w0: np.ndarray | None = None) -> Contract
     return hc4
 
 
-def drain(gen: Iterator, progress: Callable | None = None):
-    """Run a solver/paver generator to its end, passing each progress report on; its return value."""
-    while True:
-        try:
-            p = next(gen)
-        except StopIteration as stop:
-            return stop.value
-        if progress is not None:
-            progress(p)
-
-
-class Budget:
-    """The boxes and seconds a run may spend (None: unlimited)."""
-
-    def __init__(self, max_boxes: int | None, time_limit: float | None):
-        self.max_boxes, self.time_limit = max_boxes, time_limit
-        self.t0 = time.perf_counter()
-
-    def spent(self, boxes: int) -> bool:
-        return ((self.max_boxes is not None and boxes >= self.max_boxes) or
-                (self.time_limit is not None and time.perf_counter() - self.t0 >= self.time_limit))
-
-    def batch(self, size: int, boxes: int) -> int:
-        """How many boxes the next batch may take."""
-        return size if self.max_boxes is None else min(size, self.max_boxes - boxes)
-
-
 class Solver:
     """All zeros of the square equations of ``system`` in a box, certified.
 
@@ -431,100 +352,20 @@ class Solver:
         if w0 is None:
             w0 = hi.max(axis=0) - lo.min(axis=0)
         w0 = np.where((w0 > 0) & np.isfinite(w0), w0, 1.0)
-        small_w = np.maximum(self.eps, self.eps_rel * w0)
-        contractor = self.contractor if self.contractor is not None else default_contractor(S, w0)
-        newton_w = self.certify_width * w0
         if domain is None:
             dom_lo, dom_hi = lo, hi
         else:
             dom_lo = np.atleast_2d(np.asarray(domain[0], dtype=np.float64))
             dom_hi = np.atleast_2d(np.asarray(domain[1], dtype=np.float64))
-        vol0 = float(np.sum(np.prod((hi - lo) / w0, axis=1)))
-        buf = Buffer(S.nvars, self.order)
-        buf.push(lo, hi, np.zeros(len(lo), dtype=np.int64))
-        stats = Stats()
-        sols: list[Solution] = []
-        und_lo, und_hi = [], []
-        decided = 0.0
-        t0 = time.perf_counter()
-        status = SolveStatus.COMPLETE
-        budget = Budget(self.max_boxes, self.time_limit)
-        while len(buf):
-            if budget.spent(stats.boxes):
-                status = SolveStatus.BUDGET
-                break
-            k = budget.batch(self.batch, stats.boxes)
-            blo, bhi, depth = buf.pop(k, w0)
-            stats.boxes += len(blo)
-            vol_in = np.prod((bhi - blo) / w0, axis=1)
-
-            t = time.perf_counter()
-            with np.errstate(all="ignore"):
-                clo, chi = contractor.contract(blo, bhi)
-            stats.time["contract"] += time.perf_counter() - t
-            alive = ~empty_rows(clo, chi)
-            alive &= ~self._covered(clo, chi, sols)
-            decided += float(np.sum(vol_in[~alive]))
-            clo, chi, depth, vol_in = clo[alive], chi[alive], depth[alive], vol_in[alive]
-            vol_c = np.prod((chi - clo) / w0, axis=1)
-            decided += float(np.sum(vol_in - vol_c))  # contracted away: proven empty
-            vol_in = vol_c
-
-            t = time.perf_counter()
-            todo = np.ones(len(clo), dtype=bool)
-            narrow = np.flatnonzero(np.all(chi - clo <= newton_w, axis=1))
-            if len(clo):
-                if narrow.size:
-                    with np.errstate(all="ignore"):
-                        res = krawczyk(S, clo[narrow], chi[narrow])
-                    stats.krawczyk_tests += narrow.size
-                    ver = res.verdict
-                    todo[narrow] = ver == Verdict.UNKNOWN
-                    u = np.flatnonzero(ver == Verdict.UNIQUE)
-                    if u.size:
-                        uniq = narrow[u]
-                        self._add_unique(clo[uniq], chi[uniq], res.k_lo[u], res.k_hi[u], sols, stats)
-                small = todo & np.all((chi - clo) <= small_w, axis=1)
-                var_all = np.zeros(len(clo), dtype=np.int64)
-                split = np.flatnonzero(todo & ~small)
-                if split.size:
-                    var = self.bisector.choose(clo[split], chi[split], w0, S, depth[split])
-                    # a box that no cut can make smaller (widths of an ulp or less) is not split:
-                    # both halves would be the box itself, forever
-                    var_all[split], cut_ok = splittable_choice(clo[split], chi[split], var, w0)
-                    small[split[~cut_ok]] = True
-                if small.any():
-                    idx = np.flatnonzero(small)
-                    settled = self._settle_small(clo[idx], chi[idx], dom_lo, dom_hi, sols, stats)
-                    und = idx[~settled]
-                    und_lo.append(clo[und])
-                    und_hi.append(chi[und])
-                    todo[idx] = False
-                decided += float(np.sum(vol_in[~todo]))
-            stats.time["certify"] += time.perf_counter() - t
-
-            t = time.perf_counter()
-            if todo.any():
-                slo, shi, sd = clo[todo], chi[todo], depth[todo]
-                var = var_all[todo]
-                (alo, ahi), (rlo, rhi) = bisect(slo, shi, var)
-                stats.bisections += len(slo)
-                # right child pushed first so the left one comes out first (depth-first)
-                plo, phi = np.concatenate([rlo, alo]), np.concatenate([rhi, ahi])
-                pd = np.concatenate([sd + 1, sd + 1])
-                for _ in range(self._extra_splits(len(slo))):
-                    plo, phi, pd, nb = self._split_again(plo, phi, pd, w0, small_w)
-                    stats.bisections += nb
-                buf.push(plo, phi, pd)
-            stats.time["bisect"] += time.perf_counter() - t
-            el = time.perf_counter() - t0
-            yield Progress(stats.boxes, len(buf), len(sols), sum(len(u) for u in und_lo),
-                           min(1.0, decided / vol0) if vol0 > 0 else 1.0, stats.boxes / el if el > 0 else 0.0, el)
-        stats.time["total"] += time.perf_counter() - t0
-        ulo = np.concatenate(und_lo) if und_lo else np.empty((0, S.nvars))
-        uhi = np.concatenate(und_hi) if und_hi else np.empty((0, S.nvars))
-        return self.result(sols, ulo, uhi, buf.lo.copy(), buf.hi.copy(), stats,
-                           status is SolveStatus.BUDGET, self.rigorous if recheck is None else recheck)
+        stage = _SolveStage(self, w0, (dom_lo, dom_hi), float(np.sum(np.prod((hi - lo) / w0, axis=1))))
+        end = yield from branch_and_prune(stage, lo, hi, w0, order=self.order, batch=self.batch,
+                                          max_boxes=self.max_boxes, time_limit=self.time_limit)
+        stats = stage.stats
+        stats.time["total"] += end.elapsed
+        ulo = np.concatenate(stage.und_lo) if stage.und_lo else np.empty((0, S.nvars))
+        uhi = np.concatenate(stage.und_hi) if stage.und_hi else np.empty((0, S.nvars))
+        return self.result(stage.sols, ulo, uhi, end.unexplored_lo, end.unexplored_hi, stats,
+                           end.status is SolveStatus.BUDGET, self.rigorous if recheck is None else recheck)
 
     #: at most this many bisections in a row without contracting in between (16 pieces per box)
     MAX_SPLITS = 4
@@ -668,3 +509,97 @@ class Solver:
         for s in sols:
             proof = arb.krawczyk_check(s.unique_lo, s.unique_hi)
             s.certified = bool(proof.proven)
+
+
+class _SolveStage:
+    """The solver's per-batch work for one run of :meth:`Solver.iterate` (a
+    :class:`~intervalcdpr.search.Stage`): contract, discard the boxes proven empty or inside a
+    known zero's uniqueness box, run the Krawczyk test on narrow boxes, settle or record the
+    small undecided ones, bisect the rest. It holds the run's solutions, undecided boxes and
+    statistics."""
+
+    def __init__(self, solver: "Solver", w0: np.ndarray, domain: tuple[np.ndarray, np.ndarray], vol0: float):
+        self.solver = solver
+        self.system = solver.system
+        self.w0 = w0
+        self.small_w = np.maximum(solver.eps, solver.eps_rel * w0)
+        self.newton_w = solver.certify_width * w0
+        self.contractor = solver.contractor if solver.contractor is not None else default_contractor(solver.system, w0)
+        self.dom_lo, self.dom_hi = domain
+        self.vol0 = vol0
+        self.stats = Stats()
+        self.sols: list[Solution] = []
+        self.und_lo: list[np.ndarray] = []
+        self.und_hi: list[np.ndarray] = []
+        self.decided = 0.0      #: relative volume proven empty, covered or settled so far
+
+    def process(self, blo, bhi, depth):
+        solver, S, stats, sols, w0 = self.solver, self.system, self.stats, self.sols, self.w0
+        stats.boxes += len(blo)
+        vol_in = np.prod((bhi - blo) / w0, axis=1)
+
+        t = time.perf_counter()
+        with np.errstate(all="ignore"):
+            clo, chi = self.contractor.contract(blo, bhi)
+        stats.time["contract"] += time.perf_counter() - t
+        alive = ~empty_rows(clo, chi)
+        alive &= ~solver._covered(clo, chi, sols)
+        self.decided += float(np.sum(vol_in[~alive]))
+        clo, chi, depth, vol_in = clo[alive], chi[alive], depth[alive], vol_in[alive]
+        vol_c = np.prod((chi - clo) / w0, axis=1)
+        self.decided += float(np.sum(vol_in - vol_c))  # contracted away: proven empty
+        vol_in = vol_c
+
+        t = time.perf_counter()
+        todo = np.ones(len(clo), dtype=bool)
+        narrow = np.flatnonzero(np.all(chi - clo <= self.newton_w, axis=1))
+        if len(clo):
+            if narrow.size:
+                with np.errstate(all="ignore"):
+                    res = krawczyk(S, clo[narrow], chi[narrow])
+                stats.krawczyk_tests += narrow.size
+                ver = res.verdict
+                todo[narrow] = ver == Verdict.UNKNOWN
+                u = np.flatnonzero(ver == Verdict.UNIQUE)
+                if u.size:
+                    uniq = narrow[u]
+                    solver._add_unique(clo[uniq], chi[uniq], res.k_lo[u], res.k_hi[u], sols, stats)
+            small = todo & np.all((chi - clo) <= self.small_w, axis=1)
+            var_all = np.zeros(len(clo), dtype=np.int64)
+            split = np.flatnonzero(todo & ~small)
+            if split.size:
+                var = solver.bisector.choose(clo[split], chi[split], w0, S, depth[split])
+                # a box that no cut can make smaller (widths of an ulp or less) is not split:
+                # both halves would be the box itself, forever
+                var_all[split], cut_ok = splittable_choice(clo[split], chi[split], var, w0)
+                small[split[~cut_ok]] = True
+            if small.any():
+                idx = np.flatnonzero(small)
+                settled = solver._settle_small(clo[idx], chi[idx], self.dom_lo, self.dom_hi, sols, stats)
+                und = idx[~settled]
+                self.und_lo.append(clo[und])
+                self.und_hi.append(chi[und])
+                todo[idx] = False
+            self.decided += float(np.sum(vol_in[~todo]))
+        stats.time["certify"] += time.perf_counter() - t
+
+        if not todo.any():
+            return None
+        t = time.perf_counter()
+        slo, shi, sd = clo[todo], chi[todo], depth[todo]
+        (alo, ahi), (rlo, rhi) = bisect(slo, shi, var_all[todo])
+        stats.bisections += len(slo)
+        # right child pushed first so the left one comes out first (depth-first)
+        plo, phi = np.concatenate([rlo, alo]), np.concatenate([rhi, ahi])
+        pd = np.concatenate([sd + 1, sd + 1])
+        for _ in range(solver._extra_splits(len(slo))):
+            plo, phi, pd, nb = solver._split_again(plo, phi, pd, w0, self.small_w)
+            stats.bisections += nb
+        stats.time["bisect"] += time.perf_counter() - t
+        return plo, phi, pd
+
+    def progress(self, boxes: int, queue: int, elapsed: float) -> Progress:
+        vol0 = self.vol0
+        return Progress(boxes, queue, len(self.sols), sum(len(u) for u in self.und_lo),
+                        min(1.0, self.decided / vol0) if vol0 > 0 else 1.0, boxes / elapsed if elapsed > 0 else 0.0,
+                        elapsed)

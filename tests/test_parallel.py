@@ -22,7 +22,8 @@ import sympy as sp
 from intervalcdpr.expr import System
 from intervalcdpr.parallel import PaveJob, SolveJob, run, split_boxes
 from intervalcdpr.paver import ConstraintClassifier, Paver, PavingVerdict
-from intervalcdpr.solver import SolveStatus, Solver
+from intervalcdpr.search import SolveStatus
+from intervalcdpr.solver import Solver
 
 try:
     import distributed  # noqa: F401

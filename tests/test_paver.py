@@ -15,7 +15,7 @@ import sympy as sp
 
 from intervalcdpr.expr import System
 from intervalcdpr.paver import ConstraintClassifier, Paver, Paving, PavingVerdict, load_paving
-from intervalcdpr.solver import SolveStatus
+from intervalcdpr.search import SolveStatus
 
 x, y = sp.symbols("x y")
 

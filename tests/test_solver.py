@@ -16,8 +16,8 @@ import sympy as sp
 from intervalcdpr.contractors import HC4, Contractor
 from intervalcdpr.expr import System
 from intervalcdpr.rigorous import ArbSystem
-from intervalcdpr.solver import (SPLIT_RATIO, Buffer, LargestFirst, RoundRobin, Smear, SolveResult, SolveStatus,
-                                 Solver, bisect)
+from intervalcdpr.search import Buffer, SolveStatus
+from intervalcdpr.solver import SPLIT_RATIO, LargestFirst, RoundRobin, Smear, SolveResult, Solver, bisect
 
 x, y = sp.symbols("x y")
 
