@@ -1,102 +1,20 @@
-"""``intervalcdpr batch MANIFEST.toml``: many certification jobs, resumable, serial or in parallel.
+"""Batch certification jobs from a TOML manifest: validated first, run serially or in parallel, resumable.
 
-Manifest format (TOML, version 1)
----------------------------------
-::
+The manifest format, the records and summaries written, and the exit codes are
+described in docs/batch.md. The contract kept here:
 
-    format = 1                       # optional; only version 1 exists
-    title = "design study"           # optional, shown in summary.md
-
-    [[job]]                          # one table per job, run in this order
-    id = "berti-hang"                # required: letters, digits, . _ - (unique)
-    kind = "dgp"                     # required: dgp | wfw | sensitivity
-    robot = "berti2012-ex1"          # required: built-in name or robot file
-                                     #   (a relative path: next to the manifest, else from the cwd)
-    time_limit = 30                  # optional, seconds (dgp: per taut set); stopped = incomplete
-
-Keys of a ``dgp`` job (every equilibrium for given cable lengths, :func:`solvers.dgp.solve_dgp`):
-
-* ``lengths``: one vector ``[7.5, 10, 9.5]`` (the job keeps its id) or a list
-  of vectors ``[[7.5, 20, 20], [7.5, 10, 9.5]]`` (one job each, ids
-  ``ID/1``, ``ID/2``, ...); numbers or exact expressions (``"sqrt(2)"``).
-  Default: the robot file's lengths.
-* ``grid``: instead of ``lengths``, a grid of length vectors
-  ``{lo = [7, 10, 9.5], hi = [8, 10, 9.5], n = [3, 1, 1]}`` (``n[i]`` equally
-  spaced exact values from ``lo[i]`` to ``hi[i]``, ``n[i] = 1`` needs
-  ``lo[i] = hi[i]``; the product in cable order, last cable fastest; ids
-  ``ID/1``, ``ID/2``, ...).
-* ``taut``: ``"all"`` (default), ``"1,2,3"``, ``"1;2;1,2"`` (sets separated by
-  ``;``) or a list of lists ``[[1], [1, 2]]``; cable numbers from 1.
-* ``tension_max`` (tensions in [0, T]), ``sign_free`` (bool), ``eps`` (default 1e-8).
-
-Keys of a ``wfw`` job (wrench-feasible workspace, :func:`certify.wfw.wfw_paving`;
-strings as for ``intervalcdpr wfw``):
-
-* ``wrench`` (required): ``"box: fx=[-5,5], fy=[-5,5], mz=[-1,1]"``.
-* ``tension`` (required): ``[tmin, tmax]`` in N.
-* ``payload``: a mass in kg whose weight is added to the required wrench
-  (``fz -= 9.81 M`` for spatial robots, ``fy -= 9.81 M`` for planar ones).
-* ``base`` / ``platform``: anchor overrides by cable number,
-  ``base = {1 = [-2.5, 2.5], 3 = [2.5, -2.5]}``.
-* ``orientation`` (``"fixed:0"``, ``"fixed:rx,ry,rz"``, ``"box:phi=[-10,10]"``;
-  a number is ``fixed:`` that angle for planar robots), ``orientation_mode``
-  (``total`` | ``maximal``), ``orientation_pieces``, ``test`` (``hyperplane`` |
-  ``margin``), ``domain`` (``"x=[-2,2],y=[-2,2]"``, default: the base anchors'
-  bounding box), ``eps`` (default: domain width / 64), ``max_boxes``.
-* ``[[job.variant]]``: design variants, one job each (id ``ID/NAME``); a
-  variant has a ``name`` and overrides any of ``tension``, ``wrench``,
-  ``payload``, ``base``, ``platform``, ``orientation``, ``domain``, ``eps``
-  (a variant's ``base``/``platform`` entries are merged into the job's).
-
-Keys of a ``sensitivity`` job (kinematic-sensitivity map / FKS,
-:func:`certify.sensitivity.sensitivity_map`): ``sigma_d`` (required),
-``orientation`` (required, degrees: an angle for planar robots, ``[rx, ry, rz]``
-for spatial ones, R = Rz Ry Rx), ``index`` (``point`` | ``rotation``),
-``norm`` (``"inf"`` | ``"2"``), ``domain`` (``"x=[a,b],y=[c,d]"``, spatial
-``"x=[a,b],y=[c,d],z=[e,f]"``), ``eps`` (default 0.05), ``controllable``
-(planar, 4 cables), ``unit_legs`` (bools).
-
-Errors in the manifest itself (malformed TOML, unknown key or kind, missing
-or mistyped value) stop the batch before anything is written: one line naming
-the job and the key, exit status 2. Errors that need the robot (unknown robot,
-a vector of the wrong size, a domain string this robot cannot take) fail that
-job only: it is recorded with status ``failed`` and its reason, and the others run.
-
-Output (``--out DIR``, default ``MANIFEST-STEM-results/`` next to the manifest)
------------------------------------------------------------------------------
-* ``jobs/ID-KEY.json`` per job (``/`` in ids becomes ``+``): ``id``, ``kind``,
-  ``key``, ``params`` (the resolved parameters), ``robot`` (the robot's exact
-  data as loaded; length and anchor overrides are in ``params``), ``status`` (``complete`` | ``incomplete`` | ``failed``), ``complete``,
-  ``reason``, ``summary`` (counts, volumes), ``result`` (``DGPResult.to_dict()``
-  or the paving's JSON sidecar), ``files``, ``time_s``, ``finished_at``.
-  Pavings also get ``jobs/ID-KEY.paving.npz`` with its sidecar
-  ``jobs/ID-KEY.paving.json``, written by the existing writers
-  (:meth:`Paving.save`, :meth:`SensitivityMap.save`). The record is written
-  last, so it marks a finished job; every file goes through a temporary file
-  and a rename.
-* ``summary.csv`` and ``summary.md``: one row per job in manifest order
-  (``pending`` for jobs not run yet), rewritten after every job (batches of
-  more than 200 jobs: at most every 2 s, and at the end or on Ctrl-C).
-* with ``--thumbnails``, ``jobs/ID-KEY.png`` (the paving, or the equilibria of
-  a dgp job), linked from ``summary.md`` (jobs run by that invocation only).
-
-``KEY`` is a hash of the job's resolved parameters, of the robot's data and of
-the kind (not of the backend): a rerun skips every job with a record of the
-same key whose status is ``complete`` or ``incomplete``; an edited job (or an
-edited robot file) gets a new key and runs again; ``failed`` jobs are retried;
-``--force`` reruns everything. Records of edited jobs stay in ``jobs/`` but no
-longer appear in the summary. A Ctrl-C or a killed process loses only the jobs
-in flight.
-
-Parallelism: jobs are the unit (``--backend serial|loky|dask``, ``--jobs N``,
-``--scheduler ADDR``); each job runs serially inside its worker, so the
-records are the same for every backend, up to the timing fields (``time_s``,
-``finished_at`` and the solvers' own ``time_s`` / ``elapsed_s``) -- except, of
-course, for jobs stopped by their ``time_limit``, whose cut-off depends on the
-machine's speed.
-
-Exit status: 0 when no job failed, 1 when one failed (or, with
-``--require-complete``, is incomplete), 2 for a bad manifest, 130 on Ctrl-C.
+* the manifest is validated as a whole before anything is written (structural
+  errors raise :class:`~intervalcdpr.errors.InputError` naming the job and the
+  key); errors that need the robot fail that job only (``status: failed``);
+* each job's parameters become the analysis's job object
+  (:class:`solvers.job.DgpJob`, :class:`certify.jobs.WfwJob`,
+  :class:`certify.jobs.SensitivityJob`), the same validation as the CLI's;
+* a job's record is written last, through a temporary file and a rename, so it
+  marks a finished job; a rerun skips every job whose record has the same key
+  (a hash of the resolved parameters, the robot's exact data and the kind);
+* records are the same for every backend up to timing fields, except for jobs
+  stopped by a time limit;
+* nothing is printed: events go to the ``report`` callback of :func:`run_batch`.
 """
 from __future__ import annotations
 
