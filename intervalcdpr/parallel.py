@@ -17,6 +17,7 @@ an uninterrupted run, box counts included.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -24,12 +25,16 @@ import pickle
 import time
 from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Iterator, Protocol
 
 import numpy as np
 
-from .atomic import atomic_write_text
-from .solver import drain
+from .atomic import atomic_path, atomic_write_text
+from .errors import InputError
+from .expr import System
+from .paver import Paver, Paving, PavingStats
+from .search import SolveStatus, drain
+from .solver import Solver, Stats, merge_solution
 
 
 class Job(Protocol):
@@ -136,13 +141,140 @@ class _Checkpoint:
         return done
 
     def save(self, cid: tuple, out: ChunkOutput, children: list) -> None:
-        from .atomic import atomic_path
-
         # the temporary name does not match "chunk-*.pkl", so a reader never loads a partial chunk
         with atomic_path(os.path.join(self.path, _chunk_name(cid)), ".tmp") as tmp, open(tmp, "wb") as fh:
             pickle.dump({"id": list(cid), "output": out, "children": children}, fh, protocol=pickle.HIGHEST_PROTOCOL)
             fh.flush()
             os.fsync(fh.fileno())
+
+
+# --------------------------------------------------------------------------
+# executors: one way to get a loky or Dask pool
+# --------------------------------------------------------------------------
+
+class Executor(Protocol):
+    """A pool of worker processes, from :func:`executor`. Its futures have ``result()``,
+    ``cancel()`` and ``done()``."""
+
+    backend: str
+
+    @property
+    def workers(self) -> int:
+        """How many tasks run at once (loky: ``n_jobs``; Dask: the cluster's threads now)."""
+
+    def share(self, obj: Any) -> Any:
+        """``obj`` as an argument for many tasks (Dask: scattered once to every worker)."""
+
+    def submit(self, fn: Callable, *args: Any, key: str | None = None) -> Any:
+        """Run ``fn(*args)`` on a worker; ``key`` names the task on Dask (loky ignores it)."""
+
+    def wait_any(self, futures: list) -> set:
+        """Block until at least one of ``futures`` is finished; the finished ones."""
+
+    def abort(self, futures: list) -> None:
+        """Cancel ``futures`` and stop the work now (loky kills its worker processes)."""
+
+
+class LokyExecutor:
+    """joblib's reusable loky process pool with ``n_jobs`` workers (see :func:`executor`)."""
+
+    backend = "loky"
+
+    def __init__(self, n_jobs: int):
+        from joblib.externals.loky import get_reusable_executor
+
+        self._get = get_reusable_executor
+        self.n_jobs = int(n_jobs)
+        self._pool = get_reusable_executor(max_workers=self.n_jobs)
+
+    @property
+    def workers(self) -> int:
+        return self.n_jobs
+
+    def share(self, obj: Any) -> Any:
+        return obj
+
+    def submit(self, fn: Callable, *args: Any, key: str | None = None) -> Any:
+        try:
+            return self._pool.submit(fn, *args)
+        except RuntimeError:
+            # the pool broke (a worker was killed) or was shut down: a fresh one takes the task
+            self._pool = self._get(max_workers=self.n_jobs)
+            return self._pool.submit(fn, *args)
+
+    def wait_any(self, futures: list) -> set:
+        return wait(futures, return_when=FIRST_COMPLETED).done
+
+    def abort(self, futures: list) -> None:
+        for fut in futures:
+            fut.cancel()
+        self._pool.shutdown(wait=True, kill_workers=True)
+
+
+class DaskExecutor:
+    """A ``distributed`` cluster: the given ``client``, or one connected to ``scheduler`` for the
+    duration of the :func:`executor` block (see there)."""
+
+    backend = "dask"
+
+    def __init__(self, client):
+        self.client = client
+
+    @property
+    def workers(self) -> int:
+        return sum(self.client.nthreads().values())
+
+    def share(self, obj: Any) -> Any:
+        # hash=False: a key of its own for this run. With the default content-hashed key, a
+        # second run of an equal job could reuse the key of the previous run's copy while the
+        # scheduler was still releasing it ("lost dependencies", chunks cancelled).
+        return self.client.scatter(obj, broadcast=True, hash=False)
+
+    def submit(self, fn: Callable, *args: Any, key: str | None = None) -> Any:
+        if key is None:
+            return self.client.submit(fn, *args, pure=False)
+        return self.client.submit(fn, *args, pure=False, key=key)
+
+    def wait_any(self, futures: list) -> set:
+        from distributed import wait as dask_wait
+
+        return dask_wait(futures, return_when="FIRST_COMPLETED").done
+
+    def abort(self, futures: list) -> None:
+        self.client.cancel(futures)
+
+
+@contextlib.contextmanager
+def executor(backend: str, n_jobs: int = 2, scheduler: str | None = None, client=None) -> Iterator[Executor]:
+    """A pool of workers for ``backend`` (``"loky"`` or ``"dask"``) for the duration of the block.
+
+    * ``"loky"``: joblib's reusable process pool with ``n_jobs`` workers (the pool outlives the
+      block, so a second run starts at once); a pool broken by a killed worker is replaced by a
+      fresh one at the next ``submit``.
+    * ``"dask"``: the ``distributed.Client`` ``client``, or a client connected to the scheduler
+      address ``scheduler`` and closed when the block ends; ``n_jobs`` is not used.
+
+    Raises :class:`~intervalcdpr.errors.InputError` for another backend, or for ``"dask"``
+    without a client or a scheduler address. The pool does not cancel anything by itself on
+    leaving the block: the caller cancels its futures (or calls ``abort``).
+    """
+    if backend == "loky":
+        yield LokyExecutor(n_jobs)
+    elif backend == "dask":
+        from distributed import Client
+
+        own_client = None
+        if client is None:
+            if scheduler is None:
+                raise InputError("backend 'dask' needs a scheduler address or a Client")
+            client = own_client = Client(scheduler)
+        try:
+            yield DaskExecutor(client)
+        finally:
+            if own_client is not None:
+                own_client.close()
+    else:
+        raise InputError(f"unknown backend {backend!r} (loky, dask)")
 
 
 def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,
@@ -247,55 +379,31 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
             clo, chi = pending.pop(cid)
             finish(cid, _execute(job, clo, chi, w0, budget_for_chunk(), domain, time_left(), within_chunk))
     elif backend in ("loky", "dask"):
-        if backend == "loky":
-            from joblib.externals.loky import get_reusable_executor
-
-            ex = get_reusable_executor(max_workers=n_jobs)
-            submit = lambda *a: ex.submit(_execute, job, *a)  # noqa: E731
-            own_client = None
-        else:
-            from distributed import Client
-
-            own_client = None
-            if client is None:
-                if scheduler is None:
-                    raise ValueError("backend 'dask' needs a scheduler address or a Client")
-                client = own_client = Client(scheduler)
-            # hash=False: a key of its own for this run. With the default content-hashed key, a
-            # second run of an equal job could reuse the key of the previous run's copy while the
-            # scheduler was still releasing it ("lost dependencies", chunks cancelled).
-            job_f = client.scatter(job, broadcast=True, hash=False)
-            submit = lambda *a: client.submit(_execute, job_f, *a, pure=False)  # noqa: E731
-        in_flight: dict = {}
-        slots = max(1, n_jobs if backend == "loky" else sum(client.nthreads().values())) * 2
-        try:
-            while pending or in_flight:
-                while pending and len(in_flight) < slots and not over_budget():
-                    cid = min(pending)
-                    clo, chi = pending.pop(cid)
-                    in_flight[submit(clo, chi, w0, budget_for_chunk(), domain, time_left())] = (cid, clo, chi)
-                if not in_flight:
-                    budget_stopped = bool(pending)
-                    break
-                if backend == "loky":
-                    finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-                else:
-                    from distributed import wait as dwait
-
-                    finished = dwait(list(in_flight), return_when="FIRST_COMPLETED").done
-                for fut in sorted(finished, key=lambda f: in_flight[f][0]):
-                    cid, _, _ = in_flight.pop(fut)
-                    finish(cid, fut.result())
-                if over_budget() and pending:
-                    budget_stopped = True
-        finally:
-            for fut, (cid, clo, chi) in in_flight.items():
-                pending[cid] = (clo, chi)
-                fut.cancel()
-            if own_client is not None:
-                own_client.close()
+        with executor(backend, n_jobs, scheduler, client) as pool:
+            shared_job = pool.share(job)
+            in_flight: dict = {}
+            slots = max(1, pool.workers) * 2
+            try:
+                while pending or in_flight:
+                    while pending and len(in_flight) < slots and not over_budget():
+                        cid = min(pending)
+                        clo, chi = pending.pop(cid)
+                        fut = pool.submit(_execute, shared_job, clo, chi, w0, budget_for_chunk(), domain, time_left())
+                        in_flight[fut] = (cid, clo, chi)
+                    if not in_flight:
+                        budget_stopped = bool(pending)
+                        break
+                    for fut in sorted(pool.wait_any(list(in_flight)), key=lambda f: in_flight[f][0]):
+                        cid, _, _ = in_flight.pop(fut)
+                        finish(cid, fut.result())
+                    if over_budget() and pending:
+                        budget_stopped = True
+            finally:
+                for fut, (cid, clo, chi) in in_flight.items():
+                    pending[cid] = (clo, chi)
+                    fut.cancel()
     else:
-        raise ValueError(f"unknown backend {backend!r} (serial, loky, dask)")
+        raise InputError(f"unknown backend {backend!r} (serial, loky, dask)")
     outputs = [done[cid]["output"] for cid in sorted(done)]
     d = len(lo)
     ulo = np.concatenate([p[0] for _, p in sorted(pending.items())]) if pending else np.empty((0, d))
@@ -322,8 +430,6 @@ def describe(obj: Any, _depth: int = 0) -> Any:
     would carry the object's memory address, so a checkpoint written by one
     process would be refused by the next.
     """
-    from .expr import System
-
     if obj is None or isinstance(obj, (bool, int, float, str)):
         return obj
     if isinstance(obj, (np.integer, np.floating, np.bool_)):
@@ -361,8 +467,6 @@ class SolveJob:
                               describe(s.contractor))
 
     def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
-        from .solver import Solver
-
         s = self.solver
         local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
                        time_limit=time_limit, batch=s.batch, rigorous=False, certify_width=s.certify_width,
@@ -374,8 +478,6 @@ class SolveJob:
         return ChunkOutput(partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
 
     def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
-        from .solver import Stats, merge_solution
-
         sols: list = []
         ulo, uhi = [], []
         stats = Stats()
@@ -405,8 +507,6 @@ class PaveJob:
         return fingerprint_of("pave", self._fp, p.eps, p.eps_rel, p.batch, describe(p.bisector))
 
     def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
-        from .paver import Paver
-
         p = self.paver
         local = Paver(p.classifier, p.eps, p.eps_rel, p.bisector, max_boxes=max_boxes, time_limit=time_limit,
                       batch=p.batch)
@@ -418,9 +518,6 @@ class PaveJob:
         return ChunkOutput(res_partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
 
     def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
-        from .paver import Paving, PavingStats
-        from .solver import SolveStatus
-
         parts = [out.partial for out in outputs]
         d = unexplored_lo.shape[1]
         stats = PavingStats()

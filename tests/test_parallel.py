@@ -20,7 +20,8 @@ import pytest
 import sympy as sp
 
 from intervalcdpr.expr import System
-from intervalcdpr.parallel import PaveJob, SolveJob, run, split_boxes
+from intervalcdpr.errors import InputError
+from intervalcdpr.parallel import PaveJob, SolveJob, executor, run, split_boxes
 from intervalcdpr.paver import ConstraintClassifier, Paver, PavingVerdict
 from intervalcdpr.search import SolveStatus
 from intervalcdpr.solver import Solver
@@ -204,6 +205,41 @@ def test_unknown_backend_or_missing_scheduler_is_an_error():
     if HAVE_DASK:
         with pytest.raises(ValueError, match="scheduler"):
             run(solve_job(), *DOMAIN, backend="dask")
+
+
+def _square(v):
+    return v * v
+
+
+def test_executor_factory_runs_tasks_on_loky():
+    with executor("loky", n_jobs=2) as pool:
+        assert pool.backend == "loky" and pool.workers == 2
+        futures = [pool.submit(_square, k) for k in range(5)]
+        done = set()
+        while len(done) < len(futures):
+            done |= pool.wait_any([f for f in futures if f not in done])
+        assert [f.result() for f in futures] == [0, 1, 4, 9, 16]
+        assert pool.share(DOMAIN) is DOMAIN
+
+
+def test_executor_factory_refuses_unknown_backends_and_dask_without_a_cluster():
+    with pytest.raises(InputError, match="unknown backend"):
+        with executor("threads"):
+            pass
+    if HAVE_DASK:
+        with pytest.raises(InputError, match="scheduler"):
+            with executor("dask"):
+                pass
+
+
+@needs_dask
+def test_executor_factory_uses_a_given_dask_client_and_leaves_it_open(dask_client):
+    with executor("dask", client=dask_client) as pool:
+        assert pool.backend == "dask" and pool.workers == 2
+        data = pool.share(3)
+        fut = pool.submit(_square, data, key="executor-test-square")
+        assert pool.wait_any([fut]) == {fut} and fut.result() == 9 and fut.key == "executor-test-square"
+    assert dask_client.status == "running"
 
 
 # ----------------------------------------------------------------------------
