@@ -11,15 +11,20 @@ no solution comes back empty: the whole row is ``[+inf, -inf]``.
 
 * :class:`CtcFwdBwd` — HC4-revise of one constraint (forward evaluation,
   backward projection on the tape; PROBLEMS.md §2.2).
-* :class:`HC4` — propagation of :class:`CtcFwdBwd` over a set of constraints,
+* :class:`CtcHC4` — propagation of :class:`CtcFwdBwd` over a set of constraints,
   waking only the constraints whose variables shrank (§2.3).
 * :class:`Ctc3B` — 3B shaving with Berti's delta-doubling (§2.4).
-* :class:`CID` — constructive interval disjunction: hull of the contracted slices.
+* :class:`CtcCID` — constructive interval disjunction: hull of the contracted slices.
 * :class:`CtcNewton` — preconditioned interval Gauss–Seidel Newton (§2.5).
 * :class:`CtcKrawczyk` — ``X ∩ K(X)`` (§2.5).
-* :class:`QuadraticKrawczyk` — the Krawczyk operator of a quadratic system with its exact
+* :class:`CtcQuadraticKrawczyk` — the Krawczyk operator of a quadratic system with its exact
   second-order remainder (no Jacobian over the box).
-* ``a & b`` (sequence), ``a | b`` (hull of the two results), :class:`Fixpoint`.
+* ``a & b`` (:class:`CtcCompo`: one after the other), ``a | b`` (:class:`CtcUnion`: hull of the
+  two results), :class:`CtcFixPoint`.
+
+The names follow one family convention (``Ctc`` + what it does, as in ibex); the names
+before it (``HC4``, ``Sequence_``, ``Union``, ``Fixpoint``, ``CID``, ``QuadraticKrawczyk``)
+are aliases for one release.
 """
 from __future__ import annotations
 
@@ -81,19 +86,19 @@ class Contractor:
         return self.contract(lo, hi)
 
     def __and__(self, other: "Contractor") -> "Contractor":
-        return Sequence_([self, other])
+        return CtcCompo([self, other])
 
     def __or__(self, other: "Contractor") -> "Contractor":
-        return Union([self, other])
+        return CtcUnion([self, other])
 
 
-class Sequence_(Contractor):
+class CtcCompo(Contractor):
     """Apply contractors one after the other (``a & b``)."""
 
     def __init__(self, parts: Sequence[Contractor]):
         flat: list[Contractor] = []
         for p in parts:
-            flat.extend(p.parts if isinstance(p, Sequence_) else [p])
+            flat.extend(p.parts if isinstance(p, CtcCompo) else [p])
         self.parts = flat
 
     def contract(self, lo, hi):
@@ -105,7 +110,7 @@ class Sequence_(Contractor):
         return " & ".join(map(repr, self.parts))
 
 
-class Union(Contractor):
+class CtcUnion(Contractor):
     """Hull of the results of several contractors (``a | b``): sound if each is."""
 
     def __init__(self, parts: Sequence[Contractor]):
@@ -121,7 +126,7 @@ class Union(Contractor):
         return rlo, rhi
 
 
-class Fixpoint(Contractor):
+class CtcFixPoint(Contractor):
     """Repeat a contractor while some box still shrinks by more than ``ratio`` of its width.
 
     ``ratio`` (default 0.01) compares each coordinate's width before and after a
@@ -148,7 +153,7 @@ class Fixpoint(Contractor):
         return lo, hi
 
     def __repr__(self):
-        return f"Fixpoint({self.ctc!r})"
+        return f"CtcFixPoint({self.ctc!r})"
 
 
 def _shrunk(olo, ohi, nlo, nhi, ratio: float) -> np.ndarray:
@@ -245,7 +250,7 @@ def revise(system: System, c: int, lo: np.ndarray, hi: np.ndarray, plan: np.ndar
     return lo, hi
 
 
-class HC4(Contractor):
+class CtcHC4(Contractor):
     """Constraint propagation of HC4-revise to an approximate fixpoint.
 
     ``constraints`` selects which constraints of the system take part (default
@@ -302,7 +307,7 @@ class HC4(Contractor):
         return lo, hi
 
     def __repr__(self):
-        return f"HC4({len(self.cons)} constraints, ratio={self.ratio})"
+        return f"CtcHC4({len(self.cons)} constraints, ratio={self.ratio})"
 
 
 class Ctc3B(Contractor):
@@ -362,7 +367,7 @@ class Ctc3B(Contractor):
             todo = r[~whole]
 
 
-class CID(Contractor):
+class CtcCID(Contractor):
     """Constructive interval disjunction: slice a box, contract every slice, keep their hull.
 
     For each box X, the ``variables`` unknowns of largest smear impact over X
@@ -381,12 +386,12 @@ class CID(Contractor):
 
     def __init__(self, sub: Contractor, system: System, slices: int = 3, variables: int = 1):
         if slices < 2 or variables < 1:
-            raise ValueError(f"CID needs slices >= 2 and variables >= 1, got {slices} and {variables}")
+            raise ValueError(f"CtcCID needs slices >= 2 and variables >= 1, got {slices} and {variables}")
         self.sub, self.system = sub, system
         self.slices, self.variables = int(slices), min(int(variables), system.nvars)
 
     def __repr__(self):
-        return f"CID({self.sub!r}, slices={self.slices}, variables={self.variables})"
+        return f"CtcCID({self.sub!r}, slices={self.slices}, variables={self.variables})"
 
     def contract(self, lo, hi):
         lo, hi, live = live_copy(lo, hi)
@@ -518,7 +523,7 @@ class CtcNewton(Contractor):
         return lo, hi
 
 
-class QuadraticKrawczyk(Contractor):
+class CtcQuadraticKrawczyk(Contractor):
     """The Krawczyk operator of a quadratic system with its exact second-order remainder.
 
     For equations f that are polynomials of degree at most 2, Taylor's formula at a
@@ -552,7 +557,7 @@ class QuadraticKrawczyk(Contractor):
         self.form = system.quadratic()
 
     def __repr__(self):
-        return f"QuadraticKrawczyk(max_width={np.asarray(self.max_width).tolist()})"
+        return f"CtcQuadraticKrawczyk(max_width={np.asarray(self.max_width).tolist()})"
 
     def contract(self, lo, hi):
         lo, hi, live = narrow_copy(lo, hi, self.max_width)
@@ -618,3 +623,12 @@ class CtcKrawczyk(Contractor):
         lo[valid], hi[valid] = nlo[valid], nhi[valid]
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi
+
+
+# The names before the Ctc family convention (issue 16): alias for one release.
+Sequence_ = CtcCompo  # alias for one release
+Union = CtcUnion  # alias for one release
+Fixpoint = CtcFixPoint  # alias for one release
+HC4 = CtcHC4  # alias for one release
+CID = CtcCID  # alias for one release
+QuadraticKrawczyk = CtcQuadraticKrawczyk  # alias for one release

@@ -185,7 +185,7 @@ def safe_lower_bounds(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarr
     return nlo, nhi
 
 
-class PolytopeHull(Contractor):
+class CtcPolytopeHull(Contractor):
     """``X ∩ hull{x ∈ X : A x ≤ b}`` for the corner linearization of the equations (module docstring).
 
     Keeps every zero of the square equations in X: each row of :func:`linearize`
@@ -202,7 +202,7 @@ class PolytopeHull(Contractor):
         self.iterations = iterations
 
     def __repr__(self):
-        return f"PolytopeHull(iterations={self.iterations})"
+        return f"CtcPolytopeHull(iterations={self.iterations})"
 
     def contract(self, lo, hi):
         lo, hi, live = narrow_copy(lo, hi, self.max_width)
@@ -216,3 +216,6 @@ class PolytopeHull(Contractor):
             lo[part], hi[part] = safe_lower_bounds(A, b, xlo, xhi, self.variables, lam)
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi
+
+
+PolytopeHull = CtcPolytopeHull  # alias for one release (the name before the Ctc family convention)

@@ -30,7 +30,7 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from . import interval as ia
-from .contractors import HC4, Contractor, CtcNewton, Fixpoint, empty_rows
+from .contractors import Contractor, CtcFixPoint, CtcHC4, CtcNewton, empty_rows
 from .expr import System
 from .krawczyk import Verdict, inflate, krawczyk, newton_polish
 from .search import SolveStatus, branch_and_prune, drain
@@ -269,10 +269,10 @@ NEWTON_WIDTH = 0.05
 
 def default_contractor(system: System, w0: np.ndarray | None = None) -> Contractor:
     """HC4 on all constraints, then interval Newton on boxes narrower than ``NEWTON_WIDTH · w0``."""
-    hc4 = HC4(system)
+    hc4 = CtcHC4(system)
     if system.is_square:
         mw = np.inf if w0 is None else NEWTON_WIDTH * np.asarray(w0, float)
-        return Fixpoint(hc4 & CtcNewton(system, max_width=mw), ratio=0.05, max_iter=4)
+        return CtcFixPoint(hc4 & CtcNewton(system, max_width=mw), ratio=0.05, max_iter=4)
     return hc4
 
 

@@ -30,10 +30,12 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from intervalcdpr.contractors import (CID, HC4, Contractor, Ctc3B, CtcFwdBwd, CtcKrawczyk, CtcNewton, Fixpoint,
-                                      QuadraticKrawczyk, Sequence_, Union, empty_rows)
+from intervalcdpr import contractors as contractors_module
+from intervalcdpr import polytope
+from intervalcdpr.contractors import (Contractor, Ctc3B, CtcCID, CtcCompo, CtcFixPoint, CtcFwdBwd, CtcHC4, CtcKrawczyk,
+                                      CtcNewton, CtcQuadraticKrawczyk, CtcUnion, empty_rows)
 from intervalcdpr.expr import System
-from intervalcdpr.polytope import PolytopeHull
+from intervalcdpr.polytope import CtcPolytopeHull
 
 x, y = sp.symbols("x y")
 INF = np.inf
@@ -98,33 +100,33 @@ def contractors(S: System) -> dict[str, Contractor]:
     fb = [CtcFwdBwd(S, i) for i in range(k)]
     out = {
         "fwdbwd0": fb[0],
-        "fwdbwd_seq": Sequence_(fb),
-        "hc4": HC4(S),
-        "hc4_ratio0": HC4(S, ratio=0.0),
-        "hc4_first": HC4(S, constraints=[0]),
-        "3b_hc4": Ctc3B(HC4(S), S.nvars, delta=0.05),
+        "fwdbwd_seq": CtcCompo(fb),
+        "hc4": CtcHC4(S),
+        "hc4_ratio0": CtcHC4(S, ratio=0.0),
+        "hc4_first": CtcHC4(S, constraints=[0]),
+        "3b_hc4": Ctc3B(CtcHC4(S), S.nvars, delta=0.05),
         "3b_fwdbwd_x": Ctc3B(fb[0], S.nvars, variables=[0], delta=0.05),
-        "fix_3b": Fixpoint(Ctc3B(Sequence_(fb), S.nvars), ratio=0.1, max_iter=2),
-        "union_fb": Union(fb) if k > 1 else fb[0] | HC4(S),
-        "cid_hc4": CID(HC4(S, max_passes=2), S, slices=3, variables=2),
-        "cid_fb": CID(fb[0], S, slices=4),
+        "fix_3b": CtcFixPoint(Ctc3B(CtcCompo(fb), S.nvars), ratio=0.1, max_iter=2),
+        "union_fb": CtcUnion(fb) if k > 1 else fb[0] | CtcHC4(S),
+        "cid_hc4": CtcCID(CtcHC4(S, max_passes=2), S, slices=3, variables=2),
+        "cid_fb": CtcCID(fb[0], S, slices=4),
     }
     if S.is_square:
         out.update({
             "newton": CtcNewton(S),
             "krawczyk": CtcKrawczyk(S),
-            "hc4_and_newton": HC4(S) & CtcNewton(S),
+            "hc4_and_newton": CtcHC4(S) & CtcNewton(S),
             "newton_or_krawczyk": CtcNewton(S) | CtcKrawczyk(S),
-            "fix_hc4_newton": Fixpoint(HC4(S) & CtcNewton(S)),
-            "fix_krawczyk": Fixpoint(CtcKrawczyk(S), ratio=0.0, max_iter=10),
+            "fix_hc4_newton": CtcFixPoint(CtcHC4(S) & CtcNewton(S)),
+            "fix_krawczyk": CtcFixPoint(CtcKrawczyk(S), ratio=0.0, max_iter=10),
             "3b_newton": Ctc3B(CtcNewton(S), S.nvars, delta=0.1),
-            "polytope": PolytopeHull(S),
-            "polytope_x": PolytopeHull(S, variables=[0], iterations=3),
-            "hc4_and_polytope": HC4(S, max_passes=2) & PolytopeHull(S),
+            "polytope": CtcPolytopeHull(S),
+            "polytope_x": CtcPolytopeHull(S, variables=[0], iterations=3),
+            "hc4_and_polytope": CtcHC4(S, max_passes=2) & CtcPolytopeHull(S),
         })
         try:
-            out["quadratic_krawczyk"] = QuadraticKrawczyk(S)
-            out["hc4_and_quadratic_krawczyk"] = HC4(S, max_passes=2) & QuadraticKrawczyk(S, max_width=1.0)
+            out["quadratic_krawczyk"] = CtcQuadraticKrawczyk(S)
+            out["hc4_and_quadratic_krawczyk"] = CtcHC4(S, max_passes=2) & CtcQuadraticKrawczyk(S, max_width=1.0)
         except ValueError:        # not a quadratic system
             pass
     return out
@@ -293,14 +295,14 @@ def test_hc4_full_fixpoint_at_least_as_tight(batch, name):
     """ratio = 0 (full fixpoint) gives a subset of ratio = 0.1, which gives a subset of one sweep."""
     lo, hi = batch
     S = system(name)
-    l0, h0 = HC4(S, ratio=0.0, max_passes=200).contract(lo, hi)
-    l1, h1 = HC4(S, ratio=0.1).contract(lo, hi)
-    ls, hs = Sequence_([CtcFwdBwd(S, i) for i in range(len(S.constraints))]).contract(lo, hi)
+    l0, h0 = CtcHC4(S, ratio=0.0, max_passes=200).contract(lo, hi)
+    l1, h1 = CtcHC4(S, ratio=0.1).contract(lo, hi)
+    ls, hs = CtcCompo([CtcFwdBwd(S, i) for i in range(len(S.constraints))]).contract(lo, hi)
     for (alo, ahi), (blo, bhi) in (((l0, h0), (l1, h1)), ((l1, h1), (ls, hs))):
         e = empty_rows(alo, ahi)
         assert np.all(e | np.all((alo >= blo) & (ahi <= bhi), axis=1))
     # and the full fixpoint is a fixpoint: one more sweep changes nothing
-    again = Sequence_([CtcFwdBwd(S, i) for i in range(len(S.constraints))]).contract(l0, h0)
+    again = CtcCompo([CtcFwdBwd(S, i) for i in range(len(S.constraints))]).contract(l0, h0)
     live = ~empty_rows(l0, h0)
     assert not empty_rows(*again)[live].any()
     w0 = (h0 - l0)[live]
@@ -318,7 +320,7 @@ def test_hc4_refutes_boxes_away_from_the_circle():
     S = system("circle_line")
     lo = np.array([[3.0, 3.0], [0.2, 0.2], [0.8, -0.6], [-0.1, -0.1], [0.6, 0.6], [-3.0, 0.5]])
     hi = np.array([[4.0, 4.0], [0.3, 0.3], [0.9, -0.4], [0.1, 0.1], [0.7, 0.7], [-2.0, 0.6]])
-    nlo, nhi = HC4(S).contract(lo, hi)
+    nlo, nhi = CtcHC4(S).contract(lo, hi)
     assert empty_rows(nlo, nhi).all()
     # one revise of the circle alone refutes the boxes off the circle
     nlo, nhi = CtcFwdBwd(S, 0).contract(lo, hi)
@@ -328,7 +330,7 @@ def test_hc4_refutes_boxes_away_from_the_circle():
 def test_hc4_contracts_unbounded_box_to_the_circle_hull():
     S = system("circle_line")
     lo, hi = np.array([[-INF, -INF]]), np.array([[INF, INF]])
-    nlo, nhi = HC4(S).contract(lo, hi)
+    nlo, nhi = CtcHC4(S).contract(lo, hi)
     assert np.all(nlo <= -_R2) and np.all(nhi >= _R2)
     assert np.all(nlo >= -1.0 - 1e-12) and np.all(nhi <= 1.0 + 1e-12)
     # Newton and Krawczyk leave unbounded boxes alone (no exception)
@@ -342,11 +344,11 @@ def test_hc4_refutes_inequality_box_outside_disc():
     S = system("disc")
     lo = np.array([[0.8, 0.8], [-2.0, -2.0], [-0.5, -0.5]])
     hi = np.array([[1.0, 1.0], [-1.5, 2.0], [0.5, 0.5]])
-    nlo, nhi = HC4(S).contract(lo, hi)
+    nlo, nhi = CtcHC4(S).contract(lo, hi)
     assert empty_rows(nlo, nhi).tolist() == [True, True, False]
     np.testing.assert_array_equal(nlo[2], lo[2])      # inside the disc: nothing to remove
     # x in [-2, 2], y in [0.6, 0.8]: the disc leaves |x| <= sqrt(1 - 0.36) = 0.8
-    l2, h2 = HC4(S).contract(np.array([[-2.0, 0.6]]), np.array([[2.0, 0.8]]))
+    l2, h2 = CtcHC4(S).contract(np.array([[-2.0, 0.6]]), np.array([[2.0, 0.8]]))
     assert l2[0, 0] == pytest.approx(-0.8) and h2[0, 0] == pytest.approx(0.8)
     assert l2[0, 0] <= -0.8 and h2[0, 0] >= 0.8
 
@@ -354,9 +356,9 @@ def test_hc4_refutes_inequality_box_outside_disc():
 def test_annulus_hole_is_not_removed_from_the_hull():
     """HC4 on 1/4 <= x^2 + y^2 <= 1 with a box crossing the hole keeps the hull (sound, not tighter)."""
     S = system("annulus")
-    nlo, nhi = HC4(S).contract(np.array([[-0.3, -0.1]]), np.array([[0.3, 0.1]]))
+    nlo, nhi = CtcHC4(S).contract(np.array([[-0.3, -0.1]]), np.array([[0.3, 0.1]]))
     assert empty_rows(nlo, nhi).all()            # the box lies in the hole: radius^2 <= 0.1
-    nlo, nhi = HC4(S).contract(np.array([[-2.0, -0.1]]), np.array([[2.0, 0.1]]))
+    nlo, nhi = CtcHC4(S).contract(np.array([[-2.0, -0.1]]), np.array([[2.0, 0.1]]))
     assert nlo[0, 0] == pytest.approx(-1.0) and nhi[0, 0] == pytest.approx(1.0)
 
 
@@ -375,7 +377,7 @@ def test_3b_refutes_what_one_revise_cannot():
     l3, h3 = Ctc3B(fb, 1).contract(np.array([[0.0]]), np.array([[1.0]]))
     assert l3[0, 0] > l1[0, 0] + 0.05 and h3[0, 0] < h1[0, 0] - 0.05
     # and the full propagation refutes [0, 1]
-    assert empty_rows(*HC4(_X_X2, ratio=0.0).contract(np.array([[0.0]]), np.array([[1.0]]))).all()
+    assert empty_rows(*CtcHC4(_X_X2, ratio=0.0).contract(np.array([[0.0]]), np.array([[1.0]]))).all()
 
 
 def test_cid_refutes_and_contracts_what_its_sub_contractor_cannot():
@@ -383,17 +385,17 @@ def test_cid_refutes_and_contracts_what_its_sub_contractor_cannot():
     lo, hi = np.array([[0.4], [0.0]]), np.array([[0.7], [1.0]])
     l1, h1 = fb.contract(lo, hi)
     assert not empty_rows(l1, h1).any()
-    lc, hc = CID(fb, _X_X2, slices=3).contract(lo, hi)
+    lc, hc = CtcCID(fb, _X_X2, slices=3).contract(lo, hi)
     assert empty_rows(lc[:1], hc[:1]).all()              # every slice of [0.4, 0.7] refuted
     assert lc[1, 0] > l1[1, 0] + 0.1                     # [0, 1]: hull of three revised slices
     assert np.isposinf(lc[0, 0]) and np.isneginf(hc[0, 0])
     # circle and diagonal: one HC4 sweep stops at [-1, 1]^2, the slices' hull is tighter and
     # still holds both roots ±(1/√2, 1/√2)
     S = system("circle_line")
-    sub = HC4(S, max_passes=1)
+    sub = CtcHC4(S, max_passes=1)
     box = np.array([[-2.0, -2.0]]), np.array([[2.0, 2.0]])
     l1, h1 = sub.contract(*box)
-    lc, hc = CID(sub, S, slices=4, variables=2).contract(*box)
+    lc, hc = CtcCID(sub, S, slices=4, variables=2).contract(*box)
     assert np.all(hc - lc < h1 - l1 - 0.2)
     r = 1 / np.sqrt(2)
     assert np.all(lc <= -r) and np.all(r <= hc)
@@ -403,13 +405,13 @@ def test_cid_does_not_slice_unbounded_variables():
     S = system("circle_line")
     sub = CtcFwdBwd(S, 1)                                # x - y = 0 alone: nothing to refute
     lo, hi = np.array([[-np.inf, 0.0]]), np.array([[np.inf, 1.0]])
-    lc, hc = CID(sub, S, slices=3, variables=2).contract(lo, hi)
+    lc, hc = CtcCID(sub, S, slices=3, variables=2).contract(lo, hi)
     assert not empty_rows(lc, hc).any()
     # y sliced, x (infinite width) not: the hull is [0, 1]^2 up to outward rounding
     np.testing.assert_allclose(np.vstack([lc, hc]), np.array([[0.0, 0.0], [1.0, 1.0]]), atol=1e-12)
     assert lc[0, 1] == 0.0 and hc[0, 1] == 1.0
     with pytest.raises(ValueError):
-        CID(sub, S, slices=1)
+        CtcCID(sub, S, slices=1)
 
 
 def test_3b_skips_narrow_and_unlisted_variables():
@@ -432,8 +434,8 @@ def test_newton_and_krawczyk_converge_to_root_boxes(name):
     roots = SYSTEMS[name][2]
     c = np.array([[float(v) for v in r] for r in roots])
     lo, hi = c - np.array([0.004, 0.006]), c + np.array([0.007, 0.005])
-    for C in (Fixpoint(CtcNewton(S), ratio=0.0, max_iter=30), Fixpoint(CtcKrawczyk(S), ratio=0.0, max_iter=30),
-              Fixpoint(HC4(S) & CtcNewton(S), ratio=0.0, max_iter=30)):
+    for C in (CtcFixPoint(CtcNewton(S), ratio=0.0, max_iter=30), CtcFixPoint(CtcKrawczyk(S), ratio=0.0, max_iter=30),
+              CtcFixPoint(CtcHC4(S) & CtcNewton(S), ratio=0.0, max_iter=30)):
         nlo, nhi = C.contract(lo, hi)
         assert not empty_rows(nlo, nhi).any()
         for b, r in enumerate(roots):
@@ -453,9 +455,9 @@ def test_newton_and_krawczyk_refute_small_boxes_near_roots():
 def test_quadratic_krawczyk_needs_a_square_quadratic_system():
     for name in ("cubic", "pole", "two_circles_sqrt", "three_halves"):
         with pytest.raises(ValueError, match="equation"):
-            QuadraticKrawczyk(system(name))
+            CtcQuadraticKrawczyk(system(name))
     with pytest.raises(ValueError, match="as many equations"):
-        QuadraticKrawczyk(System([x**2 + y**2 - 1], [x, y]))
+        CtcQuadraticKrawczyk(System([x**2 + y**2 - 1], [x, y]))
     assert {"quadratic_krawczyk", "hc4_and_quadratic_krawczyk"} <= set(ctcs("circle_line"))
 
 
@@ -470,7 +472,7 @@ def test_quadratic_krawczyk_contracts_wider_boxes_than_newton_and_krawczyk(name)
     for r in (0.05, 0.1, 0.2, 0.4):
         off = rng.uniform(-0.5, 0.5, (20, 2)) * r
         lo, hi = root + off - r, root + off + r
-        q = QuadraticKrawczyk(S).contract(lo, hi)
+        q = CtcQuadraticKrawczyk(S).contract(lo, hi)
         wq = np.sum(q[1] - q[0], axis=1)
         for other in (CtcNewton(S), CtcKrawczyk(S)):
             o = other.contract(lo, hi)
@@ -480,7 +482,7 @@ def test_quadratic_krawczyk_contracts_wider_boxes_than_newton_and_krawczyk(name)
                 assert np.sum(wq) < 0.95 * np.sum(wo), (name, r, other)
     lo, hi = root - 0.2, root + 0.2
     for _ in range(8):
-        lo, hi = QuadraticKrawczyk(S).contract(lo[None] if lo.ndim == 1 else lo, hi[None] if hi.ndim == 1 else hi)
+        lo, hi = CtcQuadraticKrawczyk(S).contract(lo[None] if lo.ndim == 1 else lo, hi[None] if hi.ndim == 1 else hi)
     assert np.all(hi - lo < 1e-12) and np.all((lo <= root + 1e-15) & (root - 1e-15 <= hi))
 
 
@@ -498,7 +500,7 @@ def test_quadratic_krawczyk_slices_give_the_result_of_each_box_alone(monkeypatch
     hi = lo + 2 * r
     lo[3], hi[3] = np.inf, -np.inf                 # empty
     hi[5, 1] = np.inf                              # unbounded
-    q = QuadraticKrawczyk(S, max_width=0.8)
+    q = CtcQuadraticKrawczyk(S, max_width=0.8)
     alone = [q.contract(lo[i:i + 1], hi[i:i + 1]) for i in range(n)]
     alo = np.concatenate([a for a, _ in alone])
     ahi = np.concatenate([b for _, b in alone])
@@ -533,7 +535,7 @@ class _Counting(Contractor):
         return self.inner.contract(lo, hi)
 
 
-def _instrument(h: HC4) -> list[_Counting]:
+def _instrument(h: CtcHC4) -> list[_Counting]:
     h.revisers = [_Counting(r) for r in h.revisers]
     return h.revisers
 
@@ -543,7 +545,7 @@ def test_hc4_wakes_only_constraints_whose_variables_shrank():
     z = sp.Symbol("z")
     S = System([x - y, 20 * y - 19 * x, z**2 - 1], [x, y, z])
     lo, hi = np.array([[0.0, 0.0, 0.5]]), np.array([[1.0, 1.0, 2.0]])
-    h = HC4(S, ratio=0.0, max_passes=40)
+    h = CtcHC4(S, ratio=0.0, max_passes=40)
     cnt = _instrument(h)
     nlo, nhi = h.contract(lo, hi)
     assert nlo[0, 2] == pytest.approx(1.0) and nhi[0, 2] == pytest.approx(1.0)
@@ -551,7 +553,7 @@ def test_hc4_wakes_only_constraints_whose_variables_shrank():
     # z^2 = 1: revised once, and at most once more because its own variable shrank
     assert cnt[2].calls <= 2
     # with ratio 0.1 a 5 % shrink wakes nobody: one sweep (plus z's self-wake)
-    h2 = HC4(S, ratio=0.1, max_passes=40)
+    h2 = CtcHC4(S, ratio=0.1, max_passes=40)
     cnt2 = _instrument(h2)
     h2.contract(lo, hi)
     assert cnt2[0].calls == 1 and cnt2[1].calls <= 2 and cnt2[2].calls <= 2
@@ -563,16 +565,16 @@ def test_hc4_wakes_per_box():
     # box 0: already (nearly) consistent and unchangeable; box 1: contracts for many passes
     lo = np.array([[-1.0, -1.0], [0.0, 0.0]])
     hi = np.array([[1.0, 1.0], [2.0, 2.0]])
-    h = HC4(S, ratio=0.0)
+    h = CtcHC4(S, ratio=0.0)
     cnt = _instrument(h)
     h.contract(lo, hi)
     rows_batch = [c.rows for c in cnt]
-    h1 = HC4(S, ratio=0.0)
+    h1 = CtcHC4(S, ratio=0.0)
     c1 = _instrument(h1)
     h1.contract(lo[:1], hi[:1])
     # box 0 alone: each constraint revised once (nothing shrinks), so the batch did box 0 once only
     assert [c.rows for c in c1] == [1, 1]
-    h2 = HC4(S, ratio=0.0)
+    h2 = CtcHC4(S, ratio=0.0)
     c2 = _instrument(h2)
     h2.contract(lo[1:], hi[1:])
     assert rows_batch == [a.rows + b.rows for a, b in zip(c1, c2)]
@@ -581,8 +583,8 @@ def test_hc4_wakes_per_box():
 def test_hc4_subset_of_constraints_is_used():
     S = system("circle_line")
     lo, hi = np.array([[0.8, -0.6]]), np.array([[0.9, -0.4]])      # on the circle, off the line
-    assert not empty_rows(*HC4(S, constraints=[0]).contract(lo, hi)).any()
-    assert empty_rows(*HC4(S, constraints=[1]).contract(lo, hi)).all()
+    assert not empty_rows(*CtcHC4(S, constraints=[0]).contract(lo, hi)).any()
+    assert empty_rows(*CtcHC4(S, constraints=[1]).contract(lo, hi)).all()
 
 
 # --------------------------------------------------------------------------
@@ -593,7 +595,7 @@ def test_and_flattens_and_or_is_hull():
     S = system("circle_line")
     a, b, c = CtcFwdBwd(S, 0), CtcFwdBwd(S, 1), CtcNewton(S)
     seq = a & b & c
-    assert isinstance(seq, Sequence_) and seq.parts == [a, b, c]
+    assert isinstance(seq, CtcCompo) and seq.parts == [a, b, c]
     lo, hi = np.array([[0.0, 0.5]]), np.array([[1.0, 1.0]])
     la, ha = a.contract(lo, hi)
     lc, hc = c.contract(lo, hi)
@@ -618,16 +620,16 @@ def test_fixpoint_stops_and_caps():
     lo, hi = np.array([[0.0, 0.0]]), np.array([[1.0, 1.0]])
     one = CtcFwdBwd(S, 0) & CtcFwdBwd(S, 1)
     cnt = _Counting(one)
-    Fixpoint(cnt, ratio=0.0, max_iter=7).contract(lo, hi)
+    CtcFixPoint(cnt, ratio=0.0, max_iter=7).contract(lo, hi)
     assert cnt.calls == 7                          # geometric convergence: capped
     cnt = _Counting(one)
-    Fixpoint(cnt, ratio=0.4, max_iter=9).contract(lo, hi)
+    CtcFixPoint(cnt, ratio=0.4, max_iter=9).contract(lo, hi)
     assert cnt.calls == 9                          # each pass halves y's width: gain 0.5 > 0.4
     cnt = _Counting(one)
-    Fixpoint(cnt, ratio=0.6, max_iter=50).contract(lo, hi)
+    CtcFixPoint(cnt, ratio=0.6, max_iter=50).contract(lo, hi)
     assert cnt.calls == 1                          # gain 0.5 < 0.6: stop after one pass
     cnt = _Counting(one)
-    nlo, nhi = Fixpoint(cnt).contract(np.array([[INF, INF]]), np.array([[-INF, -INF]]))
+    nlo, nhi = CtcFixPoint(cnt).contract(np.array([[INF, INF]]), np.array([[-INF, -INF]]))
     assert cnt.calls == 0 and empty_rows(nlo, nhi).all()
 
 
@@ -645,7 +647,7 @@ def test_fixpoint_stops_and_caps():
 def test_newton_keeps_roots_when_f_is_not_c1_on_the_box(f, lo, hi, root):
     """Was: CtcNewton used J(X) and f(mid X) without checking that f is C¹ on X, and lost the root."""
     S = System([f], [x])
-    for C in (CtcNewton(S), Fixpoint(HC4(S) & CtcNewton(S)), CtcKrawczyk(S)):
+    for C in (CtcNewton(S), CtcFixPoint(CtcHC4(S) & CtcNewton(S)), CtcKrawczyk(S)):
         nlo, nhi = C.contract(np.array([[lo]]), np.array([[hi]]))
         assert nlo[0, 0] <= root <= nhi[0, 0], (C, nlo, nhi)
 
@@ -669,8 +671,8 @@ def test_integer_input_arrays():
     and Union filled integer arrays with inf (giving -9.2e18 bounds)."""
     S = system("circle_line")
     lo, hi = np.array([[0, 0]]), np.array([[1, 1]])
-    for C in (Fixpoint(CtcNewton(S)), CtcNewton(S) | HC4(S), HC4(S), CtcNewton(S), Ctc3B(HC4(S), 2),
-              CtcKrawczyk(S), HC4(S) & CtcNewton(S)):
+    for C in (CtcFixPoint(CtcNewton(S)), CtcNewton(S) | CtcHC4(S), CtcHC4(S), CtcNewton(S), Ctc3B(CtcHC4(S), 2),
+              CtcKrawczyk(S), CtcHC4(S) & CtcNewton(S)):
         nlo, nhi = C.contract(lo, hi)
         assert nlo.dtype == np.float64
         assert np.all((0 <= nlo) & (nlo <= _R2) & (_R2 <= nhi) & (nhi <= 1)), (C, nlo, nhi)
@@ -710,7 +712,7 @@ def test_parametric_newton_keeps_every_point_of_the_manifold(z0, wz, wxy, t):
 
 def test_parametric_newton_contracts_to_the_width_of_the_parameter():
     """The contracted (x, y) are about as wide as the curve's image of the z interval."""
-    C = Fixpoint(CtcNewton(_PARAM, variables=[0, 1]), ratio=0.0, max_iter=20)
+    C = CtcFixPoint(CtcNewton(_PARAM, variables=[0, 1]), ratio=0.0, max_iter=20)
     lo, hi = np.array([[0.55, 0.45, 0.3]]), np.array([[0.8, 0.7, 0.301]])
     nlo, nhi = C.contract(lo, hi)
     w = nhi - nlo
@@ -737,3 +739,14 @@ def test_largest_first_with_variables_splits_only_those():
     w0 = np.ones(4)
     assert LargestFirst().choose(lo, hi, w0).tolist() == [3, 3, 3]
     assert LargestFirst(variables=[0, 1, 2]).choose(lo, hi, w0).tolist() == [1, 0, 2]
+
+
+def test_the_names_before_the_ctc_convention_are_aliases():
+    """HC4, Sequence_, Union, Fixpoint, CID, QuadraticKrawczyk and PolytopeHull stay for one release."""
+    old = {"HC4": CtcHC4, "Sequence_": CtcCompo, "Union": CtcUnion, "Fixpoint": CtcFixPoint, "CID": CtcCID,
+           "QuadraticKrawczyk": CtcQuadraticKrawczyk}
+    for name, cls in old.items():
+        assert getattr(contractors_module, name) is cls, name
+    assert polytope.PolytopeHull is CtcPolytopeHull
+    S = system("circle_line")
+    assert isinstance(CtcHC4(S) & CtcNewton(S), CtcCompo) and isinstance(CtcHC4(S) | CtcNewton(S), CtcUnion)

@@ -26,8 +26,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-from intervalcdpr.contractors import HC4, empty_rows
-from intervalcdpr.polytope import PolytopeHull, linearize, lp_duals, safe_lower_bounds
+from intervalcdpr.contractors import CtcHC4, empty_rows
+from intervalcdpr.polytope import CtcPolytopeHull, linearize, lp_duals, safe_lower_bounds
 from test_contractors import SYSTEMS, system
 
 PROP = settings(max_examples=40, deadline=None, database=None,
@@ -145,7 +145,7 @@ def test_polytope_hull_keeps_the_berti_equilibrium_and_does_more_than_hc4():
     assert np.all(np.max(np.abs(zeros - rows), axis=1) < 1e-3)
     half = 0.002 * w0
     lo, hi = zeros - half, zeros + half
-    P, H = PolytopeHull(S), HC4(S, max_passes=5)
+    P, H = CtcPolytopeHull(S), CtcHC4(S, max_passes=5)
     plo, phi = P.contract(lo, hi)
     hlo, hhi = H.contract(lo, hi)
     assert not empty_rows(plo, phi).any()

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from intervalcdpr.contractors import HC4, Contractor
+from intervalcdpr.contractors import Contractor, CtcHC4
 from intervalcdpr.expr import System
 from intervalcdpr.rigorous import ArbSystem
 from intervalcdpr.search import Buffer, SolveStatus
@@ -31,7 +31,7 @@ class NoContraction(Contractor):
 
 
 def make_contractor(kind: str, S: System):
-    return {"default": None, "hc4": HC4(S), "none": NoContraction()}[kind]
+    return {"default": None, "hc4": CtcHC4(S), "none": NoContraction()}[kind]
 
 
 def contains(lo, hi, p) -> bool:
@@ -103,7 +103,7 @@ def test_other_bisectors_and_buffer_orders_are_complete(bisector, order):
     for name in ("on-split-planes", "zero-at-centre"):
         eqs, lo, hi, roots = PROBLEMS[name]
         S = System(eqs, [x, y])
-        res = Solver(S, contractor=HC4(S), bisector=bisector, order=order, batch=7).solve(lo, hi)
+        res = Solver(S, contractor=CtcHC4(S), bisector=bisector, order=order, batch=7).solve(lo, hi)
         check_complete(res, S, roots)
 
 
