@@ -270,10 +270,6 @@ class Constraint:
     lo: float = 0.0
     hi: float = 0.0
 
-    @property
-    def is_equation(self) -> bool:
-        return self.lo == 0.0 and self.hi == 0.0
-
 
 class QuadraticForm:
     """The equations of a system as exact polynomials of degree at most 2, in matrix form.
@@ -417,7 +413,6 @@ class System:
         self._builder = b
         self._jac_nodes: np.ndarray | None = None
         self._float_f = None
-        self._float_j = None
         self._quadratic: QuadraticForm | ValueError | None = None
         # which variables each constraint reads (for propagation wake-ups)
         self.depends = np.zeros((len(cons), self.nvars), dtype=bool)
@@ -628,17 +623,10 @@ class System:
             return np.array(self._float_f(x), dtype=float)
         return np.stack([np.broadcast_to(v, x.shape[:1]) for v in self._float_f(x.T)], axis=-1)
 
-    def jac_float(self, x: np.ndarray) -> np.ndarray:
-        """Float Jacobian of the equations at a point ``x`` of shape (d,)."""
-        if self._float_j is None:
-            J = sympy.Matrix(self.equations).jacobian(self.symbols)
-            self._float_j = sympy.lambdify([self.symbols], J, "numpy")
-        return np.array(self._float_j(np.asarray(x, float)), dtype=float)
-
     def __getstate__(self):
         # lambdified float functions are rebuilt on demand (they do not pickle)
         state = self.__dict__.copy()
-        state["_float_f"] = state["_float_j"] = None
+        state["_float_f"] = None
         return state
 
     def __repr__(self) -> str:

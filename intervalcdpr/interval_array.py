@@ -295,8 +295,3 @@ def _as_interval(x) -> Interval:
     # A float is taken as the exact binary number it is; decimal data that
     # is not exactly representable must come in through Interval.exact.
     return Interval._raw(arr, arr)
-
-
-def as_interval(x) -> Interval:
-    """An :class:`Interval` from an Interval, a float array (exact binary values) or an int."""
-    return _as_interval(x)
