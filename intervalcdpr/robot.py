@@ -15,6 +15,7 @@ Format (``shared/cases/robot-format.md``)::
     length = 7.5                 # optional default length (DGP)
     tension = [0.0, 2.0]         # optional tension bounds (N)
     mass_per_length = 0.0        # optional linear density (kg/m)
+    stiffness = 2.0e5            # optional axial stiffness E*A0 (N); absent: inextensible
 
 Numbers may be exact expressions in strings (``"sqrt(2)/2"``); a plain
 decimal is read as the decimal it is written as, so each datum is known
@@ -106,6 +107,7 @@ class Cable:
     length: sympy.Expr | None = None
     tension: tuple | None = None
     mass_per_length: sympy.Expr | None = None
+    stiffness: sympy.Expr | None = None      #: axial stiffness E·A0 (N); None: inextensible
 
 
 @dataclass(frozen=True)
@@ -163,7 +165,7 @@ class Robot:
             v = parse_number(L, f"lengths[{i + 1}]")
             if not v > 0:
                 raise RobotFileError(f"lengths[{i + 1}]: cable length must be positive, got {L}")
-            new.append(Cable(c.base, c.platform, v, c.tension, c.mass_per_length))
+            new.append(dataclasses.replace(c, length=v))
         return Robot(self.name, self.dof, tuple(new), self.force, self.point, self.title, self.source, self.path)
 
     def with_anchors(self, base: dict | None = None, platform: dict | None = None) -> "Robot":
@@ -213,7 +215,7 @@ def _enclose(rows) -> tuple[np.ndarray, np.ndarray]:
 
 _TOP_KEYS = {"format", "name", "title", "source", "dof", "load", "cable"}
 _LOAD_KEYS = {"force", "point"}
-_CABLE_KEYS = {"base", "platform", "length", "tension", "mass_per_length"}
+_CABLE_KEYS = {"base", "platform", "length", "tension", "mass_per_length", "stiffness"}
 
 
 def robot_from_dict(data: dict, path: str | None = None) -> Robot:
@@ -268,7 +270,13 @@ def robot_from_dict(data: dict, path: str | None = None) -> Robot:
             mpl = parse_number(c["mass_per_length"], f"{where}: mass_per_length")
             if mpl < 0:
                 raise RobotFileError(f"{where}: mass_per_length must be >= 0")
-        cables.append(Cable(base, plat, length, tension, mpl))
+        stiffness = None
+        if "stiffness" in c:
+            stiffness = parse_number(c["stiffness"], f"{where}: stiffness")
+            if not stiffness > 0:
+                raise RobotFileError(f"{where}: stiffness must be a positive number (E*A0 in N), "
+                                     f"got {c['stiffness']!r}")
+        cables.append(Cable(base, plat, length, tension, mpl, stiffness))
     for i in range(len(cables)):
         for j in range(i):
             if cables[i].base == cables[j].base and cables[i].platform == cables[j].platform:
