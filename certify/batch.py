@@ -705,28 +705,24 @@ def _failed_record(task: Task, exc: BaseException) -> dict:
 
 
 def _run_parallel(todo, backend, n_jobs, scheduler, client, finished, say, done, total) -> None:
-    if backend == "loky":
-        from concurrent.futures import FIRST_COMPLETED, wait
+    """Run the tasks on the pool of :func:`intervalcdpr.parallel.executor`, at most one per worker in
+    flight (loky) so that a Ctrl-C loses only the jobs running; records are saved in completion order."""
+    from intervalcdpr.parallel import executor
 
-        from joblib.externals.loky import get_reusable_executor
-
-        ex = get_reusable_executor(max_workers=n_jobs)
+    with executor(backend, n_jobs, scheduler, client) as ex:
+        limit = n_jobs if backend == "loky" else len(todo)
         queue = list(todo)
-        futures = {}
-        say(f"running {len(todo)} jobs on {n_jobs} loky workers")
+        futures: dict = {}
+        say(f"running {len(todo)} jobs on {n_jobs} loky workers" if backend == "loky"
+            else f"submitted {len(todo)} jobs to the Dask cluster")
         try:
             while queue or futures:
-                while queue and len(futures) < n_jobs:      # no more in flight than workers
+                while queue and len(futures) < limit:
                     t = queue.pop(0)
-                    try:
-                        fut = ex.submit(_run_one, t)
-                    except Exception:   # the pool broke (a worker was killed): a new one
-                        ex = get_reusable_executor(max_workers=n_jobs)
-                        fut = ex.submit(_run_one, t)
-                    futures[fut] = t
-                    say(f"[{done()}/{total}] running {t.id} ({t.kind})")
-                finished_now, _ = wait(list(futures), return_when=FIRST_COMPLETED)
-                for fut in sorted(finished_now, key=lambda f: todo.index(futures[f])):
+                    futures[ex.submit(_run_one, t, key=f"batch-{t.key[:16]}-{time.time_ns()}")] = t
+                    if backend == "loky":
+                        say(f"[{done()}/{total}] running {t.id} ({t.kind})")
+                for fut in sorted(ex.wait_any(list(futures)), key=lambda f: todo.index(futures[f])):
                     t = futures.pop(fut)
                     try:
                         rec = fut.result()
@@ -734,32 +730,5 @@ def _run_parallel(todo, backend, n_jobs, scheduler, client, finished, say, done,
                         rec = _failed_record(t, exc)
                     finished(t, rec)
         except BaseException:   # Ctrl-C: stop the workers now (the jobs in flight are lost, the rest is saved)
-            ex.shutdown(wait=True, kill_workers=True)
+            ex.abort(list(futures))
             raise
-    else:
-        from distributed import Client, as_completed
-
-        own = None
-        if client is None:
-            if scheduler is None:
-                raise InputError("--backend dask: give the cluster with --scheduler ADDR")
-            client = own = Client(scheduler)
-        try:
-            futures = {}
-            for t in todo:
-                futures[client.submit(_run_one, t, pure=False, key=f"batch-{t.key[:16]}-{time.time_ns()}")] = t
-            say(f"submitted {len(todo)} jobs to the Dask cluster")
-            try:
-                for fut in as_completed(list(futures)):
-                    t = futures[fut]
-                    try:
-                        rec = fut.result()
-                    except Exception as exc:
-                        rec = _failed_record(t, exc)
-                    finished(t, rec)
-            except BaseException:
-                client.cancel(list(futures))
-                raise
-        finally:
-            if own is not None:
-                own.close()
