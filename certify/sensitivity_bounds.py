@@ -10,9 +10,9 @@ import math
 import numpy as np
 
 from intervalcdpr.interval import add, div, mag, mig, mul, neg, sqr, sqrt, sub
-from intervalcdpr.linalg import solve
-from intervalcdpr.rounding import down_finite as _dns, higham_gamma as _gamma, up_finite as _ups, up_nonneg as _upnn
-from intervalcdpr.linalg import matmul_midrad as _mr_matmul
+from intervalcdpr.linalg import matmul_midrad, midrad, solve
+from intervalcdpr.rounding import (TINY, down_finite, higham_gamma, up_finite, up_matmul_nonneg, up_mul_nonneg,
+                                   up_nonneg, up_sum_nonneg)
 from intervalcdpr.paver import PavingVerdict
 
 from .kinematics import PlanarKinematics
@@ -23,7 +23,6 @@ __all__ = ["INDICES", "NORMS", "sensitivity_bounds", "float_sensitivity", "signe
 INDICES = ("point", "rotation")
 NORMS = ("inf", "2")
 _INF = np.inf
-_TINY = 2.0 ** -1074
 #: Krawczyk steps of the verified solves: well-conditioned systems pass in one to three; a box
 #: that needs more is near a singularity and is better bisected (failing is always sound).
 _MAX_ITER = 6
@@ -120,7 +119,7 @@ def mag_times_point(Klo, Khi, V):
 
     ``[K]`` ``(N, m, n)``, ``V`` ``(N, a, b, n)``. Midpoint-radius: ``|K v| <= |Kc v| + Kr |v|`` with
     ``Kc = mid``, ``Kr >= rad`` (rounded up), and ``|fl(Kc v) - Kc v| <= gamma_n |Kc| |v|``; the
-    nonnegative part is bounded as in :func:`_upmatmul`. Non-finite entries give ``inf``."""
+    nonnegative part is bounded as in :func:`~intervalcdpr.rounding.up_matmul_nonneg`. Non-finite entries give ``inf``."""
     from intervalcdpr.rounding import up
 
     N, m, n = Klo.shape
@@ -130,7 +129,7 @@ def mag_times_point(Klo, Khi, V):
         W = V.reshape(N, -1, n)
         aW = np.abs(W)
         c = np.abs(W @ np.swapaxes(Kc, -1, -2))                                   # (N, ab, m)
-        rest = _upmatmul(aW, np.swapaxes(Kr + np.abs(Kc) * _gamma(n + 1), -1, -2))
+        rest = up_matmul_nonneg(aW, np.swapaxes(Kr + np.abs(Kc) * higham_gamma(n + 1), -1, -2))
         out = up(up(c) + rest)
     out = np.where(np.isfinite(out), out, _INF)
     return out.reshape(V.shape[:-1] + (m,))
@@ -268,10 +267,10 @@ def _solve_multi(Alo, Ahi, Blo, Bhi, max_iter: int = _MAX_ITER):
         xt2 = xt + c @ (bm - am @ xt)
         xt = np.where(np.isfinite(xt2).all(axis=-2, keepdims=True), xt2, xt)
         xt = np.where(np.isfinite(xt).all(axis=-2, keepdims=True), xt, 0.0)
-    plo, phi = _mr_matmul(Alo, Ahi, xt, xt)
-    z0lo, z0hi = _mr_matmul(c, c, *sub(Blo, Bhi, plo, phi))
+    plo, phi = matmul_midrad(Alo, Ahi, xt, xt)
+    z0lo, z0hi = matmul_midrad(c, c, *sub(Blo, Bhi, plo, phi))
     eye = np.broadcast_to(np.eye(n), batch + (n, n))
-    Rlo, Rhi = sub(eye, eye, *_mr_matmul(c, c, Alo, Ahi))                      # ⊇ I - C [A]
+    Rlo, Rhi = sub(eye, eye, *matmul_midrad(c, c, Alo, Ahi))                      # ⊇ I - C [A]
     Xlo = np.full(batch + (n, k), -_INF)
     Xhi = np.full(batch + (n, k), _INF)
     ok = np.zeros(batch + (k,), dtype=bool)
@@ -280,7 +279,7 @@ def _solve_multi(Alo, Ahi, Blo, Bhi, max_iter: int = _MAX_ITER):
         with np.errstate(invalid="ignore", over="ignore"):
             e = (0.05 * zhi - 0.05 * zlo) + 1e-300
             ilo, ihi = zlo - e, zhi + e
-        klo, khi = _mr_matmul(Rlo, Rhi, ilo, ihi)
+        klo, khi = matmul_midrad(Rlo, Rhi, ilo, ihi)
         klo, khi = add(z0lo, z0hi, klo, khi)
         finite = (np.isfinite(ilo) & np.isfinite(ihi) & np.isfinite(klo) & np.isfinite(khi)).all(axis=-2)
         inside = finite & is_interior(klo, khi, ilo, ihi).all(axis=-2) & ~(klo > khi).any(axis=-2)
@@ -299,26 +298,6 @@ def _solve_multi(Alo, Ahi, Blo, Bhi, max_iter: int = _MAX_ITER):
 
 
 
-def _mid_rad(lo, hi):
-    """Float midpoint and a radius (rounded up) of intervals: ``[lo, hi] ⊆ m ± r``."""
-    with np.errstate(all="ignore"):
-        m = 0.5 * lo + 0.5 * hi
-        return m, np.maximum(_ups(hi - m), _ups(m - lo))
-
-
-def _upsum(terms):
-    """Upper bound of a sum of nonnegative float arrays (each addition rounded up)."""
-    acc = terms[0]
-    for t in terms[1:]:
-        acc = _upnn(acc + t)
-    return acc
-
-
-def _upmul(a, b):
-    """Upper bound of ``a * b`` for nonnegative float arrays."""
-    return _upnn(a * b)
-
-
 def _sign_expand(xlo, xhi, signs):
     """Enclosures of ``X s`` for an interval matrix ``X`` ``(..., r, n)`` and the sign vectors
     ``signs`` ``(ns, n)`` (entries +-1): ``(..., ns, r)``.
@@ -335,8 +314,8 @@ def _sign_expand(xlo, xhi, signs):
         flo = xlo @ P - xhi @ Q                                                   # (..., r, ns)
         fhi = xhi @ P - xlo @ Q
         A = (np.abs(xlo) + np.abs(xhi)).sum(axis=-1, keepdims=True)
-        err = _upnn(_upnn(A) * (2 * _gamma(n + 1))) + _TINY
-        lo, hi = _dns(flo - err), _ups(fhi + err)
+        err = up_nonneg(up_nonneg(A) * (2 * higham_gamma(n + 1))) + TINY
+        lo, hi = down_finite(flo - err), up_finite(fhi + err)
         bad = ~(np.isfinite(lo) & np.isfinite(hi))
     if bad.any():
         lo, hi = np.where(bad, -_INF, lo), np.where(bad, _INF, hi)
@@ -356,33 +335,23 @@ def _abs_sum_bound(am, ar, bm, br, r, h, axis: int = -1):
     ``|fl(sum)| + gamma_n sum |terms|``."""
     n = am.shape[axis]
     with np.errstate(all="ignore"):
-        mb = [_upnn(np.abs(b) + e) for b, e in zip(bm, br)]
-        spread = _upsum([ar, np.broadcast_to(r, am.shape)] + [_upmul(mb[i], h[i]) for i in range(len(bm))])
+        mb = [up_nonneg(np.abs(b) + e) for b, e in zip(bm, br)]
+        spread = up_sum_nonneg([ar, np.broadcast_to(r, am.shape)] + [up_mul_nonneg(mb[i], h[i]) for i in range(len(bm))])
         fixed = np.abs(am) > spread
         sg = np.where(fixed, np.sign(am), 0.0)
-        base_fixed = _upsum([np.abs(am), ar, np.broadcast_to(r, am.shape)]
-                            + [_upmul(br[i], h[i]) for i in range(len(bm))])
-        base = np.where(fixed, base_fixed, _upnn(np.abs(am) + spread))
-        total = _upnn(_upnn(base.sum(axis=axis)) * (1 + 2 * _gamma(n)))
+        base_fixed = up_sum_nonneg([np.abs(am), ar, np.broadcast_to(r, am.shape)]
+                            + [up_mul_nonneg(br[i], h[i]) for i in range(len(bm))])
+        base = np.where(fixed, base_fixed, up_nonneg(np.abs(am) + spread))
+        total = up_nonneg(up_nonneg(base.sum(axis=axis)) * (1 + 2 * higham_gamma(n)))
         lin = []
         for i in range(len(bm)):
             t = sg * bm[i]
-            e = _upnn(_upnn(np.abs(t).sum(axis=axis)) * (2 * _gamma(n)))
+            e = up_nonneg(up_nonneg(np.abs(t).sum(axis=axis)) * (2 * higham_gamma(n)))
             hi_ = np.broadcast_to(h[i], am.shape)
             hi_ = hi_.max(axis=axis) if hi_.ndim else hi_       # h does not depend on k
-            lin.append(_upmul(_upnn(np.abs(t.sum(axis=axis)) + e), hi_))
-        out = _upsum([total] + lin)
+            lin.append(up_mul_nonneg(up_nonneg(np.abs(t.sum(axis=axis)) + e), hi_))
+        out = up_sum_nonneg([total] + lin)
     return np.where(np.isfinite(out), out, _INF)
-
-
-def _upmatmul(a, b):
-    """Upper bound of ``a @ b`` for nonnegative float arrays (``numpy.matmul`` shapes).
-
-    For nonnegative terms ``fl(a b) >= (exact) (1 - gamma_k)``, so ``fl (1 + 2 gamma_k)`` rounded up,
-    plus ``k`` subnormal units for underflow, is an upper bound. NaN/inf propagate (callers mask)."""
-    k = a.shape[-1]
-    with np.errstate(all="ignore"):
-        return _upnn(_upnn(_upnn(a @ b) * (1 + 2 * _gamma(k + 2))) + k * _TINY)
 
 
 class InverseVertices:
@@ -415,7 +384,7 @@ class InverseVertices:
       + mag([K_W]) Rem 1)``, ``[L_j] = [D_Wj][M] - [A_W][G0_j]``.
 
     All multiplications are on n x n matrices; the ``2^(n-1)`` sign vectors only enter through
-    additions (:func:`_sign_expand`) and nonnegative products (:func:`_upmatmul`).
+    additions (:func:`_sign_expand`) and nonnegative products (:func:`~intervalcdpr.rounding.up_matmul_nonneg`).
     """
 
     def __init__(self, kin, lo, hi, Klo, Khi, Ss, Kmlo, Kmhi):
@@ -439,8 +408,8 @@ class InverseVertices:
             h.append(np.maximum(-dlo, dhi)[:, None, None, None])                # (N, 1, 1, 1)
         nS = len(Ss)
         self.D = [tuple(d.reshape(1, nS, n, n) for d in pair) for pair in kin.dK(Ss.reshape(-1))]
-        MD = [_mr_matmul(Mlo, Mhi, *d) for d in self.D]
-        Ebar = _upsum([_upmul(mag(*MD[j]), h[j]) for j in range(npos)])          # (N, nS, n, n)
+        MD = [matmul_midrad(Mlo, Mhi, *d) for d in self.D]
+        Ebar = up_sum_nonneg([up_mul_nonneg(mag(*MD[j]), h[j]) for j in range(npos)])          # (N, nS, n, n)
         from intervalcdpr.rounding import down, up
 
         with np.errstate(all="ignore"):
@@ -450,24 +419,24 @@ class InverseVertices:
             for _ in range(6):
                 v = (Ef @ v[..., None])[..., 0]
                 v = v / np.maximum(v.max(axis=-1, keepdims=True), 1e-300) + 1e-6
-            Ev = _upmatmul(Ebar, v[..., None])[..., 0]
+            Ev = up_matmul_nonneg(Ebar, v[..., None])[..., 0]
             q = up(Ev / v).max(axis=-1)
             good = okm & np.isfinite(q) & (q < 1.0)
-            Z = _upmatmul(_upmatmul(Ebar, Ebar), mag(Mlo, Mhi))
+            Z = up_matmul_nonneg(up_matmul_nonneg(Ebar, Ebar), mag(Mlo, Mhi))
             # Z_.b <= w_b v, so sum_{k>=1} Ē^k Z_.b <= w_b q / (1 - q) v
             w = up(Z / v[..., None]).max(axis=-2, keepdims=True)                   # (N, nS, 1, n)
             fac = np.where(good, up(q / down(1.0 - q)), 0.0)
-            Rem = _upsum([Z, _upmul(_upmul(fac[..., None, None], w), v[..., None])])
+            Rem = up_sum_nonneg([Z, up_mul_nonneg(up_mul_nonneg(fac[..., None, None], w), v[..., None])])
             # v = 1 (the inf-norm) is also valid where its q < 1; keep the smaller remainder
-            q1 = up(Ebar.sum(axis=-1) * (1 + 2 * _gamma(n))).max(axis=-1)
+            q1 = up(Ebar.sum(axis=-1) * (1 + 2 * higham_gamma(n))).max(axis=-1)
             g1 = good & (q1 < 1.0)
             fac1 = np.where(g1, up(q1 / down(1.0 - q1)), 0.0)
-            Rem1 = _upsum([Z, _upmul(fac1[..., None, None], Z.max(axis=-2, keepdims=True))])
+            Rem1 = up_sum_nonneg([Z, up_mul_nonneg(fac1[..., None, None], Z.max(axis=-2, keepdims=True))])
             Rem = np.where(g1[..., None, None], np.minimum(Rem, Rem1), Rem)
             q = np.where(g1, np.minimum(q, q1), q)
         g4 = good[..., None, None]
-        G0 = [_mr_matmul(*md, Mlo, Mhi) for md in MD]
-        E = _upsum([_upmul(mag(*G0[j]), h[j]) for j in range(npos)] + [Rem])
+        G0 = [matmul_midrad(*md, Mlo, Mhi) for md in MD]
+        E = up_sum_nonneg([up_mul_nonneg(mag(*G0[j]), h[j]) for j in range(npos)] + [Rem])
         clo, chi = sub(Mlo, Mhi, -E, E)                                          # M - [-E, E]
         if unit:   # column b of K_S,unit^-1 is column b of K_S^-1 times |n_{S_b}| (over the box)
             Llo, Lhi = kin.leg_lengths(lo, hi)
@@ -492,7 +461,7 @@ class InverseVertices:
             good = np.zeros_like(good)
         self.good, self.G0, self.h, self.M = good, G0, h, (Mlo, Mhi)
         self.Rem = np.where(g4, Rem, 0.0)                                            # (N, nS, n, n)
-        self.Rem1 = _upsum([self.Rem[..., k] for k in range(n)])                      # (N, nS, n): Rem 1
+        self.Rem1 = up_sum_nonneg([self.Rem[..., k] for k in range(n)])                      # (N, nS, n): Rem 1
         self.ok = ok
         o4 = ok[..., None, None]
         self.ilo, self.ihi = np.where(o4, ilo, -_INF), np.where(o4, ihi, _INF)
@@ -501,19 +470,19 @@ class InverseVertices:
         """``U[N, nS, n]``: upper bounds of ``max_s |(K_S^-1 s)_j|`` (row sums of magnitudes) over the
         box; ``inf`` where the subset is not proven nonsingular."""
         m = mag(self.ilo, self.ihi)
-        U = _upsum([m[..., k] for k in range(m.shape[-1])])
+        U = up_sum_nonneg([m[..., k] for k in range(m.shape[-1])])
         if self.centred and self.good.any():   # row j of K^-1 = M - sum_i G0_i δ_i + Rem: signed linearization
             g4 = self.good[..., None, None]
-            mm, mr = _mid_rad(np.where(g4, self.M[0], 0.0), np.where(g4, self.M[1], 0.0))
-            G = [_mid_rad(np.where(g4, a, 0.0), np.where(g4, b, 0.0)) for a, b in self.G0]
+            mm, mr = midrad(np.where(g4, self.M[0], 0.0), np.where(g4, self.M[1], 0.0))
+            G = [midrad(np.where(g4, a, 0.0), np.where(g4, b, 0.0)) for a, b in self.G0]
             T = _abs_sum_bound(mm, mr, [x[0] for x in G], [x[1] for x in G], self.Rem, self.h, axis=-1)
             U = np.where(self.good[..., None], np.minimum(U, T), U)
         return np.where(self.ok[..., None], U, _INF)
 
     def _taylor_radius(self, mats, signs, extra=None):
         """``sum_j |[mats_j] s| h_j (+ extra)`` rounded up: ``(N, nS, ns, r)``."""
-        terms = [_upmul(mag(*_sign_expand(*mats[j], signs)), self.h[j]) for j in range(len(mats))]
-        return _upsum(terms + ([] if extra is None else [extra]))
+        terms = [up_mul_nonneg(mag(*_sign_expand(*mats[j], signs)), self.h[j]) for j in range(len(mats))]
+        return up_sum_nonneg(terms + ([] if extra is None else [extra]))
 
     def vertices(self, signs):
         """Enclosures of ``v_s``: ``(N, nS, ns, n)``."""
@@ -532,20 +501,20 @@ class InverseVertices:
         fin = self.ok[..., None, None]
         Ilo, Ihi = np.where(fin, self.ilo, 0.0), np.where(fin, self.ihi, 0.0)
         Kw = (Klo[:, Ws], Khi[:, Ws])                                               # (N, nS, r, n)
-        tlo, thi = _sign_expand(*_mr_matmul(*Kw, Ilo, Ihi), signs)
+        tlo, thi = _sign_expand(*matmul_midrad(*Kw, Ilo, Ihi), signs)
         if self.centred and self.good.any():
             nS, r = Ws.shape
             n = kin.n
             Aw = (Kmlo[:, Ws], Kmhi[:, Ws])
-            t0lo, t0hi = _sign_expand(*_mr_matmul(*Aw, *self.M), signs)
+            t0lo, t0hi = _sign_expand(*matmul_midrad(*Aw, *self.M), signs)
             Dw = [tuple(x.reshape(1, nS, r, n) for x in d) for d in kin.dK(Ws.reshape(-1))]
-            L = [sub(*_mr_matmul(*Dw[j], *self.M), *_mr_matmul(*Aw, *self.G0[j])) for j in range(len(Dw))]
+            L = [sub(*matmul_midrad(*Dw[j], *self.M), *matmul_midrad(*Aw, *self.G0[j])) for j in range(len(Dw))]
             # quadratic term (sum_j |D_Wj| h_j) (sum_l |[G0_l] s| h_l) and K_W(p) Rem 1
-            dW = _upsum([_upmul(mag(*Dw[j]), self.h[j]) for j in range(len(Dw))])     # (N, nS, r, n)
+            dW = up_sum_nonneg([up_mul_nonneg(mag(*Dw[j]), self.h[j]) for j in range(len(Dw))])     # (N, nS, r, n)
             gs = self._taylor_radius(self.G0, signs)                                   # (N, nS, ns, n)
-            quad = np.swapaxes(_upmatmul(dW, np.swapaxes(gs, -1, -2)), -1, -2)          # (N, nS, ns, r)
-            rem = _upmatmul(mag(*Kw), self.Rem1[..., None])[..., 0][:, :, None, :]     # (N, nS, 1, r)
-            E = _upsum([self._taylor_radius(L, signs), quad, np.broadcast_to(rem, quad.shape)])
+            quad = np.swapaxes(up_matmul_nonneg(dW, np.swapaxes(gs, -1, -2)), -1, -2)          # (N, nS, ns, r)
+            rem = up_matmul_nonneg(mag(*Kw), self.Rem1[..., None])[..., 0][:, :, None, :]     # (N, nS, 1, r)
+            E = up_sum_nonneg([self._taylor_radius(L, signs), quad, np.broadcast_to(rem, quad.shape)])
             clo, chi = sub(t0lo, t0hi, -E, E)
             g = self.good[..., None, None]
             tlo, thi = np.where(g, np.maximum(tlo, clo), tlo), np.where(g, np.minimum(thi, chi), thi)
@@ -615,7 +584,7 @@ def _spatial_bounds(kin, lo, hi, Klo, Khi, Kmlo, Kmhi, index, norm, point_lower)
     if norm == "inf" or len(comps) == 1:
         upper = U.max(axis=1)
     else:
-        upper = up(np.sqrt(_upsum([_upmul(U[:, k], U[:, k]) for k in range(len(comps))])))
+        upper = up(np.sqrt(up_sum_nonneg([up_mul_nonneg(U[:, k], U[:, k]) for k in range(len(comps))])))
         if len(comps) == 3:
             upper = np.minimum(upper, _direction_cover_bound(V, comps))
     if Ws is not None and not (_VERTICES_FOR_INF if norm == "inf" else _VERTICES_FOR_2):
@@ -739,19 +708,19 @@ def _support_bounds(V, comps, G, keep: int = 3):
     taylor = V.centred and V.good.any()
     aG = np.abs(G)
     with np.errstate(all="ignore"):
-        m, r = _mid_rad(Ilo, Ihi)
-        r = _upnn(r + np.abs(m) * _gamma(4))
+        m, r = midrad(Ilo, Ihi)
+        r = up_nonneg(r + np.abs(m) * higham_gamma(4))
         mt = np.swapaxes(m, -1, -2).reshape(N, -1, 3)                               # (N, nS n, 3)
         rt = np.swapaxes(r, -1, -2).reshape(N, -1, 3)
         a = np.abs(mt @ np.swapaxes(G, 1, 2))                                        # (N, nS n, nd)
-        t = _upnn(a + _upmatmul(rt, np.swapaxes(aG, 1, 2))).reshape(N, nS, n, -1)
-        hn = _upnn(_upnn(t.sum(axis=2)) * (1 + 2 * _gamma(n)))                     # (N, nS, nd)
+        t = up_nonneg(a + up_matmul_nonneg(rt, np.swapaxes(aG, 1, 2))).reshape(N, nS, n, -1)
+        hn = up_nonneg(up_nonneg(t.sum(axis=2)) * (1 + 2 * higham_gamma(n)))                     # (N, nS, nd)
         hn = np.where(V.ok[..., None] & np.isfinite(hn), hn, _INF)
         h = hn.min(axis=1)                                                           # (N, nd)
         if taylor:
             g4 = V.good[..., None, None]
-            parts = [_mid_rad(np.where(g4, V.M[0][:, :, c], 0.0), np.where(g4, V.M[1][:, :, c], 0.0))]
-            parts += [_mid_rad(np.where(g4, x[:, :, c], 0.0), np.where(g4, y[:, :, c], 0.0)) for x, y in V.G0]
+            parts = [midrad(np.where(g4, V.M[0][:, :, c], 0.0), np.where(g4, V.M[1][:, :, c], 0.0))]
+            parts += [midrad(np.where(g4, x[:, :, c], 0.0), np.where(g4, y[:, :, c], 0.0)) for x, y in V.G0]
             Rc = np.where(g4, V.Rem[:, :, c], 0.0)
             hs = [x.reshape(N, 1, 1, 1) for x in V.h]
             k = min(keep, nS)
@@ -761,8 +730,8 @@ def _support_bounds(V, comps, G, keep: int = 3):
             def gdot(mm, rr):   # g^T X for the picked subsets, as mid ± rad: (N, nd, k, n)
                 mm, rr = mm[bi, sel], rr[bi, sel]                                   # (N, nd, k, 3, n)
                 am = np.einsum("Ngj,Ngkjn->Ngkn", G, mm)
-                e = np.einsum("Ngj,Ngkjn->Ngkn", aG, _upnn(rr + np.abs(mm) * _gamma(4)))
-                return am, _upnn(e * (1 + 2 * _gamma(4)))
+                e = np.einsum("Ngj,Ngkjn->Ngkn", aG, up_nonneg(rr + np.abs(mm) * higham_gamma(4)))
+                return am, up_nonneg(e * (1 + 2 * higham_gamma(4)))
 
             (am, ar), *B = [gdot(*pr) for pr in parts]
             rem = gdot(np.zeros_like(Rc), Rc)[1]                                     # |g|^T Rem
@@ -785,10 +754,10 @@ def _restrict_to_bounding_box(KSlo, KShi, U, signs):
     n = KSlo.shape[-1]
     C, _ = inv_mid(KSlo, KShi)
     eye = np.eye(n)
-    Rlo, Rhi = sub(eye, eye, *_mr_matmul(C, C, KSlo, KShi))
+    Rlo, Rhi = sub(eye, eye, *matmul_midrad(C, C, KSlo, KShi))
     fin = np.isfinite(U).all(axis=-1)                                               # (N,)
     Uf = np.where(fin[:, None], U, 0.0)
-    RB = _upmatmul(mag(Rlo, Rhi), np.broadcast_to(Uf[:, None, :, None], Rlo.shape[:-1] + (1,)))[..., 0]
+    RB = up_matmul_nonneg(mag(Rlo, Rhi), np.broadcast_to(Uf[:, None, :, None], Rlo.shape[:-1] + (1,)))[..., 0]
     cslo, cshi = _sign_expand(C, C, signs)                                          # (N, nS, ns, n)
     RB = RB[:, :, None, :]
     flo, fhi = add(cslo, cshi, -RB, RB)

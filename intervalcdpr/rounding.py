@@ -147,6 +147,11 @@ def up_sum_nonneg(terms):
     return acc
 
 
+def up_mul_nonneg(a, b):
+    """Upper bound of the exact product ``a * b`` of nonnegative float arrays (broadcast together)."""
+    return up_nonneg(a * b)
+
+
 def higham_gamma(k: int) -> float:
     """``gamma_k = k u / (1 - k u)`` with ``u = 2^-53`` (Higham), rounded up generously.
 

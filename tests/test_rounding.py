@@ -237,7 +237,7 @@ def test_higham_gamma_bounds_k_unit_roundoffs():
 
 @pytest.mark.parametrize("seed", range(6))
 def test_nonnegative_sums_and_products_are_upper_bounds(seed):
-    """up_sum_nonneg and up_matmul_nonneg against exact rational arithmetic, tiny and huge magnitudes included."""
+    """up_sum_nonneg, up_mul_nonneg and up_matmul_nonneg against exact rational arithmetic, tiny and huge magnitudes included."""
     rng = np.random.default_rng(seed)
     n, k, m = rng.integers(1, 5, 3)
     scale = 10.0 ** rng.choice([-310, -150, 0, 150], (n, k))
@@ -249,6 +249,10 @@ def test_nonnegative_sums_and_products_are_upper_bounds(seed):
         for j in range(m):
             exact = sum(F(float(a[i, t])) * F(float(b[t, j])) for t in range(k))
             assert F(float(up_ab[i, j])) >= exact
+    prod = R.up_mul_nonneg(a[:, :1], b[:1, :])
+    for i in range(n):
+        for j in range(m):
+            assert F(float(prod[i, j])) >= F(float(a[i, 0])) * F(float(b[0, j]))
     terms = [a[:, t] for t in range(k)]
     total = R.up_sum_nonneg(terms)
     for i in range(n):
