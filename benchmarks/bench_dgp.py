@@ -5,9 +5,9 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
 
 * ``berti``: ``berti2012-ex1``, all 3 cables taut, tensions in [0, 2], R1 point formulation
   (12 unknowns), with the DGP configuration of :func:`solvers.dgp.solve_subset`
-  (``HC4 & CtcEquilibrium & QuadraticKrawczyk``, the equilibrium contractor for bounded tensions
+  (``CtcHC4 & CtcEquilibrium & CtcQuadraticKrawczyk``, the equilibrium contractor for bounded tensions
   only, Smear bisection, batches of 16384) and, for comparison, the engine's generic configuration
-  (``Fixpoint(HC4 & CtcNewton)``, largest-first bisection, batches of 256) under a time limit.
+  (``CtcFixPoint(CtcHC4 & CtcNewton)``, largest-first bisection, batches of 256) under a time limit.
   Published: 202 s (R1) / 101 s (R3), ALIAS-C++ on a 2010 laptop (i7 M620).
 * ``r3``: the same problem with the R3 formulation (``--formulation r3``: 9 point unknowns, the
   three rank minors of Berti eqs 15-17, tensions recovered and proven afterwards,

@@ -6,7 +6,7 @@ System: ``solvers.formulation.build(load_robot("berti2012-ex1"), tension=(0, 2))
 
 Pipeline timed, per batch of boxes ``(lo, hi)`` of shape (N, 12)::
 
-    clo, chi = HC4(system).contract(lo, hi)      # default settings (ratio 0.1, max_passes 30)
+    clo, chi = CtcHC4(system).contract(lo, hi)      # default settings (ratio 0.1, max_passes 30)
     res = krawczyk(system, clo, chi)
 
 Two box sets, each for N = 1, 100, 10 000:
@@ -52,7 +52,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))          # for ``solvers`` when run from anywhere
 
-from intervalcdpr.contractors import HC4, empty_rows  # noqa: E402
+from intervalcdpr.contractors import CtcHC4, empty_rows  # noqa: E402
 from intervalcdpr.krawczyk import KrawczykResult, Verdict, krawczyk  # noqa: E402
 from intervalcdpr.robot import load_robot  # noqa: E402
 from solvers.formulation import build  # noqa: E402
@@ -95,7 +95,7 @@ class Pipeline:
 
     def __init__(self, system, skip_empty: bool = False):
         self.system = system
-        self.hc4 = HC4(system)
+        self.hc4 = CtcHC4(system)
         self.skip_empty = skip_empty
 
     def __call__(self, lo, hi):

@@ -416,7 +416,7 @@ def check_published(result: dict, rows, tol=1e-3) -> list[dict]:
 # --------------------------------------------------------------------------- per-box timing
 def per_box_timing(form, nboxes=2000, seed=0, rel_width=0.05):
     """Time per box of one forward-backward contraction: Codac CtcInverse vs ours HC4."""
-    from intervalcdpr.contractors import HC4
+    from intervalcdpr.contractors import CtcHC4
     rng = np.random.default_rng(seed)
     lo0, hi0 = np.asarray(form.lo, float), np.asarray(form.hi, float)
     w = (hi0 - lo0) * rel_width
@@ -436,7 +436,7 @@ def per_box_timing(form, nboxes=2000, seed=0, rel_width=0.05):
         for X in boxes:
             emp += ctc.contract(X).is_empty()
         res[name] = {"us_per_box": (time.process_time() - t) / nboxes * 1e6, "empty": int(emp)}
-    hc4 = HC4(form.system)
+    hc4 = CtcHC4(form.system)
     t = time.process_time()
     rlo, rhi = hc4.contract(blo, bhi)
     res["ours_HC4_batch"] = {"us_per_box": (time.process_time() - t) / nboxes * 1e6,

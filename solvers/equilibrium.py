@@ -175,20 +175,20 @@ def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Co
 
     Every part keeps every zero of the system in the box, so the composition does.
     """
-    from intervalcdpr.contractors import CID, HC4, CtcNewton, QuadraticKrawczyk
-    from intervalcdpr.polytope import PolytopeHull
+    from intervalcdpr.contractors import CtcCID, CtcHC4, CtcNewton, CtcQuadraticKrawczyk
+    from intervalcdpr.polytope import CtcPolytopeHull
 
     settings = DgpSettings() if settings is None else settings
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    first = HC4(S, max_passes=settings.hc4_passes)
+    first = CtcHC4(S, max_passes=settings.hc4_passes)
     if settings.equilibrium_for(form.mode):
         first = first & CtcEquilibrium(form)
     if settings.cid_variables:
-        first = first & CID(first, S, slices=3, variables=settings.cid_variables)
+        first = first & CtcCID(first, S, slices=3, variables=settings.cid_variables)
     if settings.polytope_width:
-        first = first & PolytopeHull(S, max_width=settings.polytope_width * w0,
-                                     variables=settings.polytope_variables)
+        first = first & CtcPolytopeHull(S, max_width=settings.polytope_width * w0,
+                                        variables=settings.polytope_variables)
     # the gate looks at the platform points only: the tension unknowns follow from the points
     # (linearly), and a box whose points are narrow is worth the step however wide its tensions
     # (Carricato all-taut, tensions in [0, 2]: 47.4 s CPU / 183 282 boxes against 201.0 s /
@@ -198,7 +198,7 @@ def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Co
     last: Contractor | None = None
     if settings.quadratic:
         try:
-            last = QuadraticKrawczyk(S, max_width=gate)
+            last = CtcQuadraticKrawczyk(S, max_width=gate)
         except ValueError:
             pass
     if last is None:

@@ -215,12 +215,12 @@ def r3_contractor(form: R3Formulation, settings: DgpSettings | None = None) -> C
     (:class:`~solvers.settings.DgpSettings`, default ``DgpSettings()``): at most
     ``settings.hc4_passes`` sweeps of HC4 per box (those of the R1 DGP), interval Newton on boxes
     narrower than ``settings.r3_newton_width`` times the search box (per variable)."""
-    from intervalcdpr.contractors import HC4, CtcNewton
+    from intervalcdpr.contractors import CtcHC4, CtcNewton
 
     settings = DgpSettings() if settings is None else settings
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    return (HC4(S, max_passes=settings.hc4_passes) & CtcTensionFilter(form)
+    return (CtcHC4(S, max_passes=settings.hc4_passes) & CtcTensionFilter(form)
             & CtcNewton(S, max_width=settings.r3_newton_width * w0))
 
 
