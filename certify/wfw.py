@@ -747,13 +747,14 @@ class OrientationWFWClassifier:
         self._args = (robot, tmin, tmax, wrench_vertices)
         self._kw = kw
         self._cache = {}
-        self.base_classifier = self._piece_classifier(tuple(self.olo), tuple(self.ohi))
+        self.base_classifier = self.piece_classifier(tuple(self.olo), tuple(self.ohi))
         self.robot_name = robot.name
         bc = self.base_classifier
         #: platform radius: a turn by dphi (rad) moves an anchor by at most rho * dphi
         self.rho = float(np.max(np.sqrt(np.sum(np.maximum(np.abs(bc.blo), np.abs(bc.bhi)) ** 2, axis=1))))
 
-    def _piece_classifier(self, lo, hi):
+    def piece_classifier(self, lo, hi) -> "WFWClassifier":
+        """The constant-orientation-box classifier of the orientation piece ``[lo, hi]`` (degrees; cached)."""
         key = (lo, hi)
         c = self._cache.get(key)
         if c is None:
@@ -772,7 +773,9 @@ class OrientationWFWClassifier:
                            tuple(float(g[i + 1]) for g, i in zip(grids, idx))))
         return pieces
 
-    def _splittable(self, lo, hi):
+    def split_axis(self, lo, hi) -> int | None:
+        """The orientation axis to split the piece ``[lo, hi]`` on (its relatively widest), or ``None``
+        once the piece is at the smallest width ``min_piece`` of the range."""
         rel = np.where(self.width > 0, (np.array(hi) - np.array(lo)) / np.where(self.width > 0, self.width, 1), 0)
         j = int(np.argmax(rel))
         return (j if rel[j] > self.min_piece * (1 + 1e-12) else None)
@@ -797,19 +800,19 @@ class OrientationWFWClassifier:
                 idx = idx[~decided[idx]]
                 if len(idx) == 0:
                     continue
-                v = self._piece_classifier(plo, phi).classify(lo[idx], hi[idx])
+                v = self.piece_classifier(plo, phi).classify(lo[idx], hi[idx])
                 hit = v == E
                 if self.point_witness and plo != phi and np.any(v == _UNKNOWN):
                     mid = tuple(0.5 * (a + b) for a, b in zip(plo, phi))
                     rest = v == _UNKNOWN
-                    vw = self._piece_classifier(mid, mid).classify(lo[idx[rest]], hi[idx[rest]])
+                    vw = self.piece_classifier(mid, mid).classify(lo[idx[rest]], hi[idx[rest]])
                     hit[np.flatnonzero(rest)[vw == E]] = True
                 verdict[idx[hit]] = E
                 decided[idx[hit]] = True
                 und = idx[(v != A) & ~hit]
                 if len(und) == 0:
                     continue
-                j = self._splittable(plo, phi)
+                j = self.split_axis(plo, phi)
                 if j is None:
                     failed[und] = True
                     continue

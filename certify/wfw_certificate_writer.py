@@ -259,7 +259,7 @@ class _WfwOrientationWriter:
 
     def _split(self, plo, phi):
         """The halves of a piece (None if it is not to be split)."""
-        j = self.clf._splittable(plo, phi)
+        j = self.clf.split_axis(plo, phi)
         if j is None:
             return None
         m = 0.5 * (plo[j] + phi[j])
@@ -281,7 +281,7 @@ class _WfwOrientationWriter:
         while queue:
             nxt = {}
             for (plo, phi), idx in queue.items():
-                v = self.clf._piece_classifier(plo, phi).classify(lo[idx], hi[idx])
+                v = self.clf.piece_classifier(plo, phi).classify(lo[idx], hi[idx])
                 cand = idx[v == self.A]
                 if len(cand):
                     for i, pr in zip(cand, self._prove(claim, lo[cand], hi[cand], plo, phi)):
@@ -330,7 +330,7 @@ class _WfwOrientationWriter:
                 idx = np.array([i for i in idx if out[i] is None], int)
                 if not len(idx):
                     continue
-                v = self.clf._piece_classifier(plo, phi).classify(lo[idx], hi[idx])
+                v = self.clf.piece_classifier(plo, phi).classify(lo[idx], hi[idx])
                 mid = tuple(a + 0.5 * (b - a) for a, b in zip(plo, phi))
                 for qlo, qhi in ((plo, phi), (mid, mid)):
                     if qlo is mid:
@@ -338,7 +338,7 @@ class _WfwOrientationWriter:
                         rest = np.array([i for i, vi in zip(idx, v) if out[i] is None and vi != self.A], int)
                         if plo == phi or not len(rest):
                             continue
-                        cand = rest[self.clf._piece_classifier(mid, mid).classify(lo[rest], hi[rest]) == self.E]
+                        cand = rest[self.clf.piece_classifier(mid, mid).classify(lo[rest], hi[rest]) == self.E]
                     else:
                         cand = idx[v == self.E]
                     if not len(cand):
