@@ -7,4 +7,14 @@ contractors (:mod:`intervalcdpr.contractors`), the Krawczyk test
 """
 __version__ = "0.1.0"
 
-from .interval_array import Interval  # noqa: F401
+__all__ = ["Interval", "__version__"]
+
+
+def __getattr__(name: str):
+    # ``intervalcdpr.Interval`` is loaded on first use, so that importing a lower module (the
+    # certificate checkers, which must not run the float tier) does not load the interval kernels
+    if name == "Interval":
+        from .interval_array import Interval
+
+        return Interval
+    raise AttributeError(f"module 'intervalcdpr' has no attribute {name!r}")

@@ -178,3 +178,15 @@ def test_checker_catches(module, source, is_pkg, expect):
     sources[module] = (src + "\n" + source, pkg)
     found = problems(import_graph(sources))
     assert any(expect in f for f in found), found
+
+
+def test_verifier_loads_no_float_tier_at_run_time():
+    """Importing the certificate checker (every kind) loads none of the float tier's modules."""
+    import subprocess
+    import sys
+
+    code = ("import sys, certify.certificates; "
+            f"bad = [m for m in sys.modules if any(m == f or m.startswith(f + '.') for f in {FLOAT_TIER!r})]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
