@@ -21,8 +21,9 @@ import contextlib
 import hashlib
 import json
 import os
-import pickle
+import re
 import time
+import zipfile
 from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Protocol
@@ -34,7 +35,7 @@ from .errors import InputError
 from .expr import System
 from .paver import Paver, Paving, PavingStats
 from .search import SolveStatus, drain
-from .solver import Solver, Stats, merge_solution
+from .solver import Solution, Solver, Stats, merge_solution
 
 
 class Job(Protocol):
@@ -50,6 +51,19 @@ class Job(Protocol):
               budget_stopped: bool) -> Any: ...
 
     def fingerprint(self) -> str: ...
+
+    def encode_partial(self, partial: Any) -> tuple[dict[str, np.ndarray], dict]:
+        """A chunk's ``partial`` as float arrays and JSON data (for checkpoints: no pickle)."""
+
+    def decode_partial(self, arrays: dict[str, np.ndarray], info: dict) -> Any:
+        """The inverse of :meth:`encode_partial` (raises ValueError/KeyError on malformed data)."""
+
+
+def _rows(arrays: dict, key: str, d: int) -> np.ndarray:
+    a = arrays[key]
+    if a.ndim != 2 or a.shape[1] != d:
+        raise ValueError(f"array {key!r} has shape {a.shape}, expected (n, {d})")
+    return a
 
 
 @dataclass
@@ -109,41 +123,120 @@ def _vol(lo, hi, w0):
 
 
 def _chunk_name(cid: tuple) -> str:
-    return "chunk-" + "-".join(str(c) for c in cid) + ".pkl"
+    return "chunk-" + "-".join(str(c) for c in cid) + ".npz"
 
 
 def _execute(job: Job, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
     return job.run_chunk(lo, hi, w0, max_boxes, domain, time_limit, on_batch)
 
 
+#: what a checkpoint folder's meta.json says it is (a folder of another version is refused)
+CHECKPOINT_FORMAT = "intervalcdpr-checkpoint"
+CHECKPOINT_VERSION = 2
+_CHUNK_RE = re.compile(r"^chunk-(\d+(?:-\d+)*)\.npz$")
+_MAX_META = 1 << 20          #: bytes of a meta.json or a chunk's JSON part read at most
+
+
 class _Checkpoint:
+    """A folder of finished chunks: ``meta.json`` (format, version, the job's fingerprint and the run's
+    parameters) and one ``chunk-ID.npz`` per chunk, data only — float arrays and a JSON text, read
+    with ``allow_pickle=False``, so that a folder someone hands us cannot run code. Anything that is
+    not what this version writes is an :class:`~intervalcdpr.errors.InputError` (one line) naming
+    the file, before any computation."""
+
     def __init__(self, path: str, job: Job, params: dict):
-        self.path = path
-        os.makedirs(path, exist_ok=True)
-        meta = {"fingerprint": job.fingerprint(), "params": params}
+        self.path, self.job = path, job
+        self.fingerprint = job.fingerprint()
+        if os.path.exists(path) and not os.path.isdir(path):
+            raise InputError(f"checkpoint {path}: exists and is not a directory")
+        parent = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(parent):
+            raise InputError(f"checkpoint {path}: the folder {parent} does not exist")
+        meta = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "fingerprint": self.fingerprint,
+                "params": params}
         mpath = os.path.join(path, "meta.json")
         if os.path.exists(mpath):
-            with open(mpath) as fh:
-                old = json.load(fh)
+            old = self._read_json_file(mpath)
+            if old.get("format") != CHECKPOINT_FORMAT or old.get("version") != CHECKPOINT_VERSION:
+                raise InputError(f"checkpoint {path}: meta.json is not a checkpoint of this version "
+                                 f"({CHECKPOINT_FORMAT} {CHECKPOINT_VERSION}); use a new directory or delete it")
             if old.get("fingerprint") != meta["fingerprint"] or old.get("params") != params:
-                raise ValueError(f"checkpoint {path}: it belongs to another problem or other settings; "
+                raise InputError(f"checkpoint {path}: it belongs to another problem or other settings; "
                                  "use a new directory or delete it")
         else:
+            try:
+                os.makedirs(path, exist_ok=True)
+            except OSError as exc:
+                raise InputError(f"checkpoint {path}: cannot create it ({exc.strerror or type(exc).__name__})") from None
             atomic_write_text(mpath, json.dumps(meta, indent=2))
+
+    def _read_json_file(self, fpath: str) -> dict:
+        try:
+            with open(fpath, "rb") as fh:
+                raw = fh.read(_MAX_META + 1)
+            if len(raw) > _MAX_META:
+                raise ValueError("too large")
+            data = json.loads(raw.decode("utf-8"))
+        except (OSError, ValueError, RecursionError) as exc:
+            raise InputError(f"checkpoint {self.path}: {os.path.basename(fpath)} is unreadable or not JSON "
+                             f"({type(exc).__name__}); use a new directory or delete it") from None
+        if not isinstance(data, dict):
+            raise InputError(f"checkpoint {self.path}: {os.path.basename(fpath)} is not a JSON object")
+        return data
 
     def load(self) -> dict:
         done = {}
         for name in sorted(os.listdir(self.path)):
-            if name.startswith("chunk-") and name.endswith(".pkl"):
-                with open(os.path.join(self.path, name), "rb") as fh:
-                    rec = pickle.load(fh)
-                done[tuple(rec["id"])] = rec
+            m = _CHUNK_RE.match(name)
+            if m is None:
+                continue
+            cid = tuple(int(c) for c in m.group(1).split("-"))
+            try:
+                done[cid] = self._read_chunk(os.path.join(self.path, name), cid)
+            except (OSError, ValueError, KeyError, TypeError, RecursionError, zipfile.BadZipFile) as exc:
+                raise InputError(f"checkpoint {self.path}: {name} is corrupt or not written by this version "
+                                 f"({type(exc).__name__}: {str(exc).splitlines()[0][:120] if str(exc) else ''}); "
+                                 "delete it or use a new directory") from None
         return done
 
+    def _read_chunk(self, fpath: str, cid: tuple) -> dict:
+        with np.load(fpath, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        info = json.loads(str(arrays.pop("json")))
+        if not isinstance(info, dict) or info.get("fingerprint") != self.fingerprint:
+            raise ValueError("another job's chunk")
+        if tuple(info["id"]) != cid:
+            raise ValueError("its name and its id differ")
+        for k, a in arrays.items():
+            if a.dtype != np.float64 or np.isnan(a).any():
+                raise ValueError(f"array {k!r} is not an array of numbers")
+        d = arrays["remaining_lo"].shape[1] if arrays["remaining_lo"].ndim == 2 else -1
+        children = []
+        for k, (child, n) in enumerate(zip(info["children"], info["child_rows"])):
+            clo, chi = arrays[f"child{k}_lo"], arrays[f"child{k}_hi"]
+            if clo.shape != (int(n), d) or chi.shape != clo.shape or np.any(clo > chi):
+                raise ValueError(f"child {k} has the wrong shape")
+            children.append((tuple(int(c) for c in child), clo, chi))
+        partial = self.job.decode_partial({k[2:]: v for k, v in arrays.items() if k.startswith("p_")},
+                                          info["partial"])
+        out = ChunkOutput(partial, arrays["remaining_lo"], arrays["remaining_hi"], int(info["boxes"]),
+                          float(info["volume_done"]))
+        return {"id": list(cid), "output": out, "children": children}
+
     def save(self, cid: tuple, out: ChunkOutput, children: list) -> None:
-        # the temporary name does not match "chunk-*.pkl", so a reader never loads a partial chunk
+        parrays, pinfo = self.job.encode_partial(out.partial)
+        arrays = {f"p_{k}": np.asarray(v, dtype=np.float64) for k, v in parrays.items()}
+        arrays["remaining_lo"] = np.asarray(out.remaining_lo, np.float64)
+        arrays["remaining_hi"] = np.asarray(out.remaining_hi, np.float64)
+        for k, (_, clo, chi) in enumerate(children):
+            arrays[f"child{k}_lo"], arrays[f"child{k}_hi"] = np.asarray(clo, np.float64), np.asarray(chi, np.float64)
+        info = {"id": list(cid), "fingerprint": self.fingerprint, "boxes": int(out.boxes),
+                "volume_done": float(out.volume_done), "children": [list(c[0]) for c in children],
+                "child_rows": [len(c[1]) for c in children], "partial": pinfo}
+        arrays["json"] = np.array(json.dumps(info))
+        # the temporary name does not match "chunk-*.npz", so a reader never loads a partial chunk
         with atomic_path(os.path.join(self.path, _chunk_name(cid)), ".tmp") as tmp, open(tmp, "wb") as fh:
-            pickle.dump({"id": list(cid), "output": out, "children": children}, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            np.savez(fh, **arrays)
             fh.flush()
             os.fsync(fh.fileno())
 
@@ -477,6 +570,32 @@ class SolveJob:
         partial = (res.solutions, res.undecided_lo, res.undecided_hi, res.stats)
         return ChunkOutput(partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
 
+    _SOL = ("x", "exist_lo", "exist_hi", "unique_lo", "unique_hi")
+
+    def encode_partial(self, partial):
+        sols, ulo, uhi, st = partial
+        d = self.solver.system.nvars
+        arrays = {f"sol_{k}": np.array([getattr(q, k) for q in sols], dtype=np.float64).reshape(len(sols), d)
+                  for k in self._SOL}
+        arrays["undecided_lo"], arrays["undecided_hi"] = ulo, uhi
+        info = {"certified": [q.certified for q in sols], "feasible": [q.feasible for q in sols],
+                "stats": {"boxes": st.boxes, "bisections": st.bisections, "krawczyk_tests": st.krawczyk_tests,
+                          "inflations": st.inflations, "time": st.time}}
+        return arrays, info
+
+    def decode_partial(self, arrays, info):
+        d = self.solver.system.nvars
+        cols = {k: _rows(arrays, f"sol_{k}", d) for k in self._SOL}
+        n = len(cols["x"])
+        cert, feas = list(info["certified"]), list(info["feasible"])
+        if len(cert) != n or len(feas) != n or any(c not in (True, False, None) for c in cert + feas):
+            raise ValueError("solution flags do not match the solutions")
+        sols = [Solution(*(cols[k][i].copy() for k in self._SOL), cert[i], feas[i]) for i in range(n)]
+        st = info["stats"]
+        stats = Stats(int(st["boxes"]), int(st["bisections"]), int(st["krawczyk_tests"]), int(st["inflations"]),
+                      {str(k): float(v) for k, v in dict(st["time"]).items()})
+        return sols, _rows(arrays, "undecided_lo", d), _rows(arrays, "undecided_hi", d), stats
+
     def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
         sols: list = []
         ulo, uhi = [], []
@@ -516,6 +635,20 @@ class PaveJob:
         res_partial = (res.inner_lo, res.inner_hi, res.outer_lo, res.outer_hi, res.boundary_lo, res.boundary_hi,
                        res.stats)
         return ChunkOutput(res_partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
+
+    _SETS = ("inner_lo", "inner_hi", "outer_lo", "outer_hi", "boundary_lo", "boundary_hi")
+
+    def encode_partial(self, partial):
+        st = partial[6]
+        return (dict(zip(self._SETS, partial[:6])),
+                {"stats": {"boxes": st.boxes, "bisections": st.bisections, "time": st.time}})
+
+    def decode_partial(self, arrays, info):
+        d = arrays["inner_lo"].shape[1] if arrays["inner_lo"].ndim == 2 else -1
+        st = info["stats"]
+        stats = PavingStats(int(st["boxes"]), int(st["bisections"]),
+                            {str(k): float(v) for k, v in dict(st["time"]).items()})
+        return (*(_rows(arrays, k, d) for k in self._SETS), stats)
 
     def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
         parts = [out.partial for out in outputs]

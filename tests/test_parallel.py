@@ -7,6 +7,7 @@ of an uninterrupted run, with every chunk counted once.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -396,7 +397,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path, dask_client):
         n_done = 0
         while time.monotonic() < deadline and proc.poll() is None:
             if ck.is_dir():
-                n_done = sum(1 for f in os.listdir(ck) if f.startswith("chunk-") and f.endswith(".pkl"))
+                n_done = sum(1 for f in os.listdir(ck) if f.startswith("chunk-") and f.endswith(".npz"))
                 if n_done >= 12:
                     break
             time.sleep(0.02)
@@ -408,7 +409,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path, dask_client):
             proc.kill()
             proc.wait()
     assert proc.returncode == -signal.SIGKILL
-    done_before = sorted(f for f in os.listdir(ck) if f.startswith("chunk-") and f.endswith(".pkl"))
+    done_before = sorted(f for f in os.listdir(ck) if f.startswith("chunk-") and f.endswith(".npz"))
     assert len(done_before) >= 12
 
     # uninterrupted reference (no checkpoint), serially in this process
@@ -427,4 +428,98 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path, dask_client):
     assert res.complete
     assert_same_paving(ref, res)                                 # identical arrays and box count
     assert res.stats.boxes == ref.stats.boxes
-    assert len([f for f in os.listdir(ck) if f.startswith("chunk-") and f.endswith(".pkl")]) == n_chunks
+    assert len([f for f in os.listdir(ck) if f.startswith("chunk-") and f.endswith(".npz")]) == n_chunks
+
+
+# ----------------------------------------------------------------------------
+# checkpoints are data: corrupt or foreign folders are one-line errors, never executed
+# ----------------------------------------------------------------------------
+
+class _Payload:
+    """Unpickling this runs code (it would create the marker file)."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def _finished_checkpoint(tmp_path):
+    ck = tmp_path / "ck"
+    run(solve_job(), *DOMAIN, **SOLVE_KW, checkpoint=str(ck))
+    return ck
+
+
+def _one_line_error(ck):
+    with pytest.raises(InputError) as exc:
+        run(solve_job(), *DOMAIN, **SOLVE_KW, checkpoint=str(ck))
+    msg = str(exc.value)
+    assert "\n" not in msg and msg.startswith(f"checkpoint {ck}")
+    return msg
+
+
+def test_checkpoint_chunks_are_npz_without_objects(tmp_path):
+    ck = _finished_checkpoint(tmp_path)
+    chunks = [f for f in os.listdir(ck) if f.startswith("chunk-")]
+    assert chunks and all(f.endswith(".npz") for f in chunks)
+    for f in chunks:
+        with np.load(ck / f, allow_pickle=False) as z:       # would raise on an object array
+            assert all(z[k].dtype != object for k in z.files)
+
+
+def test_checkpoint_that_is_a_file_or_in_a_missing_folder(tmp_path):
+    f = tmp_path / "ck"
+    f.write_text("not a folder")
+    assert "not a directory" in _one_line_error(f)
+    assert "does not exist" in _one_line_error(tmp_path / "missing" / "ck")
+    assert not (tmp_path / "missing").exists()
+
+
+@pytest.mark.parametrize("text", ['{"format": "intervalcdpr-checkpoint", "ver', "[1, 2]", "\x00\xff", "[" * 100000])
+def test_checkpoint_with_a_broken_meta(tmp_path, text):
+    ck = _finished_checkpoint(tmp_path)
+    (ck / "meta.json").write_text(text, encoding="latin-1")
+    assert "meta.json" in _one_line_error(ck)
+
+
+def test_checkpoint_of_the_pickle_era_is_refused(tmp_path):
+    ck = tmp_path / "ck"
+    ck.mkdir()
+    (ck / "meta.json").write_text(json.dumps({"fingerprint": "x", "params": {}}))
+    assert "this version" in _one_line_error(ck)
+
+
+@pytest.mark.parametrize("kind", ["garbage", "pickle", "object-array", "wrong-shape", "other-job", "renamed"])
+def test_corrupt_chunk_is_a_one_line_error_and_never_runs_code(tmp_path, kind):
+    import pickle
+
+    ck = _finished_checkpoint(tmp_path)
+    name = sorted(f for f in os.listdir(ck) if f.startswith("chunk-"))[0]
+    target = ck / name
+    marker = tmp_path / "pwned"
+    if kind == "garbage":
+        target.write_bytes(b"PK\x03\x04 not really a zip")
+    elif kind == "pickle":
+        target.write_bytes(pickle.dumps(_Payload(str(marker))))
+    elif kind == "object-array":
+        np.savez(target, json=np.array([_Payload(str(marker))], dtype=object))
+    else:
+        with np.load(target, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        info = json.loads(str(arrays["json"]))
+        if kind == "wrong-shape":
+            arrays["remaining_lo"] = np.zeros((1, 5))
+            arrays["child0_lo"] = np.zeros((3, 7))
+            info["children"] = [[0]] if not info["children"] else info["children"]
+            info["child_rows"] = [3]
+        elif kind == "other-job":
+            info["fingerprint"] = "0" * 64
+        else:
+            info["id"] = [99]
+        arrays["json"] = np.array(json.dumps(info))
+        with open(target, "wb") as fh:
+            np.savez(fh, **arrays)
+    msg = _one_line_error(ck)
+    assert name in msg
+    assert not marker.exists()
