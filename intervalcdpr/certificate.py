@@ -34,6 +34,7 @@ from flint import arb
 
 from .atomic import atomic_write_text
 from .errors import InputError
+from .exprtext import check_expression_text
 from .rigorous import F_STRICT, ArbProgram, ArbSystem, working_precision
 
 FORMAT = "intervalcdpr-certificate"
@@ -86,22 +87,33 @@ def _parse_equation(text: str, names: dict, where: str) -> sympy.Expr:
     unknown = words - set(names) - _ALLOWED
     if unknown:
         raise CertificateError(f"{where}: unknown name {sorted(unknown)[0]!r}")
+    # bounded before sympy sees it: "x**(9**9**9)" would be evaluated for hours
+    check_expression_text(text, set(names) | {"pi"}, _ALLOWED - {"pi"}, where, CertificateError)
     local = dict(names)
     local.update({n: getattr(sympy, n) for n in _ALLOWED})
     try:
-        return sympy.parse_expr(text, local_dict=local, global_dict={"Integer": sympy.Integer,
+        expr = sympy.parse_expr(text, local_dict=local, global_dict={"Integer": sympy.Integer,
                                                                       "Rational": sympy.Rational,
                                                                       "Float": sympy.Float,
                                                                       "Symbol": sympy.Symbol})
     except Exception as exc:  # sympy raises many kinds
         raise CertificateError(f"{where}: cannot parse ({exc.__class__.__name__})") from exc
+    if not isinstance(expr, sympy.Expr) or expr.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
+        raise CertificateError(f"{where}: not a finite expression (a division by zero?)")
+    return expr
 
 
 def _hexes(values, where: str) -> list[float]:
+    if not isinstance(values, list) or any(isinstance(v, bool) or not isinstance(v, (str, int, float))
+                                           for v in values):
+        raise CertificateError(f"{where}: expected a list of hexadecimal floats")
     try:
-        return [float.fromhex(v) if isinstance(v, str) else float(v) for v in values]
-    except (TypeError, ValueError) as exc:
+        out = [float.fromhex(v) if isinstance(v, str) else float(v) for v in values]
+    except (TypeError, ValueError, OverflowError) as exc:
         raise CertificateError(f"{where}: expected hexadecimal floats") from exc
+    if not all(math.isfinite(v) for v in out):
+        raise CertificateError(f"{where}: values must be finite")
+    return out
 
 
 @dataclass
@@ -146,6 +158,8 @@ def _root_box(root, key: str, n: int, where: str) -> tuple[list[float], list[flo
         raise CertificateError(f"{where}: expected {key}.lo and {key}.hi") from exc
     if len(lo) != n or len(hi) != n:
         raise CertificateError(f"{where}.{key}: box has the wrong number of coordinates")
+    if not all(a <= b for a, b in zip(lo, hi)):
+        raise CertificateError(f"{where}.{key}: box is empty (lo > hi)")
     return lo, hi
 
 
@@ -153,8 +167,10 @@ def _verify_problem(data: dict, where: str):
     if not isinstance(data, dict):
         raise CertificateError(f"{where}: expected a table")
     var_names = data.get("variables")
-    if not isinstance(var_names, list) or not all(isinstance(v, str) and v.isidentifier() for v in var_names):
-        raise CertificateError(f"{where}.variables: expected a list of names")
+    if (not isinstance(var_names, list) or not var_names
+            or not all(isinstance(v, str) and v.isidentifier() and len(v) <= 100 for v in var_names)
+            or len(set(var_names)) != len(var_names)):
+        raise CertificateError(f"{where}.variables: expected a non-empty list of distinct names")
     syms = {n: sympy.Symbol(n) for n in var_names}
     eq_texts = data.get("equations")
     if not isinstance(eq_texts, list) or len(eq_texts) != len(var_names):
@@ -235,18 +251,30 @@ def verify(data: dict) -> Verification:
     verifier = _VERIFIERS.get(kind) if isinstance(kind, str) else None
     if verifier is None:
         raise CertificateError(f"kind: {kind!r} is not supported (kinds known: {', '.join(_VERIFIERS)})")
-    return verifier(data)
+    try:
+        return verifier(data)
+    except CertificateError:
+        raise
+    except (TypeError, KeyError, IndexError, AttributeError, ValueError, ArithmeticError, RecursionError) as exc:
+        # a field the kind's readers did not foresee: the file is malformed, whatever its claims
+        first = str(exc).splitlines()[0][:200] if str(exc) else ""
+        raise CertificateError(f"malformed certificate ({type(exc).__name__}: {first})") from None
 
 
 def read_certificate(path: str) -> dict:
     """The JSON table of the certificate file ``path`` (CertificateError if unreadable or not JSON)."""
     try:
         with open(path) as fh:
-            return json.load(fh)
+            data = json.load(fh)
     except (OSError, UnicodeDecodeError) as exc:
         raise CertificateError(f"certificate {path}: cannot read it ({exc.__class__.__name__})") from exc
     except json.JSONDecodeError as exc:
         raise CertificateError(f"certificate {path}: malformed JSON ({exc.msg})") from exc
+    except RecursionError:
+        raise CertificateError(f"certificate {path}: malformed JSON (nested too deeply)") from None
+    if not isinstance(data, dict):
+        raise CertificateError(f"certificate {path}: expected a JSON object at the top")
+    return data
 
 
 def verify_file(path: str) -> Verification:
@@ -285,7 +313,7 @@ def read_hex_vector(values, n: int, where: str) -> list[float]:
             raise CertificateError(f"{where}: expected hexadecimal floats (strings from float.hex)")
         try:
             f = float.fromhex(v)
-        except ValueError as exc:
+        except (ValueError, OverflowError) as exc:
             raise CertificateError(f"{where}: expected hexadecimal floats, got {v!r}") from exc
         if not math.isfinite(f):
             raise CertificateError(f"{where}: values must be finite")

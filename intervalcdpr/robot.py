@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import InputError
+from .exprtext import check_expression_text
 
 import numpy as np
 import sympy
@@ -51,6 +52,8 @@ class RobotFileError(InputError):
 
 _EXPR_OK = re.compile(r"^[0-9eE+\-*/(). ]*$|^[0-9eE+\-*/(). a-z]*$")
 _NAMES_OK = {"sqrt", "pi", "sin", "cos", "tan"}
+#: largest magnitude of a robot number written as an expression (SI units: m, N, kg)
+MAX_MAGNITUDE = 1e12
 
 
 def parse_number(value: Any, where: str) -> sympy.Expr:
@@ -72,14 +75,18 @@ def parse_number(value: Any, where: str) -> sympy.Expr:
         text = value.strip()
         words = set(re.findall(r"[a-z]+", text)) - {"e"}
         if not text or not _EXPR_OK.match(text) or not words <= _NAMES_OK:
-            raise RobotFileError(f"{where}: cannot read {value!r} as a number "
+            raise RobotFileError(f"{where}: cannot read {value[:60]!r} as a number "
                                  f"(use digits, + - * / ( ) and {', '.join(sorted(_NAMES_OK))})")
+        # bounded before sympy sees it: "9**9**9" would be evaluated for hours
+        check_expression_text(text, {"pi"}, _NAMES_OK - {"pi"}, where, RobotFileError)
         try:
             expr = sympy.sympify(text, rational=True)
-        except (sympy.SympifyError, SyntaxError, TypeError) as exc:
+        except (sympy.SympifyError, SyntaxError, TypeError, ZeroDivisionError) as exc:
             raise RobotFileError(f"{where}: cannot read {value!r} as a number") from exc
         if not expr.is_number or expr.is_real is False or expr.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
             raise RobotFileError(f"{where}: {value!r} is not a finite real number")
+        if not abs(float(expr.evalf(30))) <= MAX_MAGNITUDE:
+            raise RobotFileError(f"{where}: {value!r} is larger than {MAX_MAGNITUDE:g} in magnitude")
         return expr
     raise RobotFileError(f"{where}: expected a number, got {type(value).__name__}")
 

@@ -1,7 +1,7 @@
 """The small subcommands: ``robots``, ``show``, ``demo`` and ``verify``."""
 from __future__ import annotations
 
-from .options import write_json
+from .options import check_outputs, write_json
 from .progress import ProgressBar
 
 
@@ -39,6 +39,7 @@ def cmd_robots(args) -> int:
 def cmd_show(args) -> int:
     from ..robot import load_robot
 
+    check_outputs(args, pictures=("plot",))
     robot = load_robot(args.robot)
     print(robot.describe())
     if args.plot:
@@ -58,6 +59,7 @@ def cmd_demo(args) -> int:
     from ..robot import load_robot
     from ..solver import Solver
 
+    check_outputs(args, files=("json", "certificate"))
     robot = load_robot("berti2012-ex1")
     x, y, z = sympy.symbols("x y z")
     taus = sympy.symbols("tau1:4")

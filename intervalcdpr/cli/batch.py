@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from .options import check_run_options
+from .options import check_outputs, check_run_options
 from .progress import ProgressBar
 
 
@@ -16,6 +16,7 @@ def cmd_batch(args) -> int:
     from certify.batch import run_batch
 
     check_run_options(args)
+    check_outputs(args, dirs=("out",))
     records = run_batch(args.manifest, args.out, args.backend, args.jobs, args.scheduler, force=args.force,
                         thumbnails=args.thumbnails, report=None if args.quiet else _report,
                         progress=lambda label: ProgressBar(label, args.quiet))

@@ -1,7 +1,7 @@
 """``intervalcdpr dgp``: every equilibrium for given cable lengths, through :class:`solvers.job.DgpJob`."""
 from __future__ import annotations
 
-from .options import add_run_options, check_run_options, floats, write_json
+from .options import add_run_options, check_outputs, check_run_options, floats, write_json
 from .progress import ProgressBar
 
 
@@ -34,6 +34,7 @@ def cmd_dgp(args) -> int:
     from ..errors import InputError
     from ..robot import load_robot
 
+    check_outputs(args, pictures=("plot",), files=("json", "certificate"), dirs=("checkpoint",))
     robot = load_robot(args.robot)
     lengths = None if args.lengths is None else [str(v) for v in floats(args.lengths, "--lengths")]
     job = DgpJob.from_options(robot, {"lengths": lengths, "taut": args.taut, "tension_max": args.tension_max,

@@ -45,3 +45,36 @@ def check_run_options(args) -> None:
         raise InputError("--time-limit: must be positive")
     if getattr(args, "max_boxes", None) is not None and args.max_boxes < 1:
         raise InputError("--max-boxes: must be at least 1")
+
+
+def check_outputs(args, pictures=(), npz=(), files=(), dirs=()) -> None:
+    """Validate the output options of ``args`` (attribute names) before any work: pictures by
+    extension, ``.npz`` pavings (whose JSON sidecar is written beside them), plain files, folders."""
+    import os
+
+    from ..outputs import PICTURE_SUFFIXES, check_distinct, check_output_dir, check_output_file
+
+    named = {}
+
+    def opt(attr):
+        return "--" + attr.replace("_", "-")
+
+    for attr in pictures:
+        if getattr(args, attr, None) is not None:
+            check_output_file(getattr(args, attr), opt(attr), PICTURE_SUFFIXES)
+            named[opt(attr)] = getattr(args, attr)
+    for attr in npz:
+        if getattr(args, attr, None) is not None:
+            path = getattr(args, attr)
+            check_output_file(path, opt(attr), (".npz",))
+            sidecar = os.path.splitext(path)[0] + ".json"
+            check_output_file(sidecar, f"{opt(attr)} (its sidecar)")
+            named[opt(attr)], named[f"{opt(attr)} (its sidecar)"] = path, sidecar
+    for attr in files:
+        if getattr(args, attr, None) is not None:
+            check_output_file(getattr(args, attr), opt(attr))
+            named[opt(attr)] = getattr(args, attr)
+    for attr in dirs:
+        if getattr(args, attr, None) is not None:
+            check_output_dir(getattr(args, attr), opt(attr))
+    check_distinct(named)

@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from .options import add_run_options, check_run_options
+from .options import add_run_options, check_outputs, check_run_options
 from .progress import ProgressBar
 
 def add_parser(subparsers):
@@ -58,6 +58,7 @@ def cmd_sensitivity(args) -> int:
     from ..errors import InputError
     from ..robot import load_robot
 
+    check_outputs(args, pictures=("plot", "bound_plot"), npz=("out",), files=("certificate",), dirs=("checkpoint",))
     robot = load_robot(args.robot)
     job = SensitivityJob.from_options(robot, {
         "sigma_d": args.sigma_d, "orientation": args.orientation, "index": args.index, "norm": args.norm,

@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 
-from .options import add_run_options, check_run_options
+from .options import add_run_options, check_outputs, check_run_options
 from .progress import ProgressBar
 
 
@@ -60,12 +60,19 @@ def cmd_wfw(args) -> int:
     from ..errors import InputError
     from ..robot import load_robot
 
+    check_outputs(args, pictures=("plot",), npz=("out",), files=("certificate",), dirs=("checkpoint",))
     robot = load_robot(args.robot)
     job = WfwJob.from_options(robot, {
         "wrench": args.wrench, "wrench_vertices": args.wrench_vertices, "tension": args.tension,
         "orientation": args.orientation, "orientation_mode": args.orientation_mode,
         "orientation_pieces": args.orientation_pieces, "test": args.test, "domain": args.domain, "eps": args.eps})
     check_run_options(args)
+    if args.slice_z is not None:
+        if robot.dof != 6:
+            raise InputError("--slice-z: only spatial robots have a z axis to slice")
+        zlo, zhi = float(job.domain[0][2]), float(job.domain[1][2])
+        if not zlo <= args.slice_z <= zhi:       # NaN fails too
+            raise InputError(f"--slice-z: {args.slice_z} is outside the domain's z range [{zlo:g}, {zhi:g}]")
     clf = job.classifier()
     bar = ProgressBar("wfw", args.quiet)
     t0 = time.perf_counter()
