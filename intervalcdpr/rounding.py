@@ -35,6 +35,9 @@ Two families, by cost and by what the caller guarantees:
 """
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 __all__ = [
@@ -192,18 +195,38 @@ def _float_bracket(r) -> tuple[float, float]:
     return f, float(np.nextafter(f, _PINF))
 
 
-def enclose_real(value) -> tuple[float, float]:
-    """Thinnest float interval ``[lo, hi]`` that contains an exact real number.
+#: Working precisions (bits) tried by :func:`enclose_real`, doubling from the first to the cap.
+ENCLOSE_PREC_START = 128
+ENCLOSE_PREC_CAP = 4096
+#: Largest expression tree (number of nodes) :func:`enclose_real` evaluates.
+ENCLOSE_MAX_NODES = 20_000
 
-    ``value`` may be an ``int``, a ``fractions.Fraction``, a decimal or
+
+def enclose_real(value) -> tuple[float, float]:
+    """A float interval ``[lo, hi]`` that contains an exact real number, thinnest when decidable.
+
+    ``value`` may be an ``int``, a ``fractions.Fraction``, a float, a decimal or
     expression string (``"0.1"``, ``"sqrt(2)/2"``, ``"5*cos(pi/6)"``) or a
-    sympy number. A value representable in binary64 gives a point interval;
-    any other value gives the two adjacent floats around it (decimal strings
-    are read as exact rationals, so ``"0.1"`` is not the float 0.1).
+    sympy number. A rational representable in binary64 gives a point interval,
+    any other rational the two adjacent floats around it (decimal strings are
+    read as exact rationals, so ``"0.1"`` is not the float 0.1).
+
+    Any other constant is evaluated in complex ball arithmetic (arb's ``acb``,
+    every operation with a rigorous error bound) at ``ENCLOSE_PREC_START`` bits,
+    doubling up to ``ENCLOSE_PREC_CAP``, until the floats around the ball's real
+    part are adjacent (or equal). The result always contains every point of the
+    last ball, so it holds the value whatever sympy could or could not simplify:
+    a constant that is exactly 0 without sympy seeing it
+    (``cos(pi/7) - cos(2*pi/7) + cos(3*pi/7) - 1/2``) gives an interval containing 0,
+    and one whose float bracket is still undecided at the cap (an irrational-looking
+    expression of a float, e.g. ``log(8)/log(2)``) gives the floats around the ball,
+    a few ulps wide. A ball whose imaginary part excludes 0 proves the constant is not
+    real (``ValueError``); intermediate complex values are fine (``cos(sqrt(cos(2)))``
+    is real). Raises ``ValueError`` for non-constants, non-finite or non-real values,
+    and trees of more than ``ENCLOSE_MAX_NODES`` nodes (bounded work).
     """
     from fractions import Fraction
 
-    import mpmath
     import sympy
 
     if isinstance(value, Fraction):
@@ -213,31 +236,118 @@ def enclose_real(value) -> tuple[float, float]:
             raise ValueError(f"not a finite real constant: {value!r}")
         return value, value
     expr = sympy.sympify(value, rational=True) if isinstance(value, str) else sympy.sympify(value)
+    if isinstance(expr, sympy.Basic):
+        nodes = sum(1 for _ in sympy.preorder_traversal(expr))
+        if nodes > ENCLOSE_MAX_NODES:
+            raise ValueError(f"constant expression too large to enclose ({nodes} nodes > {ENCLOSE_MAX_NODES})")
     if not getattr(expr, "is_number", False) or expr.is_real is False or expr.has(sympy.zoo, sympy.nan, sympy.oo, -sympy.oo):
         raise ValueError(f"not a finite real constant: {value!r}")
     if isinstance(expr, sympy.Float):
         expr = sympy.Rational(expr)
     if expr.is_Rational:
         return _float_bracket(Fraction(int(expr.p), int(expr.q)))
-    # Irrational (or not recognised as rational): a 300-bit approximation v
-    # with |v - value| < 2^-250 |value|, and then the floats around it. The
-    # side is decided only when v is clearly away from the nearest float.
-    num = sympy.N(expr, 90)
-    re_part, im_part = num.as_real_imag()
-    # sympy leaves is_real undecided for e.g. sin(sqrt(cos(2))) (= 0.69 i): decide it numerically
-    if im_part != 0 and abs(im_part) > sympy.Float(10) ** -80 * max(1, abs(re_part)):
-        raise ValueError(f"not a finite real constant: {value!r} (its value is {sympy.N(expr, 6)})")
-    with mpmath.workprec(300):
-        v = mpmath.mpf(sympy.N(re_part, 90))
-        if v == 0:
-            # sympy could not prove it zero, and 90 digits do not separate it.
-            tiny = float(np.nextafter(0.0, 1.0))
-            return -tiny, tiny
-        f = float(v)
-        gap = mpmath.mpf(f) - v
-        tol = abs(v) * mpmath.mpf(2) ** -240
-        if gap > tol:
-            return float(np.nextafter(f, _NINF)), f
-        if gap < -tol:
-            return f, float(np.nextafter(f, _PINF))
-        return float(np.nextafter(f, _NINF)), float(np.nextafter(f, _PINF))
+    return _enclose_by_balls(expr, value)
+
+
+def _enclose_by_balls(expr, value) -> tuple[float, float]:
+    """:func:`enclose_real` of a non-rational constant: ball evaluations at doubling precision."""
+    from flint import ctx
+
+    prec, old = ENCLOSE_PREC_START, ctx.prec
+    try:
+        while True:
+            ctx.prec = prec
+            try:
+                z = _acb_value(expr, {})
+            except (ArithmeticError, RecursionError, ValueError) as exc:
+                raise ValueError(f"cannot enclose the constant {value!r} ({exc})") from exc
+            if not z.is_finite():
+                raise ValueError(f"not a finite real constant: {value!r}")
+            if not z.imag.contains(0):
+                raise ValueError(f"not a finite real constant: {value!r} (its value is {z.mid().str(6, radius=False)})")
+            lo, hi = _ball_floats(z.real)
+            if lo == hi or hi == math.nextafter(lo, _PINF) or prec >= ENCLOSE_PREC_CAP:
+                return lo, hi
+            prec *= 2
+    finally:
+        ctx.prec = old
+
+
+def _ball_floats(x) -> tuple[float, float]:
+    """Floats ``lo <= x.lower()`` and ``hi >= x.upper()`` for a finite real arb ball ``x``."""
+    return _float_bracket(_arb_point_fraction(x.lower()))[0], _float_bracket(_arb_point_fraction(x.upper()))[1]
+
+
+def _arb_point_fraction(p):
+    """The exact value of an arb ball of radius 0, as a Fraction."""
+    from fractions import Fraction
+
+    man, exp = p.mid().man_exp()
+    return Fraction(int(man) << int(exp)) if exp >= 0 else Fraction(int(man), 1 << -int(exp))
+
+
+def _acb_value(e, memo: dict):
+    """An acb ball containing the exact value of the sympy constant ``e`` at ``flint.ctx.prec`` bits.
+
+    Principal branches, as sympy's; ``ValueError`` for a node without a ball kernel here.
+    """
+    import sympy
+    from flint import acb, arb
+
+    v = memo.get(e)
+    if v is not None:
+        return v
+    if e.is_Integer:
+        v = acb(arb(int(e)))
+    elif e.is_Rational:
+        v = acb(arb(int(e.p)) / arb(int(e.q)))
+    elif e.is_Float:
+        v = _acb_value(sympy.Rational(e), memo)        # its exact binary value
+    elif e is sympy.S.Pi:
+        v = acb(arb.pi())
+    elif e is sympy.S.Exp1:
+        v = acb(arb(1).exp())
+    elif e is sympy.S.ImaginaryUnit:
+        v = acb(0, 1)
+    elif e.is_Add:
+        v = acb(0)
+        for a in e.args:
+            v = v + _acb_value(a, memo)
+    elif e.is_Mul:
+        v = acb(1)
+        for a in e.args:
+            v = v * _acb_value(a, memo)
+    elif e.is_Pow:
+        base, ex = e.args
+        b = _acb_value(base, memo)
+        if ex.is_Integer:
+            v = b ** int(ex)
+        elif ex.is_Rational and ex.q == 2:
+            v = b.sqrt() ** int(ex.p)
+        else:
+            v = (_acb_value(ex, memo) * b.log()).exp()
+    elif isinstance(e, sympy.Function) and e.func in _acb_functions() and len(e.args) == 1:
+        v = _acb_functions()[e.func](_acb_value(e.args[0], memo))
+    else:
+        raise ValueError(f"no ball kernel for {type(e).__name__}")
+    memo[e] = v
+    return v
+
+
+def _acb_abs(z):
+    """``|z|`` as an acb ball (real)."""
+    from flint import acb
+
+    return acb(abs(z))
+
+
+@functools.cache
+def _acb_functions() -> dict:
+    """The sympy functions with an acb ball kernel (principal branches)."""
+    import sympy
+    from flint import acb
+
+    return {sympy.exp: acb.exp, sympy.log: acb.log, sympy.sin: acb.sin, sympy.cos: acb.cos, sympy.tan: acb.tan,
+            sympy.asin: acb.asin, sympy.acos: acb.acos, sympy.atan: acb.atan, sympy.sinh: acb.sinh,
+            sympy.cosh: acb.cosh, sympy.tanh: acb.tanh, sympy.asinh: acb.asinh, sympy.acosh: acb.acosh,
+            sympy.atanh: acb.atanh, sympy.Abs: _acb_abs}

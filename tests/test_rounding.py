@@ -17,6 +17,8 @@ import mpmath
 import numpy as np
 import pytest
 import sympy
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from intervalcdpr import rounding as R
 from intervalcdpr.rounding import LIBM_ULPS, enclose_real
@@ -384,3 +386,79 @@ def test_non_real_constants_are_refused_with_a_value_error():
     with mpmath.workprec(300):
         exact = mpmath.cosh(mpmath.sqrt(-mpmath.cos(2)))
         assert lo < hi and mpmath.mpf(lo) <= exact <= mpmath.mpf(hi)
+
+
+# --------------------------------------------------------------------------
+# enclose_real is sound on constants sympy does not simplify (issue 17 §3)
+# --------------------------------------------------------------------------
+
+EXACT_ZERO_CASES = [
+    "cos(pi/7) - cos(2*pi/7) + cos(3*pi/7) - 1/2",
+    "25*cos(pi/7)**2 + 25*sin(pi/7)**2 - 25",
+    "10**300*(cos(pi/7) - cos(2*pi/7) + cos(3*pi/7) - 1/2)",
+    "sqrt(5 + 2*sqrt(6)) - sqrt(2) - sqrt(3)",
+]
+
+
+@pytest.mark.parametrize("value", EXACT_ZERO_CASES)
+def test_enclose_real_exact_zero_sympy_does_not_see_contains_zero(value):
+    """Was: sympy.N(expr, 90) gave a value near 1e-280 whose digits were trusted, so the interval
+    excluded 0 and the solver lost the root. Now the ball contains 0, so the interval does."""
+    assert sympy.sympify(value) != 0, "the case must be one sympy does not simplify"
+    lo, hi = enclose_real(value)
+    assert lo <= 0 <= hi, (lo, hi)
+    assert hi - lo <= 4 * TINY, "and it stays thin"
+
+
+@pytest.mark.parametrize("exponent", [30, 80, 200, 300, 320, 400])
+def test_enclose_real_tiny_nonzero_constant(exponent):
+    """A tiny constant built by cancellation: the interval holds it (mpmath at 3000 bits) and,
+    in the normal float range, excludes 0."""
+    text = f"cos(pi/7) - cos(2*pi/7) + cos(3*pi/7) - 1/2 + pi*10**-{exponent}"
+    lo, hi = enclose_real(text)
+    with mpmath.workprec(3000):
+        v = MP.pi * mpmath.mpf(10) ** -exponent
+        assert mpmath.mpf(lo) <= v <= mpmath.mpf(hi)
+    if exponent < 300:
+        assert lo > 0 and _adjacent(lo, hi)
+
+
+def test_enclose_real_huge_cancellation():
+    lo, hi = enclose_real("10**400*(25*cos(pi/7)**2 + 25*sin(pi/7)**2 - 25) + 7*exp(700)")
+    with mpmath.workprec(300):
+        v = 7 * mpmath.exp(700)
+        assert mpmath.mpf(lo) < v < mpmath.mpf(hi) and _adjacent(lo, hi)
+
+
+def test_enclose_real_bounded_work():
+    """An expression tree beyond the node limit is refused, not evaluated for ever."""
+    big = sympy.Add(*[sympy.cos(k, evaluate=False) for k in range(1, R.ENCLOSE_MAX_NODES // 2 + 1)], evaluate=False)
+    with pytest.raises(ValueError, match="too large"):
+        enclose_real(big)
+
+
+def test_enclose_real_undecided_at_the_cap_is_wide_but_sound():
+    """A float-valued constant sympy keeps as an expression never separates from its float:
+    the result is the floats around the last ball (at most one ulp on either side)."""
+    lo, hi = enclose_real("log(1024)/log(2)")
+    assert lo < 10 < hi and lo == math.nextafter(10.0, -INF) and hi == math.nextafter(10.0, INF)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 10 ** 6), st.integers(1, 40), st.integers(-300, 300))
+def test_enclose_real_irrational_against_mpmath(a, k, e):
+    """a*cos(pi/k)*10**e + sqrt(a): enclosed by two adjacent floats (mpmath at 400 bits)."""
+    text = f"{a}*cos(pi/{k})*10**({e}) + sqrt({a})"
+    lo, hi = enclose_real(text)
+    with mpmath.workprec(400):
+        v = a * mpmath.cos(mpmath.pi / k) * mpmath.mpf(10) ** e + mpmath.sqrt(a)
+        assert mpmath.mpf(lo) <= v <= mpmath.mpf(hi)
+    assert lo == hi or _adjacent(lo, hi)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(-10 ** 6, 10 ** 6).filter(bool), st.integers(2, 40))
+def test_enclose_real_pythagorean_zero(a, k):
+    """a cos²(π/k) + a sin²(π/k) − a = 0 exactly, whatever sympy makes of it."""
+    lo, hi = enclose_real(f"{a}*cos(pi/{k})**2 + {a}*sin(pi/{k})**2 - ({a})")
+    assert lo <= 0 <= hi and hi - lo <= 4 * TINY
