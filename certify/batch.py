@@ -642,7 +642,21 @@ def run_batch(manifest_path: str, out_dir: str | None = None, backend: str = "se
     one, is called when the job ends). The library prints nothing itself."""
     if backend not in ("serial", "loky", "dask"):
         raise InputError(f"--backend: unknown backend {backend!r} (serial, loky, dask)")
-    manifest = load_manifest(manifest_path)
+    manifest = load_manifest(manifest_path)       # a bad manifest stops everything before a pool or a file
+    if backend == "serial":
+        return _run_batch(manifest, manifest_path, out_dir, backend, n_jobs, None, force, thumbnails, report,
+                          progress)
+    from intervalcdpr.parallel import executor
+
+    # the pool (a Dask connection) is made before anything is written: an unreachable scheduler
+    # leaves no output folder behind
+    with executor(backend, n_jobs, scheduler, client) as ex:
+        return _run_batch(manifest, manifest_path, out_dir, backend, n_jobs, ex, force, thumbnails, report,
+                          progress)
+
+
+def _run_batch(manifest, manifest_path, out_dir, backend, n_jobs, ex, force, thumbnails, report,
+               progress) -> list[dict]:
     units = expand(manifest)
     base_dir = os.path.dirname(os.path.abspath(manifest_path))
     if out_dir is None:
@@ -692,7 +706,7 @@ def run_batch(manifest_path: str, out_dir: str | None = None, backend: str = "se
                     bar.done()
                 finished(t, rec)
         elif todo:
-            _run_parallel(todo, backend, n_jobs, scheduler, client, finished, say, lambda: done, total)
+            _run_parallel(todo, ex, n_jobs, finished, say, lambda: done, total)
     finally:
         if total > _SUMMARY_EVERY_JOB:
             out.write_summary()
@@ -704,31 +718,30 @@ def _failed_record(task: Task, exc: BaseException) -> dict:
     return run_unit(dataclasses.replace(task, error=f"worker: {type(exc).__name__}: {first}"))
 
 
-def _run_parallel(todo, backend, n_jobs, scheduler, client, finished, say, done, total) -> None:
-    """Run the tasks on the pool of :func:`intervalcdpr.parallel.executor`, at most one per worker in
-    flight (loky) so that a Ctrl-C loses only the jobs running; records are saved in completion order."""
-    from intervalcdpr.parallel import executor
-
-    with executor(backend, n_jobs, scheduler, client) as ex:
-        limit = n_jobs if backend == "loky" else len(todo)
-        queue = list(todo)
-        futures: dict = {}
-        say(f"running {len(todo)} jobs on {n_jobs} loky workers" if backend == "loky"
-            else f"submitted {len(todo)} jobs to the Dask cluster")
-        try:
-            while queue or futures:
-                while queue and len(futures) < limit:
-                    t = queue.pop(0)
-                    futures[ex.submit(_run_one, t, key=f"batch-{t.key[:16]}-{time.time_ns()}")] = t
-                    if backend == "loky":
-                        say(f"[{done()}/{total}] running {t.id} ({t.kind})")
-                for fut in sorted(ex.wait_any(list(futures)), key=lambda f: todo.index(futures[f])):
-                    t = futures.pop(fut)
-                    try:
-                        rec = fut.result()
-                    except Exception as exc:  # the worker died: record it, keep the others
-                        rec = _failed_record(t, exc)
-                    finished(t, rec)
-        except BaseException:   # Ctrl-C: stop the workers now (the jobs in flight are lost, the rest is saved)
-            ex.abort(list(futures))
-            raise
+def _run_parallel(todo, ex, n_jobs, finished, say, done, total) -> None:
+    """Run the tasks on the pool ``ex`` of :func:`intervalcdpr.parallel.executor`, at most one per
+    worker in flight (loky) so that a Ctrl-C loses only the jobs running; records are saved in
+    completion order."""
+    loky = ex.backend == "loky"
+    limit = n_jobs if loky else len(todo)
+    queue = list(todo)
+    futures: dict = {}
+    say(f"running {len(todo)} jobs on {n_jobs} loky workers" if loky
+        else f"submitted {len(todo)} jobs to the Dask cluster")
+    try:
+        while queue or futures:
+            while queue and len(futures) < limit:
+                t = queue.pop(0)
+                futures[ex.submit(_run_one, t, key=f"batch-{t.key[:16]}-{time.time_ns()}")] = t
+                if loky:
+                    say(f"[{done()}/{total}] running {t.id} ({t.kind})")
+            for fut in sorted(ex.wait_any(list(futures)), key=lambda f: todo.index(futures[f])):
+                t = futures.pop(fut)
+                try:
+                    rec = fut.result()
+                except Exception as exc:  # the worker died: record it, keep the others
+                    rec = _failed_record(t, exc)
+                finished(t, rec)
+    except BaseException:   # Ctrl-C: stop the workers now (the jobs in flight are lost, the rest is saved)
+        ex.abort(list(futures))
+        raise

@@ -128,14 +128,14 @@ class WfwJob:
         return WFWClassifier(self.robot, self.tmin, self.tmax, self.vertices, self.rotation, test=self.test)
 
     def run(self, classifier=None, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,
-            time_limit: float | None = None, max_boxes: int | None = None, checkpoint: str | None = None,
+            client=None, time_limit: float | None = None, max_boxes: int | None = None, checkpoint: str | None = None,
             progress: Callable | None = None):
         """Pave (:func:`certify.wfw.wfw_paving`) with ``classifier`` (default :meth:`classifier`)."""
         from .wfw import wfw_paving
 
         clf = self.classifier() if classifier is None else classifier
         return wfw_paving(self.robot, domain=self.domain, eps=self.eps, backend=backend, n_jobs=n_jobs,
-                          scheduler=scheduler, time_limit=time_limit, classifier=clf, progress=progress,
+                          scheduler=scheduler, client=client, time_limit=time_limit, classifier=clf, progress=progress,
                           max_boxes=max_boxes, checkpoint=checkpoint)
 
     def sidecar(self, paving, backend: str | None = None) -> dict:
@@ -197,7 +197,7 @@ class SensitivityJob:
             raise InputError(f"--eps: {eps} is too small for the domain (more than 1e5 cells per side)")
         return cls(robot, phi, index, norm, sigma_d, domain, eps, o.get("unit_legs", False), controllable)
 
-    def run(self, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,
+    def run(self, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None, client=None,
             time_limit: float | None = None, max_boxes: int | None = None, checkpoint: str | None = None,
             progress: Callable | None = None):
         """The map (:class:`certify.sensitivity.SensitivityMap`)."""
@@ -205,4 +205,4 @@ class SensitivityJob:
 
         return sensitivity_map(self.robot, self.phi, self.index, self.norm, self.sigma_d, self.domain, self.eps,
                                self.unit_legs, self.controllable, backend, n_jobs, scheduler, time_limit,
-                               progress=progress, checkpoint=checkpoint, max_boxes=max_boxes)
+                               progress=progress, checkpoint=checkpoint, max_boxes=max_boxes, client=client)

@@ -322,7 +322,8 @@ class SensitivityMap:
 def sensitivity_map(robot, phi_deg: float, index: str = "point", norm: str = "inf", sigma_d: float = 0.35,
                     domain=None, eps: float = 0.05, unit_legs: bool = False, controllable: bool = False,
                     backend: str = "serial", n_jobs: int = 2, scheduler=None, time_limit=None,
-                    progress=None, checkpoint: str | None = None, max_boxes: int | None = None) -> SensitivityMap:
+                    progress=None, checkpoint: str | None = None, max_boxes: int | None = None,
+                    client=None) -> SensitivityMap:
     """Pave ``domain`` (``(lo, hi)`` of the positions; default :func:`default_domain`) into boxes proven
     ``sigma <= sigma_d`` (inner), proven ``sigma > sigma_d`` (outer) and boundary boxes, with per-box bounds.
 
@@ -339,7 +340,8 @@ def sensitivity_map(robot, phi_deg: float, index: str = "point", norm: str = "in
     t0 = time.perf_counter()
     fp = fingerprint_of("sensitivity", clf.describe(), robot.base_points().tolist(), robot.platform_points().tolist())
     paving = run(PaveJob(Paver(clf, eps), fp), lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
-                 time_limit=time_limit, max_boxes=max_boxes, progress=progress, checkpoint=checkpoint)
+                 client=client, time_limit=time_limit, max_boxes=max_boxes, progress=progress,
+                 checkpoint=checkpoint)
     bounds = {}
     for kind in ("inner", "outer", "boundary"):
         blo, bhi = getattr(paving, f"{kind}_lo"), getattr(paving, f"{kind}_hi")

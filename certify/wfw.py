@@ -865,7 +865,7 @@ def default_domain(robot) -> tuple[np.ndarray, np.ndarray]:
 def wfw_paving(robot, tmin=None, tmax=None, wrench_vertices=None, rotation=None, domain=None, eps=None,
                backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None, max_boxes=None,
                time_limit=None, classifier: WFWClassifier | None = None, progress=None, checkpoint=None,
-               chunk_boxes: int = 4000, **classifier_kw):
+               chunk_boxes: int = 4000, client=None, **classifier_kw):
     """Pave the constant-orientation WFW over a position ``domain`` ``(lo, hi)``.
 
     Returns the :class:`~intervalcdpr.paver.Paving` (INNER boxes: every pose wrench-feasible;
@@ -885,5 +885,5 @@ def wfw_paving(robot, tmin=None, tmax=None, wrench_vertices=None, rotation=None,
     # the orientation classifier makes one call per orientation piece: larger batches amortize it
     paver = Paver(classifier, eps=eps, batch=8192 if isinstance(classifier, OrientationWFWClassifier) else 1024)
     job = PaveJob(paver, classifier.fingerprint())
-    return run(job, lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler, max_boxes=max_boxes,
+    return run(job, lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler, client=client, max_boxes=max_boxes,
                time_limit=time_limit, progress=progress, checkpoint=checkpoint, chunk_boxes=chunk_boxes)

@@ -337,6 +337,34 @@ class DaskExecutor:
         self.client.cancel(futures)
 
 
+_ADDRESS = re.compile(r"^(?:(?:tcp|tls|ws|wss|ucx)://)?(?:[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?|\[[0-9A-Fa-f:.]+\])"
+                      r":\d{1,5}$|^inproc://\S+$")
+
+
+def check_scheduler_address(address: str) -> None:
+    """A Dask scheduler address (``tcp://host:port``, ``host:port``, ``tls://...``, ``inproc://...``),
+    checked by its form only; an :class:`~intervalcdpr.errors.InputError` names it otherwise."""
+    if not isinstance(address, str) or not _ADDRESS.match(address.strip()):
+        raise InputError(f"scheduler: {address!r} is not a scheduler address (e.g. tcp://10.0.0.1:8786)")
+    port = address.strip().rsplit(":", 1)[-1]
+    if port.isdigit() and not 0 < int(port) < 65536:
+        raise InputError(f"scheduler: {address!r}: port {port} is out of range")
+
+
+def connect(scheduler: str, timeout: float | None = None):
+    """A ``distributed.Client`` of the scheduler at ``scheduler``, or an
+    :class:`~intervalcdpr.errors.InputError` (one line) if the address is malformed or nothing
+    answers within ``timeout`` seconds (default: dask's ``distributed.comm.timeouts.connect``)."""
+    from distributed import Client
+
+    check_scheduler_address(scheduler)
+    try:
+        return Client(scheduler) if timeout is None else Client(scheduler, timeout=f"{timeout}s")
+    except (OSError, TimeoutError) as exc:
+        first = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
+        raise InputError(f"scheduler {scheduler}: cannot connect ({first})") from None
+
+
 @contextlib.contextmanager
 def executor(backend: str, n_jobs: int = 2, scheduler: str | None = None, client=None) -> Iterator[Executor]:
     """A pool of workers for ``backend`` (``"loky"`` or ``"dask"``) for the duration of the block.
@@ -354,13 +382,11 @@ def executor(backend: str, n_jobs: int = 2, scheduler: str | None = None, client
     if backend == "loky":
         yield LokyExecutor(n_jobs)
     elif backend == "dask":
-        from distributed import Client
-
         own_client = None
         if client is None:
             if scheduler is None:
                 raise InputError("backend 'dask' needs a scheduler address or a Client")
-            client = own_client = Client(scheduler)
+            client = own_client = connect(scheduler)
         try:
             yield DaskExecutor(client)
         finally:

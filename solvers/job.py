@@ -109,13 +109,13 @@ class DgpJob:
             raise InputError(f"--formulation: expected r1 or r3, got {formulation!r}")
         return cls(robot, taut, tension, sign_free, 1e-8 if eps is None else float(eps), formulation, settings)
 
-    def run(self, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,
+    def run(self, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None, client=None,
             time_limit: float | None = None, max_boxes: int | None = None, checkpoint: str | None = None,
             progress: Callable | None = None) -> DGPResult:
         """Solve (budgets apply to each taut set; see :func:`solvers.dgp.solve_dgp`)."""
         taut = self.taut if self.taut == "all" else [list(s) for s in self.taut]
         return solve_dgp(self.robot, None, taut, self.tension, self.sign_free, eps=self.eps, backend=backend,
-                         n_jobs=n_jobs, scheduler=scheduler, time_limit=time_limit, progress=progress,
+                         n_jobs=n_jobs, scheduler=scheduler, client=client, time_limit=time_limit, progress=progress,
                          checkpoint=checkpoint, formulation=self.formulation, max_boxes=max_boxes,
                          settings=self.settings)
 

@@ -57,6 +57,15 @@ def main(argv=None) -> int:
             parser.print_help()
             return 0
         check_run_options(args)
+        if getattr(args, "backend", None) == "dask":
+            # one connection for the whole command, made (or refused) before any computation
+            from ..parallel import connect
+
+            args.client = connect(args.scheduler, args.connect_timeout)
+            try:
+                return args.func(args)
+            finally:
+                args.client.close()
         return args.func(args)
     except InputError as exc:
         print(f"intervalcdpr: error: {exc}", file=sys.stderr)

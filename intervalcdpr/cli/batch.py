@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from .options import check_outputs, check_run_options
+from .options import add_connect_timeout, check_outputs, check_run_options
 from .progress import ProgressBar
 
 
@@ -17,7 +17,8 @@ def cmd_batch(args) -> int:
 
     check_run_options(args)
     check_outputs(args, dirs=("out",))
-    records = run_batch(args.manifest, args.out, args.backend, args.jobs, args.scheduler, force=args.force,
+    records = run_batch(args.manifest, args.out, args.backend, args.jobs, args.scheduler,
+                        client=getattr(args, "client", None), force=args.force,
                         thumbnails=args.thumbnails, report=None if args.quiet else _report,
                         progress=lambda label: ProgressBar(label, args.quiet))
     failed = [r for r in records if r["status"] == "failed"]
@@ -44,6 +45,7 @@ def add_parser(subparsers):
     s.add_argument("--backend", default="serial", choices=["serial", "loky", "dask"],
                    help="serial (default), loky (joblib processes) or dask (with --scheduler); one job per worker")
     s.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://10.0.0.1:8786")
+    add_connect_timeout(s)
     s.add_argument("--force", action="store_true", help="rerun every job, even those already done")
     s.add_argument("--thumbnails", action="store_true", help="draw a PNG per job (paving, or equilibria for dgp), linked from summary.md")
     s.add_argument("--require-complete", action="store_true", help="exit 1 if a job is incomplete")

@@ -42,7 +42,8 @@ def cmd_dgp(args) -> int:
     check_run_options(args)
     bar = ProgressBar("dgp", args.quiet)
     try:
-        res = job.run(backend=args.backend, n_jobs=args.jobs, scheduler=args.scheduler, time_limit=args.time_limit,
+        res = job.run(backend=args.backend, n_jobs=args.jobs, scheduler=args.scheduler,
+                      client=getattr(args, "client", None), time_limit=args.time_limit,
                       progress=bar, checkpoint=args.checkpoint, max_boxes=args.max_boxes)
     except ValueError as exc:
         if str(exc).startswith("checkpoint "):

@@ -26,13 +26,20 @@ def write_json(path: str, data: dict) -> None:
 
 
 def add_run_options(s) -> None:
-    s.add_argument("--jobs", type=int, default=2, metavar="N", help="worker processes (default 2)")
+    s.add_argument("--jobs", type=int, default=2, metavar="N",
+                   help="worker processes with --backend loky (default 2; serial runs use one)")
     s.add_argument("--backend", default="serial", choices=["serial", "loky", "dask"],
                    help="serial (default), loky (joblib processes) or dask (with --scheduler)")
     s.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://10.0.0.1:8786")
     s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (result: complete false)")
     s.add_argument("--max-boxes", type=int, metavar="N", help="stop after N boxes (result: complete false)")
+    add_connect_timeout(s)
     s.add_argument("--quiet", action="store_true", help="no table, no progress bar")
+
+
+def add_connect_timeout(s) -> None:
+    s.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="with --backend dask: give up connecting to the scheduler after S seconds (default 10)")
 
 
 def check_run_options(args) -> None:
@@ -41,6 +48,16 @@ def check_run_options(args) -> None:
         raise InputError("--jobs: must be at least 1")
     if getattr(args, "backend", None) == "dask" and not getattr(args, "scheduler", None):
         raise InputError("--backend dask: give the cluster with --scheduler ADDR")
+    if getattr(args, "scheduler", None) is not None:
+        from ..parallel import check_scheduler_address
+
+        try:
+            check_scheduler_address(args.scheduler)
+        except InputError as exc:
+            raise InputError("--" + str(exc)) from None
+    timeout = getattr(args, "connect_timeout", None)
+    if timeout is not None and not (0 < timeout <= 3600):
+        raise InputError(f"--connect-timeout: expected seconds in (0, 3600], got {timeout}")
     if getattr(args, "time_limit", None) is not None and not (args.time_limit > 0):
         raise InputError("--time-limit: must be positive")
     if getattr(args, "max_boxes", None) is not None and args.max_boxes < 1:

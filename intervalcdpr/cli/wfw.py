@@ -78,6 +78,7 @@ def cmd_wfw(args) -> int:
     t0 = time.perf_counter()
     try:
         pav = job.run(clf, backend=args.backend, n_jobs=args.jobs, scheduler=args.scheduler,
+                      client=getattr(args, "client", None),
                       time_limit=args.time_limit, progress=bar, max_boxes=args.max_boxes, checkpoint=args.checkpoint)
     except ValueError as exc:
         if str(exc).startswith("checkpoint "):
