@@ -639,7 +639,8 @@ def matmul_mr(ma, ra, mb, rb) -> _Pair:
     ``|fl(ma mb) - ma mb| <= gamma_k |ma| |mb|``. The radius is a nonnegative expression of at
     most ``2k + 4`` rounded operations per term, evaluated in floats and multiplied by
     ``1 + 2 gamma_{2k+4}`` (``exact <= fl / (1 - gamma)`` for sums of nonnegative products),
-    plus ``4k`` subnormal units for underflow.
+    plus ``4k`` subnormal units for underflow. The terms ``g |m|`` are floored by one subnormal
+    unit, so the bound holds for any input (a radius exactly 0 beside a subnormal midpoint).
     """
     with np.errstate(all="ignore"):
         k = ma.shape[-1]
@@ -649,9 +650,10 @@ def matmul_mr(ma, ra, mb, rb) -> _Pair:
         if ra is None and rb is None:
             S = (am @ bm) * g
         elif ra is None:
-            S = am @ (rb + g * bm)
+            # + TINY: g |mb| underflows where mb is subnormal, and rb may be an exact 0 there
+            S = am @ (rb + (g * bm + TINY))
         elif rb is None:
-            S = (ra + g * am) @ bm
+            S = (ra + (g * am + TINY)) @ bm
         else:
             S = am @ rb + ra @ (bm + rb) + (am @ bm) * g
         R = up_nonneg(up_nonneg(S * (1 + 2 * higham_gamma(2 * k + 4))) + 4 * k * TINY)

@@ -131,12 +131,13 @@ def _cross(u: sympy.Matrix, v: sympy.Matrix) -> sympy.Matrix:
 
 
 def _nonzero(v: sympy.Expr) -> bool:
-    """Is the exact constant ``v`` nonzero? (30 digits decide it at once unless it is tiny.)"""
+    """Is the exact constant ``v`` proven nonzero? (Its rigorous float enclosure excludes 0; a
+    constant that cannot be separated from 0 counts as zero, so a triple is never chosen on a
+    normal that may vanish.)"""
     if v.is_Rational:
         return v != 0
-    if abs(sympy.N(v, 30)) > sympy.Float("1e-20"):
-        return True
-    return sympy.simplify(v) != 0
+    lo, hi = enclose_real(v)
+    return lo > 0 or hi < 0
 
 
 def choose_triple(robot: Robot, prefer: tuple[int, ...] = ()) -> tuple[int, int, int]:
@@ -159,11 +160,14 @@ def choose_triple(robot: Robot, prefer: tuple[int, ...] = ()) -> tuple[int, int,
 
 
 def affine_coords(b0, b1, b2, y) -> tuple:
-    """(α, β, γ) with y − b0 = α (b1 − b0) + β (b2 − b0) + γ (b1 − b0) × (b2 − b0), exactly (Berti eq. 8)."""
+    """(α, β, γ) with y − b0 = α (b1 − b0) + β (b2 − b0) + γ (b1 − b0) × (b2 − b0), exactly (Berti eq. 8).
+
+    Exact arithmetic only (no ``nsimplify``, which would replace ``1/3 + 10**-17`` by ``1/3``):
+    the coefficients are those of the robot as given."""
     u, v = b1 - b0, b2 - b0
     M = sympy.Matrix.hstack(u, v, _cross(u, v))
     sol = M.LUsolve(y - b0)
-    return tuple(sympy.nsimplify(sympy.simplify(s)) if s.is_number else sympy.simplify(s) for s in sol)
+    return tuple(sympy.simplify(s) for s in sol)
 
 
 def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, sign_free: bool = False) -> Formulation:

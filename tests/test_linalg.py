@@ -272,6 +272,23 @@ def test_underflowing_product_is_not_an_exact_zero():
         assert lo[0, 0] <= 0.0 < hi[0, 0]  # exact value tiny/4 > 0
 
 
+@FEW
+@given(st.integers(1, 4), st.integers(900, 1020), st.integers(-1074, -1030), st.booleans(), st.integers(0, 2 ** 32 - 1))
+def test_matmul_mr_exact_zero_radius_beside_subnormal_midpoints(k, big, small, left, seed):
+    """Was: with a radius exactly 0 (an array, not None) and a subnormal midpoint, ``g |mb|``
+    underflowed to 0 and R missed the rounding error of ``fl(ma mb)`` (huge times subnormal is a
+    normal product). The bound must hold for any input."""
+    rng = np.random.default_rng(seed)
+    huge = rng.uniform(-1, 1, (2, k)) * 2.0 ** big
+    sub = rng.uniform(-1, 1, (k, 2)) * 2.0 ** small
+    args = (huge, None, sub, np.zeros_like(sub)) if left else (sub.T, np.zeros_like(sub.T), huge.T, None)
+    c, R = linalg.matmul_mr(*args)
+    exact = frac_matmul(args[0], args[2])
+    for i in range(c.shape[0]):
+        for j in range(c.shape[1]):
+            assert abs(exact[i][j] - Fraction(c[i, j])) <= Fraction(R[i, j]), (i, j)
+
+
 # --------------------------------------------------------------------------
 # (b) solve
 # --------------------------------------------------------------------------
