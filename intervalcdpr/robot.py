@@ -17,10 +17,11 @@ Format (``shared/cases/robot-format.md``)::
     mass_per_length = 0.0        # optional linear density (kg/m)
     stiffness = 2.0e5            # optional axial stiffness E*A0 (N); absent: inextensible
 
-Numbers may be exact expressions in strings (``"sqrt(2)/2"``); a plain
-decimal is read as the decimal it is written as, so each datum is known
-exactly (as a sympy number) and enclosed outward where it is used in
-interval code. Unknown keys are errors; every error names the key (and the
+Numbers may be exact expressions in strings (``"sqrt(2)/2"``); a TOML
+float is read as the shortest decimal that gives back the double the parser
+produced (the decimal as written when it has at most 15 significant digits),
+so each datum is known exactly (as a sympy number) and enclosed outward where
+it is used in interval code. Unknown keys are errors; every error names the key (and the
 cable) that is wrong.
 """
 from __future__ import annotations
@@ -69,7 +70,10 @@ def parse_number(value: Any, where: str) -> sympy.Expr:
     if isinstance(value, float):
         if not math.isfinite(value):
             raise RobotFileError(f"{where}: {value} is not a finite number")
-        # the shortest repr is the decimal as written in the file
+        # The shortest decimal giving this double back (repr): the decimal as written for up to 15
+        # significant digits. Not the double itself: the built-in robots' decimal data (cogiro,
+        # ipanema, planar4-crossed) would become other numbers, enclosed by points instead of the
+        # two floats around them. docs/robot-format.md states this rule.
         return sympy.Rational(repr(value))
     if isinstance(value, str):
         text = value.strip()

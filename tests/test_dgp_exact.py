@@ -32,3 +32,15 @@ def test_perturbed_platform_anchor_survives_into_the_rigid_body_coefficients():
     al, be, ga = affine_coords(P[0], P[1], P[2], y)
     back = P[0] + al * (P[1] - P[0]) + be * (P[2] - P[0]) + ga * (P[1] - P[0]).cross(P[2] - P[0])
     assert sympy.simplify(back - y) == sympy.zeros(3, 1)
+
+
+def test_toml_floats_are_the_shortest_decimal_of_their_double():
+    """docs/robot-format.md: a TOML float is the shortest decimal giving its double back; a longer
+    decimal goes in a string to be taken digit for digit."""
+    import tomllib
+
+    data = tomllib.loads('a = 0.1\nb = 0.10000000000000001\nc = -7.1775\nd = "0.10000000000000001"')
+    assert parse_number(data["a"], "a") == sympy.Rational(1, 10)
+    assert parse_number(data["b"], "b") == sympy.Rational(1, 10)          # rounded by the parser
+    assert parse_number(data["c"], "c") == sympy.Rational(-71775, 10000)
+    assert parse_number(data["d"], "d") == sympy.Rational(10000000000000001, 10 ** 17)
