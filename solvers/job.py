@@ -1,4 +1,5 @@
-"""A DGP run as data: options validated once, shared by the command line and batch manifests.
+"""A DGP run and an inverse-kinematics run as data: options validated once, shared by the
+command line and batch manifests.
 
 :class:`DgpJob` is built from a robot and a mapping of options named as in a
 batch manifest (``lengths``, ``taut``, ``tension_max``, ``sign_free``,
@@ -18,9 +19,10 @@ from intervalcdpr.errors import InputError
 from intervalcdpr.robot import Robot, RobotFileError
 
 from .dgp import DGPResult, solve_dgp
+from .ik import IK_MODELS, TENSION_DISTRIBUTIONS, IkResult, inverse_kinematics, parse_pose
 from .settings import DgpSettings
 
-__all__ = ["DgpJob", "DGP_OPTIONS", "parse_taut"]
+__all__ = ["DgpJob", "DGP_OPTIONS", "parse_taut", "IkJob", "IK_OPTIONS"]
 
 #: the option names a DGP job takes (manifest keys; the CLI spells them ``--tension-max`` …)
 DGP_OPTIONS = ("lengths", "taut", "tension_max", "sign_free", "eps", "formulation")
@@ -134,3 +136,60 @@ class DgpJob:
         if res.undecided_boxes and not any("undecided" in r for r in reasons):
             reasons.append(f"{len(res.undecided_boxes)} undecided boxes")
         return "; ".join(reasons) or None
+
+
+#: the option names of an inverse-kinematics job (the CLI spells them ``--tension-distribution`` ...)
+IK_OPTIONS = ("pose", "model", "tension_distribution", "h_min")
+
+
+@dataclass(frozen=True)
+class IkJob:
+    """The inverse kinematics of ``robot`` at ``pose`` (6 exact numbers: m and degrees) with the cable
+    ``model`` and, for more than 6 cables, the tension ``distribution`` (see :mod:`solvers.ik`)."""
+
+    robot: Robot
+    pose: tuple
+    model: str = "straight"
+    distribution: str = "mean"
+    h_min: float | None = None
+
+    @classmethod
+    def from_options(cls, robot: Robot, options: Mapping[str, Any]) -> "IkJob":
+        """Validate ``options`` (keys of :data:`IK_OPTIONS`; absent or ``None`` = default)."""
+        unknown = set(options) - set(IK_OPTIONS)
+        if unknown:
+            raise InputError(f"{sorted(unknown)[0]}: not an option of an IK job (options: {', '.join(IK_OPTIONS)})")
+        if robot.dof != 6:
+            raise RobotFileError(f"dof: the inverse kinematics needs a spatial robot (dof = 6), "
+                                 f"{robot.name} has dof = {robot.dof}")
+        pose = options.get("pose")
+        if pose is None:
+            raise InputError("--pose: required (x,y,z,rx,ry,rz in m and degrees)")
+        if isinstance(pose, str):
+            pose = [v.strip() for v in pose.split(",")]
+        if not isinstance(pose, (list, tuple)):
+            raise InputError(f"--pose: expected x,y,z,rx,ry,rz, got {pose!r}")
+        exact = parse_pose(pose)
+        model = options.get("model") or "straight"
+        if model not in IK_MODELS:
+            raise InputError(f"--model: expected one of {', '.join(IK_MODELS)}, got {model!r}")
+        dist = options.get("tension_distribution") or "mean"
+        if dist not in TENSION_DISTRIBUTIONS:
+            raise InputError(f"--tension-distribution: expected one of {', '.join(TENSION_DISTRIBUTIONS)}, "
+                             f"got {dist!r}")
+        h_min = options.get("h_min")
+        if h_min is not None and not (_is_finite_number(h_min) and h_min > 0):
+            raise InputError(f"--h-min: must be a positive number (N), got {h_min}")
+        if model != "straight":
+            for i, c in enumerate(robot.cables, 1):
+                if not (c.mass_per_length is not None and c.mass_per_length > 0):
+                    raise RobotFileError(f"cable {i}: mass_per_length: the {model} model needs a positive "
+                                         f"linear density")
+        if robot.m < 6:
+            raise RobotFileError(f"{robot.name}: the inverse kinematics needs at least 6 cables, it has {robot.m}")
+        return cls(robot, exact, model, dist, None if h_min is None else float(h_min))
+
+    def run(self, *, time_limit: float | None = None, max_boxes: int | None = None) -> IkResult:
+        """Solve (:func:`solvers.ik.inverse_kinematics`; budgets apply to the all-solutions search)."""
+        return inverse_kinematics(self.robot, self.pose, self.model, self.distribution, h_min=self.h_min,
+                                  time_limit=time_limit, max_boxes=max_boxes)

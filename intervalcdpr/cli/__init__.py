@@ -35,7 +35,7 @@ _Parser = Parser   # alias for one release
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import basic, batch, dgp, sensitivity, wfw
+    from . import basic, batch, dgp, ik, sensitivity, wfw
 
     p = Parser(prog="intervalcdpr", description="Certified analysis of cable-driven parallel robots by interval arithmetic.",
                epilog="Example: intervalcdpr dgp berti2012-ex1 --json out.json")
@@ -43,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", parser_class=Parser)
     basic.add_parsers(sub)
     dgp.add_parser(sub)
+    ik.add_parser(sub)
     wfw.add_parser(sub)
     sensitivity.add_parser(sub)
     batch.add_parser(sub)
