@@ -44,8 +44,9 @@ class Job(Protocol):
     def run_chunk(self, lo: np.ndarray, hi: np.ndarray, w0: np.ndarray, max_boxes: int,
                   domain: tuple[np.ndarray, np.ndarray] | None = None,
                   time_limit: float | None = None,
-                  on_batch: Callable[[int, float], None] | None = None) -> "ChunkOutput":
-        """Process one chunk; ``on_batch(boxes, volume_done)``, if given, after each batch (serial runs)."""
+                  on_batch: Callable[[int, float, int], None] | None = None) -> "ChunkOutput":
+        """Process one chunk; ``on_batch(boxes, volume_done, open_boxes)``, if given, after each batch
+        (serial runs)."""
 
     def merge(self, outputs: list["ChunkOutput"], unexplored_lo: np.ndarray, unexplored_hi: np.ndarray,
               budget_stopped: bool) -> Any: ...
@@ -85,6 +86,7 @@ class RunProgress:
     volume_decided: float
     rate: float
     elapsed: float
+    open_boxes: int = 0     #: boxes waiting to be processed (in the running chunk and the pending ones)
 
 
 def split_boxes(lo: np.ndarray, hi: np.ndarray, parts: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -440,11 +442,14 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
     t0 = time.perf_counter()
     budget_stopped = False
 
+    def _waiting() -> int:
+        return sum(len(c[0]) for c in pending.values())
+
     def report():
         if progress is not None:
             el = time.perf_counter() - t0
             progress(RunProgress(len(done), len(pending), boxes, min(1.0, vdone / vol0) if vol0 else 1.0,
-                                 boxes / el if el > 0 else 0.0, el))
+                                 boxes / el if el > 0 else 0.0, el, _waiting()))
 
     def over_budget():
         return ((max_boxes is not None and boxes >= max_boxes) or
@@ -481,14 +486,14 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
         return max(0.01, time_limit - (time.perf_counter() - t0))
 
     if backend == "serial":
-        def within_chunk(chunk_boxes_done: int, chunk_volume_done: float):
+        def within_chunk(chunk_boxes_done: int, chunk_volume_done: float, queue: int = 0):
             # a serial run reports inside its chunks too, so that long chunks show progress
             if progress is not None:
                 el = time.perf_counter() - t0
                 b = boxes + chunk_boxes_done
                 progress(RunProgress(len(done), len(pending) + 1, b,
                                      min(1.0, (vdone + chunk_volume_done) / vol0) if vol0 else 1.0,
-                                     b / el if el > 0 else 0.0, el))
+                                     b / el if el > 0 else 0.0, el, queue + _waiting()))
 
         while pending:
             if over_budget():
@@ -567,10 +572,11 @@ def describe(obj: Any, _depth: int = 0) -> Any:
 
 
 def _batch_reporter(on_batch, chunk_volume: float):
-    """A solver/paver progress callback passing (boxes, volume done in the w0 scale) to ``on_batch``."""
+    """A solver/paver progress callback passing (boxes, volume done in the w0 scale, open boxes) to
+    ``on_batch``."""
     if on_batch is None:
         return None
-    return lambda p: on_batch(p.boxes, p.volume_decided * chunk_volume)
+    return lambda p: on_batch(p.boxes, p.volume_decided * chunk_volume, p.queue)
 
 
 class SolveJob:

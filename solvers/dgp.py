@@ -235,7 +235,14 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
     reports: list[SubsetReport] = []
     certs: list = []
     boxes = 0
-    for W in subsets_of(robot.m, taut):
+    sets = subsets_of(robot.m, taut)
+    # a progress callback may also follow the taut sets (start_set / end_set, e.g. the CLI's bar)
+    start_set, end_set = getattr(progress, "start_set", None), getattr(progress, "end_set", None)
+    for k, W in enumerate(sets, 1):
+        if end_set is not None and reports:
+            end_set(reports[-1])
+        if start_set is not None:
+            start_set(k, len(sets), W)
         ts = time.perf_counter()
         if len(W) == 1:
             fam, fund = single_cable_family(robot, lengths, W[0])
@@ -263,6 +270,8 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
         complete = res.complete and all(s.feasible is True or s.feasible is None for s in res.solutions) and not u
         reports.append(SubsetReport(W, res.status.name.lower(), complete, len(res.solutions), len(e), len(u),
                                     res.stats.boxes, time.perf_counter() - ts, form.mode, fname))
+    if end_set is not None and reports:
+        end_set(reports[-1])
     stats = {"boxes": boxes, "time_s": time.perf_counter() - t0, "subsets": len(reports)}
     return DGPResult(robot.name, [float(v) for v in lengths], eqs, und, reports, stats, certs)
 
