@@ -12,6 +12,7 @@ field). Outputs are written to a temporary file and renamed, never half-written.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from .. import __version__
@@ -50,10 +51,21 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--tension -1,5`` -> ``--tension=-1,5``: argparse would read ``-1,5`` as an option."""
+    out: list[str] = []
+    for tok in argv:
+        if (out and out[-1].startswith("--") and "=" not in out[-1] and re.match(r"^-[0-9.]", tok)):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
         if not getattr(args, "command", None):
             parser.print_help()
             return 0

@@ -14,8 +14,11 @@ def add_parsers(sub) -> None:
     s.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("verify", help="re-check a certificate in arb only (exit 0 if every claim holds, 1 if not)",
+                       description="Re-prove every claim of a certificate written by dgp, demo, wfw or sensitivity "
+                                   "--certificate, with arb ball arithmetic only (no solver, no float tier). "
+                                   "Exit status: 0 every claim holds, 1 a claim fails, 2 the file is malformed.",
                        epilog="Example: intervalcdpr verify cert.json")
-    s.add_argument("file")
+    s.add_argument("file", help="the certificate (JSON)")
     s.set_defaults(func=cmd_verify)
 
     s = sub.add_parser("robots", help="list the built-in robots", epilog="Example: intervalcdpr robots")
