@@ -14,11 +14,13 @@ from .sensitivity import SensitivityMap, bound_grid, singularity_circle_radius
 __all__ = ["plot_paving", "plot_map", "plot_bound_map", "frame_domain"]
 
 
-def plot_paving(paving, robot, path: str, slice_z: float | None = None, title: str | None = None) -> None:
+def plot_paving(paving, robot, path: str, slice_z: float | None = None, title: str | None = None,
+                caption: str | None = None) -> None:
     """Draw a paving (green inner, red outer, yellow boundary) and the base anchors into ``path``.
 
     Spatial robots: the boxes whose z-range contains ``slice_z``, or, without ``slice_z``, the
-    xy-projection of the inner boxes over the boundary boxes.
+    xy-projection of the inner boxes over the boundary boxes. ``caption``: a line under the
+    picture (the CLI states the tension range and the wrench set there).
     """
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Rectangle
@@ -44,8 +46,10 @@ def plot_paving(paving, robot, path: str, slice_z: float | None = None, title: s
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     what = "" if robot.dof == 3 else (f", slice z = {slice_z:g} m" if slice_z is not None else ", xy projection")
-    ax.set_title(title or f"WFW of {robot.name}{what} (green inner, red outer, yellow boundary)", fontsize=9)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title or f"WFW of {robot.name}{what}\n(green inner, red outer, yellow boundary)", fontsize=9)
+    if caption:
+        fig.text(0.5, 0.005, caption, ha="center", va="bottom", fontsize=8, wrap=True)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     save_figure(fig, path)
 
 
@@ -75,19 +79,23 @@ def plot_map(result: SensitivityMap, path: str, robot=None, title: str | None = 
     clf = result.classifier
     if robot is not None and not spatial:
         r = singularity_circle_radius(robot, clf.kin.phi_deg)
-        if r is not None:
+        dlo, dhi = (np.asarray(v, float) for v in result.domain)
+        # the circle gets a legend entry only where it crosses the view
+        nearest = np.linalg.norm(np.clip(np.zeros(2), dlo[:2], dhi[:2]))
+        farthest = max(np.linalg.norm([x, y]) for x in (dlo[0], dhi[0]) for y in (dlo[1], dhi[1]))
+        if r is not None and nearest <= r <= farthest:
             ax.add_patch(Circle((0, 0), r, fill=False, ls="--", color="k", lw=1.2,
-                                label=f"singularity circle r = {r:.4f}"))
+                                label=f"singularity circle r = {r:.4f} m"))
         ax.plot(clf.kin.base[:, 0], clf.kin.base[:, 1], "k^", ms=6, label="base anchors")
     frame_domain(ax, result.domain)
     d = clf.describe()
     name = {"point": "point-displacement", "rotation": "rotational"}[d["index"]]
     where = (f"phi = {d['phi_deg']:g} deg" if not spatial else
              f"(rx, ry, rz) = {tuple(d['orientation_deg'])} deg, slice z = {slice_z:g}")
-    ax.set_title(title or f"{d['robot']}: {'FKS, ' if d['controllable'] else ''}{name} sensitivity, "
+    ax.set_title(title or f"{d['robot']}: {'FKS, ' if d['controllable'] else ''}{name} sensitivity\n"
                           f"c = inf, f = {d['norm']}, sigma_d = {d['sigma_d']:g}, {where}",
-                 fontsize=8)
-    ax.legend(loc="upper right", fontsize=7)
+                 fontsize=9)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     save_figure(fig, path, dpi=150)
 
 
@@ -97,8 +105,8 @@ def frame_domain(ax, domain) -> None:
     ax.set_xlim(dlo[0], dhi[0])
     ax.set_ylim(dlo[1], dhi[1])
     ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
 
 
 

@@ -12,7 +12,7 @@ from .progress import ProgressBar
 def add_parser(subparsers):
     """Register ``intervalcdpr wfw`` on an argparse ``subparsers`` object; returns the parser."""
     s = subparsers.add_parser(
-        "wfw", help="certified wrench-feasible workspace at constant orientation",
+        "wfw", help="certified wrench-feasible workspace (constant orientation or an orientation box)",
         description="Pave the positions where the cables balance every external wrench of the required set "
                     "(W tau + w_ext = 0) with tensions in [tmin, tmax]. Inner boxes are certified.",
         epilog='Example: intervalcdpr wfw planar4-crossed --wrench "box: fx=[-5,5], fy=[-5,5], mz=[-1,1]" '
@@ -104,7 +104,7 @@ def cmd_wfw(args) -> int:
         if not args.quiet:
             print(f"wrote {args.out}")
     if args.plot:
-        plot_paving(pav, job.robot, args.plot, slice_z=args.slice_z)
+        plot_paving(pav, job.robot, args.plot, slice_z=args.slice_z, caption=wfw_caption(job))
         if not args.quiet:
             print(f"wrote {args.plot}")
     if args.certificate:
@@ -120,3 +120,18 @@ def cmd_wfw(args) -> int:
         if not args.quiet:
             print(written_line(args.certificate, rep, time.perf_counter() - t1))
     return 0
+
+
+def wfw_caption(job) -> str:
+    """One line for a WFW picture: the tension range and the required wrench set."""
+    from certify.options import WRENCH_NAMES
+
+    names = WRENCH_NAMES[job.robot.dof]
+    if "box_lo" in job.wrench:
+        items = [f"{n}=[{a:g}, {b:g}]" if a != b else f"{n}={a:g}"
+                 for n, a, b in zip(names, job.wrench["box_lo"], job.wrench["box_hi"]) if a != 0 or b != 0]
+        wrench = "box " + (", ".join(items) if items else "0")
+    else:
+        wrench = f"{len(job.vertices)} vertices"
+    return f"tensions in [{job.tmin:g}, {job.tmax:g}] N; required wrench set (N, N m): {wrench}"
+
