@@ -293,3 +293,27 @@ def test_fuzz_wfw_options(tmp_path, capsys, option, value):
             "--eps", "1.0", "--max-boxes", "200", "--quiet"]
     argv += [f"{option}={value}"]
     _no_traceback(capsys, argv)
+
+
+@FUZZ
+@given(option=st.sampled_from(["--lengths", "--taut", "--tension-max", "--eps", "--formulation", "--max-boxes",
+                               "--time-limit", "--jobs", "--backend"]),
+       value=st.text(alphabet=string.printable.replace("\n", ""), min_size=1, max_size=40))
+def test_fuzz_dgp_options(tmp_path, capsys, option, value):
+    _no_traceback(capsys, ["dgp", "berti2012-ex1", "--taut", "1", "--max-boxes", "500", "--quiet",
+                           f"{option}={value}"])
+
+
+@FUZZ
+@given(option=st.sampled_from(["--sigma-d", "--orientation", "--domain", "--eps", "--index", "--norm",
+                               "--max-boxes"]),
+       value=st.text(alphabet=string.printable.replace("\n", ""), min_size=1, max_size=40))
+def test_fuzz_sensitivity_options(tmp_path, capsys, option, value):
+    _no_traceback(capsys, ["sensitivity", "khalilpour2012-3rpr", "--sigma-d", "0.35", "--orientation", "45",
+                           "--eps", "0.5", "--max-boxes", "300", "--quiet", f"{option}={value}"])
+
+
+@FUZZ
+@given(value=st.text(alphabet=string.printable.replace("\n", ""), min_size=1, max_size=40))
+def test_fuzz_ik_pose(tmp_path, capsys, value):
+    _no_traceback(capsys, ["ik", "cogiro", f"--pose={value}", "--quiet"])

@@ -1,7 +1,7 @@
 """``intervalcdpr ik``: cable lengths and tensions at a pose, through :class:`solvers.job.IkJob`."""
 from __future__ import annotations
 
-from .options import add_run_options, check_run_options, write_json
+from .options import add_run_options, check_outputs, check_run_options, write_json
 
 
 def add_parser(sub) -> None:
@@ -32,6 +32,7 @@ def cmd_ik(args) -> int:
 
     from ..robot import load_robot
 
+    check_outputs(args, files=("json",))
     robot = load_robot(args.robot)
     job = IkJob.from_options(robot, {"pose": args.pose, "model": args.model,
                                      "tension_distribution": args.tension_distribution, "h_min": args.h_min})
