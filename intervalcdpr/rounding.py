@@ -326,6 +326,12 @@ def _acb_value(e, memo: dict):
             v = b.sqrt() ** int(ex.p)
         else:
             v = (_acb_value(ex, memo) * b.log()).exp()
+    elif isinstance(e, sympy.atan2):
+        # real arguments only; the branch cut (y = 0, x < 0) gives a wide ball there
+        y, x = (_acb_value(a, memo) for a in e.args)
+        if not (y.imag.contains(0) and x.imag.contains(0)):
+            raise ValueError("atan2 of a non-real argument")
+        v = acb(arb.atan2(y.real, x.real))
     elif isinstance(e, sympy.Function) and e.func in _acb_functions() and len(e.args) == 1:
         v = _acb_functions()[e.func](_acb_value(e.args[0], memo))
     else:

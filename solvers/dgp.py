@@ -4,10 +4,11 @@ For each non-empty set W of taut cables (7 for 3 cables, 15 for 4), the
 equations of :mod:`solvers.formulation` are solved over their bounded,
 complete domain by the certified branch-and-prune solver. A solution is an
 equilibrium when the slack cables are proven slack (|B_k − A_k| < ρ_k on its
-existence box). A single taut cable gives a one-parameter family (the
+existence box). A single taut cable gives a family of equilibria, solved in
+closed form and certified by :mod:`solvers.families`: one parameter (the
 platform hangs from, or balances above, the cable's end and turns freely
-about the load direction); it is reported as a family with the arcs of the
-rotation angle on which every other cable is proven slack.
+about the load direction; arcs with certified end points) or three (the load
+point at the cable's anchor: every rotation, paved).
 
 Stability comes from the reduced Hessian (:mod:`solvers.stability`): True or
 False only when proven over the existence box, otherwise None.
@@ -15,20 +16,20 @@ False only when proven over the existence box, otherwise None.
 from __future__ import annotations
 
 import itertools
-import math
 import os
 import time
 from typing import Callable, Sequence
 
 import numpy as np
-import sympy
 
-from intervalcdpr.expr import System
 from intervalcdpr.parallel import run
 from intervalcdpr.robot import Robot, RobotFileError
+from intervalcdpr.search import SolveStatus
 from intervalcdpr.solver import Smear, Solver
 
+from .boundaries import resolve_slack_boundaries
 from .equilibrium import dgp_contractor
+from .families import single_cable_family
 from .formulation import build
 from .formulation_r3 import solve_subset_r3
 from .result import DGPResult, Equilibrium, SubsetReport, equilibrium_at_root
@@ -93,107 +94,6 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
     return eqs, undecided, res, form
 
 
-def single_cable_family(robot: Robot, lengths, i: int, pieces: int = 720) -> tuple[list[Equilibrium], list]:
-    """The one-parameter families with only cable ``i`` taut.
-
-    The cable hangs along the load direction f = F/|F|: B_i = A_i + ρ_i f,
-    τ_i = |F|, and the load point G lies on the same line, below B_i (hanging,
-    stable transversally to the family) or above it (balanced, unstable). The
-    platform turns freely about that line by an angle θ. Each other cable k
-    must be slack: |B_k(θ) − A_k|² < ρ_k², a trigonometric polynomial in θ;
-    θ ∈ [0, 2π) is paved into ``pieces`` intervals evaluated in interval
-    arithmetic, and the arcs reported are unions of pieces proven admissible.
-    Returns (families with a non-empty admissible set, undecided pieces).
-    """
-    m = robot.m
-    F = np.array([float(v) for v in robot.force])
-    Fn = float(np.linalg.norm(F))
-    fdir = sympy.Matrix(robot.force) / sympy.sqrt(sympy.Matrix(robot.force).dot(sympy.Matrix(robot.force)))
-    rho = [sympy.sympify(v) for v in lengths]
-    A = [sympy.Matrix(c.base) for c in robot.cables]
-    P = [sympy.Matrix(c.platform) for c in robot.cables]
-    g = sympy.Matrix(robot.point)
-    Bi = A[i] + rho[i] * fdir
-    d_vec = g - P[i]
-    dist = sympy.sqrt(d_vec.dot(d_vec))
-    th = sympy.Symbol("theta")
-    out, und = [], []
-    for branch, sign in (("hanging", 1), ("balanced", -1)):
-        if dist == 0 and branch == "balanced":
-            continue
-        # R0: a rotation taking the platform vector g - b_i to sign * dist * f
-        target = np.array([float(v) for v in fdir]) * sign
-        src = np.array([float(v) for v in d_vec])
-        R0 = _align(src, target) if float(dist) > 0 else np.eye(3)
-        # rotation about f by theta, composed with R0 (float R0 is exact data for the family's chart)
-        fx, fy, fz = [float(v) for v in fdir]
-        K = sympy.Matrix([[0, -fz, fy], [fz, 0, -fx], [-fy, fx, 0]])
-        Rth = sympy.eye(3) + sympy.sin(th) * K + (1 - sympy.cos(th)) * K * K
-        R0s = sympy.Matrix(R0.tolist())
-        cons = []
-        for k in range(m):
-            if k == i:
-                continue
-            Bk = Bi + Rth * R0s * (P[k] - P[i])
-            cons.append((Bk - A[k]).dot(Bk - A[k]) - rho[k] ** 2)
-        if not cons:
-            arcs = [[0.0, 2 * math.pi]]
-        else:
-            S = System(cons, [th])
-            edges = np.linspace(0.0, 2 * math.pi, pieces + 1)
-            lo, hi = edges[:-1, None], edges[1:, None]
-            glo, ghi = S.eval(lo, hi)
-            inner = np.all(ghi < 0, axis=1)
-            outer = np.any(glo >= 0, axis=1)
-            boundary = ~inner & ~outer
-            arcs = _merge_arcs(lo[inner, 0], hi[inner, 0])
-            if boundary.any():
-                und.extend({"taut": [i + 1], "family": branch, "theta": [float(a), float(b)]}
-                           for a, b in zip(lo[boundary, 0], hi[boundary, 0]))
-        if not arcs:
-            continue
-        theta0 = arcs[0][0] + 0.5 * (arcs[0][1] - arcs[0][0])
-        Rn = np.array(Rth.subs(th, theta0).evalf(), dtype=float) @ R0
-        Bn = np.array([float(v) for v in Bi])
-        pts = np.array([Bn + Rn @ (np.array([float(v) for v in P[k]]) - np.array([float(v) for v in P[i]]))
-                        for k in range(m)])
-        com = Bn + Rn @ np.array([float(v) for v in d_vec])
-        tens = np.zeros(m)
-        tens[i] = Fn
-        out.append(Equilibrium((i,), tens, pts, com, Rn, True, branch == "hanging", True,
-                               stability_note=("stable transversally to the family (free rotation about the load "
-                                               "direction)" if branch == "hanging" else "load above the anchor: unstable"),
-                               arcs=arcs))
-    return out, und
-
-
-def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """A rotation matrix taking the direction of ``a`` to the direction of ``b``."""
-    a = a / np.linalg.norm(a)
-    b = b / np.linalg.norm(b)
-    v = np.cross(a, b)
-    c = float(a @ b)
-    if np.linalg.norm(v) < 1e-15:
-        if c > 0:
-            return np.eye(3)
-        perp = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
-        axis = np.cross(a, perp)
-        axis /= np.linalg.norm(axis)
-        return 2 * np.outer(axis, axis) - np.eye(3)
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + K + K @ K / (1 + c)
-
-
-def _merge_arcs(lo: np.ndarray, hi: np.ndarray) -> list:
-    arcs: list = []
-    for a, b in zip(lo, hi):
-        if arcs and a <= arcs[-1][1]:
-            arcs[-1][1] = float(b)
-        else:
-            arcs.append([float(a), float(b)])
-    return arcs
-
-
 def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: bool = False, eps: float = 1e-8,
               backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
               time_limit: float | None = None, progress: Callable | None = None,
@@ -229,6 +129,9 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
         highs = {c.tension[1] for c in robot.cables}
         if len(lows) == 1 and len(highs) == 1:
             tension = (lows.pop(), highs.pop())
+    if checkpoint is not None and not os.path.exists(checkpoint) \
+            and os.path.isdir(os.path.dirname(os.path.abspath(checkpoint))):
+        os.mkdir(checkpoint)        # the folder of the taut sets' checkpoints (its parent must exist)
     t0 = time.perf_counter()
     eqs: list[Equilibrium] = []
     und: list = []
@@ -245,7 +148,7 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
             start_set(k, len(sets), W)
         ts = time.perf_counter()
         if len(W) == 1:
-            fam, fund = single_cable_family(robot, lengths, W[0])
+            fam, fund = single_cable_family(robot, lengths, W[0], tension)
             eqs.extend(fam)
             und.extend(fund)
             reports.append(SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
@@ -257,6 +160,9 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
         e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
                                        client, time_limit, max_boxes=max_boxes, progress=progress, checkpoint=ck,
                                        formulation=formulation, settings=settings)
+        # pair sets: solutions with one tension exactly 0 are the ends of a single-cable family
+        found = len(e)
+        u, e, ends = resolve_slack_boundaries(form, u, e) if len(W) == 2 else (u, e, [])
         if e:
             from intervalcdpr.certificate import root_problem
 
@@ -267,9 +173,12 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
         eqs.extend(e)
         und.extend(u)
         boxes += res.stats.boxes
-        complete = res.complete and all(s.feasible is True or s.feasible is None for s in res.solutions) and not u
-        reports.append(SubsetReport(W, res.status.name.lower(), complete, len(res.solutions), len(e), len(u),
-                                    res.stats.boxes, time.perf_counter() - ts, form.mode, fname))
+        searched = res.status is not SolveStatus.BUDGET
+        complete = searched and not u
+        status = "complete" if complete else (res.status.name.lower() if not searched else "undecided")
+        reports.append(SubsetReport(W, status, complete, len(res.solutions) - (found - len(e)), len(e), len(u),
+                                    res.stats.boxes, time.perf_counter() - ts, form.mode, fname,
+                                    [b.to_dict() for b in ends]))
     if end_set is not None and reports:
         end_set(reports[-1])
     stats = {"boxes": boxes, "time_s": time.perf_counter() - t0, "subsets": len(reports)}

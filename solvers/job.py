@@ -19,6 +19,7 @@ from intervalcdpr.errors import InputError
 from intervalcdpr.robot import Robot, RobotFileError
 
 from .dgp import DGPResult, solve_dgp
+from .families import NEUTRAL
 from .ik import IK_MODELS, TENSION_DISTRIBUTIONS, IkResult, inverse_kinematics, parse_pose
 from .settings import DgpSettings
 
@@ -123,8 +124,10 @@ class DgpJob:
 
     @staticmethod
     def summary(res: DGPResult) -> dict:
-        """Counts for a batch record: equilibria, stable ones, undecided boxes, boxes."""
-        return {"equilibria": len(res.equilibria), "stable": sum(1 for e in res.equilibria if e.stable is True),
+        """Counts for a batch record: equilibria, stable ones (a "neutral" family is a non-strict local
+        minimum of the potential: stable), undecided boxes, boxes."""
+        return {"equilibria": len(res.equilibria),
+                "stable": sum(1 for e in res.equilibria if e.stable is True or e.stable == NEUTRAL),
                 "undecided": len(res.undecided_boxes), "boxes": res.stats.get("boxes", 0)}
 
     @staticmethod

@@ -26,8 +26,8 @@ class Equilibrium:
     com: np.ndarray                # load point G, base frame
     rotation: np.ndarray           # (3, 3) platform-to-base rotation
     certified: bool                # existence and uniqueness re-checked in arb
-    stable: bool | None
-    family: bool = False
+    stable: bool | str | None      # True, False, None; families: "neutral", False, None
+    family: dict | None = None     # single-cable families: {dim, parameter, arcs | paving} (JSON form)
     x: np.ndarray | None = None
     exist_lo: np.ndarray | None = None
     exist_hi: np.ndarray | None = None
@@ -37,13 +37,21 @@ class Equilibrium:
     tension_hi: np.ndarray | None = None
     eigenvalues: list | None = None
     stability_note: str = ""
-    arcs: list | None = None        # families: admissible rotation angles [[a, b], ...] (rad)
     variables: list | None = None
+
+    @property
+    def arcs(self) -> list | None:
+        """A one-parameter family's admissible arcs as float ``[[start, end], ...]`` (rad; the
+        outer bounds of the certified end points), None for anything else."""
+        if not self.family or "arcs" not in self.family:
+            return None
+        return [[a["start"]["theta"][0], a["end"]["theta"][1]] for a in self.family["arcs"]]
 
     def to_dict(self) -> dict:
         d = {"taut": [i + 1 for i in self.taut], "tensions": [float(v) for v in self.tensions],
              "points": self.points.tolist(), "com": self.com.tolist(), "rotation": self.rotation.tolist(),
-             "certified": bool(self.certified), "stable": self.stable, "family": self.family}
+             "certified": bool(self.certified), "stable": self.stable,
+             "family": self.family if self.family is not None else False}
         if self.exist_lo is not None:
             d["box"] = {"variables": self.variables, "exist": [self.exist_lo.tolist(), self.exist_hi.tolist()],
                         "unique": [self.unique_lo.tolist(), self.unique_hi.tolist()]}
@@ -53,8 +61,6 @@ class Equilibrium:
             d["reduced_hessian_eigenvalues"] = [float(v) for v in self.eigenvalues]
         if self.stability_note:
             d["stability_note"] = self.stability_note
-        if self.arcs is not None:
-            d["arcs"] = self.arcs
         return d
 
 
@@ -68,8 +74,8 @@ def equilibrium_at_root(form: Formulation, x: np.ndarray, exist_lo: np.ndarray, 
     pts = form.points(x)
     st = stability(form, exist_lo, exist_hi)
     return Equilibrium(form.taut, form.tensions(x), pts, form.com(x), form.rotation(pts), bool(certified),
-                       st.stable, False, x, exist_lo, exist_hi, unique_lo, unique_hi, tension_lo, tension_hi,
-                       list(st.eigenvalues) if st.eigenvalues is not None else None, st.reason, None, form.names)
+                       st.stable, None, x, exist_lo, exist_hi, unique_lo, unique_hi, tension_lo, tension_hi,
+                       list(st.eigenvalues) if st.eigenvalues is not None else None, st.reason, form.names)
 
 
 @dataclass
@@ -86,12 +92,15 @@ class SubsetReport:
     time: float
     mode: str
     formulation: str = "r1"
+    #: pair sets: the solutions with one tension exactly 0, proven to be single-cable family end
+    #: points (:mod:`solvers.boundaries`; JSON form), neither equilibria of the set nor undecided
+    slack_boundaries: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"taut": [i + 1 for i in self.taut], "status": self.status, "complete": self.complete,
                 "solutions": self.solutions, "equilibria": self.accepted, "undecided": self.undecided,
                 "boxes": self.boxes, "time_s": self.time, "tension_mode": self.mode,
-                "formulation": self.formulation}
+                "formulation": self.formulation, "slack_boundaries": self.slack_boundaries}
 
 
 @dataclass
