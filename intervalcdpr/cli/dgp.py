@@ -1,8 +1,7 @@
 """``intervalcdpr dgp``: every equilibrium for given cable lengths, through :class:`solvers.job.DgpJob`."""
 from __future__ import annotations
 
-from .options import add_run_options, check_outputs, check_run_options, floats, write_json
-from .progress import ProgressBar
+from .options import add_run_options, check_outputs, check_run_options, run_with_progress, floats, write_json
 
 
 def add_parser(sub) -> None:
@@ -31,7 +30,6 @@ def add_parser(sub) -> None:
 def cmd_dgp(args) -> int:
     from solvers.job import DgpJob
 
-    from ..errors import InputError
     from ..robot import load_robot
 
     check_outputs(args, pictures=("plot",), files=("json", "certificate"), dirs=("checkpoint",))
@@ -40,16 +38,7 @@ def cmd_dgp(args) -> int:
     job = DgpJob.from_options(robot, {"lengths": lengths, "taut": args.taut, "tension_max": args.tension_max,
                                       "sign_free": args.sign_free, "eps": args.eps, "formulation": args.formulation})
     check_run_options(args)
-    bar = ProgressBar("dgp", args.quiet)
-    try:
-        res = job.run(backend=args.backend, n_jobs=args.jobs, scheduler=args.scheduler,
-                      client=getattr(args, "client", None), time_limit=args.time_limit,
-                      progress=bar, checkpoint=args.checkpoint, max_boxes=args.max_boxes)
-    except ValueError as exc:
-        if str(exc).startswith("checkpoint "):
-            raise InputError(f"--checkpoint: {exc}") from None
-        raise
-    bar.done()
+    res = run_with_progress(job.run, args, "dgp")
     out = res.to_dict()
     if not args.quiet:
         print(format_dgp_table(res))

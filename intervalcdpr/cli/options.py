@@ -95,3 +95,22 @@ def check_outputs(args, pictures=(), npz=(), files=(), dirs=()) -> None:
         if getattr(args, attr, None) is not None:
             check_output_dir(getattr(args, attr), opt(attr))
     check_distinct(named)
+
+
+def run_with_progress(run, args, label: str, *positional):
+    """``run(*positional, ...)`` with the run options of ``args`` (backend, workers, Dask client,
+    budgets, checkpoint) and a progress bar named ``label``; a problem with the checkpoint folder is
+    reported under ``--checkpoint``."""
+    from .progress import ProgressBar
+
+    bar = ProgressBar(label, args.quiet)
+    try:
+        return run(*positional, backend=args.backend, n_jobs=args.jobs, scheduler=args.scheduler,
+                   client=getattr(args, "client", None), time_limit=args.time_limit, progress=bar,
+                   checkpoint=args.checkpoint, max_boxes=args.max_boxes)
+    except ValueError as exc:
+        if str(exc).startswith("checkpoint "):
+            raise InputError(f"--checkpoint: {exc}") from None
+        raise
+    finally:
+        bar.done()

@@ -5,8 +5,7 @@ import time
 
 import numpy as np
 
-from .options import add_run_options, check_outputs, check_run_options
-from .progress import ProgressBar
+from .options import add_run_options, check_outputs, check_run_options, run_with_progress
 
 def add_parser(subparsers):
     """Register ``intervalcdpr sensitivity`` on an argparse subparsers object; returns the subparser."""
@@ -70,16 +69,7 @@ def cmd_sensitivity(args) -> int:
         if cells > BOUND_GRID_MAX:
             raise InputError(f"--bound-plot: {int(cells)} cells of side --eps {job.eps:g} is too fine "
                              f"(at most {BOUND_GRID_MAX}); use a larger --eps")
-    bar = ProgressBar("sensitivity", args.quiet)
-    try:
-        res = job.run(backend=args.backend, n_jobs=args.jobs, scheduler=args.scheduler,
-                      client=getattr(args, "client", None), time_limit=args.time_limit,
-                      progress=bar, checkpoint=args.checkpoint, max_boxes=args.max_boxes)
-    except ValueError as exc:
-        if str(exc).startswith("checkpoint "):
-            raise InputError(f"--checkpoint: {exc}") from None
-        raise
-    bar.done()
+    res = run_with_progress(job.run, args, "sensitivity")
     pv = res.paving
     di = None
     if args.design_index:

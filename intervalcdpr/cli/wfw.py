@@ -5,8 +5,7 @@ import time
 
 import numpy as np
 
-from .options import add_run_options, check_outputs, check_run_options
-from .progress import ProgressBar
+from .options import add_run_options, check_outputs, check_run_options, run_with_progress
 
 
 def add_parser(subparsers):
@@ -74,17 +73,8 @@ def cmd_wfw(args) -> int:
         if not zlo <= args.slice_z <= zhi:       # NaN fails too
             raise InputError(f"--slice-z: {args.slice_z} is outside the domain's z range [{zlo:g}, {zhi:g}]")
     clf = job.classifier()
-    bar = ProgressBar("wfw", args.quiet)
     t0 = time.perf_counter()
-    try:
-        pav = job.run(clf, backend=args.backend, n_jobs=args.jobs, scheduler=args.scheduler,
-                      client=getattr(args, "client", None),
-                      time_limit=args.time_limit, progress=bar, max_boxes=args.max_boxes, checkpoint=args.checkpoint)
-    except ValueError as exc:
-        if str(exc).startswith("checkpoint "):
-            raise InputError(f"--checkpoint: {exc}") from None
-        raise
-    bar.done()
+    pav = run_with_progress(job.run, args, "wfw", clf)
     elapsed = time.perf_counter() - t0
     vols = pav.volumes()
     domain = job.domain
