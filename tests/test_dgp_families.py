@@ -132,10 +132,17 @@ def test_load_point_at_a_platform_anchor_gives_the_three_parameter_family():
     assert d["family"]["dim"] == 3 and d["stable"] == "neutral"
 
 
-def _four_bar(phi, mode, side):
-    """Crank angle φ of B_1 = 7.5 (cos φ, sin φ) in the (x, z) plane -> (B_1, B_2, G), or None."""
-    c, L1, L2 = math.sqrt(2), 7.5, 12.5
-    A2 = np.array([10.0, 0.0])
+#: the pair {1, 2} of each test robot as a planar four-bar in the vertical plane y = 0 of A_1 = 0
+#: and A_2: crank length ρ_1, rocker ρ_2, coupler |b_1 b_2|, and the load point's distances
+#: |b_1 g|, |b_2 g| on the coupler; A_2 in (x, z)
+BERTI_BAR = {"L1": 7.5, "L2": 12.5, "A2": (10.0, 0.0), "c": math.sqrt(2), "d1": 1.0, "d2": 1.0}
+CARRICATO_BAR = {"L1": 6.0, "L2": 10.3, "A2": (9.0, 1.0), "c": math.sqrt(11), "d1": math.sqrt(6), "d2": math.sqrt(5)}
+
+
+def _four_bar(phi, mode, side, bar):
+    """Crank angle φ of B_1 = ρ_1 (cos φ, sin φ) in the (x, z) plane -> (B_1, B_2, G), or None."""
+    c, L1, L2 = bar["c"], bar["L1"], bar["L2"]
+    A2 = np.array(bar["A2"])
     B1 = L1 * np.array([math.cos(phi), math.sin(phi)])
     d = A2 - B1
     dist = np.linalg.norm(d)
@@ -145,25 +152,27 @@ def _four_bar(phi, mode, side):
     u = d / dist
     B2 = B1 + a * u + mode * math.sqrt(c ** 2 - a ** 2) * np.array([-u[1], u[0]])
     e = (B2 - B1) / c
-    G = 0.5 * (B1 + B2) + side * (c / 2) * np.array([-e[1], e[0]])      # apex of the isosceles triangle
+    ag = (bar["d1"] ** 2 - bar["d2"] ** 2 + c ** 2) / (2 * c)          # G on the coupler triangle
+    G = B1 + ag * e + side * math.sqrt(bar["d1"] ** 2 - ag ** 2) * np.array([-e[1], e[0]])
     return B1, B2, G
 
 
-def _four_bar_pair_equilibria(n=20_001):
-    """Pair {1, 2} of the test robot by a planar scan: with both cables pulling, the cable lines
-    and the vertical load line are coplanar and concurrent, so B_1, B_2, G lie in the vertical
-    plane y = 0 of A_1, A_2 — a four-bar A_1 B_1 B_2 A_2 with the coupler triangle (B_1, B_2, G),
-    |b_1 b_2| = √2, |b_i g| = 1. Equilibria are the stationary points of z_G along the crank angle
-    (sign changes of a central difference, refined by brentq); returns their G (x, z) with
-    tensions in (0, 2]."""
+def _four_bar_pair_equilibria(bar, n=20_001):
+    """Pair {1, 2} by a planar scan: with both cables pulling, the cable lines and the vertical
+    load line are coplanar and concurrent, so B_1, B_2, G lie in the vertical plane y = 0 of A_1,
+    A_2 — a four-bar A_1 B_1 B_2 A_2 with the coupler triangle (B_1, B_2, G). Equilibria are the
+    stationary points of z_G along the crank angle (sign changes of a central difference, refined
+    by brentq); returns their G (x, z) with tensions in (0, 2]. (The other cables, 30 long, are
+    slack everywhere.)"""
     from scipy.optimize import brentq
 
     out = []
     h = 1e-7
+    A2 = np.array(bar["A2"])
     for mode in (1, -1):
         for side in (1, -1):
             def dz(phi):
-                p, q = _four_bar(phi + h, mode, side), _four_bar(phi - h, mode, side)
+                p, q = _four_bar(phi + h, mode, side, bar), _four_bar(phi - h, mode, side, bar)
                 return None if p is None or q is None else (p[2][1] - q[2][1]) / (2 * h)
             grid = np.linspace(0, 2 * math.pi, n)
             vals = [dz(t) for t in grid]
@@ -171,31 +180,42 @@ def _four_bar_pair_equilibria(n=20_001):
                 if vals[k] is None or vals[k + 1] is None or np.sign(vals[k]) == np.sign(vals[k + 1]):
                     continue
                 phi = brentq(dz, grid[k], grid[k + 1], xtol=1e-14)
-                B1, B2, G = _four_bar(phi, mode, side)
+                B1, B2, G = _four_bar(phi, mode, side, bar)
                 # tensions: t1 (A1 - B1) + t2 (A2 - B2) + (0, 1) = 0 in the plane
-                t = np.linalg.solve(np.column_stack([-B1, np.array([10.0, 0.0]) - B2]), [0.0, -1.0])
-                tau = t * [7.5, 12.5]
+                t = np.linalg.solve(np.column_stack([-B1, A2 - B2]), [0.0, -1.0])
+                tau = t * [bar["L1"], bar["L2"]]
                 if np.all(tau > 1e-6) and np.all(tau <= 2):
                     out.append(G)
     return out
 
 
-def test_pair_set_with_family_end_points_is_complete_and_matches_a_four_bar_scan():
-    """Was: the pair set {1, 2} ended with 4 undecided boxes (the family end points, where τ_2 = 0
-    on the boundary of the search domain), so the run said complete: false. Now they are proven to
-    be the family's arc ends (Krawczyk in arb around the closed-form point), the run is complete,
-    and the 2-taut equilibria are those of an independent four-bar scan."""
-    r = _robot()
-    res = solve_dgp(r, taut="all")
+def _check_pair_with_family_ends(res, bar):
     assert res.complete and res.undecided_boxes == []
     pair = next(s for s in res.subsets if s.taut == (0, 1))
     assert pair.complete and pair.undecided == 0 and len(pair.slack_boundaries) == 4
-    fam_ends = sorted(round(a[k]["theta"][0], 9) % round(2 * math.pi, 9)
-                      for e in res.equilibria if e.family for a in e.family["arcs"] for k in ("start", "end"))
-    ends = sorted(round(b["theta"][0], 9) for b in pair.slack_boundaries)
-    assert np.allclose(ends, fam_ends, atol=1e-8), (ends, fam_ends)
-    got = sorted(tuple(np.round(e.com[[0, 2]], 6)) for e in res.equilibria if e.taut == (0, 1))
-    scan = sorted(tuple(np.round(g, 6)) for g in _four_bar_pair_equilibria())
-    assert len(got) == 2
+    two_pi = 2 * math.pi
+    fam_ends = sorted(a[k]["theta"][0] % two_pi for e in res.equilibria if e.family for a in e.family["arcs"]
+                      for k in ("start", "end") if a[k]["cable"] == 2)
+    ends = sorted(b["theta"][0] for b in pair.slack_boundaries)
+    assert np.allclose(ends, fam_ends, atol=1e-9), (ends, fam_ends)      # the arcs' ends, exactly those
+    got = sorted(tuple(np.round(e.com[[0, 2]], 7)) for e in res.equilibria if e.taut == (0, 1))
+    scan = sorted(tuple(np.round(g, 7)) for g in _four_bar_pair_equilibria(bar))
+    assert len(got) == len(scan) == 2
     assert np.allclose(got, scan, atol=1e-6), (got, scan)
     assert all(e.stable is not None for e in res.equilibria)
+
+
+def test_pair_set_with_family_end_points_is_complete_and_matches_a_four_bar_scan():
+    """Was: the pair set {1, 2} ended with 4 undecided boxes (the family end points, where τ_2 = 0
+    on the boundary of the search domain) and the family with 4 undecided pieces, so the run said
+    complete: false (8 undecided). Now the end points are proven to be the family's arc ends
+    (Krawczyk in arb around the closed-form point), the run is complete, and the 2-taut equilibria
+    are those of an independent four-bar scan."""
+    _check_pair_with_family_ends(solve_dgp(_robot(), taut="all"), BERTI_BAR)
+
+
+def test_four_cable_pair_set_with_family_end_points_is_complete():
+    """The same on Carricato's 4-cable robot with lengths (6, 10.3, 30, 30): before, 9 undecided
+    boxes (5 family pieces, 4 at τ_2 = 0) and complete: false."""
+    r = load_robot("carricato2012-4cable").with_lengths(["6", "10.3", "30", "30"])
+    _check_pair_with_family_ends(solve_dgp(r, taut=[(0,), (0, 1)], tension=(0, 2)), CARRICATO_BAR)
