@@ -16,6 +16,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from intervalcdpr.cables import GRAVITY
 from intervalcdpr.errors import InputError
 from intervalcdpr.robot import Robot, RobotFileError
 
@@ -23,9 +24,9 @@ from . import options as opt
 
 __all__ = ["WfwJob", "SensitivityJob", "WFW_OPTIONS", "SENSITIVITY_OPTIONS", "G"]
 
-G = 9.81          #: gravity (m/s^2) for the ``payload`` option
+G = GRAVITY       #: gravity (m/s^2) for the ``payload`` option
 WFW_OPTIONS = ("wrench", "wrench_vertices", "tension", "payload", "base", "platform", "orientation",
-               "orientation_mode", "orientation_pieces", "test", "domain", "eps")
+               "orientation_mode", "orientation_pieces", "test", "domain", "eps", "cable_model")
 SENSITIVITY_OPTIONS = ("sigma_d", "orientation", "index", "norm", "domain", "eps", "unit_legs", "controllable")
 
 
@@ -46,7 +47,9 @@ class WfwJob:
     """A wrench-feasible-workspace paving, validated: positions in ``domain`` where cables with
     tensions in ``[tmin, tmax]`` balance every external wrench whose vertices are ``vertices``
     (``W(x) tau + w_ext = 0``), at the fixed ``rotation`` or over an orientation box (``mode``
-    ``"total"`` or ``"maximal"``, smallest orientation piece ``1 / pieces`` of the range)."""
+    ``"total"`` or ``"maximal"``, smallest orientation piece ``1 / pieces`` of the range), with
+    ``cable_model`` ``"straight"`` or ``"parabolic"`` (sagging cables: the tension limits hold at
+    the winch end, the cables' weight is included; see :mod:`certify.wfw`)."""
 
     robot: Robot
     tmin: float
@@ -59,6 +62,7 @@ class WfwJob:
     domain: tuple[np.ndarray, np.ndarray]
     eps: float
     pieces: int = 64
+    cable_model: str = "straight"
 
     @classmethod
     def from_options(cls, robot: Robot, options: Mapping[str, Any]) -> "WfwJob":
@@ -116,7 +120,22 @@ class WfwJob:
             mode = mode or "total"
         elif mode is not None:
             raise InputError("--orientation-mode: needs an orientation box (--orientation box:...)")
-        return cls(robot, tmin, tmax, V, wdesc, rot, mode, test, domain, eps, pieces)
+        model = o.get("cable_model", "straight")
+        if model == "catenary":
+            raise InputError("--cable-model: the certified WFW takes straight or parabolic cables (the catenary "
+                             "model is available in intervalcdpr ik)")
+        if model not in ("straight", "parabolic"):
+            raise InputError(f"--cable-model: expected straight or parabolic, got {model!r}")
+        if model == "parabolic":
+            if robot.dof != 6:
+                raise InputError("--cable-model: sagging cables need a spatial robot (dof = 6, z up)")
+            if test != "hyperplane":
+                raise InputError("--cable-model: the parabolic model is certified with --test hyperplane")
+            for i, c in enumerate(robot.cables, 1):
+                if c.mass_per_length is None:
+                    raise RobotFileError(f"cable {i}: mass_per_length: the parabolic model needs the cables' "
+                                         f"linear density")
+        return cls(robot, tmin, tmax, V, wdesc, rot, mode, test, domain, eps, pieces, model)
 
     def classifier(self):
         """The classifier of the paving (:class:`certify.wfw.WFWClassifier`, or the orientation-box one)."""
@@ -124,8 +143,10 @@ class WfwJob:
 
         if self.mode is not None:
             return OrientationWFWClassifier(self.robot, self.tmin, self.tmax, self.vertices, self.rotation,
-                                            mode=self.mode, test=self.test, min_piece=1.0 / self.pieces)
-        return WFWClassifier(self.robot, self.tmin, self.tmax, self.vertices, self.rotation, test=self.test)
+                                            mode=self.mode, test=self.test, min_piece=1.0 / self.pieces,
+                                            cable_model=self.cable_model)
+        return WFWClassifier(self.robot, self.tmin, self.tmax, self.vertices, self.rotation, test=self.test,
+                             cable_model=self.cable_model)
 
     def run(self, classifier=None, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,
             client=None, time_limit: float | None = None, max_boxes: int | None = None, checkpoint: str | None = None,
@@ -143,6 +164,10 @@ class WfwJob:
         params = {"tension": [self.tmin, self.tmax], "wrench": self.wrench, "wrench_vertices": self.vertices,
                   "orientation": self.rotation, "orientation_mode": self.mode or "constant", "test": self.test,
                   "domain": {"lo": self.domain[0], "hi": self.domain[1]}, "eps": self.eps}
+        if self.cable_model == "parabolic":
+            params["cable_model"] = self.cable_model
+            params["mass_per_length"] = [float(c.mass_per_length) for c in self.robot.cables]
+            params["gravity"] = GRAVITY
         if backend is not None:
             params["backend"] = backend
         params["convention"] = "W(x) tau + w_ext = 0 for every w_ext in the required set"

@@ -75,6 +75,20 @@ Second test (§5.3 (c)): ``WFWClassifier(..., test="margin")`` encloses the capa
 when its lower bound is >= 0 (with the rank certificate), OUTER when its upper bound is < 0;
 it is a cross-check of the hyperplane test (``test="hyperplane"``, the default).
 
+Sagging cables (``cable_model="parabolic"``, spatial robots, PROBLEMS.md §7.2)
+-----------------------------------------------------------------------------
+Each cable acts like a straight one along its chord with the *chord tension* ``tau_i``, plus
+half its weight ``w_i L_i / 2`` hanging at ``B_i`` (``w_i = mass_per_length_i * 9.81``). So the
+wrench matrix stays the chord one, the half-weights join the external wrench (a pose-dependent
+shift of the vertices: ``W tau = -w_ext - w_sag(x)``, ``w_sag = -sum_i (w_i L_i / 2) [z ; r_i x z]``)
+and the tension limits ``[tmin, tmax]``, which hold for the tension at the winch end ``A_i``,
+become pose-dependent chord-tension bounds
+(:func:`intervalcdpr.cables.parabolic_chord_tension_bounds_enclosure`; the horizontal force
+``H_i = tau_i cos(beta0_i) >= 0``). The hyperplane test is unchanged otherwise: INNER uses the
+inner chord-tension interval (certified admissible at every pose of the box) and requires
+``2 tmax > w xb`` and a nonempty interval on the whole box; OUTER uses the outer hull. Both the
+shift and the bounds are enclosed over the box with the interval kernels (natural extension).
+
 The independent check is an LP (:func:`certify.wfw_reference.lp_margin`, scipy HiGHS) on the float
 wrench matrix at single poses; :func:`certify.wfw_reference.mc_volume` uses it for a Monte-Carlo
 estimate of the true WFW volume.
@@ -87,7 +101,9 @@ import math
 import numpy as np
 
 from intervalcdpr import interval as ia
+from intervalcdpr.cables import GRAVITY, parabolic_chord_tension_bounds_enclosure
 from intervalcdpr.paver import Paver, PavingVerdict
+from intervalcdpr.rounding import enclose_real
 
 from .options import WRENCH_NAMES
 
@@ -384,13 +400,27 @@ class WFWClassifier:
     ``base``, ``platform``: optional interval anchors ``(lo, hi)`` of shape (m, dim) (uncertain
     geometry; default the robot's outward enclosures); ``geometry_tolerance``: widens both by
     that amount (m) in every coordinate. ``classify(lo, hi)`` takes boxes of positions
-    ``(N, dim)``.
+    ``(N, dim)``. ``cable_model``: ``"straight"`` (default) or ``"parabolic"`` (sagging cables
+    with the robot's ``mass_per_length``, spatial robots, hyperplane test; module docstring).
     """
 
     def __init__(self, robot, tmin, tmax, wrench_vertices, rotation=None, base=None, platform=None,
-                 geometry_tolerance: float = 0.0, sub_batch: int | None = None, test: str = "hyperplane"):
+                 geometry_tolerance: float = 0.0, sub_batch: int | None = None, test: str = "hyperplane",
+                 cable_model: str = "straight"):
         if test not in ("hyperplane", "margin"):
             raise ValueError(f"test: expected 'hyperplane' or 'margin', got {test!r}")
+        if cable_model not in ("straight", "parabolic"):
+            raise ValueError(f"cable model: the WFW takes 'straight' or 'parabolic', got {cable_model!r}")
+        if cable_model == "parabolic" and (robot.dof != 6 or test != "hyperplane"):
+            raise ValueError("cable model: the parabolic WFW needs a spatial robot and the hyperplane test")
+        #: "straight" or "parabolic" (sagging cables, PROBLEMS.md §7.2)
+        self.cable_model = cable_model
+        #: weight per unit length of each cable (N/m), used by the parabolic model
+        self.weights = np.array([float(c.mass_per_length or 0) * GRAVITY for c in robot.cables])
+        if cable_model == "parabolic":
+            # outward enclosures of the exact weights mass_per_length * g
+            wb = [enclose_real(f"({c.mass_per_length or 0}) * {GRAVITY!r}") for c in robot.cables]
+            self.weight_lo, self.weight_hi = np.array([b[0] for b in wb]), np.array([b[1] for b in wb])
         #: certification test: "hyperplane" (§5.3 (a), mean-value refined) or "margin" (§5.3 (c))
         self.test = test
         self.dof = robot.dof
@@ -625,11 +655,58 @@ class WFWClassifier:
         hplo, hphi = _sum_terms(*hp)                                    # (N, K)
         hmlo, hmhi = _sum_terms(*hm)
         cvlo, cvhi = _dot_point(clo, chi, self.V)                       # (N, K, P)
+        if self.cable_model == "parabolic":
+            return self._classify_parabolic(Wlo, Whi, (clo, chi), (glo, ghi), (cvlo, cvhi), rank_ok, len_ok)
         inside = (np.all(cvhi <= hplo[:, :, None], axis=(1, 2)) & np.all(cvlo >= hmhi[:, :, None], axis=(1, 2))
                   & rank_ok & len_ok)
         outside = (np.any(cvlo > hphi[:, :, None], axis=(1, 2)) | np.any(cvhi < hmlo[:, :, None], axis=(1, 2)))
         outside &= len_ok & ~inside
         v = np.full(N, _UNKNOWN, dtype=np.int8)
+        v[inside] = _INNER
+        v[outside] = _OUTER
+        return v
+
+    def _classify_parabolic(self, Wlo, Whi, c, g, cv, rank_ok, len_ok):
+        """The hyperplane test with the half-weights as a pose-dependent shift of the vertices and the
+        pose-dependent chord-tension bounds (module docstring)."""
+        J = self.plan.others
+        clo, chi = c
+        glo, ghi = g
+        # the chord from A to B in the cable plane: xb = |l_xy|, zb = -l_z (l = a - x - r from B to A)
+        llo, lhi = Wlo[:, :3, :], Whi[:, :3, :]                                  # (N, 3, m)
+        xb = ia.sqrt(*ia.add(*ia.sqr(llo[:, 0], lhi[:, 0]), *ia.sqr(llo[:, 1], lhi[:, 1])))
+        zb = (-lhi[:, 2], -llo[:, 2])
+        Llo, Lhi = ia.sqrt(*ia.add(*ia.add(*ia.sqr(llo[:, 0], lhi[:, 0]), *ia.sqr(llo[:, 1], lhi[:, 1])),
+                                   *ia.sqr(llo[:, 2], lhi[:, 2])))
+        w = (self.weight_lo[None, :], self.weight_hi[None, :])
+        lo_in, lo_out, hi, ok_max = parabolic_chord_tension_bounds_enclosure(xb, zb, w, self.tmin[None, :],
+                                                                             self.tmax[None, :])
+        # the shift: c . w_sag = -sum_i (w_i L_i / 2) (c_z + c_mx r_iy - c_my r_ix)
+        half = ia.mul(Llo, Lhi, 0.5 * w[0], 0.5 * w[1])                           # (N, m) (halving is exact)
+        rx = (self.rlo[None, None, :, 0], self.rhi[None, None, :, 0])
+        ry = (self.rlo[None, None, :, 1], self.rhi[None, None, :, 1])
+        cz, cmx, cmy = ((clo[:, :, k, None], chi[:, :, k, None]) for k in (2, 3, 4))
+        per = ia.sub(*ia.add(*cz, *ia.mul(*cmx, *ry)), *ia.mul(*cmy, *rx))       # (N, K, m)
+        shift = _sum_terms(*ia.mul(*per, half[0][:, None, :], half[1][:, None, :]))  # sum_i: (N, K)
+        # vertices of -W_r - w_sag: c . v + c . (w_i L_i / 2)[z; r x z] summed = c.v + shift
+        cvlo, cvhi = ia.add(*cv, shift[0][:, :, None], shift[1][:, :, None])
+
+        def facets(tlo, thi):
+            # F+(g) = max(g,0) t_hi + min(g,0) t_lo ; F-(g) = min(g,0) t_hi + max(g,0) t_lo, t intervals
+            tl = (tlo[0][:, J], tlo[1][:, J])
+            th = (thi[0][:, J], thi[1][:, J])
+            hp = ia.add(*ia.mul(*_pos(glo, ghi), *th), *ia.mul(*_negpart(glo, ghi), *tl))
+            hm = ia.add(*ia.mul(*_negpart(glo, ghi), *th), *ia.mul(*_pos(glo, ghi), *tl))
+            return _sum_terms(*hp), _sum_terms(*hm)
+
+        (hplo, _), (_, hmhi) = facets(lo_in, hi)
+        bounds_ok = np.all(ok_max & (lo_in[1] <= hi[0]), axis=1)
+        inside = (np.all(cvhi <= hplo[:, :, None], axis=(1, 2)) & np.all(cvlo >= hmhi[:, :, None], axis=(1, 2))
+                  & rank_ok & len_ok & bounds_ok)
+        (_, hphi), (hmlo, _) = facets(lo_out, hi)
+        outside = (np.any(cvlo > hphi[:, :, None], axis=(1, 2)) | np.any(cvhi < hmlo[:, :, None], axis=(1, 2)))
+        outside &= len_ok & ~inside
+        v = np.full(len(Wlo), _UNKNOWN, dtype=np.int8)
         v[inside] = _INNER
         v[outside] = _OUTER
         return v
@@ -687,7 +764,8 @@ class WFWClassifier:
 
         return fingerprint_of("wfw", self.robot_name, self.dof, self.alo, self.ahi, self.blo, self.bhi,
                               self.Rlo, self.Rhi, self.tmin, self.tmax, self.wrench_vertices,
-                              *(() if self.test == "hyperplane" else (self.test,)))
+                              *(() if self.test == "hyperplane" else (self.test,)),
+                              *(() if self.cable_model == "straight" else (self.cable_model, self.weights)))
 
     # -- float data for the LP cross-check -------------------------------------
     def lp_geometry(self):

@@ -189,6 +189,10 @@ def asinh_enclosure(lo, hi):
 
 
 def _const(v, like):
+    """``v`` as an interval broadcast to ``like``: a float or array (exact), or a pair ``(lo, hi)``."""
+    if isinstance(v, tuple):
+        return (np.broadcast_to(np.asarray(v[0], float), np.shape(like)),
+                np.broadcast_to(np.asarray(v[1], float), np.shape(like)))
     v = np.broadcast_to(np.asarray(v, float), np.shape(like))
     return v, v
 
@@ -252,7 +256,8 @@ def _parabolic_length_enclosure(pairs, w):
 def parabolic_chord_tension_bounds_enclosure(xb, zb, w, tmin, tmax):
     """Interval version of :func:`parabolic_chord_tension_bounds` over boxes of ``xb`` and ``zb``.
 
-    ``xb``, ``zb``: pairs ``(lo, hi)``; ``w``, ``tmin``, ``tmax``: floats or arrays (exact).
+    ``xb``, ``zb``: pairs ``(lo, hi)``; ``w``: a float or array (exact) or a pair ``(lo, hi)``
+    enclosing it; ``tmin``, ``tmax``: floats or arrays (exact).
     Returns three pairs ``(lo_inner, lo_outer, hi)``, each an enclosure of the function of that
     name over the box, with two conservative choices that keep the verdicts of a workspace test
     sound: where ``4 tmax^2 - (w xb)^2`` may be negative (no admissible tension at some pose)

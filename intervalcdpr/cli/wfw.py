@@ -35,6 +35,9 @@ def add_parser(subparsers):
     s.add_argument("--test", metavar="hyperplane|margin",
                    help="certification test: hyperplane (default, mean-value refined) or margin (interval "
                         "capacity margin)")
+    s.add_argument("--cable-model", metavar="straight|parabolic",
+                   help="straight (default) or parabolic: sagging cables with the robot's mass_per_length; "
+                        "tension limits at the winch end, cable weight included (spatial robots)")
     s.add_argument("--domain", metavar="x=[a,b],y=[c,d](,z=[e,f])",
                    help="position box (default: bounding box of the base anchors)")
     s.add_argument("--eps", type=float, metavar="E", help="smallest box width (default: domain width / 64)")
@@ -64,7 +67,10 @@ def cmd_wfw(args) -> int:
     job = WfwJob.from_options(robot, {
         "wrench": args.wrench, "wrench_vertices": args.wrench_vertices, "tension": args.tension,
         "orientation": args.orientation, "orientation_mode": args.orientation_mode,
-        "orientation_pieces": args.orientation_pieces, "test": args.test, "domain": args.domain, "eps": args.eps})
+        "orientation_pieces": args.orientation_pieces, "test": args.test, "domain": args.domain, "eps": args.eps,
+        "cable_model": args.cable_model})
+    if args.certificate and job.cable_model != "straight":
+        raise InputError("--certificate: certificates of sagging-cable workspaces are not available yet")
     check_run_options(args)
     if args.slice_z is not None:
         if robot.dof != 6:
