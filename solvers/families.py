@@ -98,6 +98,7 @@ def _rotation_taking(a: sympy.Matrix, b: sympy.Matrix) -> sympy.Matrix | None:
 
 
 def _enc(v) -> tuple[float, float]:
+    """The rigorous float enclosure of an exact constant."""
     return enclose_real(v)
 
 
@@ -322,7 +323,7 @@ def _float_vec(v) -> np.ndarray:
     return np.array([float(sympy.N(x, 20)) for x in v])
 
 
-def _one_parameter_equilibrium(fam: OneParameterFamily, arcs: list, tension_ok: bool) -> Equilibrium:
+def _one_parameter_equilibrium(fam: OneParameterFamily, arcs: list) -> Equilibrium:
     """The reported Equilibrium of an admissible one-parameter family (pose at a witness θ)."""
     a, b = arcs[0]
     theta0 = 0.0 if a is None else 0.5 * (a.hi + b.lo)
@@ -351,7 +352,7 @@ def _one_parameter_equilibrium(fam: OneParameterFamily, arcs: list, tension_ok: 
                             "axis": _float_vec(fam.f).tolist(), "point": _float_vec(fam.Bi).tolist(),
                             "R0": np.array(fam.R0.evalf(20), dtype=float).tolist()},
               "arcs": arc_list}
-    return Equilibrium((fam.cable,), tens, pts, com, R, tension_ok, stable, family=family, stability_note=note)
+    return Equilibrium((fam.cable,), tens, pts, com, R, True, stable, family=family, stability_note=note)
 
 
 # --------------------------------------------------------------------------
@@ -367,7 +368,7 @@ def _quaternion_matrix(q) -> sympy.Matrix:
         [2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 ** 2 - q1 ** 2 - q2 ** 2 + q3 ** 2]])
 
 
-def _three_parameter_family(robot: Robot, lengths, i: int, eps: float, tension_ok: bool):
+def _three_parameter_family(robot: Robot, lengths, i: int, eps: float):
     """The family of every rotation about ``B_i = G``: (Equilibrium or None, undecided list)."""
     F = sympy.Matrix(robot.force)
     Fn = sympy.sqrt(F.dot(F))
@@ -424,7 +425,7 @@ def _three_parameter_family(robot: Robot, lengths, i: int, eps: float, tension_o
                                     for c, p in enumerate(charts)],
                          "counts": {"inner": inner, "boundary": boundary,
                                     "outer": sum(len(p.outer_lo) for p in charts)}}}
-    return Equilibrium((i,), tens, pts, Bf.copy(), R, tension_ok, stable, family=family, stability_note=note), und
+    return Equilibrium((i,), tens, pts, Bf.copy(), R, True, stable, family=family, stability_note=note), und
 
 
 # --------------------------------------------------------------------------
@@ -462,7 +463,7 @@ def single_cable_family(robot: Robot, lengths, i: int, tension=None, paving_eps:
     if fams is None:
         return [], [{"taut": [i + 1], "note": "whether G is at the cable's platform anchor not decided"}]
     if not fams:
-        e, und = _three_parameter_family(robot, lengths, i, paving_eps, True)
+        e, und = _three_parameter_family(robot, lengths, i, paving_eps)
         return ([e] if e is not None else []), und
     out, und = [], []
     for fam in fams:
@@ -470,5 +471,5 @@ def single_cable_family(robot: Robot, lengths, i: int, tension=None, paving_eps:
         if arcs is None:
             und.append({"taut": [i + 1], "family": fam.branch, "note": note})
         elif arcs:
-            out.append(_one_parameter_equilibrium(fam, arcs, True))
+            out.append(_one_parameter_equilibrium(fam, arcs))
     return out, und
