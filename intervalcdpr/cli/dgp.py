@@ -64,10 +64,12 @@ def format_dgp_table(res) -> str:
         taut = ",".join(str(i + 1) for i in e.taut) + (" (family)" if e.family else "")
         g = "(" + ", ".join(f"{v:8.4f}" for v in e.com) + ")"
         t = "(" + ", ".join(f"{v:.4f}" for v in e.tensions) + ")"
-        st = {True: "yes", False: "no", None: "?"}[e.stable]
+        st = {True: "yes", False: "no", None: "?", "neutral": "neutral"}.get(e.stable, "?")
         lines.append(f"{taut:10s} {g:>32s} {t:>36s}  {st:6s}  {'yes' if e.certified else 'NO'}")
     und = len(res.undecided_boxes)
-    lines.append(f"{len(res.equilibria)} equilibria ({sum(1 for e in res.equilibria if e.stable)} stable); "
+    neutral = sum(1 for e in res.equilibria if e.stable == "neutral")
+    lines.append(f"{len(res.equilibria)} equilibria ({sum(1 for e in res.equilibria if e.stable is True)} stable"
+                 f"{f', {neutral} neutral families' if neutral else ''}); "
                  f"complete: {str(res.complete).lower()}; undecided boxes: {und}; "
                  f"boxes: {res.stats['boxes']}; time: {res.stats['time_s']:.2f} s")
     return "\n".join(lines)
