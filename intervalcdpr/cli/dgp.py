@@ -69,7 +69,7 @@ def format_dgp_table(res) -> str:
     und = len(res.undecided_boxes)
     neutral = sum(1 for e in res.equilibria if e.stable == "neutral")
     lines.append(f"{len(res.equilibria)} equilibria ({sum(1 for e in res.equilibria if e.stable is True)} stable"
-                 f"{f', {neutral} neutral families' if neutral else ''}); "
+                 f"{f', {neutral} neutral famil' + ('y' if neutral == 1 else 'ies') if neutral else ''}); "
                  f"complete: {str(res.complete).lower()}; undecided boxes: {und}; "
                  f"boxes: {res.stats['boxes']}; time: {res.stats['time_s']:.2f} s")
     return "\n".join(lines)
