@@ -48,8 +48,7 @@ import sympy
 
 from intervalcdpr import interval as ia
 from intervalcdpr.cables import (GRAVITY, CatenaryCable, ParabolicCable, StraightCable, catenary_expressions,
-                                 parabolic_chord_tension_bounds, parabolic_chord_tension_bounds_enclosure,
-                                 parabolic_length_enclosure)
+                                 parabolic_chord_tension_bounds, parabolic_length_enclosure)
 from intervalcdpr.errors import InputError
 from intervalcdpr.expr import System
 from intervalcdpr.krawczyk import inflate, newton_polish
@@ -554,7 +553,10 @@ def _catenary_all(robot, pose, w, w_exact, stiffness, tmin, tmax, h_min, time_li
     cap = [sympy.Rational(repr(float(t))) for t in tmax]
     inextensible = all(isinstance(k, float) and math.isinf(k) for k in stiffness)
     if inextensible:
-        Hs = sympy.symbols(f"H1:{m + 1}")
+        # unknowns eta_i = ln H_i: bisection is then geometric in H, which resolves the deep-sag
+        # solutions (small H) as well as the taut ones
+        etas = sympy.symbols(f"eta1:{m + 1}")
+        Hs = [sympy.exp(e) for e in etas]
         F, M, ineqs = sympy.zeros(3, 1), sympy.zeros(3, 1), []
         z = sympy.Matrix([0, 0, 1])
         for i in range(m):
@@ -564,8 +566,9 @@ def _catenary_all(robot, pose, w, w_exact, stiffness, tmin, tmax, h_min, time_li
             F += f
             M += pose.r[i].cross(f)
             ineqs += [Hs[i] ** 2 + VB ** 2 - cap[i] ** 2, Hs[i] ** 2 + VA ** 2 - cap[i] ** 2]
-        system = System(list(F + pose.f_ext) + list(M + pose.m_ext), list(Hs), ineqs)
-        lo, hi = np.full(m, h_min), tmax.astype(float).copy()
+        system = System(list(F + pose.f_ext) + list(M + pose.m_ext), list(etas), ineqs)
+        lo = np.full(m, math.log(h_min) * (1 + 1e-12) - 1e-12)      # below ln h_min: enclose it
+        hi = np.log(tmax.astype(float)) * (1 + 1e-12) + 1e-12
     else:
         eqs, syms, Hs, pAs, pBs = _catenary_system(pose, w_exact, stiffness)
         ineqs = [Hs[i] * (sympy.exp(p) + sympy.exp(-p)) / 2 - cap[i] for i in range(m) for p in (pAs[i], pBs[i])]
@@ -575,16 +578,17 @@ def _catenary_all(robot, pose, w, w_exact, stiffness, tmin, tmax, h_min, time_li
             P = math.acosh(tmax[i] / h_min) * (1 + 1e-9)
             lo[3 * i:3 * i + 3] = [h_min, -P, -P]
             hi[3 * i:3 * i + 3] = [tmax[i], P, P]
+    # multisection keeps the batches full (the per-batch cost is numpy's overhead, see Solver)
     res = Solver(system, contractor=_catenary_contractor(system), max_boxes=max_boxes,
-                 time_limit=time_limit).solve(lo, hi)
+                 time_limit=time_limit, multisect=256).solve(lo, hi)
     sols = []
     for s in res.solutions:
         x, elo, ehi = s.x, s.exist_lo, s.exist_hi
-        if inextensible:        # back to (H, pA, pB): tan pB = V_B / H ... sinh pB = V_B / H
-            x, elo, ehi = _inextensible_parameters(pose, w, x), None, None
+        if inextensible:        # back to (H, pA, pB): sinh pB = V_B / H, sinh pA = V_A / H
+            x = _inextensible_parameters(pose, w, np.exp(x))
             rows = _catenary_rows(pose, w, w_exact, stiffness, x, tmin, tmax)
             if s.certified:
-                enc = _inextensible_length_enclosure(pose, w_exact, s.exist_lo, s.exist_hi)
+                enc = _inextensible_length_enclosure(pose, w_exact, *ia.exp(s.exist_lo, s.exist_hi))
                 for c, a, b in zip(rows, *enc):
                     c.length_enclosure = [float(a), float(b)]
         else:
@@ -593,7 +597,7 @@ def _catenary_all(robot, pose, w, w_exact, stiffness, tmin, tmax, h_min, time_li
         sols.append(IkSolution(rows, bool(s.certified), [str(v) for v in system.symbols], s.x.tolist(),
                                [s.exist_lo.tolist(), s.exist_hi.tolist()]))
     stats = {"boxes": res.stats.boxes, "status": res.status.name.lower(), "undecided": int(len(res.undecided_lo)),
-             "unknowns": "H (inextensible: shape solved in closed form)" if inextensible else "H, pA, pB",
+             "unknowns": "ln H (inextensible: shape solved in closed form)" if inextensible else "H, pA, pB",
              "domain": {"H": [h_min, [float(t) for t in tmax]], "tension at both ends": "<= t_max"}}
     return IkResult(robot.name, [], "catenary", None, sols, res.complete, stats)
 
