@@ -109,7 +109,7 @@ def run_berti(time_limit: float, generic: bool = True) -> list[dict]:
     t0 = time.process_time()
     gen = Solver(form.system, eps=1e-8, time_limit=time_limit).solve(form.lo, form.hi)
     cpu = time.process_time() - t0
-    out.append({"run": "berti all-taut, engine default (Fixpoint(HC4 & Newton), largest first)",
+    out.append({"run": "berti all-taut, engine default (CtcFixPoint(CtcHC4 & CtcNewton), largest first)",
                 "complete": gen.complete, "cpu_s": cpu, "boxes": gen.stats.boxes,
                 "equilibria": len(gen.solutions), "certified": sum(bool(s.certified) for s in gen.solutions),
                 "published_matched": _matched([(s.exist_lo, s.exist_hi) for s in gen.solutions], rows)})
