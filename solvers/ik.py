@@ -225,7 +225,8 @@ def distribute_tensions(W: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.nda
                 continue
             tau = sol[:m]
             if np.all(tau >= lo - rtol * scale) and np.all(tau <= hi + rtol * scale):
-                obj = float(np.sum((tau - ref) ** 2))
+                with np.errstate(over="ignore"):
+                    obj = float(np.sum((tau - ref) ** 2))
                 if best is None or obj < best[0] - 1e-12 * (1 + obj):
                     best = (obj, tau, tuple(a for a in act if a < m), tuple(a - m for a in act if a >= m))
     return None if best is None else (best[1], best[2], best[3])
@@ -361,8 +362,8 @@ def _linear_ik(robot, pose, model, distribution, w, w_exact, tmin, tmax) -> IkRe
     W = pose.wrench_matrix()
     b = -pose.wext - (pose.weight_wrench(w) if model == "parabolic" else 0.0)
     lo, hi = _chord_bounds(model, pose, w, tmin, tmax)
-    finite_hi = np.where(np.isfinite(hi), hi, 0.0)
-    ref = 0.5 * (lo + finite_hi) if distribution == "mean" else np.zeros(m)
+    # "mean": the middle of the limits (a cable without an upper limit: its lower one)
+    ref = np.where(np.isfinite(hi), 0.5 * (lo + hi), lo) if distribution == "mean" else np.zeros(m)
     res = distribute_tensions(W, b, lo, np.where(np.isfinite(hi), hi, 1e300), ref)
     notes = []
     if res is None:
@@ -384,10 +385,9 @@ def _linear_ik(robot, pose, model, distribution, w, w_exact, tmin, tmax) -> IkRe
     unknowns = [str(v) for v in list(taus) + list(mus)]
     tau = x[:m]
     H = tau * pose.xbf / pose.Lf
-    model_obj = StraightCable() if model == "straight" else None
     enc = None
     if model == "straight":
-        st = model_obj.state(pose.xbf, pose.zbf, H)
+        st = StraightCable().state(pose.xbf, pose.zbf, H)
         L0, sa, sb, ta, tb = pose.Lf, st.slope_a, st.slope_b, st.tension_a, st.tension_b
         if certified:
             enc = _exact_enclosure(pose.L)
@@ -419,10 +419,14 @@ def _exact_bound(model, pose, w_exact, robot, i, which):
                                                  float(tmax) if tmax is not None else np.inf)
     if float(lo_in) == 0.0:
         return sympy.Integer(0)
-    s_plus = (w * zb + sympy.sqrt(4 * tmin ** 2 - (w * xb) ** 2)) / 2
-    r_minus = (w * zb - sympy.sqrt(4 * tmax ** 2 - (w * xb) ** 2)) / 2
-    return s_plus if abs(float(lo_in) - float(sympy.N(s_plus, 20))) <= abs(float(lo_in) - float(sympy.N(r_minus, 20))) \
-        else r_minus
+    # lo_in = max(0, r_minus, s_plus) (cables.parabolic_chord_tension_bounds): the branch that gave it
+    wx = float(w) * pose.xbf[i]
+    candidates = []
+    if 2 * float(tmin) > wx:
+        candidates.append((w * zb + sympy.sqrt(4 * tmin ** 2 - (w * xb) ** 2)) / 2)      # s_plus
+    if tmax is not None and 2 * float(tmax) >= wx:
+        candidates.append((w * zb - sympy.sqrt(4 * tmax ** 2 - (w * xb) ** 2)) / 2)      # r_minus
+    return min(candidates, key=lambda e: abs(float(sympy.N(e, 20)) - float(lo_in)))
 
 
 def _exact_ref(model, pose, w_exact, robot, distribution):
@@ -432,7 +436,7 @@ def _exact_ref(model, pose, w_exact, robot, distribution):
     out = []
     for i in range(m):
         c = robot.cables[i]
-        if c.tension is None:
+        if c.tension is None:           # no limits: lower limit 0, as in _limits
             out.append(sympy.Integer(0))
             continue
         if model == "straight":

@@ -166,3 +166,24 @@ def test_cli_ik_cogiro(model, tmp_path, capsys):
 def test_cli_ik_bad_input_exits_2(capsys):
     assert main(["ik", "cogiro", "--pose", "2,1,3"]) == 2
     assert "--pose" in capsys.readouterr().err
+
+
+def test_tension_limits_are_enforced_by_the_distribution(cogiro):
+    """With t_min = 420 N the smallest-tension distribution holds cable 2 at its limit (an active
+    bound of the QP); with parabolic cables the limit holds at the winch end. 480 N is infeasible."""
+    import dataclasses
+
+    import sympy
+
+    def with_tmin(t):
+        return dataclasses.replace(cogiro, cables=tuple(
+            dataclasses.replace(c, tension=(sympy.Integer(t), sympy.Integer(5000))) for c in cogiro.cables))
+
+    for model in ("straight", "parabolic"):
+        res = inverse_kinematics(with_tmin(420), POSE, model, "min-norm")
+        sol = res.solutions[0]
+        assert res.stats["active_lower"] == [2] and sol.certified and not res.notes
+        assert sol.cables[1].tension_a == pytest.approx(420.0, abs=1e-9)
+        assert all(c.within_limits for c in sol.cables)
+    res = inverse_kinematics(with_tmin(480), POSE, "straight", "min-norm")
+    assert res.notes and not all(c.within_limits for c in res.solutions[0].cables)
