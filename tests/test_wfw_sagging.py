@@ -16,7 +16,7 @@ from certify.wfw import WFWClassifier, wrench_box_vertices, wrench_matrix
 from intervalcdpr.cables import GRAVITY
 from intervalcdpr.errors import InputError
 from intervalcdpr.paver import PavingVerdict
-from intervalcdpr.robot import load_robot, robot_from_dict
+from intervalcdpr.robot import robot_from_dict
 
 MASS = 0.5        # kg/m: heavy cables, so that the sag matters
 TMIN, TMAX = 5.0, 150.0
