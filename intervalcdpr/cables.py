@@ -148,8 +148,8 @@ def parabolic_chord_tension_bounds(xb, zb, w, tmin, tmax):
     """The chord tensions ``tau`` for which the tension at the winch end ``A`` is in ``[tmin, tmax]``
     (§7.2): ``(lo_inner, lo_outer, hi)``.
 
-    At ``A``, ``|FA|^2 = tau^2 - tau w zb + (w xb / 2)^2 + (w zb / 2)^2 ... `` exactly
-    ``tau^2 - tau (w L) sin(beta0) + (w L / 2)^2``, a convex quadratic in ``tau``. With
+    At ``A``, ``|FA|^2 = tau^2 - tau (w L) sin(beta0) + (w L / 2)^2`` (``(w L) sin(beta0) = w zb``),
+    a convex quadratic in ``tau``. With
     ``rho_max = sqrt(4 tmax^2 - (w xb)^2)`` and ``rho_min = sqrt(4 tmin^2 - (w xb)^2)``:
 
     * ``|FA| <= tmax``  iff  ``tau in [(w zb - rho_max)/2, hi]``, ``hi = (w zb + rho_max)/2``

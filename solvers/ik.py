@@ -16,9 +16,11 @@ PROBLEMS.md §7.2) or ``f_i = -(H_i h_i + H_i sinh(pB_i) z)`` (catenary).
 * **m = 6, catenary**: 3m = 18 unknowns ``(H_i, pA_i, pB_i)`` (the hyperbolic parametrization of
   ``(F_x, F_z, L0)``, a bijection for ``H > 0``) and 2m + 6 = 18 equations (the two shape
   equations of each cable, the six of equilibrium): *all* solutions in the domain
-  ``H_i in [h_min, t_max]``, ``H_i cosh(p) <= t_max`` at both ends, are found by
+  ``H_i in [h_min, t_max]``, tension at both ends at most ``t_max``, are found by
   :class:`intervalcdpr.solver.Solver` and certified (Krawczyk, re-checked in arb); ``complete``
-  says whether the whole domain was decided.
+  says whether the whole domain was decided. For inextensible cables the shape equations are
+  solved in closed form and the search runs over the 6 unknowns ``ln H_i`` (the same solutions,
+  one to one).
 * **m > 6**: the tensions form an (m − 6)-dimensional family. The distribution ``"mean"`` takes
   the chord tensions closest (2-norm) to the middle of their limits, ``"min-norm"`` the smallest
   ones, with the limits enforced: ``tau = argmin |tau - tau_ref|`` subject to the equilibrium and
