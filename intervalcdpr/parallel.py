@@ -35,7 +35,7 @@ from .errors import InputError
 from .expr import System
 from .paver import Paver, Paving, PavingStats
 from .search import SolveStatus, drain
-from .solver import Solution, Solver, Stats, merge_solution
+from .solver import CoverTree, Solution, Solver, Stats, merge_solution
 
 
 class Job(Protocol):
@@ -589,28 +589,30 @@ class SolveJob:
         s = self.solver
         return fingerprint_of("solve", [str(c.expr) for c in s.system.constraints], s.system.c_lo, s.system.c_hi,
                               s.eps, s.eps_rel, s.order, s.batch, s.certify_width, s.multisect, describe(s.bisector),
-                              describe(s.contractor))
+                              describe(s.contractor), *(["cover tree"] if s.record_tree else []))
 
     def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
         s = self.solver
         local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
                        time_limit=time_limit, batch=s.batch, rigorous=False, certify_width=s.certify_width,
-                       multisect=s.multisect)
+                       multisect=s.multisect, record_tree=s.record_tree)
         it = local.iterate(lo, hi, w0=w0, recheck=False, domain=domain)
         res = drain(it, _batch_reporter(on_batch, _vol(lo, hi, w0)))
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
-        partial = (res.solutions, res.undecided_lo, res.undecided_hi, res.stats)
+        partial = (res.solutions, res.undecided_lo, res.undecided_hi, res.stats, res.trees)
         return ChunkOutput(partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
 
     _SOL = ("x", "exist_lo", "exist_hi", "unique_lo", "unique_hi")
 
     def encode_partial(self, partial):
-        sols, ulo, uhi, st = partial
+        sols, ulo, uhi, st, trees = partial
         d = self.solver.system.nvars
         arrays = {f"sol_{k}": np.array([getattr(q, k) for q in sols], dtype=np.float64).reshape(len(sols), d)
                   for k in self._SOL}
         arrays["undecided_lo"], arrays["undecided_hi"] = ulo, uhi
-        info = {"certified": [q.certified for q in sols], "feasible": [q.feasible for q in sols],
+        for t, tree in enumerate(trees):      # the cover trees (record_tree), as plain arrays
+            arrays.update({f"tree{t}_{k}": v for k, v in tree.arrays().items()})
+        info = {"trees": len(trees), "certified": [q.certified for q in sols], "feasible": [q.feasible for q in sols],
                 "stats": {"boxes": st.boxes, "bisections": st.bisections, "krawczyk_tests": st.krawczyk_tests,
                           "inflations": st.inflations, "time": st.time}}
         return arrays, info
@@ -626,14 +628,18 @@ class SolveJob:
         st = info["stats"]
         stats = Stats(int(st["boxes"]), int(st["bisections"]), int(st["krawczyk_tests"]), int(st["inflations"]),
                       {str(k): float(v) for k, v in dict(st["time"]).items()})
-        return sols, _rows(arrays, "undecided_lo", d), _rows(arrays, "undecided_hi", d), stats
+        trees = [CoverTree.from_arrays({k: arrays[f"tree{t}_{k}"] for k in CoverTree.FIELDS})
+                 for t in range(int(info.get("trees", 0)))]
+        return sols, _rows(arrays, "undecided_lo", d), _rows(arrays, "undecided_hi", d), stats, trees
 
     def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
         sols: list = []
         ulo, uhi = [], []
         stats = Stats()
+        trees: list = []
         for out in outputs:
-            psol, plo, phi, pst = out.partial
+            psol, plo, phi, pst, ptrees = out.partial
+            trees.extend(ptrees)
             for sol in psol:
                 merge_solution(sol, sols)
             ulo.append(plo)
@@ -642,8 +648,10 @@ class SolveJob:
         d = self.solver.system.nvars
         ulo = np.concatenate(ulo) if ulo else np.empty((0, d))
         uhi = np.concatenate(uhi) if uhi else np.empty((0, d))
-        return self.solver.result(sols, ulo, uhi, unexplored_lo, unexplored_hi, stats, budget_stopped,
-                                  self.solver.rigorous)
+        res = self.solver.result(sols, ulo, uhi, unexplored_lo, unexplored_hi, stats, budget_stopped,
+                                 self.solver.rigorous)
+        res.trees = trees       # the chunks' cover trees, in the chunks' order (record_tree)
+        return res
 
 
 class PaveJob:

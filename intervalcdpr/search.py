@@ -54,16 +54,23 @@ class Buffer:
         self.lo = np.empty((0, d))
         self.hi = np.empty((0, d))
         self.depth = np.empty(0, dtype=np.int64)
+        self.ids = np.empty(0, dtype=np.int64)     #: a tag per box (the solver's cover-tree node ids)
 
     def __len__(self) -> int:
         return len(self.lo)
 
-    def push(self, lo, hi, depth) -> None:
+    def push(self, lo, hi, depth, ids=None) -> None:
         self.lo = np.concatenate([self.lo, lo])
         self.hi = np.concatenate([self.hi, hi])
         self.depth = np.concatenate([self.depth, depth])
+        self.ids = np.concatenate([self.ids, np.full(len(lo), -1, dtype=np.int64) if ids is None else ids])
 
     def pop(self, k: int, w0: np.ndarray):
+        """Take ``k`` boxes (fewer if there are fewer): ``(lo, hi, depth)``."""
+        return self.pop_with_ids(k, w0)[:3]
+
+    def pop_with_ids(self, k: int, w0: np.ndarray):
+        """:meth:`pop` with the boxes' tags: ``(lo, hi, depth, ids)``."""
         n = len(self.lo)
         k = min(k, n)
         if self.order == "depth":
@@ -75,8 +82,8 @@ class Buffer:
             take = np.sort(np.argsort(-size, kind="stable")[:k])
         keep = np.ones(n, dtype=bool)
         keep[take] = False
-        out = self.lo[take], self.hi[take], self.depth[take]
-        self.lo, self.hi, self.depth = self.lo[keep], self.hi[keep], self.depth[keep]
+        out = self.lo[take], self.hi[take], self.depth[take], self.ids[take]
+        self.lo, self.hi, self.depth, self.ids = self.lo[keep], self.hi[keep], self.depth[keep], self.ids[keep]
         return out
 
 
@@ -113,7 +120,11 @@ class Stage(Protocol):
     def process(self, lo: np.ndarray, hi: np.ndarray,
                 depth: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Decide what can be decided about the boxes ``(lo, hi)`` (N, d) of depths ``depth`` (N,),
-        and return the boxes still to search, with their depths, or None if there are none."""
+        and return the boxes still to search, with their depths, or None if there are none.
+
+        A stage with ``tracks_ids = True`` is called ``process(lo, hi, depth, ids)`` with the tag of
+        each box (the initial boxes are tagged 0, 1, ...) and returns ``(lo, hi, depth, ids)``:
+        the loop keeps the tags with the boxes (the solver names the nodes of its cover tree so)."""
 
     def progress(self, boxes: int, queue: int, elapsed: float) -> Any:
         """The report yielded after a batch: ``boxes`` processed so far, ``queue`` boxes waiting,
@@ -129,6 +140,7 @@ class SearchEnd:
     unexplored_hi: np.ndarray
     boxes: int                   #: boxes taken from the buffer
     elapsed: float               #: seconds
+    unexplored_ids: np.ndarray | None = None     #: (k,) their tags (stages with ``tracks_ids``)
 
 
 def branch_and_prune(stage: Stage, lo: np.ndarray, hi: np.ndarray, w0: np.ndarray, *, order: str = "depth",
@@ -146,7 +158,8 @@ def branch_and_prune(stage: Stage, lo: np.ndarray, hi: np.ndarray, w0: np.ndarra
     returned and then decided, and the unexplored ones.
     """
     buf = Buffer(lo.shape[1], order)
-    buf.push(lo, hi, np.zeros(len(lo), dtype=np.int64))
+    buf.push(lo, hi, np.zeros(len(lo), dtype=np.int64), np.arange(len(lo), dtype=np.int64))
+    tracks_ids = getattr(stage, "tracks_ids", False)
     budget = Budget(max_boxes, time_limit)
     boxes = 0
     t0 = time.perf_counter()
@@ -155,10 +168,10 @@ def branch_and_prune(stage: Stage, lo: np.ndarray, hi: np.ndarray, w0: np.ndarra
         if budget.spent(boxes):
             status = SolveStatus.BUDGET
             break
-        blo, bhi, depth = buf.pop(budget.batch(batch, boxes), w0)
+        blo, bhi, depth, ids = buf.pop_with_ids(budget.batch(batch, boxes), w0)
         boxes += len(blo)
-        children = stage.process(blo, bhi, depth)
+        children = stage.process(blo, bhi, depth, ids) if tracks_ids else stage.process(blo, bhi, depth)
         if children is not None:
             buf.push(*children)
         yield stage.progress(boxes, len(buf), time.perf_counter() - t0)
-    return SearchEnd(status, buf.lo.copy(), buf.hi.copy(), boxes, time.perf_counter() - t0)
+    return SearchEnd(status, buf.lo.copy(), buf.hi.copy(), boxes, time.perf_counter() - t0, buf.ids.copy())

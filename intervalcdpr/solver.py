@@ -23,6 +23,7 @@ the run.
 """
 from __future__ import annotations
 
+import enum
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterator, Sequence
@@ -140,6 +141,126 @@ def splittable_choice(lo, hi, var, w0, ratio: float = SPLIT_RATIO):
 
 
 # ----------------------------------------------------------------------------
+# the cover tree: what the search did to every box, for certificates
+# ----------------------------------------------------------------------------
+
+class Node(enum.IntEnum):
+    """What the search did with one node of its cover tree (a box it took or made).
+
+    A processed node's box ``B`` was contracted to ``C ⊆ B`` (``B ∖ C`` holds no zero); then:"""
+
+    OPEN = 0        #: never processed (left in the buffer: a budget, or another chunk's)
+    SPLIT = 1       #: ``C`` was cut in two (``var``, ``cut``): the children's boxes
+    EMPTY = 2       #: contraction emptied the box: no zero in ``B``
+    COVERED = 3     #: ``C`` lies in the uniqueness box ``aux`` of a known zero
+    KEMPTY = 4      #: the Krawczyk test proved ``C`` free of zeros
+    ROOT = 5        #: the Krawczyk test proved exactly one zero in ``C``
+    SETTLED = 6     #: ``C`` (small) lies in the uniqueness box ``aux`` of a zero found by inflation
+    UNDECIDED = 7   #: ``C`` below eps, nothing proven
+
+
+@dataclass
+class CoverTree:
+    """The bisection tree of one search (a chunk of it, or a whole one): its roots are the boxes the
+    search started from, node ``i < len(roots)`` is root ``i``. Per node: ``code`` (a :class:`Node`),
+    the contracted box ``clo``/``chi`` (NaN for OPEN and EMPTY nodes; the box itself for a SPLIT
+    node made without contraction), for SPLIT nodes the variable ``var``, the ``cut`` and the
+    ``left`` (``x_var <= cut``) and ``right`` children, for COVERED and SETTLED nodes ``aux``, a row of
+    ``aux_lo``/``aux_hi``: a box the solver's float tier found to hold exactly one zero. ``open_lo``,
+    ``open_hi`` are the boxes of the OPEN nodes ``open_ids``.
+
+    It is a record, proves nothing by itself: a certificate stores it so that a checker that does
+    not trust the solver rebuilds every box from the roots and re-proves every node's claim."""
+
+    roots_lo: np.ndarray
+    roots_hi: np.ndarray
+    code: np.ndarray
+    clo: np.ndarray
+    chi: np.ndarray
+    var: np.ndarray
+    cut: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    aux: np.ndarray
+    aux_lo: np.ndarray
+    aux_hi: np.ndarray
+    open_ids: np.ndarray
+    open_lo: np.ndarray
+    open_hi: np.ndarray
+
+    FIELDS = ("roots_lo", "roots_hi", "code", "clo", "chi", "var", "cut", "left", "right", "aux", "aux_lo",
+              "aux_hi", "open_ids", "open_lo", "open_hi")
+
+    def __len__(self) -> int:
+        return len(self.code)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The fields as arrays (checkpoints)."""
+        return {k: getattr(self, k) for k in self.FIELDS}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> "CoverTree":
+        return cls(*(np.asarray(arrays[k]) for k in cls.FIELDS))
+
+
+class _TreeRecorder:
+    """Collects the events of one search into a :class:`CoverTree` (ids: the buffer's tags)."""
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray):
+        self.roots_lo, self.roots_hi = lo.copy(), hi.copy()
+        self.d = lo.shape[1]
+        self.next = len(lo)
+        self.nodes: list = []       # (ids, code, clo, chi, aux)
+        self.splits: list = []      # (ids, var, cut, left, right)
+        self.aux: dict[bytes, int] = {}
+        self.aux_boxes: list = []
+
+    def new_ids(self, k: int) -> np.ndarray:
+        out = np.arange(self.next, self.next + k, dtype=np.int64)
+        self.next += k
+        return out
+
+    def leaf(self, ids, code: Node, clo=None, chi=None, aux=None) -> None:
+        if len(ids) == 0:
+            return
+        if clo is None:
+            clo = chi = np.full((len(ids), self.d), np.nan)
+        aux = np.full(len(ids), -1, dtype=np.int64) if aux is None else np.asarray(aux, dtype=np.int64)
+        self.nodes.append((np.asarray(ids), np.full(len(ids), int(code), dtype=np.int8), clo, chi, aux))
+
+    def split(self, ids, clo, chi, var, cut) -> tuple[np.ndarray, np.ndarray]:
+        """Record SPLIT nodes; the ids of their (left, right) children."""
+        left, right = self.new_ids(len(ids)), self.new_ids(len(ids))
+        self.leaf(ids, Node.SPLIT, clo, chi)
+        self.splits.append((np.asarray(ids), np.asarray(var, dtype=np.int16), np.asarray(cut), left, right))
+        return left, right
+
+    def aux_index(self, ulo: np.ndarray, uhi: np.ndarray) -> int:
+        key = ulo.tobytes() + uhi.tobytes()
+        if key not in self.aux:
+            self.aux[key] = len(self.aux_boxes)
+            self.aux_boxes.append((ulo.copy(), uhi.copy()))
+        return self.aux[key]
+
+    def tree(self, open_ids, open_lo, open_hi) -> CoverTree:
+        n, d = self.next, self.d
+        code = np.zeros(n, dtype=np.int8)
+        clo, chi = np.full((n, d), np.nan), np.full((n, d), np.nan)
+        aux = np.full(n, -1, dtype=np.int64)
+        for ids, c, a, b, x in self.nodes:
+            code[ids], clo[ids], chi[ids], aux[ids] = c, a, b, x
+        var = np.full(n, -1, dtype=np.int16)
+        cut = np.full(n, np.nan)
+        left, right = np.full(n, -1, dtype=np.int64), np.full(n, -1, dtype=np.int64)
+        for ids, v, c, lf, rt in self.splits:
+            var[ids], cut[ids], left[ids], right[ids] = v, c, lf, rt
+        alo = np.array([u[0] for u in self.aux_boxes]).reshape(-1, d)
+        ahi = np.array([u[1] for u in self.aux_boxes]).reshape(-1, d)
+        return CoverTree(self.roots_lo, self.roots_hi, code, clo, chi, var, cut, left, right, aux, alo, ahi,
+                         np.asarray(open_ids, dtype=np.int64), open_lo, open_hi)
+
+
+# ----------------------------------------------------------------------------
 # results
 # ----------------------------------------------------------------------------
 
@@ -223,6 +344,8 @@ class SolveResult:
     unexplored_hi: np.ndarray
     stats: Stats
     status: SolveStatus
+    #: with ``record_tree``: the cover trees of the search (one per chunk, in the chunks' order)
+    trees: list = field(default_factory=list)
 
     @property
     def complete(self) -> bool:
@@ -299,13 +422,16 @@ class Solver:
       between), so that the next batch holds about this many boxes. Below a
       few hundred boxes a batch costs about the same whatever its size (the
       cost is numpy's per-call overhead), so the pieces are nearly free while
-      the number of batches drops.
+      the number of batches drops;
+    * ``record_tree`` [False] — keep the search's :class:`CoverTree` in the result's
+      ``trees`` (for certificates; the search itself is the same).
     """
 
     def __init__(self, system: System, contractor: Contractor | None = None, bisector=None,
                  order: str = "depth", eps: float = 1e-8, eps_rel: float = 1e-10,
                  max_boxes: int | None = None, time_limit: float | None = None, batch: int = 256,
-                 rigorous: bool = True, certify_width: float = NEWTON_WIDTH, multisect: int = 0):
+                 rigorous: bool = True, certify_width: float = NEWTON_WIDTH, multisect: int = 0,
+                 record_tree: bool = False):
         if not system.is_square:
             raise ValueError(f"the solver needs a square system of equations, got {system.neq} equations "
                              f"in {system.nvars} variables")
@@ -321,6 +447,7 @@ class Solver:
         if int(multisect) < 0:
             raise ValueError(f"multisect must be 0 (off) or a number of boxes, got {multisect}")
         self.multisect = int(multisect)
+        self.record_tree = bool(record_tree)
 
     # ------------------------------------------------------------------
     def solve(self, lo, hi, progress: Callable[[Progress], None] | None = None) -> SolveResult:
@@ -358,14 +485,19 @@ class Solver:
             dom_lo = np.atleast_2d(np.asarray(domain[0], dtype=np.float64))
             dom_hi = np.atleast_2d(np.asarray(domain[1], dtype=np.float64))
         stage = _SolveStage(self, w0, (dom_lo, dom_hi), float(np.sum(np.prod((hi - lo) / w0, axis=1))))
+        if self.record_tree:
+            stage.recorder = _TreeRecorder(lo, hi)
         end = yield from branch_and_prune(stage, lo, hi, w0, order=self.order, batch=self.batch,
                                           max_boxes=self.max_boxes, time_limit=self.time_limit)
         stats = stage.stats
         stats.time["total"] += end.elapsed
         ulo = np.concatenate(stage.und_lo) if stage.und_lo else np.empty((0, S.nvars))
         uhi = np.concatenate(stage.und_hi) if stage.und_hi else np.empty((0, S.nvars))
-        return self.result(stage.sols, ulo, uhi, end.unexplored_lo, end.unexplored_hi, stats,
-                           end.status is SolveStatus.BUDGET, self.rigorous if recheck is None else recheck)
+        res = self.result(stage.sols, ulo, uhi, end.unexplored_lo, end.unexplored_hi, stats,
+                          end.status is SolveStatus.BUDGET, self.rigorous if recheck is None else recheck)
+        if stage.recorder is not None:
+            res.trees = [stage.recorder.tree(end.unexplored_ids, end.unexplored_lo, end.unexplored_hi)]
+        return res
 
     #: at most this many bisections in a row without contracting in between (16 pieces per box)
     MAX_SPLITS = 4
@@ -377,12 +509,13 @@ class Solver:
             return 0
         return int(min(self.MAX_SPLITS - 1, np.floor(np.log2(self.multisect / (2 * n)))))
 
-    def _split_again(self, lo, hi, depth, w0, small_w):
+    def _split_again(self, lo, hi, depth, w0, small_w, ids=None, recorder=None):
         """Bisect every box of a batch once more (boxes that are small or cannot be cut are kept
-        whole): (lo, hi, depth, number of boxes bisected)."""
+        whole): (lo, hi, depth, ids, number of boxes bisected); with a ``recorder``, the boxes cut
+        are recorded as SPLIT nodes of the cover tree (without contraction) and ``ids`` follow."""
         cut = np.flatnonzero(~np.all(hi - lo <= small_w, axis=1))
         if cut.size == 0:
-            return lo, hi, depth, 0
+            return lo, hi, depth, ids, 0
         var = self.bisector.choose(lo[cut], hi[cut], w0, self.system, depth[cut])
         var, ok = splittable_choice(lo[cut], hi[cut], var, w0)
         cut, var = cut[ok], var[ok]
@@ -390,8 +523,11 @@ class Solver:
         keep[cut] = False
         (alo, ahi), (rlo, rhi) = bisect(lo[cut], hi[cut], var)
         d = depth[cut] + 1
+        if recorder is not None:
+            lid, rid = recorder.split(ids[cut], lo[cut], hi[cut], var, ahi[np.arange(len(cut)), var])
+            ids = np.concatenate([ids[keep], rid, lid])
         return (np.concatenate([lo[keep], rlo, alo]), np.concatenate([hi[keep], rhi, ahi]),
-                np.concatenate([depth[keep], d, d]), len(cut))
+                np.concatenate([depth[keep], d, d]), ids, len(cut))
 
     def result(self, sols: list[Solution], ulo, uhi, xlo, xhi, stats: Stats, budget_stopped: bool,
                recheck: bool) -> SolveResult:
@@ -416,9 +552,15 @@ class Solver:
     @staticmethod
     def _covered(lo, hi, sols: list[Solution]) -> np.ndarray:
         """Boxes inside the uniqueness box of a known zero (so they hold no other zero)."""
-        out = np.zeros(len(lo), dtype=bool)
-        for s in sols:
-            out |= np.all((s.unique_lo <= lo) & (hi <= s.unique_hi), axis=1)
+        return Solver._covering(lo, hi, sols) >= 0
+
+    @staticmethod
+    def _covering(lo, hi, sols: list[Solution]) -> np.ndarray:
+        """Per box: the index of the first known zero whose uniqueness box contains it, else -1."""
+        out = np.full(len(lo), -1, dtype=np.int64)
+        for k in range(len(sols) - 1, -1, -1):
+            s = sols[k]
+            out[np.all((s.unique_lo <= lo) & (hi <= s.unique_hi), axis=1)] = k
         return out
 
     def _feasibility(self, elo, ehi) -> np.ndarray:
@@ -469,12 +611,14 @@ class Solver:
             merge_solution(Solution(pts[i].copy(), elo.copy(), ehi.copy(), ulo.copy(), uhi.copy(),
                                  feasible=True if feas[i] == 1 else None), sols)
 
-    def _settle_small(self, xlo, xhi, dlo, dhi, sols: list[Solution], stats: Stats) -> np.ndarray:
+    def _settle_small(self, xlo, xhi, dlo, dhi, sols: list[Solution], stats: Stats,
+                      settled_by: list | None = None) -> np.ndarray:
         """Try to decide boxes below eps by inflation from a polished point.
 
         A box is settled when an inflated uniqueness box U contains it and either
         the zero of U is proven outside the box (so the box has none) or that
         zero lies in the search domain (it is recorded; the box holds no other).
+        ``settled_by`` (a list, if given) receives ``(i, U_lo, U_hi)`` for each settled box ``i``.
         """
         settled = np.zeros(len(xlo), dtype=bool)
         centres = ia.mid(xlo, xhi)
@@ -497,6 +641,8 @@ class Solver:
                     merge_solution(Solution(r.x, r.exist_lo, r.exist_hi, r.unique_lo, r.unique_hi,
                                          feasible=True if feas == 1 else None), sols)
                 settled[i] = True
+            if settled[i] and settled_by is not None:
+                settled_by.append((i, r.unique_lo, r.unique_hi))
         return settled
 
     def _recheck(self, sols: list[Solution]) -> None:
@@ -532,9 +678,13 @@ class _SolveStage:
         self.und_lo: list[np.ndarray] = []
         self.und_hi: list[np.ndarray] = []
         self.decided = 0.0      #: relative volume proven empty, covered or settled so far
+        self.recorder: _TreeRecorder | None = None      #: set by Solver.iterate with record_tree
 
-    def process(self, blo, bhi, depth):
-        solver, S, stats, sols, w0 = self.solver, self.system, self.stats, self.sols, self.w0
+    #: the loop passes the cover-tree node id of each box (see :func:`~intervalcdpr.search.branch_and_prune`)
+    tracks_ids = True
+
+    def process(self, blo, bhi, depth, ids):
+        solver, S, stats, sols, w0, rec = self.solver, self.system, self.stats, self.sols, self.w0, self.recorder
         stats.boxes += len(blo)
         vol_in = np.prod((bhi - blo) / w0, axis=1)
 
@@ -542,10 +692,20 @@ class _SolveStage:
         with np.errstate(all="ignore"):
             clo, chi = self.contractor.contract(blo, bhi)
         stats.time["contract"] += time.perf_counter() - t
-        alive = ~empty_rows(clo, chi)
-        alive &= ~solver._covered(clo, chi, sols)
+        emptied = empty_rows(clo, chi)
+        alive = ~emptied
+        if rec is None:
+            alive &= ~solver._covered(clo, chi, sols)
+        else:
+            cover = solver._covering(clo, chi, sols)
+            cover[emptied] = -1
+            rec.leaf(ids[emptied], Node.EMPTY)
+            cov = np.flatnonzero(cover >= 0)
+            rec.leaf(ids[cov], Node.COVERED, clo[cov], chi[cov],
+                     [rec.aux_index(sols[k].unique_lo, sols[k].unique_hi) for k in cover[cov]])
+            alive &= cover < 0
         self.decided += float(np.sum(vol_in[~alive]))
-        clo, chi, depth, vol_in = clo[alive], chi[alive], depth[alive], vol_in[alive]
+        clo, chi, depth, vol_in, ids = clo[alive], chi[alive], depth[alive], vol_in[alive], ids[alive]
         vol_c = np.prod((chi - clo) / w0, axis=1)
         self.decided += float(np.sum(vol_in - vol_c))  # contracted away: proven empty
         vol_in = vol_c
@@ -560,6 +720,10 @@ class _SolveStage:
                 stats.krawczyk_tests += narrow.size
                 ver = res.verdict
                 todo[narrow] = ver == Verdict.UNKNOWN
+                if rec is not None:
+                    for v, code in ((Verdict.EMPTY, Node.KEMPTY), (Verdict.UNIQUE, Node.ROOT)):
+                        k = narrow[ver == v]
+                        rec.leaf(ids[k], code, clo[k], chi[k])
                 u = np.flatnonzero(ver == Verdict.UNIQUE)
                 if u.size:
                     uniq = narrow[u]
@@ -575,8 +739,13 @@ class _SolveStage:
                 small[split[~cut_ok]] = True
             if small.any():
                 idx = np.flatnonzero(small)
-                settled = solver._settle_small(clo[idx], chi[idx], self.dom_lo, self.dom_hi, sols, stats)
+                by: list | None = None if rec is None else []
+                settled = solver._settle_small(clo[idx], chi[idx], self.dom_lo, self.dom_hi, sols, stats, by)
                 und = idx[~settled]
+                if rec is not None:
+                    k = idx[[i for i, _, _ in by]]
+                    rec.leaf(ids[k], Node.SETTLED, clo[k], chi[k], [rec.aux_index(a, b) for _, a, b in by])
+                    rec.leaf(ids[und], Node.UNDECIDED, clo[und], chi[und])
                 self.und_lo.append(clo[und])
                 self.und_hi.append(chi[und])
                 todo[idx] = False
@@ -592,11 +761,16 @@ class _SolveStage:
         # right child pushed first so the left one comes out first (depth-first)
         plo, phi = np.concatenate([rlo, alo]), np.concatenate([rhi, ahi])
         pd = np.concatenate([sd + 1, sd + 1])
+        pids = None
+        if rec is not None:
+            v = var_all[todo]
+            lid, rid = rec.split(ids[todo], slo, shi, v, ahi[np.arange(len(slo)), v])
+            pids = np.concatenate([rid, lid])
         for _ in range(solver._extra_splits(len(slo))):
-            plo, phi, pd, nb = solver._split_again(plo, phi, pd, w0, self.small_w)
+            plo, phi, pd, pids, nb = solver._split_again(plo, phi, pd, w0, self.small_w, pids, rec)
             stats.bisections += nb
         stats.time["bisect"] += time.perf_counter() - t
-        return plo, phi, pd
+        return plo, phi, pd, pids
 
     def progress(self, boxes: int, queue: int, elapsed: float) -> Progress:
         vol0 = self.vol0

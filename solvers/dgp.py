@@ -55,7 +55,7 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
                  eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
                  time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 200_000,
                  progress: Callable | None = None, checkpoint: str | None = None, formulation: str = "r1",
-                 settings: DgpSettings | None = None):
+                 settings: DgpSettings | None = None, record_tree: bool = False):
     """Solve one taut set with |W| >= 2: (accepted equilibria, undecided boxes, SolveResult, Formulation).
 
     ``formulation``: ``"r1"`` (points and tensions) or ``"r3"`` (tension-free rank condition,
@@ -76,7 +76,8 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
                                time_limit, max_boxes, chunk_boxes, progress, checkpoint, settings=settings)
     form = build(robot, lengths, taut, tension, sign_free)
     solver = Solver(form.system, dgp_contractor(form, settings), Smear(settings.smear_for(form.mode)), eps=eps,
-                    batch=settings.batch, certify_width=settings.certify_width, multisect=settings.multisect)
+                    batch=settings.batch, certify_width=settings.certify_width, multisect=settings.multisect,
+                    record_tree=record_tree)
     res = run(SolveJobWithSettings(solver, settings), form.lo, form.hi, backend=backend, n_jobs=n_jobs,
               scheduler=scheduler, client=client, chunk_boxes=chunk_boxes, initial_chunks=settings.initial_chunks,
               max_boxes=max_boxes, time_limit=time_limit, progress=progress, checkpoint=checkpoint)

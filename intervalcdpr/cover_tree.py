@@ -1,0 +1,366 @@
+"""The file form of a search's cover tree: a bisection tree of the whole domain, stored compactly.
+
+The solver records what it did to every box (:class:`intervalcdpr.solver.CoverTree`, one per chunk
+of a run). This module turns those records into one tree over the search domain and back, so
+that a checker that trusts nothing of the solver can rebuild every box of the search from the
+domain alone and re-prove each node's claim (``certify/dgp_checker.py``).
+
+The tree, in preorder (a node, then its left subtree, then its right one):
+
+* ``codes``: one byte per node, a :class:`~intervalcdpr.solver.Node` value (OPEN 0, SPLIT 1,
+  EMPTY 2, COVERED 3, KEMPTY 4, ROOT 5, SETTLED 6, UNDECIDED 7); a SPLIT node has two children;
+* a node's box ``B`` is the domain (the root) or its parent's contracted box ``C`` cut in two: the
+  left child has ``x_var <= cut``, the right one ``x_var >= cut``; the box itself is never stored;
+* ``C ⊆ B``, the box the node was contracted to (for SPLIT nodes and for the leaves COVERED,
+  KEMPTY, ROOT, SETTLED, UNDECIDED): per node a mask of the ``2 d`` bounds that differ from ``B``'s
+  and, for those, the bits of ``C``'s bound XOR those of ``B``'s (nearby floats share their high
+  bytes, so the byte planes compress well); ``C = B`` for the others;
+* SPLIT nodes: ``var`` (one byte) and ``cut``, stored as its bits XOR those of
+  ``lo + SPLIT_RATIO (hi - lo)`` on ``C`` (usually 0);
+* COVERED and SETTLED nodes: ``aux``, the index of a uniqueness box in a list kept beside the tree.
+
+Each stream is a little-endian array, zlib-compressed and base64-encoded. Decoding checks the
+shapes and raises ValueError on anything malformed (the certificate readers turn it into a
+CertificateError naming the field).
+"""
+from __future__ import annotations
+
+import base64
+import zlib
+
+import numpy as np
+
+__all__ = ["OPEN", "SPLIT", "EMPTY", "COVERED", "KEMPTY", "ROOT", "SETTLED", "UNDECIDED", "WITH_BOX", "WITH_AUX",
+           "SPLIT_RATIO", "encode_cover", "decode_cover", "rebuild_boxes"]
+
+OPEN, SPLIT, EMPTY, COVERED, KEMPTY, ROOT, SETTLED, UNDECIDED = range(8)
+#: the codes of the nodes that carry a contracted box ``C`` (the others: ``C = B`` or none)
+WITH_BOX = (SPLIT, COVERED, KEMPTY, ROOT, SETTLED, UNDECIDED)
+#: the codes of the nodes that carry an ``aux`` index
+WITH_AUX = (COVERED, SETTLED)
+#: the cut the solver makes (:data:`intervalcdpr.solver.SPLIT_RATIO`); cuts are stored relative to it
+SPLIT_RATIO = 0.4921875
+#: the most nodes a tree may have (a bound on what a file makes a checker allocate)
+MAX_NODES = 50_000_000
+
+
+def _pack(a: np.ndarray) -> str:
+    return base64.b64encode(zlib.compress(np.ascontiguousarray(a).tobytes(), 6)).decode("ascii")
+
+
+def _unpack(text, dtype, n: int, where: str) -> np.ndarray:
+    if not isinstance(text, str):
+        raise ValueError(f"{where}: expected base64 text")
+    try:
+        raw = zlib.decompressobj().decompress(base64.b64decode(text, validate=True), n * np.dtype(dtype).itemsize + 1)
+    except (ValueError, zlib.error) as exc:
+        raise ValueError(f"{where}: not zlib-compressed base64 ({exc.__class__.__name__})") from None
+    if len(raw) != n * np.dtype(dtype).itemsize:
+        raise ValueError(f"{where}: expected {n} values")
+    return np.frombuffer(raw, dtype=dtype).copy()
+
+
+#: contracted bounds and cuts are stored as multiples of 1/QUANTUM of the box's width
+QUANTUM = 256
+
+
+def quantized_box(blo: np.ndarray, bhi: np.ndarray, qlo: np.ndarray, qhi: np.ndarray):
+    """The box ``C'`` of the quantized bounds ``(qlo, qhi)`` (integers in [0, QUANTUM - 1]) inside the
+    box ``[blo, bhi]``: ``lo + qlo w / QUANTUM`` and ``hi - qhi w / QUANTUM`` (w = hi - lo, float
+    arithmetic, clipped to the box). Writer and checker compute it with the same IEEE operations,
+    so they get the same floats; its soundness never rests on that rounding (the checker proves
+    its claims on the boxes it computes)."""
+    w = bhi - blo
+    lo = np.minimum(np.maximum(blo + (qlo / QUANTUM) * w, blo), bhi)
+    hi = np.maximum(np.minimum(bhi - (qhi / QUANTUM) * w, bhi), lo)
+    return lo, hi
+
+
+def quantized_cut(clo: np.ndarray, chi: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """The cut ``lo + k w / QUANTUM`` of the coordinate ``[clo, chi]`` (k in [1, QUANTUM - 1])."""
+    return clo + (k / QUANTUM) * (chi - clo)
+
+
+def _quantize_outward(blo, bhi, clo, chi):
+    """The largest quantized bounds whose box contains ``[clo, chi]`` (and lies in ``[blo, bhi]``)."""
+    w = bhi - blo
+    with np.errstate(all="ignore"):
+        qlo = np.clip(np.floor((clo - blo) / w * QUANTUM), 0, QUANTUM - 1)
+        qhi = np.clip(np.floor((bhi - chi) / w * QUANTUM), 0, QUANTUM - 1)
+    qlo = np.where(np.isfinite(qlo) & (w > 0), qlo, 0)
+    qhi = np.where(np.isfinite(qhi) & (w > 0), qhi, 0)
+    for _ in range(3):      # float rounding of the formula: step back until the box contains C
+        lo, hi = quantized_box(blo, bhi, qlo, qhi)
+        qlo = np.where((lo > clo) & (qlo > 0), qlo - 1, qlo)
+        qhi = np.where((hi < chi) & (qhi > 0), qhi - 1, qhi)
+    lo, hi = quantized_box(blo, bhi, qlo, qhi)
+    bad = (lo > clo) | (hi < chi)
+    qlo[bad], qhi[bad] = 0, 0
+    return qlo.astype(np.uint8), qhi.astype(np.uint8)
+
+
+# ----------------------------------------------------------------------------
+# writing: the chunks' trees stitched into one preorder tree over the domain
+# ----------------------------------------------------------------------------
+
+def _inside(lo, hi, blo, bhi) -> bool:
+    return bool(np.all(blo <= lo) and np.all(hi <= bhi))
+
+
+def _maximal(cands: list, roots: dict) -> list:
+    """The candidates whose root box lies in no other candidate's (ties: the first)."""
+    out = []
+    for k, c in enumerate(cands):
+        lo, hi = roots[c]
+        if not any(j != k and _inside(lo, hi, *roots[o]) and (j < k or not _inside(*roots[o], lo, hi))
+                   for j, o in enumerate(cands)):
+            out.append(c)
+    return out
+
+
+def _checker_boxes(tr, roots: dict[int, tuple]) -> dict:
+    """The checker's boxes of the nodes of the solver's chunk tree ``tr`` under the roots ``roots``
+    (``{root: (lo, hi)}``, the checker's boxes of those roots), level by level: per node its box
+    ``blo``/``bhi``; per SPLIT node the quantized contraction ``q`` (2d) and cut ``k``; per boxed
+    leaf its box clipped to the checker's (``code`` EMPTY where nothing is left)."""
+    n, d = len(tr.code), tr.roots_lo.shape[1]
+    blo, bhi = np.full((n, d), np.nan), np.full((n, d), np.nan)
+    q = np.zeros((n, 2 * d), dtype=np.uint8)
+    k = np.zeros(n, dtype=np.uint8)
+    code = tr.code.astype(np.uint8).copy()
+    level = np.array(sorted(roots), dtype=np.int64)
+    if level.size:
+        blo[level] = np.array([roots[r][0] for r in level])
+        bhi[level] = np.array([roots[r][1] for r in level])
+    while level.size:
+        c = code[level]
+        s = level[c == SPLIT]
+        if s.size:
+            clo = np.minimum(np.maximum(tr.clo[s], blo[s]), bhi[s])
+            chi = np.maximum(np.minimum(tr.chi[s], bhi[s]), clo)
+            qlo, qhi = _quantize_outward(blo[s], bhi[s], clo, chi)
+            q[s] = np.concatenate([qlo, qhi], axis=1)
+            xlo, xhi = quantized_box(blo[s], bhi[s], qlo.astype(float), qhi.astype(float))
+            v = tr.var[s].astype(np.int64)
+            rows = np.arange(len(s))
+            a, b = xlo[rows, v], xhi[rows, v]
+            with np.errstate(all="ignore"):
+                kk = np.round((tr.cut[s] - a) / (b - a) * QUANTUM)
+            kk = np.clip(np.where(np.isfinite(kk), kk, QUANTUM // 2), 1, QUANTUM - 1)
+            k[s] = kk
+            at = np.clip(quantized_cut(a, b, kk), a, b)
+            L, R = tr.left[s], tr.right[s]
+            blo[L], bhi[L], blo[R], bhi[R] = xlo, xhi, xlo, xhi
+            bhi[L, v] = at
+            blo[R, v] = at
+            level = np.concatenate([L, R])
+        else:
+            level = level[:0]
+    boxed = np.flatnonzero(np.isin(code, WITH_BOX) & (code != SPLIT) & np.isfinite(blo[:, 0]))
+    lo = np.maximum(tr.clo[boxed], blo[boxed])
+    hi = np.minimum(tr.chi[boxed], bhi[boxed]) if boxed.size else lo
+    code[boxed[np.any(lo > hi, axis=1)]] = EMPTY
+    llo, lhi = np.full((n, d), np.nan), np.full((n, d), np.nan)
+    llo[boxed], lhi[boxed] = lo, hi
+    return {"blo": blo, "bhi": bhi, "q": q, "k": k, "code": code, "leaf_lo": llo, "leaf_hi": lhi}
+
+
+def encode_cover(domain_lo: np.ndarray, domain_hi: np.ndarray, trees: list,
+                 aux_map: list[np.ndarray]) -> tuple[dict, dict]:
+    """One preorder tree over the box ``[domain_lo, domain_hi]`` from the solver's chunk
+    ``trees`` (:class:`~intervalcdpr.solver.CoverTree`, in the chunks' order; their roots
+    partition the domain, a chunk's OPEN leaves are continued by later chunks' roots inside them).
+    ``aux_map[t][a]`` is the index, in the certificate's list of uniqueness boxes, of aux box
+    ``a`` of tree ``t``.
+
+    Returns ``(tree, counts)``: the JSON form (module docstring) and the node count per code.
+    The boxes are the checker's (quantized contractions, the solver's cuts rounded to the
+    quantum), followed alongside the solver's own. Where the chunks' roots do not tile a box, it
+    is cut (SPLIT without contraction) along a face that separates them; a part no chunk covered
+    is an OPEN leaf."""
+    d = len(domain_lo)
+    unused = {(t, r): (tr.roots_lo[r], tr.roots_hi[r]) for t, tr in enumerate(trees) for r in range(len(tr.roots_lo))}
+    root_box: list[dict] = [{} for _ in trees]     # the checker's boxes of the chunks' roots
+    synthetic: list = []        # SPLIT nodes of the stitching: (var, k, left ref, right ref)
+    open_ref: dict = {}         # (t, i) of an OPEN node -> what continues it
+
+    def fill(slo, shi, blo, bhi):
+        """The reference of what covers the solver box [slo, shi] (the checker's [blo, bhi])."""
+        cands = _maximal([k for k, (lo, hi) in unused.items() if _inside(lo, hi, slo, shi)], unused)
+        for key in cands:
+            if np.array_equal(unused[key][0], slo) and np.array_equal(unused[key][1], shi):
+                del unused[key]
+                root_box[key[0]][key[1]] = (blo, bhi)
+                return ("tree", key[0], key[1])
+        for j in range(d):
+            for key in cands:
+                at = unused[key][0][j]
+                if slo[j] < at < shi[j] and all(unused[o][1][j] <= at or unused[o][0][j] >= at for o in cands):
+                    w = bhi[j] - blo[j]
+                    kk = int(np.clip(np.round((at - blo[j]) / w * QUANTUM) if w > 0 else QUANTUM // 2, 1, QUANTUM - 1))
+                    c = float(np.clip(quantized_cut(blo[j], bhi[j], float(kk)), blo[j], bhi[j]))
+                    sl_hi, sr_lo, l_hi, r_lo = shi.copy(), slo.copy(), bhi.copy(), blo.copy()
+                    sl_hi[j], sr_lo[j], l_hi[j], r_lo[j] = at, at, c, c
+                    idx = len(synthetic)
+                    synthetic.append([j, kk, None, None])
+                    synthetic[idx][2] = fill(slo, sl_hi, blo, l_hi)
+                    synthetic[idx][3] = fill(sr_lo, shi, r_lo, bhi)
+                    return ("syn", idx)
+        return ("open",)
+
+    dlo, dhi = np.asarray(domain_lo, float), np.asarray(domain_hi, float)
+    top = fill(dlo, dhi, dlo, dhi)
+    info = []
+    for t, tr in enumerate(trees):      # a chunk's continuations come after it in the chunks' order
+        b = _checker_boxes(tr, root_box[t])
+        info.append(b)
+        for k, i in enumerate(tr.open_ids):
+            i = int(i)
+            if np.isfinite(b["blo"][i, 0]):
+                open_ref[(t, i)] = fill(tr.open_lo[k], tr.open_hi[k], b["blo"][i], b["bhi"][i])
+    codes, var, kcut, qs, leafbox, aux = [], [], [], [], [], []
+    zero_q = bytes(2 * d)
+    stack = [top]
+    while stack:
+        ref = stack.pop()
+        if ref[0] == "open":
+            codes.append(OPEN)
+        elif ref[0] == "syn":
+            j, kk, left, right = synthetic[ref[1]]
+            codes.append(SPLIT)
+            var.append(j)
+            kcut.append(kk)
+            qs.append(zero_q)
+            stack.append(right)
+            stack.append(left)
+        else:
+            _, t, i = ref
+            tr, b = trees[t], info[t]
+            code = int(b["code"][i])
+            if code == OPEN:
+                stack.append(open_ref.get((t, i), ("open",)))
+            elif code == SPLIT:
+                codes.append(SPLIT)
+                var.append(int(tr.var[i]))
+                kcut.append(int(b["k"][i]))
+                qs.append(b["q"][i].tobytes())
+                stack.append(("tree", t, int(tr.right[i])))
+                stack.append(("tree", t, int(tr.left[i])))
+            else:
+                codes.append(code)
+                if code in WITH_BOX:
+                    leafbox.append((b["leaf_lo"][i], b["leaf_hi"][i]))
+                if code in WITH_AUX:
+                    aux.append(int(aux_map[t][tr.aux[i]]))
+    codes_a = np.array(codes, dtype=np.uint8)
+    q = np.frombuffer(b"".join(qs), dtype=np.uint8).reshape(-1, 2 * d)
+    lb = np.array([np.concatenate(x) for x in leafbox], dtype="<f8").reshape(-1, 2 * d)
+    tree = {"nodes": int(len(codes_a)), "codes": _pack(codes_a), "var": _pack(np.array(var, dtype=np.uint8)),
+            "cut": _pack(np.array(kcut, dtype=np.uint8)), "contracted": _pack(q.T.copy()),
+            "leaf_boxes": _pack(lb), "aux": _pack(np.array(aux, dtype="<i4"))}
+    counts = {name: int(np.sum(codes_a == c)) for c, name in enumerate(NAMES)}
+    return tree, counts
+
+
+#: the node codes' names (reports)
+NAMES = ("open", "split", "empty", "covered", "krawczyk_empty", "root", "settled", "undecided")
+
+
+# ----------------------------------------------------------------------------
+# reading: the boxes of every node, rebuilt from the domain
+# ----------------------------------------------------------------------------
+
+def decode_cover(tree: dict, d: int) -> dict:
+    """The streams of a tree's JSON form as arrays: ``codes`` (n,), ``parent`` (n,; -1 for the
+    root), ``left`` (n,; is the node its parent's left child), ``depth`` (n,), and per SPLIT node
+    ``var``, ``cut`` (quanta) and ``q`` (2d quanta), per boxed leaf ``leaf_lo``/``leaf_hi``, per
+    COVERED or SETTLED node ``aux``. ValueError if malformed or not one complete tree."""
+    if not isinstance(tree, dict):
+        raise ValueError("tree: expected a table")
+    n = tree.get("nodes")
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_NODES:
+        raise ValueError(f"tree.nodes: expected an integer in [1, {MAX_NODES}]")
+    codes = _unpack(tree.get("codes"), np.uint8, n, "tree.codes")
+    if np.any(codes > UNDECIDED):
+        raise ValueError("tree.codes: unknown node code")
+    # the shape: a preorder walk with a stack of the SPLIT nodes whose children are still to come
+    parent = np.full(n, -1, dtype=np.int64)
+    is_left = np.zeros(n, dtype=bool)
+    depth = np.zeros(n, dtype=np.int64)
+    stack: list = []      # [node, children seen]
+    code_list = codes.tolist()
+    plist, llist, dlist = [-1] * n, [False] * n, [0] * n
+    for i in range(n):
+        if i > 0:
+            if not stack:
+                raise ValueError("tree.codes: nodes after the end of the tree")
+            top = stack[-1]
+            plist[i] = top[0]
+            llist[i] = top[1] == 0
+            dlist[i] = dlist[top[0]] + 1
+            top[1] += 1
+            if top[1] == 2:
+                stack.pop()
+        if code_list[i] == SPLIT:
+            stack.append([i, 0])
+    if stack:
+        raise ValueError("tree.codes: the tree is cut (a SPLIT node lacks a child)")
+    parent[:], is_left[:], depth[:] = plist, llist, dlist
+    ns = int(np.sum(codes == SPLIT))
+    var = _unpack(tree.get("var"), np.uint8, ns, "tree.var").astype(np.int64)
+    if np.any(var >= d):
+        raise ValueError("tree.var: not a variable index")
+    cut = _unpack(tree.get("cut"), np.uint8, ns, "tree.cut").astype(np.float64)
+    if np.any((cut < 1) | (cut >= QUANTUM)):
+        raise ValueError(f"tree.cut: expected quanta in [1, {QUANTUM - 1}]")
+    q = _unpack(tree.get("contracted"), np.uint8, 2 * d * ns, "tree.contracted").reshape(2 * d, ns).T.astype(float)
+    nb = int(np.sum(np.isin(codes, WITH_BOX) & (codes != SPLIT)))
+    boxes = _unpack(tree.get("leaf_boxes"), "<f8", 2 * d * nb, "tree.leaf_boxes").reshape(nb, 2 * d)
+    if not np.all(np.isfinite(boxes)) or np.any(boxes[:, :d] > boxes[:, d:]):
+        raise ValueError("tree.leaf_boxes: not boxes (NaN, infinite or lo > hi)")
+    na = int(np.sum(np.isin(codes, WITH_AUX)))
+    aux = _unpack(tree.get("aux"), "<i4", na, "tree.aux").astype(np.int64)
+    return {"codes": codes, "parent": parent, "left": is_left, "depth": depth, "var": var, "cut": cut, "q": q,
+            "leaf_lo": boxes[:, :d], "leaf_hi": boxes[:, d:], "aux": aux}
+
+
+def rebuild_boxes(t: dict, domain_lo: np.ndarray, domain_hi: np.ndarray):
+    """Every node's box ``B`` and contracted box ``C`` from the domain and the decoded tree ``t``
+    (:func:`decode_cover`), level by level (vectorised over the nodes of a level):
+    ``(B_lo, B_hi, C_lo, C_hi)``, each (n, d). ``C = B`` for nodes without a contraction; a boxed
+    leaf's ``C`` is the stored box (whether it lies in ``B`` is the checker's to test)."""
+    codes, parent = t["codes"], t["parent"]
+    n, d = len(codes), len(domain_lo)
+    Blo, Bhi, Clo, Chi = (np.empty((n, d)) for _ in range(4))
+    cutv = np.full(n, np.nan)
+    sp = np.flatnonzero(codes == SPLIT)
+    rank = np.full(n, -1, dtype=np.int64)
+    rank[sp] = np.arange(len(sp))
+    boxed = np.flatnonzero(np.isin(codes, WITH_BOX) & (codes != SPLIT))
+    brank = np.full(n, -1, dtype=np.int64)
+    brank[boxed] = np.arange(len(boxed))
+    order = np.argsort(t["depth"], kind="stable")
+    levels = np.split(order, np.flatnonzero(np.diff(t["depth"][order])) + 1)
+    for level in levels:
+        if level[0] == 0:
+            Blo[0], Bhi[0] = domain_lo, domain_hi
+        else:
+            p = parent[level]
+            Blo[level], Bhi[level] = Clo[p], Chi[p]
+            v = t["var"][rank[p]]
+            left = t["left"][level]
+            Bhi[level[left], v[left]] = cutv[p[left]]
+            Blo[level[~left], v[~left]] = cutv[p[~left]]
+        Clo[level], Chi[level] = Blo[level], Bhi[level]
+        s = level[codes[level] == SPLIT]
+        if s.size:
+            r = rank[s]
+            qlo, qhi = quantized_box(Blo[s], Bhi[s], t["q"][r, :d], t["q"][r, d:])
+            Clo[s], Chi[s] = qlo, qhi
+            v = t["var"][r]
+            rows = np.arange(len(s))
+            cutv[s] = np.clip(quantized_cut(qlo[rows, v], qhi[rows, v], t["cut"][r]), qlo[rows, v], qhi[rows, v])
+        b = level[brank[level] >= 0]
+        if b.size:
+            Clo[b], Chi[b] = t["leaf_lo"][brank[b]], t["leaf_hi"][brank[b]]
+    return Blo, Bhi, Clo, Chi
