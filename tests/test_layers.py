@@ -1,8 +1,8 @@
-"""The layers of the code, read from the sources: ``certify`` -> ``solvers`` -> ``intervalcdpr`` (engine).
+"""The layers of the code, read from the sources: ``control`` -> ``certify`` -> ``solvers`` -> ``intervalcdpr`` (engine).
 
 Every import of every module is parsed (function-local ones too). The engine imports
 neither ``solvers`` nor ``certify``; ``solvers`` imports only the engine; ``certify``
-the engine and ``solvers``; only the CLI (``intervalcdpr.cli``) imports every layer and
+the engine and ``solvers``; ``control`` those three; only the CLI (``intervalcdpr.cli``) imports every layer and
 nothing imports the CLI. There is no import cycle between modules, no private name
 (``_x``) is imported from another module, and the certificate verifiers import nothing
 of the float solver tier (directly or through other project modules). On failure the
@@ -16,11 +16,12 @@ import pathlib
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-PACKAGES = ("intervalcdpr", "solvers", "certify")
+PACKAGES = ("intervalcdpr", "solvers", "certify", "control")
 
 #: what each layer may import
 ALLOWED = {"engine": {"engine"}, "solvers": {"engine", "solvers"}, "certify": {"engine", "solvers", "certify"},
-           "cli": {"engine", "solvers", "certify", "cli"}}
+           "control": {"engine", "solvers", "certify", "control"},
+           "cli": {"engine", "solvers", "certify", "control", "cli"}}
 
 #: modules that check certificates, and what they must not reach
 VERIFIERS = ("intervalcdpr.rigorous", "intervalcdpr.certificate", "certify.certificates", "certify.wfw_certificate",
@@ -165,6 +166,7 @@ def test_verifier_modules_exist():
     ("intervalcdpr.paver", "from certify import wfw\n", False, "upward import"),
     ("solvers.dgp", "from certify.wfw import WFWClassifier\n", False, "upward import"),
     ("certify.wfw", "from intervalcdpr.cli import main\n", False, "upward import"),
+    ("certify.wfw", "from control.servo import simulate_servo\n", False, "upward import"),
     ("certify.wfw", "from intervalcdpr.linalg import _gamma\n", False, "private name"),
     ("intervalcdpr.certificate", "from .interval import add\n", False, "float tier"),
     ("intervalcdpr.interval", "from . import linalg\n", False, "import cycle"),
