@@ -20,7 +20,8 @@ PROBLEMS.md §7.2) or ``f_i = -(H_i h_i + H_i sinh(pB_i) z)`` (catenary).
   :class:`intervalcdpr.solver.Solver` and certified (Krawczyk, re-checked in arb); ``complete``
   says whether the whole domain was decided. For inextensible cables the shape equations are
   solved in closed form and the search runs over the 6 unknowns ``ln H_i`` (the same solutions,
-  one to one).
+  one to one), contracted by :class:`solvers.catenary_ik.CtcCatenaryStatics` (the statics are
+  linear in the 12 end forces, each cable's vertical force a function of its horizontal one).
 * **m > 6**: the tensions form an (m − 6)-dimensional family. The distribution ``"mean"`` takes
   the chord tensions closest (2-norm) to the middle of their limits, ``"min-norm"`` the smallest
   ones, with the limits enforced: ``tau = argmin |tau - tau_ref|`` subject to the equilibrium and
@@ -51,11 +52,14 @@ import sympy
 from intervalcdpr import interval as ia
 from intervalcdpr.cables import (GRAVITY, CatenaryCable, ParabolicCable, StraightCable, catenary_expressions,
                                  parabolic_chord_tension_bounds, parabolic_length_enclosure)
+from intervalcdpr.contractors import CtcFixPoint
 from intervalcdpr.errors import InputError
 from intervalcdpr.expr import System
 from intervalcdpr.krawczyk import inflate, newton_polish
 from intervalcdpr.robot import Robot, parse_number
 from intervalcdpr.rounding import enclose_real
+
+from .catenary_ik import CatenaryStatics, CtcCatenaryStatics
 
 __all__ = ["IK_MODELS", "TENSION_DISTRIBUTIONS", "IkCable", "IkSolution", "IkResult", "inverse_kinematics",
            "rotation_zyx", "distribute_tensions", "parse_pose"]
@@ -573,19 +577,21 @@ def _catenary_all(robot, pose, w, w_exact, stiffness, tmin, tmax, h_min, time_li
             M += pose.r[i].cross(f)
             ineqs += [Hs[i] ** 2 + VB ** 2 - cap[i] ** 2, Hs[i] ** 2 + VA ** 2 - cap[i] ** 2]
         system = System(list(F + pose.f_ext) + list(M + pose.m_ext), list(etas), ineqs)
+        contractor = CtcFixPoint(CtcCatenaryStatics(_catenary_statics(pose, w_exact, tmax)), ratio=0.02, max_iter=8)
         lo = np.full(m, math.log(h_min) * (1 + 1e-12) - 1e-12)      # below ln h_min: enclose it
         hi = np.log(tmax.astype(float)) * (1 + 1e-12) + 1e-12
     else:
         eqs, syms, Hs, pAs, pBs = _catenary_system(pose, w_exact, stiffness)
         ineqs = [Hs[i] * (sympy.exp(p) + sympy.exp(-p)) / 2 - cap[i] for i in range(m) for p in (pAs[i], pBs[i])]
         system = System(eqs, syms, ineqs)
+        contractor = _catenary_contractor(system)
         lo, hi = np.empty(3 * m), np.empty(3 * m)
         for i in range(m):
             P = math.acosh(tmax[i] / h_min) * (1 + 1e-9)
             lo[3 * i:3 * i + 3] = [h_min, -P, -P]
             hi[3 * i:3 * i + 3] = [tmax[i], P, P]
     # multisection keeps the batches full (the per-batch cost is numpy's overhead, see Solver)
-    res = Solver(system, contractor=_catenary_contractor(system), max_boxes=max_boxes,
+    res = Solver(system, contractor=contractor, max_boxes=max_boxes,
                  time_limit=time_limit, multisect=256).solve(lo, hi)
     sols = []
     for s in res.solutions:
@@ -603,9 +609,27 @@ def _catenary_all(robot, pose, w, w_exact, stiffness, tmin, tmax, h_min, time_li
         sols.append(IkSolution(rows, bool(s.certified), [str(v) for v in system.symbols], s.x.tolist(),
                                [s.exist_lo.tolist(), s.exist_hi.tolist()]))
     stats = {"boxes": res.stats.boxes, "status": res.status.name.lower(), "undecided": int(len(res.undecided_lo)),
+             "search_time_s": res.stats.time["total"],
              "unknowns": "ln H (inextensible: shape solved in closed form)" if inextensible else "H, pA, pB",
              "domain": {"H": [h_min, [float(t) for t in tmax]], "tension at both ends": "<= t_max"}}
     return IkResult(robot.name, [], "catenary", None, sols, res.complete, stats)
+
+
+def _catenary_statics(pose, w_exact, tmax) -> CatenaryStatics:
+    """The enclosed data of the linear statics ``A H + B V = -w_ext`` and of the cable curves."""
+    m = pose.m
+    z = sympy.Matrix([0, 0, 1])
+    cols_h, cols_v = [], []
+    for i in range(m):
+        h = sympy.Matrix([pose.d[i][0] / pose.xb[i], pose.d[i][1] / pose.xb[i], 0])
+        cols_h.append([-v for v in list(h) + list(pose.r[i].cross(h))])
+        cols_v.append([-v for v in list(z) + list(pose.r[i].cross(z))])
+    M = _exact_enclosure([cols[i][k] for k in range(6) for cols in (cols_h, cols_v) for i in range(m)])
+    M = (M[0].reshape(6, 2 * m), M[1].reshape(6, 2 * m))
+    b = _exact_enclosure([-v for v in list(pose.f_ext) + list(pose.m_ext)])
+    a = _exact_enclosure([w_exact[i] * pose.xb[i] / 2 for i in range(m)])
+    c = _exact_enclosure([w_exact[i] * pose.zb[i] / 2 for i in range(m)])
+    return CatenaryStatics(a, c, M, b, np.asarray(tmax, float))
 
 
 def _inextensible_parameters(pose, w, H):
