@@ -18,10 +18,13 @@ an uninterrupted run, box counts included.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import os
+import pickle
 import re
+import sys
 import time
 import zipfile
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -31,6 +34,7 @@ from typing import Any, Callable, Iterator, Protocol
 import numpy as np
 
 from .atomic import atomic_path, atomic_write_text
+from .blas import single_threaded_environment
 from .errors import InputError
 from .expr import System
 from .paver import Paver, Paving, PavingStats
@@ -130,6 +134,78 @@ def _chunk_name(cid: tuple) -> str:
 
 def _execute(job: Job, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
     return job.run_chunk(lo, hi, w0, max_boxes, domain, time_limit, on_batch)
+
+
+def _execute_in_worker(job, lo, hi, w0, max_boxes, domain=None, time_limit=None) -> ChunkOutput:
+    """:func:`_execute` in a worker process: the process prepared once, the job taken from the
+    process's cache when it was shared (:class:`Shared`)."""
+    _prepare_worker_process()
+    return _execute(job.get() if isinstance(job, Shared) else job, lo, hi, w0, max_boxes, domain, time_limit)
+
+
+@functools.cache
+def _prepare_worker_process() -> None:
+    """Once per worker process, before its first chunk.
+
+    Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``
+    (``distributed.nanny.pre-spawn-environ``). Setting any glibc malloc threshold turns glibc's
+    dynamic mmap threshold off, so every numpy temporary above 128 KiB is mapped and unmapped again:
+    page faults and zeroed pages on each array operation. On the paving of
+    ``benchmarks/bench_parallel.py`` that was 2.2 s of system CPU in 9.6 s of chunk CPU (serial:
+    0.34 s in 5.6 s); with the thresholds below it is 0.09 s. The thresholds keep arrays below
+    32 MiB on the heap and return memory to the system above 64 MiB of free heap.
+    """
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(_M_MMAP_THRESHOLD, 32 << 20)
+        libc.mallopt(_M_TRIM_THRESHOLD, 64 << 20)
+    except (OSError, AttributeError):        # not glibc: nothing to undo
+        return
+
+
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3      #: glibc's mallopt parameters (malloc.h)
+
+
+class Shared:
+    """An object pickled once where it is made and unpickled once per worker process.
+
+    loky pickles the arguments of every task: a job passed as it is would be pickled for every chunk
+    and unpickled by the worker every time (a DGP solver with its tapes, Carricato's all-taut set:
+    215 kB, about 10 ms to pickle and up to 18 ms to unpickle; a chunk of the paving of
+    ``benchmarks/bench_parallel.py`` takes about 70 ms). The bytes still travel with each task, but a
+    worker that has seen them keeps the object, keyed by their SHA-256, for the next chunks.
+    """
+
+    _CACHE_SIZE = 4          #: objects a worker process keeps (the newest)
+
+    def __init__(self, obj: Any):
+        self._payload = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+        self._digest = hashlib.sha256(self._payload).hexdigest()
+        self._obj = obj
+
+    def __getstate__(self):
+        return {"digest": self._digest, "payload": self._payload}
+
+    def __setstate__(self, state):
+        self._digest, self._payload = state["digest"], state["payload"]
+        self._obj = _WORKER_OBJECTS.get(self._digest)
+
+    def get(self) -> Any:
+        """The object (unpickled at the first call in this process, then from the process's cache)."""
+        if self._obj is None:
+            self._obj = pickle.loads(self._payload)
+            _WORKER_OBJECTS[self._digest] = self._obj
+            while len(_WORKER_OBJECTS) > self._CACHE_SIZE:
+                _WORKER_OBJECTS.pop(next(iter(_WORKER_OBJECTS)))
+        return self._obj
+
+
+#: the objects of :class:`Shared` a worker process has unpickled, oldest first (a process cache)
+_WORKER_OBJECTS: dict[str, Any] = {}
 
 
 #: what a checkpoint folder's meta.json says it is (a folder of another version is refused)
@@ -258,7 +334,8 @@ class Executor(Protocol):
         """How many tasks run at once (loky: ``n_jobs``; Dask: the cluster's threads now)."""
 
     def share(self, obj: Any) -> Any:
-        """``obj`` as an argument for many tasks (Dask: scattered once to every worker)."""
+        """``obj`` as an argument for many tasks (loky: a :class:`Shared`, unpickled once per worker;
+        Dask: scattered once to every worker)."""
 
     def submit(self, fn: Callable, *args: Any, key: str | None = None) -> Any:
         """Run ``fn(*args)`` on a worker; ``key`` names the task on Dask (loky ignores it)."""
@@ -278,16 +355,17 @@ class LokyExecutor:
     def __init__(self, n_jobs: int):
         from joblib.externals.loky import get_reusable_executor
 
-        self._get = get_reusable_executor
+        # the workers start with one BLAS thread (intervalcdpr.blas)
+        self._get = functools.partial(get_reusable_executor, env=single_threaded_environment())
         self.n_jobs = int(n_jobs)
-        self._pool = get_reusable_executor(max_workers=self.n_jobs)
+        self._pool = self._get(max_workers=self.n_jobs)
 
     @property
     def workers(self) -> int:
         return self.n_jobs
 
     def share(self, obj: Any) -> Any:
-        return obj
+        return Shared(obj)
 
     def submit(self, fn: Callable, *args: Any, key: str | None = None) -> Any:
         try:
@@ -512,7 +590,7 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
                     while pending and len(in_flight) < slots and not over_budget():
                         cid = min(pending)
                         clo, chi = pending.pop(cid)
-                        fut = pool.submit(_execute, shared_job, clo, chi, w0, budget_for_chunk(), domain, time_left())
+                        fut = pool.submit(_execute_in_worker, shared_job, clo, chi, w0, budget_for_chunk(), domain, time_left())
                         in_flight[fut] = (cid, clo, chi)
                     if not in_flight:
                         budget_stopped = bool(pending)

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from intervalcdpr.blas import BLAS_THREAD_VARIABLES
 from intervalcdpr.expr import System
 from intervalcdpr.errors import InputError
 from intervalcdpr.parallel import PaveJob, SolveJob, executor, run, split_boxes
@@ -220,7 +221,47 @@ def test_executor_factory_runs_tasks_on_loky():
         while len(done) < len(futures):
             done |= pool.wait_any([f for f in futures if f not in done])
         assert [f.result() for f in futures] == [0, 1, 4, 9, 16]
-        assert pool.share(DOMAIN) is DOMAIN
+        # loky pickles every task's arguments: a shared object is pickled once, unpickled once per worker
+        assert pool.share(DOMAIN).get() is DOMAIN
+
+
+def _shared_identity(shared):
+    return os.getpid(), id(shared.get()), shared.get()
+
+
+def _blas_environment():
+    return {k: os.environ.get(k) for k in BLAS_THREAD_VARIABLES}
+
+
+def test_a_shared_object_is_unpickled_once_per_loky_worker():
+    job = {"data": np.arange(1000.0)}
+    with executor("loky", n_jobs=2) as pool:
+        shared = pool.share(job)
+        out = [f.result() for f in [pool.submit(_shared_identity, shared) for _ in range(12)]]
+    ids = {}
+    for pid, oid, value in out:
+        assert np.array_equal(value["data"], job["data"])
+        ids.setdefault(pid, set()).add(oid)
+    assert all(len(v) == 1 for v in ids.values())      # one object per worker process, reused
+
+
+def test_loky_workers_start_with_one_blas_thread_unless_told():
+    with executor("loky", n_jobs=2) as pool:
+        got = pool.submit(_blas_environment).result()
+    assert got == {k: os.environ.get(k, "1") for k in BLAS_THREAD_VARIABLES}
+
+
+@pytest.mark.parametrize("given", [None, "3"])
+def test_the_command_line_sets_one_blas_thread_before_numpy_unless_told(given):
+    env = {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARIABLES}
+    if given is not None:
+        env["OPENBLAS_NUM_THREADS"] = given
+    # main() sets them before it loads numpy; a process that has numpy already is left alone
+    code = ("import os; from intervalcdpr.cli import main; main([]); import numpy; "
+            "from intervalcdpr.blas import limit_threads_before_numpy as f; "
+            "print(f(), os.environ['OPENBLAS_NUM_THREADS'], os.environ['OMP_NUM_THREADS'])")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert out.splitlines()[-1].split() == ["False", given or "1", "1"]
 
 
 def test_executor_factory_refuses_unknown_backends_and_dask_without_a_cluster():

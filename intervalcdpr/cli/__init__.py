@@ -16,6 +16,7 @@ import re
 import sys
 
 from .. import __version__
+from ..blas import limit_threads_before_numpy
 from ..errors import InputError
 from .options import check_run_options
 from .progress import ProgressBar  # noqa: F401  (re-exported for notebooks and tests)
@@ -63,6 +64,8 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 
 
 def main(argv=None) -> int:
+    # one BLAS thread unless the environment says otherwise, before numpy is loaded (intervalcdpr.blas)
+    limit_threads_before_numpy()
     parser = build_parser()
     try:
         args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
