@@ -215,7 +215,6 @@ def _model(ops, A, r, p, H, w, horizontal=None, load_moment_rate=None):
     ``p`` (3,), ``H`` (m,), ``w`` (m,) floats; ``horizontal`` (m, 3): the unit ``x`` axes of the
     ``F_Ai`` (default: from the chords); ``load_moment_rate`` (3, 3): ``G`` with
     ``d/dt (moment of the load about E) = G omega`` (``None``: the paper's constant wrench)."""
-    m = A.shape[0]
     eye = np.eye(3)
     d = (p + r) - A                                       # A_i B_i, base frame
     L = ops.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
@@ -243,7 +242,7 @@ def _model(ops, A, r, p, H, w, horizontal=None, load_moment_rate=None):
     Lxz = ops.sqrt(X * X + Z * Z)
     cos0, sin0 = X / Lxz, Z / Lxz
     # eqs 25-28: u_i (non-unit) = (H / cos beta0) u, with beta0' from eq 26
-    dbeta_row = ops.stack([-Z, zero, X], -1) / (X * X)[:, None]                   # (cos^2 b0 / X^2)(-Z, 0, X) / cos^2 b0
+    dbeta_row = ops.stack([-Z, zero, X], -1) / (X * X)[:, None]       # beta0' / cos^2(beta0), eq 26
     D_f = ((H * sin0)[:, None, None] * u[:, :, None]) * dbeta_row[:, None, :]     # (m, 3, 3)
     D_u1 = D_f @ D_B + (H / cos0)[:, None, None] * D_u
     D_u2 = u / cos0[:, None]                                                       # (m, 3)

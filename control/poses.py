@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["rotation_zyx", "cross", "cross_matrix", "rotation_exp", "rotation_log", "zyx_angles", "pose_error", "interaction_matrix"]
+__all__ = ["rotation_zyx", "cross", "cross_matrix", "rotation_exp", "rotation_log", "zyx_angles", "pose_error",
+           "interaction_matrix"]
 
 
 def rotation_zyx(angles) -> np.ndarray:

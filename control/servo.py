@@ -110,7 +110,8 @@ class ServoSettings:
         if self.load not in LOAD_MODELS:
             raise InputError(f"load: expected one of {', '.join(LOAD_MODELS)}, got {self.load!r}")
         if self.gain * self.period >= 1:
-            raise InputError(f"gain x period: must be below 1 (the sampled loop overshoots), got {self.gain * self.period:g}")
+            raise InputError(f"gain x period: must be below 1 (the sampled loop overshoots), "
+                             f"got {self.gain * self.period:g}")
 
     @property
     def steps(self) -> int:
@@ -194,7 +195,10 @@ def final_error_statistics(runs: list[ServoRun]) -> dict:
     done = [r for r in runs if r.completed]
     t = np.array([1000.0 * r.final_translation for r in done])
     o = np.array([r.final_rotation for r in done])
-    stat = (lambda v: (float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0)) if done else (lambda v: (None, None))
+    def stat(v):
+        if not len(v):
+            return (None, None)
+        return (float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0)
     return {"translation_mm": stat(t), "orientation_deg": stat(o), "runs": len(runs), "completed": len(done)}
 
 

@@ -535,11 +535,219 @@ plot_map(wide, str(OUT / "3rpr-point-inf-wide.png"), robot)
 display(Image(str(OUT / "3rpr-point-inf-wide.png")))'''),
 ]
 
+
+# ---------------------------------------------------------------------------
+# 5. Dallej et al.: vision-based control of CoGiRo with sagging cables
+# ---------------------------------------------------------------------------
+
+SERVO = [
+    ("md", """\
+# Dallej et al.: 3D pose visual servoing of CoGiRo with sagging cables
+
+The seed paper models each cable of a large robot as a parabola (its weight spread over the
+horizontal span), derives the instantaneous inverse kinematics `l' = D_a tau_e` (eqs 8-34: it
+depends on the pose, the tangents of the cables at the winches and the tensions, all measurable)
+and closes a position-based visual-servoing loop with it (eqs 35-37) on a simulated CoGiRo.
+
+This notebook checks `D_a` against finite differences of the quasi-static inverse kinematics,
+encloses it over a pose box, runs the servo loop against a plant with *elastic catenary* cables
+(not the controller's model), reproduces Figs 6-7 and Table III with the paper's noise, compares
+with a massless-cable controller at the four robot sizes of Table II, and certifies the tension
+feasibility (parabolic WFW) of boxes covering the trajectory. The model and its assumptions are
+in `docs/control.md`.
+
+""" + SWITCH),
+    ("code", '''\
+import os
+import pathlib
+import tempfile
+from dataclasses import asdict, replace
+
+import numpy as np
+from IPython.display import Image, display
+
+from control.experiments import (TABLE_II_SCALES, convergence_rates, line_deviation, model_comparison, noisy_runs,
+                                 sag_angles)
+from control.kinematics import (CableRobotData, instantaneous_ik, instantaneous_ik_enclosure,
+                                mean_distribution_forces, nearest_equilibrium_forces, parabolic_lengths)
+from control.plant import CatenaryPlant
+from control.plots import plot_errors, plot_trajectories
+from control.poses import cross, rotation_exp, rotation_zyx
+from control.servo import (NO_NOISE, PAPER_DESIRED, PAPER_START, PAPER_TABLE_III, Noise, ServoSettings,
+                           simulate_servo, trajectory_feasibility)
+from intervalcdpr.robot import load_robot
+
+''' + SETTINGS + '''
+RUNS = 2 if FAST else 100            # noisy runs per controller (Table III)
+SEED = 1
+STIFFNESS = 1.0e6                    # EA of the plant's cables (N): an assumption, the robot file has none
+SCALES = {k: v for k, v in TABLE_II_SCALES.items() if not FAST or v == 75 / 10.8}
+SERVO_SETTINGS = ServoSettings(duration=5.0 if FAST else 15.0)   # fast: the transient only
+print(f"fast mode: {FAST}; {RUNS} noisy runs per controller, seed {SEED}; plant EA {STIFFNESS:g} N; "
+      f"{asdict(SERVO_SETTINGS)}; figures in {OUT}")'''),
+    ("md", """\
+## The robot and the poses
+
+CoGiRo as in `intervalcdpr/robots/cogiro.toml` (8 cables, 91 kg platform, 0.1 kg/m cables: an
+assumption of the file). The paper's base frame is at the platform's home pose, (0, 0, 2) m in
+the file: its start (0, 0, 0) and goal (2, 1, 1) m, (0, 10, 20) deg are those poses here."""),
+    ("code", '''\
+robot = load_robot("cogiro")
+data = CableRobotData.from_robot(robot)
+print(robot.describe())
+print(f"start {PAPER_START}, goal {PAPER_DESIRED} (m, deg; R = Rz Ry Rx)")'''),
+    ("md", """\
+## `D_a` against finite differences (eqs 8-34)
+
+The paper's statics reduction (eq 33) takes the least-norm rate of the horizontal forces that
+keeps the platform in equilibrium, with the external wrench about `E` constant (eq 21). That is
+the derivative of the quasi-static IK whose tension distribution is *the equilibrium nearest the
+present one*. Central differences of that IK (lengths of eq 7) along the six unit velocities
+match `D_a` with an error falling as h^2. `load="exact"` also turns the load's moment with the
+platform (CoGiRo's centre of mass is 0.26 m above `E`). The IK's `"mean"` distribution (chord
+tensions nearest the middle of their limits) has another derivative: its tensions follow other
+rates."""),
+    ("code", '''\
+def fd(p, R, H0, h, load, mean=False):
+    moment = None if load == "exact" else cross(R @ data.load_point, data.load_force)
+    def lengths(s, tau):
+        pp, RR = p + s * tau[:3], rotation_exp(s * tau[3:]) @ R
+        H = mean_distribution_forces(data, pp, RR) if mean else nearest_equilibrium_forces(data, pp, RR, H0, moment)
+        return parabolic_lengths(data, pp, RR, H)
+    return np.column_stack([(lengths(h, e) - lengths(-h, e)) / (2 * h) for e in np.eye(6)])
+
+rng = np.random.default_rng(0)
+poses = [(np.array(PAPER_DESIRED[0]), PAPER_DESIRED[1])] + [
+    (np.array([0, 0, 2.0]) + rng.uniform(-1, 1, 3) * [3, 2, 0.8], tuple(rng.uniform(-12, 12, 3))) for _ in range(4)]
+print(f"{'pose':38s} {'|D_a - D_L|':>11s} {'err h=1e-3':>11s} {'err h=1e-4':>11s} {'paper vs exact':>14s} "
+      f"{'vs mean distr.':>14s}")
+for p, ang in poses:
+    R = rotation_zyx(ang)
+    H0 = mean_distribution_forces(data, p, R)
+    paper = instantaneous_ik(data, p, R, H0, load="paper")
+    exact = instantaneous_ik(data, p, R, H0, load="exact").D_a
+    scale = np.abs(paper.D_a).max()
+    e3, e4 = (np.abs(fd(p, R, H0, h, "paper") - paper.D_a).max() / scale for h in (1e-3, 1e-4))
+    dm = np.abs(fd(p, R, H0, 1e-4, "exact", mean=True) - exact).max() / scale
+    label = f"{np.round(p, 2).tolist()} {np.round(ang, 1).tolist()}"
+    print(f"{label:38s} {np.abs(paper.D_a - paper.D_L).max() / scale:11.2e} {e3:11.2e} {e4:11.2e} "
+          f"{np.abs(paper.D_a - exact).max() / scale:14.2e} {dm:14.2e}")
+print("(all relative to max |D_a|; D_L: the massless model)")'''),
+    ("md", """\
+## `D_a` over a pose box (interval version)
+
+An outward-rounded enclosure of `D_a` for every pose of a box and every horizontal force in a
+range, with the engine's interval kernels and a verified linear solve. It holds for every point;
+its width grows quickly with the box (the statics' pseudo-inverse is evaluated naively)."""),
+    ("code", '''\
+p0, a0 = np.array([1.0, 0.5, 2.5]), np.array([0.0, 5.0, 10.0])
+H0 = mean_distribution_forces(data, p0, rotation_zyx(a0))
+D0 = instantaneous_ik(data, p0, rotation_zyx(a0), H0).D_a
+for ep, ea, eh in ((0.0, 0.0, 0.0), (1e-4, 0.005, 1e-3), (1e-3, 0.02, 1e-2), (2e-3, 0.05, 1e-2)):
+    try:
+        lo, hi = instantaneous_ik_enclosure(data, p0 - ep, p0 + ep, np.column_stack([a0 - ea, a0 + ea]),
+                                            H0 * (1 - eh), H0 * (1 + eh))
+        print(f"box +-{ep} m, +-{ea} deg, H +-{100 * eh:g} %: max width {np.max(hi - lo):.3e} "
+              f"(max |D_a| {np.abs(D0).max():.3f}); contains D_a at the centre: {bool(np.all((lo <= D0) & (D0 <= hi)))}")
+    except ArithmeticError as exc:
+        print(f"box +-{ep} m, +-{ea} deg: {exc}")'''),
+    ("md", """\
+## The servo loop without noise: exponential, decoupled convergence (Fig. 6) and the path (Fig. 7)
+
+The sampled loop with gain lambda and period T decays as (1 - lambda T)^k, a rate
+ln(1 - lambda T) / T. The paper's translation error `^m t_m*` (the goal seen from the platform) is
+straight in the *platform* frame; in the fixed frame the path bends while the platform turns.
+The error `t - t*` in the fixed frame (`translation="fixed"`) gives the straight line that
+Fig. 7 shows."""),
+    ("code", '''\
+plant = CatenaryPlant(data, STIFFNESS)
+clean = simulate_servo(plant, PAPER_START, PAPER_DESIRED, SERVO_SETTINGS, NO_NOISE, np.random.default_rng(0))
+fixed = simulate_servo(plant, PAPER_START, PAPER_DESIRED, replace(SERVO_SETTINGS, translation="fixed"), NO_NOISE,
+                       np.random.default_rng(0))
+expected_rate = np.log(1 - SERVO_SETTINGS.gain * SERVO_SETTINGS.period) / SERVO_SETTINGS.period
+for name, run in (("paper's s_t = ^m t_m*", clean), ("fixed-frame s_t = t - t*", fixed)):
+    kt, ko = convergence_rates(run)
+    print(f"{name}: rates {kt:.4f} (translation), {ko:.4f} (rotation) 1/s, expected {expected_rate:.4f}; "
+          f"final errors {1000 * run.final_translation:.3f} mm, {run.final_rotation:.4f} deg; "
+          f"largest distance from the straight line {line_deviation(run, PAPER_DESIRED[0]):.3f} m; "
+          f"winch tensions {run.tension_a.min():.0f} - {run.tension_a.max():.0f} N")
+plot_errors(clean, str(OUT / "servo-translation.png"), "translation", "translation error, no noise")
+display(Image(str(OUT / "servo-translation.png")))
+plot_errors(clean, str(OUT / "servo-rotation.png"), "rotation", "rotation error (theta u), no noise")
+display(Image(str(OUT / "servo-rotation.png")))
+plot_trajectories({"paper's error": clean, "fixed-frame error": fixed}, PAPER_DESIRED[0], str(OUT / "servo-path.png"))
+display(Image(str(OUT / "servo-path.png")))'''),
+    ("md", """\
+## Table III: final errors over noisy runs
+
+At every sample: each measured position coordinate off by up to 5 cm, each measured angle by up
+to 2 deg, each measured tangent turned by up to 0.2 deg about a random axis (uniform draws);
+tensions exact. The same runs with the massless controller (`D_L`, chords) for comparison."""),
+    ("code", '''\
+tables = {}
+noisy_example = None
+for controller in ("parabolic", "straight"):
+    tables[controller], runs = noisy_runs(plant, PAPER_START, PAPER_DESIRED, replace(SERVO_SETTINGS, controller=controller),
+                                          Noise(), RUNS, SEED)
+    noisy_example = noisy_example or runs[0]
+print(f"gain {SERVO_SETTINGS.gain} 1/s, period {SERVO_SETTINGS.period} s, {SERVO_SETTINGS.duration} s per run, {RUNS} runs, seed {SEED}")
+print(f"{'':28s} {'translation (mm)':>20s} {'orientation (deg)':>20s}")
+pt, po = PAPER_TABLE_III["translation_mm"], PAPER_TABLE_III["orientation_deg"]
+print(f"{'paper (Table III)':28s} {pt[0]:>9.1f} +- {pt[1]:<7.1f} {po[0]:>9.3f} +- {po[1]:<7.3f}")
+for controller, tab in tables.items():
+    t, o = tab["translation_mm"], tab["orientation_deg"]
+    print(f"{'this, ' + controller + ' D_a':28s} {t[0]:>9.1f} +- {t[1]:<7.1f} {o[0]:>9.3f} +- {o[1]:<7.3f}"
+          f"   ({tab['completed']} of {tab['runs']} runs completed)")
+print(f"noise-to-final-error ratios of the paper: translation {pt[0] / 50:.3f}, orientation {po[0] / 2:.4f}; "
+      f"here: {tables['parabolic']['translation_mm'][0] / 50:.3f}, {tables['parabolic']['orientation_deg'][0] / 2:.4f}")
+plot_errors(noisy_example, str(OUT / "servo-noisy-translation.png"), "translation", "translation error, one noisy run")
+display(Image(str(OUT / "servo-noisy-translation.png")))
+plot_errors(noisy_example, str(OUT / "servo-noisy-rotation.png"), "rotation", "rotation error, one noisy run")
+display(Image(str(OUT / "servo-noisy-rotation.png")))'''),
+    ("md", """\
+## How much the sag model matters: the robot scaled as in Table II
+
+The same loop without noise at the paper's four robot sizes (base anchors scaled about the
+floor's centre; platform, load and 0.1 kg/m cables unchanged), with the parabolic controller and
+with the massless one, against the elastic-catenary plant. `dbeta` is Table II's sag angle at the
+goal (the paper gives neither its cable density nor its tension distribution: ours is the IK's
+`"mean"`)."""),
+    ("code", '''\
+print(f"{'size (m)':15s} {'dbeta (deg)':>13s} | {'controller':10s} {'rate t':>8s} {'rate r':>8s} "
+      f"{'final (mm)':>10s} {'final (deg)':>11s} {'tensions (N)':>14s}")
+for name, s in SCALES.items():
+    c = model_comparison(robot, s, PAPER_START, PAPER_DESIRED, SERVO_SETTINGS, STIFFNESS)
+    db = f"{min(c['sag_angles_deg']):.2f}-{max(c['sag_angles_deg']):.2f}"
+    for k, controller in enumerate(("parabolic", "straight")):
+        r = c[controller]
+        print(f"{name if k == 0 else '':15s} {db if k == 0 else '':>13s} | {controller:10s} {r['rate_translation']:8.4f} "
+              f"{r['rate_rotation']:8.4f} {r['final_translation_mm']:10.3f} {r['final_rotation_deg']:11.4f} "
+              f"{r['tension_min']:6.0f}-{r['tension_max']:<6.0f}")'''),
+    ("md", """\
+## Certified tension feasibility along the trajectory
+
+Boxes covering the noiseless run's sampled poses (position and orientation intervals) are
+classified by the certified parabolic WFW (`certify.wfw.WFWClassifier(cable_model="parabolic")`,
+winch-end tensions in the file's [100, 5000] N, the load's wrench enclosed over each orientation
+box): *feasible* means every pose of the box admits tensions within the limits that balance the
+load. What is not proven is reported undecided, with its volume."""),
+    ("code", '''\
+boxes = trajectory_feasibility(robot, clean)
+count = {v: sum(b.verdict == v for b in boxes) for v in ("feasible", "undecided", "infeasible")}
+print(f"{len(boxes)} boxes cover the {len(clean.position)} samples: {count}; "
+      f"position volume not proven feasible {sum(b.volume for b in boxes if b.verdict != 'feasible'):.3g} m^3")
+for b in boxes[:3] + boxes[-2:]:
+    print(f"  samples {b.first}-{b.last}: x in {np.round(b.lo, 3).tolist()} - {np.round(b.hi, 3).tolist()}, "
+          f"angles {np.round(b.angles_lo, 3).tolist()} - {np.round(b.angles_hi, 3).tolist()}: {b.verdict}")'''),
+]
+
+
 NOTEBOOKS = {
     "berti2012-ex1.ipynb": BERTI,
     "carricato2012-4cable.ipynb": CARRICATO,
     "ipanema-wfw.ipynb": WFW,
     "khalilpour2012-3rpr-sensitivity.ipynb": SENS,
+    "cogiro-visual-servoing.ipynb": SERVO,
 }
 
 

@@ -221,7 +221,8 @@ def test_statistics():
                                                                   (1.0, 1.0, False))]
     s = final_error_statistics(runs)
     assert s["runs"] == 3 and s["completed"] == 2
-    assert np.allclose(s["translation_mm"], (2.0, np.sqrt(2.0))) and np.allclose(s["orientation_deg"], (0.2, np.sqrt(0.02)))
+    assert np.allclose(s["translation_mm"], (2.0, np.sqrt(2.0)))
+    assert np.allclose(s["orientation_deg"], (0.2, np.sqrt(0.02)))
 
 
 def test_settings_are_validated():
