@@ -287,11 +287,10 @@ def _kkt_equations(pose: _Pose, tau, mu, ref, active, bounds, weights_exact, mod
     return eqs
 
 
-def _arb_ball(value):
-    """An arb ball containing the exact real ``value`` (a sympy number)."""
+def _ball_of(lo: float, hi: float):
+    """The arb ball of the float interval ``[lo, hi]``."""
     from flint import arb
 
-    lo, hi = enclose_real(value)
     return arb(lo).union(arb(hi))
 
 
@@ -313,11 +312,21 @@ def _certify_linear(eqs: list, unknowns: list):
 
     A, b = sympy.linear_eq_to_matrix(eqs, unknowns)
     n = len(unknowns)
-    Af = np.array([[float(sympy.N(A[i, j], 20)) for j in range(n)] for i in range(n)])
-    bf = np.array([float(sympy.N(b[i], 20)) for i in range(n)])
+    # each distinct entry enclosed once (the wrench columns appear in W and in its transpose); the
+    # float system is the midpoint of the enclosures
+    memo: dict = {}
+
+    def ball(e):
+        if e not in memo:
+            memo[e] = enclose_real(e)
+        return memo[e]
+    Ae = [[ball(A[i, j]) for j in range(n)] for i in range(n)]
+    be = [ball(b[i]) for i in range(n)]
+    Af = np.array([[0.5 * (lo + hi) for lo, hi in row] for row in Ae])
+    bf = np.array([0.5 * (lo + hi) for lo, hi in be])
     x = np.linalg.solve(Af, bf)
-    Ab = arb_mat([[_arb_ball(A[i, j]) for j in range(n)] for i in range(n)])
-    bb = arb_mat([[_arb_ball(b[i])] for i in range(n)])
+    Ab = arb_mat([[_ball_of(*e) for e in row] for row in Ae])
+    bb = arb_mat([[_ball_of(*e)] for e in be])
     try:
         sol = Ab.solve(bb)
     except ZeroDivisionError:
@@ -362,14 +371,30 @@ def _cable_rows(pose, model, H, slope_a, slope_b, L0, ta, tb, tmin, tmax, L0_enc
     return out
 
 
-def _linear_ik(robot, pose, model, distribution, w, w_exact, tmin, tmax) -> IkResult:
-    """Straight or parabolic cables: the distribution's QP, then its KKT system certified."""
-    m = pose.m
+def _distribution_data(model, pose, w, tmin, tmax, distribution):
+    """Float data of the distribution's QP: ``(W, b, lo, hi, ref)`` (``W tau = b``, the chord-tension
+    bounds and the reference point)."""
     W = pose.wrench_matrix()
     b = -pose.wext - (pose.weight_wrench(w) if model == "parabolic" else 0.0)
     lo, hi = _chord_bounds(model, pose, w, tmin, tmax)
     # "mean": the middle of the limits (a cable without an upper limit: its lower one)
-    ref = np.where(np.isfinite(hi), 0.5 * (lo + hi), lo) if distribution == "mean" else np.zeros(m)
+    ref = np.where(np.isfinite(hi), 0.5 * (lo + hi), lo) if distribution == "mean" else np.zeros(pose.m)
+    return W, b, lo, hi, ref
+
+
+def _float_multipliers(W, tau, ref, active) -> np.ndarray:
+    """The KKT multipliers ``mu`` of the free cables, ``tau_F - ref_F = (W_F)^T mu`` (least squares)."""
+    free = [i for i in range(W.shape[1]) if i not in set(active)]
+    if not free:
+        return np.zeros(W.shape[0])
+    return np.linalg.lstsq(W[:, free].T, (tau - ref)[free], rcond=None)[0]
+
+
+def _linear_ik(robot, pose, model, distribution, w, w_exact, tmin, tmax, certify: bool = True) -> IkResult:
+    """Straight or parabolic cables: the distribution's QP, then its KKT system certified (unless
+    ``certify`` is False: the float solution)."""
+    m = pose.m
+    W, b, lo, hi, ref = _distribution_data(model, pose, w, tmin, tmax, distribution)
     res = distribute_tensions(W, b, lo, np.where(np.isfinite(hi), hi, 1e300), ref)
     notes = []
     if res is None:
@@ -380,15 +405,19 @@ def _linear_ik(robot, pose, model, distribution, w, w_exact, tmin, tmax) -> IkRe
         notes.append("no tension distribution satisfies the limits at this pose; the solution shown ignores them")
     else:
         tau, act_lo, act_hi = res
-    # the square KKT system in (tau, mu), exact data, solved in arb
     taus = sympy.symbols(f"tau1:{m + 1}")
     mus = sympy.symbols("mu1:7")
-    bounds = {i: _exact_bound(model, pose, w_exact, robot, i, "lo") for i in act_lo}
-    bounds.update({i: _exact_bound(model, pose, w_exact, robot, i, "hi") for i in act_hi})
-    ref_exact = _exact_ref(model, pose, w_exact, robot, distribution)
-    eqs = _kkt_equations(pose, taus, mus, ref_exact, set(act_lo) | set(act_hi), bounds, w_exact, model)
-    certified, x, elo, ehi = _certify_linear(eqs, list(taus) + list(mus))
     unknowns = [str(v) for v in list(taus) + list(mus)]
+    if certify:
+        # the square KKT system in (tau, mu), exact data, solved in arb
+        bounds = {i: _exact_bound(model, pose, w_exact, robot, i, "lo") for i in act_lo}
+        bounds.update({i: _exact_bound(model, pose, w_exact, robot, i, "hi") for i in act_hi})
+        ref_exact = _exact_ref(model, pose, w_exact, robot, distribution)
+        eqs = _kkt_equations(pose, taus, mus, ref_exact, set(act_lo) | set(act_hi), bounds, w_exact, model)
+        certified, x, elo, ehi = _certify_linear(eqs, list(taus) + list(mus))
+    else:
+        certified, elo, ehi = False, None, None
+        x = np.concatenate([tau, _float_multipliers(W, tau, ref, tuple(act_lo) + tuple(act_hi))])
     tau = x[:m]
     H = tau * pose.xbf / pose.Lf
     enc = None
@@ -653,36 +682,97 @@ def _inextensible_length_enclosure(pose, w_exact, hlo, hhi):
     return ia.sqrt(*ia.add(*ia.sqr(*zb), *ia.sqr(*t)))
 
 
-def _catenary_distributed(robot, pose, w, w_exact, stiffness, tmin, tmax, distribution) -> IkResult:
+def _catenary_distribution_float(pose, w, stiffness, H0, mu0, active, bounds, ref,
+                                 max_iter: int = 40) -> np.ndarray | None:
+    """Float Newton (central-difference Jacobian) for the catenary with the distribution conditions:
+    unknowns ``(H_1..H_m, mu_1..mu_6)``, equations the equilibrium and, per cable, ``tau_i = bounds_i``
+    (active) or ``tau_i - ref_i = col_i . mu`` (free), ``tau_i = H_i L_i / xb_i``. Returns the
+    interleaved ``(H_i, pA_i, pB_i)`` and ``mu``, or None if it does not converge."""
+    m = pose.m
+    cols = pose.wrench_matrix()
+    act = np.array([i in active for i in range(m)])
+    bnd = np.array([bounds.get(i, 0.0) for i in range(m)])
+    # cables of one (weight, stiffness) are solved together (vectorized over cables and points)
+    groups: dict = {}
+    for i in range(m):
+        groups.setdefault((float(w[i]), float(stiffness[i])), []).append(i)
+
+    def shapes(H):           # H (k, m) -> pA, pB (k, m)
+        pA, pB = np.empty_like(H), np.empty_like(H)
+        for (wi, ea), idx in groups.items():
+            pA[:, idx], pB[:, idx] = CatenaryCable(wi, ea).parameters(pose.xbf[idx], pose.zbf[idx], H[:, idx])
+        return pA, pB
+
+    def F(x):                # x (k, m + 6) -> residuals (k, m + 6)
+        H, mu = x[:, :m], x[:, m:]
+        V = H * np.sinh(shapes(H)[1])
+        f = -(H[..., None] * pose.hf + V[..., None] * np.array([0.0, 0.0, 1.0]))
+        eq = np.concatenate([f.sum(1), np.cross(pose.rf, f).sum(1)], 1) + pose.wext
+        tau = H * pose.Lf / pose.xbf
+        return np.concatenate([eq, np.where(act, tau - bnd, tau - ref - mu @ cols)], 1)
+
+    x = np.concatenate([H0, mu0]).astype(float)
+    n = len(x)
+    try:
+        for _ in range(max_iter):
+            h = 1e-7 * (1 + np.abs(x))
+            pts = np.concatenate([x[None], x + np.diag(h), x - np.diag(h)])
+            Fs = F(pts)
+            J = ((Fs[1:n + 1] - Fs[n + 1:]) / (2 * h[:, None])).T
+            step = np.linalg.solve(J, Fs[0])
+            x = x - step
+            if np.all(np.abs(step) <= 1e-13 * (1 + np.abs(x))):
+                break
+        pA, pB = shapes(x[None, :m])
+        res = F(x[None])[0]
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if not np.all(np.abs(res) <= 1e-8 * (1 + np.abs(pose.wext).max())):
+        return None
+    return np.array([v for i in range(m) for v in (x[i], pA[0, i], pB[0, i])] + list(x[m:]))
+
+
+def _catenary_distributed(robot, pose, w, w_exact, stiffness, tmin, tmax, distribution,
+                          certify: bool = True) -> IkResult:
     """m > 6: the catenary solution with the distribution conditions of the parabolic solution."""
     m = pose.m
-    par = _linear_ik(robot, pose, "parabolic", distribution, w, w_exact, tmin, tmax)
+    par = _linear_ik(robot, pose, "parabolic", distribution, w, w_exact, tmin, tmax, certify)
     psol = par.solutions[0]
     act_lo, act_hi = par.stats["active_lower"], par.stats["active_upper"]
     active = {i - 1 for i in act_lo} | {i - 1 for i in act_hi}
-    eqs, syms, Hs, pAs, pBs = _catenary_system(pose, w_exact, stiffness)
-    mus = sympy.symbols("mu1:7")
-    ref = _exact_ref("parabolic", pose, w_exact, robot, distribution)
-    bounds = {i - 1: _exact_bound("parabolic", pose, w_exact, robot, i - 1, "lo") for i in act_lo}
-    bounds.update({i - 1: _exact_bound("parabolic", pose, w_exact, robot, i - 1, "hi") for i in act_hi})
-    for i in range(m):
-        tau = Hs[i] * pose.L[i] / pose.xb[i]
-        if i in active:
-            eqs.append(tau - bounds[i])
-        else:
-            u = -pose.d[i] / pose.L[i]
-            col = list(u) + list(pose.r[i].cross(u))
-            eqs.append(tau - ref[i] - sum(col[k] * mus[k] for k in range(6)))
-    system = System(eqs, syms + list(mus))
-    # the start: the parabolic solution (H, and the asinh of its slopes at A and B)
-    x0 = []
-    for i, c in enumerate(psol.cables):
-        st = ParabolicCable(w[i]).state(pose.xbf[i], pose.zbf[i], c.horizontal_force)
-        x0 += [c.horizontal_force, math.asinh(float(st.slope_a)), math.asinh(float(st.slope_b))]
-    x0 = np.array(x0 + list(psol.x[m:m + 6]), float)
-    certified, x, elo, ehi = _certify(system, x0)
+    # the start: the float solution from the parabolic one (H, and the asinh of its slopes at A and B)
+    _, _, flo, fhi, fref = _distribution_data("parabolic", pose, w, tmin, tmax, distribution)
+    fbounds = {i - 1: flo[i - 1] for i in act_lo} | {i - 1: fhi[i - 1] for i in act_hi}
+    Hpar = np.array([c.horizontal_force for c in psol.cables])
+    x0 = _catenary_distribution_float(pose, w, stiffness, Hpar, np.asarray(psol.x[m:m + 6], float), active,
+                                      fbounds, fref)
+    if x0 is None:
+        x0 = []
+        for i, c in enumerate(psol.cables):
+            st = ParabolicCable(w[i]).state(pose.xbf[i], pose.zbf[i], c.horizontal_force)
+            x0 += [c.horizontal_force, math.asinh(float(st.slope_a)), math.asinh(float(st.slope_b))]
+        x0 = np.array(x0 + list(psol.x[m:m + 6]), float)
+    names = [f"{k}{i + 1}" for i in range(m) for k in ("H", "pA", "pB")] + [f"mu{k}" for k in range(1, 7)]
+    if certify:
+        eqs, syms, Hs, pAs, pBs = _catenary_system(pose, w_exact, stiffness)
+        mus = sympy.symbols("mu1:7")
+        ref = _exact_ref("parabolic", pose, w_exact, robot, distribution)
+        bounds = {i - 1: _exact_bound("parabolic", pose, w_exact, robot, i - 1, "lo") for i in act_lo}
+        bounds.update({i - 1: _exact_bound("parabolic", pose, w_exact, robot, i - 1, "hi") for i in act_hi})
+        for i in range(m):
+            tau = Hs[i] * pose.L[i] / pose.xb[i]
+            if i in active:
+                eqs.append(tau - bounds[i])
+            else:
+                u = -pose.d[i] / pose.L[i]
+                col = list(u) + list(pose.r[i].cross(u))
+                eqs.append(tau - ref[i] - sum(col[k] * mus[k] for k in range(6)))
+        system = System(eqs, syms + list(mus))
+        certified, x, elo, ehi = _certify(system, x0)
+    else:
+        certified, x, elo, ehi = False, x0, None, None
     rows = _catenary_rows(pose, w, w_exact, stiffness, x, tmin, tmax, elo, ehi)
-    sol = IkSolution(rows, certified, [str(s) for s in system.symbols], x.tolist(),
+    sol = IkSolution(rows, certified, names, x.tolist(),
                      None if elo is None else [elo.tolist(), ehi.tolist()])
     notes = list(par.notes) + ["catenary: the distribution conditions (active set, bounds and reference) are "
                                "those of the parabolic solution, imposed on the chord tensions H L / xb"]
@@ -691,12 +781,15 @@ def _catenary_distributed(robot, pose, w, w_exact, stiffness, tmin, tmax, distri
 
 def inverse_kinematics(robot: Robot, pose: Sequence, model: str = "straight", distribution: str = "mean",
                        h_min: float | None = None, time_limit: float | None = None,
-                       max_boxes: int | None = None) -> IkResult:
+                       max_boxes: int | None = None, certify: bool = True) -> IkResult:
     """The inverse kinematics of ``robot`` at ``pose`` (x, y, z in m, rx, ry, rz in degrees; numbers or
     exact strings) with the cable ``model`` (``straight``, ``parabolic``, ``catenary``; see the
     module docstring). ``distribution`` (m > 6): ``mean`` or ``min-norm``. ``h_min`` (catenary,
     m = 6): the smallest horizontal force searched (default ``1e-3`` times the largest upper
-    tension limit); ``time_limit`` / ``max_boxes``: budgets of that search."""
+    tension limit); ``time_limit`` / ``max_boxes``: budgets of that search. ``certify=False``
+    (straight and parabolic, and the catenary with more than 6 cables) returns the float solution,
+    ``certified`` False and no enclosures, without the symbolic set-up and the arb proof (for tables
+    and sweeps; the 6-cable catenary search has no such mode)."""
     if model not in IK_MODELS:
         raise InputError(f"--model: expected one of {', '.join(IK_MODELS)}, got {model!r}")
     if distribution not in TENSION_DISTRIBUTIONS:
@@ -713,14 +806,17 @@ def inverse_kinematics(robot: Robot, pose: Sequence, model: str = "straight", di
         raise InputError(f"cable {k + 1}: mass_per_length: the {model} model needs a positive linear density")
     stiff_exact = [c.stiffness if c.stiffness is not None else math.inf for c in robot.cables]
     if model in ("straight", "parabolic"):
-        out = _linear_ik(robot, geo, model, distribution, w, w_exact, tmin, tmax)
+        out = _linear_ik(robot, geo, model, distribution, w, w_exact, tmin, tmax, certify)
     elif robot.m == 6:
+        if not certify:
+            raise InputError("certify: the 6-cable catenary IK is the certified search for all solutions; "
+                             "it has no float-only mode")
         if h_min is None:
             h_min = 1e-3 * float(np.max(tmax[np.isfinite(tmax)])) if np.any(np.isfinite(tmax)) else 1.0
         if not (h_min > 0 and math.isfinite(h_min)):
             raise InputError(f"--h-min: must be a positive number, got {h_min}")
         out = _catenary_all(robot, geo, w, w_exact, stiff_exact, tmin, tmax, h_min, time_limit, max_boxes)
     else:
-        out = _catenary_distributed(robot, geo, w, w_exact, stiff_exact, tmin, tmax, distribution)
+        out = _catenary_distributed(robot, geo, w, w_exact, stiff_exact, tmin, tmax, distribution, certify)
     out.pose = [float(v) for v in exact_pose]
     return out

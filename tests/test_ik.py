@@ -187,3 +187,25 @@ def test_tension_limits_are_enforced_by_the_distribution(cogiro):
         assert all(c.within_limits for c in sol.cables)
     res = inverse_kinematics(with_tmin(480), POSE, "straight", "min-norm")
     assert res.notes and not all(c.within_limits for c in res.solutions[0].cables)
+
+
+@pytest.mark.parametrize("model", ["parabolic", "catenary"])
+def test_float_mode_agrees_with_the_certified_solution(cogiro, cogiro_results, model):
+    """certify=False: the same solution in floats (no proof, no enclosures), inside the certified box."""
+    got = inverse_kinematics(cogiro, POSE, model, certify=False).solutions[0]
+    ref = cogiro_results[model].solutions[0]
+    assert not got.certified and got.exist is None and got.unknowns == ref.unknowns
+    assert all(c.length_enclosure is None for c in got.cables)
+    lo, hi = ref.exist
+    tol = 1e-9 * (1 + np.abs(ref.x))
+    assert np.all((np.array(lo) - tol <= got.x) & (got.x <= np.array(hi) + tol))
+    for a, b in zip(got.cables, ref.cables):
+        assert a.length == pytest.approx(b.length, rel=1e-12)
+        assert a.sag_angle == pytest.approx(b.sag_angle, abs=1e-9)
+
+
+def test_six_cable_catenary_has_no_float_mode():
+    from test_ik_catenary import POSE as P6, below_robot
+
+    with pytest.raises(InputError, match="certify"):
+        inverse_kinematics(below_robot(), P6, "catenary", certify=False)
