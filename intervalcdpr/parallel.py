@@ -183,7 +183,10 @@ class Shared:
     _CACHE_SIZE = 4          #: objects a worker process keeps (the newest)
 
     def __init__(self, obj: Any):
-        self._payload = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+        # cloudpickle, as loky itself: a job whose class lives in a script's __main__ travels by value
+        from joblib.externals import cloudpickle
+
+        self._payload = cloudpickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
         self._digest = hashlib.sha256(self._payload).hexdigest()
         self._obj = obj
 

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy
 
+from intervalcdpr.cache import jacobian_nodes
 from intervalcdpr.expr import System
 from intervalcdpr.robot import Robot, RobotFileError
 from intervalcdpr.rounding import enclose_real, up as _up
@@ -273,6 +274,7 @@ def build(robot: Robot, lengths=None, taut=None, tension: tuple | None = None, s
     ineqs = [((B[k] - A[k]).dot(B[k] - A[k]) - rho[k] ** 2, -np.inf, STRICT)
              for k in range(m) if k not in taut]
     system = System(eqs, syms, inequalities=ineqs, names=names)
+    jacobian_nodes(system)      # the sympy derivatives, from the disk cache when it has them (intervalcdpr.cache)
     # search box: cable spheres, then tensions
     lo = np.empty(len(syms))
     hi = np.empty(len(syms))

@@ -63,6 +63,37 @@ def _join_negative_values(argv: list[str]) -> list[str]:
     return out
 
 
+def _without_cache(args) -> int:
+    """The command with the disk cache off (``--no-cache``), the environment restored afterwards."""
+    import os
+
+    from ..cache import CACHE_ENV
+
+    before = os.environ.get(CACHE_ENV)
+    os.environ[CACHE_ENV] = "off"
+    try:
+        return _run(args)
+    finally:
+        if before is None:
+            os.environ.pop(CACHE_ENV, None)
+        else:
+            os.environ[CACHE_ENV] = before
+
+
+def _run(args) -> int:
+    """The subcommand of ``args`` (with its Dask connection for ``--backend dask``)."""
+    if getattr(args, "backend", None) == "dask":
+        # one connection for the whole command, made (or refused) before any computation
+        from ..parallel import connect
+
+        args.client = connect(args.scheduler, args.connect_timeout)
+        try:
+            return args.func(args)
+        finally:
+            args.client.close()
+    return args.func(args)
+
+
 def main(argv=None) -> int:
     # one BLAS thread unless the environment says otherwise, before numpy is loaded (intervalcdpr.blas)
     limit_threads_before_numpy()
@@ -73,16 +104,9 @@ def main(argv=None) -> int:
             parser.print_help()
             return 0
         check_run_options(args)
-        if getattr(args, "backend", None) == "dask":
-            # one connection for the whole command, made (or refused) before any computation
-            from ..parallel import connect
-
-            args.client = connect(args.scheduler, args.connect_timeout)
-            try:
-                return args.func(args)
-            finally:
-                args.client.close()
-        return args.func(args)
+        if getattr(args, "no_cache", False):
+            return _without_cache(args)
+        return _run(args)
     except InputError as exc:
         print(f"intervalcdpr: error: {exc}", file=sys.stderr)
         return 2

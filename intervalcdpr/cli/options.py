@@ -34,6 +34,9 @@ def add_run_options(s) -> None:
     s.add_argument("--time-limit", type=float, metavar="S", help="stop after S seconds (result: complete false)")
     s.add_argument("--max-boxes", type=int, metavar="N", help="stop after N boxes (result: complete false)")
     add_connect_timeout(s)
+    s.add_argument("--no-cache", action="store_true",
+                   help="do not read or write the disk cache of compiled Jacobians (intervalcdpr.cache; "
+                        "the folder is $INTERVALCDPR_CACHE_DIR, else $XDG_CACHE_HOME/intervalcdpr)")
     s.add_argument("--quiet", action="store_true", help="no table, no progress bar")
 
 
