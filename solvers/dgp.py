@@ -8,7 +8,11 @@ existence box). A single taut cable gives a family of equilibria, solved in
 closed form and certified by :mod:`solvers.families`: one parameter (the
 platform hangs from, or balances above, the cable's end and turns freely
 about the load direction; arcs with certified end points) or three (the load
-point at the cable's anchor: every rotation, paved).
+point at the cable's anchor: every rotation, paved). A pair whose load point is at
+one of its platform anchors is solved in closed form too (pair families: rotations
+about the line through the other cable, :func:`solvers.families.pair_set_at_anchor`);
+the ends of families where one more cable reaches its length are decided in the
+larger set (:mod:`solvers.boundaries`).
 
 Stability comes from the reduced Hessian (:mod:`solvers.stability`): True or
 False only when proven over the existence box, otherwise None.
@@ -29,7 +33,7 @@ from intervalcdpr.solver import Smear, Solver
 
 from .boundaries import resolve_slack_boundaries
 from .equilibrium import dgp_contractor
-from .families import single_cable_family
+from .families import pair_set_at_anchor, single_cable_family
 from .formulation import build
 from .formulation_r3 import solve_subset_r3
 from .result import DGPResult, Equilibrium, SubsetReport, equilibrium_at_root
@@ -155,15 +159,25 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
             reports.append(SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
                                         len(fund), 0, time.perf_counter() - ts, "closed form"))
             continue
+        if len(W) == 2 and not sign_free:
+            closed = pair_set_at_anchor(robot, lengths, W, tension)
+            if closed is not None:      # G at an anchor of the pair: decided in closed form, no search
+                fam, fund, zero = closed
+                eqs.extend(fam)
+                und.extend(fund)
+                reports.append(SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
+                                            len(fund), 0, time.perf_counter() - ts, "closed form",
+                                            slack_boundaries=zero))
+                continue
         fname = "r3" if formulation == "r3" and len(W) == 3 else "r1"
         ck = None if checkpoint is None else os.path.join(
             checkpoint, "taut-" + "-".join(str(i + 1) for i in W) + ("-r3" if fname == "r3" else ""))
         e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
                                        client, time_limit, max_boxes=max_boxes, progress=progress, checkpoint=ck,
                                        formulation=formulation, settings=settings)
-        # pair sets: solutions with one tension exactly 0 are the ends of a single-cable family
+        # pair and triple sets: solutions with one tension exactly 0 are the ends of a smaller set's family
         found = len(e)
-        u, e, ends = resolve_slack_boundaries(form, u, e) if len(W) == 2 else (u, e, [])
+        u, e, ends = resolve_slack_boundaries(form, u, e) if len(W) in (2, 3) and fname == "r1" else (u, e, [])
         if e:
             from intervalcdpr.certificate import root_problem
 

@@ -54,7 +54,7 @@ from .formulation import STRICT
 from .result import Equilibrium
 
 __all__ = ["ArcEnd", "OneParameterFamily", "single_cable_family", "one_parameter_families", "family_stability",
-           "NEUTRAL"]
+           "NEUTRAL", "load_at_anchor", "pair_families", "pair_set_at_anchor", "families_of"]
 
 #: the stability verdict of a family proven stable transversally to it (its reduced Hessian is
 #: positive semidefinite with the family's tangent as its exact kernel)
@@ -97,6 +97,12 @@ def _rotation_taking(a: sympy.Matrix, b: sympy.Matrix) -> sympy.Matrix | None:
     return 2 * u * u.T - sympy.eye(3)
 
 
+def _tidy(v) -> sympy.Expr:
+    """The exact constant ``v`` in a compact form (expanded, denominators rationalized: exact, and
+    keeps the trees that arb and sympy's assumptions evaluate small)."""
+    return sympy.radsimp(sympy.expand(v))
+
+
 def _enc(v) -> tuple[float, float]:
     """The rigorous float enclosure of an exact constant."""
     return enclose_real(v)
@@ -106,20 +112,26 @@ def _enc(v) -> tuple[float, float]:
 # stability of a family
 # --------------------------------------------------------------------------
 
-def family_stability(s: sympy.Matrix, r: sympy.Matrix, mu: sympy.Expr, tangents: list) -> tuple:
-    """``(stable, note, inertia)`` of a family with one taut cable: ``s = B_i − A_i``,
-    ``r = B_i − G``, ``μ = τ_i/ρ_i`` and the family's tangent vectors in ``v = (δx, θ)``, exact.
+def family_stability(cables: list, tangents: list) -> tuple:
+    """``(stable, note, inertia)`` of a family of equilibria with the taut cables ``cables``, a list of
+    ``(s, r, μ)`` per taut cable (``s = B_c − A_c``, ``r = B_c − G``, ``μ = τ_c/ρ_c``, exact and constant
+    along the family), and the family's tangent vectors in ``v = (δx, θ)``, exact.
 
-    ``stable`` is :data:`NEUTRAL` when the bordered matrix of H with ``[g, T]`` has the certified
-    inertia ``(6, k')`` (the Hessian restricted to the complement of the tangent is positive
-    definite), False when it has more than ``k'`` negative eigenvalues (a negative eigenvalue of that
-    restriction, hence of the reduced Hessian), None otherwise."""
-    J = sympy.Matrix.hstack(sympy.eye(3), -_skew(r))
-    S = sympy.zeros(6, 6)
-    S[3:, 3:] = (s * r.T + r * s.T) / 2 - s.dot(r) * sympy.eye(3)
-    H = mu * (J.T * J + S)
-    g = sympy.Matrix.vstack(s, r.cross(s))
-    cols = sympy.Matrix.hstack(g, *tangents)
+    H and the constraint gradients ``g_c = [s_c; r_c × s_c]`` are those of :mod:`solvers.stability`.
+    With ``k`` = the number of gradients plus tangents, ``stable`` is :data:`NEUTRAL` when the bordered
+    matrix of H with ``[g, T]`` has the certified inertia ``(6, k)`` (the Hessian restricted to the
+    complement of the tangent, in the tangent space of the taut constraints, is positive definite),
+    False when it has more than ``k`` negative eigenvalues (a negative eigenvalue of that restriction,
+    hence of the reduced Hessian), None otherwise."""
+    H = sympy.zeros(6, 6)
+    grads = []
+    for s, r, mu in cables:
+        J = sympy.Matrix.hstack(sympy.eye(3), -_skew(r))
+        S = sympy.zeros(6, 6)
+        S[3:, 3:] = (s * r.T + r * s.T) / 2 - s.dot(r) * sympy.eye(3)
+        H += mu * (J.T * J + S)
+        grads.append(sympy.Matrix.vstack(s, r.cross(s)))
+    cols = sympy.Matrix.hstack(*grads, *tangents)
     k = cols.shape[1]
     K = sympy.zeros(6 + k, 6 + k)
     K[:6, :6] = H
@@ -128,10 +140,11 @@ def family_stability(s: sympy.Matrix, r: sympy.Matrix, mu: sympy.Expr, tangents:
     lo = np.empty((6 + k, 6 + k))
     hi = np.empty_like(lo)
     for a in range(6 + k):
-        for b in range(6 + k):
+        for b in range(a, 6 + k):
             lo[a, b], hi[a, b] = _enc(sympy.expand(K[a, b]))
+            lo[b, a], hi[b, a] = lo[a, b], hi[a, b]
     n_pos, n_neg = (int(v) for v in certify_inertia(lo, hi))
-    dim = k - 1
+    dim = len(tangents)
     if n_pos < 0:
         return None, "inertia of the family's bordered Hessian not certified", None
     if n_neg == k and n_pos == 6:
@@ -163,20 +176,40 @@ class ArcEnd:
 
 @dataclass
 class OneParameterFamily:
-    """The rotations ``R(θ) = Rot(f, θ) R0`` about the load line through ``B_i``, exact data."""
+    """A one-parameter family of equilibria, exact data: the rotations ``R(θ) = Rot(axis, θ) R0``
+    about the line through ``Bi`` (the anchor ``B_cable``, fixed) along the unit vector ``axis``;
+    every platform anchor is ``B_k(θ) = Bi + R(θ)(b_k − b_cable)`` and the load point
+    ``G = Bi + lam · axis`` (on the axis, so fixed).
+
+    * single cable (``taut = (cable,)``): ``axis = f`` the load direction, ``lam = ±|g − b_i|``,
+      ``branch`` "hanging" (G below B_i) or "balanced";
+    * pair ``{i, j}`` with the load point at ``b_i`` (``taut = (i, j)``, ``cable = i``, ``lam = 0``):
+      ``axis = e``, the direction of the line through ``A_j``, ``B_j`` and ``B_i``; ``branch`` names
+      the order of those points and the side of the line ``A_i A_j`` (:func:`pair_families`).
+
+    ``tensions``: ``{c: τ_c}`` for the taut cables, exact and constant along the family."""
 
     cable: int
-    branch: str                  # "hanging" (G below B_i) or "balanced" (G above)
-    lam: sympy.Expr              # G = B_i + lam f
-    f: sympy.Matrix
+    branch: str
+    lam: sympy.Expr
+    axis: sympy.Matrix
     Bi: sympy.Matrix
     R0: sympy.Matrix
     robot: Robot
     lengths: tuple
+    taut: tuple = ()
+    tensions: dict | None = None
+
+    def __post_init__(self):
+        if not self.taut:
+            self.taut = (self.cable,)
+        if self.tensions is None:
+            F = sympy.Matrix(self.robot.force)
+            self.tensions = {self.cable: sympy.sqrt(F.dot(F))}
 
     def rotation(self, theta) -> sympy.Matrix:
         """``R(θ)`` (exact for an exact θ)."""
-        K = _skew(self.f)
+        K = _skew(self.axis)
         return (sympy.eye(3) + sympy.sin(theta) * K + (1 - sympy.cos(theta)) * K * K) * self.R0
 
     def points(self, theta) -> list[sympy.Matrix]:
@@ -186,19 +219,34 @@ class OneParameterFamily:
         return [self.Bi + R * (sympy.Matrix(c.platform) - Pi) for c in self.robot.cables]
 
     def load_point(self) -> sympy.Matrix:
-        return self.Bi + self.lam * self.f
+        return self.Bi + self.lam * self.axis
+
+    def stability(self) -> tuple:
+        """``(stable, note, inertia)`` of the family (:func:`family_stability`): the taut cables'
+        ``s``, ``r`` and ``μ`` are constant along it (their anchors lie on the axis), the tangent is
+        ``(0, axis)`` (G is on the axis)."""
+        pts = self.points(0)
+        G = self.load_point()
+        cables = [(pts[c] - sympy.Matrix(self.robot.cables[c].base), pts[c] - G,
+                   self.tensions[c] / sympy.sympify(self.lengths[c])) for c in self.taut]
+        return family_stability(cables, [sympy.Matrix.vstack(sympy.zeros(3, 1), self.axis)])
 
     def slack_coefficients(self, k: int) -> tuple:
-        """``(α, β, γ)``: ``|B_k(θ) − A_k|² − ρ_k² = α + β cos θ + γ sin θ`` exactly."""
+        """``(α, β, γ)``: ``|B_k(θ) − A_k|² − ρ_k² = α + β cos θ + γ sin θ`` exactly (expanded, once
+        per cable)."""
+        memo = self.__dict__.setdefault("_coefficients", {})
+        if k in memo:
+            return memo[k]
         P = [sympy.Matrix(c.platform) for c in self.robot.cables]
         c = self.Bi - sympy.Matrix(self.robot.cables[k].base)
         w = self.R0 * (P[k] - P[self.cable])
-        fw, cf = self.f.dot(w), c.dot(self.f)
+        fw, cf = self.axis.dot(w), c.dot(self.axis)
         alpha = c.dot(c) + (P[k] - P[self.cable]).dot(P[k] - P[self.cable]) - sympy.sympify(self.lengths[k]) ** 2 \
             + 2 * fw * cf
-        beta = 2 * c.dot(w - fw * self.f)
-        gamma = 2 * c.dot(self.f.cross(w))
-        return alpha, beta, gamma
+        beta = 2 * c.dot(w - fw * self.axis)
+        gamma = 2 * c.dot(self.axis.cross(w))
+        memo[k] = tuple(sympy.expand(v) for v in (alpha, beta, gamma))
+        return memo[k]
 
     def ends(self, k: int) -> tuple[str, list[sympy.Expr]]:
         """How cable ``k``'s slackness varies along the family: ``("always", [])``,
@@ -255,7 +303,7 @@ def one_parameter_families(robot: Robot, lengths, i: int) -> list[OneParameterFa
 def _admissible_arcs(fam: OneParameterFamily) -> tuple[list | None, str]:
     """``(arcs, note)``: the admissible open arcs ``[(ArcEnd | None, ArcEnd | None), ...]``
     (``(None, None)``: the whole circle), ``[]`` when none, None when undecidable."""
-    others = [k for k in range(fam.robot.m) if k != fam.cable]
+    others = [k for k in range(fam.robot.m) if k not in fam.taut]
     ends: list[tuple[sympy.Expr, int]] = []
     for k in others:
         kind, thetas = fam.ends(k)
@@ -324,20 +372,17 @@ def _float_vec(v) -> np.ndarray:
 
 
 def _one_parameter_equilibrium(fam: OneParameterFamily, arcs: list) -> Equilibrium:
-    """The reported Equilibrium of an admissible one-parameter family (pose at a witness θ)."""
+    """The reported Equilibrium of an admissible one-parameter family (pose at a witness θ; the
+    stability of the whole family, :meth:`OneParameterFamily.stability`)."""
     a, b = arcs[0]
     theta0 = 0.0 if a is None else 0.5 * (a.hi + b.lo)
     R = np.array(fam.rotation(sympy.Float(theta0, 30)).evalf(20), dtype=float)
     pts = np.array([_float_vec(p.evalf(20, subs={})) for p in fam.points(sympy.Float(theta0, 30))])
     com = _float_vec(fam.load_point())
-    F = sympy.Matrix(fam.robot.force)
-    Fn = sympy.sqrt(F.dot(F))
     tens = np.zeros(fam.robot.m)
-    tens[fam.cable] = float(Fn)
-    s = fam.Bi - sympy.Matrix(fam.robot.cables[fam.cable].base)
-    r = -fam.lam * fam.f
-    stable, note, _ = family_stability(s, r, Fn / sympy.sympify(fam.lengths[fam.cable]),
-                                       [sympy.Matrix.vstack(sympy.zeros(3, 1), fam.f)])
+    for c, t in fam.tensions.items():
+        tens[c] = float(sympy.N(t, 20))
+    stable, note, _ = fam.stability()
     arc_list = []
     for a, b in arcs:
         if a is None:
@@ -345,14 +390,19 @@ def _one_parameter_equilibrium(fam: OneParameterFamily, arcs: list) -> Equilibri
             arc_list.append({"start": {"theta": [0.0, 0.0], "cable": None}, "end": {"theta": [lo2, hi2], "cable": None}})
         else:
             arc_list.append({"start": a.to_dict(), "end": b.to_dict()})
+    i = fam.cable
+    if len(fam.taut) == 1:
+        meaning = f"rotation angle (rad) about the load direction through B_{i + 1}: R(theta) = Rot(f, theta) R0"
+    else:
+        j = next(c for c in fam.taut if c != i)
+        meaning = (f"rotation angle (rad) about the line through A_{j + 1}, B_{j + 1} and B_{i + 1} = G: "
+                   "R(theta) = Rot(axis, theta) R0")
     family = {"dim": 1, "branch": fam.branch,
-              "parameter": {"name": "theta",
-                            "meaning": f"rotation angle (rad) about the load direction through B_{fam.cable + 1}: "
-                                       "R(theta) = Rot(f, theta) R0",
-                            "axis": _float_vec(fam.f).tolist(), "point": _float_vec(fam.Bi).tolist(),
+              "parameter": {"name": "theta", "meaning": meaning, "pivot_cable": i + 1,
+                            "axis": _float_vec(fam.axis).tolist(), "point": _float_vec(fam.Bi).tolist(),
                             "R0": np.array(fam.R0.evalf(20), dtype=float).tolist()},
               "arcs": arc_list}
-    return Equilibrium((fam.cable,), tens, pts, com, R, True, stable, family=family, stability_note=note)
+    return Equilibrium(tuple(fam.taut), tens, pts, com, R, True, stable, family=family, stability_note=note)
 
 
 # --------------------------------------------------------------------------
@@ -414,7 +464,7 @@ def _three_parameter_family(robot: Robot, lengths, i: int, eps: float):
     s = Bi - sympy.Matrix(robot.cables[i].base)
     e3 = sympy.eye(3)
     tangents = [sympy.Matrix.vstack(sympy.zeros(3, 1), e3[:, j]) for j in range(3)]
-    stable, note, _ = family_stability(s, sympy.zeros(3, 1), Fn / sympy.sympify(lengths[i]), tangents)
+    stable, note, _ = family_stability([(s, sympy.zeros(3, 1), Fn / sympy.sympify(lengths[i]))], tangents)
     family = {"dim": 3,
               "parameter": {"name": "q", "meaning": "rotation R = M(q)/(q.q) about G = B_%d; chart c: q_c = 1, the "
                                                     "other three components in [-1, 1] (the boxes' coordinates)" % (i + 1),
@@ -426,6 +476,189 @@ def _three_parameter_family(robot: Robot, lengths, i: int, eps: float):
                          "counts": {"inner": inner, "boundary": boundary,
                                     "outer": sum(len(p.outer_lo) for p in charts)}}}
     return Equilibrium((i,), tens, pts, Bf.copy(), R, True, stable, family=family, stability_note=note), und
+
+
+# --------------------------------------------------------------------------
+# pair families (the load point at the platform anchor of one of the pair)
+# --------------------------------------------------------------------------
+
+def load_at_anchor(robot: Robot, i: int) -> bool | None:
+    """Is the load point exactly the platform anchor of cable ``i`` (``g = b_i``)? None: undecidable."""
+    d = sympy.Matrix(robot.point) - sympy.Matrix(robot.cables[i].platform)
+    signs = [_sign(v) for v in d]
+    if any(v is None for v in signs):
+        return None
+    return all(v == 0 for v in signs)
+
+
+def _in_range(tau: sympy.Expr, tension) -> bool | None:
+    """Is the exact tension ``τ`` strictly positive and in the range ``tension`` (closed; None: no
+    upper bound)? None: undecidable, or exactly 0 (a point shared with another piece)."""
+    s = _sign(tau)
+    if s is None or s == 0:
+        return None
+    if s < 0:
+        return False
+    if tension is None:
+        return True
+    lo, hi = _sign(tau - sympy.sympify(tension[0])), _sign(sympy.sympify(tension[1]) - tau)
+    if lo is None or hi is None:
+        return None
+    return lo >= 0 and hi >= 0
+
+
+def pair_families(robot: Robot, lengths, i: int, j: int, tension=None
+                  ) -> tuple[list[OneParameterFamily] | None, str]:
+    """The equilibria of the pair ``{i, j}`` with ``τ_j ≠ 0`` when the load point is at ``b_i``:
+    ``(families, note)``, the families None when a decision could not be made.
+
+    With ``G = B_i`` the moment balance about ``B_i`` is ``t_j (B_j − B_i) × (A_j − B_j) = 0``, so
+    ``τ_j = 0`` (cable i alone: its three-parameter family with cable j at its length, not a pair
+    equilibrium) or ``A_j``, ``B_j``, ``B_i`` are collinear: ``B_j = A_j + ρ_j e`` and
+    ``B_i = A_j + L e`` with ``|e| = 1``, ``L = ρ_j + s d``, ``s = ±1``, ``d = |b_j − b_i|``. The force
+    balance ``t_i (A_i − B_i) + c (A_j − B_i) + F = 0`` (``c = τ_j / L``) then holds only if F lies in
+    the plane of ``A_i``, ``A_j``, ``B_i``: when ``A_j − A_i`` is not along F, the vertical plane
+    through ``A_i`` and ``A_j``. There ``B_i`` is an intersection of the circles ``|B_i − A_i| = ρ_i``
+    and ``|B_i − A_j| = |L|`` (up to two points per ``s``), and the tensions follow from the 2 × 2
+    force balance (Cramer with cross products). Each such ``B_i`` with ``τ_i > 0`` and ``τ_j > 0``
+    (in the range, when one is given) gives one family: the rotations about the line ``A_j B_i``
+    (they keep ``B_i``, ``B_j`` and the tensions; every member is an equilibrium of the pair).
+
+    Every sign is decided on exact constants (:func:`_sign`); an undecidable one (a tangency, a
+    tension exactly 0, an anchor on the load line) returns None, never a guess."""
+    F = sympy.Matrix(robot.force)
+    f = F / sympy.sqrt(F.dot(F))
+    A = [sympy.Matrix(c.base) for c in robot.cables]
+    P = [sympy.Matrix(c.platform) for c in robot.cables]
+    rho_i, rho_j = sympy.sympify(lengths[i]), sympy.sympify(lengths[j])
+    w = P[j] - P[i]
+    d = sympy.sqrt(w.dot(w))
+    if _sign(d) != 1:
+        return None, f"platform anchors {i + 1} and {j + 1} not proven distinct"
+    av = A[j] - A[i]
+    normal = av.cross(f)
+    ns = [_sign(v) for v in normal]
+    if any(v is None for v in ns) or all(v == 0 for v in ns):
+        return None, f"base anchors {i + 1} and {j + 1} on one load line (or not decided): the plane is not unique"
+    a = sympy.sqrt(av.dot(av))
+    ehat = (av / a).applyfunc(_tidy)
+    nhat = f - f.dot(ehat) * ehat
+    nhat = (nhat / sympy.sqrt(_tidy(nhat.dot(nhat)))).applyfunc(_tidy)   # in the vertical plane, ⟂ A_i A_j
+    m = (normal / sympy.sqrt(normal.dot(normal))).applyfunc(_tidy)
+    u = (w / d).applyfunc(_tidy)
+    k = int(np.argmin([abs(float(c)) for c in u]))
+    n = u.cross(sympy.eye(3)[:, k])
+    n = (n / sympy.sqrt(_tidy(n.dot(n)))).applyfunc(_tidy)
+    frame_u = sympy.Matrix.hstack(u, n, u.cross(n))
+    out = []
+    for s in (1, -1):
+        L = rho_j + s * d
+        if _sign(L) in (None, 0):
+            return None, f"B_{i + 1} at A_{j + 1} not excluded"
+        x = _tidy((rho_i ** 2 - L ** 2 + a ** 2) / (2 * a))
+        h2 = rho_i ** 2 - x ** 2
+        sh = _sign(h2)
+        if sh is None or sh == 0:
+            return None, "the two circles tangent (or not decided)"
+        if sh < 0:
+            continue
+        h = sympy.sqrt(_tidy(h2))
+        for side in (1, -1):
+            Bi = (A[i] + x * ehat + side * h * nhat).applyfunc(_tidy)
+            e = ((Bi - A[j]) / L).applyfunc(_tidy)
+            p, q = A[i] - Bi, A[j] - Bi
+            pq = p.cross(q)
+            n2 = pq.dot(pq)
+            t_i = q.cross(F).dot(pq) / n2                    # t_i p + c q = −F
+            c = -p.cross(F).dot(pq) / n2
+            tau_i, tau_j = _tidy(rho_i * t_i), _tidy(c * L)
+            ok = [_in_range(tau_i, tension), _in_range(tau_j, tension)]
+            if False in ok:
+                continue
+            if None in ok:
+                return None, "a tension of the pair not proven positive and in range"
+            # B_j − B_i = (ρ_j − L) e = −s d e: R0 takes the frame (u, n, u × n) of u = w/d to the
+            # frame (v, m, v × m) of v = −s e, m the unit normal of the plane (v lies in it): products
+            # of exact robot constants and e, no new radical, no division (compact trees)
+            v = -s * e
+            R0 = (sympy.Matrix.hstack(v, m, v.cross(m)) * frame_u.T).applyfunc(sympy.expand)
+            order = (f"A{j + 1}-B{j + 1}-B{i + 1}" if s > 0 else
+                     (f"A{j + 1}-B{i + 1}-B{j + 1}" if _sign(L) > 0 else f"B{i + 1}-A{j + 1}-B{j + 1}"))
+            branch = f"collinear {order}, {'load' if side > 0 else 'far'} side of A{i + 1}A{j + 1}"
+            out.append(OneParameterFamily(i, branch, sympy.Integer(0), e, Bi, R0, robot, tuple(lengths),
+                                          (i, j), {i: tau_i, j: tau_j}))
+    return out, f"{len(out)} pair famil{'y' if len(out) == 1 else 'ies'} (collinear A_{j + 1}, B_{j + 1}, B_{i + 1})"
+
+
+def _sphere_reachable(robot: Robot, lengths, i: int, j: int) -> bool | None:
+    """Does cable ``j`` reach its length somewhere on cable ``i``'s three-parameter family (every
+    rotation about ``B_i = A_i + ρ_i f``)? ``|B_j − A_j|`` ranges over ``[|c − d|, c + d]``,
+    ``c = |B_i − A_j|``, ``d = |b_j − b_i|``. None: undecidable."""
+    F = sympy.Matrix(robot.force)
+    Bi = sympy.Matrix(robot.cables[i].base) + sympy.sympify(lengths[i]) * F / sympy.sqrt(F.dot(F))
+    cv = Bi - sympy.Matrix(robot.cables[j].base)
+    w = sympy.Matrix(robot.cables[j].platform) - sympy.Matrix(robot.cables[i].platform)
+    c, d = sympy.sqrt(cv.dot(cv)), sympy.sqrt(w.dot(w))
+    rho = sympy.sympify(lengths[j])
+    lo, hi = _sign(rho - sympy.Abs(c - d)), _sign(c + d - rho)
+    if lo is None or hi is None:
+        return None
+    return lo >= 0 and hi >= 0
+
+
+def pair_set_at_anchor(robot: Robot, lengths, taut, tension=None):
+    """Every solution of the pair set ``taut = (i, j)`` when the load point is at ``b_i`` (or ``b_j``),
+    in closed form: ``(families, undecided, zero_tension)``, or None when G is at neither anchor
+    (or that is undecidable: then the pair is searched).
+
+    ``families``: one :class:`Equilibrium` per pair family with an admissible arc (the other cables
+    slack; arcs with certified end points, :func:`_admissible_arcs`), ``family = {dim: 1, ...}``;
+    ``undecided``: what could not be decided; ``zero_tension``: the solutions with ``τ_j = 0``
+    (``slack_boundaries`` entries, JSON form): the rotations of cable i's three-parameter family with
+    cable j at its length, a piece of that family's boundary, listed when not proven empty. By the
+    moment balance (:func:`pair_families`) there is no other solution, so the pair is decided without
+    a search."""
+    i, j = taut
+    at_i, at_j = load_at_anchor(robot, i), load_at_anchor(robot, j)
+    if at_i is None or at_j is None or at_i == at_j:
+        return None                 # neither anchor (or both: b_i = b_j), or undecidable
+    if at_j:
+        i, j = j, i
+    fams, note = pair_families(robot, lengths, i, j, tension)
+    if fams is None:
+        return [], [{"taut": [c + 1 for c in sorted(taut)], "note": note}], []
+    out, und = [], []
+    for fam in fams:
+        arcs, anote = _admissible_arcs(fam)
+        if arcs is None:
+            und.append({"taut": [c + 1 for c in sorted(taut)], "family": fam.branch, "note": anote})
+        elif arcs:
+            out.append(_one_parameter_equilibrium(fam, arcs))
+    zero = []
+    if _tension_admissible(robot, tension) is not False and _sphere_reachable(robot, lengths, i, j) is not False:
+        zero.append({"family_cable": i + 1, "family_taut": [i + 1], "branch": "three-parameter",
+                     "zero_tension_cable": j + 1, "dim": 2, "theta": None,
+                     "note": f"tau_{j + 1} = 0: the rotations about B_{i + 1} = A_{i + 1} + rho_{i + 1} f with cable "
+                             f"{j + 1} at its length (the boundary of cable {i + 1}'s three-parameter family there)"})
+    return out, und, zero
+
+
+def families_of(robot: Robot, lengths, taut, tension=None) -> list[OneParameterFamily]:
+    """The one-parameter families of the taut set ``taut`` (1 or 2 cables, 0-based) whose ends can be
+    zeros of a larger set's equations with one tension 0: a single cable's two families, or the pair
+    families of a pair whose load point is at one of its anchors (:func:`pair_families`); ``[]``
+    when there are none or they cannot be decided (nothing is then claimed from them)."""
+    taut = tuple(taut)
+    if len(taut) == 1:
+        return one_parameter_families(robot, lengths, taut[0]) or []
+    if len(taut) != 2:
+        return []
+    i, j = taut
+    at_i, at_j = load_at_anchor(robot, i), load_at_anchor(robot, j)
+    if at_i is None or at_j is None or at_i == at_j:
+        return []
+    fams, _ = pair_families(robot, lengths, *((i, j) if at_i else (j, i)), tension)
+    return fams or []
 
 
 # --------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Single-cable families certified, and the slack boundaries of pair sets (issue 17 §1–2).
+"""Families certified, and the slack boundaries of pair and triple sets (issue 17 §1–2).
 
 The test robots are Berti's Example 1 with other lengths, chosen so that the families of cable 1
 end on cable 2's sphere ((7.5, 12.5, 30): B_1 = (0, 0, 7.5) is at 12.5 from A_2, and B_2 turns
@@ -87,7 +87,7 @@ def test_family_stability_of_the_tangent_is_exactly_neutral():
     s, mu = sympy.Rational(15, 2) * f, sympy.Rational(2, 15)
     t = sympy.Matrix([0, 0, 0, 0, 0, 1])
     for lam, expected in ((1, NEUTRAL), (-1, False)):
-        stable, note, inertia = family_stability(s, -lam * f, mu, [t])
+        stable, note, inertia = family_stability([(s, -lam * f, mu)], [t])
         assert stable == expected, note
     # the Hessian of the family times its tangent vanishes exactly
     from solvers.families import _skew  # noqa: PLC2701 - the same H as family_stability
@@ -219,3 +219,161 @@ def test_four_cable_pair_set_with_family_end_points_is_complete():
     boxes (5 family pieces, 4 at τ_2 = 0) and complete: false."""
     r = load_robot("carricato2012-4cable").with_lengths(["6", "10.3", "30", "30"])
     _check_pair_with_family_ends(solve_dgp(r, taut=[(0,), (0, 1)], tension=(0, 2)), CARRICATO_BAR)
+
+
+# --------------------------------------------------------------------------
+# the load point at a platform anchor: pair families, triple sets with one zero tension
+# --------------------------------------------------------------------------
+
+def _at_anchor(robot, k=0):
+    """``robot`` with its load point moved to the platform anchor of cable ``k``."""
+    return dataclasses.replace(robot, point=tuple(robot.cables[k].platform))
+
+
+def _family_pose(r, fam, theta):
+    """(B, G) of a one-parameter family at θ, from its reported chart (floats)."""
+    p = fam["parameter"]
+    R = _rot(np.array(p["axis"]), theta) @ np.array(p["R0"])
+    P = r.platform_points()
+    piv = p["pivot_cable"] - 1
+    B = np.array(p["point"]) + (R @ (P - P[piv]).T).T
+    G = np.array(p["point"]) + R @ (np.array([float(v) for v in r.point]) - P[piv])
+    return B, G
+
+
+def _residuals(r, B, G, tau):
+    """Float residuals of a pose: rigid body, taut lengths, force and moment balance (about the
+    origin) with the tensions ``tau`` (0 for slack cables), and each cable's |B_k − A_k| − ρ_k."""
+    A, P = r.base_points(), r.platform_points()
+    L = np.array([float(v) for v in r.lengths()])
+    F = np.array([float(v) for v in r.force])
+    t = np.asarray(tau) / L
+    rigid = max(abs(np.linalg.norm(B[a] - B[b]) - np.linalg.norm(P[a] - P[b])) for a in range(r.m) for b in range(a))
+    force = np.sum(t[:, None] * (A - B), axis=0) + F
+    moment = np.sum(t[:, None] * np.cross(B, A), axis=0) + np.cross(G, F)
+    return rigid, np.linalg.norm(force), np.linalg.norm(moment), np.linalg.norm(B - A, axis=1) - L
+
+
+def _check_pair_family(r, e, n=64):
+    """Sample θ on each certified arc of a pair family: a rigid body with its taut cables at their
+    lengths, in force and moment balance with the reported tensions (>= 0), the other cables slack
+    (to 1e-9); and θ just outside an arc end: the cable named there too long."""
+    fam = e.family
+    taut = list(e.taut)
+    others = [k for k in range(r.m) if k not in taut]
+    assert fam["dim"] == 1 and e.certified and np.all(e.tensions[taut] > 0)
+    for arc in fam["arcs"]:
+        a, b = arc["start"]["theta"][1], arc["end"]["theta"][0]
+        for th in np.linspace(a, b, n)[1:-1]:
+            B, G = _family_pose(r, fam, th)
+            rigid, force, moment, margin = _residuals(r, B, G, e.tensions)
+            assert rigid < 1e-9 and force < 1e-9 and moment < 1e-9, (th, rigid, force, moment)
+            assert np.all(np.abs(margin[taut]) < 1e-9) and np.all(margin[others] < 0), (th, margin)
+        for end, step in ((arc["start"], -1e-6), (arc["end"], 1e-6)):
+            if end["cable"] is None:
+                continue
+            B, _ = _family_pose(r, fam, end["theta"][0] + step)
+            assert _residuals(r, B, G, e.tensions)[3][end["cable"] - 1] > 0     # that cable too long
+
+
+def _pair_solutions_by_newton(r, pair, starts=100, seed=0):
+    """Independent float search of the pair set ``(i, j)`` of a robot with G = B_i: Newton (scipy's
+    Levenberg–Marquardt) from random starts on the points B_i, B_j and the two tensions, with the
+    rigid distance |B_j − B_i|, both lengths, force and moment balance (about the origin, G = B_i):
+    9 equations, 8 unknowns, isolated zeros (the rest of the platform turns about B_i B_j). Returns
+    the converged zeros with both tensions > 1e-6 as (B_i, B_j, (τ_i, τ_j))."""
+    from scipy.optimize import least_squares
+
+    A, P = r.base_points(), r.platform_points()
+    L = np.array([float(v) for v in r.lengths()])
+    F = np.array([float(v) for v in r.force])
+    i, j = pair
+    d = np.linalg.norm(P[j] - P[i])
+
+    def eqs(x):
+        Bi, Bj, t = x[:3], x[3:6], x[6:8] / L[[i, j]]
+        return np.concatenate([[np.linalg.norm(Bj - Bi) - d, np.linalg.norm(Bi - A[i]) - L[i],
+                                np.linalg.norm(Bj - A[j]) - L[j]],
+                               t[0] * (A[i] - Bi) + t[1] * (A[j] - Bj) + F,
+                               t[0] * np.cross(Bi, A[i]) + t[1] * np.cross(Bj, A[j]) + np.cross(Bi, F)])
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(starts):
+        u, v = rng.normal(size=3), rng.normal(size=3)
+        x0 = np.concatenate([A[i] + L[i] * u / np.linalg.norm(u), A[j] + L[j] * v / np.linalg.norm(v),
+                             rng.uniform(0, 2, 2)])
+        sol = least_squares(eqs, x0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        if np.max(np.abs(sol.fun)) < 1e-10 and np.all(sol.x[6:8] > 1e-6):
+            out.append((sol.x[:3], sol.x[3:6], sol.x[6:8]))
+    return out
+
+
+def _in_some_family(r, fams, Bi, Bj, tau):
+    """Are (B_i, B_j, tensions) those of one of the reported pair families? (A rigid body with two
+    of its points fixed turns about their line: that rotation is the family.)"""
+    for e in fams:
+        i, j = e.taut if e.family["parameter"]["pivot_cable"] - 1 == e.taut[0] else e.taut[::-1]
+        Bf, _ = _family_pose(r, e.family, 0.0)
+        if np.allclose(Bf[i], Bi, atol=1e-7) and np.allclose(Bf[j], Bj, atol=1e-7) \
+                and np.allclose(tau, e.tensions[[i, j]], atol=1e-7):
+            return True
+    return False
+
+
+@pytest.fixture(scope="module")
+def anchored():
+    """Berti's geometry with lengths (7.5, 12.5, 30) and G at B_1, all 7 taut sets."""
+    r = _at_anchor(_robot())
+    return r, solve_dgp(r, taut="all")
+
+
+def test_load_point_at_an_anchor_decides_every_taut_set(anchored):
+    """Was: with G = B_1 the pair {1, 2} has non-isolated solutions (τ_2 = 0 on cable 1's
+    three-parameter family, and a circle of pair equilibria), so it ended with undecided boxes after
+    its budget, complete: false. Now: every set complete, 0 undecided; the pair set in closed form,
+    one pair family (the whole circle about the line A_2 B_1), its τ_2 = 0 piece reported as the
+    boundary of cable 1's three-parameter family; checked in floats and by an independent Newton
+    search of the pair set."""
+    r, res = anchored
+    assert res.complete and res.undecided_boxes == [] and len(res.subsets) == 7
+    pair = next(s for s in res.subsets if s.taut == (0, 1))
+    assert pair.mode == "closed form" and pair.undecided == 0 and pair.boxes == 0
+    assert [b["zero_tension_cable"] for b in pair.slack_boundaries] == [2]
+    fams = [e for e in res.equilibria if e.taut == (0, 1)]
+    assert len(fams) == 1 and fams[0].stable is False and "certified inertia" in fams[0].stability_note
+    for e in fams:
+        _check_pair_family(r, e)
+    sols = _pair_solutions_by_newton(r, (0, 1))          # (cable 3, 30 long, is slack everywhere)
+    assert sols, "the Newton search found no pair equilibrium"
+    assert all(_in_some_family(r, fams, *s) for s in sols), [s for s in sols if not _in_some_family(r, fams, *s)]
+    assert [e.family["dim"] for e in res.equilibria if e.taut == (0,)] == [3]
+    d = res.to_dict()
+    f = next(x for x in d["equilibria"] if x["taut"] == [1, 2])["family"]
+    assert f["dim"] == 1 and f["parameter"]["name"] == "theta" and f["arcs"]
+
+
+def test_triple_set_with_a_zero_tension_end_point():
+    """A robot built for it: Berti's geometry, G at B_1, lengths (7.5, 10.5, 14). Cable 2 cannot
+    reach its length from B_1 = (0, 0, 7.5) (so no three-parameter family, and no triple solution
+    with τ_2 = τ_3 = 0), but the pair {1, 2} has two pair families, each crossing cable 3's sphere:
+    their arc ends are solutions of the triple set with τ_3 = 0. Was: undecided boxes there; now
+    every set is complete and the triple set lists exactly those ends as slack boundaries, each
+    proven by a Krawczyk box in arb; the families are checked in floats."""
+    r = _at_anchor(load_robot("berti2012-ex1").with_lengths(["7.5", "10.5", "14"]))
+    res = solve_dgp(r, taut="all")
+    assert res.complete and res.undecided_boxes == []
+    fams = [e for e in res.equilibria if e.family and e.family["dim"] == 1 and len(e.taut) == 2]
+    assert {e.taut for e in fams} >= {(0, 1)}
+    for e in fams:
+        _check_pair_family(r, e)
+    triple = next(s for s in res.subsets if s.taut == (0, 1, 2))
+    ends = sorted((b["zero_tension_cable"], round(b["theta"][0], 9)) for b in triple.slack_boundaries)
+    arc_ends = sorted((a[k]["cable"], round(a[k]["theta"][0] % (2 * math.pi), 9)) for e in fams
+                      if e.taut in ((0, 1), (0, 2)) for a in e.family["arcs"] for k in ("start", "end"))
+    assert ends and ends == arc_ends, (ends, arc_ends)
+    assert all("krawczyk_box" in b for b in triple.slack_boundaries)
+    for b in triple.slack_boundaries:          # the end point: cable k exactly at its length there
+        e = next(e for e in fams if e.taut == tuple(c - 1 for c in b["family_taut"]) and e.family["branch"] == b["branch"])
+        B, G = _family_pose(r, e.family, b["theta"][0])
+        rigid, force, moment, margin = _residuals(r, B, G, e.tensions)
+        assert abs(margin[b["zero_tension_cable"] - 1]) < 1e-9 and force < 1e-9 and moment < 1e-9
