@@ -66,6 +66,11 @@ def format_dgp_table(res) -> str:
         t = "(" + ", ".join(f"{v:.4f}" for v in e.tensions) + ")"
         st = {True: "yes", False: "no", None: "?", "neutral": "neutral"}.get(e.stable, "?")
         lines.append(f"{taut:10s} {g:>32s} {t:>36s}  {st:6s}  {'yes' if e.certified else 'NO'}")
+        if e.family:
+            lines.append("    " + _family_line(e.family))
+    for r in res.subsets:
+        if r.slack_boundaries:
+            lines.append(f"taut {','.join(str(i + 1) for i in r.taut)}: {_boundaries_text(r.slack_boundaries)}")
     und = len(res.undecided_boxes)
     neutral = sum(1 for e in res.equilibria if e.stable == "neutral")
     lines.append(f"{len(res.equilibria)} equilibria ({sum(1 for e in res.equilibria if e.stable is True)} stable"
@@ -73,3 +78,33 @@ def format_dgp_table(res) -> str:
                  f"complete: {str(res.complete).lower()}; undecided boxes: {und}; "
                  f"boxes: {res.stats['boxes']}; time: {res.stats['time_s']:.2f} s")
     return "\n".join(lines)
+
+
+def _family_line(fam: dict) -> str:
+    """One line describing a family: its dimension, what its parameter turns, its arcs or paving."""
+    if fam.get("dim") == 3:
+        c = fam["paving"]["counts"]
+        return f"3-parameter family (every rotation about G): paving {c['inner']} inner, {c['boundary']} boundary boxes"
+    axis = ", ".join(f"{v:.4f}" for v in fam["parameter"]["axis"])
+    arcs = ", ".join(_arc_text(a) for a in fam["arcs"])
+    return f"1-parameter family ({fam['branch']}), theta about ({axis}): {arcs}"
+
+
+def _arc_text(arc: dict) -> str:
+    a, b = arc["start"], arc["end"]
+    if a["cable"] is None:
+        return "the whole circle"
+    return f"({a['theta'][0]:.6f}, {b['theta'][1]:.6f}) rad, ends: cable {a['cable']}, cable {b['cable']} at length"
+
+
+def _boundaries_text(ends: list) -> str:
+    """A set's slack boundaries (its solutions with one tension exactly 0), grouped by family."""
+    groups: dict = {}
+    for b in ends:
+        key = (b["zero_tension_cable"], ",".join(str(c) for c in b.get("family_taut", [b["family_cable"]])))
+        groups.setdefault(key, []).append(f"{b['theta'][0]:.6f}" if b.get("theta") else None)
+    parts = []
+    for (k, fam), thetas in groups.items():
+        at = "a 2-D piece of its boundary" if None in thetas else "theta = " + ", ".join(thetas)
+        parts.append(f"tension {k} = 0 at the ends of the families of {fam} ({at})")
+    return f"{len(ends)} slack boundar{'y' if len(ends) == 1 else 'ies'}: " + "; ".join(parts)
