@@ -103,6 +103,13 @@ def _parse_equation(text: str, names: dict, where: str) -> sympy.Expr:
     return expr
 
 
+def parse_expression(text: str, names: dict, where: str) -> sympy.Expr:
+    """The expression ``text`` of a certificate field (the allowed syntax: numbers, the ``names``
+    given as sympy symbols, + - * / **, sqrt, trigonometric and exponential functions, pi),
+    bounded before sympy evaluates it; CertificateError naming ``where`` if it is not one."""
+    return _parse_equation(text, names, where)
+
+
 def _hexes(values, where: str) -> list[float]:
     if not isinstance(values, list) or any(isinstance(v, bool) or not isinstance(v, (str, int, float))
                                            for v in values):

@@ -11,12 +11,14 @@ The tree, in preorder (a node, then its left subtree, then its right one):
   EMPTY 2, COVERED 3, KEMPTY 4, ROOT 5, SETTLED 6, UNDECIDED 7); a SPLIT node has two children;
 * a node's box ``B`` is the domain (the root) or its parent's contracted box ``C`` cut in two: the
   left child has ``x_var <= cut``, the right one ``x_var >= cut``; the box itself is never stored;
-* ``C ⊆ B``, the box the node was contracted to (for SPLIT nodes and for the leaves COVERED,
-  KEMPTY, ROOT, SETTLED, UNDECIDED): per node a mask of the ``2 d`` bounds that differ from ``B``'s
-  and, for those, the bits of ``C``'s bound XOR those of ``B``'s (nearby floats share their high
-  bytes, so the byte planes compress well); ``C = B`` for the others;
-* SPLIT nodes: ``var`` (one byte) and ``cut``, stored as its bits XOR those of
-  ``lo + SPLIT_RATIO (hi - lo)`` on ``C`` (usually 0);
+* ``C ⊆ B``, the box a SPLIT node was contracted to, quantized outward: each bound a multiple of
+  1/QUANTUM of ``B``'s width (one byte per bound; :func:`quantized_box`), so the checker's ``C``
+  contains the solver's; the leaves COVERED, KEMPTY, ROOT, SETTLED, UNDECIDED carry the solver's
+  box exactly (``leaf_boxes``, float64); ``C = B`` for the others. With the cuts exact, every box
+  the checker rebuilds contains the solver's box for the node, and the difference lies in what an
+  ancestor's contraction removed;
+* SPLIT nodes: ``var`` (one byte) and ``cut``, the solver's cut exactly, stored as its bits XOR
+  those of ``lo + SPLIT_RATIO (hi - lo)`` on ``C`` (byte planes);
 * COVERED and SETTLED nodes: ``aux``, the index of a uniqueness box in a list kept beside the tree.
 
 Each stream is a little-endian array, zlib-compressed and base64-encoded. Decoding checks the
@@ -76,9 +78,23 @@ def quantized_box(blo: np.ndarray, bhi: np.ndarray, qlo: np.ndarray, qhi: np.nda
     return lo, hi
 
 
-def quantized_cut(clo: np.ndarray, chi: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """The cut ``lo + k w / QUANTUM`` of the coordinate ``[clo, chi]`` (k in [1, QUANTUM - 1])."""
-    return clo + (k / QUANTUM) * (chi - clo)
+def _default_cut(clo: np.ndarray, chi: np.ndarray) -> np.ndarray:
+    """``lo + SPLIT_RATIO (hi - lo)``: what cuts are stored relative to (their bits XOR its bits)."""
+    with np.errstate(all="ignore"):
+        return clo + SPLIT_RATIO * (chi - clo)
+
+
+def _bits(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype="<f8").view("<u8")
+
+
+def _shuffle(words: np.ndarray) -> np.ndarray:
+    """The bytes of uint64 words as 8 planes (all first bytes, then all second bytes, ...)."""
+    return np.ascontiguousarray(words, dtype="<u8").view(np.uint8).reshape(-1, 8).T.copy()
+
+
+def _unshuffle(planes: np.ndarray) -> np.ndarray:
+    return planes.reshape(8, -1).T.copy().view("<u8").reshape(-1)
 
 
 def _quantize_outward(blo, bhi, clo, chi):
@@ -126,7 +142,7 @@ def _checker_boxes(tr, roots: dict[int, tuple]) -> dict:
     n, d = len(tr.code), tr.roots_lo.shape[1]
     blo, bhi = np.full((n, d), np.nan), np.full((n, d), np.nan)
     q = np.zeros((n, 2 * d), dtype=np.uint8)
-    k = np.zeros(n, dtype=np.uint8)
+    k = np.zeros(n, dtype="<u8")
     code = tr.code.astype(np.uint8).copy()
     level = np.array(sorted(roots), dtype=np.int64)
     if level.size:
@@ -144,11 +160,10 @@ def _checker_boxes(tr, roots: dict[int, tuple]) -> dict:
             v = tr.var[s].astype(np.int64)
             rows = np.arange(len(s))
             a, b = xlo[rows, v], xhi[rows, v]
-            with np.errstate(all="ignore"):
-                kk = np.round((tr.cut[s] - a) / (b - a) * QUANTUM)
-            kk = np.clip(np.where(np.isfinite(kk), kk, QUANTUM // 2), 1, QUANTUM - 1)
-            k[s] = kk
-            at = np.clip(quantized_cut(a, b, kk), a, b)
+            # the solver's cut, exactly: then every box of the checker holds the solver's, and the
+            # difference lies in what an ancestor's contraction removed (no zero there)
+            at = tr.cut[s]
+            k[s] = _bits(at) ^ _bits(_default_cut(a, b))
             L, R = tr.left[s], tr.right[s]
             blo[L], bhi[L], blo[R], bhi[R] = xlo, xhi, xlo, xhi
             bhi[L, v] = at
@@ -157,9 +172,10 @@ def _checker_boxes(tr, roots: dict[int, tuple]) -> dict:
         else:
             level = level[:0]
     boxed = np.flatnonzero(np.isin(code, WITH_BOX) & (code != SPLIT) & np.isfinite(blo[:, 0]))
-    lo = np.maximum(tr.clo[boxed], blo[boxed])
-    hi = np.minimum(tr.chi[boxed], bhi[boxed]) if boxed.size else lo
-    code[boxed[np.any(lo > hi, axis=1)]] = EMPTY
+    # a leaf's box is the solver's, unclipped: its claim (one zero in it, inside a uniqueness box)
+    # is about that box; the checker proves B ∖ C on its own box (C clipped to it)
+    lo, hi = tr.clo[boxed], tr.chi[boxed]
+    code[boxed[np.any(np.maximum(lo, blo[boxed]) > np.minimum(hi, bhi[boxed]), axis=1)]] = EMPTY
     llo, lhi = np.full((n, d), np.nan), np.full((n, d), np.nan)
     llo[boxed], lhi[boxed] = lo, hi
     return {"blo": blo, "bhi": bhi, "q": q, "k": k, "code": code, "leaf_lo": llo, "leaf_hi": lhi}
@@ -196,9 +212,8 @@ def encode_cover(domain_lo: np.ndarray, domain_hi: np.ndarray, trees: list,
             for key in cands:
                 at = unused[key][0][j]
                 if slo[j] < at < shi[j] and all(unused[o][1][j] <= at or unused[o][0][j] >= at for o in cands):
-                    w = bhi[j] - blo[j]
-                    kk = int(np.clip(np.round((at - blo[j]) / w * QUANTUM) if w > 0 else QUANTUM // 2, 1, QUANTUM - 1))
-                    c = float(np.clip(quantized_cut(blo[j], bhi[j], float(kk)), blo[j], bhi[j]))
+                    kk = int((_bits(np.array([at])) ^ _bits(_default_cut(blo[j:j + 1], bhi[j:j + 1])))[0])
+                    c = at
                     sl_hi, sr_lo, l_hi, r_lo = shi.copy(), slo.copy(), bhi.copy(), blo.copy()
                     sl_hi[j], sr_lo[j], l_hi[j], r_lo[j] = at, at, c, c
                     idx = len(synthetic)
@@ -256,7 +271,7 @@ def encode_cover(domain_lo: np.ndarray, domain_hi: np.ndarray, trees: list,
     q = np.frombuffer(b"".join(qs), dtype=np.uint8).reshape(-1, 2 * d)
     lb = np.array([np.concatenate(x) for x in leafbox], dtype="<f8").reshape(-1, 2 * d)
     tree = {"nodes": int(len(codes_a)), "codes": _pack(codes_a), "var": _pack(np.array(var, dtype=np.uint8)),
-            "cut": _pack(np.array(kcut, dtype=np.uint8)), "contracted": _pack(q.T.copy()),
+            "cut": _pack(_shuffle(np.array(kcut, dtype="<u8"))), "contracted": _pack(q.T.copy()),
             "leaf_boxes": _pack(lb), "aux": _pack(np.array(aux, dtype="<i4"))}
     counts = {name: int(np.sum(codes_a == c)) for c, name in enumerate(NAMES)}
     return tree, counts
@@ -310,9 +325,7 @@ def decode_cover(tree: dict, d: int) -> dict:
     var = _unpack(tree.get("var"), np.uint8, ns, "tree.var").astype(np.int64)
     if np.any(var >= d):
         raise ValueError("tree.var: not a variable index")
-    cut = _unpack(tree.get("cut"), np.uint8, ns, "tree.cut").astype(np.float64)
-    if np.any((cut < 1) | (cut >= QUANTUM)):
-        raise ValueError(f"tree.cut: expected quanta in [1, {QUANTUM - 1}]")
+    cut = _unshuffle(_unpack(tree.get("cut"), np.uint8, 8 * ns, "tree.cut"))
     q = _unpack(tree.get("contracted"), np.uint8, 2 * d * ns, "tree.contracted").reshape(2 * d, ns).T.astype(float)
     nb = int(np.sum(np.isin(codes, WITH_BOX) & (codes != SPLIT)))
     boxes = _unpack(tree.get("leaf_boxes"), "<f8", 2 * d * nb, "tree.leaf_boxes").reshape(nb, 2 * d)
@@ -328,7 +341,9 @@ def rebuild_boxes(t: dict, domain_lo: np.ndarray, domain_hi: np.ndarray):
     """Every node's box ``B`` and contracted box ``C`` from the domain and the decoded tree ``t``
     (:func:`decode_cover`), level by level (vectorised over the nodes of a level):
     ``(B_lo, B_hi, C_lo, C_hi)``, each (n, d). ``C = B`` for nodes without a contraction; a boxed
-    leaf's ``C`` is the stored box (whether it lies in ``B`` is the checker's to test)."""
+    leaf's ``C`` is the stored box, which may stick out of ``B`` (the solver's box for the leaf and
+    the checker's differ by the quantization): its claim is about ``C``, and ``B ∖ C`` is what
+    the checker must prove empty."""
     codes, parent = t["codes"], t["parent"]
     n, d = len(codes), len(domain_lo)
     Blo, Bhi, Clo, Chi = (np.empty((n, d)) for _ in range(4))
@@ -359,7 +374,7 @@ def rebuild_boxes(t: dict, domain_lo: np.ndarray, domain_hi: np.ndarray):
             Clo[s], Chi[s] = qlo, qhi
             v = t["var"][r]
             rows = np.arange(len(s))
-            cutv[s] = np.clip(quantized_cut(qlo[rows, v], qhi[rows, v], t["cut"][r]), qlo[rows, v], qhi[rows, v])
+            cutv[s] = (_bits(_default_cut(qlo[rows, v], qhi[rows, v])) ^ t["cut"][r]).view("<f8")
         b = level[brank[level] >= 0]
         if b.size:
             Clo[b], Chi[b] = t["leaf_lo"][brank[b]], t["leaf_hi"][brank[b]]

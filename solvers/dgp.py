@@ -26,12 +26,14 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from intervalcdpr.errors import InputError
 from intervalcdpr.parallel import run
 from intervalcdpr.robot import Robot, RobotFileError
 from intervalcdpr.search import SolveStatus
 from intervalcdpr.solver import Smear, Solver
 
 from .boundaries import resolve_slack_boundaries
+from .dgp_certificate import dgp_certificate, family_problem, robot_record, subset_problem
 from .equilibrium import dgp_contractor
 from .families import pair_set_at_anchor, single_cable_family
 from .formulation import build
@@ -103,7 +105,8 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
               backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
               time_limit: float | None = None, progress: Callable | None = None,
               checkpoint: str | None = None, formulation: str = "r1",
-              max_boxes: int | None = None, settings: DgpSettings | None = None) -> DGPResult:
+              max_boxes: int | None = None, settings: DgpSettings | None = None,
+              record_tree: bool = False) -> DGPResult:
     """Every equilibrium of ``robot`` for the cable lengths (default: the robot file's).
 
     ``formulation``: ``"r1"`` (default) or ``"r3"`` for the taut sets of 3 cables (the
@@ -119,7 +122,11 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
     ``time_limit`` and ``max_boxes`` apply to each taut set. ``checkpoint``: a directory keeping the finished
     chunks of every taut set's search (one subdirectory per set), so that an interrupted or
     budget-stopped run started again with the same arguments resumes where it stopped.
+    ``record_tree``: also build the ``dgp`` certificate of the run (``DGPResult.certificate``: the
+    searches' cover trees, :mod:`solvers.dgp_certificate`; R1 only).
     """
+    if record_tree and formulation == "r3":
+        raise InputError("certificate: the dgp certificate is written for the r1 formulation (--formulation r1)")
     if lengths is None:
         if any(c.length is None for c in robot.cables):
             k = next(i for i, c in enumerate(robot.cables) if c.length is None)
@@ -154,6 +161,8 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
         ts = time.perf_counter()
         if len(W) == 1:
             fam, fund = single_cable_family(robot, lengths, W[0], tension)
+            if record_tree:
+                certs.append(family_problem(W[0], fam, fund))
             eqs.extend(fam)
             und.extend(fund)
             reports.append(SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
@@ -174,11 +183,11 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
             checkpoint, "taut-" + "-".join(str(i + 1) for i in W) + ("-r3" if fname == "r3" else ""))
         e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
                                        client, time_limit, max_boxes=max_boxes, progress=progress, checkpoint=ck,
-                                       formulation=formulation, settings=settings)
+                                       formulation=formulation, settings=settings, record_tree=record_tree)
         # pair and triple sets: solutions with one tension exactly 0 are the ends of a smaller set's family
         found = len(e)
         u, e, ends = resolve_slack_boundaries(form, u, e) if len(W) in (2, 3) and fname == "r1" else (u, e, [])
-        if e:
+        if e and not record_tree:
             from intervalcdpr.certificate import root_problem
 
             certs.append(root_problem(form.system.equations, form.system.symbols,
@@ -191,13 +200,23 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
         searched = res.status is not SolveStatus.BUDGET
         complete = searched and not u
         status = "complete" if complete else (res.status.name.lower() if not searched else "undecided")
+        if record_tree:
+            certs.append(subset_problem(form, res, e, ends, complete))
         reports.append(SubsetReport(W, status, complete, len(res.solutions) - (found - len(e)), len(e), len(u),
                                     res.stats.boxes, time.perf_counter() - ts, form.mode, fname,
                                     [b.to_dict() for b in ends]))
     if end_set is not None and reports:
         end_set(reports[-1])
     stats = {"boxes": boxes, "time_s": time.perf_counter() - t0, "subsets": len(reports)}
-    return DGPResult(robot.name, [float(v) for v in lengths], eqs, und, reports, stats, certs)
+    out = DGPResult(robot.name, [float(v) for v in lengths], eqs, und, reports, stats, certs)
+    if record_tree:
+        # a set decided without a search or a closed form the checker knows: recorded, not provable
+        have = {tuple(p["taut"]) for p in certs}
+        certs.extend({"taut": [i + 1 for i in r.taut], "not_recorded": r.mode,
+                      "claims": {"complete": r.complete, "equilibria": r.accepted}}
+                     for r in reports if tuple(i + 1 for i in r.taut) not in have)
+        out.certificate = dgp_certificate(robot_record(robot, lengths, tension, sign_free), certs, taut, out.complete)
+    return out
 
 
 def _check_realisable(robot: Robot, lengths) -> None:

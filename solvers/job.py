@@ -114,13 +114,14 @@ class DgpJob:
 
     def run(self, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None, client=None,
             time_limit: float | None = None, max_boxes: int | None = None, checkpoint: str | None = None,
-            progress: Callable | None = None) -> DGPResult:
-        """Solve (budgets apply to each taut set; see :func:`solvers.dgp.solve_dgp`)."""
+            progress: Callable | None = None, record_tree: bool = False) -> DGPResult:
+        """Solve (budgets apply to each taut set; see :func:`solvers.dgp.solve_dgp`; ``record_tree``:
+        with the ``dgp`` certificate)."""
         taut = self.taut if self.taut == "all" else [list(s) for s in self.taut]
         return solve_dgp(self.robot, None, taut, self.tension, self.sign_free, eps=self.eps, backend=backend,
                          n_jobs=n_jobs, scheduler=scheduler, client=client, time_limit=time_limit, progress=progress,
                          checkpoint=checkpoint, formulation=self.formulation, max_boxes=max_boxes,
-                         settings=self.settings)
+                         settings=self.settings, record_tree=record_tree)
 
     @staticmethod
     def summary(res: DGPResult) -> dict:

@@ -114,6 +114,8 @@ class DGPResult:
     subsets: list[SubsetReport]
     stats: dict = field(default_factory=dict)
     certificate_problems: list = field(default_factory=list)   #: for intervalcdpr.certificate
+    #: with ``record_tree``: the run's ``dgp`` certificate (:mod:`solvers.dgp_certificate`)
+    certificate: dict | None = None
 
     @property
     def complete(self) -> bool:

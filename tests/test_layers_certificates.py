@@ -15,12 +15,13 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = ("intervalcdpr", "certify", "solvers")
 
 VERIFIERS = ("intervalcdpr.certificate", "certify.certificates", "certify.wfw_certificate",
-             "certify.sensitivity_certificate", "certify.arb_robot")
+             "certify.sensitivity_certificate", "certify.arb_robot", "certify.dgp_checker",
+             "intervalcdpr.cover_tree")
 FLOAT_TIER = {f"intervalcdpr.{m}" for m in ("interval", "expr", "contractors", "krawczyk", "backward", "linalg",
                                               "rounding", "_rounding", "solver", "paver", "parallel", "search")}
 FLOAT_TIER |= {"certify.wfw", "certify.sensitivity"}
 # the writers use the float tier (classifiers, float heuristics); the verifiers must not reach them
-WRITERS = {"certify.wfw_certificate_writer", "certify.sensitivity_certificate_writer"}
+WRITERS = {"certify.wfw_certificate_writer", "certify.sensitivity_certificate_writer", "solvers.dgp_certificate"}
 
 
 def _module_names() -> set[str]:

@@ -1,6 +1,8 @@
 """``intervalcdpr dgp``: every equilibrium for given cable lengths, through :class:`solvers.job.DgpJob`."""
 from __future__ import annotations
 
+import functools
+
 from .options import add_run_options, check_outputs, check_run_options, run_with_progress, floats, write_json
 
 
@@ -38,15 +40,19 @@ def cmd_dgp(args) -> int:
     job = DgpJob.from_options(robot, {"lengths": lengths, "taut": args.taut, "tension_max": args.tension_max,
                                       "sign_free": args.sign_free, "eps": args.eps, "formulation": args.formulation})
     check_run_options(args)
-    res = run_with_progress(job.run, args, "dgp")
+    run = functools.partial(job.run, record_tree=bool(args.certificate) and args.formulation == "r1")
+    res = run_with_progress(run, args, "dgp")
     out = res.to_dict()
     if not args.quiet:
         print(format_dgp_table(res))
     if args.json:
         write_json(args.json, out)
-    if args.certificate:
+    if args.certificate and res.certificate is not None:
+        write_json(args.certificate, res.certificate)       # the whole answer (kind dgp)
+    elif args.certificate:
         from ..certificate import root_certificate
 
+        # R3: the roots kind (each listed box holds exactly one zero), not the whole answer
         write_json(args.certificate, root_certificate(res.certificate_problems,
                                                       {"robot": res.robot, "lengths": res.lengths,
                                                        "complete": res.complete}))

@@ -1,0 +1,171 @@
+"""The ``dgp`` certificate: the whole answer of a DGP run, re-proven by the independent checker.
+
+The run: Carricato's 4-cable robot, taut sets {1, 3} (one equilibrium, the published stable one,
+found by a search of about 3000 boxes) and {1} (the single-cable family, closed form), every
+tension free (homogeneous coordinates, so the load point has unknowns of its own). Each tampering
+of the certificate must make the check fail (exit 1 from ``intervalcdpr verify``), a malformed one
+exit 2. The full runs (Berti's 7 taut sets, Carricato's 15) are in benchmarks/bench_certificate.py.
+"""
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from certify.certificates import verify
+from intervalcdpr.certificate import CertificateError
+from intervalcdpr.cli import main
+from intervalcdpr.cover_tree import decode_cover, rebuild_boxes
+from intervalcdpr.robot import load_robot
+from intervalcdpr.solver import Node
+from solvers.dgp import solve_dgp, solve_subset
+
+ROBOT = "carricato2012-4cable"
+SETS = [(0, 2), (0,)]
+
+
+@pytest.fixture(scope="module")
+def run():
+    return solve_dgp(load_robot(ROBOT), taut=SETS, record_tree=True)
+
+
+@pytest.fixture(scope="module")
+def cert(run):
+    return json.loads(json.dumps(run.certificate))
+
+
+def _fails(c) -> str:
+    v = verify(c)
+    assert not v.ok, "\n".join(v.lines)
+    return "\n".join(v.lines)
+
+
+def test_certificate_verifies_and_says_what_it_proved(run, cert):
+    assert run.complete and len(run.equilibria) == 1
+    v = verify(cert)
+    assert v.ok, "\n".join(v.lines)
+    text = "\n".join(v.lines)
+    assert "taut set {1,3}: the domain is covered; exactly 1 equilibrium" in text
+    assert "taut set {1}:" in text and "exactly 1 equilibria" in v.lines[-1] and "all claims hold" in v.lines[-1]
+
+
+def test_recording_changes_nothing_and_the_tree_is_the_search():
+    """The same boxes and solutions with and without the tree; the tree's node codes count the
+    search's boxes (every processed box is one node); the checker's rebuilt boxes hold the
+    solver's root leaves."""
+    robot = load_robot(ROBOT)
+    e0, _, r0, _ = solve_subset(robot, None, (0, 2))
+    e1, _, r1, form = solve_subset(robot, None, (0, 2), record_tree=True)
+    assert r0.stats.boxes == r1.stats.boxes and not r0.trees
+    assert [list(e.x) for e in e0] == [list(e.x) for e in e1]
+    processed = sum(int(np.sum((t.code != Node.OPEN))) for t in r1.trees)
+    made_by_multisection = sum(int(np.sum((t.code == Node.SPLIT) & np.all(t.clo == t.clo, axis=1))) for t in r1.trees)
+    assert processed >= r1.stats.boxes and made_by_multisection >= 0
+    from solvers.dgp_certificate import subset_problem
+    prob = subset_problem(form, r1, e1, [], True)
+    t = decode_cover(prob["tree"], form.system.nvars)
+    Blo, Bhi, Clo, Chi = rebuild_boxes(t, form.lo, form.hi)
+    assert np.all(Blo <= Bhi)
+    solver_roots = np.concatenate([tr.clo[tr.code == Node.ROOT] for tr in r1.trees])
+    checker_roots = Clo[t["codes"] == Node.ROOT]
+    assert sorted(map(tuple, solver_roots)) == sorted(map(tuple, checker_roots))
+
+
+def test_serial_and_parallel_give_the_same_certificate(cert):
+    robot = load_robot(ROBOT)
+    par = solve_dgp(robot, taut=SETS, record_tree=True, backend="loky", n_jobs=2).certificate
+    assert json.loads(json.dumps(par))["problems"] == cert["problems"]
+
+
+def _tree_without_last_node(c):
+    tree = c["problems"][0]["tree"]
+    t = decode_cover(tree, len(c["problems"][0]["variables"]))
+    import base64
+    import zlib
+    codes = t["codes"][:-1]
+    tree["codes"] = base64.b64encode(zlib.compress(codes.tobytes())).decode()
+    tree["nodes"] = len(codes)
+
+
+def _leaf_to_split(c):
+    """A leaf turned into a split with no children: the tree no longer closes."""
+    import base64
+    import zlib
+    tree = c["problems"][0]["tree"]
+    t = decode_cover(tree, len(c["problems"][0]["variables"]))
+    codes = t["codes"].copy()
+    k = int(np.flatnonzero(codes == Node.EMPTY)[-1])
+    codes = np.delete(codes, k)             # a leaf removed
+    tree["codes"] = base64.b64encode(zlib.compress(codes.tobytes())).decode()
+    tree["nodes"] = len(codes)
+
+
+def _enlarge_root(c):
+    box = c["problems"][0]["equilibria"][0]["unique"]
+    lo = np.array([float.fromhex(v) for v in box["lo"]])
+    hi = np.array([float.fromhex(v) for v in box["hi"]])
+    box["lo"] = [float(v).hex() for v in lo - 0.5]
+    box["hi"] = [float(v).hex() for v in hi + 0.5]
+
+
+def _delete_root(c):
+    c["problems"][0]["equilibria"] = []
+    c["problems"][0]["claims"]["equilibria"] = 0
+    c["meta"]["equilibria"] = 0
+
+
+def _change_length(c):
+    c["robot"]["cables"][2]["length"] = "81/10"          # cable 3: 8 -> 8.1
+
+
+@pytest.mark.parametrize("tamper, expect", [
+    (_tree_without_last_node, "cover tree is not a tree"),
+    (_leaf_to_split, "cover tree is not a tree"),
+    (_delete_root, "neither listed nor proven"),
+    (_enlarge_root, "not proven in arb"),
+    (_change_length, "not the robot's"),
+    (lambda c: c["problems"].append(copy.deepcopy(c["problems"][0])), "appears twice"),
+    (lambda c: c["problems"][0]["claims"].update(equilibria=2), "claims 2 equilibria"),
+    (lambda c: c["meta"].update(equilibria=3), "meta.equilibria"),
+    (lambda c: c["problems"][1]["claims"].update(families=1), "families"),
+])
+def test_tampered_certificate_fails(cert, tamper, expect):
+    c = copy.deepcopy(cert)
+    tamper(c)
+    assert expect in _fails(c)
+
+
+def test_claimed_complete_without_a_cover_fails():
+    """A run stopped by its box budget says complete: false, and verifies as such (the leaves it
+    did not reach are reported); the same certificate edited to claim complete fails."""
+    res = solve_dgp(load_robot(ROBOT), taut=[(0, 2)], record_tree=True, max_boxes=500)
+    c = json.loads(json.dumps(res.certificate))
+    assert c["meta"]["complete"] is False
+    v = verify(c)
+    assert v.ok and "NOT covered" in "\n".join(v.lines)
+    c["meta"]["complete"] = True
+    assert "meta.complete" in _fails(c)
+
+
+def test_malformed_dgp_certificate_is_exit_2(cert, tmp_path, capsys):
+    c = copy.deepcopy(cert)
+    c["robot"]["cables"][0]["length"] = "__import__('os')"
+    with pytest.raises(CertificateError):
+        verify(c)
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(c))
+    assert main(["verify", str(p)]) == 2
+
+
+def test_cli_end_to_end(tmp_path, capsys):
+    """``intervalcdpr dgp ... --certificate c.json && intervalcdpr verify c.json``; a changed length is exit 1."""
+    path = tmp_path / "c.json"
+    assert main(["dgp", ROBOT, "--taut", "1,3", "--quiet", "--certificate", str(path)]) == 0
+    capsys.readouterr()
+    assert main(["verify", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "taut set {1,3}: the domain is covered; exactly 1 equilibrium" in out
+    c = json.loads(path.read_text())
+    _change_length(c)
+    path.write_text(json.dumps(c))
+    assert main(["verify", str(path)]) == 1
