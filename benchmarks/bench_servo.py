@@ -7,12 +7,13 @@
   D_a) and with the massless one, against the same plant (elastic catenary cables);
 * the noiseless run: convergence rates, the deviation from the straight line, and the certified
   tension feasibility (parabolic WFW) of pose boxes covering its samples;
-* Table II and the controller comparison at the paper's four robot scales.
+* Table II and the controller comparison at the paper's four robot scales, and Table III with both
+  controllers at the largest one (``--large-runs``).
 
 Settings: gain 0.6 1/s, sampling period 0.1 s, 15 s, drum radius 0.1 m, EA = 1e6 N for the plant
 (an assumption; the robot file gives none). Run::
 
-    python benchmarks/bench_servo.py                        # ~6 min; writes benchmarks/results/servo.json
+    python benchmarks/bench_servo.py                        # ~12 min; writes benchmarks/results/servo.json
     python benchmarks/bench_servo.py --runs 5 --out /tmp/servo.json
 """
 from __future__ import annotations
@@ -46,7 +47,10 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--stiffness", type=float, default=1.0e6)
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results", "servo.json"))
+    ap.add_argument("--large-runs", type=int, default=30,
+                    help="noisy runs per controller at the largest Table II size (75 x 98 x 38.9 m)")
     a = ap.parse_args(argv)
+    env = environment()
     t0 = time.perf_counter()
     robot = load_robot("cogiro")
     settings, noise = ServoSettings(), Noise()
@@ -70,17 +74,28 @@ def main(argv=None):
                  "wfw_undecided_volume": sum(b.volume for b in boxes if b.verdict != "feasible")}
     print(f"noiseless: rates {kt:.4f} / {ko:.4f} 1/s, line deviation {noiseless['line_deviation_m']:.3f} m, "
           f"WFW boxes {verdicts}")
+    large = max(TABLE_II_SCALES.values())
+    large_plant = CatenaryPlant(CableRobotData.from_robot(robot, large), a.stiffness)
+    large_tables = {}
+    for controller in ("parabolic", "straight"):
+        large_tables[controller], _ = noisy_runs(large_plant, PAPER_START, PAPER_DESIRED,
+                                                 ServoSettings(controller=controller), noise, a.large_runs, a.seed)
+        print(f"Table III at scale {large:.3f}, {controller} controller, {a.large_runs} runs: translation "
+              f"{large_tables[controller]['translation_mm'][0]:.2f} +- {large_tables[controller]['translation_mm'][1]:.2f}"
+              f" mm, orientation {large_tables[controller]['orientation_deg'][0]:.3f} +- "
+              f"{large_tables[controller]['orientation_deg'][1]:.3f} deg")
     scales = {name: model_comparison(robot, s, PAPER_START, PAPER_DESIRED, settings, a.stiffness)
               for name, s in TABLE_II_SCALES.items()}
     for name, c in scales.items():
         print(f"{name}: dbeta {min(c['sag_angles_deg']):.2f}..{max(c['sag_angles_deg']):.2f} deg; final rotation "
               f"parabolic {c['parabolic']['final_rotation_deg']:.4f}, "
               f"straight {c['straight']['final_rotation_deg']:.4f} deg")
-    meta = {"benchmark": "servo", "environment": environment(),
+    meta = {"benchmark": "servo", "environment": env,
             "settings": asdict(settings), "noise": asdict(noise), "runs": a.runs, "seed": a.seed,
             "plant": {"model": "elastic catenary", "stiffness_N": a.stiffness, "robot": "cogiro"},
             "start": PAPER_START, "desired": PAPER_DESIRED,
-            "paper_table_iii": PAPER_TABLE_III, "table_iii": tables, "noiseless": noiseless, "scales": scales,
+            "paper_table_iii": PAPER_TABLE_III, "table_iii": tables,
+            "table_iii_largest_scale": {"scale": large, "runs": a.large_runs, **large_tables}, "noiseless": noiseless, "scales": scales,
             "seconds": time.perf_counter() - t0}
     atomic_write_text(a.out, json.dumps(meta, indent=2))
     print(f"wrote {a.out} ({meta['seconds']:.0f} s)")
