@@ -184,7 +184,10 @@ class Shared:
 
     def __init__(self, obj: Any):
         # cloudpickle, as loky itself: a job whose class lives in a script's __main__ travels by value
-        from joblib.externals import cloudpickle
+        try:
+            import cloudpickle                              # joblib >= 1.5 depends on it
+        except ImportError:                                 # older joblib vendored it
+            from joblib.externals import cloudpickle
 
         self._payload = cloudpickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
         self._digest = hashlib.sha256(self._payload).hexdigest()

@@ -564,3 +564,29 @@ def test_corrupt_chunk_is_a_one_line_error_and_never_runs_code(tmp_path, kind):
     msg = _one_line_error(ck)
     assert name in msg
     assert not marker.exists()
+
+
+def test_a_job_class_of_a_script_runs_on_loky(tmp_path):
+    """A job whose class lives in a script's ``__main__`` (as in the benchmarks) travels by value."""
+    script = tmp_path / "job_script.py"
+    script.write_text(textwrap.dedent('''
+        import numpy as np, sympy as sp
+        from intervalcdpr.expr import System
+        from intervalcdpr.parallel import PaveJob, run
+        from intervalcdpr.paver import ConstraintClassifier, Paver
+
+        class MyJob(PaveJob):
+            pass
+
+        if __name__ == "__main__":
+            x, y = sp.symbols("x y")
+            S = System([x ** 2 + y ** 2], [x, y])
+            job = MyJob(Paver(ConstraintClassifier(S, [0.0], [1.0]), eps=0.1), fingerprint="disk")
+            a = run(job, [-2, -2], [2, 2], backend="loky", n_jobs=2, chunk_boxes=50)
+            b = run(job, [-2, -2], [2, 2], backend="serial", chunk_boxes=50)
+            print(a.stats.boxes == b.stats.boxes and all(np.array_equal(a.arrays()[k], b.arrays()[k]) for k in a.arrays()))
+    '''))
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "True"
