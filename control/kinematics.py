@@ -232,13 +232,21 @@ def _model(ops, A, r, p, H, w, horizontal=None, load_moment_rate=None):
     D_L = (u[:, None, :] @ JB)[:, 0, :]                                          # eq 11
     P = eye - u[:, :, None] * u[:, None, :]
     D_u = (P @ JB) / L[:, None, None]                                            # eq 12
-    nu = u[:, 0] * u[:, 0] + u[:, 1] * u[:, 1]
-    D0 = ops.stack([-u[:, 1] / nu, u[:, 0] / nu, zero], -1)                     # eq 13
-    D_gamma_row = (D0[:, None, :] @ D_u)[:, 0, :]                                 # gamma' (m, 6)
-    D_gamma = ops.stack([0.0 * D_gamma_row, 0.0 * D_gamma_row, D_gamma_row], -2)  # Omega_A = z gamma' (eq 14)
-    D_B = R_Af @ (_cross(ops, d) @ D_gamma + JB)                                  # eqs 15-17
-    AB = (R_Af @ d[:, :, None])[:, :, 0]
-    X, Z = AB[:, 0], AB[:, 2]
+    if horizontal is None:
+        # the chord's plane: X = |d_xy|, Y = 0, Z = d_z, so ^Ai B' = (h . B', 0, z . B') exactly: eqs 13-17
+        # simplified (they agree to rounding, tested), and much tighter in intervals
+        D_B = ops.stack([(R_Af[:, 0:1, :] @ JB)[:, 0, :], 0.0 * D_L, JB[:, 2, :]], -2)
+    else:
+        nu = u[:, 0] * u[:, 0] + u[:, 1] * u[:, 1]
+        D0 = ops.stack([-u[:, 1] / nu, u[:, 0] / nu, zero], -1)                   # eq 13
+        D_gamma_row = (D0[:, None, :] @ D_u)[:, 0, :]                               # gamma' (m, 6)
+        D_gamma = ops.stack([0.0 * D_gamma_row, 0.0 * D_gamma_row, D_gamma_row], -2)   # Omega_A = z gamma' (eq 14)
+        D_B = R_Af @ (_cross(ops, d) @ D_gamma + JB)                              # eqs 15-17
+    if horizontal is None:                    # the chord's plane: ^Ai B = (|d_xy|, 0, d_z) exactly
+        X, Z = hn, d[:, 2]
+    else:
+        AB = (R_Af @ d[:, :, None])[:, :, 0]
+        X, Z = AB[:, 0], AB[:, 2]
     Lxz = ops.sqrt(X * X + Z * Z)
     cos0, sin0 = X / Lxz, Z / Lxz
     # eqs 25-28: u_i (non-unit) = (H / cos beta0) u, with beta0' from eq 26

@@ -52,14 +52,25 @@ def test_instantaneous_ik_matches_finite_differences(load):
     for p, ang in _poses(6):
         R = rotation_zyx(ang)
         H0 = mean_distribution_forces(DATA, p, R)
-        model = instantaneous_ik(DATA, p, R, H0, load=load)
-        scale = np.abs(model.D_a).max()
-        err = [np.abs(_fd_matrix(p, R, H0, h, load) - model.D_a).max() / scale for h in (1e-3, 1e-4)]
-        assert err[1] < 1e-8, err
-        assert 30 < err[0] / err[1] < 300, err               # second order
-        sag = np.abs(model.D_a - model.D_L).max() / scale
-        assert sag > 1e-4 and err[1] < 1e-4 * sag
-        assert np.abs(model.D_B[:, 1]).max() < 1e-12          # B stays in the cable plane
+        fd = {h: _fd_matrix(p, R, H0, h, load) for h in (1e-3, 1e-4)}
+        # the cable planes from the chords, and from the tangents at A (eqs 1, 13-17: the paper's route)
+        for tangents in (None, _tangents(p, R, H0)):
+            model = instantaneous_ik(DATA, p, R, H0, tangents, load=load)
+            scale = np.abs(model.D_a).max()
+            err = [np.abs(fd[h] - model.D_a).max() / scale for h in (1e-3, 1e-4)]
+            assert err[1] < 1e-8, err
+            assert 30 < err[0] / err[1] < 300, err               # second order
+            sag = np.abs(model.D_a - model.D_L).max() / scale
+            assert sag > 1e-4 and err[1] < 1e-4 * sag
+            assert np.abs(model.D_B[:, 1]).max() < 1e-12          # B stays in the cable plane
+
+
+def _tangents(p, R, H):
+    """Unit tangents at the A_i of the parabolic cables, from A into the cable."""
+    d, L, X, Z, _ = parabolic_geometry(DATA, p, R)
+    slope_a = ParabolicCable(float(DATA.weight[0])).state(X, Z, H).slope_a
+    t = np.column_stack([d[:, 0] / X, d[:, 1] / X, slope_a])
+    return t / np.linalg.norm(t, axis=1, keepdims=True)
 
 
 def test_load_model_matters():
@@ -95,10 +106,9 @@ def test_horizontal_forces_from_parabolic_tangents():
     p, ang = _poses(2)[1]
     R = rotation_zyx(ang)
     H = mean_distribution_forces(DATA, p, R)
-    d, L, X, Z, _ = parabolic_geometry(DATA, p, R)
+    _, _, X, Z, _ = parabolic_geometry(DATA, p, R)
     st = ParabolicCable(float(DATA.weight[0])).state(X, Z, H)
-    t = np.column_stack([d[:, 0] / X, d[:, 1] / X, st.slope_a])
-    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    t = _tangents(p, R, H)
     assert np.allclose(horizontal_forces_from_tangents(DATA, p, R, t, st.tension_a), H, rtol=1e-12)
     # a tangent given either way along the cable defines the same plane for D_a
     a = instantaneous_ik(DATA, p, R, H, t).D_a
