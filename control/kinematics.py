@@ -35,6 +35,11 @@ Errata of the seed's rendering, found by that test (docs/control.md): in eq 27 a
 ``D_fi = (H sin(beta0) / X^2) u_i (-Z, 0, X)`` and ``D_ui2 = u_i / cos(beta0)`` with ``u_i`` the
 *unit* chord; the unknowns of eqs 26-34 printed ``A_i beta0_i'`` are the rates ``H_i'``.
 
+Without measured tangents the frames ``F_Ai`` are the chords' vertical planes, where
+``^Ai B = (|d_xy|, 0, d_z)`` and eqs 13-17 reduce exactly to ``^Ai B' = (h . B', 0, z . B')``; with
+tangents, eqs 1 and 13-17 are evaluated as the paper writes them (both routes are tested against
+finite differences).
+
 Two evaluations of one formula (:func:`_model`): floats from measured quantities
 (:func:`instantaneous_ik`) and an outward-rounded enclosure over a box of poses and horizontal
 forces (:func:`instantaneous_ik_enclosure`, the engine's interval kernels through
