@@ -742,12 +742,216 @@ for b in boxes[:3] + boxes[-2:]:
 ]
 
 
+# ---------------------------------------------------------------------------
+# 6. CoGiRo with sagging cables: Dallej et al.'s Table II, the WFW with and without sag
+# ---------------------------------------------------------------------------
+
+SAG = [
+    ("md", """\
+# CoGiRo with sagging cables: Dallej et al.'s Table II and the workspace with and without sag
+
+Large robots have heavy cables that sag. This notebook computes, with this package's inverse
+kinematics (`solvers.ik.inverse_kinematics`, parabolic and elastic-catenary cables, tension
+distribution of the 8 cables documented in `docs/sagging.md`), the sag angles
+`dbeta_i = beta_i - beta0_i` of Dallej et al.'s Table II (the angle of the cable's tangent at the
+platform anchor minus the chord's) at the seed's goal pose, for the paper's four robot sizes, side
+by side with the published numbers. Then it paves CoGiRo's wrench-feasible workspace for its
+platform weight with straight and with parabolic cables (`intervalcdpr wfw --cable-model`) and
+shows where the straight model is wrong.
+
+""" + SWITCH),
+    ("code", '''\
+import dataclasses
+import json
+import os
+import pathlib
+import tempfile
+
+import numpy as np
+import sympy
+from IPython.display import Image, display
+
+from intervalcdpr.cli import main as cli
+from intervalcdpr.robot import load_robot
+from solvers.ik import inverse_kinematics
+
+''' + SETTINGS + '''
+# fast: float IK (certify=False) and a coarse paving; full: every IK certified (Krawczyk in arb)
+CERTIFY = not FAST
+EPS = 0.2 if FAST else 0.1                     # m, smallest box of the pavings
+OUT.mkdir(parents=True, exist_ok=True)
+print(f"fast mode: {FAST}; IK certified: {CERTIFY}; paving eps {EPS} m; figures in {OUT}")'''),
+    ("md", """\
+## Table II: the assumptions
+
+The seed paper gives the robot sizes and the sag angles, not the data behind them. What this
+notebook takes:
+
+* **robot**: `intervalcdpr/robots/cogiro.toml` (8 cables, 91.058 kg platform, tension limits
+  [100, 5000] N at the winch end), the first row's size (10.8 x 14 x 5.5 m, the real CoGiRo);
+* **the other sizes**: the base anchors scaled about the base frame's origin (the middle of the
+  floor) by 1.5, 2.5 and 75 / 10.8 (the widths' ratios; the lengths' and heights' ratios differ
+  by up to 6 %), the platform, its load and the cables unchanged (the same choice as the
+  visual-servoing notebook);
+* **the pose**: the paper's goal (2, 1, 1) m, (0, 10, 20) deg in its frame at the platform's
+  home pose, which is (0, 0, 2) m in the file: (2, 1, 3) m here, at every size;
+* **cable density**: 0.1 kg/m (the robot file's assumption), for every size;
+* **tension distribution**: the IK's `"mean"` (chord tensions nearest the middle of their
+  admissible ranges, limits enforced).
+
+The sensitivity of the table to these choices is measured below. The paper does not say how
+its cables are numbered; the file's numbering is CASPR's, so the columns may not be the same
+cables (the sorted rows are compared too)."""),
+    ("code", '''\
+PAPER = {  # Dallej et al., Table II (degrees)
+    "10.8x14x5.5": [0.7, 0.6, 1.8, 1.0, 0.4, 1.2, 1.0, 1.5],
+    "16.2x22.2x8.3": [1.3, 1.3, 3.2, 1.5, 0.8, 3.15, 1.8, 2.2],
+    "27x37.0x13.9": [2.5, 2.5, 5.3, 2.6, 1.6, 6.2, 3.3, 3.4],
+    "75x98.0x38.9": [5.7, 5.4, 8.3, 5.5, 4.2, 9.4, 6.3, 6.9],
+}
+SCALE = {"10.8x14x5.5": 1, "16.2x22.2x8.3": sympy.Rational(3, 2), "27x37.0x13.9": sympy.Rational(5, 2),
+         "75x98.0x38.9": sympy.Rational(75, 108) * 10}
+POSE = [2, 1, 3, 0, 10, 20]
+robot = load_robot("cogiro")
+
+
+def variant(robot, scale=1, rho=None, axes=(1, 1, 1)):
+    """CoGiRo with its base anchors scaled (per axis: ``scale * axes``) and the cable density ``rho`` (kg/m)."""
+    cables = []
+    for c in robot.cables:
+        base = tuple(sympy.nsimplify(scale) * sympy.nsimplify(a) * v for a, v in zip(axes, c.base))
+        mass = c.mass_per_length if rho is None else sympy.nsimplify(rho)
+        cables.append(dataclasses.replace(c, base=base, mass_per_length=mass))
+    return dataclasses.replace(robot, cables=tuple(cables))
+
+
+def sag(robot, model, distribution="mean", certify=CERTIFY):
+    res = inverse_kinematics(robot, POSE, model, distribution, certify=certify)
+    sol = res.solutions[0]
+    return np.array([c.sag_angle for c in sol.cables]), sol, res
+
+
+ours = {}
+for name, s in SCALE.items():
+    for model in ("parabolic", "catenary"):
+        ours[name, model] = sag(variant(robot, s), model)
+print(f"{'size (m)':15s} {'':10s} " + " ".join(f"{'db' + str(i):>6s}" for i in range(1, 9)) + "  certified")
+for name in SCALE:
+    print(f"{name:15s} {'paper':10s} " + " ".join(f"{v:6.2f}" for v in PAPER[name]))
+    for model in ("parabolic", "catenary"):
+        d, sol, res = ours[name, model]
+        print(f"{'':15s} {model:10s} " + " ".join(f"{v:6.2f}" for v in d) + f"  {sol.certified}"
+              + ("  (limits not met)" if not all(c.within_limits for c in sol.cables) else ""))
+par_cat = max(np.abs(ours[n, "parabolic"][0] - ours[n, "catenary"][0]).max() for n in SCALE)
+ratio = {n: float(np.mean(ours[n, "parabolic"][0]) / np.mean(PAPER[n])) for n in SCALE}
+print()
+print(f"largest |parabolic - catenary| over the table: {par_cat:.3g} deg")
+print("mean of ours / mean of the paper's, per size: " + ", ".join(f"{n}: {r:.2f}" for n, r in ratio.items()))
+print("cable by cable, ours (parabolic) minus the paper's at the real size: "
+      + " ".join(f"{v:+.2f}" for v in ours["10.8x14x5.5", "parabolic"][0] - np.array(PAPER["10.8x14x5.5"])))
+print("sorted, ours (parabolic) and the paper's at the real size: "
+      + " ".join(f"{v:.2f}" for v in np.sort(ours["10.8x14x5.5", "parabolic"][0])) + " | "
+      + " ".join(f"{v:.2f}" for v in np.sort(PAPER["10.8x14x5.5"])))'''),
+    ("md", """\
+## How much the table depends on the assumptions
+
+To first order the sag angle is half the sag ratio `r = w L / H` (`w` the cable weight per metre,
+`L` the chord, `H` the horizontal force): it grows linearly with the density, and falls where the
+distribution pulls harder. Measured here: three densities at the real size, the other tension
+distribution, the sizes scaled per axis (width, length and height each by the paper's ratio,
+with the file's frame taken as x = length, y = width), and the density that fits the paper's row
+best at each size (least squares of the parabolic angles, which are nearly proportional to it)."""),
+    ("code", '''\
+base = ours["10.8x14x5.5", "parabolic"][0]
+for rho in (0.05, 0.2):
+    d = sag(variant(robot, 1, rho), "parabolic", certify=False)[0]
+    print(f"rho0 = {rho} kg/m: dbeta / dbeta(0.1 kg/m) between {np.min(d / base):.3f} and {np.max(d / base):.3f}")
+d = sag(robot, "parabolic", "min-norm", certify=False)[0]
+print(f"min-norm distribution: dbeta from {d.min():.2f} to {d.max():.2f} deg (mean: {base.min():.2f} to {base.max():.2f})")
+print()
+print(f"{'size (m)':15s} {'per-axis':>9s} {'uniform':>9s} {'best rho0':>10s} {'rms, best':>10s}")
+for name, s in SCALE.items():
+    w_, l_, h_ = (float(v) for v in name.split("x"))
+    axes = (l_ / 14 / float(s), w_ / 10.8 / float(s), h_ / 5.5 / float(s))
+    per_axis = sag(variant(robot, s, axes=axes), "parabolic", certify=False)[0]
+    uniform = ours[name, "parabolic"][0]
+    paper = np.array(PAPER[name])
+    rho_fit = 0.1 * float(paper @ uniform / (uniform @ uniform))
+    fitted = sag(variant(robot, s, round(rho_fit, 4)), "parabolic", certify=False)[0]
+    print(f"{name:15s} {np.mean(per_axis):9.2f} {np.mean(uniform):9.2f} {rho_fit:10.3f} "
+          f"{np.sqrt(np.mean((fitted - paper) ** 2)):10.2f}   (mean dbeta in deg; rms of the fitted row vs the paper)")'''),
+    ("md", """\
+## The workspace with and without sag
+
+The wrench-feasible workspace for the platform's weight (fz = -893.28 N, with fx, fy in
+[-20, 20] N), tension limits [100, 5000] N, constant orientation, on the block of
+`docs/sagging.md`: once with straight cables, once with parabolic ones (the limits then hold at
+the winch end and the cables' own weight is included). INNER boxes are proven feasible for every
+pose in them, OUTER ones infeasible; the rest is undecided (boundary). The pictures are the
+slice z = 2.4 m."""),
+    ("code", '''\
+DOMAIN = "x=[-0.4,0.4],y=[-0.4,0.4],z=[2,2.8]"
+WRENCH = "box: fx=[-20,20], fy=[-20,20], fz=-893.28"
+pavings = {}
+for model in ("straight", "parabolic", "catenary"):
+    args = ["wfw", "cogiro", "--wrench", WRENCH, "--tension", "100,5000", "--domain", DOMAIN, "--eps", str(EPS),
+            "--cable-model", model, "--out", str(OUT / f"wfw-{model}.npz"), "--plot", str(OUT / f"wfw-{model}.png"),
+            "--slice-z", "2.4", "--quiet"]
+    try:
+        status = cli(args)
+    except SystemExit as exc:        # argparse rejects a model it does not know
+        status = exc.code
+    if status != 0 and model == "catenary":
+        print(f"{model}: not available yet (intervalcdpr wfw --cable-model {model} exits with status {status})")
+        continue
+    assert status == 0, f"intervalcdpr wfw --cable-model {model} failed with status {status}"
+    pavings[model] = dict(np.load(OUT / f"wfw-{model}.npz"))
+    side = json.loads((OUT / f"wfw-{model}.json").read_text())
+    vol = {k: float(np.sum(np.prod(pavings[model][k + "_hi"] - pavings[model][k + "_lo"], axis=1)))
+           for k in ("inner", "outer", "boundary", "unexplored")}
+    print(f"{model}: complete {side.get('complete')}; volumes (m^3) inner {vol['inner']:.4f}, outer {vol['outer']:.4f}, "
+          f"undecided {vol['boundary']:.4f}, unexplored {vol['unexplored']:.4f}")
+    display(Image(str(OUT / f"wfw-{model}.png")))'''),
+    ("md", """\
+## Where the straight model is wrong
+
+A point is *proven misjudged* by the straight model when it lies in a straight INNER box and in a
+parabolic OUTER box (both verdicts are proofs, for their models), and *not confirmed* when it
+lies in a straight INNER box that the parabolic paving does not prove INNER. Counted on a grid of
+the domain (cell centres, spacing eps / 4)."""),
+    ("code", '''\
+def label(points, paving):
+    out = np.full(len(points), "", dtype=object)
+    for k in ("inner", "outer", "boundary"):
+        lo, hi = paving[k + "_lo"], paving[k + "_hi"]
+        for s in range(0, len(lo), 500):
+            hit = np.any(np.all((points[:, None] >= lo[None, s:s + 500]) & (points[:, None] <= hi[None, s:s + 500]),
+                                axis=2), axis=1)
+            out[hit & (out == "")] = k
+    return out
+
+
+if {"straight", "parabolic"} <= set(pavings):
+    h = EPS / 4
+    axes = [np.arange(a + h / 2, b, h) for a, b in ((-0.4, 0.4), (-0.4, 0.4), (2.0, 2.8))]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    s, p = label(pts, pavings["straight"]), label(pts, pavings["parabolic"])
+    cell = h ** 3
+    print(f"grid of {len(pts)} points, cells of {cell:.2e} m^3")
+    print(f"straight INNER: {np.sum(s == 'inner') * cell:.4f} m^3; of it parabolic OUTER (proven misjudged): "
+          f"{np.sum((s == 'inner') & (p == 'outer')) * cell:.4f} m^3, parabolic not INNER (not confirmed): "
+          f"{np.sum((s == 'inner') & (p != 'inner')) * cell:.4f} m^3")
+    print(f"parabolic INNER but straight OUTER: {np.sum((p == 'inner') & (s == 'outer')) * cell:.4f} m^3")'''),
+]
+
+
 NOTEBOOKS = {
     "berti2012-ex1.ipynb": BERTI,
     "carricato2012-4cable.ipynb": CARRICATO,
     "ipanema-wfw.ipynb": WFW,
     "khalilpour2012-3rpr-sensitivity.ipynb": SENS,
     "cogiro-visual-servoing.ipynb": SERVO,
+    "cogiro-sagging.ipynb": SAG,
 }
 
 

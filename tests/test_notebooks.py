@@ -54,7 +54,8 @@ def nb_env(tmp_path_factory):
 
 def test_there_are_notebooks():
     assert set(_notebooks()) >= {"berti2012-ex1.ipynb", "carricato2012-4cable.ipynb", "ipanema-wfw.ipynb",
-                                 "khalilpour2012-3rpr-sensitivity.ipynb", "cogiro-visual-servoing.ipynb"}
+                                 "khalilpour2012-3rpr-sensitivity.ipynb", "cogiro-visual-servoing.ipynb",
+                                 "cogiro-sagging.ipynb"}
 
 
 def test_notebooks_are_committed_without_outputs():
