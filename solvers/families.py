@@ -77,6 +77,20 @@ def _sign(v: sympy.Expr) -> int | None:
     return 0 if sympy.simplify(v) == 0 else None
 
 
+def _sign_with_root(a: sympy.Expr, r2: sympy.Expr, sgn: int) -> int | None:
+    """The sign of ``a + sgn·√r2`` (``r2 >= 0``) from the signs of ``a`` and ``r2 − a²`` (no new
+    radical for the sign decisions to evaluate): for ``sgn = 1``, ``a >= 0`` gives ``+`` (0 when
+    ``a = r2 = 0``), ``a < 0`` the sign of ``r2 − a²``; ``sgn = −1`` by symmetry."""
+    sa = _sign(sgn * a)
+    if sa is None:
+        return None
+    if sa >= 0:
+        sr = 1 if sa > 0 else _sign(r2)
+        return None if sr is None else sgn * (1 if sr > 0 else 0)
+    d = _sign(sympy.expand(r2 - a ** 2))
+    return None if d is None else sgn * d
+
+
 def _skew(v) -> sympy.Matrix:
     return sympy.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
@@ -98,8 +112,9 @@ def _rotation_taking(a: sympy.Matrix, b: sympy.Matrix) -> sympy.Matrix | None:
 
 
 def _tidy(v) -> sympy.Expr:
-    """The exact constant ``v`` in a compact form (expanded, denominators rationalized: exact, and
-    keeps the trees that arb and sympy's assumptions evaluate small)."""
+    """The exact constant ``v`` in a compact form, expanded and with its denominators rationalized
+    (exact identities; ``radsimp`` replaces a denominator by a rational only when sympy's ``equals``
+    proves them equal). It keeps the trees that arb and sympy's assumptions evaluate small."""
     return sympy.radsimp(sympy.expand(v))
 
 
@@ -253,8 +268,9 @@ class OneParameterFamily:
         ``("never", [])``, ``("touch", [φ])`` (slack except at φ), ``("arc", [φ+δ, φ+2π−δ])``
         (slack on that open arc), or ``("undecided", [])``."""
         alpha, beta, gamma = self.slack_coefficients(k)
-        r = sympy.sqrt(beta ** 2 + gamma ** 2)
-        s_max, s_min = _sign(alpha + r), _sign(alpha - r)
+        r2 = sympy.expand(beta ** 2 + gamma ** 2)
+        r = sympy.sqrt(r2)
+        s_max, s_min = _sign_with_root(alpha, r2, 1), _sign_with_root(alpha, r2, -1)
         if s_min is not None and s_min >= 0:
             return "never", []
         if s_max == -1:
@@ -402,7 +418,7 @@ def _one_parameter_equilibrium(fam: OneParameterFamily, arcs: list) -> Equilibri
                             "axis": _float_vec(fam.axis).tolist(), "point": _float_vec(fam.Bi).tolist(),
                             "R0": np.array(fam.R0.evalf(20), dtype=float).tolist()},
               "arcs": arc_list}
-    return Equilibrium(tuple(fam.taut), tens, pts, com, R, True, stable, family=family, stability_note=note)
+    return Equilibrium(tuple(sorted(fam.taut)), tens, pts, com, R, True, stable, family=family, stability_note=note)
 
 
 # --------------------------------------------------------------------------

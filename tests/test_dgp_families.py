@@ -377,3 +377,43 @@ def test_triple_set_with_a_zero_tension_end_point():
         B, G = _family_pose(r, e.family, b["theta"][0])
         rigid, force, moment, margin = _residuals(r, B, G, e.tensions)
         assert abs(margin[b["zero_tension_cable"] - 1]) < 1e-9 and force < 1e-9 and moment < 1e-9
+
+
+def test_load_point_at_the_second_anchor_of_the_pair():
+    """The symmetric case: G at B_2 in the pair {1, 2} (Berti's geometry, lengths 9, 9, 30): the
+    pair is decided in closed form about B_2, two pair families (one neutral, one unstable), each
+    checked in floats and against the independent Newton search."""
+    r = _at_anchor(load_robot("berti2012-ex1").with_lengths(["9", "9", "30"]), 1)
+    res = solve_dgp(r, taut=[(0, 1)])
+    assert res.complete and res.undecided_boxes == [] and res.subsets[0].mode == "closed form"
+    fams = res.equilibria
+    assert [e.taut for e in fams] == [(0, 1)] * 2
+    assert sorted(str(e.stable) for e in fams) == ["False", NEUTRAL]
+    assert all(e.family["parameter"]["pivot_cable"] == 2 for e in fams)
+    for e in fams:
+        _check_pair_family(r, e)
+    sols = _pair_solutions_by_newton(r, (1, 0))
+    assert sols and all(_in_some_family(r, fams, *s) for s in sols)
+
+
+def test_four_cable_robot_with_the_load_point_at_an_anchor():
+    """Carricato's 4-cable robot with G moved to B_1 (lengths 6, 7, 8, 9, tensions in [0, 2]). Was:
+    the pair {1, 3} stopped on its budget with 9 undecided boxes, and the triples {1, 2, 3} and
+    {1, 3, 4} ended with 1 undecided box each (complete: false). Now the pair is one pair family (the
+    rotations about the line A_3 B_1, neutral, on one arc ending where cable 2 and cable 4 reach their
+    lengths), and those two ends are the triples' slack boundaries. (The 15 sets:
+    benchmarks/bench_dgp_anchor.py.)"""
+    base = load_robot("carricato2012-4cable")
+    r = _at_anchor(base)
+    res = solve_dgp(r, taut=[(0, 2), (0, 1, 2)], tension=(0, 2))
+    assert res.complete and res.undecided_boxes == []
+    fams = [e for e in res.equilibria if e.taut == (0, 2)]
+    assert len(fams) == 1 and fams[0].stable == NEUTRAL
+    _check_pair_family(r, fams[0])
+    arc = fams[0].family["arcs"][0]
+    assert {arc["start"]["cable"], arc["end"]["cable"]} == {2, 4}
+    triple = next(s for s in res.subsets if s.taut == (0, 1, 2))
+    assert [(b["zero_tension_cable"], b["family_taut"]) for b in triple.slack_boundaries] == [(2, [1, 3])]
+    end = next(a for a in (arc["start"], arc["end"]) if a["cable"] == 2)
+    assert abs(triple.slack_boundaries[0]["theta"][0] - end["theta"][0] % (2 * math.pi)) < 1e-12
+    assert not [e for e in res.equilibria if e.taut == (0, 1, 2)]
