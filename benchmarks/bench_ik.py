@@ -73,7 +73,7 @@ def main(argv=None) -> int:
     data.setdefault("runs", {})[args.label] = run
     with open(args.out, "w") as f:
         json.dump(data, f, indent=1)
-    print(f"| label | h_min | wall (s) | search (s) | boxes | boxes/s | certified | complete |")
+    print("| label | h_min | wall (s) | search (s) | boxes | boxes/s | certified | complete |")
     print("|---|---|---|---|---|---|---|---|")
     for c in cases:
         print(f"| {args.label} | {c['h_min']} | {c['wall_s']} | {c['search_s']} | {c['boxes']} | {c['boxes_per_s']} "
