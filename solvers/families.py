@@ -1,4 +1,5 @@
-"""Single-cable families of the DGP: every equilibrium with exactly one taut cable, certified.
+"""Families of the DGP, certified: every equilibrium with exactly one taut cable, and those of a pair
+whose load point is at one of its platform anchors (:func:`pair_set_at_anchor`).
 
 With only cable ``i`` taut the equilibrium is closed form (PROBLEMS.md §4.4). The force balance
 ``t_i (A_i − B_i) + F = 0`` puts the cable along the load direction ``f = F/|F|``:
@@ -28,6 +29,19 @@ leaves the family uncertified and reported as undecided, never guessed.
   ``2 c_kᵀ M(q) w_k < (ρ_k² − |c_k|² − |w_k|²) q·q`` (``c_k = B_i − A_k``, ``w_k = b_k − b_i``)
   are polynomial in the chart, and the paver returns boxes proven admissible (inner), proven not
   (outer) and the boundary layer below ``eps``.
+
+Pairs with ``G = B_i`` (:func:`pair_families`): the moment balance about ``B_i`` leaves ``τ_j = 0``
+(a piece of cable i's three-parameter family) or ``A_j``, ``B_j``, ``B_i`` collinear, which puts
+``B_i`` on two circles in the vertical plane of ``A_i``, ``A_j``; each admissible point gives a
+one-parameter family, the rotations about the line ``A_j B_i`` (:class:`OneParameterFamily` with
+``taut = (i, j)``), whose arcs and stability are decided as a single cable's.
+
+What a certificate must hold to re-prove a family: the robot's exact data (anchors, load, lengths,
+tension range), the taut set and, for a pair, the pivot cable, the sign ``s`` of ``L = ρ_j + s d`` and
+the side of the line ``A_i A_j`` (the ``branch``); a checker recomputes the closed form exactly,
+re-decides every sign in arb (the discriminant, the tensions, each other cable's slack polynomial
+``α + β cos θ + γ sin θ``), and compares the arcs' end enclosures and the stability verdict (the
+certified inertia of the exact bordered matrix). Nothing float in the JSON is needed for that.
 
 Stability of a family: ``H t = 0`` along the family's tangent ``t`` (the multiplier is constant
 on it), so the reduced Hessian is at best positive *semi*definite. Its inertia on the complement

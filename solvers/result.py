@@ -18,7 +18,14 @@ __all__ = ["Equilibrium", "SubsetReport", "DGPResult", "equilibrium_at_root"]
 
 @dataclass
 class Equilibrium:
-    """One equilibrium (or one family, ``family=True``) of the DGP."""
+    """One equilibrium, or one family of equilibria (``family`` set), of the DGP.
+
+    A family's pose fields (``points``, ``com``, ``rotation``) are one admissible member (a witness),
+    ``tensions`` are constant along it, ``certified`` means its closed form and every decision on its
+    admissible set are proven, and ``family`` describes the whole set (JSON form, docs/dgp.md):
+    ``{dim: 1, branch, parameter: {name: "theta", meaning, pivot_cable, axis, point, R0}, arcs:
+    [{start: {theta: [lo, hi], cable}, end: {...}}]}`` (a single cable's, or a pair's when the load
+    point is at one of its anchors) or ``{dim: 3, parameter, paving}``."""
 
     taut: tuple[int, ...]          # 0-based
     tensions: np.ndarray           # (m,), 0 for slack cables
@@ -27,7 +34,7 @@ class Equilibrium:
     rotation: np.ndarray           # (3, 3) platform-to-base rotation
     certified: bool                # existence and uniqueness re-checked in arb
     stable: bool | str | None      # True, False, None; families: "neutral", False, None
-    family: dict | None = None     # single-cable families: {dim, parameter, arcs | paving} (JSON form)
+    family: dict | None = None     # families: {dim, branch, parameter, arcs | paving} (JSON form)
     x: np.ndarray | None = None
     exist_lo: np.ndarray | None = None
     exist_hi: np.ndarray | None = None
@@ -92,8 +99,11 @@ class SubsetReport:
     time: float
     mode: str
     formulation: str = "r1"
-    #: pair sets: the solutions with one tension exactly 0, proven to be single-cable family end
-    #: points (:mod:`solvers.boundaries`; JSON form), neither equilibria of the set nor undecided
+    #: pair and triple sets: the solutions with one tension exactly 0 (JSON form), neither equilibria
+    #: of the set nor undecided: family end points proven by a Krawczyk box in arb
+    #: (:class:`solvers.boundaries.SlackBoundary`: family_cable, family_taut, branch,
+    #: zero_tension_cable, theta, krawczyk_box), or, for a pair whose load point is at an anchor, the
+    #: ``dim: 2`` piece of a three-parameter family with the other cable at its length
     slack_boundaries: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
