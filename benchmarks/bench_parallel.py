@@ -94,10 +94,12 @@ class TimedPaveJob(PaveJob):
     """
 
     def run_chunk(self, lo, hi, w0, max_boxes, *args, **kwargs):
-        c0, t0 = time.process_time(), time.time()
+        c0, t0, th0, os0 = time.process_time(), time.time(), time.thread_time(), os.times()
         out = super().run_chunk(lo, hi, w0, max_boxes, *args, **kwargs)
+        os1 = os.times()
+        # cpu: the whole worker process (its other threads too); thread: the chunk's own thread
         timing = {"pid": os.getpid(), "start": t0, "wall": time.time() - t0, "cpu": time.process_time() - c0,
-                  "boxes": out.boxes}
+                  "thread": time.thread_time() - th0, "sys": os1.system - os0.system, "boxes": out.boxes}
         return dataclasses.replace(out, partial=(out.partial, timing))
 
     def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
@@ -115,9 +117,13 @@ def timed_run(job: TimedPaveJob, run_kw: dict, workers: int, **backend) -> dict:
     tm = job.timings
     chunk_wall = sum(t["wall"] for t in tm)
     chunk_cpu = sum(t["cpu"] for t in tm)
+    chunk_thread = sum(t["thread"] for t in tm)
+    chunk_sys = sum(t["sys"] for t in tm)
     last = progress[-1] if progress else None
     return {"result": res, "wall_s": wall, "cpu_main_s": cpu_main,
             "chunk_cpu_s": chunk_cpu, "chunk_wall_s": chunk_wall,
+            # CPU of the chunks' own threads, and the system part of the process CPU (page faults...)
+            "chunk_thread_cpu_s": chunk_thread, "chunk_sys_s": chunk_sys,
             # CPU share the chunks got while running (< 1: other processes took the cores)
             "chunk_cpu_over_wall": chunk_cpu / chunk_wall if chunk_wall else None,
             # fraction of workers x run time spent inside chunks (< 1: idle workers, overheads)
@@ -195,7 +201,9 @@ def main(argv=None) -> int:
                 r["round"] = rep + 1
                 r.pop("result")      # keep memory flat: only the reference paving is kept
                 runs[be].append(r)
-                print(f"  {be}: {r['wall_s']:.2f} s wall, {r['boxes']} boxes, {r['chunks']} chunks, "
+                print(f"  {be}: {r['wall_s']:.2f} s wall, chunk CPU {r['chunk_cpu_s']:.2f} s (thread "
+                      f"{r['chunk_thread_cpu_s']:.2f} s, sys {r['chunk_sys_s']:.2f} s), "
+                      f"{r['boxes']} boxes, {r['chunks']} chunks, "
                       f"identical to serial: {ok}", file=sys.stderr, flush=True)
     finally:
         if "loky" in startup:
@@ -240,7 +248,7 @@ def main(argv=None) -> int:
     if "loky" in best:
         summary["serial_over_loky"] = t_ser / best["loky"]["wall_s"]
         print(f"\nserial / loky = {summary['serial_over_loky']:.2f}x "
-              f"(goal >= 1.7x: {'met' if summary['serial_over_loky'] >= 1.7 else 'NOT met'})")
+              f"(goal >= 1.8x: {'met' if summary['serial_over_loky'] >= 1.8 else 'NOT met'})")
     if "dask" in best:
         summary["serial_over_dask"] = t_ser / best["dask"]["wall_s"]
         print(f"serial / dask = {summary['serial_over_dask']:.2f}x")

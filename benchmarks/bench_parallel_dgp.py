@@ -1,0 +1,161 @@
+#!/usr/bin/env python
+"""Parallel DGP: every taut set of a robot, serial against loky and Dask, with identical results.
+
+Workload: ``solvers.dgp.solve_dgp`` of ``carricato2012-4cable`` (all 15 taut sets, unbounded
+tensions), as ``intervalcdpr dgp carricato2012-4cable`` runs it. Each backend runs the same chunk tree
+(the DGP's: ``DgpSettings.initial_chunks`` chunks per taut set, 200 000 boxes per chunk), so the
+equilibria, the undecided boxes and the box counts of every set must be the same; the script checks
+it (the result's JSON without its times) and asserts it after writing the JSON.
+
+Backends, interleaved in each round: ``serial``; ``loky`` (``--n-jobs`` workers); ``dask`` on a
+``LocalCluster(n_workers=--n-jobs, threads_per_worker=1)`` started here, or, with ``--scheduler
+ADDR``, on the workers of a running cluster (e.g. ``dask scheduler`` and ``dask worker`` processes
+started from the command line, see docs/parallel.md).
+
+Run::
+
+    python benchmarks/bench_parallel_dgp.py                         # writes benchmarks/results/parallel-dgp.json
+    python benchmarks/bench_parallel_dgp.py --taut "1,2,3,4" --rounds 1
+    python benchmarks/bench_parallel_dgp.py --backends serial dask --dask-workers 4 --out /tmp/dgp4.json
+    python benchmarks/bench_parallel_dgp.py --backends serial dask --scheduler tcp://127.0.0.1:8786
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from _env import environment, git_commit, speed_probe  # noqa: E402
+
+from intervalcdpr.robot import load_robot  # noqa: E402
+from solvers.job import DgpJob  # noqa: E402
+
+
+def comparable(res) -> dict:
+    """The result's JSON without what depends on the clock (times)."""
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if not k.startswith("time")}
+        if isinstance(x, list):
+            return [strip(v) for v in x]
+        return x
+    return strip(json.loads(json.dumps(res.to_dict(), default=float)))
+
+
+def children_cpu() -> float:
+    """CPU seconds (user + sys) of this process's living child processes (loky's workers, a
+    LocalCluster's nannies and workers), read from the system (psutil, a dependency of distributed)."""
+    import psutil
+
+    total = 0.0
+    for p in psutil.Process().children(recursive=True):
+        try:
+            t = p.cpu_times()
+            total += t.user + t.system
+        except psutil.Error:
+            pass
+    return total
+
+
+def timed(job: DgpJob, **backend) -> dict:
+    c0, w0, k0 = time.process_time(), time.perf_counter(), children_cpu()
+    res = job.run(**backend)
+    wall = time.perf_counter() - w0
+    # the workers' CPU during the run (loky's and a LocalCluster's workers are children of this
+    # process; a cluster started elsewhere is not counted)
+    return {"result": res, "wall_s": wall, "cpu_main_s": time.process_time() - c0,
+            "cpu_workers_s": children_cpu() - k0,
+            "boxes": res.stats["boxes"], "equilibria": len(res.equilibria), "complete": res.complete,
+            "sets": [{"taut": [i + 1 for i in s.taut], "boxes": s.boxes, "time_s": s.time} for s in res.subsets]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--robot", default="carricato2012-4cable")
+    ap.add_argument("--taut", default="all")
+    ap.add_argument("--n-jobs", type=int, default=2, help="loky workers, and LocalCluster workers (default 2)")
+    ap.add_argument("--dask-workers", type=int, help="LocalCluster worker processes (default: --n-jobs)")
+    ap.add_argument("--scheduler", help="use the Dask cluster at this address instead of a LocalCluster")
+    ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--backends", nargs="+", default=["serial", "loky", "dask"], choices=["serial", "loky", "dask"])
+    ap.add_argument("--out", type=Path, default=HERE / "results" / "parallel-dgp.json")
+    args = ap.parse_args(argv)
+    if "serial" not in args.backends:
+        ap.error("the serial backend is the reference: keep it in --backends")
+    env = environment(("joblib", "distributed", "dask"))
+    probe = [speed_probe()]
+    job = DgpJob.from_options(load_robot(args.robot), {"taut": args.taut})
+    # untimed: one box per taut set, so that every backend's run finds the compiled Jacobians in the
+    # disk cache (intervalcdpr.cache); otherwise the first run alone would pay for them
+    job.run(backend="serial", max_boxes=1)
+    runs: dict[str, list] = {b: [] for b in args.backends}
+    cluster = client = None
+    ref = None
+    dask_desc = None
+    try:
+        for rnd in range(args.rounds):
+            for be in args.backends:
+                print(f"round {rnd + 1}: {be} ...", file=sys.stderr, flush=True)
+                if be == "serial":
+                    r = timed(job, backend="serial")
+                elif be == "loky":
+                    r = timed(job, backend="loky", n_jobs=args.n_jobs)
+                else:
+                    if client is None:
+                        from distributed import Client, LocalCluster
+
+                        if args.scheduler:
+                            client = Client(args.scheduler, timeout="20s")
+                            dask_desc = f"cluster at {args.scheduler}"
+                        else:
+                            n = args.dask_workers or args.n_jobs
+                            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                   dashboard_address=None)
+                            client = Client(cluster)
+                            dask_desc = f"LocalCluster(n_workers={n}, threads_per_worker=1, processes=True)"
+                        client.wait_for_workers(1)
+                    r = timed(job, backend="dask", client=client)
+                    r["dask_workers"] = len(client.nthreads())
+                res = r.pop("result")
+                mine = comparable(res)
+                if ref is None:
+                    ref = mine
+                r["identical_to_serial"] = mine == ref
+                r["round"] = rnd + 1
+                runs[be].append(r)
+                print(f"  {be}: {r['wall_s']:.2f} s wall, {r['cpu_main_s']:.2f} s CPU in this process, "
+                      f"{r['cpu_workers_s']:.2f} s in its child processes, "
+                      f"{r['boxes']} boxes, {r['equilibria']} equilibria, identical: {r['identical_to_serial']}",
+                      file=sys.stderr, flush=True)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    probe.append(speed_probe())
+    best = {be: min(rs, key=lambda r: r["wall_s"]) for be, rs in runs.items()}
+    t_ser = best["serial"]["wall_s"]
+    summary = {f"serial_over_{be}": t_ser / r["wall_s"] for be, r in best.items() if be != "serial"}
+    # per round, each backend against the serial run of the same round (interleaved)
+    summary["per_round"] = [{be: runs["serial"][k]["wall_s"] / runs[be][k]["wall_s"] for be in runs if be != "serial"}
+                            for k in range(args.rounds)]
+    identical = all(r["identical_to_serial"] for rs in runs.values() for r in rs)
+    print(json.dumps(summary, indent=1))
+    out = {"benchmark": "parallel DGP: solve_dgp serial vs loky vs dask", "robot": args.robot, "taut": args.taut,
+           "settings": {"n_jobs": args.n_jobs, "dask": dask_desc, "rounds": args.rounds},
+           "environment": env, "speed_probe_ms": probe, "git_commit_at_end": git_commit(),
+           "loadavg_at_end": list(os.getloadavg()), "runs": runs, "summary": summary, "all_identical": identical}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=1, default=float))
+    print(f"wrote {args.out}; results identical on every backend: {identical}", file=sys.stderr)
+    assert identical, "backends disagree"
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
