@@ -417,10 +417,18 @@ class PavingModel:
             return leaf(X, proof, where, lo, hi)
 
 
-def verify_paving_boxes(model: PavingModel, data: dict, what: dict, header: str) -> Verification:
+def verify_paving_boxes(model: PavingModel, data: dict, what: dict, header: str,
+                        domain: tuple[list, list] | None = None) -> Verification:
     """Check every claim box of a paving certificate (``data["boxes"]``) with ``model``: ``ok`` if
     every claim is proven and the claim boxes have disjoint interiors. The report starts with
-    ``header``; ``what[claim]`` says what a proven claim means."""
+    ``header``; ``what[claim]`` says what a proven claim means.
+
+    With the paving's ``domain`` (the kind's verifier reads it from its certificate: floats
+    ``(lo, hi)``), the certificate must also hold ``data["cover"]`` (:func:`write_paving_boxes`):
+    the boundary boxes (not decided) and the boxes left out; then the claim boxes, the boundary and
+    the left-out boxes must lie in the domain with disjoint interiors and their volumes (exact
+    rationals) must add up to the domain's, which proves that together they cover it (closed boxes
+    of full total measure leave no open hole), so that a paving cannot omit a region silently."""
     boxes = read_field(data, "boxes", "")
     if not isinstance(boxes, list):
         raise CertificateError("boxes: expected a list")
@@ -462,28 +470,79 @@ def verify_paving_boxes(model: PavingModel, data: dict, what: dict, header: str)
         ok = False
         lines.append(f"  boxes {min(pair)} and {max(pair)} overlap: the {measure}s are not proven "
                      f"(claim boxes must have disjoint interiors)")
+    if domain is not None:
+        why = _check_cover(data, d, np.array(los, float).reshape(-1, d), np.array(his, float).reshape(-1, d),
+                           domain, measure, unit, lines)
+        if why:
+            ok = False
+            lines.append("  " + why)
     n_total, n_proven = sum(total.values()), sum(proven.values())
     lines.append(f"{n_proven} of {n_total} claims proven; {'all hold' if ok else 'NOT all hold'}")
     return Verification(ok, lines)
 
 
-def write_paving_boxes(cert: dict, model: PavingModel, paving, makers: dict, max_depth: int) -> dict:
+def _check_cover(data: dict, d: int, los: np.ndarray, his: np.ndarray, domain, measure: str, unit: str,
+                 lines: list) -> str:
+    """'' if the claim boxes ``(los, his)`` with ``data["cover"]``'s boundary and left-out boxes
+    tile ``domain`` (see :func:`verify_paving_boxes`), else why not; appends the volumes to ``lines``."""
+    cover = read_field(data, "cover", "")
+    parts = {}
+    for key in ("boundary", "left_out"):
+        boxes = read_field(cover, key, "cover")
+        if not isinstance(boxes, list):
+            raise CertificateError(f"cover.{key}: expected a list of boxes")
+        lo = [read_hex_vector(read_field(b, "lo", f"cover.{key}[{i}]"), d, f"cover.{key}[{i}].lo")
+              for i, b in enumerate(boxes)]
+        hi = [read_hex_vector(read_field(b, "hi", f"cover.{key}[{i}]"), d, f"cover.{key}[{i}].hi")
+              for i, b in enumerate(boxes)]
+        parts[key] = (np.array(lo, float).reshape(-1, d), np.array(hi, float).reshape(-1, d))
+    dlo, dhi = np.asarray(domain[0], float), np.asarray(domain[1], float)
+    alo = np.concatenate([los, parts["boundary"][0], parts["left_out"][0]])
+    ahi = np.concatenate([his, parts["boundary"][1], parts["left_out"][1]])
+    if np.any(alo > ahi) or np.any(alo < dlo) or np.any(ahi > dhi):
+        return f"the domain is NOT proven covered (a box outside the domain, or empty)"
+    if _overlapping_pair(alo, ahi) is not None:
+        return f"the domain is NOT proven covered (boxes overlap)"
+    vol = {k: sum((_box_volume(a, b) for a, b in zip(*parts[k])), Fraction(0)) for k in parts}
+    total = sum((_box_volume(a, b) for a, b in zip(alo, ahi)), Fraction(0))
+    lines.append(f"  boundary: {len(parts['boundary'][0])} boxes not decided, {measure} {float(vol['boundary']):.6g} {unit}; "
+                 f"left out: {len(parts['left_out'][0])} boxes, {measure} {float(vol['left_out']):.6g} {unit}")
+    if total != _box_volume(dlo, dhi):
+        return (f"the domain is NOT proven covered (the boxes' {measure} {float(total):.6g} is not the domain's "
+                f"{float(_box_volume(dlo, dhi)):.6g})")
+    lines.append("  the domain is covered: inner, outer, boundary and left-out boxes tile it")
+    return ""
+
+
+def write_paving_boxes(cert: dict, model: PavingModel, paving, makers: dict, max_depth: int,
+                       cover: bool = False) -> dict:
     """Append the proven INNER/OUTER boxes of ``paving`` to ``cert["boxes"]`` (leaves from
     ``makers[claim]``, re-checked in arb, split up to ``max_depth`` times); boxes left unproven are
-    counted in ``cert["meta"]["left_out"]``. Returns ``{claim: [written, of]}``."""
+    counted in ``cert["meta"]["left_out"]``. With ``cover``, ``cert["cover"]`` lists the boundary
+    boxes and the boxes left out (unproven claims, unexplored boxes), for the domain check of
+    :func:`verify_paving_boxes`. Returns ``{claim: [written, of]}``."""
     report = {}
+    left: list = []
     for claim, lo, hi in (("inner", paving.inner_lo, paving.inner_hi), ("outer", paving.outer_lo, paving.outer_hi)):
         lo, hi = np.asarray(lo, float).reshape(-1, model.d), np.asarray(hi, float).reshape(-1, model.d)
         proofs = proofs_with_splits(model, claim, lo, hi, makers[claim], max_depth) if len(lo) else []
         kept = 0
         for i, pr in enumerate(proofs):
             if pr is None:
+                left.append((lo[i], hi[i]))
                 continue
             kept += 1
             cert["boxes"].append({"claim": claim, "lo": [float(v).hex() for v in lo[i]],
                                   "hi": [float(v).hex() for v in hi[i]], "proof": pr})
         report[claim] = [kept, len(lo)]
     cert["meta"]["left_out"] = {k: v[1] - v[0] for k, v in report.items()}
+    if cover:
+        def boxes(lo, hi):
+            lo, hi = np.asarray(lo, float).reshape(-1, model.d), np.asarray(hi, float).reshape(-1, model.d)
+            return [{"lo": [float(v).hex() for v in a], "hi": [float(v).hex() for v in b]} for a, b in zip(lo, hi)]
+        cert["cover"] = {"boundary": boxes(paving.boundary_lo, paving.boundary_hi),
+                         "left_out": [b for lo, hi in left for b in boxes(lo[None], hi[None])]
+                         + boxes(paving.unexplored_lo, paving.unexplored_hi)}
     return report
 
 

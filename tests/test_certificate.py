@@ -130,3 +130,30 @@ def test_verify_dispatches_on_the_kind_through_the_registry(cert):
     assert verify_any(cert).ok
     with pytest.raises(ValueError):
         register_kind("roots", lambda data: None)
+
+
+def test_paving_cover_check_catches_an_omitted_region():
+    """With the paving's domain, the claim boxes, the boundary boxes and the boxes left out must tile
+    it (disjoint interiors, exact volumes adding up): a certificate that drops a boundary box fails."""
+    from certify.wfw import WFWClassifier, wfw_paving, wrench_box_vertices
+    from certify.wfw_certificate import WfwModel
+    from certify.wfw_certificate_writer import wfw_certificate
+    from intervalcdpr.certificate import verify_paving_boxes
+    from intervalcdpr.robot import load_robot
+
+    rb = load_robot("planar4-crossed")
+    V = wrench_box_vertices([-5.0, -5.0, -1.0], [5.0, 5.0, 1.0])
+    clf = WFWClassifier(rb, 1.0, 20.0, V, 10.0)
+    domain = ([-2.0, -2.0], [2.0, 2.0])
+    pav = wfw_paving(rb, domain=domain, eps=0.2, classifier=clf)
+    cert, report = wfw_certificate(rb, clf, pav, {})
+    cert = json.loads(json.dumps(cert))
+    assert all(v[0] == v[1] for v in report.values())          # every claim box written
+    box = lambda lo, hi: {"lo": [float(v).hex() for v in lo], "hi": [float(v).hex() for v in hi]}  # noqa: E731
+    cert["cover"] = {"boundary": [box(a, b) for a, b in zip(pav.boundary_lo, pav.boundary_hi)], "left_out": []}
+    what = {"inner": "inner", "outer": "outer"}
+    v = verify_paving_boxes(WfwModel(cert), cert, what, "wfw", domain=domain)
+    assert v.ok and "the domain is covered" in "\n".join(v.lines), "\n".join(v.lines)
+    cert["cover"]["boundary"].pop()
+    v = verify_paving_boxes(WfwModel(cert), cert, what, "wfw", domain=domain)
+    assert not v.ok and "NOT proven covered" in "\n".join(v.lines)
