@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from intervalcdpr.cables import CatenaryCable, catenary_end_point, catenary_tensions
+from intervalcdpr.errors import InputError
 
 from .kinematics import CableRobotData, mean_distribution_forces, parabolic_geometry
 from .poses import cross, rotation_exp
@@ -53,9 +54,9 @@ class CatenaryPlant:
         self.data = data
         self.stiffness = np.broadcast_to(np.asarray(stiffness, float), (data.m,)).copy()
         if not np.all(self.stiffness > 0):
-            raise ValueError("stiffness: must be positive (N)")
+            raise InputError("stiffness: must be positive (N)")
         if not np.all(data.weight > 0):
-            raise ValueError("mass_per_length: the catenary plant needs positive cable weights")
+            raise InputError("mass_per_length: the catenary plant needs positive cable weights")
         self._one_stiffness = bool(np.all(self.stiffness == self.stiffness[0]))
         self.tol, self.max_iter = float(tol), int(max_iter)
         self._jacobian = None         # reused between calls (Newton's start), never part of a result

@@ -261,3 +261,38 @@ def test_trajectory_feasibility_is_consistent_with_the_distribution():
             p = rng.uniform(b.lo, b.hi)
             a = rng.uniform(b.angles_lo, b.angles_hi)
             mean_distribution_forces(DATA, p, rotation_zyx(a))       # raises if no distribution exists
+
+
+def test_cli_servo_end_to_end(tmp_path, capsys):
+    import json
+
+    from intervalcdpr.cli import main
+
+    out = tmp_path / "servo.json"
+    assert main(["servo", "cogiro", "--runs", "1", "--duration", "1", "--seed", "3", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "Dallej et al. Table III" in printed and "1 of 1 runs" in printed
+    res = json.loads(out.read_text())
+    assert res["table_iii"]["completed"] == 1 and res["seed"] == 3
+    assert res["noiseless"]["completed"] and res["settings"]["duration"] == 1.0
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--runs", "-1"], "--runs"), (["--start", "1,2"], "--start"), (["--noise", "1,2"], "--noise"),
+    (["--noise", "x"], "--noise"), (["--controller", "x"], "controller"), (["--gain", "20"], "gain"),
+    (["--stiffness", "0"], "--stiffness"), (["--start", "0,0,9,0,0,0"], "--start"), (["--period", "nan"], "period"),
+])
+def test_cli_servo_bad_input(argv, field, capsys):
+    from intervalcdpr.cli import main
+
+    assert main(["servo", "cogiro", "--runs", "0", "--quiet"] + argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and field in err[0], err
+
+
+@pytest.mark.parametrize("robot, field", [("berti2012-ex1", "6 cables"), ("ipanema1", "mass_per_length")])
+def test_cli_servo_rejects_robots(robot, field, capsys):
+    from intervalcdpr.cli import main
+
+    assert main(["servo", robot, "--runs", "0", "--quiet"]) == 2
+    assert field in capsys.readouterr().err

@@ -37,7 +37,7 @@ _Parser = Parser   # alias for one release
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import basic, batch, dgp, ik, sensitivity, wfw
+    from . import basic, batch, dgp, ik, sensitivity, servo, wfw
 
     p = Parser(prog="intervalcdpr", description="Certified analysis of cable-driven parallel robots by interval arithmetic.",
                epilog="Example: intervalcdpr dgp berti2012-ex1 --json out.json")
@@ -49,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     wfw.add_parser(sub)
     sensitivity.add_parser(sub)
     batch.add_parser(sub)
+    servo.add_parser(sub)
     return p
 
 
