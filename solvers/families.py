@@ -620,20 +620,30 @@ def pair_families(robot: Robot, lengths, i: int, j: int, tension=None
     return out, f"{len(out)} pair famil{'y' if len(out) == 1 else 'ies'} (collinear A_{j + 1}, B_{j + 1}, B_{i + 1})"
 
 
-def _sphere_reachable(robot: Robot, lengths, i: int, j: int) -> bool | None:
-    """Does cable ``j`` reach its length somewhere on cable ``i``'s three-parameter family (every
-    rotation about ``B_i = A_i + ρ_i f``)? ``|B_j − A_j|`` ranges over ``[|c − d|, c + d]``,
-    ``c = |B_i − A_j|``, ``d = |b_j − b_i|``. None: undecidable."""
+def _distance_range(robot: Robot, lengths, i: int, j: int) -> tuple:
+    """``(lo, hi)``, exact: ``|B_j − A_j|`` over cable ``i``'s three-parameter family (every rotation
+    about ``B_i = A_i + ρ_i f``) ranges over ``[|c − d|, c + d]``, ``c = |B_i − A_j|``, ``d = |b_j − b_i|``."""
     F = sympy.Matrix(robot.force)
     Bi = sympy.Matrix(robot.cables[i].base) + sympy.sympify(lengths[i]) * F / sympy.sqrt(F.dot(F))
     cv = Bi - sympy.Matrix(robot.cables[j].base)
     w = sympy.Matrix(robot.cables[j].platform) - sympy.Matrix(robot.cables[i].platform)
     c, d = sympy.sqrt(cv.dot(cv)), sympy.sqrt(w.dot(w))
+    return sympy.Abs(c - d), c + d
+
+
+def _zero_tension_piece_empty(robot: Robot, lengths, i: int, j: int, taut) -> bool:
+    """Is the ``τ_j = 0`` piece of the pair ``taut`` (cable i's three-parameter family with cable j
+    exactly at its length, the cables off ``taut`` slack) proven empty? True when cable j cannot
+    reach its length (``ρ_j ∉ [lo, hi]``, :func:`_distance_range`) or another cable is never slack
+    (``ρ_k <= lo``) on the family (the tension range is checked by the caller)."""
+    lo, hi = _distance_range(robot, lengths, i, j)
     rho = sympy.sympify(lengths[j])
-    lo, hi = _sign(rho - sympy.Abs(c - d)), _sign(c + d - rho)
-    if lo is None or hi is None:
-        return None
-    return lo >= 0 and hi >= 0
+    if _sign(rho - lo) == -1 or _sign(hi - rho) == -1:
+        return True
+    for k in range(robot.m):
+        if k not in taut and _sign(sympy.sympify(lengths[k]) - _distance_range(robot, lengths, i, k)[0]) in (0, -1):
+            return True
+    return False
 
 
 def pair_set_at_anchor(robot: Robot, lengths, taut, tension=None):
@@ -645,7 +655,8 @@ def pair_set_at_anchor(robot: Robot, lengths, taut, tension=None):
     slack; arcs with certified end points, :func:`_admissible_arcs`), ``family = {dim: 1, ...}``;
     ``undecided``: what could not be decided; ``zero_tension``: the solutions with ``τ_j = 0``
     (``slack_boundaries`` entries, JSON form): the rotations of cable i's three-parameter family with
-    cable j at its length, a piece of that family's boundary, listed when not proven empty. By the
+    cable j at its length, a piece of that family's boundary, listed when not proven empty
+    (:func:`_zero_tension_piece_empty`). By the
     moment balance (:func:`pair_families`) there is no other solution, so the pair is decided without
     a search."""
     i, j = taut
@@ -665,7 +676,7 @@ def pair_set_at_anchor(robot: Robot, lengths, taut, tension=None):
         elif arcs:
             out.append(_one_parameter_equilibrium(fam, arcs))
     zero = []
-    if _tension_admissible(robot, tension) is not False and _sphere_reachable(robot, lengths, i, j) is not False:
+    if _tension_admissible(robot, tension) is not False and not _zero_tension_piece_empty(robot, lengths, i, j, taut):
         zero.append({"family_cable": i + 1, "family_taut": [i + 1], "branch": "three-parameter",
                      "zero_tension_cable": j + 1, "dim": 2, "theta": None,
                      "note": f"tau_{j + 1} = 0: the rotations about B_{i + 1} = A_{i + 1} + rho_{i + 1} f with cable "
