@@ -1,9 +1,11 @@
 """A disk cache of compiled Jacobians: the tape nodes of ``∂f_i/∂x_j`` of a :class:`~intervalcdpr.expr.System`.
 
 Differentiating the equations with sympy is the costliest part of compiling a
-DGP taut set (Berti's all-taut R1 system: about 2 s of a 3.7 s compile on a
-loaded machine, ``benchmarks/bench_startup.py``), and it is the same in every run
-of the same robot and taut set. :func:`jacobian_nodes` keeps it on disk.
+DGP taut set, and it is the same in every run of the same robot and taut set.
+:func:`jacobian_nodes` keeps it on disk: Berti's all-taut R1 system compiled
+in 2.1-2.7 s cold and 0.8-1.1 s warm (a loaded machine); the whole
+``intervalcdpr dgp berti2012-ex1`` took 9.5 / 9.0 s of CPU cold and 8.3 / 7.8 s
+warm (``benchmarks/bench_startup.py``, docs/performance.md).
 
 What an entry is and why it can be trusted:
 
