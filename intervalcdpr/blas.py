@@ -1,10 +1,10 @@
 """How many threads the BLAS library of a process may use: one, unless the environment says otherwise.
 
 The searches multiply small matrices (12 x 12 per box, batched), where a
-second OpenBLAS thread doubles the CPU for the same wall time (Berti's taut
-set {1, 2, 3}, ``intervalcdpr dgp berti2012-ex1 --taut 1,2,3``: 12.2-14.3 s
-user CPU unpinned against 6.9 s with one thread, for the same or a shorter
-wall time; ``benchmarks/bench_blas.py``, docs/performance.md) and fights the
+second OpenBLAS thread nearly doubles the CPU for no shorter wall time
+(``intervalcdpr dgp berti2012-ex1 --taut 1,2,3``, 3 interleaved rounds:
+12.6-14.7 s of CPU unpinned against 7.3-9.7 s with one thread, and a longer
+wall time in every round; ``benchmarks/bench_blas.py``, docs/performance.md) and fights the
 other workers of a parallel run for the cores. BLAS libraries read these
 variables once, when they are loaded: they are set before numpy is imported
 (the command line) or in the environment a worker process starts with
