@@ -865,7 +865,9 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
     cover = ("the domain is covered" if out.complete else
              f"the domain is NOT covered ({len(und)} undecided, {len(opn)} open leaves; "
              f"relative volume {vol:.3g})")
-    out.lines.append(f"taut set {_fmt_set(taut)}: {cover}; exactly {eq_count} equilibri{'um' if eq_count == 1 else 'a'}"
+    noun = f"{eq_count} equilibri{'um' if eq_count == 1 else 'a'}"
+    count = f"exactly {noun}" if out.complete else f"{noun} proven (others may lie in what is not covered)"
+    out.lines.append(f"taut set {_fmt_set(taut)}: {cover}; {count}"
                      f" ({stable} stable, as claimed: not re-proven)"
                      + (f", {bd_count} slack boundar{'y' if bd_count == 1 else 'ies'}" if bd_count else "")
                      + f" [{counts['split'] + sum(counts[k] for k in NAMES if k != 'split')} nodes, "
@@ -1046,7 +1048,7 @@ def verify_dgp(data: dict) -> Verification:
     lines.extend("  " + f for f in fails[:20])
     lines.append(f"{len(seen)} taut sets{' (every one)' if spec == 'all' else ''}: "
                  + ("every domain covered" if all_complete else "NOT every domain covered")
-                 + f"; exactly {total_eq} equilibria ({total_stable} stable, as claimed); "
+                 + f"; {'exactly' if all_complete else 'at least'} {total_eq} equilibria ({total_stable} stable, as claimed); "
                  + ("all claims hold" if ok else "NOT all claims hold"))
     return Verification(ok, lines)
 

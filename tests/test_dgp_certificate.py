@@ -72,9 +72,27 @@ def test_recording_changes_nothing_and_the_tree_is_the_search():
 
 
 def test_serial_and_parallel_give_the_same_certificate(cert):
+    """The chunks' trees, run on loky workers, merge into the same tree: the same nodes, codes,
+    split variables and quantized contractions; the cuts agree to a few ulps (a worker's BLAS may
+    sum in another order: the float tier is not bit-reproducible across processes); and the
+    parallel run's certificate verifies on its own."""
     robot = load_robot(ROBOT)
-    par = solve_dgp(robot, taut=SETS, record_tree=True, backend="loky", n_jobs=2).certificate
-    assert json.loads(json.dumps(par))["problems"] == cert["problems"]
+    par = json.loads(json.dumps(solve_dgp(robot, taut=SETS, record_tree=True, backend="loky", n_jobs=2).certificate))
+    for p, q in zip(par["problems"], cert["problems"]):
+        if "tree" not in p:
+            assert p == q
+            continue
+        assert p["nodes"] == q["nodes"] and p["claims"] == q["claims"] and p["equations"] == q["equations"]
+        d = len(p["variables"])
+        a, b = decode_cover(p["tree"], d), decode_cover(q["tree"], d)
+        for k in ("codes", "var", "q", "aux"):
+            np.testing.assert_array_equal(a[k], b[k])
+        dom = [np.array([float.fromhex(v) for v in p["domain"][k]]) for k in ("lo", "hi")]
+        assert p["domain"] == q["domain"]
+        ca, cb = rebuild_boxes(a, *dom), rebuild_boxes(b, *dom)
+        for x, y in zip(ca, cb):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+    assert verify(par).ok
 
 
 def _tree_without_last_node(c):
