@@ -36,6 +36,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any, Callable
 
+from intervalcdpr.cables import CABLE_MODELS
 from intervalcdpr.errors import InputError
 
 __all__ = ["FORMAT", "KINDS", "load_manifest", "expand", "resolve", "run_unit", "run_batch"]
@@ -47,7 +48,7 @@ _ID_RE = re.compile(r"^[A-Za-z0-9._-]+$")
 _TAUT_RE = re.compile(r"^\s*\d+(\s*,\s*\d+)*(\s*;\s*\d+(\s*,\s*\d+)*)*\s*$")
 _TOP_KEYS = {"format", "title", "job"}
 _COMMON = {"id", "kind", "robot", "time_limit"}
-_WFW_OVERRIDES = {"tension", "wrench", "payload", "base", "platform", "orientation", "domain", "eps"}
+_WFW_OVERRIDES = {"tension", "wrench", "payload", "base", "platform", "orientation", "domain", "eps", "cable_model"}
 _KEYS = {
     "dgp": _COMMON | {"lengths", "grid", "taut", "tension_max", "sign_free", "eps"},
     "wfw": _COMMON | _WFW_OVERRIDES | {"orientation_mode", "orientation_pieces", "test", "max_boxes", "variant"},
@@ -136,6 +137,7 @@ def _check_wfw_overrides(t: dict, where: str) -> None:
         raise InputError(f"{where}: orientation: expected a string like \"fixed:0\" or a number (degrees)")
     _typed(t, "domain", where, (str,), 'a string like "x=[-2,2],y=[-2,2]"')
     _positive(t, "eps", where)
+    _choice(t, "cable_model", where, CABLE_MODELS)
 
 
 def _check_job(job, k: int, path: str, seen: set) -> dict:

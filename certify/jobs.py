@@ -16,7 +16,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from intervalcdpr.cables import GRAVITY
+from intervalcdpr.cables import CABLE_MODELS, GRAVITY
 from intervalcdpr.errors import InputError
 from intervalcdpr.robot import Robot, RobotFileError
 
@@ -48,8 +48,9 @@ class WfwJob:
     tensions in ``[tmin, tmax]`` balance every external wrench whose vertices are ``vertices``
     (``W(x) tau + w_ext = 0``), at the fixed ``rotation`` or over an orientation box (``mode``
     ``"total"`` or ``"maximal"``, smallest orientation piece ``1 / pieces`` of the range), with
-    ``cable_model`` ``"straight"`` or ``"parabolic"`` (sagging cables: the tension limits hold at
-    the winch end, the cables' weight is included; see :mod:`certify.wfw`)."""
+    ``cable_model`` ``"straight"``, ``"parabolic"`` or ``"catenary"`` (sagging cables, inextensible
+    catenaries: the tension limits hold at the winch end, the cables' weight is included; see
+    :mod:`certify.wfw`)."""
 
     robot: Robot
     tmin: float
@@ -121,20 +122,23 @@ class WfwJob:
         elif mode is not None:
             raise InputError("--orientation-mode: needs an orientation box (--orientation box:...)")
         model = o.get("cable_model", "straight")
-        if model == "catenary":
-            raise InputError("--cable-model: the certified WFW takes straight or parabolic cables (the catenary "
-                             "model is available in intervalcdpr ik)")
-        if model not in ("straight", "parabolic"):
-            raise InputError(f"--cable-model: expected straight or parabolic, got {model!r}")
-        if model == "parabolic":
+        if model not in CABLE_MODELS:
+            raise InputError(f"--cable-model: expected {', '.join(CABLE_MODELS)}, got {model!r}")
+        if model != "straight":
             if robot.dof != 6:
                 raise InputError("--cable-model: sagging cables need a spatial robot (dof = 6, z up)")
             if test != "hyperplane":
-                raise InputError("--cable-model: the parabolic model is certified with --test hyperplane")
+                raise InputError(f"--cable-model: the {model} model is certified with --test hyperplane")
             for i, c in enumerate(robot.cables, 1):
                 if c.mass_per_length is None:
-                    raise RobotFileError(f"cable {i}: mass_per_length: the parabolic model needs the cables' "
+                    raise RobotFileError(f"cable {i}: mass_per_length: the {model} model needs the cables' "
                                          f"linear density")
+                if model == "catenary" and not float(c.mass_per_length) > 0:
+                    raise RobotFileError(f"cable {i}: mass_per_length: the catenary model needs a positive linear "
+                                         f"density (use --cable-model straight for massless cables)")
+                if model == "catenary" and c.stiffness is not None:
+                    raise RobotFileError(f"cable {i}: stiffness: the certified catenary WFW is for inextensible "
+                                         f"cables (remove the stiffness, or use --cable-model parabolic)")
         return cls(robot, tmin, tmax, V, wdesc, rot, mode, test, domain, eps, pieces, model)
 
     def classifier(self):
@@ -164,7 +168,7 @@ class WfwJob:
         params = {"tension": [self.tmin, self.tmax], "wrench": self.wrench, "wrench_vertices": self.vertices,
                   "orientation": self.rotation, "orientation_mode": self.mode or "constant", "test": self.test,
                   "domain": {"lo": self.domain[0], "hi": self.domain[1]}, "eps": self.eps}
-        if self.cable_model == "parabolic":
+        if self.cable_model != "straight":
             params["cable_model"] = self.cable_model
             params["mass_per_length"] = [float(c.mass_per_length) for c in self.robot.cables]
             params["gravity"] = GRAVITY

@@ -89,6 +89,31 @@ inner chord-tension interval (certified admissible at every pose of the box) and
 ``2 tmax > w xb`` and a nonempty interval on the whole box; OUTER uses the outer hull. Both the
 shift and the bounds are enclosed over the box with the interval kernels (natural extension).
 
+Sagging cables (``cable_model="catenary"``: inextensible catenaries, spatial robots, §7.4)
+------------------------------------------------------------------------------------------
+Cable ``i`` pulls the platform with ``tau_i u_i - sigma_i z`` (chord tension ``tau = H L / xb`` along
+the chord, ``sigma = V_B - tau zb / L`` down at ``B_i``; the parabola has ``sigma = w L / 2``). The
+catenary's ``sigma`` depends on ``tau``; :func:`intervalcdpr.cables.catenary_force_sets_enclosure`
+encloses, per cable and box, an inner set and an outer set of ``(tau, sigma)`` with the winch-end
+tension in ``[tmin, tmax]`` and ``H > 0``. What is proven:
+
+* INNER: for every pose of the box and every external wrench of the required set (the convex hull of
+  the vertices), there are catenaries with ``H_i > 0`` and winch-end tensions in ``[tmin, tmax]``
+  that balance it. The hyperplane test holds with the inner chord-tension intervals and with the
+  target ``-w_ext + sum_i sigma_i [z ; r_i x z]`` for every ``sigma`` of the enclosure; so for every
+  ``sigma`` there are tensions in the intervals balancing it, a continuous selection of them (the
+  solution sets are polyhedra with a fixed matrix, Lipschitz in the right-hand side: Walkup & Wets
+  1969) composed with ``tau -> sigma(tau)`` maps the ``sigma`` box into itself, and Brouwer's
+  fixed point is a catenary equilibrium.
+* OUTER: some direction ``c`` (a chord facet normal or a signed coordinate axis of the wrench space)
+  and vertex ``v`` have ``c . v`` above the support ``sum_i max (c . u_i tau - (c . [z ; r_i x z]) sigma)``
+  of the cables' outer sets. The outer sets include the deep-sag branch (``k = w xb / (2H) >= 1``: a
+  cable may hang far below its winch and pull its anchor down with up to ``tmax + w zb``), which the
+  parabola does not have: the catenary's OUTER set is smaller, and the parabola's OUTER boxes may hold
+  admissible catenaries (tests/test_wfw_sagging.py finds them).
+
+Elastic cables (a ``stiffness`` in the robot file) are not certified with this model.
+
 The independent check is an LP (:func:`certify.wfw_reference.lp_margin`, scipy HiGHS) on the float
 wrench matrix at single poses; :func:`certify.wfw_reference.mc_volume` uses it for a Monte-Carlo
 estimate of the true WFW volume.
@@ -101,7 +126,8 @@ import math
 import numpy as np
 
 from intervalcdpr import interval as ia
-from intervalcdpr.cables import GRAVITY, parabolic_chord_tension_bounds_enclosure
+from intervalcdpr.cables import (CABLE_MODELS, GRAVITY, CatenaryForceSets, catenary_force_sets_enclosure,
+                                 parabolic_chord_tension_bounds_enclosure)
 from intervalcdpr.paver import Paver, PavingVerdict
 from intervalcdpr.rounding import enclose_real
 
@@ -377,6 +403,28 @@ def _normals_ad(plan, Wlo, Whi, Elo, Ehi):
     return (clo, chi), (dlo, dhi)
 
 
+def _catenary_support(sets, g, q, upper: bool):
+    """Bounds of ``sum_i max (g_i tau - q_i sigma)`` (``upper``) or ``sum_i min (...)`` over each cable's
+    outer set (:class:`intervalcdpr.cables.CatenaryForceSets`: taut part or deep-sag part): ``g``,
+    ``q`` intervals (..., m); returns the interval (lo, hi) of the sum over the cables, valid for every
+    direction in ``g, q``. A cable with no admissible state gives ``-inf`` (``upper``) / ``+inf``."""
+    glo, ghi = g
+    qlo, qhi = q
+    best_lo = np.full(np.broadcast(glo, qlo).shape, -np.inf if upper else np.inf)
+    best_hi = best_lo.copy()
+    for tau, sg in ((sets.taut_tau, sets.taut_sigma), (sets.deep_tau, sets.deep_sigma)):
+        shape = (slice(None),) + (None,) * (glo.ndim - 2) + (slice(None),)
+        tl, th, sl, sh = tau[0][shape], tau[1][shape], sg[0][shape], sg[1][shape]
+        nonempty = (tl <= th) & (sl <= sh)
+        t = ia.mul(glo, ghi, tl, th)
+        s_ = ia.mul(qlo, qhi, -sh, -sl)
+        tot = ia.add(*t, *s_)
+        pick = np.maximum if upper else np.minimum
+        best_lo = np.where(nonempty, pick(best_lo, tot[0]), best_lo)
+        best_hi = np.where(nonempty, pick(best_hi, tot[1]), best_hi)
+    return _sum_terms(best_lo, best_hi, axis=-1)
+
+
 def _dot_point(clo, chi, V):
     """Enclosure of ``c . v`` for interval ``c`` (..., n) and float vertices ``V`` (P, n): (..., P)."""
     Vp, Vn = np.maximum(V, 0.0).T, np.minimum(V, 0.0).T
@@ -400,8 +448,9 @@ class WFWClassifier:
     ``base``, ``platform``: optional interval anchors ``(lo, hi)`` of shape (m, dim) (uncertain
     geometry; default the robot's outward enclosures); ``geometry_tolerance``: widens both by
     that amount (m) in every coordinate. ``classify(lo, hi)`` takes boxes of positions
-    ``(N, dim)``. ``cable_model``: ``"straight"`` (default) or ``"parabolic"`` (sagging cables
-    with the robot's ``mass_per_length``, spatial robots, hyperplane test; module docstring).
+    ``(N, dim)``. ``cable_model``: ``"straight"`` (default), ``"parabolic"`` or ``"catenary"``
+    (sagging cables with the robot's ``mass_per_length``, spatial robots, hyperplane test; module
+    docstring).
     """
 
     def __init__(self, robot, tmin, tmax, wrench_vertices, rotation=None, base=None, platform=None,
@@ -409,18 +458,24 @@ class WFWClassifier:
                  cable_model: str = "straight"):
         if test not in ("hyperplane", "margin"):
             raise ValueError(f"test: expected 'hyperplane' or 'margin', got {test!r}")
-        if cable_model not in ("straight", "parabolic"):
-            raise ValueError(f"cable model: the WFW takes 'straight' or 'parabolic', got {cable_model!r}")
-        if cable_model == "parabolic" and (robot.dof != 6 or test != "hyperplane"):
-            raise ValueError("cable model: the parabolic WFW needs a spatial robot and the hyperplane test")
+        if cable_model not in CABLE_MODELS:
+            raise ValueError(f"cable model: the WFW takes {', '.join(CABLE_MODELS)}, got {cable_model!r}")
+        if cable_model != "straight" and (robot.dof != 6 or test != "hyperplane"):
+            raise ValueError(f"cable model: the {cable_model} WFW needs a spatial robot and the hyperplane test")
+        if cable_model == "catenary" and not all(float(c.mass_per_length or 0) > 0 for c in robot.cables):
+            raise ValueError("cable model: the catenary WFW needs every cable's mass_per_length > 0")
         #: "straight" or "parabolic" (sagging cables, PROBLEMS.md §7.2)
         self.cable_model = cable_model
         #: weight per unit length of each cable (N/m), used by the parabolic model
         self.weights = np.array([float(c.mass_per_length or 0) * GRAVITY for c in robot.cables])
-        if cable_model == "parabolic":
+        if cable_model != "straight":
             # outward enclosures of the exact weights mass_per_length * g
             wb = [enclose_real(f"({c.mass_per_length or 0}) * {GRAVITY!r}") for c in robot.cables]
             self.weight_lo, self.weight_hi = np.array([b[0] for b in wb]), np.array([b[1] for b in wb])
+        #: the catenary's inner tension intervals are tried cut at k = w L / (2 tau) <= each of these
+        #: (a smaller k: a shorter interval, a tighter sigma); (3, 1, 0.25) certified the same boxes as
+        #: (1,) on the 0.05 and 0.5 kg/m test robots, at three times the cost
+        self.catenary_k_inner = (1.0,)
         #: certification test: "hyperplane" (§5.3 (a), mean-value refined) or "margin" (§5.3 (c))
         self.test = test
         self.dof = robot.dof
@@ -655,6 +710,8 @@ class WFWClassifier:
         hplo, hphi = _sum_terms(*hp)                                    # (N, K)
         hmlo, hmhi = _sum_terms(*hm)
         cvlo, cvhi = _dot_point(clo, chi, self.V)                       # (N, K, P)
+        if self.cable_model == "catenary":
+            return self._classify_catenary(Wlo, Whi, (clo, chi), (glo, ghi), (cvlo, cvhi), rank_ok, len_ok)
         if self.cable_model == "parabolic":
             return self._classify_parabolic(Wlo, Whi, (clo, chi), (glo, ghi), (cvlo, cvhi), rank_ok, len_ok)
         inside = (np.all(cvhi <= hplo[:, :, None], axis=(1, 2)) & np.all(cvlo >= hmhi[:, :, None], axis=(1, 2))
@@ -666,50 +723,117 @@ class WFWClassifier:
         v[outside] = _OUTER
         return v
 
-    def _classify_parabolic(self, Wlo, Whi, c, g, cv, rank_ok, len_ok):
-        """The hyperplane test with the half-weights as a pose-dependent shift of the vertices and the
-        pose-dependent chord-tension bounds (module docstring)."""
-        J = self.plan.others
+    def _sag_geometry(self, Wlo, Whi, c):
+        """The spans of the cables in their vertical planes and the facet weights of a downward force:
+        ``xb = |l_xy|``, ``zb = -l_z`` (``l = a - x - r`` from B to A), the weights ``w`` and
+        ``q_i = c . [z ; r_i x z] = c_z + c_mx r_iy - c_my r_ix`` (N, K, m), as intervals."""
         clo, chi = c
-        glo, ghi = g
-        # the chord from A to B in the cable plane: xb = |l_xy|, zb = -l_z (l = a - x - r from B to A)
         llo, lhi = Wlo[:, :3, :], Whi[:, :3, :]                                  # (N, 3, m)
         xb = ia.sqrt(*ia.add(*ia.sqr(llo[:, 0], lhi[:, 0]), *ia.sqr(llo[:, 1], lhi[:, 1])))
         zb = (-lhi[:, 2], -llo[:, 2])
-        Llo, Lhi = ia.sqrt(*ia.add(*ia.add(*ia.sqr(llo[:, 0], lhi[:, 0]), *ia.sqr(llo[:, 1], lhi[:, 1])),
-                                   *ia.sqr(llo[:, 2], lhi[:, 2])))
         w = (self.weight_lo[None, :], self.weight_hi[None, :])
+        rx = (self.rlo[None, None, :, 0], self.rhi[None, None, :, 0])
+        ry = (self.rlo[None, None, :, 1], self.rhi[None, None, :, 1])
+        cz, cmx, cmy = ((clo[:, :, k, None], chi[:, :, k, None]) for k in (2, 3, 4))
+        q = ia.sub(*ia.add(*cz, *ia.mul(*cmx, *ry)), *ia.mul(*cmy, *rx))          # (N, K, m)
+        return xb, zb, w, q
+
+    def _facets(self, g, tlo, thi):
+        """``(h+, h-)`` intervals (N, K) of the chord-tension sets ``[tlo(x), thi(x)]`` (``tlo``, ``thi``:
+        enclosures of the ends): ``F+(g) = max(g,0) t_hi + min(g,0) t_lo``,
+        ``F-(g) = min(g,0) t_hi + max(g,0) t_lo`` summed over the cables outside the subset."""
+        J = self.plan.others
+        glo, ghi = g
+        tl = (tlo[0][:, J], tlo[1][:, J])
+        th = (thi[0][:, J], thi[1][:, J])
+        hp = ia.add(*ia.mul(*_pos(glo, ghi), *th), *ia.mul(*_negpart(glo, ghi), *tl))
+        hm = ia.add(*ia.mul(*_negpart(glo, ghi), *th), *ia.mul(*_pos(glo, ghi), *tl))
+        return _sum_terms(*hp), _sum_terms(*hm)
+
+    def _classify_parabolic(self, Wlo, Whi, c, g, cv, rank_ok, len_ok):
+        """The hyperplane test with the half-weights as a pose-dependent shift of the vertices and the
+        pose-dependent chord-tension bounds (module docstring)."""
+        xb, zb, w, per = self._sag_geometry(Wlo, Whi, c)
+        Llo, Lhi = ia.sqrt(*ia.add(*ia.sqr(*xb), *ia.sqr(*zb)))
         lo_in, lo_out, hi, ok_max = parabolic_chord_tension_bounds_enclosure(xb, zb, w, self.tmin[None, :],
                                                                              self.tmax[None, :])
         # the shift: c . w_sag = -sum_i (w_i L_i / 2) (c_z + c_mx r_iy - c_my r_ix)
         half = ia.mul(Llo, Lhi, 0.5 * w[0], 0.5 * w[1])                           # (N, m) (halving is exact)
-        rx = (self.rlo[None, None, :, 0], self.rhi[None, None, :, 0])
-        ry = (self.rlo[None, None, :, 1], self.rhi[None, None, :, 1])
-        cz, cmx, cmy = ((clo[:, :, k, None], chi[:, :, k, None]) for k in (2, 3, 4))
-        per = ia.sub(*ia.add(*cz, *ia.mul(*cmx, *ry)), *ia.mul(*cmy, *rx))       # (N, K, m)
         shift = _sum_terms(*ia.mul(*per, half[0][:, None, :], half[1][:, None, :]))  # sum_i: (N, K)
         # vertices of -W_r - w_sag: c . v + c . (w_i L_i / 2)[z; r x z] summed = c.v + shift
         cvlo, cvhi = ia.add(*cv, shift[0][:, :, None], shift[1][:, :, None])
-
-        def facets(tlo, thi):
-            # F+(g) = max(g,0) t_hi + min(g,0) t_lo ; F-(g) = min(g,0) t_hi + max(g,0) t_lo, t intervals
-            tl = (tlo[0][:, J], tlo[1][:, J])
-            th = (thi[0][:, J], thi[1][:, J])
-            hp = ia.add(*ia.mul(*_pos(glo, ghi), *th), *ia.mul(*_negpart(glo, ghi), *tl))
-            hm = ia.add(*ia.mul(*_negpart(glo, ghi), *th), *ia.mul(*_pos(glo, ghi), *tl))
-            return _sum_terms(*hp), _sum_terms(*hm)
-
-        (hplo, _), (_, hmhi) = facets(lo_in, hi)
+        (hplo, _), (_, hmhi) = self._facets(g, lo_in, hi)
         bounds_ok = np.all(ok_max & (lo_in[1] <= hi[0]), axis=1)
         inside = (np.all(cvhi <= hplo[:, :, None], axis=(1, 2)) & np.all(cvlo >= hmhi[:, :, None], axis=(1, 2))
                   & rank_ok & len_ok & bounds_ok)
-        (_, hphi), (hmlo, _) = facets(lo_out, hi)
+        (_, hphi), (hmlo, _) = self._facets(g, lo_out, hi)
         outside = (np.any(cvlo > hphi[:, :, None], axis=(1, 2)) | np.any(cvhi < hmlo[:, :, None], axis=(1, 2)))
         outside &= len_ok & ~inside
         v = np.full(len(Wlo), _UNKNOWN, dtype=np.int8)
         v[inside] = _INNER
         v[outside] = _OUTER
         return v
+
+    def _classify_catenary(self, Wlo, Whi, c, g, cv, rank_ok, len_ok):
+        """The hyperplane test with inextensible catenaries (module docstring): each cable's force on
+        the platform is ``tau u - sigma z``. INNER: the chord tensions range over proven inner intervals
+        and ``sigma`` (a function of ``tau``) over its enclosure, taken as a disturbance of the target
+        (a fixed point, Brouwer). OUTER: a facet ``c`` with ``c . v`` beyond the support
+        ``sum_i max (g_i tau - q_i sigma)`` of the cables' outer sets (taut part or deep-sag part)."""
+        N, K = len(Wlo), len(self.plan.subsets)
+        J = self.plan.others
+        glo, ghi = g
+        xb, zb, w, q = self._sag_geometry(Wlo, Whi, c)
+        # INNER: the target v + sum_i sigma_i [z; r_i x z] for every sigma of the enclosure; tried with
+        # the inner tension intervals cut at k <= k_inner (shorter intervals, tighter sigma)
+        inside = np.zeros(N, bool)
+        for k_inner in self.catenary_k_inner:
+            sets = catenary_force_sets_enclosure(xb, zb, w, self.tmin[None, :], self.tmax[None, :], k_inner)
+            sig = sets.inner_sigma
+            shift = _sum_terms(*ia.mul(*q, sig[0][:, None, :], sig[1][:, None, :]))
+            cvlo, cvhi = ia.add(*cv, shift[0][:, :, None], shift[1][:, :, None])
+            (hplo, _), (_, hmhi) = self._facets(g, sets.inner_lo, sets.inner_hi)
+            inside |= (np.all(cvhi <= hplo[:, :, None], axis=(1, 2)) & np.all(cvlo >= hmhi[:, :, None], axis=(1, 2))
+                       & rank_ok & len_ok & np.all(sets.inner_ok, axis=1))
+        # OUTER: the support of each cable's outer set in the direction (g_i, -q_i)
+        gfl, gfh = np.zeros((N, K, self.m)), np.zeros((N, K, self.m))
+        rows = np.arange(K)[:, None]
+        gfl[:, rows, J], gfh[:, rows, J] = glo, ghi                            # g_i = 0 for i in I
+        _, hphi = _catenary_support(sets, (gfl, gfh), q, upper=True)
+        hmlo, _ = _catenary_support(sets, (gfl, gfh), q, upper=False)
+        outside = (np.any(cv[0] > hphi[:, :, None], axis=(1, 2)) | np.any(cv[1] < hmlo[:, :, None], axis=(1, 2)))
+        outside |= self._catenary_axis_outer(Wlo, Whi, sets)
+        outside &= len_ok & ~inside
+        v = np.full(N, _UNKNOWN, dtype=np.int8)
+        v[inside] = _INNER
+        v[outside] = _OUTER
+        return v
+
+    def _catenary_axis_outer(self, Wlo, Whi, sets) -> np.ndarray:
+        """OUTER by one of the signed coordinate directions ``c = +-e_k`` of the wrench space:
+        ``c . v_p > sum_i max (c . u_i tau - q_i sigma)`` over the cables' outer sets, with intervals
+        (``c . l_i`` is a row of the columns, ``q_i = c . [z ; r_i x z]``). The chord facets miss the
+        directions in which the cables' downward pulls do not help (e.g. ``+fz`` above the anchors)."""
+        B, m, n = len(Wlo), self.m, self.n
+        llo, lhi = Wlo[:, :3, :], Whi[:, :3, :]
+        L = ia.sqrt(*_sum_terms(*ia.sqr(llo, lhi), axis=1))                      # (B, m)
+        E = [np.zeros(m), np.zeros(m), np.ones(m), None, None, np.zeros(m)]
+        out = np.zeros(B, bool)
+        for k in range(n):
+            g = ia.div(Wlo[:, k, :], Whi[:, k, :], *L)                            # (B, m)
+            if k == 3:
+                ql, qh = self.rlo[:, 1], self.rhi[:, 1]                           # (r x z)_x = r_y
+            elif k == 4:
+                ql, qh = -self.rhi[:, 0], -self.rlo[:, 0]                         # (r x z)_y = -r_x
+            else:
+                ql = qh = E[k]
+            for sign in (1.0, -1.0):
+                gs = (g[0], g[1]) if sign > 0 else (-g[1], -g[0])
+                qs = (ql, qh) if sign > 0 else (-qh, -ql)
+                _, hphi = _catenary_support(sets, gs, (np.broadcast_to(qs[0], g[0].shape),
+                                                       np.broadcast_to(qs[1], g[0].shape)), upper=True)
+                out |= np.any(sign * self.V[:, k][None, :] > hphi[:, None], axis=1)
+        return out
 
     def _mean_value(self, xlo, xhi, Wlo, Whi, c_nat, a_nat, ad=None):
         """Intersect the natural enclosures of ``c_I`` and ``a_j`` with mean-value forms."""

@@ -66,7 +66,9 @@ __all__ = ["GRAVITY", "CableState", "CableModel", "StraightCable", "ParabolicCab
            "parabolic_chord_tension_bounds", "parabolic_length_enclosure",
            "parabolic_chord_tension_bounds_enclosure", "asinh_enclosure",
            "catenary_end_point", "catenary_end_point_jacobian", "catenary_tensions",
-           "catenary_end_point_enclosure", "catenary_expressions"]
+           "catenary_end_point_enclosure", "catenary_expressions",
+           "catenary_vertical_forces", "CATENARY_K_MAX", "catenary_shape_terms_enclosure", "catenary_deviation_enclosure",
+           "CatenaryForceSets", "catenary_force_sets_enclosure"]
 
 #: gravity (m/s^2): the weight per unit length of a cable is ``w = mass_per_length * GRAVITY``
 GRAVITY = 9.81
@@ -382,6 +384,200 @@ def catenary_expressions(H, pA, pB, w, EA=math.inf):
         xb = xb + H * L0 / EA
         zb = zb + Fz * L0 / EA - w * L0 ** 2 / (2 * EA)
     return xb, zb, L0, Fz
+
+
+# -- the inextensible catenary against the parabola, as intervals (the catenary WFW) ----------
+#
+# Through A = (0, 0) and B = (xb, zb) with horizontal force H > 0, the inextensible catenary has
+# ``k = (pB - pA) / 2 = w xb / (2 H)`` and, in closed form (the module docstring's parameters),
+#
+#     V_B = (w zb / 2) coth k + sqrt(H^2 sinh^2 k + (w zb / 2)^2),   V_A = V_B - w L0,
+#     V_A = (w zb / 2) coth k - sqrt(H^2 sinh^2 k + (w zb / 2)^2),   T_B - T_A = w zb.
+#
+# With the chord tension tau = H L / xb (so k = w L / (2 tau)), ``H tan(beta0) = tau zb / L`` and
+# ``coth k - 1/k =: g1(k)``, ``(sinh k / k)^2 - 1 =: g2(k)``, the parabola's end forces separate out
+# with no cancellation:
+#
+#     V_B = tau zb / L + w L / 2 + dB,   V_A = tau zb / L - w L / 2 + dA,
+#     dB, dA = (w zb / 2) g1 +/- (w / 2) xb^2 g2 / (sqrt(xb^2 (1 + g2) + zb^2) + L),
+#
+# both O(k w L): the catenary's deviation from the parabola, small for taut cables.
+
+def catenary_vertical_forces(xb, zb, w, H):
+    """Floats, vectorized: the vertical components ``(V_A, V_B)`` of the tension at ``A`` and ``B`` of the
+    inextensible catenary through ``A = (0, 0)`` and ``B = (xb, zb)`` with horizontal force ``H > 0``
+    (closed form of the comment above; the force on the platform is ``-(H h + V_B z)``, the winch-end
+    tension ``sqrt(H^2 + V_A^2)``). Overflows to ``inf`` for ``k = w xb / (2 H)`` beyond about 700."""
+    xb, zb, H = np.broadcast_arrays(_f(xb), _f(zb), _f(H))
+    k = w * xb / (2.0 * H)
+    with np.errstate(over="ignore", invalid="ignore"):
+        root = np.hypot(H * np.sinh(k), 0.5 * w * zb)
+        tail = 0.5 * w * zb / np.tanh(k)
+    return tail - root, tail + root
+
+
+#: the catenary enclosures below use series valid for ``k = w L / (2 tau) <= CATENARY_K_MAX``
+CATENARY_K_MAX = 3.0
+
+
+def _point_poly(k, coeffs, lower: bool):
+    """A bound of ``sum_i c_i k^(2i + p)`` at the floats ``k`` (coefficient pairs ``(num, den, power)``)."""
+    lo = hi = None
+    for num, den, power in coeffs:
+        t = ia.div(*ia.mul(*ia.pow_int(k, k, power), num, num), den, den)
+        lo, hi = t if lo is None else ia.add(lo, hi, *t)
+    return lo if lower else hi
+
+
+def catenary_shape_terms_enclosure(klo, khi):
+    """Enclosures of ``g1(k) = coth k - 1/k`` and ``g2(k) = (sinh k / k)^2 - 1`` over ``k in [klo, khi]``,
+    ``0 < klo <= khi <= CATENARY_K_MAX`` (outside: ``(-inf, inf)``). Both are increasing in ``k > 0``,
+    so the bounds are taken at the ends, from series with proven remainders:
+
+    * ``g1 = k/3 - k^3/45 + 2k^5/945 - ...`` is alternating with terms decreasing for ``k < pi``
+      (``|B_{2n+2} / B_{2n}| 4 k^2 / ((2n+1)(2n+2)) < k^2 / pi^2``): two partial sums bracket it;
+    * ``g2 = k^2/3 + 2k^4/45 + k^6/315 + ...`` has positive terms with ratios below ``k^2 / 22.5``
+      after the third: ``g2 <= k^2/3 + 2k^4/45 + (k^6/315) / (1 - k^2/20)``.
+
+    Returns ``((g1lo, g1hi), (g2lo, g2hi))``."""
+    klo, khi = np.broadcast_arrays(_f(klo), _f(khi))
+    ok = (klo > 0) & (khi <= CATENARY_K_MAX) & (klo <= khi)
+    a, b = np.where(ok, klo, 1.0), np.where(ok, khi, 1.0)
+    g1lo = _point_poly(a, [(1.0, 3.0, 1), (-1.0, 45.0, 3)], True)
+    g1hi = _point_poly(b, [(1.0, 3.0, 1), (-1.0, 45.0, 3), (2.0, 945.0, 5)], False)
+    g2lo = _point_poly(a, [(1.0, 3.0, 2), (2.0, 45.0, 4)], True)
+    head = _point_poly(b, [(1.0, 3.0, 2), (2.0, 45.0, 4)], False)
+    tail = ia.div(*ia.div(*ia.pow_int(b, b, 6), 315.0, 315.0),
+                  *ia.sub(1.0, 1.0, *ia.div(*ia.sqr(b, b), 20.0, 20.0)))
+    g2hi = ia.add(head, head, *tail)[1]
+    g1lo, g2lo = np.maximum(g1lo, 0.0), np.maximum(g2lo, 0.0)
+    inf = np.inf
+    return ((np.where(ok, g1lo, -inf), np.where(ok, g1hi, inf)),
+            (np.where(ok, g2lo, -inf), np.where(ok, g2hi, inf)))
+
+
+def catenary_deviation_enclosure(xb, zb, w, tau):
+    """The inextensible catenary's vertical end forces against the parabola's (comment above):
+    enclosures of ``(dA, dB)`` with ``V_A = tau zb / L - w L / 2 + dA`` and
+    ``V_B = tau zb / L + w L / 2 + dB`` for every span in the boxes ``xb > 0``, ``zb`` and every chord
+    tension ``tau = H L / xb`` in the box ``tau`` (pairs ``(lo, hi)``; ``w``: a float, array or pair).
+    ``(-inf, inf)`` where ``k = w L / (2 tau)`` may exceed :data:`CATENARY_K_MAX` (deep sag)."""
+    (xl, xh), (zl, zh), (tl, th) = xb, zb, tau
+    xl, xh, zl, zh, tl, th = np.broadcast_arrays(*[_f(v) for v in (xl, xh, zl, zh, tl, th)])
+    W = _const(w, xl)
+    x2 = ia.sqr(xl, xh)
+    z2 = ia.sqr(zl, zh)
+    L = ia.sqrt(*ia.add(*x2, *z2))
+    pos = tl > 0
+    k = ia.div(*ia.mul(*W, *L), *ia.mul(np.where(pos, tl, 1.0), np.where(pos, th, 1.0), 2.0, 2.0))
+    (g1, g2) = catenary_shape_terms_enclosure(np.where(pos, k[0], 0.0), k[1])
+    t1 = ia.mul(*ia.mul(*ia.mul(*W, zl, zh), 0.5, 0.5), *g1)
+    den = ia.add(*ia.sqrt(*ia.add(*ia.mul(*x2, *ia.add(*g2, 1.0, 1.0)), *z2)), *L)
+    t2 = ia.div(*ia.mul(*ia.mul(*ia.mul(*W, 0.5, 0.5), *x2), *g2), *den)
+    dA, dB = ia.sub(*t1, *t2), ia.add(*t1, *t2)
+    bad = ~np.isfinite(g1[0]) | ~np.isfinite(g1[1])
+    inf = np.inf
+    return ((np.where(bad, -inf, dA[0]), np.where(bad, inf, dA[1])),
+            (np.where(bad, -inf, dB[0]), np.where(bad, inf, dB[1])))
+
+
+@dataclass(frozen=True)
+class CatenaryForceSets:
+    """Per cable and pose box, sets of chord tensions ``tau`` and downward forces ``sigma`` at ``B``
+    of an inextensible catenary with winch-end tension in ``[tmin, tmax]`` and ``H > 0``; the force on
+    the platform is ``tau u - sigma z`` (``u``: unit chord toward ``A``; ``sigma = V_B - tau zb / L``).
+    Every item is a pair ``(lo, hi)`` of arrays (enclosures over the box), see
+    :func:`catenary_force_sets_enclosure`."""
+
+    inner_lo: tuple        #: enclosure of the lower end of the inner tension interval
+    inner_hi: tuple        #: enclosure of its upper end
+    inner_ok: np.ndarray   #: the inner interval is proven nonempty and admissible on the whole box
+    inner_sigma: tuple     #: encloses sigma(tau) for every tau of the inner interval, every pose
+    taut_tau: tuple        #: outer set, taut part (k <= 1): tau in this hull ...
+    taut_sigma: tuple      #: ... and sigma in this one (empty where lo > hi)
+    deep_tau: tuple        #: outer set, deep-sag part (k >= 1): tau in this hull ...
+    deep_sigma: tuple      #: ... and sigma in this one
+
+
+def catenary_force_sets_enclosure(xb, zb, w, tmin, tmax, k_inner: float = 1.0) -> CatenaryForceSets:
+    """Inner and outer sets of the end forces of an inextensible catenary over boxes of spans
+    ``xb > 0``, ``zb`` (pairs), ``w`` (float, array or pair), winch-end limits ``tmin, tmax`` (floats or
+    arrays, exact). What is proven, at every pose of the box:
+
+    * **inner**: every ``tau`` in ``[inner_lo(x), inner_hi(x)]`` gives a catenary with ``H > 0`` and
+      ``tmin <= T_A <= tmax`` (where ``inner_ok``), and its ``sigma`` lies in ``inner_sigma``.
+      Construction: ``T_A^2 = T_par^2 + E`` with ``T_par`` the parabola's winch-end tension and
+      ``E = dA (2 P + dA)``, ``P = tau zb / L - w L / 2``, enclosed over the parabolic inner interval
+      cut to ``tau >= w L / (2 k_inner)`` (``k <= k_inner <=`` :data:`CATENARY_K_MAX`: a smaller ``k_inner`` gives a shorter
+      interval with a tighter ``sigma``); the parabolic inner interval of the tightened limits
+      ``sqrt(tmax^2 - E+)``, ``sqrt(tmin^2 + E-)`` lies inside it and is admissible for the catenary.
+    * **outer**: every admissible ``(tau, sigma)`` lies in ``taut_tau x taut_sigma`` (``k <= 1``; the
+      parabolic outer hull of the loosened limits ``sqrt(tmax^2 + E-)``, ``sqrt(tmin^2 - E+)``, with
+      ``E`` enclosed over ``w L / 2 <= tau <= tmax L / xb``) or in ``deep_tau x deep_sigma``
+      (``k >= 1``, the deep-sag branch: ``0 < tau <= w L / 2``, ``sigma`` between
+      ``w (L + min(zb, 0)) / 2`` and ``tmax + w zb + w |zb| / 2``, from ``T_B = T_A + w zb``).
+    """
+    (xl, xh), (zl, zh) = xb, zb
+    xl, xh, zl, zh = np.broadcast_arrays(_f(xl), _f(xh), _f(zl), _f(zh))
+    W = _const(w, xl)
+    tmin_, tmax_ = _const(tmin, xl), _const(tmax, xl)
+    L = ia.sqrt(*ia.add(*ia.sqr(xl, xh), *ia.sqr(zl, zh)))
+    half = ia.mul(*ia.mul(*W, *L), 0.5, 0.5)                                  # w L / 2
+    X, Z = (xl, xh), (zl, zh)
+
+    def excess(tlo, thi):
+        """Enclosure of E = T_A^2 - T_par^2 over tau in [tlo, thi] (inf where k may exceed the series')."""
+        dA, _ = catenary_deviation_enclosure(X, Z, W, (tlo, thi))
+        P = ia.sub(*ia.mul(tlo, thi, *ia.div(zl, zh, *L)), *half)
+        E = ia.mul(*dA, *ia.add(*ia.mul(*P, 2.0, 2.0), *dA))
+        bad = ~(np.isfinite(E[0]) & np.isfinite(E[1])) | (tlo > thi)
+        return np.where(bad, np.inf, E[0]), np.where(bad, np.inf, E[1]), bad
+
+    def limit(t2, e, lower: bool):
+        """A bound of sqrt(t^2 + e) (``e`` a float array), clamped at 0."""
+        s = ia.add(*t2, e, e)
+        r = ia.sqrt(np.maximum(s[0], 0.0), np.maximum(s[1], 0.0))
+        return r[0] if lower else r[1]
+
+    t2max, t2min = ia.sqr(*tmax_), ia.sqr(*tmin_)
+    # -- inner ------------------------------------------------------------------------------
+    lo1, _, hi1, ok1 = parabolic_chord_tension_bounds_enclosure(X, Z, W, tmin, tmax)
+    if not 0 < k_inner <= CATENARY_K_MAX:
+        raise ValueError(f"k_inner: must be in (0, {CATENARY_K_MAX}], got {k_inner}")
+    ta = half[1] if k_inner == 1 else ia.div(half[1], half[1], k_inner, k_inner)[1]
+    rlo, rhi = np.maximum(lo1[0], ta), hi1[1]
+    Elo, Ehi, bad = excess(rlo, np.maximum(rhi, rlo))
+    fin = ~bad
+    tmax_in = limit(t2max, -np.maximum(np.where(fin, Ehi, 0.0), 0.0), True)
+    tmin_in = limit(t2min, np.maximum(-np.where(fin, Elo, 0.0), 0.0), False)
+    lo2, _, hi2, ok2 = parabolic_chord_tension_bounds_enclosure(X, Z, W, tmin_in, np.minimum(tmax_in, tmax_[0]))
+    inner_lo = (np.maximum(lo2[0], ta), np.maximum(lo2[1], ta))
+    inner_ok = ok1 & ok2 & fin & (rlo <= rhi) & (inner_lo[1] <= hi2[0]) & (tmax_in <= tmax_[0])
+    _, dB = catenary_deviation_enclosure(X, Z, W, (rlo, np.maximum(rhi, rlo)))
+    inner_sigma = ia.add(*half, *dB)
+    # -- outer: taut part (k <= 1) ------------------------------------------------------------
+    tcap = ia.div(*ia.mul(*tmax_, *L), xl, xh)[1]                             # H <= T_A <= tmax
+    slo, shi = half[0], np.maximum(tcap, half[0])
+    Elo, Ehi, bad = excess(slo, shi)
+    tmax_out = np.where(bad, np.inf, limit(t2max, np.maximum(-np.where(bad, 0.0, Elo), 0.0), False))
+    tmin_out = np.where(bad, 0.0, limit(t2min, -np.maximum(np.where(bad, 0.0, Ehi), 0.0), True))
+    _, lo_out, hi_out, _ = parabolic_chord_tension_bounds_enclosure(X, Z, W, tmin_out,
+                                                                     np.where(bad, tcap, tmax_out))
+    # where E is not enclosed (k may pass the series' range) only tau <= tmax L / xb is used
+    taut_lo = np.where(bad, half[0], np.maximum(lo_out[0], half[0]))
+    taut_hi = np.where(bad, tcap, np.minimum(hi_out[1], tcap))
+    taut_hi = np.where(half[0] > tcap, -np.inf, taut_hi)
+    _, dBt = catenary_deviation_enclosure(X, Z, W, (taut_lo, np.maximum(taut_hi, taut_lo)))
+    taut_sigma = ia.add(*half, *dBt)
+    # -- outer: deep-sag part (k >= 1) ---------------------------------------------------------
+    deep_tau = (np.zeros_like(xl), np.minimum(half[1], tcap))
+    wz = ia.mul(*W, zl, zh)
+    s_lo = ia.add(*half, *ia.mul(np.minimum(wz[0], 0.0), np.minimum(wz[1], 0.0), 0.5, 0.5))[0]
+    wz_abs = np.maximum(np.abs(wz[0]), np.abs(wz[1]))
+    s_hi = ia.add(*ia.add(*tmax_, *wz), *ia.mul(wz_abs, wz_abs, 0.5, 0.5))[1]
+    deep_sigma = (np.maximum(s_lo, 0.0), s_hi)
+    return CatenaryForceSets(inner_lo, hi2, inner_ok, inner_sigma, (taut_lo, taut_hi), taut_sigma,
+                             deep_tau, deep_sigma)
 
 
 # ----------------------------------------------------------------------------

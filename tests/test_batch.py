@@ -269,6 +269,11 @@ BAD_MANIFESTS = {
                             "'tension'"),
     "variant-unknown-key": ('[[job]]\nid = "w"\nkind = "wfw"\nrobot = "planar4-crossed"\nwrench = "box: fx=0"\n'
                             'tension = [1, 2]\n[[job.variant]]\nname = "a"\ntmax = 3\n', "'tmax'"),
+    "wfw-bad-cable-model": ('[[job]]\nid = "w"\nkind = "wfw"\nrobot = "cogiro"\nwrench = "box: fz=-893.28"\n'
+                            'tension = [100, 5000]\ncable_model = "wobbly"\n', "cable_model"),
+    "variant-bad-cable-model": ('[[job]]\nid = "w"\nkind = "wfw"\nrobot = "cogiro"\nwrench = "box: fz=-893.28"\n'
+                                'tension = [100, 5000]\n[[job.variant]]\nname = "a"\ncable_model = 3\n',
+                                "cable_model"),
     "sens-missing-sigma": ('[[job]]\nid = "s"\nkind = "sensitivity"\nrobot = "khalilpour2012-3rpr"\n'
                            'orientation = 45\n', "'sigma_d'"),
 }
@@ -374,3 +379,26 @@ def test_spatial_sensitivity_jobs(tmp_path):
     assert "RX,RY,RZ" in recs["one-angle"]["reason"]
     with np.load(next(str(p) for p in (out / "jobs").glob("ip-*.npz"))) as z:
         assert z["inner_lo"].shape[1] == 3
+
+
+def test_sagging_cable_models_in_batch(tmp_path):
+    """A wfw job takes ``cable_model`` (and its variants override it): the same WfwJob validation as
+    the CLI, so a planar robot with sagging cables fails that job alone, with the option named."""
+    m = tmp_path / "c.toml"
+    m.write_text('[[job]]\nid = "cogiro"\nkind = "wfw"\nrobot = "cogiro"\n'
+                 'wrench = "box: fx=[-20,20], fy=[-20,20], fz=-893.28"\ntension = [100, 5000]\n'
+                 'domain = "x=[-0.2,0.2],y=[-0.2,0.2],z=[2.2,2.6]"\neps = 0.2\ncable_model = "catenary"\n'
+                 '  [[job.variant]]\n  name = "catenary"\n'
+                 '  [[job.variant]]\n  name = "parabolic"\n  cable_model = "parabolic"\n'
+                 '[[job]]\nid = "planar"\nkind = "wfw"\nrobot = "planar4-crossed"\nwrench = "box: fx=0"\n'
+                 'tension = [1, 2]\ncable_model = "parabolic"\n')
+    out = tmp_path / "out"
+    assert main(["batch", str(m), "--out", str(out), "--quiet"]) == 1     # the planar job failed
+    recs = _records(str(out))
+    for name in ("catenary", "parabolic"):
+        rec = recs[f"cogiro/{name}"]
+        assert rec["status"] == "complete" and rec["params"]["cable_model"] == name
+    assert recs["cogiro/catenary"]["key"] != recs["cogiro/parabolic"]["key"]
+    assert recs["planar"]["status"] == "failed" and recs["planar"]["reason"].startswith("cable_model: sagging")
+    side = json.loads(next((out / "jobs").glob("cogiro+catenary-*.paving.json")).read_text())
+    assert side["parameters"]["cable_model"] == "catenary" and side["parameters"]["mass_per_length"] == [0.1] * 8

@@ -1,10 +1,12 @@
-"""The certified WFW with sagging cables (parabolic model, certify.wfw, PROBLEMS.md §7.2).
+"""The certified WFW with sagging cables (parabolic and catenary models, certify.wfw, PROBLEMS.md §7).
 
 Soundness is checked independently of the interval code: poses sampled in INNER and OUTER boxes
-are decided exactly with the same model. The test robot has 6 cables, so at each pose the chord
+are decided with the same model. The test robot has 6 cables, so at each pose the parabolic chord
 tensions are the solution of a 6 x 6 linear system (no optimization needed); the winch-end
 tension is computed from the end force ``-tau u + (w L / 2) z`` directly, not from the
-chord-tension bounds that the classifier uses.
+chord-tension bounds that the classifier uses. The catenary statics are solved pointwise by
+Newton's method in ``ln H`` from the parabola and from random starts
+(:func:`certify.wfw_reference.catenary_statics`, floats, closed-form catenaries).
 """
 import math
 
@@ -12,6 +14,7 @@ import numpy as np
 import pytest
 
 from certify.jobs import WfwJob
+from certify.wfw_reference import catenary_statics
 from certify.wfw import WFWClassifier, wrench_box_vertices, wrench_matrix
 from intervalcdpr.cables import GRAVITY
 from intervalcdpr.errors import InputError
@@ -90,6 +93,18 @@ def test_parabolic_wfw_is_sound_on_10000_poses(paving):
         assert not np.any(wrong), f"{kind}: {int(wrong.sum())} of {len(x)} sampled poses violate the verdict"
 
 
+def test_catenary_check_sees_the_parabola_s_error(paving):
+    """The catenary reference is not blind: with 0.5 kg/m cables, many poses of the parabolic model's
+    OUTER boxes have admissible catenary tensions, with some cables hanging in deep sag (a state the
+    parabola, first order in the weight, does not have)."""
+    robot, job, pav = paving
+    x = sample(pav.outer_lo, pav.outer_hi, 500, np.random.default_rng(5))
+    taut, _ = catenary_statics(robot, x, job.vertices, TMIN, TMAX, starts=0, iterations=30)
+    feasible, _ = catenary_statics(robot, x, job.vertices, TMIN, TMAX, starts=3, iterations=25)
+    # none from the parabola's own tensions: the admissible catenaries found hang in deep sag
+    assert not taut.any() and feasible.sum() > 50
+
+
 def test_sagging_changes_the_workspace(paving):
     """The half-weights and the winch-end limits move the boundary: some boxes certified with
     straight cables are OUTER with the cable weight, or the converse."""
@@ -121,9 +136,9 @@ def test_straight_classifier_is_the_default():
 
 
 @pytest.mark.parametrize("options, message", [
-    ({"cable_model": "catenary"}, "--cable-model: the certified WFW takes straight or parabolic"),
-    ({"cable_model": "wobbly"}, "--cable-model: expected straight or parabolic"),
+    ({"cable_model": "wobbly"}, "--cable-model: expected straight, parabolic, catenary"),
     ({"cable_model": "parabolic", "test": "margin"}, "--cable-model: the parabolic model is certified with"),
+    ({"cable_model": "catenary", "test": "margin"}, "--cable-model: the catenary model is certified with"),
 ])
 def test_wfw_job_validates_the_cable_model(options, message):
     with pytest.raises(InputError, match=message):
@@ -135,6 +150,63 @@ def test_parabolic_needs_the_linear_density():
         {"base": [i, 0, 3], "platform": [0, i, 0]} for i in range(6)]})
     with pytest.raises(InputError, match="cable 1: mass_per_length"):
         WfwJob.from_options(robot, {"wrench": WRENCH, "tension": "5,150", "cable_model": "parabolic"})
+
+
+@pytest.mark.parametrize("extra, message", [
+    ({"mass_per_length": 0}, "cable 1: mass_per_length: the catenary model needs a positive"),
+    ({"mass_per_length": 0.1, "stiffness": 1e5}, "cable 1: stiffness: the certified catenary WFW is for inextensible"),
+])
+def test_catenary_needs_heavy_inextensible_cables(extra, message):
+    robot = robot_from_dict({"format": 1, "name": "t", "dof": 6, "cable": [
+        {"base": [i, 0, 3], "platform": [0, i, 0], **extra} for i in range(6)]})
+    with pytest.raises(InputError, match=message):
+        WfwJob.from_options(robot, {"wrench": WRENCH, "tension": "5,150", "cable_model": "catenary"})
+
+
+CAT_DOMAIN = "x=[-0.3,0.3],y=[-0.3,0.3],z=[1.2,3.4]"     # up to above the winches (z = 3): OUTER there
+
+
+@pytest.fixture(scope="module")
+def catenary_paving():
+    robot = six_cable_robot()
+    job = WfwJob.from_options(robot, {"wrench": WRENCH, "tension": f"{TMIN},{TMAX}", "cable_model": "catenary",
+                                      "domain": CAT_DOMAIN, "eps": 0.15})
+    return robot, job, job.run()
+
+
+def test_catenary_wfw_is_sound_on_10000_poses(catenary_paving):
+    """7000 poses of INNER boxes each have catenary tensions within the limits for every vertex; none of
+    3000 poses of OUTER boxes has any (the search starts from the parabola and from 3 random H,
+    deep sag included)."""
+    robot, job, pav = catenary_paving
+    counts = pav.counts()
+    assert counts["inner"] > 50 and pav.volumes()["outer"] > 0.05
+    rng = np.random.default_rng(11)
+    x = sample(pav.inner_lo, pav.inner_hi, 7000, rng)
+    feasible, margin = catenary_statics(robot, x, job.vertices, TMIN, TMAX, starts=0, iterations=30)
+    assert feasible.all(), f"inner: {int((~feasible).sum())} of {len(x)} poses without admissible tensions"
+    x = sample(pav.outer_lo, pav.outer_hi, 3000, rng)
+    feasible, margin = catenary_statics(robot, x, job.vertices, TMIN, TMAX, starts=3, iterations=25)
+    assert not feasible.any(), f"outer: {int(feasible.sum())} of {len(x)} poses have admissible tensions"
+
+
+def test_catenary_and_parabolic_agree_for_light_cables():
+    """Light cables (0.02 kg/m, sag ratio r = w L / tau below 0.02 at mid-range tensions): the two
+    models certify the same inner volume to 2 %, and no box is INNER for one model and OUTER for the
+    other; the catenary's OUTER set is smaller (cables may hang in deep sag: downward pulls up to
+    tmax), so its OUTER boxes are OUTER or undecided for the parabola."""
+    robot = six_cable_robot(0.02)
+    opts = {"wrench": WRENCH, "tension": f"{TMIN},{TMAX}", "domain": "x=[-0.5,0.5],y=[-0.5,0.5],z=[1.2,3.2]",
+            "eps": 0.25}
+    jobs = {m: WfwJob.from_options(robot, {**opts, "cable_model": m}) for m in ("parabolic", "catenary")}
+    pav = {m: j.run() for m, j in jobs.items()}
+    vin = {m: p.volumes()["inner"] for m, p in pav.items()}
+    assert vin["catenary"] > 0 and abs(vin["catenary"] - vin["parabolic"]) <= 0.02 * vin["parabolic"]
+    for a, b in (("parabolic", "catenary"), ("catenary", "parabolic")):
+        clf = jobs[b].classifier()
+        assert not np.any(clf.classify(pav[a].inner_lo, pav[a].inner_hi) == PavingVerdict.OUTER)
+        assert not np.any(clf.classify(pav[a].outer_lo, pav[a].outer_hi) == PavingVerdict.INNER)
+    assert pav["catenary"].counts()["outer"] > 0
 
 
 def test_cli_wfw_cogiro_parabolic(tmp_path, capsys):
@@ -150,5 +222,64 @@ def test_cli_wfw_cogiro_parabolic(tmp_path, capsys):
     import json
     side = json.loads(out.with_suffix(".json").read_text())
     assert side["parameters"]["cable_model"] == "parabolic"
-    assert main(["wfw", "cogiro", "--wrench", "box: fz=-893.28", "--tension", "100,5000", "--cable-model",
+    rc = main(["wfw", "cogiro", "--wrench", "box: fx=[-20,20], fy=[-20,20], fz=-893.28", "--tension", "100,5000",
+               "--domain", "x=[-0.2,0.2],y=[-0.2,0.2],z=[2.2,2.6]", "--eps", "0.1", "--cable-model", "catenary"])
+    assert rc == 0 and "complete: true" in capsys.readouterr().out
+    assert main(["wfw", "planar4-crossed", "--wrench", "box: fx=0", "--tension", "1,2", "--cable-model",
                  "catenary"]) == 2
+
+
+def test_catenary_enclosures_against_mpmath():
+    """``catenary_shape_terms_enclosure`` and ``catenary_deviation_enclosure`` contain the exact values
+    (mpmath at 60 digits, closed-form catenary); the force sets contain every admissible catenary of
+    sampled spans of the box (H on a log grid, deep sag included) and the inner set holds only
+    admissible ones."""
+    import mpmath as mp
+
+    from intervalcdpr.cables import (catenary_deviation_enclosure, catenary_force_sets_enclosure,
+                                     catenary_shape_terms_enclosure, catenary_vertical_forces)
+
+    mp.mp.dps = 60
+    rng = np.random.default_rng(2)
+    k = np.concatenate([np.geomspace(1e-6, 3.0, 40), rng.uniform(0, 3, 40)])
+    (g1, g2) = catenary_shape_terms_enclosure(k, k)
+    for i, kk in enumerate(k):
+        K = mp.mpf(kk)
+        assert g1[0][i] <= mp.coth(K) - 1 / K <= g1[1][i]
+        assert g2[0][i] <= (mp.sinh(K) / K) ** 2 - 1 <= g2[1][i]
+    for _ in range(300):
+        xb, zb, w = rng.uniform(0.1, 10), rng.uniform(-8, 8), rng.uniform(0.1, 10)
+        L = math.hypot(xb, zb)
+        tau = rng.uniform(w * L / 6 * 1.0001, 50 * w * L)
+        dA, dB = catenary_deviation_enclosure(*[(np.array(v), np.array(v)) for v in (xb, zb)], w,
+                                              (np.array(tau), np.array(tau)))
+        X, Z, Wm, T = map(mp.mpf, (xb, zb, w, tau))
+        LL = mp.sqrt(X ** 2 + Z ** 2)
+        H = T * X / LL
+        kk = Wm * X / (2 * H)
+        root = mp.sqrt(H ** 2 * mp.sinh(kk) ** 2 + (Wm * Z / 2) ** 2)
+        assert dB[0] <= (Wm * Z / 2) * mp.coth(kk) + root - T * Z / LL - Wm * LL / 2 <= dB[1]
+        assert dA[0] <= (Wm * Z / 2) * mp.coth(kk) - root - T * Z / LL + Wm * LL / 2 <= dA[1]
+    inner = 0
+    for _ in range(100):
+        xb, zb, w = rng.uniform(0.5, 5), rng.uniform(-4, 4), rng.uniform(0.5, 5)
+        tmin, tmax, dx = rng.uniform(0, 30), rng.uniform(60, 200), 0.02
+        S = catenary_force_sets_enclosure((np.array(xb - dx), np.array(xb + dx)),
+                                          (np.array(zb - dx), np.array(zb + dx)), w, tmin, tmax)
+        x, z = xb + rng.uniform(-dx, dx, 20), zb + rng.uniform(-dx, dx, 20)
+        H = np.geomspace(1e-2, tmax, 80)[:, None]
+        L = np.hypot(x, z)
+        VA, VB = catenary_vertical_forces(x, z, w, H)
+        TA, tau = np.hypot(H, VA), H * L / x
+        sig = VB - tau * z / L
+        ok = np.isfinite(TA) & (tmin <= TA) & (TA <= tmax)
+        in_taut = ((S.taut_tau[0] <= tau) & (tau <= S.taut_tau[1]) & (S.taut_sigma[0] <= sig)
+                   & (sig <= S.taut_sigma[1]))
+        in_deep = ((S.deep_tau[0] <= tau) & (tau <= S.deep_tau[1]) & (S.deep_sigma[0] <= sig)
+                   & (sig <= S.deep_sigma[1]))
+        assert np.all(~ok | in_taut | in_deep)
+        if S.inner_ok:
+            sel = (S.inner_lo[1] <= tau) & (tau <= S.inner_hi[0])
+            inner += int(sel.sum())
+            assert np.all(ok[sel]) and np.all((S.inner_sigma[0] <= sig[sel]) & (sig[sel] <= S.inner_sigma[1]))
+    assert inner > 1000

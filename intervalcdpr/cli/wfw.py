@@ -35,9 +35,10 @@ def add_parser(subparsers):
     s.add_argument("--test", metavar="hyperplane|margin",
                    help="certification test: hyperplane (default, mean-value refined) or margin (interval "
                         "capacity margin)")
-    s.add_argument("--cable-model", metavar="straight|parabolic",
-                   help="straight (default) or parabolic: sagging cables with the robot's mass_per_length; "
-                        "tension limits at the winch end, cable weight included (spatial robots)")
+    s.add_argument("--cable-model", metavar="straight|parabolic|catenary",
+                   help="straight (default), parabolic or catenary (inextensible): sagging cables with the "
+                        "robot's mass_per_length; tension limits at the winch end, cable weight included "
+                        "(spatial robots)")
     s.add_argument("--domain", metavar="x=[a,b],y=[c,d](,z=[e,f])",
                    help="position box (default: bounding box of the base anchors)")
     s.add_argument("--eps", type=float, metavar="E", help="smallest box width (default: domain width / 64)")
