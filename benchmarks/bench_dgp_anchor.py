@@ -36,6 +36,15 @@ def _at_anchor(robot, k=0):
     return dataclasses.replace(robot, point=tuple(robot.cables[k].platform))
 
 
+def _summary(e) -> dict:
+    """An equilibrium's JSON without the bulky parts (boxes, a three-parameter family's paving)."""
+    d = e.to_dict()
+    d.pop("box", None)
+    if d["family"] and "paving" in d["family"]:
+        d["family"] = {**d["family"], "paving": {"counts": d["family"]["paving"]["counts"]}}
+    return d
+
+
 def cases(only: str | None):
     out = [("berti G=B1, 7.5,12.5,30", _at_anchor(load_robot("berti2012-ex1").with_lengths(["7.5", "12.5", "30"])),
             None),
@@ -70,7 +79,7 @@ def main() -> None:
                          "families": fams, "slack_boundaries": len(s.slack_boundaries), "undecided": s.undecided,
                          "boxes": s.boxes, "time_s": s.time})
         doc["runs"].append({"robot": name, "complete": res.complete, "cpu_s": cpu, "sets": rows,
-                            "equilibria": [e.to_dict() for e in res.equilibria]})
+                            "equilibria": [_summary(e) for e in res.equilibria]})
         print(f"| {name} | all | complete: {str(res.complete).lower()} | | {len(res.equilibria)} | | "
               f"{len(res.undecided_boxes)} | {res.stats['boxes']} | {cpu:.1f} (CPU) |", flush=True)
     doc["speed_probe_ms"]["end"] = speed_probe()
