@@ -187,3 +187,46 @@ def test_cli_end_to_end(tmp_path, capsys):
     _change_length(c)
     path.write_text(json.dumps(c))
     assert main(["verify", str(path)]) == 1
+
+
+@pytest.fixture(scope="module")
+def small():
+    """Berti's pair {1, 2}: a 3-node tree, checked in well under a second."""
+    return json.loads(json.dumps(solve_dgp(load_robot("berti2012-ex1"), taut=[(0, 1)], record_tree=True).certificate))
+
+
+def test_small_certificate_verifies(small):
+    v = verify(small)
+    assert v.ok and "taut set {1,2}: the domain is covered; exactly 0 equilibria" in v.lines[0]
+
+
+
+def _fuzz_values():
+    from hypothesis import strategies as st
+    leaf = st.none() | st.booleans() | st.integers(-3, 10 ** 6) | st.floats(allow_nan=False) | st.text(max_size=8)
+    return st.recursive(leaf, lambda c: st.lists(c, max_size=3) | st.dictionaries(st.text(max_size=4), c, max_size=3),
+                        max_leaves=6)
+
+
+@pytest.mark.parametrize("path", [("robot", "cables"), ("robot", "tension"), ("problems", 0, "tree"),
+                                  ("problems", 0, "tree", "codes"), ("problems", 0, "domain"),
+                                  ("problems", 0, "triple"), ("problems", 0, "equations"), ("meta",)])
+def test_fuzzed_fields_are_exit_1_or_2_never_a_crash(small, tmp_path, capsys, path):
+    from hypothesis import HealthCheck, given, settings
+
+    @settings(max_examples=8, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(value=_fuzz_values())
+    def run(value):
+        c = copy.deepcopy(small)
+        node = c
+        for k in path[:-1]:
+            node = node[k]
+        if node[path[-1]] == value:
+            return                  # the certificate as written (it verifies)
+        node[path[-1]] = value
+        p = tmp_path / "f.json"
+        p.write_text(json.dumps(c))
+        code = main(["verify", str(p)])
+        err = capsys.readouterr().err
+        assert code in (1, 2) and "Traceback" not in err
+    run()
