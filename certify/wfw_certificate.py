@@ -2,7 +2,10 @@
 
 A wrench-feasible-workspace paving certificate holds the robot (exact anchors), its orientation
 (fixed angles, or an orientation box with the mode ``total`` / ``maximal``: ``kind_version`` 2),
-the tension limits, the vertices of the external wrench set and the claim boxes with their proofs:
+the tension limits, the vertices of the external wrench set, optionally the cable model (``cables``,
+``kind_version`` 3: parabolic cables, whose half-weights and winch-end tension limits are re-derived
+in arb by :mod:`certify.arb_cables` from each cable's exact ``mass_per_length`` and the gravity) and
+the claim boxes with their proofs:
 ``inner`` (every position of the box is wrench-feasible: some tensions within the limits balance
 every wrench of the set) or ``outer`` (none is). :class:`WfwModel` / :class:`WfwOrientationModel`
 check the leaf proofs in arb at :data:`WFW_PREC` bits; :func:`verify_wfw` checks a whole
@@ -18,14 +21,16 @@ import copy
 
 from flint import arb, arb_mat
 
+from certify.arb_cables import chord_tension_hull, read_cable_model, sag_wrench_direction, winch_tension_squared
 from certify.arb_robot import arb_rotation, arb_square, read_anchors
 from intervalcdpr.certificate import (CertificateError, PavingModel, Verification, check_kind_version, read_field,
                                       read_hex_vector, read_index, register_kind, verify_paving_boxes)
 
 WFW_KIND = "wfw-paving"
-#: the newest wfw-paving version (2: orientation boxes); version 1 files are still read, and
-#: constant-orientation certificates are still written as version 1
-WFW_KIND_VERSION = 2
+#: the newest wfw-paving version (2: orientation boxes; 3: a cable model, ``cables``, at a constant
+#: orientation); version 1 files are still read, and straight-cable constant-orientation certificates
+#: are still written as version 1
+WFW_KIND_VERSION = 3
 #: arb working precision (bits) of the wfw-paving checks
 WFW_PREC = 128
 
@@ -61,8 +66,20 @@ class WfwModel(PavingModel):
         W = [read_hex_vector(v, n, f"wrench.vertices[{p}]") for p, v in enumerate(verts)]
         self.P = len(W)
         self.wrench_vertices = W
-        # the cables must produce t_p = -w_p
+        # the cables must produce t_p = -w_p (plus the half-weights of sagging cables)
         self.targets = [[-arb(v) for v in w] for w in W]
+        if data.get("kind_version") == 3:
+            if "cables" not in data:
+                raise CertificateError("kind_version: version 3 records the cable model: the table 'cables' is missing")
+            self.cable_model, self.weights = read_cable_model(data, m)
+            if self.cable_model != "straight" and dof != 6:
+                raise CertificateError("cables.model: sagging cables need a spatial robot (robot.dof 6, z up)")
+        elif "cables" in data:
+            raise CertificateError("cables: a cable model needs kind_version 3")
+        else:
+            self.cable_model, self.weights = "straight", [arb(0)] * m
+        #: parabolic cables (PROBLEMS.md §7.2): chord tension along the chord, half the weight at B
+        self.sagging = self.cable_model == "parabolic"
 
     def _orientation(self, orient: dict) -> None:
         """A constant rotation: ``angles_deg`` (planar [phi]; spatial [rx, ry, rz], R = Rz Ry Rx)."""
@@ -94,10 +111,26 @@ class WfwModel(PavingModel):
             tot += arb_square(t)
         return tot.sqrt()
 
+    def span(self, j: int, X: list) -> tuple:
+        """``(xb^2, zb)`` of cable ``j`` (spatial): the squared horizontal span and the height of
+        ``B = x + r_j`` above ``A = a_j`` (each coordinate of ``X`` used once: exact ranges)."""
+        a, r = self.a[j], self.r[j]
+        xb2 = arb_square((a[0] - r[0]) - X[0]) + arb_square((a[1] - r[1]) - X[1])
+        return xb2, X[2] - (a[2] - r[2])
+
+    def winch_admissible(self, j: int, X: list, f, tau) -> bool:
+        """Parabolic cable ``j`` over the box ``X``: ``tau > 0`` (``H > 0`` where ``xb > 0``) and the
+        winch-end tension in ``[tmin_j, tmax_j]``, given enclosures ``tau`` of the chord tension and
+        ``f`` of ``tau - w zb / 2`` over the box (:mod:`certify.arb_cables`)."""
+        t2 = winch_tension_squared(f, self.span(j, X)[0], self.weights[j])
+        return bool(tau > 0 and t2 >= self.tmin[j] * self.tmin[j] and t2 <= self.tmax[j] * self.tmax[j])
+
     # -- the two leaf proofs ----------------------------------------------------
     def inner_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
         """'' if proven, else the reason. See docs/certificates.md (inner leaf)."""
         n, m, d, P = self.n, self.m, self.d, self.P
+        if "basis" not in proof and "vertex" in proof:
+            return "the proof is a separating hyperplane (an outer leaf), not a proof of an inner claim"
         basis = read_field(proof, "basis", where)
         if (not isinstance(basis, list) or len(basis) != n
                 or len({read_index(j, m, f"{where}.basis") for j in basis}) != n):
@@ -115,7 +148,21 @@ class WfwModel(PavingModel):
         mpt = [x.mid() for x in X]
         delta = [x - c for x, c in zip(X, mpt)]
         lam_m = [self.lam(j, mpt) for j in range(m)]
-        lam_X = {j: self.lam(j, X) for j in S}
+        sag = self.sagging
+        lam_X = {j: self.lam(j, X) for j in (range(m) if sag else S)}
+        # dL_j/dx = -l_j / L_j (force part of the column over L)
+        dL = {j: [-lam_X[j][k] / Ls[j] for k in range(d)] for j in lam_X}
+        targets = self.targets
+        if sag:
+            # parabolic: t_p(x) = -w_p + sum_j (w_j L_j(x) / 2) [z ; r_j x z]; its change over the box,
+            # sum_j (w_j / 2) (L_j(x) - L_j(m)) [z ; r_j x z] = D (x - m) with D enclosed by the mean
+            # value theorem (D_ik = sum_j (w_j / 2) dL_j/dx_k(xi_j) E_ji), joins G_p below
+            E = [sag_wrench_direction(self.r[j]) for j in range(m)]
+            half_m = [self.weights[j] * self.length(j, mpt) / 2 for j in range(m)]
+            shift = [sum((half_m[j] * E[j][i] for j in range(m)), arb(0)) for i in range(n)]
+            targets = [[t[i] + shift[i] for i in range(n)] for t in self.targets]
+            Dsag = [[sum((self.weights[j] / 2 * dL[j][k] * E[j][i] for j in range(m)), arb(0)) for k in range(d)]
+                    for i in range(n)]
         A_m = arb_mat(n, n)
         A_X = arb_mat(n, n)
         for c, j in enumerate(S):
@@ -125,7 +172,7 @@ class WfwModel(PavingModel):
         B = arb_mat(n, P)
         for p in range(P):
             for i in range(n):
-                B[i, p] = self.targets[p][i] - sum((lam_m[j][i] * arb(sigF[p][c]) for c, j in enumerate(F)), arb(0))
+                B[i, p] = targets[p][i] - sum((lam_m[j][i] * arb(sigF[p][c]) for c, j in enumerate(F)), arb(0))
         try:
             sigS = A_m.solve(B, algorithm="precond")
         except ZeroDivisionError:
@@ -147,30 +194,55 @@ class WfwModel(PavingModel):
                 G[3, o + 1], G[3, o + 2] = -rho[2], rho[1]
                 G[4, o], G[4, o + 2] = rho[2], -rho[0]
                 G[5, o], G[5, o + 1] = -rho[1], rho[0]
+            if sag:
+                for i in range(n):
+                    for k in range(d):
+                        G[i, o + k] += Dsag[i][k]
         try:
             M = A_X.solve(G, algorithm="precond")          # (n, d P): encloses A(x)^-1 G_p over the box
         except ZeroDivisionError:
             return "basis matrix not proven regular on the box"
-        Lm = [self.length(j, mpt) for j in S]
-        # dL_j/dx = -l_j / L_j (force part of the column over L)
-        dL = {j: [-lam_X[j][k] / Ls[j] for k in range(d)] for j in S}
+        Lm = [self.length(j, mpt) for j in range(m)]
         for p in range(P):
             for c, j in enumerate(S):
                 Mrow = [M[c, d * p + k] for k in range(d)]
                 sig_X = sigS[c, p] + sum((Mrow[k] * delta[k] for k in range(d)), arb(0))
                 # natural form and mean-value form of tau_j = sigma_j L_j, intersected
-                tau = sig_X * Ls[j]
-                mv = sigS[c, p] * Lm[c] + sum(((Lm[c] * Mrow[k] + sig_X * dL[j][k]) * delta[k]
-                                               for k in range(d)), arb(0))
-                if tau.overlaps(mv):
-                    tau = tau.intersection(mv)
-                if not (tau >= self.tmin[j] and tau <= self.tmax[j]):
-                    return f"vertex {p + 1}: tension of cable {j + 1} not proven within its bounds"
+                slope = [Lm[j] * Mrow[k] + sig_X * dL[j][k] for k in range(d)]
+                why = self._tension_check(j, p, X, mpt, delta, sig_X * Ls[j], sigS[c, p] * Lm[j], slope)
+                if why:
+                    return why
             for c, j in enumerate(F):
-                tau = arb(sigF[p][c]) * Ls[j]
-                if not (tau >= self.tmin[j] and tau <= self.tmax[j]):
-                    return f"vertex {p + 1}: tension of cable {j + 1} not proven within its bounds"
+                sig = arb(sigF[p][c])
+                slope = [sig * dL[j][k] for k in range(d)] if sag else None
+                why = self._tension_check(j, p, X, mpt, delta, sig * Ls[j], sig * Lm[j], slope)
+                if why:
+                    return why
         return ""
+
+    def _tension_check(self, j: int, p: int, X: list, mpt: list, delta: list, tau, tau_m, slope) -> str:
+        """'' if the chord tension of cable ``j`` (natural enclosure ``tau`` over the box; ``tau_m`` at
+        the centre ``mpt`` and ``slope`` its gradient enclosed over the box, for the mean-value form;
+        ``slope`` None: natural form only) is admissible at every pose of the box: within
+        ``[tmin_j, tmax_j]`` (straight), or with the winch-end tension within them and ``tau > 0``
+        (parabolic; ``tau - w zb / 2`` enclosed by its natural and mean-value forms)."""
+        d = self.d
+        if slope is not None:
+            mv = tau_m + sum((slope[k] * delta[k] for k in range(d)), arb(0))
+            if tau.overlaps(mv):
+                tau = tau.intersection(mv)
+        if not self.sagging:
+            ok = tau >= self.tmin[j] and tau <= self.tmax[j]
+        else:
+            half_w = self.weights[j] / 2
+            f = tau - half_w * self.span(j, X)[1]
+            # d zb / dx = e_z
+            fmv = (tau_m - half_w * self.span(j, mpt)[1]
+                   + sum(((slope[k] - (half_w if k == 2 else 0)) * delta[k] for k in range(d)), arb(0)))
+            if f.overlaps(fmv):
+                f = f.intersection(fmv)
+            ok = self.winch_admissible(j, X, f, tau)
+        return "" if ok else f"vertex {p + 1}: tension of cable {j + 1} not proven within its bounds"
 
     def _dlam(self, j: int) -> list:
         """``d lam_j / dx`` (constant, n x d): force rows ``-I``, moment rows ``-(r_j x e_k)``."""
@@ -184,6 +256,8 @@ class WfwModel(PavingModel):
 
     def outer_leaf(self, X: list, proof: dict, where: str, lo=None, hi=None) -> str:
         n, m, d = self.n, self.m, self.d
+        if "vertex" not in proof and "basis" in proof:
+            return "the proof is a basis of tensions (an inner leaf), not a proof of an outer claim"
         p = read_index(read_field(proof, "vertex", where), self.P, f"{where}.vertex")
         c0 = [arb(v) for v in read_hex_vector(read_field(proof, "normal", where), n, f"{where}.normal")]
         if "slope" in proof:
@@ -232,8 +306,15 @@ class WfwModel(PavingModel):
                 mv += (dq / L + q * lX[k] / L3) * delta[k]
             if g.overlaps(mv):
                 g = g.intersection(mv)
-            # max over tau in [tmin, tmax] of g tau is convex in g: its max over the ball is at an end
-            fp = [e * self.tmax[j] if e >= 0 else e * self.tmin[j] for e in (g.lower(), g.upper())]
+            tlo, thi = self.tmin[j], self.tmax[j]
+            if self.sagging:
+                # parabolic: the half-weight joins the target, c(x) . (w_j L_j(x) / 2) [z ; r_j x z]
+                # (natural form), and tau ranges over the hull of the admissible chord tensions
+                E = sag_wrench_direction(self.r[j])
+                target += self.weights[j] * L / 2 * sum((ci * ei for ci, ei in zip(cX, E)), zero)
+                tlo, thi = chord_tension_hull(*self.span(j, X), self.weights[j], tlo, thi)
+            # max over tau in [tlo, thi] of g tau is convex in g: its max over the ball is at an end
+            fp = [e * thi if e >= 0 else e * tlo for e in (g.lower(), g.upper())]
             h += fp[0].union(fp[1])
         if not target > h:
             return f"vertex {p + 1}: separating hyperplane not proven (c.t <= max c.W(x) tau)"
@@ -314,12 +395,18 @@ def verify_wfw(data: dict) -> Verification:
     """Re-prove every claim of a ``wfw-paving`` certificate (versions 1 and 2) in arb; ``ok`` only if
     every claim is proven and the claim boxes have disjoint interiors."""
     # version 1 files (constant orientation) are still read
-    kv = check_kind_version(data, WFW_KIND, (1, WFW_KIND_VERSION))
+    kv = check_kind_version(data, WFW_KIND, (1, 2, WFW_KIND_VERSION))
     orient = data.get("orientation")
-    boxed = kv == 2 and isinstance(orient, dict) and "box_deg" in orient
+    boxed = kv >= 2 and isinstance(orient, dict) and "box_deg" in orient
     model = WfwOrientationModel(data) if boxed else WfwModel(data)
+    if boxed and model.cable_model != "straight":
+        raise CertificateError("cables.model: sagging-cable certificates are for a constant orientation "
+                               "(orientation.angles_deg)")
     header = (f"{WFW_KIND} of {model.name}: {model.m} cables, {model.P} wrench vertices, "
               f"tensions in [{min(model.tmin_f):g}, {max(model.tmax_f):g}]")
+    if model.sagging:
+        header += (f", {model.cable_model} cables (chord tension plus half the cable weight at the anchor; "
+                   f"tension limits at the winch end, H > 0)")
     what = {"inner": "every pose of the box is wrench-feasible", "outer": "no pose of the box is wrench-feasible"}
     if boxed:
         names = ("phi",) if model.k == 1 else ("rx", "ry", "rz")

@@ -5,6 +5,9 @@ kind :mod:`certify.wfw_certificate`. The leaves are chosen by untrusted float he
 largest determinant and max-margin tensions from LPs for the inner boxes, facet normals for the
 outer ones; the orientation box bisected as the classifier does); every leaf is then re-checked by
 the arb verifier and a box whose proof fails is bisected, so that only proven boxes are written.
+A paving with parabolic cables is written as ``kind_version`` 3 with the cable table
+(:func:`cable_table`); its float leaves use the half-weight targets and the chord-tension limits of
+the classifier's enclosures (hints only: the verifier re-derives both).
 """
 from __future__ import annotations
 
@@ -12,8 +15,11 @@ import itertools
 
 import numpy as np
 
+import sympy
+
 from certify.wfw import OrientationWFWClassifier, WFWClassifier, rotation_matrix, wrench_matrix
 from certify.wfw_certificate import WFW_KIND, WfwModel, WfwOrientationModel
+from intervalcdpr.cables import GRAVITY, parabolic_chord_tension_bounds_enclosure
 from intervalcdpr.certificate import FORMAT, VERSION, exact_text, proofs_with_splits, write_paving_boxes
 from intervalcdpr.paver import PavingVerdict
 
@@ -30,6 +36,11 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
     Returns ``(certificate, report)`` with ``report = {"inner": [written, of], "outer": [...]}``.
     """
     boxed = type(classifier) is OrientationWFWClassifier
+    cable_model = getattr(classifier.base_classifier if boxed else classifier, "cable_model", "straight")
+    if cable_model not in ("straight", "parabolic"):
+        raise ValueError(f"certificate: the {cable_model} cable model has no certificate yet (straight or parabolic)")
+    if boxed and cable_model != "straight":
+        raise ValueError("certificate: sagging-cable certificates are for a constant orientation")
     if boxed:
         orientation = {"box_deg": [[float(a).hex(), float(b).hex()] for a, b in zip(classifier.olo, classifier.ohi)],
                        "mode": classifier.mode}
@@ -45,7 +56,7 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
                                  " or by an orientation box (OrientationWFWClassifier)")
             angles = arr.tolist()
         orientation = {"angles_deg": [float(v).hex() for v in angles]}
-        kind_version, orient_clf = 1, classifier
+        kind_version, orient_clf = (1 if cable_model == "straight" else 3), classifier
     else:
         raise ValueError("certificate: only WFWClassifier and OrientationWFWClassifier pavings are supported")
     orientation["convention"] = "planar R(phi); spatial R = Rz(rz) Ry(ry) Rx(rx); degrees"
@@ -68,6 +79,8 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
         "boxes": [],
         "meta": dict(meta or {}),
     }
+    if kind_version == 3:
+        cert["cables"] = cable_table(robot, cable_model)
     if boxed:
         model = WfwOrientationModel(cert)
         ow = _WfwOrientationWriter(robot, clf, model, max_depth)
@@ -80,16 +93,32 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
     return cert, report
 
 
+def cable_table(robot, model: str) -> dict:
+    """The ``cables`` table of a ``kind_version`` 3 certificate: the model and, per cable, its
+    ``mass_per_length`` and ``stiffness`` exactly as in the robot file (exact expressions; stiffness
+    null if absent) and the gravity the classifier used (:data:`intervalcdpr.cables.GRAVITY`, read as
+    the decimal it is written as)."""
+    return {"model": model,
+            "mass_per_length": [exact_text(c.mass_per_length or 0) for c in robot.cables],
+            "stiffness": [None if c.stiffness is None else exact_text(c.stiffness) for c in robot.cables],
+            "gravity": str(sympy.Rational(repr(GRAVITY))),
+            "convention": "each cable pulls the platform with its chord tension along the chord plus half its "
+                          "weight down at its anchor; tension limits at the winch end; H > 0"}
+
+
 def _max_margin_tensions(W, T, tmin, tmax, chunk: int = 500):
     """Float tensions ``tau`` (B, m) with ``W_b tau = T_b`` maximizing ``min(tau - tmin, tmax - tau)``
-    (HiGHS, one block LP per chunk; rows of NaN where the LP failed)."""
+    (HiGHS, one block LP per chunk; rows of NaN where the LP failed); ``tmin``, ``tmax``: (m,) or
+    one row per system (B, m)."""
     import scipy.sparse as sp
     from scipy.optimize import linprog
 
     B, n, m = W.shape
     out = np.full((B, m), np.nan)
+    tmin = np.broadcast_to(np.asarray(tmin, float), (B, m))
+    tmax = np.broadcast_to(np.asarray(tmax, float), (B, m))
 
-    def block(Wb, Tb):
+    def block(Wb, Tb, lo, hi):
         b = len(Wb)
         nv = m + 1
         rows = (np.arange(b)[:, None, None] * n + np.arange(n)[None, :, None]) + np.zeros((1, 1, m), int)
@@ -102,7 +131,7 @@ def _max_margin_tensions(W, T, tmin, tmax, chunk: int = 500):
         Aub = sp.csr_matrix((np.concatenate([-np.ones(k), np.ones(k), np.ones(k), np.ones(k)]),
                              (np.concatenate([r, r, r + k, r + k]), np.concatenate([tau, s, tau, s]))),
                             shape=(2 * k, b * nv))
-        bub = np.concatenate([-np.tile(tmin, b), np.tile(tmax, b)])
+        bub = np.concatenate([-lo.ravel(), hi.ravel()])
         c = np.zeros(b * nv)
         c[np.arange(b) * nv + m] = -1.0
         bounds = np.zeros((b * nv, 2))
@@ -112,11 +141,11 @@ def _max_margin_tensions(W, T, tmin, tmax, chunk: int = 500):
         return None if res.status != 0 else res.x.reshape(b, nv)[:, :m]
 
     for s0 in range(0, B, chunk):
-        Wb, Tb = W[s0:s0 + chunk], T[s0:s0 + chunk]
-        x = block(Wb, Tb)
+        Wb, Tb, lo, hi = W[s0:s0 + chunk], T[s0:s0 + chunk], tmin[s0:s0 + chunk], tmax[s0:s0 + chunk]
+        x = block(Wb, Tb, lo, hi)
         if x is None:
             for i in range(len(Wb)):
-                xi = block(Wb[i:i + 1], Tb[i:i + 1])
+                xi = block(Wb[i:i + 1], Tb[i:i + 1], lo[i:i + 1], hi[i:i + 1])
                 if xi is not None:
                     out[s0 + i] = xi[0]
         else:
@@ -135,6 +164,9 @@ class _WfwWriter:
         self.T = -np.asarray(clf.wrench_vertices, float)            # (P, n) targets
         self.bases = np.array(list(itertools.combinations(range(self.m), self.n)))
         self.facets = np.array(list(itertools.combinations(range(self.m), self.n - 1)))
+        #: parabolic cables: half-weights in the targets, chord-tension limits from the winch-end ones
+        self.sagging = getattr(clf, "cable_model", "straight") == "parabolic"
+        self.weights = np.asarray(getattr(clf, "weights", np.zeros(self.m)), float)
 
     def _groups(self, z):
         """``(rotation, rows, positions)`` for each distinct orientation of the points ``z``."""
@@ -163,14 +195,44 @@ class _WfwWriter:
             L[ix] = np.linalg.norm(a[None] - x[:, None, :] - (b @ R.T)[None], axis=2)   # (N, m)
         return W, L
 
+    def _statics(self, lo, hi, L):
+        """Float targets ``(N, P, n)`` at the box centres and chord-tension limits over the boxes:
+        ``(targets, (lo_inner, hi_inner), (lo_outer, hi_outer))``, each limit (N, m). Straight cables:
+        ``-w_p`` and ``[tmin, tmax]``. Parabolic: ``-w_p + sum_j (w_j L_j / 2) [z ; r_j x z]`` and the
+        chord tensions whose winch-end tension is within the limits, enclosed over each box (inner:
+        admissible on the whole box; outer: the hull)."""
+        N = len(lo)
+        T = np.broadcast_to(self.T[None], (N,) + self.T.shape)
+        full = (np.broadcast_to(self.tmin, (N, self.m)), np.broadcast_to(self.tmax, (N, self.m)))
+        if not self.sagging:
+            return T, full, full
+        mid = lo + 0.5 * (hi - lo)
+        R = rotation_matrix(self.robot.dof, self.rotation)
+        r = self.robot.platform_points() @ R.T                                          # (m, 3)
+        half = 0.5 * self.weights[None] * L                                             # (N, m)
+        E = np.zeros((self.m, 6))
+        E[:, 2], E[:, 3], E[:, 4] = 1.0, r[:, 1], -r[:, 0]
+        T = T + (half @ E)[:, None, :]
+        e = self.robot.base_points() - r                                                # l = e - x
+        llo, lhi = e[None] - hi[:, None, :], e[None] - lo[:, None, :]                   # (N, m, 3)
+        mig = np.where(llo * lhi > 0, np.minimum(np.abs(llo), np.abs(lhi)), 0.0)
+        mag = np.maximum(np.abs(llo), np.abs(lhi))
+        xb = (np.hypot(mig[..., 0], mig[..., 1]), np.hypot(mag[..., 0], mag[..., 1]))
+        zb = (-lhi[..., 2], -llo[..., 2])
+        lo_in, lo_out, t_hi, _ = parabolic_chord_tension_bounds_enclosure(xb, zb, self.weights[None], self.tmin[None],
+                                                                          self.tmax[None])
+        return T, (lo_in[1], t_hi[0]), (lo_out[0], t_hi[1])
+
     def inner(self, lo, hi) -> list:
         N, P = len(lo), len(self.T)
         if N == 0:
             return []
         W, L = self._geometry(lo, hi)
+        T, (tlo, thi), _ = self._statics(lo, hi, L)
         dets = np.abs(np.linalg.det(np.stack([W[:, :, S] for S in self.bases], axis=1)))   # (N, C)
         best = self.bases[np.argmax(dets, axis=1)]                                       # (N, n)
-        tau = _max_margin_tensions(np.repeat(W, P, axis=0), np.tile(self.T, (N, 1)), self.tmin, self.tmax)
+        tau = _max_margin_tensions(np.repeat(W, P, axis=0), T.reshape(N * P, self.n),
+                                   np.repeat(tlo, P, axis=0), np.repeat(thi, P, axis=0))
         tau = np.nan_to_num(tau.reshape(N, P, self.m))
         out = []
         for i in range(N):
@@ -185,13 +247,15 @@ class _WfwWriter:
         N = len(lo)
         if N == 0:
             return []
-        W, _ = self._geometry(lo, hi)
+        W, L = self._geometry(lo, hi)
+        T, _, (tlo, thi) = self._statics(lo, hi, L)
+        tlo, thi = tlo[:, None, :], thi[:, None, :]
         WI = np.stack([W[:, :, I] for I in self.facets], axis=1)                        # (N, K, n, n-1)
         c = np.linalg.svd(np.swapaxes(WI, 2, 3))[2][..., -1, :]                          # (N, K, n) unit normals
         a = np.einsum("nki,nij->nkj", c, W)                                              # (N, K, m)
-        hp = (np.maximum(a, 0) * self.tmax + np.minimum(a, 0) * self.tmin).sum(-1)
-        hm = (np.minimum(a, 0) * self.tmax + np.maximum(a, 0) * self.tmin).sum(-1)
-        cv = c @ self.T.T                                                                # (N, K, P)
+        hp = (np.maximum(a, 0) * thi + np.minimum(a, 0) * tlo).sum(-1)
+        hm = (np.minimum(a, 0) * thi + np.maximum(a, 0) * tlo).sum(-1)
+        cv = np.einsum("nki,npi->nkp", c, T)                                             # (N, K, P)
         viol = np.stack([cv - hp[..., None], hm[..., None] - cv], axis=-1)              # (N, K, P, 2)
         flat = viol.reshape(N, -1).argmax(axis=1)
         k, p, sgn = np.unravel_index(flat, viol.shape[1:])

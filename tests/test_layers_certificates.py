@@ -15,7 +15,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = ("intervalcdpr", "certify", "solvers")
 
 VERIFIERS = ("intervalcdpr.certificate", "certify.certificates", "certify.wfw_certificate",
-             "certify.sensitivity_certificate", "certify.arb_robot", "certify.dgp_checker",
+             "certify.sensitivity_certificate", "certify.arb_robot", "certify.arb_cables", "certify.dgp_checker",
              "intervalcdpr.cover_tree")
 FLOAT_TIER = {f"intervalcdpr.{m}" for m in ("interval", "expr", "contractors", "krawczyk", "backward", "linalg",
                                               "rounding", "_rounding", "solver", "paver", "parallel", "search")}

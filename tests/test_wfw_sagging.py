@@ -46,7 +46,7 @@ def paving():
     return robot, job, job.run()
 
 
-def exact_verdict(robot, x, vertices):
+def exact_verdict(robot, x, vertices, mass=MASS):
     """Feasible (every vertex balanced with winch-end tensions in [TMIN, TMAX] and H >= 0), by the
     6 x 6 linear solve of the parabolic statics at each pose; also the distance to the limits."""
     W = wrench_matrix(robot, x)                                       # (N, 6, 6) unit chord wrenches
@@ -54,7 +54,7 @@ def exact_verdict(robot, x, vertices):
     B = x[:, None, :] + b[None]                                       # R = I
     d = B - a[None]                                                   # A -> B
     L = np.linalg.norm(d, axis=2)
-    w = MASS * GRAVITY
+    w = mass * GRAVITY
     half = 0.5 * w * L                                                # (N, m)
     z = np.array([0, 0, 1.0])
     r = np.broadcast_to(b[None], d.shape)

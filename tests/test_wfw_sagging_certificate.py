@@ -1,0 +1,158 @@
+"""Certificates of sagging-cable workspaces (wfw-paving kind_version 3, parabolic cables), re-proven in arb.
+
+`wfw ROBOT --cable-model parabolic --certificate c.json` records the cable model and its data (each
+cable's mass_per_length as in the robot file, gravity); `verify c.json` re-derives the half-weights and
+the winch-end tension limits in arb from those data and the boxes. Tampering must be caught (exit 1),
+malformed cable data named (exit 2), and the verifier's own verdicts are checked against the exact
+6 x 6 parabolic statics at sampled poses, on the true data and on changed cable masses.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from certify.certificates import verify
+from certify.wfw_certificate import WfwModel
+from intervalcdpr.certificate import CertificateError
+from intervalcdpr.cli import main
+
+from certificate_checks import copy, enlarged_boxes_rejected, floats, not_proven
+from test_wfw_sagging import MASS, TMAX, TMIN, WRENCH, exact_verdict, sample, six_cable_robot
+
+DOMAIN = ([-0.6, -0.6, 0.8], [0.6, 0.6, 2.2])
+DOMAIN_TEXT = "x=[-0.6,0.6],y=[-0.6,0.6],z=[0.8,2.2]"
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory):
+    """The six-cable 0.5 kg/m robot's parabolic paving at eps 0.1, certified through the CLI."""
+    tmp = tmp_path_factory.mktemp("sag")
+    robot = six_cable_robot()
+    spec = {"format": 1, "name": "six-sagging", "dof": 6,
+            "cable": [{"base": [float(v) for v in c.base], "platform": [float(v) for v in c.platform],
+                       "tension": [TMIN, TMAX], "mass_per_length": MASS} for c in robot.cables]}
+    path = tmp / "six.json"
+    path.write_text(json.dumps(spec))
+    cert = tmp / "c.json"
+    assert main(["wfw", str(path), "--wrench", WRENCH, "--tension", f"{TMIN},{TMAX}", "--cable-model", "parabolic",
+                 "--domain", DOMAIN_TEXT, "--eps", "0.1", "--certificate", str(cert), "--quiet"]) == 0
+    return robot, json.loads(cert.read_text()), tmp
+
+
+def run_verify(cert: dict, tmp, name: str) -> int:
+    path = tmp / name
+    path.write_text(json.dumps(cert))
+    return main(["verify", str(path)])
+
+
+def test_certificate_records_the_model_and_verifies(made, capsys):
+    robot, cert, tmp = made
+    assert cert["kind_version"] == 3
+    assert cert["cables"]["model"] == "parabolic"
+    assert cert["cables"]["mass_per_length"] == ["1/2"] * 6 and cert["cables"]["gravity"] == "981/100"
+    assert cert["cables"]["stiffness"] == [None] * 6
+    claims = [b["claim"] for b in cert["boxes"]]
+    n_in, n_out = claims.count("inner"), claims.count("outer")
+    assert n_in > 500 and n_out > 100 and cert["meta"]["left_out"] == {"inner": 0, "outer": 0}
+    capsys.readouterr()
+    assert run_verify(cert, tmp, "good.json") == 0
+    text = capsys.readouterr().out
+    assert "parabolic cables" in text
+    assert f"inner: {n_in} of {n_in} boxes proven" in text and f"outer: {n_out} of {n_out} boxes proven" in text
+
+
+def subset(cert: dict, k: int = 60) -> dict:
+    """The certificate with its first ``k`` inner and ``k`` outer boxes (a faster check)."""
+    out = copy(cert)
+    out["boxes"] = ([b for b in cert["boxes"] if b["claim"] == "inner"][:k]
+                    + [b for b in cert["boxes"] if b["claim"] == "outer"][:k])
+    return out
+
+
+def test_tampering_is_rejected(made, capsys):
+    robot, full, tmp = made
+    cert0 = subset(full)
+    assert verify(cert0).ok
+    # the model changed to straight: no cable weight, tension limits along the chord
+    cert = copy(cert0)
+    cert["cables"]["model"] = "straight"
+    not_proven(cert, "inner")
+    assert run_verify(cert, tmp, "straight.json") == 1
+    # heavier cables
+    cert = copy(cert0)
+    cert["cables"]["mass_per_length"] = ["3"] * 6
+    not_proven(cert, "inner")
+    assert run_verify(cert, tmp, "mass.json") == 1
+    # one cable massless
+    cert = copy(cert0)
+    cert["cables"]["mass_per_length"][0] = "0"
+    not_proven(cert)
+    # boxes enlarged to the whole domain
+    enlarged_boxes_rejected(cert0, DOMAIN)
+    # an OUTER box relabelled INNER (its proof kept, or an inner box's proof borrowed)
+    for borrow in (False, True):
+        cert = copy(cert0)
+        donor = next(b for b in cert["boxes"] if b["claim"] == "inner" and "basis" in b["proof"])
+        o = next(i for i, b in enumerate(cert["boxes"]) if b["claim"] == "outer")
+        cert["boxes"][o]["claim"] = "inner"
+        if borrow:
+            cert["boxes"][o]["proof"] = donor["proof"]
+        not_proven(cert, "inner")
+        assert run_verify(cert, tmp, "relabel.json") == 1
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda c: c["cables"].update(model="elastic"), "cables.model"),
+    (lambda c: c["cables"].update(model="catenary"), "cables.model"),
+    (lambda c: c["cables"]["mass_per_length"].__setitem__(2, "-1/2"), "cables.mass_per_length[2]"),
+    (lambda c: c["cables"]["mass_per_length"].pop(), "cables.mass_per_length"),
+    (lambda c: c["cables"].update(gravity="-981/100"), "cables.gravity"),
+    (lambda c: c["cables"].update(stiffness=["0"] * 6), "cables.stiffness[0]"),
+    (lambda c: c.pop("cables"), "kind_version"),
+    (lambda c: c.update(kind_version=1), "cables"),
+])
+def test_malformed_cable_data_names_the_field(made, capsys, mutate, field):
+    robot, cert0, tmp = made
+    cert = copy(cert0)
+    cert["boxes"] = cert["boxes"][:3]
+    mutate(cert)
+    with pytest.raises(CertificateError) as exc:
+        verify(cert)
+    assert field in str(exc.value)
+    capsys.readouterr()
+    assert run_verify(cert, tmp, "malformed.json") == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and field in err
+
+
+@pytest.mark.parametrize("text, mass", [("1/2", MASS), ("3", 3.0), ("0", 0.0)])
+def test_verifier_agrees_with_the_exact_statics(made, text, mass):
+    """Every box the verifier proves, with the recorded mass or a changed one, is right at sampled
+    poses by the exact parabolic statics (6 x 6 solve, winch-end tension from the end force);
+    poses within 1e-6 N of a limit are not counted."""
+    robot, cert0, tmp = made
+    cert = copy(cert0)
+    cert["cables"]["mass_per_length"] = [text] * 6
+    model = WfwModel(cert)
+    vertices = np.array([floats(t) for t in cert["wrench"]["vertices"]])          # external wrenches
+    rng = np.random.default_rng(19)
+    proven = {"inner": [], "outer": []}
+    for b in cert["boxes"]:
+        lo, hi = floats(b["lo"]).tolist(), floats(b["hi"]).tolist()
+        if not model.check(b["claim"], lo, hi, b["proof"], "box"):
+            proven[b["claim"]].append((lo, hi))
+    if mass == MASS:
+        assert len(proven["inner"]) + len(proven["outer"]) == len(cert0["boxes"])
+    else:       # the claims no longer all hold (measured: 327 and 568 of the 1045 inner boxes)
+        assert 0 < len(proven["inner"]) < sum(b["claim"] == "inner" for b in cert0["boxes"])
+    for claim, boxes in proven.items():
+        if not boxes:
+            continue
+        lo, hi = np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes])
+        x = sample(lo, hi, 2000, rng)
+        ok, slack = exact_verdict(six_cable_robot(mass), x, vertices, mass=mass)
+        wrong = (ok != (claim == "inner")) & (slack > 1e-6)
+        assert not wrong.any(), f"{claim}: {int(wrong.sum())} poses decided the other way"
