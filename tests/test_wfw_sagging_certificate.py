@@ -14,9 +14,13 @@ import numpy as np
 import pytest
 
 from certify.certificates import verify
+from certify.wfw import WFWClassifier, wrench_matrix
 from certify.wfw_certificate import WfwModel
+from certify.wfw_certificate_writer import wfw_certificate
+from intervalcdpr.cables import GRAVITY
 from intervalcdpr.certificate import CertificateError
 from intervalcdpr.cli import main
+from intervalcdpr.robot import robot_from_dict
 
 from certificate_checks import copy, enlarged_boxes_rejected, floats, not_proven
 from test_wfw_sagging import MASS, TMAX, TMIN, WRENCH, exact_verdict, sample, six_cable_robot
@@ -156,3 +160,75 @@ def test_verifier_agrees_with_the_exact_statics(made, text, mass):
         ok, slack = exact_verdict(six_cable_robot(mass), x, vertices, mass=mass)
         wrong = (ok != (claim == "inner")) & (slack > 1e-6)
         assert not wrong.any(), f"{claim}: {int(wrong.sum())} poses decided the other way"
+
+
+def eight_cable_robot():
+    """The six-cable robot with two more cables (from (0, +-2, 3) to (0, +-0.3, 0)): m > n, so that
+    the inner leaves have free cables."""
+    six = six_cable_robot()
+    cables = [{"base": [float(v) for v in c.base], "platform": [float(v) for v in c.platform],
+               "tension": [TMIN, TMAX], "mass_per_length": MASS} for c in six.cables]
+    cables += [{"base": [0.0, s * 2.0, 3.0], "platform": [0.0, s * 0.3, 0.0], "tension": [TMIN, TMAX],
+                "mass_per_length": MASS} for s in (1, -1)]
+    return robot_from_dict({"format": 1, "name": "eight-sagging", "dof": 6, "cable": cables})
+
+
+def lp_feasible_parabolic(robot, x, vertices, mass):
+    """At each pose: every vertex balanced by parabolic chord tensions whose winch-end tension is in
+    [TMIN, TMAX] (the anchors are below the winches, so those tensions form an interval: the roots of
+    |F_A|^2 = t^2, |F_A|^2 = tau^2 - tau w zb + (w L / 2)^2 increasing in tau >= 0), by an LP
+    maximizing the distance to the bounds (scipy HiGHS); returns that distance (< 0: infeasible)."""
+    from scipy.optimize import linprog
+
+    a, b = robot.base_points(), robot.platform_points()
+    w = mass * GRAVITY
+    m = len(a)
+    E = np.zeros((m, 6))
+    E[:, 2], E[:, 3], E[:, 4] = 1.0, b[:, 1], -b[:, 0]
+    W = wrench_matrix(robot, x)
+    out = np.full(len(x), np.inf)
+    for i, xi in enumerate(x):
+        d = xi + b - a                                                  # A -> B
+        L, xb, zb = np.linalg.norm(d, axis=1), np.hypot(d[:, 0], d[:, 1]), d[:, 2]
+        assert np.all(zb < 0)
+        lo = np.maximum(0.0, 0.5 * (w * zb + np.sqrt(np.maximum(4 * TMIN ** 2 - (w * xb) ** 2, 0.0))))
+        hi = 0.5 * (w * zb + np.sqrt(4 * TMAX ** 2 - (w * xb) ** 2))
+        for v in vertices:
+            target = -v + (0.5 * w * L) @ E
+            # variables tau (m), s: max s with lo + s <= tau <= hi - s, W tau = target
+            A_ub = np.block([[-np.eye(m), np.ones((m, 1))], [np.eye(m), np.ones((m, 1))]])
+            res = linprog(np.r_[np.zeros(m), -1.0], A_ub=A_ub, b_ub=np.r_[-lo, hi],
+                          A_eq=np.c_[W[i], np.zeros(6)], b_eq=target,
+                          bounds=[(None, None)] * m + [(None, TMAX)], method="highs")
+            out[i] = min(out[i], -res.fun if res.status == 0 else -np.inf)
+    return out
+
+
+def test_free_cables_against_an_lp(made):
+    """Eight cables (two free per inner leaf): the writer's leaves on boxes of the six-cable paving
+    are re-proven in arb (the classifier's facet test proves none of them at m = 8), and every pose
+    sampled in a proven box is feasible by an independent LP with the exact winch-end bounds."""
+    from types import SimpleNamespace
+
+    robot, cert6, tmp = made
+    rb = eight_cable_robot()
+    boxes = [b for b in cert6["boxes"] if b["claim"] == "inner"][:120]
+    lo = np.array([floats(b["lo"]) for b in boxes])
+    hi = np.array([floats(b["hi"]) for b in boxes])
+    vertices = np.array([floats(t) for t in cert6["wrench"]["vertices"]])
+    clf = WFWClassifier(rb, TMIN, TMAX, vertices, cable_model="parabolic")
+    empty = np.zeros((0, 3))
+    pav = SimpleNamespace(inner_lo=lo, inner_hi=hi, outer_lo=empty, outer_hi=empty)
+    cert, report = wfw_certificate(rb, clf, pav, {})
+    cert = copy(cert)
+    assert report["inner"][0] > 100 and all(len(b["proof"].get("free", [[0, 0]])[0]) == 2
+                                            for b in cert["boxes"] if "basis" in b["proof"])
+    v = verify(cert)
+    assert v.ok, v.lines
+    plo = np.array([floats(b["lo"]) for b in cert["boxes"]])
+    phi = np.array([floats(b["hi"]) for b in cert["boxes"]])
+    margin = lp_feasible_parabolic(rb, sample(plo, phi, 300, np.random.default_rng(8)), vertices, MASS)
+    assert np.all(margin > 0), int(np.sum(margin <= 0))
+    # the same leaves with heavier cables: not all hold
+    cert["cables"]["mass_per_length"] = ["3"] * 8
+    not_proven(cert, "inner")
