@@ -180,7 +180,9 @@ class Shared:
     worker that has seen them keeps the object, keyed by their SHA-256, for the next chunks.
     """
 
-    _CACHE_SIZE = 4          #: objects a worker process keeps (the newest)
+    #: objects a worker process keeps (the newest): enough for the searches of :func:`run_many`
+    #: side by side (a 4-cable robot's DGP: 10 taut sets searched)
+    _CACHE_SIZE = 16
 
     def __init__(self, obj: Any):
         # cloudpickle, as loky itself: a job whose class lives in a script's __main__ travels by value
@@ -482,6 +484,204 @@ def executor(backend: str, n_jobs: int = 2, scheduler: str | None = None, client
         raise InputError(f"unknown backend {backend!r} (loky, dask)")
 
 
+@dataclass
+class Search:
+    """One search for :func:`run_many`: ``job`` over the box ``lo, hi``, with its own chunk tree
+    (``chunk_boxes``, ``fanout``, ``initial_chunks``), budgets, checkpoint and progress callback
+    (the parameters of :func:`run`). ``on_result``, if given, is called in the calling process as
+    ``on_result(result, seconds)`` with the search's merged result and the seconds since its first
+    chunk was launched, as soon as its last chunk is in (while the other searches run on)."""
+
+    job: Job
+    lo: Any
+    hi: Any
+    chunk_boxes: int = 4000
+    fanout: int = 4
+    initial_chunks: int = 8
+    max_boxes: int | None = None
+    time_limit: float | None = None
+    checkpoint: str | None = None
+    progress: Callable[[RunProgress], None] | None = None
+    on_result: Callable[[Any, float], None] | None = None
+
+
+class _ChunkTree:
+    """The chunk tree of one :class:`Search` during a run: the finished chunks (``done``, by name),
+    the pending ones, the box and volume counts, the budgets and the checkpoint. A chunk's children
+    are a function of its output only, so the tree is the same whatever the order in which chunks
+    finish (and the order of the final merge is that of the names)."""
+
+    def __init__(self, search: Search):
+        for name in ("chunk_boxes", "fanout", "initial_chunks"):
+            if int(getattr(search, name)) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(search, name)}")
+        self.search, self.job = search, search.job
+        lo = np.asarray(search.lo, dtype=np.float64).reshape(-1)
+        hi = np.asarray(search.hi, dtype=np.float64).reshape(-1)
+        self.d = len(lo)
+        self.w0 = np.where(hi - lo > 0, hi - lo, 1.0)
+        self.domain = (lo[None].copy(), hi[None].copy())
+        params = {"chunk_boxes": search.chunk_boxes, "fanout": search.fanout,
+                  "initial_chunks": search.initial_chunks, "lo": lo.tolist(), "hi": hi.tolist()}
+        self.ck = _Checkpoint(search.checkpoint, self.job, params) if search.checkpoint else None
+        self.done: dict[tuple, dict] = self.ck.load() if self.ck else {}
+        self.pending: dict[tuple, tuple] = {
+            (k,): c for k, c in enumerate(split_boxes(lo[None], hi[None], search.initial_chunks))}
+        changed = True          # replay the finished part of the tree
+        while changed:
+            changed = False
+            for cid in list(self.pending):
+                if cid in self.done:
+                    del self.pending[cid]
+                    for child_id, clo, chi in self.done[cid]["children"]:
+                        self.pending[tuple(child_id)] = (clo, chi)
+                    changed = True
+        self.vol0 = _vol(lo[None], hi[None], self.w0)
+        self.boxes = sum(r["output"].boxes for r in self.done.values())
+        self.vdone = sum(r["output"].volume_done for r in self.done.values())
+        self.t0: float | None = None        #: when its first chunk was launched (its time budget starts)
+        self.in_flight = 0
+        self.closed = False                 #: no chunk will be launched any more
+
+    def elapsed(self) -> float:
+        return 0.0 if self.t0 is None else time.perf_counter() - self.t0
+
+    def over_budget(self) -> bool:
+        s = self.search
+        return ((s.max_boxes is not None and self.boxes >= s.max_boxes) or
+                (s.time_limit is not None and self.elapsed() >= s.time_limit))
+
+    def next_chunk(self):
+        """The next chunk to launch ``(cid, lo, hi, max_boxes, time_left)``, or None (none pending,
+        or a budget is spent)."""
+        if self.closed or not self.pending or self.over_budget():
+            return None
+        if self.t0 is None:
+            self.t0 = time.perf_counter()
+        cid = min(self.pending)
+        clo, chi = self.pending.pop(cid)
+        s = self.search
+        budget = s.chunk_boxes if s.max_boxes is None else max(1, min(s.chunk_boxes, s.max_boxes - self.boxes))
+        # a chunk stops by itself when the search's time is up (its leftover boxes are unexplored)
+        left = None if s.time_limit is None else max(0.01, s.time_limit - self.elapsed())
+        self.in_flight += 1
+        return cid, clo, chi, budget, left
+
+    def finish(self, cid: tuple, out: ChunkOutput) -> None:
+        self.in_flight -= 1
+        children = []
+        if len(out.remaining_lo):
+            for k, (clo, chi) in enumerate(split_boxes(out.remaining_lo, out.remaining_hi, self.search.fanout)):
+                children.append((cid + (k,), clo, chi))
+        # A chunk stopped by the run's budget (time, or a box budget below chunk_boxes) is used in
+        # this run's result but not kept: its leftover differs from the leftover of the full chunk,
+        # so a resumed run reruns it and follows the same chunk tree as an uninterrupted run.
+        cut_short = len(out.remaining_lo) > 0 and out.boxes < self.search.chunk_boxes
+        if self.ck and not cut_short:
+            self.ck.save(cid, out, children)
+        self.done[cid] = {"id": list(cid), "output": out, "children": children}
+        for child_id, clo, chi in children:
+            self.pending[child_id] = (clo, chi)
+        self.boxes += out.boxes
+        self.vdone += out.volume_done
+        self.report()
+
+    def requeue(self, cid: tuple, clo, chi) -> None:
+        """A launched chunk that will not finish (cancelled): pending again, unexplored."""
+        self.in_flight -= 1
+        self.pending[cid] = (clo, chi)
+
+    def waiting(self) -> int:
+        return sum(len(c[0]) for c in self.pending.values())
+
+    def report(self, chunk_boxes_done: int = 0, chunk_volume_done: float = 0.0, queue: int = 0) -> None:
+        """The progress callback's :class:`RunProgress` (a serial run also reports inside its chunks)."""
+        if self.search.progress is None:
+            return
+        el = self.elapsed()
+        b = self.boxes + chunk_boxes_done
+        v = self.vdone + chunk_volume_done
+        self.search.progress(RunProgress(len(self.done), len(self.pending) + self.in_flight, b,
+                                         min(1.0, v / self.vol0) if self.vol0 else 1.0,
+                                         b / el if el > 0 else 0.0, el, queue + self.waiting()))
+
+    def ready(self) -> bool:
+        """Nothing in flight and nothing more to launch: the search is over (complete or stopped)."""
+        return not self.closed and self.in_flight == 0 and (not self.pending or self.over_budget())
+
+    def result(self) -> Any:
+        """Close the tree and merge its finished chunks in the order of their names; the pending
+        chunks' boxes are unexplored (the run is then not complete)."""
+        self.closed = True
+        outputs = [self.done[cid]["output"] for cid in sorted(self.done)]
+        parts = [p for _, p in sorted(self.pending.items())]
+        ulo = np.concatenate([p[0] for p in parts]) if parts else np.empty((0, self.d))
+        uhi = np.concatenate([p[1] for p in parts]) if parts else np.empty((0, self.d))
+        return self.job.merge(outputs, ulo, uhi, bool(parts))
+
+
+def run_many(searches: list[Search], *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,
+             client=None) -> list:
+    """Run several independent searches on one pool of workers; their results, in their order.
+
+    Each search keeps its own chunk tree, budgets and checkpoint, so its result is the one
+    :func:`run` gives for it alone, on any backend. What changes is the schedule: with ``"loky"``
+    or ``"dask"`` the chunks of all searches share the workers, and a free worker takes the
+    pending chunk of the *first* search (in the list's order: put the longest expected first) that
+    has one, so the searches overlap and a search's long chunk runs beside the other searches'
+    chunks instead of leaving the other workers idle. ``"serial"`` runs the searches one after
+    the other. Every checkpoint is checked before any computation.
+    """
+    if backend not in ("serial", "loky", "dask"):
+        raise InputError(f"unknown backend {backend!r} (serial, loky, dask)")
+    trees = [_ChunkTree(s) for s in searches]
+    results: list = [None] * len(trees)
+
+    def close_ready() -> None:
+        for i, t in enumerate(trees):
+            if t.ready():
+                results[i] = t.result()
+                if t.search.on_result is not None:
+                    t.search.on_result(results[i], t.elapsed())
+
+    if backend == "serial":
+        for t in trees:
+            while (c := t.next_chunk()) is not None:
+                cid, clo, chi, budget, left = c
+                t.finish(cid, _execute(t.job, clo, chi, t.w0, budget, t.domain, left, t.report))
+            close_ready()
+        return results
+    with executor(backend, n_jobs, scheduler, client) as pool:
+        shared: dict[int, Any] = {}         # the jobs as task arguments, shared when first needed
+        in_flight: dict = {}
+        slots = max(1, pool.workers) * 2
+        try:
+            close_ready()                   # searches a checkpoint had finished
+            while True:
+                while len(in_flight) < slots:
+                    c = next(((i, c) for i, t in enumerate(trees) if (c := t.next_chunk()) is not None), None)
+                    if c is None:
+                        break
+                    i, (cid, clo, chi, budget, left) = c
+                    if i not in shared:
+                        shared[i] = pool.share(trees[i].job)
+                    fut = pool.submit(_execute_in_worker, shared[i], clo, chi, trees[i].w0, budget,
+                                      trees[i].domain, left)
+                    in_flight[fut] = (i, cid, clo, chi)
+                if not in_flight:
+                    break
+                for fut in sorted(pool.wait_any(list(in_flight)), key=lambda f: in_flight[f][:2]):
+                    i, cid, _, _ = in_flight.pop(fut)
+                    trees[i].finish(cid, fut.result())
+                close_ready()
+        finally:
+            for fut, (i, cid, clo, chi) in in_flight.items():
+                trees[i].requeue(cid, clo, chi)
+                fut.cancel()
+    close_ready()
+    return results
+
+
 def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler: str | None = None,
         client=None, chunk_boxes: int = 4000, fanout: int = 4, initial_chunks: int = 8,
         max_boxes: int | None = None, time_limit: float | None = None, checkpoint: str | None = None,
@@ -495,128 +695,10 @@ def run(job: Job, lo, hi, *, backend: str = "serial", n_jobs: int = 2, scheduler
     chunk tree and so may change which undecided boxes are reported.
     ``max_boxes`` and ``time_limit`` stop launching new chunks; the boxes of
     chunks not run are reported unexplored (and the run is not complete).
+    Several searches on one pool: :func:`run_many`.
     """
-    for name, v in (("chunk_boxes", chunk_boxes), ("fanout", fanout), ("initial_chunks", initial_chunks)):
-        if int(v) < 1:
-            raise ValueError(f"{name} must be at least 1, got {v}")
-    lo = np.asarray(lo, dtype=np.float64).reshape(-1)
-    hi = np.asarray(hi, dtype=np.float64).reshape(-1)
-    w0 = np.where(hi - lo > 0, hi - lo, 1.0)
-    domain = (lo[None].copy(), hi[None].copy())
-    params = {"chunk_boxes": chunk_boxes, "fanout": fanout, "initial_chunks": initial_chunks,
-              "lo": lo.tolist(), "hi": hi.tolist()}
-    ck = _Checkpoint(checkpoint, job, params) if checkpoint else None
-    done: dict[tuple, dict] = ck.load() if ck else {}
-    pending: dict[tuple, tuple] = {}
-    for k, (clo, chi) in enumerate(split_boxes(lo[None], hi[None], initial_chunks)):
-        pending[(k,)] = (clo, chi)
-    # replay the finished part of the tree
-    changed = True
-    while changed:
-        changed = False
-        for cid in list(pending):
-            if cid in done:
-                del pending[cid]
-                for child_id, clo, chi in done[cid]["children"]:
-                    pending[tuple(child_id)] = (clo, chi)
-                changed = True
-    vol0 = _vol(lo[None], hi[None], w0)
-    boxes = sum(r["output"].boxes for r in done.values())
-    vdone = sum(r["output"].volume_done for r in done.values())
-    t0 = time.perf_counter()
-    budget_stopped = False
-
-    def _waiting() -> int:
-        return sum(len(c[0]) for c in pending.values())
-
-    def report():
-        if progress is not None:
-            el = time.perf_counter() - t0
-            progress(RunProgress(len(done), len(pending), boxes, min(1.0, vdone / vol0) if vol0 else 1.0,
-                                 boxes / el if el > 0 else 0.0, el, _waiting()))
-
-    def over_budget():
-        return ((max_boxes is not None and boxes >= max_boxes) or
-                (time_limit is not None and time.perf_counter() - t0 >= time_limit))
-
-    def finish(cid, out: ChunkOutput):
-        nonlocal boxes, vdone
-        children = []
-        if len(out.remaining_lo):
-            for k, (clo, chi) in enumerate(split_boxes(out.remaining_lo, out.remaining_hi, fanout)):
-                children.append((cid + (k,), clo, chi))
-        # A chunk stopped by the run's budget (time, or a box budget below chunk_boxes) is used in
-        # this run's result but not kept: its leftover differs from the leftover of the full chunk,
-        # so a resumed run reruns it and follows the same chunk tree as an uninterrupted run.
-        cut_short = len(out.remaining_lo) > 0 and out.boxes < chunk_boxes
-        if ck and not cut_short:
-            ck.save(cid, out, children)
-        done[cid] = {"id": list(cid), "output": out, "children": children}
-        for child_id, clo, chi in children:
-            pending[child_id] = (clo, chi)
-        boxes += out.boxes
-        vdone += out.volume_done
-        report()
-
-    def budget_for_chunk():
-        if max_boxes is None:
-            return chunk_boxes
-        return max(1, min(chunk_boxes, max_boxes - boxes))
-
-    def time_left():
-        # a chunk stops by itself when the run's time is up (its leftover boxes are unexplored)
-        if time_limit is None:
-            return None
-        return max(0.01, time_limit - (time.perf_counter() - t0))
-
-    if backend == "serial":
-        def within_chunk(chunk_boxes_done: int, chunk_volume_done: float, queue: int = 0):
-            # a serial run reports inside its chunks too, so that long chunks show progress
-            if progress is not None:
-                el = time.perf_counter() - t0
-                b = boxes + chunk_boxes_done
-                progress(RunProgress(len(done), len(pending) + 1, b,
-                                     min(1.0, (vdone + chunk_volume_done) / vol0) if vol0 else 1.0,
-                                     b / el if el > 0 else 0.0, el, queue + _waiting()))
-
-        while pending:
-            if over_budget():
-                budget_stopped = True
-                break
-            cid = min(pending)
-            clo, chi = pending.pop(cid)
-            finish(cid, _execute(job, clo, chi, w0, budget_for_chunk(), domain, time_left(), within_chunk))
-    elif backend in ("loky", "dask"):
-        with executor(backend, n_jobs, scheduler, client) as pool:
-            shared_job = pool.share(job)
-            in_flight: dict = {}
-            slots = max(1, pool.workers) * 2
-            try:
-                while pending or in_flight:
-                    while pending and len(in_flight) < slots and not over_budget():
-                        cid = min(pending)
-                        clo, chi = pending.pop(cid)
-                        fut = pool.submit(_execute_in_worker, shared_job, clo, chi, w0, budget_for_chunk(), domain, time_left())
-                        in_flight[fut] = (cid, clo, chi)
-                    if not in_flight:
-                        budget_stopped = bool(pending)
-                        break
-                    for fut in sorted(pool.wait_any(list(in_flight)), key=lambda f: in_flight[f][0]):
-                        cid, _, _ = in_flight.pop(fut)
-                        finish(cid, fut.result())
-                    if over_budget() and pending:
-                        budget_stopped = True
-            finally:
-                for fut, (cid, clo, chi) in in_flight.items():
-                    pending[cid] = (clo, chi)
-                    fut.cancel()
-    else:
-        raise InputError(f"unknown backend {backend!r} (serial, loky, dask)")
-    outputs = [done[cid]["output"] for cid in sorted(done)]
-    d = len(lo)
-    ulo = np.concatenate([p[0] for _, p in sorted(pending.items())]) if pending else np.empty((0, d))
-    uhi = np.concatenate([p[1] for _, p in sorted(pending.items())]) if pending else np.empty((0, d))
-    return job.merge(outputs, ulo, uhi, budget_stopped or bool(pending))
+    search = Search(job, lo, hi, chunk_boxes, fanout, initial_chunks, max_boxes, time_limit, checkpoint, progress)
+    return run_many([search], backend=backend, n_jobs=n_jobs, scheduler=scheduler, client=client)[0]
 
 
 def fingerprint_of(*parts: Any) -> str:

@@ -19,6 +19,7 @@ False only when proven over the existence box, otherwise None.
 """
 from __future__ import annotations
 
+import functools
 import itertools
 import os
 import time
@@ -27,7 +28,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from intervalcdpr.errors import InputError
-from intervalcdpr.parallel import run
+from intervalcdpr.parallel import Search, run_many
 from intervalcdpr.robot import Robot, RobotFileError
 from intervalcdpr.search import SolveStatus
 from intervalcdpr.solver import Smear, Solver
@@ -37,7 +38,7 @@ from .dgp_certificate import dgp_certificate, family_problem, robot_record, subs
 from .equilibrium import dgp_contractor
 from .families import pair_set_at_anchor, single_cable_family
 from .formulation import build
-from .formulation_r3 import solve_subset_r3
+from .formulation_r3 import search_subset_r3
 from .result import DGPResult, Equilibrium, SubsetReport, equilibrium_at_root
 from .settings import DgpSettings, SolveJobWithSettings
 
@@ -74,19 +75,37 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
     a chunk may process before its rest is split into new chunks; every chunk restarts the search
     with small batches, so small chunks cost time (Berti all-taut, serial: 49.5 s CPU with 200 000,
     77.5 s with 20 000, benchmarks/bench_dgp.py)."""
+    search, finish = search_subset(robot, lengths, taut, tension, sign_free, eps, time_limit, max_boxes,
+                                   chunk_boxes, progress, checkpoint, formulation, settings, record_tree)
+    return finish(run_many([search], backend=backend, n_jobs=n_jobs, scheduler=scheduler, client=client)[0])
+
+
+def search_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
+                  eps: float = 1e-8, time_limit: float | None = None, max_boxes: int | None = None,
+                  chunk_boxes: int = 200_000, progress: Callable | None = None, checkpoint: str | None = None,
+                  formulation: str = "r1", settings: DgpSettings | None = None, record_tree: bool = False):
+    """The search of :func:`solve_subset` as ``(Search, finish)``: the compiled taut set as an
+    :class:`~intervalcdpr.parallel.Search` (to run alone or beside the other sets,
+    :func:`intervalcdpr.parallel.run_many`) and the function turning its result into
+    ``solve_subset``'s return value."""
     if formulation not in ("r1", "r3"):
         raise ValueError(f"formulation: expected 'r1' or 'r3', got {formulation!r}")
     settings = DgpSettings() if settings is None else settings
     if formulation == "r3" and len(taut) == 3:
-        return solve_subset_r3(robot, lengths, taut, tension, sign_free, eps, backend, n_jobs, scheduler, client,
-                               time_limit, max_boxes, chunk_boxes, progress, checkpoint, settings=settings)
+        return search_subset_r3(robot, lengths, taut, tension, sign_free, eps, time_limit, max_boxes, chunk_boxes,
+                                progress, checkpoint, settings=settings)
     form = build(robot, lengths, taut, tension, sign_free)
     solver = Solver(form.system, dgp_contractor(form, settings), Smear(settings.smear_for(form.mode)), eps=eps,
                     batch=settings.batch, certify_width=settings.certify_width, multisect=settings.multisect,
                     record_tree=record_tree)
-    res = run(SolveJobWithSettings(solver, settings), form.lo, form.hi, backend=backend, n_jobs=n_jobs,
-              scheduler=scheduler, client=client, chunk_boxes=chunk_boxes, initial_chunks=settings.initial_chunks,
-              max_boxes=max_boxes, time_limit=time_limit, progress=progress, checkpoint=checkpoint)
+    search = Search(SolveJobWithSettings(solver, settings), form.lo, form.hi, chunk_boxes=chunk_boxes,
+                    initial_chunks=settings.initial_chunks, max_boxes=max_boxes, time_limit=time_limit,
+                    checkpoint=checkpoint, progress=progress)
+    return search, lambda res: _finish_r1(form, res)
+
+
+def _finish_r1(form, res):
+    """The accepted equilibria, undecided boxes, search result and formulation of a finished R1 search."""
     eqs: list[Equilibrium] = []
     undecided = [{"taut": [i + 1 for i in form.taut], "lo": a.tolist(), "hi": b.tolist()}
                  for a, b in zip(res.undecided_lo, res.undecided_hi)]
@@ -99,6 +118,36 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
         eqs.append(equilibrium_at_root(form, s.x, s.exist_lo, s.exist_hi, s.unique_lo, s.unique_hi,
                                        bool(s.certified), tlo, thi))
     return eqs, undecided, res, form
+
+
+class _SetDisplay:
+    """Shows the taut sets to a progress callback one at a time, in their order, while they are
+    searched side by side: the bar follows the first set not finished (``start_set``), and each
+    set's summary (``end_set``) comes once it and every set before it are finished."""
+
+    def __init__(self, progress: Callable | None, sets: list):
+        self.progress, self.sets = progress, sets
+        self.start_set = getattr(progress, "start_set", None)
+        self.end_set = getattr(progress, "end_set", None)
+        self.reports: dict[int, SubsetReport] = {}
+        self.lead = 0
+        if self.start_set is not None and sets:
+            self.start_set(1, len(sets), sets[0])
+
+    def follow(self, k: int) -> Callable | None:
+        """The progress callback of set ``k``'s search (it reports while the set leads)."""
+        if self.progress is None:
+            return None
+        return lambda p: self.progress(p) if k == self.lead else None
+
+    def done(self, k: int, report: SubsetReport) -> None:
+        self.reports[k] = report
+        while self.lead in self.reports:
+            if self.end_set is not None:
+                self.end_set(self.reports[self.lead])
+            self.lead += 1
+            if self.start_set is not None and self.lead < len(self.sets):
+                self.start_set(self.lead + 1, len(self.sets), self.sets[self.lead])
 
 
 def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: bool = False, eps: float = 1e-8,
@@ -119,11 +168,17 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
     range for the tensions (default: the robot file's common range if every
     cable has one, else unbounded, through homogeneous coordinates).
     ``sign_free`` drops the sign condition on tensions (homogeneous mode only).
-    ``time_limit`` and ``max_boxes`` apply to each taut set. ``checkpoint``: a directory keeping the finished
+    ``time_limit`` and ``max_boxes`` apply to each taut set (a set's time from the launch of its
+    first chunk). ``checkpoint``: a directory keeping the finished
     chunks of every taut set's search (one subdirectory per set), so that an interrupted or
     budget-stopped run started again with the same arguments resumes where it stopped.
     ``record_tree``: also build the ``dgp`` certificate of the run (``DGPResult.certificate``: the
     searches' cover trees, :mod:`solvers.dgp_certificate`; R1 only).
+
+    The searched taut sets are independent problems: they are compiled first, then searched on one
+    pool of workers (:func:`intervalcdpr.parallel.run_many`), largest set first, side by side with
+    ``backend="loky"`` or ``"dask"`` (one after the other serially); each set's result is the same
+    as when it is searched alone, so the result does not depend on the backend.
     """
     if record_tree and formulation == "r3":
         raise InputError("certificate: the dgp certificate is written for the r1 formulation (--formulation r1)")
@@ -145,69 +200,52 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
             and os.path.isdir(os.path.dirname(os.path.abspath(checkpoint))):
         os.mkdir(checkpoint)        # the folder of the taut sets' checkpoints (its parent must exist)
     t0 = time.perf_counter()
-    eqs: list[Equilibrium] = []
-    und: list = []
-    reports: list[SubsetReport] = []
-    certs: list = []
-    boxes = 0
     sets = subsets_of(robot.m, taut)
-    # a progress callback may also follow the taut sets (start_set / end_set, e.g. the CLI's bar)
-    start_set, end_set = getattr(progress, "start_set", None), getattr(progress, "end_set", None)
-    for k, W in enumerate(sets, 1):
-        if end_set is not None and reports:
-            end_set(reports[-1])
-        if start_set is not None:
-            start_set(k, len(sets), W)
+    # per set, in the sets' order: (equilibria, undecided, certificate problems, report, boxes)
+    parts: dict[int, tuple] = {}
+    display = _SetDisplay(progress, sets)
+    searches: list = []
+
+    def decided(k: int, e, u, certs_k, report: SubsetReport, boxes: int = 0) -> None:
+        parts[k] = (e, u, certs_k, boxes)
+        display.done(k, report)
+
+    for k, W in enumerate(sets):
         ts = time.perf_counter()
         if len(W) == 1:
             fam, fund = single_cable_family(robot, lengths, W[0], tension)
-            if record_tree:
-                certs.append(family_problem(W[0], fam, fund))
-            eqs.extend(fam)
-            und.extend(fund)
-            reports.append(SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
-                                        len(fund), 0, time.perf_counter() - ts, "closed form"))
+            decided(k, fam, fund, [family_problem(W[0], fam, fund)] if record_tree else [],
+                    SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
+                                 len(fund), 0, time.perf_counter() - ts, "closed form"))
             continue
         if len(W) == 2 and not sign_free:
             closed = pair_set_at_anchor(robot, lengths, W, tension)
             if closed is not None:      # G at an anchor of the pair: decided in closed form, no search
                 fam, fund, zero = closed
-                eqs.extend(fam)
-                und.extend(fund)
-                reports.append(SubsetReport(W, "complete" if not fund else "undecided", not fund, len(fam), len(fam),
-                                            len(fund), 0, time.perf_counter() - ts, "closed form",
-                                            slack_boundaries=zero))
+                decided(k, fam, fund, [], SubsetReport(W, "complete" if not fund else "undecided", not fund,
+                                                       len(fam), len(fam), len(fund), 0, time.perf_counter() - ts,
+                                                       "closed form", slack_boundaries=zero))
                 continue
         fname = "r3" if formulation == "r3" and len(W) == 3 else "r1"
         ck = None if checkpoint is None else os.path.join(
             checkpoint, "taut-" + "-".join(str(i + 1) for i in W) + ("-r3" if fname == "r3" else ""))
-        e, u, res, form = solve_subset(robot, lengths, W, tension, sign_free, eps, backend, n_jobs, scheduler,
-                                       client, time_limit, max_boxes=max_boxes, progress=progress, checkpoint=ck,
-                                       formulation=formulation, settings=settings, record_tree=record_tree)
-        # pair and triple sets: solutions with one tension exactly 0 are the ends of a smaller set's family
-        found = len(e)
-        u, e, ends = resolve_slack_boundaries(form, u, e) if len(W) in (2, 3) and fname == "r1" else (u, e, [])
-        if e and not record_tree:
-            from intervalcdpr.certificate import root_problem
-
-            certs.append(root_problem(form.system.equations, form.system.symbols,
-                                      [(q.unique_lo, q.unique_hi) for q in e if q.certified],
-                                      {"label": "taut " + ",".join(str(i + 1) for i in W), "tension_mode": form.mode},
-                                      exist=[(q.exist_lo, q.exist_hi) for q in e if q.certified]))
+        search, finish = search_subset(robot, lengths, W, tension, sign_free, eps, time_limit, max_boxes,
+                                       progress=display.follow(k), checkpoint=ck, formulation=formulation,
+                                       settings=settings, record_tree=record_tree)
+        search.on_result = functools.partial(_searched, k, W, fname, finish, time.perf_counter() - ts, record_tree,
+                                             decided)
+        searches.append(search)
+    run_many(searches, backend=backend, n_jobs=n_jobs, scheduler=scheduler, client=client)
+    eqs: list[Equilibrium] = []
+    und: list = []
+    certs: list = []
+    for k in range(len(sets)):
+        e, u, c, _ = parts[k]
         eqs.extend(e)
         und.extend(u)
-        boxes += res.stats.boxes
-        searched = res.status is not SolveStatus.BUDGET
-        complete = searched and not u
-        status = "complete" if complete else (res.status.name.lower() if not searched else "undecided")
-        if record_tree:
-            certs.append(subset_problem(form, res, e, ends, complete))
-        reports.append(SubsetReport(W, status, complete, len(res.solutions) - (found - len(e)), len(e), len(u),
-                                    res.stats.boxes, time.perf_counter() - ts, form.mode, fname,
-                                    [b.to_dict() for b in ends]))
-    if end_set is not None and reports:
-        end_set(reports[-1])
-    stats = {"boxes": boxes, "time_s": time.perf_counter() - t0, "subsets": len(reports)}
+        certs.extend(c)
+    stats = {"boxes": sum(p[3] for p in parts.values()), "time_s": time.perf_counter() - t0, "subsets": len(sets)}
+    reports = [display.reports[k] for k in range(len(sets))]
     out = DGPResult(robot.name, [float(v) for v in lengths], eqs, und, reports, stats, certs)
     if record_tree:
         # a set decided without a search or a closed form the checker knows: recorded, not provable
@@ -217,6 +255,34 @@ def solve_dgp(robot: Robot, lengths=None, taut="all", tension=None, sign_free: b
                      for r in reports if tuple(i + 1 for i in r.taut) not in have)
         out.certificate = dgp_certificate(robot_record(robot, lengths, tension, sign_free), certs, taut, out.complete)
     return out
+
+
+def _searched(k: int, W, fname: str, finish, compile_s: float, record_tree: bool, decided, res,
+              search_s: float) -> None:
+    """Set ``k``'s search is finished: its equilibria, undecided boxes, certificate and report."""
+    tf = time.perf_counter()
+    e, u, res, form = finish(res)
+    # pair and triple sets: solutions with one tension exactly 0 are the ends of a smaller set's family
+    found = len(e)
+    u, e, ends = resolve_slack_boundaries(form, u, e) if len(W) in (2, 3) and fname == "r1" else (u, e, [])
+    certs_k = []
+    if e and not record_tree:
+        from intervalcdpr.certificate import root_problem
+
+        certs_k.append(root_problem(form.system.equations, form.system.symbols,
+                                    [(q.unique_lo, q.unique_hi) for q in e if q.certified],
+                                    {"label": "taut " + ",".join(str(i + 1) for i in W), "tension_mode": form.mode},
+                                    exist=[(q.exist_lo, q.exist_hi) for q in e if q.certified]))
+    searched = res.status is not SolveStatus.BUDGET
+    complete = searched and not u
+    status = "complete" if complete else (res.status.name.lower() if not searched else "undecided")
+    if record_tree:
+        certs_k.append(subset_problem(form, res, e, ends, complete))
+    # the set's time: compiling it, its search (from the launch of its first chunk), this
+    seconds = compile_s + search_s + (time.perf_counter() - tf)
+    decided(k, e, u, certs_k, SubsetReport(W, status, complete, len(res.solutions) - (found - len(e)), len(e), len(u),
+                                           res.stats.boxes, seconds, form.mode, fname, [b.to_dict() for b in ends]),
+            res.stats.boxes)
 
 
 def _check_realisable(robot: Robot, lengths) -> None:

@@ -315,17 +315,38 @@ def solve_subset_r3(robot: Robot, lengths, taut, tension=None, sign_free: bool =
     its ``batch``, ``initial_chunks``, ``hc4_passes`` and ``r3_newton_width``, and the solver's
     default smear aggregate).
     """
-    from intervalcdpr.parallel import run
-    from intervalcdpr.rigorous import ArbSystem
+    from intervalcdpr.parallel import run_many
+
+    search, finish = search_subset_r3(robot, lengths, taut, tension, sign_free, eps, time_limit, max_boxes,
+                                      chunk_boxes, progress, checkpoint, domain, settings)
+    return finish(run_many([search], backend=backend, n_jobs=n_jobs, scheduler=scheduler, client=client)[0])
+
+
+def search_subset_r3(robot: Robot, lengths, taut, tension=None, sign_free: bool = False, eps: float = 1e-8,
+                     time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 200_000,
+                     progress=None, checkpoint: str | None = None, domain=None,
+                     settings: DgpSettings | None = None):
+    """The R3 search of :func:`solve_subset_r3` as ``(Search, finish)``: the
+    :class:`~intervalcdpr.parallel.Search` to run (alone or beside others,
+    :func:`intervalcdpr.parallel.run_many`) and the function turning its result into
+    ``solve_subset_r3``'s return value."""
+    from intervalcdpr.parallel import Search
     from intervalcdpr.solver import Smear, Solver
 
     settings = DgpSettings() if settings is None else settings
     form = build_r3(robot, lengths, taut, tension, sign_free)
     solver = Solver(form.system, r3_contractor(form, settings), Smear(), eps=eps, batch=settings.batch)
     lo, hi = (form.lo, form.hi) if domain is None else (np.asarray(domain[0], float), np.asarray(domain[1], float))
-    res = run(SolveJobWithSettings(solver, settings), lo, hi, backend=backend, n_jobs=n_jobs, scheduler=scheduler,
-              client=client, chunk_boxes=chunk_boxes, initial_chunks=settings.initial_chunks, max_boxes=max_boxes,
-              time_limit=time_limit, progress=progress, checkpoint=checkpoint)
+    search = Search(SolveJobWithSettings(solver, settings), lo, hi, chunk_boxes=chunk_boxes,
+                    initial_chunks=settings.initial_chunks, max_boxes=max_boxes, time_limit=time_limit,
+                    checkpoint=checkpoint, progress=progress)
+    return search, lambda res: _finish_r3(robot, form, res)
+
+
+def _finish_r3(robot: Robot, form, res):
+    """The equilibria, undecided boxes, search result and R1 formulation of a finished R3 search."""
+    from intervalcdpr.rigorous import ArbSystem
+
     r1 = form.r1
     lab = [i + 1 for i in form.taut]
     undecided = [{"taut": lab, "lo": a.tolist(), "hi": b.tolist()}
