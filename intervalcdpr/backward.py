@@ -64,6 +64,7 @@ from .interval import (
     div,
     div_to,
     exp,
+    _mark_empty,
     hull,
     intersect,
     log,
@@ -93,8 +94,13 @@ TRIG_MAX_WIDTH = 4 * math.pi
 # --------------------------------------------------------------------------
 
 def _prep(*args):
-    """Float64 arrays broadcast to one shape (copies, never views of the inputs)."""
-    return [np.array(a, dtype=np.float64) for a in np.broadcast_arrays(*[np.asarray(a, dtype=np.float64) for a in args])]
+    """Float64 arrays of one shape: the inputs themselves when they already are (no rule here
+    writes into its operands: every result is a new array), else copies broadcast to one shape."""
+    arrs = [np.asarray(a, dtype=np.float64) for a in args]
+    shape = arrs[0].shape
+    if all(a.shape == shape for a in arrs):
+        return arrs
+    return [np.array(a) for a in np.broadcast_arrays(*arrs)]
 
 
 def _empty(lo, hi):
@@ -102,7 +108,8 @@ def _empty(lo, hi):
 
 
 def _set_empty(lo, hi, mask):
-    return np.where(mask, _INF, lo), np.where(mask, -_INF, hi)
+    """Canonical empty where ``mask``; ``lo``, ``hi`` are new arrays of the caller, written in place."""
+    return _mark_empty(lo, hi, mask)
 
 
 def _finish2(xlo, xhi, ylo, yhi, extra=None):
@@ -193,12 +200,12 @@ def bwd_div(zlo, zhi, xlo, xhi, ylo, yhi):
 
 def _half_line_below(lo, hi):
     """``(-inf, hi]`` where ``[lo, hi]`` is nonempty, empty elsewhere."""
-    return _set_empty(np.full(np.shape(lo), -_INF), hi, _empty(lo, hi))
+    return _set_empty(np.full(np.shape(lo), -_INF), np.array(hi, dtype=np.float64), _empty(lo, hi))
 
 
 def _half_line_above(lo, hi):
     """``[lo, +inf)`` where ``[lo, hi]`` is nonempty, empty elsewhere."""
-    return _set_empty(lo, np.full(np.shape(lo), _INF), _empty(lo, hi))
+    return _set_empty(np.array(lo, dtype=np.float64), np.full(np.shape(lo), _INF), _empty(lo, hi))
 
 
 def _bwd_max_one(zlo, zhi, xlo, xhi, ylo, yhi):
@@ -393,7 +400,7 @@ def bwd_pow(zlo, zhi, xlo, xhi, n: int):
     zlo, zhi, xlo, xhi = _prep(zlo, zhi, xlo, xhi)
     zdead = _empty(zlo, zhi)
     if n == 0:
-        return _finish1(xlo, xhi, zdead | ~((zlo <= 1.0) & (1.0 <= zhi)))
+        return _finish1(xlo.copy(), xhi.copy(), zdead | ~((zlo <= 1.0) & (1.0 <= zhi)))
     if n == 1:
         return _finish1(*intersect(xlo, xhi, zlo, zhi), zdead)
     if n == 2:

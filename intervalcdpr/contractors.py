@@ -162,7 +162,10 @@ def _shrunk(olo, ohi, nlo, nhi, ratio: float) -> np.ndarray:
         ow = ohi - olo
         nw = np.where(nlo > nhi, 0.0, nhi - nlo)
         fin = np.isfinite(ow)
-        return np.where(fin, (ow - nw) > ratio * ow, np.isfinite(nw) | (nlo != olo) | (nhi != ohi))
+        shrunk = (ow - nw) > ratio * ow
+        if fin.all():           # bounded boxes (the usual case): the finite rule everywhere
+            return shrunk
+        return np.where(fin, shrunk, np.isfinite(nw) | (nlo != olo) | (nhi != ohi))
 
 
 class CtcFwdBwd(Contractor):
@@ -204,13 +207,33 @@ def _project_onto_variable(op, zlo, zhi, xlo, xhi, clo, chi, c_first: bool):
 
 
 def revise(system: System, c: int, lo: np.ndarray, hi: np.ndarray, plan: np.ndarray | None = None):
-    """One forward-backward pass of constraint ``c`` on a batch (see :class:`CtcFwdBwd`)."""
-    tape = system.tape
-    root = int(system.f_nodes[c])
-    if plan is None:
-        plan = tape.plan([root])
+    """One forward-backward pass of constraint ``c`` on a batch (see :class:`CtcFwdBwd`).
+
+    ``plan`` (the constraint's nodes, ``system.tape.plan``) is accepted for compatibility; the
+    pass runs on the constraint's compact tape (:meth:`~intervalcdpr.expr.Tape.compact`)."""
     lo = np.array(lo, dtype=np.float64)
     hi = np.array(hi, dtype=np.float64)
+    cols = system.tape.plan([int(system.f_nodes[c])])
+    cols = cols[cols < system.nvars]
+    vlo, vhi, dead = _revise_variables(system, c, lo, hi)
+    lo[:, cols] = vlo.T
+    hi[:, cols] = vhi.T
+    mark_empty(lo, hi, dead)
+    return lo, hi
+
+
+def _revise_variables(system: System, c: int, lo: np.ndarray, hi: np.ndarray):
+    """The forward-backward pass of :func:`revise` without touching ``lo``, ``hi``: the new domains
+    ``(vlo, vhi)`` of the constraint's variables (in increasing order, shape (k, N)) and the boxes
+    proven empty (N,).
+
+    A box is empty exactly when some variable's new domain is: an empty node empties its operands
+    in the backward pass (every projection returns empty operands for an empty result), and every
+    node other than a constant has a variable below it, so the emptiness reaches a variable.
+    """
+    tape, at = system.tape.compact([int(system.f_nodes[c])])
+    root = int(at[0])
+    plan = np.arange(len(tape))
     n = lo.shape[0]
     vlo = np.empty((len(tape), n))
     vhi = np.empty((len(tape), n))
@@ -242,12 +265,26 @@ def revise(system: System, c: int, lo: np.ndarray, hi: np.ndarray, plan: np.ndar
             vlo[a], vhi[a] = bw.bwd_pow(zlo, zhi, vlo[a], vhi[a], nd.n)
         else:
             vlo[a], vhi[a] = _BWD_UNARY[op](zlo, zhi, vlo[a], vhi[a])
-    var = plan[plan < system.nvars]
-    lo[:, var] = vlo[var].T
-    hi[:, var] = vhi[var].T
-    dead = np.any(vlo[plan] > vhi[plan], axis=0)
-    mark_empty(lo, hi, dead)
-    return lo, hi
+    # the variables are the first nodes of the compact tape (a plan is sorted), in column order
+    var = [k for k, nd in enumerate(nodes) if nd.op == VAR]
+    xlo, xhi = vlo[var], vhi[var]
+    dead = np.any(xlo > xhi, axis=0)
+    if dead.any():
+        xlo[:, dead] = np.inf
+        xhi[:, dead] = -np.inf
+    return xlo, xhi, dead
+
+
+def _revised_columns(rv: Contractor, lo, hi, cols):
+    """A reviser's new domains of the columns ``cols`` of a batch, (N, k) each, and its empty
+    boxes: a :class:`CtcFwdBwd` computes only those (without copying the batch), any other
+    contractor (one that writes only those columns) contracts the batch."""
+    if isinstance(rv, CtcFwdBwd):
+        xlo, xhi, dead = _revise_variables(rv.system, rv.index, lo, hi)
+        return xlo.T, xhi.T, dead
+    nlo, nhi = rv.contract(lo, hi)
+    clo, chi = nlo[:, cols], nhi[:, cols]
+    return clo, chi, np.any(clo > chi, axis=1)
 
 
 class CtcHC4(Contractor):
@@ -273,35 +310,42 @@ class CtcHC4(Contractor):
         lo = np.array(lo, dtype=np.float64)
         hi = np.array(hi, dtype=np.float64)
         alive = ~empty_rows(lo, hi)
-        active = np.repeat(alive[:, None], len(self.cons), axis=1)
+        # active[c, i]: constraint c is to be revised on box i (one contiguous row per constraint)
+        active = np.repeat(alive[None, :], len(self.cons), axis=0)
         # float32 0/1 products are exact here and run on BLAS (integer matmul does not)
-        dep_t = self.dep.T.astype(np.float32)
+        dep = self.dep.astype(np.float32)
         n = len(lo)
         for _ in range(self.max_passes):
             worked = False
             for ci, rv in enumerate(self.revisers):
-                rows = np.flatnonzero(active[:, ci])
+                rows = np.flatnonzero(active[ci])
                 if rows.size == 0:
                     continue
                 worked = True
                 every = rows.size == n
-                # revise copies its input, so the whole batch is passed as it is
+                # the pass reads the boxes and returns its constraint's variables only (cols, in
+                # the same order), so the whole batch is passed as it is
                 olo, ohi = (lo, hi) if every else (lo[rows], hi[rows])
-                nlo, nhi = rv.contract(olo, ohi)
-                # a revise writes only its constraint's variables, and empties whole boxes
                 cols = self.cols[ci]
-                clo, chi = nlo[:, cols], nhi[:, cols]
-                dead = np.any(clo > chi, axis=1)
+                clo, chi, dead = _revised_columns(rv, olo, ohi, cols)
                 shrink = _shrunk(olo[:, cols], ohi[:, cols], clo, chi, self.ratio)
+                # a revise writes only its constraint's variables, and empties whole boxes
                 if every:
-                    lo, hi = nlo, nhi
+                    lo[:, cols], hi[:, cols] = clo, chi
+                    mark_empty(lo, hi, dead)
                 else:
-                    lo[rows], hi[rows] = nlo, nhi
-                active[rows, ci] = False
-                wake = (shrink.astype(np.float32) @ dep_t[cols]) > 0
-                wake[dead] = False
-                active[rows] |= wake
-                active[rows[dead]] = False
+                    at = np.ix_(rows, cols)
+                    lo[at], hi[at] = clo, chi
+                    mark_empty(lo, hi, rows[dead])
+                active[ci, rows] = False
+                # the constraints reading a variable that shrank wake up on that box
+                wake = (dep[:, cols] @ shrink.T.astype(np.float32)) > 0       # (constraints, rows)
+                wake[:, dead] = False
+                if every:
+                    active |= wake
+                else:
+                    active[:, rows] |= wake
+                active[:, rows[dead]] = False
             if not worked:
                 break
         return lo, hi

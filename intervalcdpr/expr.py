@@ -81,6 +81,7 @@ class Tape:
         self.nodes: list[Node] = [Node(VAR, a=i) for i in range(nvars)]
         self._index: dict[Node, int] = {nd: i for i, nd in enumerate(self.nodes)}
         self._plans: dict[tuple[int, ...], np.ndarray] = {}
+        self._compact: dict[tuple[int, ...], tuple[Tape, np.ndarray]] = {}     # key -> (tape, plan)
 
     def add(self, node: Node) -> int:
         """Index of ``node``, appending it unless an identical node exists (hash-consing)."""
@@ -130,6 +131,35 @@ class Tape:
             self._plans[key] = p
         return p
 
+    def compact(self, outputs: Sequence[int]) -> tuple["Tape", np.ndarray]:
+        """The nodes the outputs depend on as a tape of their own, and the outputs' places in it
+        (in the order given).
+
+        Node ``i`` of the compact tape is node ``plan(outputs)[i]`` of this one, its operands
+        renumbered (a variable node keeps its column ``a``), so evaluating it computes the same
+        enclosures in arrays of ``len(plan)`` rows instead of ``len(self)``: HC4 revises one
+        constraint of about 20 nodes in a tape of about 200 (Berti's R1 system with its
+        Jacobian), and the full-size node arrays cost more in fresh memory than the arithmetic
+        on the rows used. Built once per set of outputs.
+        """
+        key = tuple(sorted(set(int(o) for o in outputs)))
+        got = self._compact.get(key)
+        if got is None:
+            plan = self.plan(key)
+            where = {int(k): i for i, k in enumerate(plan)}
+            sub = Tape(0)
+            for k in plan:
+                nd = self.nodes[k]
+                if nd.op not in (VAR, CONST):
+                    nd = Node(nd.op, where[nd.a], where[nd.b] if nd.b >= 0 else -1, nd.n, nd.lo, nd.hi)
+                sub.nodes.append(nd)
+                sub._index.setdefault(nd, len(sub.nodes) - 1)
+            sub.nvars = self.nvars
+            got = (sub, plan)
+            self._compact[key] = got
+        sub, plan = got
+        return sub, np.searchsorted(plan, np.asarray(outputs, dtype=np.int64))
+
     def forward(self, lo: np.ndarray, hi: np.ndarray, outputs: Sequence[int]):
         """Node values over a batch: arrays ``(len(tape), N)`` (rows not in the plan are unset).
 
@@ -144,6 +174,8 @@ class Tape:
         return vlo, vhi
 
     def forward_into(self, vlo, vhi, lo, hi, plan) -> None:
+        """Row ``k`` of ``vlo``, ``vhi`` (shape (len(self), N)) := the enclosure of node ``k`` over
+        each box of ``(lo, hi)`` (N, nvars), for every ``k`` of ``plan`` (sorted, operands first)."""
         nodes = self.nodes
         for k in plan:
             nd = nodes[k]
@@ -456,8 +488,10 @@ class System:
     def eval(self, lo, hi, which: Sequence[int] | None = None):
         """Natural extension of the constraint functions: ``(flo, fhi)`` of shape (N, k)."""
         nodes = self.f_nodes if which is None else self.f_nodes[np.asarray(which)]
-        vlo, vhi = self.tape.forward(lo, hi, nodes)
-        return vlo[nodes].T.copy(), vhi[nodes].T.copy()
+        # on the compact tape of these outputs: node arrays of the rows needed only
+        tape, at = self.tape.compact(nodes)
+        vlo, vhi = tape.forward(lo, hi, at)
+        return vlo[at].T.copy(), vhi[at].T.copy()
 
     def jacobian(self, lo, hi):
         """Interval Jacobian of the equations over each box: ``(Jlo, Jhi)`` of shape (N, neq, nvars)."""

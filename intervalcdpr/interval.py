@@ -64,13 +64,26 @@ def empty_like(lo) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _mark_empty(lo, hi, mask):
-    return np.where(mask, _INF, lo), np.where(mask, -_INF, hi)
+    """``(lo, hi)`` with the canonical empty interval where ``mask``.
+
+    ``lo`` and ``hi`` must be new arrays of the caller (results of its own operations, never
+    its operands): they are written in place, which spares two ``np.where`` copies per kernel
+    (the most frequent call of HC4). Scalars, broadcasting masks and a shared ``lo is hi`` are
+    copied instead.
+    """
+    if lo is hi or np.ndim(lo) == 0 or np.shape(mask) != np.shape(lo) or np.shape(hi) != np.shape(lo) \
+            or not isinstance(lo, np.ndarray) or not isinstance(hi, np.ndarray):
+        return np.where(mask, _INF, lo), np.where(mask, -_INF, hi)
+    if mask.any():
+        np.copyto(lo, _INF, where=mask)
+        np.copyto(hi, -_INF, where=mask)
+    return lo, hi
 
 
 def normalize(lo, hi) -> tuple[np.ndarray, np.ndarray]:
-    """Replace every empty interval (``lo > hi``) by the canonical ``[+inf, -inf]``."""
+    """Replace every empty interval (``lo > hi``) by the canonical ``[+inf, -inf]`` (new arrays)."""
     lo, hi = _arr(lo), _arr(hi)
-    return _mark_empty(lo, hi, lo > hi)
+    return _mark_empty(lo.copy(), hi.copy(), lo > hi)
 
 
 # --------------------------------------------------------------------------
@@ -80,7 +93,11 @@ def normalize(lo, hi) -> tuple[np.ndarray, np.ndarray]:
 def intersect(alo, ahi, blo, bhi):
     """``A ∩ B`` (canonical empty where disjoint)."""
     lo, hi = np.maximum(alo, blo), np.minimum(ahi, bhi)
-    return _mark_empty(lo, hi, lo > hi)
+    empty = lo > hi
+    if empty.any():
+        return _mark_empty(lo, hi, empty)
+    # new arrays of maximum/minimum (0-d for scalar operands, as _mark_empty gives)
+    return np.asarray(lo), np.asarray(hi)
 
 
 def hull(alo, ahi, blo, bhi):
@@ -162,21 +179,31 @@ def add(alo, ahi, blo, bhi):
     with np.errstate(invalid="ignore", over="ignore", under="ignore"):
         slo, shi = alo + blo, ahi + bhi
         lo, hi = step_down(slo, 1), step_up(shi, 1)
+    return _exact_zero_sums(lo, hi, slo, shi, (alo > ahi) | (blo > bhi))
+
+
+def _exact_zero_sums(lo, hi, slo, shi, empty):
+    """The bounds ``lo``, ``hi`` (new arrays) of a sum whose float values were ``slo``, ``shi``:
+    a zero float sum is exact, so it stays 0; canonical empty where ``empty``."""
     zero = slo == 0.0
     if zero.any():
         lo[zero] = 0.0
     zero = shi == 0.0
     if zero.any():
         hi[zero] = 0.0
-    empty = (alo > ahi) | (blo > bhi)
     if empty.any():
         return _mark_empty(lo, hi, empty)
     return lo, hi
 
 
 def sub(alo, ahi, blo, bhi):
-    """``A - B``."""
-    return add(alo, ahi, -_arr(bhi), -_arr(blo))
+    """``A - B``: :func:`add` of ``-B``, computed as ``a - b`` (the same floats: IEEE defines
+    ``x - y`` as ``x + (-y)``) without negating B first."""
+    alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
+    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
+        slo, shi = alo - bhi, ahi - blo
+        lo, hi = step_down(slo, 1), step_up(shi, 1)
+    return _exact_zero_sums(lo, hi, slo, shi, (alo > ahi) | (blo > bhi))
 
 
 def neg(alo, ahi):
