@@ -36,6 +36,11 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
 * ``carricato-signfree``: the same robot, all 4 cables taut, tension signs left free (homogeneous
   coordinates on the whole sphere): every real solution of the all-taut equations, certified.
   Published: 8 real solutions out of 216 complex ones (Bertini).
+* ``versus``: the command line's whole process (``python -m intervalcdpr.cli dgp ...``, start-up,
+  search, certification and output: user + sys CPU of the child process) of this tree against a
+  previous version (``--baseline DIR``, a ``git worktree`` of an earlier commit), interleaved for
+  ``--rounds`` rounds, for the commands of :data:`VERSUS_COMMANDS` (``--cases``); it records the
+  ratio of each round and whether both versions gave the same boxes and equilibria.
 
 CPU seconds are those of one core: the benchmark sets ``OPENBLAS_NUM_THREADS=1`` (and the OpenMP
 and MKL equivalents) unless they are set already.
@@ -47,6 +52,8 @@ on stdout::
     python benchmarks/bench_dgp.py                          # all runs
     python benchmarks/bench_dgp.py --only berti codac --time-limit 600
     python benchmarks/bench_dgp.py --only r3 --time-limit 600 --out benchmarks/results/dgp-r3.json
+    git worktree add /tmp/base COMMIT && python benchmarks/bench_dgp.py --only versus --baseline /tmp/base \
+        --cases berti carricato-signfree --rounds 3 --out benchmarks/results/dgp-versus.json
 """
 from __future__ import annotations
 
@@ -216,12 +223,80 @@ def run_carricato_signfree(time_limit: float) -> list[dict]:
              "published": "8 real solutions (216 complex), 2 with nonnegative tensions"}]
 
 
+#: the whole-process commands of ``--only versus`` (``intervalcdpr`` and its arguments)
+VERSUS_COMMANDS = {
+    "berti": ["dgp", "berti2012-ex1", "--taut", "1,2,3"],
+    "carricato-signfree": ["dgp", "carricato2012-4cable", "--taut", "1,2,3,4", "--sign-free", "--backend", "serial"],
+}
+
+
+def _cli_process(tree: Path, args: list[str], out: Path) -> dict:
+    """One ``python -m intervalcdpr.cli ARGS --json OUT`` run with the package of ``tree``:
+    whole-process CPU (user + sys of the child), wall time, and what the answer holds."""
+    import resource
+    import subprocess
+
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "intervalcdpr.cli", *args, "--json", str(out)], cwd=tree, env=env,
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        return {"tree": str(tree), "error": proc.stderr.strip().splitlines()[-1:]}
+    doc = json.loads(out.read_text())
+    eqs = doc["equilibria"]
+    return {"tree": str(tree), "cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+            "wall_s": wall, "solve_s": doc["stats"]["time_s"], "boxes": doc["stats"]["boxes"],
+            "complete": doc["complete"], "equilibria": len(eqs), "certified": sum(bool(e["certified"]) for e in eqs),
+            "undecided": len(doc["undecided"]),
+            "solutions": sorted([round(float(v), 6) for v in e["com"]] for e in eqs)}
+
+
+def run_versus(baseline: Path, cases: list[str], rounds: int) -> list[dict]:
+    """The CLI's whole process, this tree against ``baseline`` (e.g. ``git worktree add /tmp/base
+    COMMIT``), interleaved for ``rounds`` rounds: CPU ratios this / baseline per round, and whether
+    both found the same equilibria with the same boxes."""
+    import tempfile
+
+    this = HERE.parent
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for case in cases:
+            runs = []
+            for r in range(rounds):
+                for label, tree in (("baseline", baseline), ("this", this)):
+                    rec = _cli_process(tree, VERSUS_COMMANDS[case], Path(tmp) / f"{case}-{label}-{r}.json")
+                    runs.append({"round": r, "which": label, **rec})
+            base = [x for x in runs if x["which"] == "baseline" and "cpu_s" in x]
+            mine = [x for x in runs if x["which"] == "this" and "cpu_s" in x]
+            ratios = [m["cpu_s"] / b["cpu_s"] for b, m in zip(base, mine)]
+            same = bool(base and mine) and all(
+                (m["boxes"], m["solutions"], m["certified"], m["complete"], m["undecided"])
+                == (b["boxes"], b["solutions"], b["certified"], b["complete"], b["undecided"]) for b, m in zip(base, mine))
+            out.append({"run": f"versus {case}: intervalcdpr {' '.join(VERSUS_COMMANDS[case])}, whole process",
+                        "baseline": str(baseline), "rounds": runs, "cpu_ratio_this_over_baseline": ratios,
+                        "identical_results": same, "complete": all(x.get("complete") for x in runs),
+                        "cpu_s": min(m["cpu_s"] for m in mine) if mine else None,
+                        "boxes": mine[0]["boxes"] if mine else None,
+                        "equilibria": mine[0]["equilibria"] if mine else None,
+                        "certified": mine[0]["certified"] if mine else None})
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="*", default=["berti", "r3", "codac", "carricato"])
     ap.add_argument("--time-limit", type=float, default=900.0, help="per run (per taut set for carricato)")
     ap.add_argument("--out", default=str(HERE / "results" / "dgp.json"))
+    ap.add_argument("--baseline", type=Path, help="versus: the tree of the previous version (a git worktree)")
+    ap.add_argument("--cases", nargs="*", default=["berti"], choices=sorted(VERSUS_COMMANDS),
+                    help="versus: the commands compared")
+    ap.add_argument("--rounds", type=int, default=3, help="versus: interleaved rounds")
     args = ap.parse_args(argv)
+    if "versus" in args.only and args.baseline is None:
+        ap.error("--only versus needs --baseline DIR (e.g. git worktree add /tmp/base COMMIT)")
     probe_start = speed_probe()
     results = []
     ours = None
@@ -240,6 +315,8 @@ def main(argv=None) -> int:
             results += _setting_runs(args.time_limit, field, values, label)
     if "carricato-signfree" in args.only:
         results += run_carricato_signfree(args.time_limit)
+    if "versus" in args.only:
+        results += run_versus(args.baseline.resolve(), args.cases, args.rounds)
     doc = {"environment": environment(["sympy", "flint", "codac"]), "time_limit_s": args.time_limit,
            "speed_probe_ms": {"start": probe_start, "end": speed_probe()}, "results": results}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
