@@ -23,7 +23,7 @@ import sympy as sp
 from intervalcdpr.blas import BLAS_THREAD_VARIABLES
 from intervalcdpr.expr import System
 from intervalcdpr.errors import InputError
-from intervalcdpr.parallel import PaveJob, SolveJob, executor, run, split_boxes
+from intervalcdpr.parallel import PaveJob, Search, SolveJob, executor, run, run_many, split_boxes
 from intervalcdpr.paver import ConstraintClassifier, Paver, PavingVerdict
 from intervalcdpr.search import SolveStatus
 from intervalcdpr.solver import Solver
@@ -177,6 +177,55 @@ def test_dask_local_cluster_gives_identical_results(serial, dask_client):
     job = solve_job()
     for _ in range(3):
         assert_same_solve(serial["solve"], run(job, *DOMAIN, **SOLVE_KW, backend="dask", client=dask_client))
+
+
+def three_searches(record: list, ck=None):
+    """The searches of run_all as one run_many list; ``record`` gets (name, result, seconds) from
+    on_result."""
+    def hook(name):
+        return lambda res, seconds: record.append((name, res, seconds))
+
+    return [Search(solve_job(), *DOMAIN, **SOLVE_KW, on_result=hook("solve"),
+                   checkpoint=None if ck is None else str(ck / "solve")),
+            Search(curve_job(), [-1.5, -1.5], [1.5, 1.5], **CURVE_KW, on_result=hook("curve")),
+            Search(pave_job(), *PAVE_DOMAIN, **PAVE_KW, on_result=hook("pave"),
+                   checkpoint=None if ck is None else str(ck / "pave"))]
+
+
+@pytest.mark.parametrize("backend", ["serial", "loky", pytest.param("dask", marks=needs_dask)])
+def test_searches_side_by_side_give_each_search_its_own_result(serial, backend, request):
+    """run_many shares the workers between searches; each result is the one of the search run alone
+    (solutions, undecided and unexplored boxes, box counts), and on_result is called once per search."""
+    record: list = []
+    kw = {"client": request.getfixturevalue("dask_client")} if backend == "dask" else {}
+    solve, curve, pave = run_many(three_searches(record), backend=backend, n_jobs=2, **kw)
+    assert_same_solve(solve, serial["solve"])
+    assert_same_solve(curve, serial["curve"])
+    assert_same_paving(pave, serial["pave"])
+    assert sorted(name for name, _, _ in record) == ["curve", "pave", "solve"]
+    for name, res, seconds in record:
+        assert res is {"solve": solve, "curve": curve, "pave": pave}[name] and seconds >= 0
+
+
+def test_searches_side_by_side_keep_their_own_budgets_and_checkpoints(tmp_path, serial):
+    """A budget stops only its search; each search has its own checkpoint, and a second run_many
+    with the same checkpoints runs no chunk and gives the same results."""
+    searches = three_searches([])
+    searches[0].max_boxes = 5
+    solve, curve, pave = run_many(searches, backend="loky", n_jobs=2)
+    assert solve.status is SolveStatus.BUDGET and len(solve.unexplored_lo) > 0
+    assert_same_solve(curve, serial["curve"])
+    assert_same_paving(pave, serial["pave"])
+    first = run_many(three_searches([], tmp_path), backend="loky", n_jobs=2)
+    assert sorted(os.listdir(tmp_path)) == ["pave", "solve"]
+    CountingSolveJob.calls = 0
+    again = three_searches([], tmp_path)
+    again[0].job = CountingSolveJob(again[0].job.solver)
+    second = run_many(again, backend="serial")
+    assert CountingSolveJob.calls == 0
+    assert_same_solve(second[0], first[0])
+    assert_same_paving(second[2], first[2])
+    assert_same_solve(first[0], serial["solve"])
 
 
 def test_progress_counts_every_chunk_once(serial):
@@ -590,3 +639,45 @@ def test_a_job_class_of_a_script_runs_on_loky(tmp_path):
                          env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip().splitlines()[-1] == "True"
+
+
+class _SetRecorder:
+    """A DGP progress callback that records the taut-set calls (as the CLI's bar receives them)."""
+
+    def __init__(self):
+        self.events: list = []
+
+    def __call__(self, p):
+        pass
+
+    def start_set(self, k, n, taut):
+        self.events.append(("start", k, tuple(taut)))
+
+    def end_set(self, report):
+        self.events.append(("end", tuple(report.taut)))
+
+
+def test_dgp_sets_side_by_side_are_shown_in_their_order():
+    """solve_dgp searches its taut sets side by side on loky; the progress callback still sees them
+    one at a time in the sets' order (start k, end k, start k + 1 ...), and the result is the
+    serial one."""
+    from intervalcdpr.robot import load_robot
+    from solvers.dgp import solve_dgp
+
+    sets = [[0, 1], [0], [1, 2], [0, 2], [2]]
+    robot = load_robot("berti2012-ex1")
+    rec = _SetRecorder()
+    par = solve_dgp(robot, taut=sets, backend="loky", n_jobs=2, progress=rec)
+    ser = solve_dgp(robot, taut=sets)
+    expect = []
+    for k, W in enumerate(sets, 1):
+        expect += [("start", k, tuple(W)), ("end", tuple(W))]
+    assert rec.events == expect
+
+    def strip(d):
+        if isinstance(d, dict):
+            return {k: strip(v) for k, v in d.items() if not k.startswith("time")}
+        return [strip(v) for v in d] if isinstance(d, list) else d
+
+    assert strip(json.loads(json.dumps(par.to_dict(), default=float))) == \
+        strip(json.loads(json.dumps(ser.to_dict(), default=float)))
