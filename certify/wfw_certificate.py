@@ -3,8 +3,10 @@
 A wrench-feasible-workspace paving certificate holds the robot (exact anchors), its orientation
 (fixed angles, or an orientation box with the mode ``total`` / ``maximal``: ``kind_version`` 2),
 the tension limits, the vertices of the external wrench set, optionally the cable model (``cables``,
-``kind_version`` 3: parabolic cables, whose half-weights and winch-end tension limits are re-derived
-in arb by :mod:`certify.arb_cables` from each cable's exact ``mass_per_length`` and the gravity) and
+``kind_version`` 3: parabolic cables or inextensible catenaries, whose end forces and winch-end
+tension limits are re-derived in arb by :mod:`certify.arb_cables` from each cable's exact
+``mass_per_length`` and the gravity; a catenary INNER leaf also carries a box of the downward forces
+``sigma`` that its basis solve is proven to map into itself, Brouwer's fixed point) and
 the claim boxes with their proofs:
 ``inner`` (every position of the box is wrench-feasible: some tensions within the limits balance
 every wrench of the set) or ``outer`` (none is). :class:`WfwModel` / :class:`WfwOrientationModel`
@@ -21,7 +23,8 @@ import copy
 
 from flint import arb, arb_mat
 
-from certify.arb_cables import chord_tension_hull, read_cable_model, sag_wrench_direction, winch_tension_squared
+from certify.arb_cables import (catenary_deviations, catenary_outer_sets, catenary_winch_tension_squared,
+                                chord_tension_hull, read_cable_model, sag_wrench_direction, winch_tension_squared)
 from certify.arb_robot import arb_rotation, arb_square, read_anchors
 from intervalcdpr.certificate import (CertificateError, PavingModel, Verification, check_kind_version, read_field,
                                       read_hex_vector, read_index, register_kind, verify_paving_boxes)
@@ -80,6 +83,8 @@ class WfwModel(PavingModel):
             self.cable_model, self.weights = "straight", [arb(0)] * m
         #: parabolic cables (PROBLEMS.md §7.2): chord tension along the chord, half the weight at B
         self.sagging = self.cable_model == "parabolic"
+        #: inextensible catenaries (PROBLEMS.md §7.4): chord tension along the chord, sigma(tau) down at B
+        self.catenary = self.cable_model == "catenary"
 
     def _orientation(self, orient: dict) -> None:
         """A constant rotation: ``angles_deg`` (planar [phi]; spatial [rx, ry, rz], R = Rz Ry Rx)."""
@@ -148,8 +153,8 @@ class WfwModel(PavingModel):
         mpt = [x.mid() for x in X]
         delta = [x - c for x, c in zip(X, mpt)]
         lam_m = [self.lam(j, mpt) for j in range(m)]
-        sag = self.sagging
-        lam_X = {j: self.lam(j, X) for j in (range(m) if sag else S)}
+        sag, cat = self.sagging, self.catenary
+        lam_X = {j: self.lam(j, X) for j in (range(m) if sag or cat else S)}
         # dL_j/dx = -l_j / L_j (force part of the column over L)
         dL = {j: [-lam_X[j][k] / Ls[j] for k in range(d)] for j in lam_X}
         targets = self.targets
@@ -163,6 +168,17 @@ class WfwModel(PavingModel):
             targets = [[t[i] + shift[i] for i in range(n)] for t in self.targets]
             Dsag = [[sum((self.weights[j] / 2 * dL[j][k] * E[j][i] for j in range(m)), arb(0)) for k in range(d)]
                     for i in range(n)]
+        if cat:
+            # catenary: the target -w_p + sum_j sigma_j [z ; r_j x z] for every sigma of the leaf's box;
+            # sigma_c its centre, and the rest sum_j (sigma_j - sigma_c,j) [z ; r_j x z] an extra column
+            Sig = self._sigma_box(proof, where)
+            E = [sag_wrench_direction(self.r[j]) for j in range(m)]
+            sc = [v.mid() for v in Sig]
+            shift = [sum((sc[j] * E[j][i] for j in range(m)), arb(0)) for i in range(n)]
+            targets = [[t[i] + shift[i] for i in range(n)] for t in self.targets]
+            extra = arb_mat(n, 1)
+            for i in range(n):
+                extra[i, 0] = sum(((Sig[j] - sc[j]) * E[j][i] for j in range(m)), arb(0))
         A_m = arb_mat(n, n)
         A_X = arb_mat(n, n)
         for c, j in enumerate(S):
@@ -203,46 +219,88 @@ class WfwModel(PavingModel):
         except ZeroDivisionError:
             return "basis matrix not proven regular on the box"
         Lm = [self.length(j, mpt) for j in range(m)]
+        u = None
+        if cat:
+            try:
+                u = A_X.solve(extra, algorithm="precond")    # A(x)^-1 (sigma - sigma_c) terms, over the box
+            except ZeroDivisionError:
+                return "basis matrix not proven regular on the box"
+        hull: dict = {}
         for p in range(P):
+            encl = []
             for c, j in enumerate(S):
                 Mrow = [M[c, d * p + k] for k in range(d)]
                 sig_X = sigS[c, p] + sum((Mrow[k] * delta[k] for k in range(d)), arb(0))
+                tau_m = sigS[c, p] * Lm[j]
+                if u is not None:
+                    sig_X += u[c, 0]
+                    tau_m += Lm[j] * u[c, 0]
                 # natural form and mean-value form of tau_j = sigma_j L_j, intersected
                 slope = [Lm[j] * Mrow[k] + sig_X * dL[j][k] for k in range(d)]
-                why = self._tension_check(j, p, X, mpt, delta, sig_X * Ls[j], sigS[c, p] * Lm[j], slope)
-                if why:
-                    return why
+                encl.append((j, self._chord_tension(j, X, mpt, delta, sig_X * Ls[j], tau_m, slope)))
             for c, j in enumerate(F):
                 sig = arb(sigF[p][c])
-                slope = [sig * dL[j][k] for k in range(d)] if sag else None
-                why = self._tension_check(j, p, X, mpt, delta, sig * Ls[j], sig * Lm[j], slope)
-                if why:
-                    return why
+                slope = [sig * dL[j][k] for k in range(d)] if sag or cat else None
+                encl.append((j, self._chord_tension(j, X, mpt, delta, sig * Ls[j], sig * Lm[j], slope)))
+            for j, (tau, f) in encl:
+                if cat:
+                    # a wrench of the hull of the vertices is balanced by the same combination of the
+                    # vertices' tensions: the checks below hold on the hull of the enclosures
+                    old = hull.get(j)
+                    hull[j] = (tau, f) if old is None else (old[0].union(tau), old[1].union(f))
+                elif not self._admissible(j, X, tau, f):
+                    return f"vertex {p + 1}: tension of cable {j + 1} not proven within its bounds"
+        for j, (tau, f) in sorted(hull.items()):
+            xb2, zb = self.span(j, X)
+            w = self.weights[j]
+            t2 = catenary_winch_tension_squared(f, xb2, zb, Ls[j], w, tau)
+            if t2 is None or not (t2 >= self.tmin[j] * self.tmin[j] and t2 <= self.tmax[j] * self.tmax[j]):
+                return f"cable {j + 1}: winch-end tension of the catenary not proven within its bounds"
+            dev = catenary_deviations(xb2, zb, Ls[j], w, tau)
+            if dev is None or not Sig[j].contains(w * Ls[j] / 2 + dev[1]):
+                return f"cable {j + 1}: the catenary's downward force not proven inside the sigma box (Brouwer)"
         return ""
 
-    def _tension_check(self, j: int, p: int, X: list, mpt: list, delta: list, tau, tau_m, slope) -> str:
-        """'' if the chord tension of cable ``j`` (natural enclosure ``tau`` over the box; ``tau_m`` at
-        the centre ``mpt`` and ``slope`` its gradient enclosed over the box, for the mean-value form;
-        ``slope`` None: natural form only) is admissible at every pose of the box: within
-        ``[tmin_j, tmax_j]`` (straight), or with the winch-end tension within them and ``tau > 0``
-        (parabolic; ``tau - w zb / 2`` enclosed by its natural and mean-value forms)."""
+    def _sigma_box(self, proof: dict, where: str) -> list:
+        """The catenary inner leaf's ``sigma``: one interval ``[lo, hi]`` (hex, N) per cable, as arb balls."""
+        rows = read_field(proof, "sigma", where)
+        if not isinstance(rows, list) or len(rows) != self.m:
+            raise CertificateError(f"{where}.sigma: expected {self.m} intervals [lo, hi] (one per cable)")
+        out = []
+        for j, row in enumerate(rows):
+            a, b = read_hex_vector(row, 2, f"{where}.sigma[{j}]")
+            if not a <= b:
+                raise CertificateError(f"{where}.sigma[{j}]: empty interval (lo > hi)")
+            out.append(arb(a).union(arb(b)))
+        return out
+
+    def _chord_tension(self, j: int, X: list, mpt: list, delta: list, tau, tau_m, slope) -> tuple:
+        """Enclosures ``(tau, f)`` over the box of the chord tension of cable ``j`` and, for sagging
+        cables, of ``f = tau - w zb / 2`` (else None): ``tau`` the natural enclosure, ``tau_m`` an
+        enclosure at the centre ``mpt`` and ``slope`` of its gradient over the box (mean-value form;
+        None: natural form only), both forms intersected; ``d zb / dx = e_z``."""
         d = self.d
         if slope is not None:
             mv = tau_m + sum((slope[k] * delta[k] for k in range(d)), arb(0))
             if tau.overlaps(mv):
                 tau = tau.intersection(mv)
-        if not self.sagging:
-            ok = tau >= self.tmin[j] and tau <= self.tmax[j]
-        else:
-            half_w = self.weights[j] / 2
-            f = tau - half_w * self.span(j, X)[1]
-            # d zb / dx = e_z
-            fmv = (tau_m - half_w * self.span(j, mpt)[1]
-                   + sum(((slope[k] - (half_w if k == 2 else 0)) * delta[k] for k in range(d)), arb(0)))
-            if f.overlaps(fmv):
-                f = f.intersection(fmv)
-            ok = self.winch_admissible(j, X, f, tau)
-        return "" if ok else f"vertex {p + 1}: tension of cable {j + 1} not proven within its bounds"
+        if not (self.sagging or self.catenary):
+            return tau, None
+        half_w = self.weights[j] / 2
+        f = tau - half_w * self.span(j, X)[1]
+        fmv = (tau_m - half_w * self.span(j, mpt)[1]
+               + sum(((slope[k] - (half_w if k == 2 else 0)) * delta[k] for k in range(d)), arb(0)))
+        if f.overlaps(fmv):
+            f = f.intersection(fmv)
+        return tau, f
+
+    def _admissible(self, j: int, X: list, tau, f) -> bool:
+        """The chord tensions ``tau`` of cable ``j`` are admissible at every pose of the box: within
+        ``[tmin_j, tmax_j]`` (straight), or with the winch-end tension within them and ``tau > 0``
+        (parabolic, :meth:`winch_admissible`)."""
+        if self.sagging:
+            return self.winch_admissible(j, X, f, tau)
+        return bool(tau >= self.tmin[j] and tau <= self.tmax[j])
 
     def _dlam(self, j: int) -> list:
         """``d lam_j / dx`` (constant, n x d): force rows ``-I``, moment rows ``-(r_j x e_k)``."""
@@ -307,6 +365,18 @@ class WfwModel(PavingModel):
             if g.overlaps(mv):
                 g = g.intersection(mv)
             tlo, thi = self.tmin[j], self.tmax[j]
+            if self.catenary:
+                # the cable pulls with tau u - sigma z: its support in the direction c is the largest
+                # g tau - q sigma over its outer sets (taut part, deep-sag part), q = c . [z ; r_j x z]
+                sets = catenary_outer_sets(*self.span(j, X), L, self.weights[j], tlo, thi)
+                if sets is None:
+                    return f"cable {j + 1}: horizontal span not proven positive on the box"
+                q = sum((ci * ei for ci, ei in zip(cX, sag_wrench_direction(self.r[j]))), zero)
+                sup = (g * sets[0][0] - q * sets[0][1]).upper()
+                for tau, sig in sets[1:]:
+                    sup = sup.union((g * tau - q * sig).upper()).upper()
+                h += sup
+                continue
             if self.sagging:
                 # parabolic: the half-weight joins the target, c(x) . (w_j L_j(x) / 2) [z ; r_j x z]
                 # (natural form), and tau ranges over the hull of the admissible chord tensions
@@ -405,8 +475,11 @@ def verify_wfw(data: dict) -> Verification:
     header = (f"{WFW_KIND} of {model.name}: {model.m} cables, {model.P} wrench vertices, "
               f"tensions in [{min(model.tmin_f):g}, {max(model.tmax_f):g}]")
     if model.sagging:
-        header += (f", {model.cable_model} cables (chord tension plus half the cable weight at the anchor; "
-                   f"tension limits at the winch end, H > 0)")
+        header += (", parabolic cables (chord tension plus half the cable weight at the anchor; "
+                   "tension limits at the winch end, H > 0)")
+    if model.catenary:
+        header += (", inextensible catenaries (chord tension plus the catenary's downward pull at the anchor; "
+                   "tension limits at the winch end, H > 0; inner by Brouwer's fixed point)")
     what = {"inner": "every pose of the box is wrench-feasible", "outer": "no pose of the box is wrench-feasible"}
     if boxed:
         names = ("phi",) if model.k == 1 else ("rx", "ry", "rz")

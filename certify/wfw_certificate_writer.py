@@ -5,9 +5,10 @@ kind :mod:`certify.wfw_certificate`. The leaves are chosen by untrusted float he
 largest determinant and max-margin tensions from LPs for the inner boxes, facet normals for the
 outer ones; the orientation box bisected as the classifier does); every leaf is then re-checked by
 the arb verifier and a box whose proof fails is bisected, so that only proven boxes are written.
-A paving with parabolic cables is written as ``kind_version`` 3 with the cable table
-(:func:`cable_table`); its float leaves use the half-weight targets and the chord-tension limits of
-the classifier's enclosures (hints only: the verifier re-derives both).
+A paving with parabolic cables or catenaries is written as ``kind_version`` 3 with the cable table
+(:func:`cable_table`); its float leaves use the classifier's enclosures (half-weight targets,
+chord-tension limits, the catenary's sigma boxes and outer sets) as hints only: the verifier
+re-derives everything from the cable data.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ import sympy
 
 from certify.wfw import OrientationWFWClassifier, WFWClassifier, rotation_matrix, wrench_matrix
 from certify.wfw_certificate import WFW_KIND, WfwModel, WfwOrientationModel
-from intervalcdpr.cables import GRAVITY, parabolic_chord_tension_bounds_enclosure
+from intervalcdpr.cables import GRAVITY, catenary_force_sets_enclosure, parabolic_chord_tension_bounds_enclosure
 from intervalcdpr.certificate import FORMAT, VERSION, exact_text, proofs_with_splits, write_paving_boxes
 from intervalcdpr.paver import PavingVerdict
 
@@ -37,8 +38,6 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
     """
     boxed = type(classifier) is OrientationWFWClassifier
     cable_model = getattr(classifier.base_classifier if boxed else classifier, "cable_model", "straight")
-    if cable_model not in ("straight", "parabolic"):
-        raise ValueError(f"certificate: the {cable_model} cable model has no certificate yet (straight or parabolic)")
     if boxed and cable_model != "straight":
         raise ValueError("certificate: sagging-cable certificates are for a constant orientation")
     if boxed:
@@ -89,6 +88,8 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
         model = WfwModel(cert)
         writer = _WfwWriter(robot, classifier, rot)
         makers = {"inner": [writer.inner], "outer": [writer.outer, writer.outer_constant]}
+        if writer.catenary:
+            makers = {"inner": [writer.inner, writer.inner_wide], "outer": [writer.outer_catenary]}
     report = write_paving_boxes(cert, model, paving, makers, max_depth)
     return cert, report
 
@@ -166,6 +167,7 @@ class _WfwWriter:
         self.facets = np.array(list(itertools.combinations(range(self.m), self.n - 1)))
         #: parabolic cables: half-weights in the targets, chord-tension limits from the winch-end ones
         self.sagging = getattr(clf, "cable_model", "straight") == "parabolic"
+        self.catenary = getattr(clf, "cable_model", "straight") == "catenary"
         self.weights = np.asarray(getattr(clf, "weights", np.zeros(self.m)), float)
 
     def _groups(self, z):
@@ -206,29 +208,54 @@ class _WfwWriter:
         full = (np.broadcast_to(self.tmin, (N, self.m)), np.broadcast_to(self.tmax, (N, self.m)))
         if not self.sagging:
             return T, full, full
-        mid = lo + 0.5 * (hi - lo)
-        R = rotation_matrix(self.robot.dof, self.rotation)
-        r = self.robot.platform_points() @ R.T                                          # (m, 3)
         half = 0.5 * self.weights[None] * L                                             # (N, m)
+        T = T + (half @ self._sag_directions())[:, None, :]
+        lo_in, lo_out, t_hi, _ = parabolic_chord_tension_bounds_enclosure(*self._spans(lo, hi), self.weights[None],
+                                                                          self.tmin[None], self.tmax[None])
+        return T, (lo_in[1], t_hi[0]), (lo_out[0], t_hi[1])
+
+    def _sag_directions(self):
+        """``[z ; r_j x z]`` (m, 6) at the writer's rotation."""
+        r = self.robot.platform_points() @ rotation_matrix(self.robot.dof, self.rotation).T
         E = np.zeros((self.m, 6))
         E[:, 2], E[:, 3], E[:, 4] = 1.0, r[:, 1], -r[:, 0]
-        T = T + (half @ E)[:, None, :]
+        return E
+
+    def _spans(self, lo, hi):
+        """Float ranges ``(xb, zb)`` (pairs of (N, m)) of the cables' spans over the boxes (hints)."""
+        r = self.robot.platform_points() @ rotation_matrix(self.robot.dof, self.rotation).T
         e = self.robot.base_points() - r                                                # l = e - x
         llo, lhi = e[None] - hi[:, None, :], e[None] - lo[:, None, :]                   # (N, m, 3)
         mig = np.where(llo * lhi > 0, np.minimum(np.abs(llo), np.abs(lhi)), 0.0)
         mag = np.maximum(np.abs(llo), np.abs(lhi))
-        xb = (np.hypot(mig[..., 0], mig[..., 1]), np.hypot(mag[..., 0], mag[..., 1]))
-        zb = (-lhi[..., 2], -llo[..., 2])
-        lo_in, lo_out, t_hi, _ = parabolic_chord_tension_bounds_enclosure(xb, zb, self.weights[None], self.tmin[None],
-                                                                          self.tmax[None])
-        return T, (lo_in[1], t_hi[0]), (lo_out[0], t_hi[1])
+        return (np.hypot(mig[..., 0], mig[..., 1]), np.hypot(mag[..., 0], mag[..., 1])), (-lhi[..., 2], -llo[..., 2])
 
-    def inner(self, lo, hi) -> list:
+    def _catenary_sets(self, lo, hi):
+        return catenary_force_sets_enclosure(*self._spans(lo, hi), self.weights[None], self.tmin[None],
+                                             self.tmax[None])
+
+    def inner_wide(self, lo, hi) -> list:
+        """Catenary inner leaves with the sigma boxes widened by 5 % (room for the verifier's wider
+        chord-tension enclosures)."""
+        return self.inner(lo, hi, widen=0.05)
+
+    def inner(self, lo, hi, widen: float = 0.0) -> list:
         N, P = len(lo), len(self.T)
         if N == 0:
             return []
         W, L = self._geometry(lo, hi)
         T, (tlo, thi), _ = self._statics(lo, hi, L)
+        sig = None
+        if self.catenary:
+            # the chord tensions within the inner intervals of the catenary and the target at the
+            # centre of the sigma box (the verifier takes every sigma of the box as a disturbance)
+            sets = self._catenary_sets(lo, hi)
+            tlo, thi = sets.inner_lo[1], sets.inner_hi[0]
+            slo, shi = sets.inner_sigma
+            pad = widen * (shi - slo) + 1e-9 * np.maximum(1.0, np.abs(shi))
+            slo, shi = np.maximum(slo - pad, 0.0), shi + pad
+            sig = (slo, shi)
+            T = T + ((0.5 * (slo + shi)) @ self._sag_directions())[:, None, :]
         dets = np.abs(np.linalg.det(np.stack([W[:, :, S] for S in self.bases], axis=1)))   # (N, C)
         best = self.bases[np.argmax(dets, axis=1)]                                       # (N, n)
         tau = _max_margin_tensions(np.repeat(W, P, axis=0), T.reshape(N * P, self.n),
@@ -238,9 +265,38 @@ class _WfwWriter:
         for i in range(N):
             S = [int(j) for j in best[i]]
             F = [j for j in range(self.m) if j not in S]
-            sig = tau[i][:, F] / L[i][F]
-            out.append({"basis": S, "free": [[float(v).hex() for v in row] for row in sig]})
+            free = tau[i][:, F] / L[i][F]
+            leaf = {"basis": S, "free": [[float(v).hex() for v in row] for row in free]}
+            if sig is not None:
+                leaf["sigma"] = [[float(a).hex(), float(b).hex()] for a, b in zip(sig[0][i], sig[1][i])]
+            out.append(leaf)
         return out
+
+    def outer_catenary(self, lo, hi) -> list:
+        """Separating directions for catenaries: the chord facet normals (both signs) and the signed
+        axes of the wrench space, the one of largest float margin ``c . (-w_p) - sum_j support_j``
+        (support over the classifier's outer sets of each cable: taut part, deep-sag part)."""
+        N = len(lo)
+        if N == 0:
+            return []
+        W, _ = self._geometry(lo, hi)
+        WI = np.stack([W[:, :, I] for I in self.facets], axis=1)
+        c = np.linalg.svd(np.swapaxes(WI, 2, 3))[2][..., -1, :]                          # (N, K, n)
+        axes = np.broadcast_to(np.eye(self.n)[None], (N, self.n, self.n))
+        C = np.concatenate([c, -c, axes, -axes], axis=1)                                 # (N, D, n)
+        sets = self._catenary_sets(lo, hi)
+        g = np.einsum("ndi,nij->ndj", C, W)                                              # (N, D, m)
+        q = np.einsum("ndi,ji->ndj", C, self._sag_directions())
+        sup = np.full(g.shape, -np.inf)
+        for tau, sg in ((sets.taut_tau, sets.taut_sigma), (sets.deep_tau, sets.deep_sigma)):
+            ok = ((tau[0] <= tau[1]) & (sg[0] <= sg[1]))[:, None, :]
+            tl, th, sl, sh = (np.nan_to_num(v, posinf=1e300, neginf=-1e300)[:, None, :] for v in (*tau, *sg))
+            part = np.maximum(g * tl, g * th) - np.minimum(q * sl, q * sh)
+            sup = np.where(ok, np.maximum(sup, part), sup)
+        margin = np.einsum("ndi,pi->ndp", C, self.T) - sup.sum(-1)[..., None]          # (N, D, P)
+        flat = margin.reshape(N, -1).argmax(axis=1)
+        k, p = np.unravel_index(flat, margin.shape[1:])
+        return [{"vertex": int(p[i]), "normal": [float(v).hex() for v in C[i, k[i]]]} for i in range(N)]
 
     def outer(self, lo, hi, slope: bool = True) -> list:
         """Separating-hyperplane leaves; ``slope=False`` writes the centre's normal as a constant."""

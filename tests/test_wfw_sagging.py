@@ -227,11 +227,12 @@ def test_cli_wfw_cogiro_parabolic(tmp_path, capsys):
     assert rc == 0 and "complete: true" in capsys.readouterr().out
     assert main(["wfw", "planar4-crossed", "--wrench", "box: fx=0", "--tension", "1,2", "--cable-model",
                  "catenary"]) == 2
-    # certificates of sagging-cable pavings are refused before any computation (docs/certificates.md)
+    # certificates of sagging-cable pavings over orientation boxes are refused before any computation
+    # (docs/certificates.md; constant orientations: tests/test_wfw_sagging_certificate.py)
     cert = tmp_path / "c.json"
     assert main(["wfw", "cogiro", "--wrench", "box: fz=-893.28", "--tension", "100,5000", "--cable-model",
-                 "catenary", "--certificate", str(cert)]) == 2
-    assert "not available" in capsys.readouterr().err and not cert.exists()
+                 "catenary", "--orientation", "box:rx=[0,1],ry=[0,1],rz=[0,1]", "--certificate", str(cert)]) == 2
+    assert "constant orientation" in capsys.readouterr().err and not cert.exists()
 
 
 def test_catenary_enclosures_against_mpmath():

@@ -15,6 +15,7 @@ import pytest
 
 from certify.certificates import verify
 from certify.wfw import WFWClassifier, wrench_matrix
+from certify.wfw_reference import catenary_statics
 from certify.wfw_certificate import WfwModel
 from certify.wfw_certificate_writer import wfw_certificate
 from intervalcdpr.cables import GRAVITY
@@ -110,7 +111,7 @@ def test_tampering_is_rejected(made, capsys):
 
 @pytest.mark.parametrize("mutate, field", [
     (lambda c: c["cables"].update(model="elastic"), "cables.model"),
-    (lambda c: c["cables"].update(model="catenary"), "cables.model"),
+    (lambda c: c["cables"].update(model="catenary"), "sigma"),        # parabolic leaves lack the sigma box
     (lambda c: c["cables"]["mass_per_length"].__setitem__(2, "-1/2"), "cables.mass_per_length[2]"),
     (lambda c: c["cables"]["mass_per_length"].pop(), "cables.mass_per_length"),
     (lambda c: c["cables"].update(gravity="-981/100"), "cables.gravity"),
@@ -232,3 +233,86 @@ def test_free_cables_against_an_lp(made):
     # the same leaves with heavier cables: not all hold
     cert["cables"]["mass_per_length"] = ["3"] * 8
     not_proven(cert, "inner")
+
+
+# ----------------------------------------------------------------------------
+# inextensible catenaries
+# ----------------------------------------------------------------------------
+CAT_DOMAIN = ([-0.3, -0.3, 1.2], [0.3, 0.3, 3.4])
+
+
+@pytest.fixture(scope="module")
+def catenary_made(tmp_path_factory):
+    """The same robot's catenary paving (up to above the winches, where OUTER boxes are), through the CLI."""
+    tmp = tmp_path_factory.mktemp("cat")
+    robot = six_cable_robot()
+    spec = {"format": 1, "name": "six-sagging", "dof": 6,
+            "cable": [{"base": [float(v) for v in c.base], "platform": [float(v) for v in c.platform],
+                       "tension": [TMIN, TMAX], "mass_per_length": MASS} for c in robot.cables]}
+    path = tmp / "six.json"
+    path.write_text(json.dumps(spec))
+    cert = tmp / "c.json"
+    assert main(["wfw", str(path), "--wrench", WRENCH, "--tension", f"{TMIN},{TMAX}", "--cable-model", "catenary",
+                 "--domain", "x=[-0.3,0.3],y=[-0.3,0.3],z=[1.2,3.4]", "--eps", "0.15", "--certificate", str(cert),
+                 "--quiet"]) == 0
+    return robot, json.loads(cert.read_text()), tmp
+
+
+def test_catenary_certificate_verifies_and_is_sound(catenary_made, capsys):
+    """Every box is re-proven (exit 0), and poses sampled in the INNER boxes all have admissible catenaries
+    for every vertex, those in the OUTER boxes none (float Newton in ln H, deep sag included:
+    certify.wfw_reference.catenary_statics)."""
+    robot, cert, tmp = catenary_made
+    assert cert["kind_version"] == 3 and cert["cables"]["model"] == "catenary"
+    claims = [b["claim"] for b in cert["boxes"]]
+    n_in, n_out = claims.count("inner"), claims.count("outer")
+    assert n_in > 300 and n_out >= 1 and cert["meta"]["left_out"] == {"inner": 0, "outer": 0}
+    assert all("sigma" in b["proof"] for b in cert["boxes"] if "basis" in b["proof"])
+    capsys.readouterr()
+    assert run_verify(cert, tmp, "good.json") == 0
+    text = capsys.readouterr().out
+    assert "inextensible catenaries" in text
+    assert f"inner: {n_in} of {n_in} boxes proven" in text and f"outer: {n_out} of {n_out} boxes proven" in text
+    vertices = np.array([floats(t) for t in cert["wrench"]["vertices"]])
+    rng = np.random.default_rng(7)
+    for claim, n, starts in (("inner", 2000, 0), ("outer", 500, 3)):
+        boxes = [b for b in cert["boxes"] if b["claim"] == claim]
+        x = sample(np.array([floats(b["lo"]) for b in boxes]), np.array([floats(b["hi"]) for b in boxes]), n, rng)
+        feasible, margin = catenary_statics(robot, x, vertices, TMIN, TMAX, starts=starts, iterations=30)
+        assert feasible.all() if claim == "inner" else not feasible.any(), claim
+
+
+def test_catenary_tampering_is_rejected(catenary_made, capsys):
+    robot, full, tmp = catenary_made
+    cert0 = subset(full)
+    assert verify(cert0).ok
+    # (the model changed to straight or parabolic is not caught on this robot: the catenary's INNER
+    # and OUTER boxes are INNER and OUTER for those models too, so the claims still hold)
+    for mutate in (lambda c: c["cables"].update(mass_per_length=["1"] * 6),
+                   lambda c: c["cables"].update(mass_per_length=["1/5"] * 6)):
+        cert = copy(cert0)
+        mutate(cert)
+        not_proven(cert, "inner")
+        assert run_verify(cert, tmp, "tampered.json") == 1
+    # the sigma boxes (Brouwer's) shrunk to their lower ends
+    cert = copy(cert0)
+    for b in cert["boxes"]:
+        if "sigma" in b["proof"]:
+            b["proof"]["sigma"] = [[lo, lo] for lo, _ in b["proof"]["sigma"]]
+    not_proven(cert, "inner")
+    enlarged_boxes_rejected(cert0, CAT_DOMAIN)
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda c: c["cables"].update(stiffness=["100000"] * 6), "cables.stiffness[0]"),
+    (lambda c: c["cables"]["mass_per_length"].__setitem__(1, "0"), "cables.mass_per_length[1]"),
+    (lambda c: next(b for b in c["boxes"] if "basis" in b["proof"])["proof"].pop("sigma"), "sigma"),
+])
+def test_malformed_catenary_data_names_the_field(catenary_made, mutate, field):
+    cert = copy(catenary_made[1])
+    cert["boxes"] = [b for b in cert["boxes"] if "basis" in b["proof"]][:2]
+    mutate(cert)
+    with pytest.raises(CertificateError) as exc:
+        verify(cert)
+    assert field in str(exc.value)

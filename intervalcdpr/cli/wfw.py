@@ -49,7 +49,7 @@ def add_parser(subparsers):
                    help="keep finished parts of the paving in DIR; the same command run again resumes there")
     s.add_argument("--certificate", metavar="CERT.json",
                    help="write a certificate of the inner and outer boxes (constant orientation, or an "
-                        "orientation box in total / maximal mode; straight or parabolic cables; re-check: "
+                        "orientation box in total / maximal mode; sagging cables at a constant orientation; re-check: "
                         "intervalcdpr verify CERT.json)")
     add_run_options(s)
     s.set_defaults(func=cmd_wfw)
@@ -71,9 +71,6 @@ def cmd_wfw(args) -> int:
         "orientation": args.orientation, "orientation_mode": args.orientation_mode,
         "orientation_pieces": args.orientation_pieces, "test": args.test, "domain": args.domain, "eps": args.eps,
         "cable_model": args.cable_model})
-    if args.certificate and job.cable_model == "catenary":
-        raise InputError("--certificate: certificates of catenary workspaces are not available yet "
-                         "(use --cable-model parabolic)")
     if args.certificate and job.cable_model != "straight" and job.mode is not None:
         raise InputError("--certificate: sagging-cable certificates are for a constant orientation")
     check_run_options(args)
