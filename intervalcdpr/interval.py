@@ -53,6 +53,17 @@ def _arr(x) -> np.ndarray:
     return np.asarray(x, dtype=np.float64)
 
 
+def _broadcast(*args) -> list[np.ndarray]:
+    """Float64 arrays of one shape (read-only views where broadcast): the arrays themselves when
+    they already have one shape (the usual case inside contractors; ``np.broadcast_arrays``
+    costs more than the arithmetic on a few thousand elements)."""
+    arrs = [_arr(a) for a in args]
+    shape = arrs[0].shape
+    if all(a.shape == shape for a in arrs):
+        return arrs
+    return np.broadcast_arrays(*arrs)
+
+
 def is_empty(lo, hi) -> np.ndarray:
     """True where the interval is empty."""
     return _arr(lo) > _arr(hi)
@@ -224,12 +235,12 @@ def mul(alo, ahi, blo, bhi):
     if np.ndim(blo) == 0 and np.ndim(bhi) == 0 and math.isfinite(blo) and math.isfinite(bhi) \
             and (blo > 0 or bhi < 0):
         return _mul_by_constant(_arr(alo), _arr(ahi), float(blo), float(bhi))
-    alo, ahi, blo, bhi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi))
+    alo, ahi, blo, bhi = _broadcast(alo, ahi, blo, bhi)
     with np.errstate(invalid="ignore", over="ignore", under="ignore"):
         p1, p2, p3, p4 = alo * blo, alo * bhi, ahi * blo, ahi * bhi
         m = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))     # NaN if some product is
         M = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
-    lo, hi = down(m), up(M)
+        lo, hi = step_down(m, 1), step_up(M, 1)                    # down(m), up(M)
     care = (m != m) | (m == 0.0) | (M == 0.0)
     if care.any():
         lo[care], hi[care] = _mul_zero_rules(alo[care], ahi[care], blo[care], bhi[care])
@@ -281,19 +292,26 @@ def _div_regular(alo, ahi, blo, bhi):
     keeps its sign. ``inf / inf`` (only for the degenerate intervals ``[±inf, ±inf]``) gives an
     unbounded end.
     """
-    alo, ahi, blo, bhi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi))
+    alo, ahi, blo, bhi = _broadcast(alo, ahi, blo, bhi)
     bpos = blo > 0
-    nl = np.where(bpos, alo, ahi)
-    nh = np.where(bpos, ahi, alo)
+    if bpos.all():              # a positive divisor everywhere (the usual case): A's ends as they are
+        nl, nh = alo, ahi
+    else:
+        nl = np.where(bpos, alo, ahi)
+        nh = np.where(bpos, ahi, alo)
     dl = np.where(nl >= 0, bhi, blo)
     dh = np.where(nh >= 0, blo, bhi)
     with np.errstate(invalid="ignore", over="ignore", under="ignore", divide="ignore"):
         ql = nl / dl
         qh = nh / dh
+        dql, uqh = step_down(ql, 1), step_up(qh, 1)                # down(ql), up(qh)
     zl, zh = ql == 0.0, qh == 0.0
-    lo = np.where(zl & ((nl == 0.0) | ~np.signbit(ql)), 0.0, down(ql))
-    hi = np.where(zh & ((nh == 0.0) | np.signbit(qh)), 0.0, up(qh))
-    return np.where(ql != ql, -_INF, lo), np.where(qh != qh, _INF, hi)
+    lo = np.where(zl & ((nl == 0.0) | ~np.signbit(ql)), 0.0, dql)
+    hi = np.where(zh & ((nh == 0.0) | np.signbit(qh)), 0.0, uqh)
+    nan_l, nan_h = ql != ql, qh != qh
+    if nan_l.any() or nan_h.any():
+        return np.where(nan_l, -_INF, lo), np.where(nan_h, _INF, hi)
+    return lo, hi
 
 
 def div_pieces(alo, ahi, blo, bhi):
@@ -362,8 +380,7 @@ def div_to(alo, ahi, blo, bhi, tlo, thi):
     ``T`` (``z*0 = 0`` holds for every ``z``); computed in one pass (it is the
     hot operation of HC4's projections of products), with the same bounds.
     """
-    alo, ahi, blo, bhi, tlo, thi = np.broadcast_arrays(_arr(alo), _arr(ahi), _arr(blo), _arr(bhi),
-                                                       _arr(tlo), _arr(thi))
+    alo, ahi, blo, bhi, tlo, thi = _broadcast(alo, ahi, blo, bhi, tlo, thi)
     emp = (alo > ahi) | (blo > bhi)
     zero_in_b = (blo <= 0) & (0 <= bhi)
     if not np.any(zero_in_b):
