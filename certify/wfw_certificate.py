@@ -252,6 +252,8 @@ class WfwModel(PavingModel):
                     return f"vertex {p + 1}: tension of cable {j + 1} not proven within its bounds"
         for j, (tau, f) in sorted(hull.items()):
             xb2, zb = self.span(j, X)
+            if not xb2 > 0:
+                return f"cable {j + 1}: horizontal span not proven positive on the box (H > 0)"
             w = self.weights[j]
             t2 = catenary_winch_tension_squared(f, xb2, zb, Ls[j], w, tau)
             if t2 is None or not (t2 >= self.tmin[j] * self.tmin[j] and t2 <= self.tmax[j] * self.tmax[j]):
