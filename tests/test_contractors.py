@@ -33,7 +33,7 @@ from hypothesis import strategies as st
 from intervalcdpr import contractors as contractors_module
 from intervalcdpr import polytope
 from intervalcdpr.contractors import (Contractor, Ctc3B, CtcCID, CtcCompo, CtcFixPoint, CtcFwdBwd, CtcHC4, CtcKrawczyk,
-                                      CtcNewton, CtcQuadraticKrawczyk, CtcUnion, empty_rows)
+                                      CtcNewton, CtcQuadraticKrawczyk, CtcUnion, empty_rows, revise)
 from intervalcdpr.expr import System
 from intervalcdpr.polytope import CtcPolytopeHull
 
@@ -557,6 +557,27 @@ def test_hc4_wakes_only_constraints_whose_variables_shrank():
     cnt2 = _instrument(h2)
     h2.contract(lo, hi)
     assert cnt2[0].calls == 1 and cnt2[1].calls <= 2 and cnt2[2].calls <= 2
+
+
+def test_hc4_own_revise_path_equals_the_contract_path():
+    """CtcHC4 reads a CtcFwdBwd's new variable domains without copying the batch; a reviser seen
+    only through contract() (the generic path) gives bit for bit the same boxes, empties included."""
+    S = System([x**2 + y**2 - 1, x * y - sp.Rational(1, 4)], [x, y], inequalities=[x - 2 * y + sp.sqrt(2) / 3])
+    rng = np.random.default_rng(7)
+    c = rng.uniform(-1.5, 1.5, (400, 2))
+    r = rng.uniform(0.0, 0.6, (400, 2))
+    lo, hi = c - r, c + r
+    lo[5], hi[5] = np.inf, -np.inf                       # an empty box in the batch
+    own = CtcHC4(S, ratio=0.0, max_passes=6)
+    generic = CtcHC4(S, ratio=0.0, max_passes=6)
+    _instrument(generic)
+    alo, ahi = own.contract(lo, hi)
+    blo, bhi = generic.contract(lo, hi)
+    np.testing.assert_array_equal(alo, blo)
+    np.testing.assert_array_equal(ahi, bhi)
+    assert np.any(alo > ahi, axis=1).sum() > 1 and np.any(alo < ahi)    # some refuted, some kept
+    # revise() (one constraint, the whole box back) is the same pass
+    np.testing.assert_array_equal(revise(S, 1, lo, hi)[0], CtcFwdBwd(S, 1).contract(lo, hi)[0])
 
 
 def test_hc4_wakes_per_box():

@@ -309,6 +309,23 @@ def test_inclusion_random_expressions(exprs, batch):
         np.testing.assert_array_equal(shi[0], full[1][b])
 
 
+@PROP
+@given(st.lists(expressions, min_size=2, max_size=2), batches())
+def test_compact_tape_computes_the_full_tapes_values(exprs, batch):
+    """Tape.compact: the nodes of some outputs as a tape of their own gives, bit for bit, the
+    full tape's enclosures of those outputs (outputs in any order, repeated, from the functions
+    and from the Jacobian), with no node the outputs do not need."""
+    S = make_system(exprs)
+    lo, hi, _ = batch
+    outs = [int(S.f_nodes[1]), *(int(k) for k in S.jac_nodes.ravel()[:3]), int(S.f_nodes[0]), int(S.f_nodes[1])]
+    vlo, vhi = S.tape.forward(lo, hi, outs)
+    tape, at = S.tape.compact(outs)
+    assert len(tape) == len(S.tape.plan(outs)) <= len(S.tape)
+    clo, chi = tape.forward(lo, hi, at)
+    np.testing.assert_array_equal(clo[at], vlo[outs])
+    np.testing.assert_array_equal(chi[at], vhi[outs])
+
+
 def test_inclusion_case_count():
     """The property test above checked several thousand (box, point) cases (run in file order)."""
     if CASES["points"] == 0:
