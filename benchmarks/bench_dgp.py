@@ -40,7 +40,9 @@ Runs, each measured in CPU seconds of this process (one core, serial backend) an
   search, certification and output: user + sys CPU of the child process) of this tree against a
   previous version (``--baseline DIR``, a ``git worktree`` of an earlier commit), interleaved for
   ``--rounds`` rounds, for the commands of :data:`VERSUS_COMMANDS` (``--cases``); it records the
-  ratio of each round and whether both versions gave the same boxes and equilibria.
+  ratio of each round and whether both versions gave the same boxes and equilibria. The case
+  ``berti-batch`` runs ``profile_dgp_batch.py`` instead (each contractor part on Berti's largest
+  batch, the same boxes alive after each part).
 
 CPU seconds are those of one core: the benchmark sets ``OPENBLAS_NUM_THREADS=1`` (and the OpenMP
 and MKL equivalents) unless they are set already.
@@ -227,7 +229,29 @@ def run_carricato_signfree(time_limit: float) -> list[dict]:
 VERSUS_COMMANDS = {
     "berti": ["dgp", "berti2012-ex1", "--taut", "1,2,3"],
     "carricato-signfree": ["dgp", "carricato2012-4cable", "--taut", "1,2,3,4", "--sign-free", "--backend", "serial"],
+    "berti-batch": None,        # benchmarks/profile_dgp_batch.py: the contractor's parts on one batch
 }
+
+
+def _batch_process(tree: Path, out: Path) -> dict:
+    """``profile_dgp_batch.py`` with the package of ``tree``: CPU per contractor part on Berti's
+    largest batch, and the process's own CPU."""
+    import resource
+    import subprocess
+
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    proc = subprocess.run([sys.executable, str(HERE / "profile_dgp_batch.py"), "--out", str(out)], cwd=tree, env=env,
+                          capture_output=True, text=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        return {"tree": str(tree), "error": proc.stderr.strip().splitlines()[-1:]}
+    doc = json.loads(out.read_text())
+    return {"tree": str(tree), "cpu_s": doc["total_ms"] / 1e3, "boxes": doc["search_boxes"], "complete": True,
+            "process_cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+            "largest_batch": doc["largest_batch"], "parts": doc["parts"],
+            "solutions": [p["alive_after"] for p in doc["parts"]], "certified": None, "undecided": None,
+            "equilibria": None}
 
 
 def _cli_process(tree: Path, args: list[str], out: Path) -> dict:
@@ -267,7 +291,8 @@ def run_versus(baseline: Path, cases: list[str], rounds: int) -> list[dict]:
             runs = []
             for r in range(rounds):
                 for label, tree in (("baseline", baseline), ("this", this)):
-                    rec = _cli_process(tree, VERSUS_COMMANDS[case], Path(tmp) / f"{case}-{label}-{r}.json")
+                    at = Path(tmp) / f"{case}-{label}-{r}.json"
+                    rec = _batch_process(tree, at) if case == "berti-batch" else _cli_process(tree, VERSUS_COMMANDS[case], at)
                     runs.append({"round": r, "which": label, **rec})
             base = [x for x in runs if x["which"] == "baseline" and "cpu_s" in x]
             mine = [x for x in runs if x["which"] == "this" and "cpu_s" in x]
@@ -275,7 +300,9 @@ def run_versus(baseline: Path, cases: list[str], rounds: int) -> list[dict]:
             same = bool(base and mine) and all(
                 (m["boxes"], m["solutions"], m["certified"], m["complete"], m["undecided"])
                 == (b["boxes"], b["solutions"], b["certified"], b["complete"], b["undecided"]) for b, m in zip(base, mine))
-            out.append({"run": f"versus {case}: intervalcdpr {' '.join(VERSUS_COMMANDS[case])}, whole process",
+            what = ("the DGP contractor on Berti's largest batch (profile_dgp_batch.py), CPU of its parts"
+                    if case == "berti-batch" else f"intervalcdpr {' '.join(VERSUS_COMMANDS[case])}, whole process")
+            out.append({"run": f"versus {case}: {what}",
                         "baseline": str(baseline), "rounds": runs, "cpu_ratio_this_over_baseline": ratios,
                         "identical_results": same, "complete": all(x.get("complete") for x in runs),
                         "cpu_s": min(m["cpu_s"] for m in mine) if mine else None,
