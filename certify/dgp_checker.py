@@ -56,7 +56,7 @@ from intervalcdpr.certificate import (CertificateError, Verification, arb_consta
                                       parse_expression, read_field, read_hex_vector, register_kind)
 from intervalcdpr.cover_tree import (COVERED, EMPTY, KEMPTY, NAMES, OPEN, ROOT, SETTLED, SPLIT, UNDECIDED,
                                      WITH_BOX, decode_cover, rebuild_boxes)
-from intervalcdpr.rigorous import ArbSystem, working_precision
+from intervalcdpr.rigorous import F_STRICT, ArbProgram, ArbSystem, working_precision
 
 __all__ = ["DGP_KIND", "verify_dgp", "IntervalProgram", "derive_equations"]
 
@@ -346,8 +346,11 @@ class _Excluder:
         self.sweeps = sweeps
         self.pieces = 0          #: boxes tested, bisection pieces included
         self.f = IntervalProgram(eqs, symbols)
+        self.neq = len(eqs)
+        self.natural = IntervalProgram(list(eqs) + list(slack), symbols)
         d = len(symbols)
-        self.jac_at = [(i, j) for i, e in enumerate(eqs) for j, x in enumerate(symbols) if sympy.diff(e, x) != 0]
+        self.jac_at = [(i, j) for i, e in enumerate(eqs) for j, x in enumerate(symbols)
+                       if x in e.free_symbols and sympy.diff(e, x) != 0]
         self.jac = IntervalProgram([sympy.diff(eqs[i], symbols[j]) for i, j in self.jac_at], symbols)
         self.d = d
         # quadratic equations: the Hessians are constant, |f(m + h) - f(m) - J(m) h| <= ½ hᵀ|H|h
@@ -474,6 +477,18 @@ class _Excluder:
                 dead |= ~(L[k] <= H[k])
         return dead | np.any(~(lo <= hi), axis=1)
 
+    def natural_excluded(self, lo, hi) -> np.ndarray:
+        """Per box: proven free of solutions by the natural extension alone (one forward pass over
+        every constraint, no projection): an equation's enclosure excludes 0, or a slack cable's
+        ``|B_k - A_k|² - ρ_k²`` is proven positive. The cheap first test: most slabs of B ∖ C
+        fall here, and only the rest pay for the projection and the centred form."""
+        if not len(lo):
+            return np.zeros(0, dtype=bool)
+        with np.errstate(all="ignore"):
+            flo, fhi = self.natural(lo, hi)
+        e = self.neq
+        return np.any((flo[:, :e] > 0) | (fhi[:, :e] < 0), axis=1) | np.any(flo[:, e:] > 0, axis=1)
+
     def contract(self, lo, hi):
         """``(lo, hi, empty)``: the boxes contracted by a few sweeps over the constraints (every
         solution in a box stays in its contraction) and the rows proven empty."""
@@ -491,10 +506,11 @@ class _Excluder:
                     empty[alive[dead]] = True
         return lo, hi, empty
 
-    def prove(self, lo, hi, depth: int = MAX_SPLIT_DEPTH) -> np.ndarray:
+    def prove(self, lo, hi, depth: int = MAX_SPLIT_DEPTH, rescue=None) -> np.ndarray:
         """Per box: proven free of solutions, by the projection on the box or on every piece of a
         bisection of its contraction (widest coordinate relative to the domain, at most ``depth``
-        levels)."""
+        levels). ``rescue(lo, hi)``, if given, settles pieces the tests leave by another argument
+        (:class:`_InsideHolders`: the piece lies in a proven uniqueness box)."""
         n = len(lo)
         ok = np.ones(n, dtype=bool)
         owner = np.arange(n)
@@ -502,10 +518,15 @@ class _Excluder:
             if not len(lo):
                 break
             self.pieces += len(lo)
+            ex = self.natural_excluded(lo, hi)
+            lo, hi, owner = lo[~ex], hi[~ex], owner[~ex]
             lo, hi, ex = self.contract(lo, hi)
             lo, hi, owner = lo[~ex], hi[~ex], owner[~ex]
             ex = self.centred_excluded(lo, hi)
             lo, hi, owner = lo[~ex], hi[~ex], owner[~ex]
+            if rescue is not None and len(lo):
+                ex = rescue(lo, hi)
+                lo, hi, owner = lo[~ex], hi[~ex], owner[~ex]
             if level == depth or len(lo) > MAX_PIECES // 2:
                 ok[owner] = False
                 break
@@ -517,6 +538,30 @@ class _Excluder:
             rlo[rows, j] = mid
             lo, hi, owner = np.concatenate([llo, rlo]), np.concatenate([lhi, rhi]), np.concatenate([owner, owner])
         return ok
+
+
+class _InsideHolders:
+    """``rescue`` for :meth:`_Excluder.prove`: per piece, whether it lies inside the uniqueness box
+    ``U`` of a holder (a box Krawczyk proved, in arb, to hold exactly one zero, enclosed in ``Z``).
+    Sound: such a piece holds no zero but, possibly, U's; where the piece meets ``Z`` the holder is
+    recorded in ``touched`` and its zero is accounted for like a COVERED leaf's (listed, or proven
+    not an equilibrium), so no zero is dropped."""
+
+    def __init__(self, holders: list):
+        self.holders = holders
+        self.touched: set[int] = set()
+
+    def __call__(self, lo, hi) -> np.ndarray:
+        done = np.zeros(len(lo), dtype=bool)
+        for h, H in enumerate(self.holders):
+            (ulo, uhi), (zlo, zhi) = H["U"], H["Z"]
+            inside = ~done & np.all(lo >= ulo, axis=1) & np.all(hi <= uhi, axis=1)
+            if not inside.any():
+                continue
+            if np.any(inside & np.all(lo <= zhi, axis=1) & np.all(zlo <= hi, axis=1)):
+                self.touched.add(h)
+            done |= inside
+        return done
 
 
 def _slabs(Blo, Bhi, Clo, Chi):
@@ -713,21 +758,6 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
     arbsys = ArbSystem(eqs, symbols)
     counts = {NAMES[c]: int(np.sum(codes == c)) for c in range(len(NAMES))}
 
-    # 1. what contraction removed, and the EMPTY leaves
-    slo, shi, sown = _slabs(Blo[boxed], Bhi[boxed], Klo[boxed], Khi[boxed])
-    bad = ~ex.prove(slo, shi)
-    if bad.any():
-        out.fails.append(f"{int(bad.sum())} slabs removed by contraction not proven empty "
-                         f"(bisected {MAX_SPLIT_DEPTH} levels)")
-    empty = np.flatnonzero(codes == EMPTY)
-    bad = ~ex.prove(Blo[empty], Bhi[empty])
-    if bad.any():
-        out.fails.append(f"{int(bad.sum())} leaves not proven empty (bisected {MAX_SPLIT_DEPTH} levels)")
-    kempty = np.flatnonzero(codes == KEMPTY)
-    kbad = kempty[~ex.prove(Klo[kempty], Khi[kempty])]
-    still = [i for i in kbad if not arbsys.krawczyk_check(Clo[i], Chi[i]).no_zero]
-    if still:
-        out.fails.append(f"{len(still)} Krawczyk-empty leaves not proven empty")
     # 2. zero holders: ROOT leaves, the uniqueness boxes, the equilibria and slack boundaries
     holders = []        # dict(U=(lo, hi), Z=(lo, hi), kind, ref)
 
@@ -768,6 +798,25 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
                 continue
             listed.append(len(holders))
             holders.append({"U": U, "Z": Z, "kind": kind, "k": k, "data": e})
+    # 1. what contraction removed, and the EMPTY leaves
+    slo, shi, sown = _slabs(Blo[boxed], Bhi[boxed], Klo[boxed], Khi[boxed])
+    # a piece the tests cannot empty may still lie inside a proven uniqueness box U: it holds at
+    # most U's one zero, which is then accounted for like a COVERED leaf's (it must be listed or
+    # proven not an equilibrium); this settles slabs that touch a root (the zero on C's face)
+    inside_u = _InsideHolders(holders)
+    bad = ~ex.prove(slo, shi, rescue=inside_u)
+    if bad.any():
+        out.fails.append(f"{int(bad.sum())} slabs removed by contraction not proven empty "
+                         f"(bisected {MAX_SPLIT_DEPTH} levels)")
+    empty = np.flatnonzero(codes == EMPTY)
+    bad = ~ex.prove(Blo[empty], Bhi[empty], rescue=inside_u)
+    if bad.any():
+        out.fails.append(f"{int(bad.sum())} leaves not proven empty (bisected {MAX_SPLIT_DEPTH} levels)")
+    kempty = np.flatnonzero(codes == KEMPTY)
+    kbad = kempty[~ex.prove(Klo[kempty], Khi[kempty])]
+    still = [i for i in kbad if not arbsys.krawczyk_check(Clo[i], Chi[i]).no_zero]
+    if still:
+        out.fails.append(f"{len(still)} Krawczyk-empty leaves not proven empty")
     # classes of holders proven to hold the same zero (Z_h inside U_h')
     parent = list(range(len(holders)))
 
@@ -780,7 +829,7 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
         if _inside(*holders[a]["Z"], *holders[b]["U"]):
             parent[find(a)] = find(b)
     # 3. the leaves that hold a zero: which classes they refer to
-    referenced = set(find(h) for h in root_leaf.values())
+    referenced = set(find(h) for h in root_leaf.values()) | set(find(h) for h in inside_u.touched)
     aux_nodes = np.flatnonzero(np.isin(codes, (COVERED, SETTLED)))
     for i, a in zip(aux_nodes, t["aux"]):
         if not 0 <= a < len(aux_holder) or aux_holder[a] < 0:
@@ -823,7 +872,8 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
         ha, hb = holders[a], holders[b]
         if not (not _meets(*ha["Z"], *hb["U"]) or not _meets(*hb["Z"], *ha["U"]) or not _meets(*ha["Z"], *hb["Z"])):
             out.fails.append(f"{ha['kind']} {ha['k'] + 1} and {hb['kind']} {hb['k'] + 1}: not proven distinct")
-    eq_count, bd_count, stable = 0, 0, 0
+    eq_count, bd_count, stable, stable_bad = 0, 0, 0, 0
+    stab = _Stability(robot, tuple(i - 1 for i in taut), extra, tensions, symbols)
     for h in listed:
         H = holders[h]
         Z = H["Z"]
@@ -853,7 +903,11 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
                 out.fails.append(f"{label}: a tension not proven positive (listed as an equilibrium)")
                 continue
             eq_count += 1
-            stable += H["data"].get("stable") is True
+            proven, claimed = stab(*Z), H["data"].get("stable")
+            if claimed is not None and claimed is not proven:
+                out.fails.append(f"{label}: claimed stable={claimed}, proven {proven}")
+                stable_bad += 1
+            stable += proven is True
     out.equilibria, out.stable_claimed = eq_count, stable
     # 5. the claims
     claims = read_field(prob, "claims", where)
@@ -868,11 +922,101 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
     noun = f"{eq_count} equilibri{'um' if eq_count == 1 else 'a'}"
     count = f"exactly {noun}" if out.complete else f"{noun} proven (others may lie in what is not covered)"
     out.lines.append(f"taut set {_fmt_set(taut)}: {cover}; {count}"
-                     f" ({stable} stable, as claimed: not re-proven)"
+                     f" ({stable} stable, re-proven)"
                      + (f", {bd_count} slack boundar{'y' if bd_count == 1 else 'ies'}" if bd_count else "")
                      + f" [{counts['split'] + sum(counts[k] for k in NAMES if k != 'split')} nodes, "
                        f"{len(slo)} slabs, {ex.pieces} boxes tested]")
     return out
+
+
+# ----------------------------------------------------------------------------
+# stability: the inertia of the reduced Hessian, re-proven
+# ----------------------------------------------------------------------------
+
+def _skew3(v) -> sympy.Matrix:
+    return sympy.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def _kkt_matrix(robot: dict, taut: tuple, extra: dict, tensions: list) -> tuple[sympy.Matrix, list]:
+    """The bordered KKT matrix ``K = [[H, G], [Gᵀ, 0]]`` of the taut set (sympy, in the set's
+    variables) and the multipliers ``μ_i = τ_i / ρ_i``, derived here from the robot: potential
+    ``−F·x_G``, constraints ``½(|s_i|² − ρ_i²) ≤ 0`` with ``s_i = B_i − A_i``, local coordinates
+    ``v = (δG, θ)``, ``r_i = B_i − G``, ``J_i = [I, −[r_i]×]``: ``G = [s_i ; r_i × s_i]`` and
+    ``H = Σ μ_i (J_iᵀ J_i + blockdiag(0, ½(s_i r_iᵀ + r_i s_iᵀ) − (s_i·r_i) I))`` (PROBLEMS.md §4.5)."""
+    Gp, B, A, rho = extra["G"], extra["points"], robot["A"], robot["rho"]
+    H = sympy.zeros(6, 6)
+    cols, mus = [], []
+    for i in taut:
+        r, sv = B[i] - Gp, B[i] - A[i]
+        mu = tensions[i] / rho[i]
+        J = sympy.Matrix.hstack(sympy.eye(3), -_skew3(r))
+        S = sympy.zeros(6, 6)
+        S[3:, 3:] = (sv * r.T + r * sv.T) / 2 - sv.dot(r) * sympy.eye(3)
+        H += mu * (J.T * J + S)
+        cols.append(sympy.Matrix.vstack(sv, r.cross(sv)))
+        mus.append(mu)
+    Gm = sympy.Matrix.hstack(*cols)
+    k = len(taut)
+    K = sympy.zeros(6 + k, 6 + k)
+    K[:6, :6], K[:6, 6:], K[6:, :6] = H, Gm, Gm.T
+    return K, mus
+
+
+def _inertia_arb(Kb: list, n: int) -> tuple[int, int] | None:
+    """``(n_pos, n_neg)`` of every symmetric matrix in the arb enclosure ``Kb`` (n×n, row-major),
+    or None. With V the float eigenvectors of K's midpoint, ``M = Vᵀ K V`` is enclosed in arb; if
+    every Gershgorin disc of M (centre ``M_ii``, radius ``Σ_{j≠i} |M_ij|``) misses 0, M is
+    nonsingular (so V is, and by Sylvester's law of inertia M and K have the same inertia), and
+    the discs on each side of 0 hold as many eigenvalues as there are discs (Gershgorin's
+    continuity argument: the two sides' unions are disjoint)."""
+    mid = np.array([[float(Kb[a * n + b].mid()) for b in range(n)] for a in range(n)])
+    if not np.all(np.isfinite(mid)):
+        return None
+    _, V = np.linalg.eigh(0.5 * (mid + mid.T))
+    Va = [[arb(float(V[a, b])) for b in range(n)] for a in range(n)]
+    KV = [[sum((Kb[a * n + c] * Va[c][b] for c in range(n)), arb(0)) for b in range(n)] for a in range(n)]
+    pos = neg = 0
+    for i in range(n):
+        row = [sum((Va[c][i] * KV[c][j] for c in range(n)), arb(0)) for j in range(n)]
+        rad = sum((abs(row[j]) for j in range(n) if j != i), arb(0))
+        if row[i] - rad > 0:
+            pos += 1
+        elif row[i] + rad < 0:
+            neg += 1
+        else:
+            return None
+    return pos, neg
+
+
+class _Stability:
+    """Per equilibrium, its stability re-proven over its existence enclosure ``Z`` (every point of
+    it, hence the equilibrium): ``True`` (strict local minimum of the potential: every ``μ_i > 0``
+    and the reduced Hessian positive definite, i.e. the KKT inertia is ``(6, k)``, Gould 1985),
+    ``False`` (every ``μ_i > 0`` and a negative eigenvalue of the reduced Hessian: inertia with more
+    than k negative), or ``None`` (not provable here: a multiplier not proven positive, more than 6
+    taut cables, or the inertia not proven)."""
+
+    def __init__(self, robot: dict, taut: tuple, extra: dict, tensions: list, symbols: list):
+        self.k = len(taut)
+        self.prog = None
+        if self.k <= 6:
+            K, mus = _kkt_matrix(robot, taut, extra, tensions)
+            self.n = 6 + self.k
+            self.prog = ArbProgram(list(K) + mus, symbols, F_STRICT)
+
+    def __call__(self, lo, hi) -> bool | None:
+        if self.prog is None:
+            return None
+        xs = [arb(float(a)).union(arb(float(b))) for a, b in zip(lo, hi)]
+        vals = self.prog(xs)
+        n = self.n
+        Kb, mus = vals[:n * n], vals[n * n:]
+        if not all(v.is_finite() for v in vals) or not all(m > 0 for m in mus):
+            return None
+        inertia = _inertia_arb(Kb, n)
+        if inertia is None or inertia[1] < self.k or inertia[0] < self.k:
+            return None
+        return inertia[1] == self.k
 
 
 # ----------------------------------------------------------------------------
@@ -1048,7 +1192,7 @@ def verify_dgp(data: dict) -> Verification:
     lines.extend("  " + f for f in fails[:20])
     lines.append(f"{len(seen)} taut sets{' (every one)' if spec == 'all' else ''}: "
                  + ("every domain covered" if all_complete else "NOT every domain covered")
-                 + f"; {'exactly' if all_complete else 'at least'} {total_eq} equilibria ({total_stable} stable, as claimed); "
+                 + f"; {'exactly' if all_complete else 'at least'} {total_eq} equilibria ({total_stable} stable, re-proven); "
                  + ("all claims hold" if ok else "NOT all claims hold"))
     return Verification(ok, lines)
 

@@ -45,7 +45,7 @@ def test_certificate_verifies_and_says_what_it_proved(run, cert):
     v = verify(cert)
     assert v.ok, "\n".join(v.lines)
     text = "\n".join(v.lines)
-    assert "taut set {1,3}: the domain is covered; exactly 1 equilibrium" in text
+    assert "taut set {1,3}: the domain is covered; exactly 1 equilibrium (1 stable, re-proven)" in text
     assert "taut set {1}:" in text and "exactly 1 equilibria" in v.lines[-1] and "all claims hold" in v.lines[-1]
 
 
@@ -146,6 +146,7 @@ def _change_length(c):
     (lambda c: c["problems"][0]["claims"].update(equilibria=2), "claims 2 equilibria"),
     (lambda c: c["meta"].update(equilibria=3), "meta.equilibria"),
     (lambda c: c["problems"][1]["claims"].update(families=1), "families"),
+    (lambda c: c["problems"][0]["equilibria"][0].update(stable=False), "claimed stable=False, proven True"),
 ])
 def test_tampered_certificate_fails(cert, tamper, expect):
     c = copy.deepcopy(cert)
@@ -230,3 +231,44 @@ def test_fuzzed_fields_are_exit_1_or_2_never_a_crash(small, tmp_path, capsys, pa
         err = capsys.readouterr().err
         assert code in (1, 2) and "Traceback" not in err
     run()
+
+
+def test_inertia_of_interval_matrices_matches_numpy():
+    """The checker's inertia (Gershgorin on Vᵀ K V in arb) against numpy's eigenvalues of random
+    symmetric matrices, point and slightly widened: when it answers, it is the true inertia of
+    every matrix of the enclosure (checked at the midpoint and at random members)."""
+    from flint import arb
+    from certify.dgp_checker import _inertia_arb
+    rng = np.random.default_rng(7)
+    answered = 0
+    for trial in range(60):
+        n = int(rng.integers(3, 10))
+        A = rng.normal(size=(n, n))
+        A = A + A.T
+        r = [0.0, 1e-9, 1e-3][trial % 3]
+        Kb = [arb(float(A[a, b])).union(arb(float(A[a, b] + r))) if r else arb(float(A[a, b]))
+              for a in range(n) for b in range(n)]
+        got = _inertia_arb(Kb, n)
+        if got is None:
+            continue
+        answered += 1
+        for _ in range(3):
+            E = rng.uniform(0, r, size=(n, n)) if r else np.zeros((n, n))
+            M = A + np.triu(E) + np.triu(E, 1).T
+            ev = np.linalg.eigvalsh(M)
+            assert got == (int(np.sum(ev > 0)), int(np.sum(ev < 0)))
+    assert answered >= 40
+
+
+def test_a_piece_inside_a_uniqueness_box_is_accounted_not_dropped():
+    """The rescue of a piece the checker's tests cannot empty: inside a proven uniqueness box U, it
+    may hold only U's zero, which is then recorded (touched) for the accounting; a piece that
+    sticks out of every U is not rescued."""
+    from certify.dgp_checker import _InsideHolders
+    U = (np.zeros(2), np.ones(2))
+    Z = (np.full(2, 0.5), np.full(2, 0.5 + 1e-9))
+    r = _InsideHolders([{"U": U, "Z": Z}])
+    lo = np.array([[0.1, 0.1], [0.6, 0.6], [0.9, 0.9]])
+    hi = np.array([[0.2, 0.2], [0.7, 0.7], [1.1, 1.0]])
+    assert list(r(lo, hi)) == [True, True, False] and not r.touched
+    assert list(r(np.array([[0.4, 0.4]]), np.array([[0.5, 0.6]]))) == [True] and r.touched == {0}
