@@ -72,12 +72,27 @@ _INF = np.inf
 # the checker's own interval arithmetic: numpy, one nextafter outward per operation
 # ----------------------------------------------------------------------------
 
+_MAXF = np.finfo(float).max
+_ULP = 2.0 ** -52
+_TINY = 2.0 ** -1074
+
+
+def _step(x):
+    """At least one ulp of ``x``: ``|x| 2^-52`` (exact: a power-of-two scaling) plus the smallest
+    subnormal (for 0 and subnormals, where the product underflows); finite for infinite ``x``."""
+    return np.minimum(np.abs(x), _MAXF) * _ULP + _TINY
+
+
 def _down(x):
-    return np.nextafter(x, -_INF)
+    """A float ``<= nextafter(x, -inf)``: ``x − s`` with ``s >= ulp(x)`` rounds (to nearest,
+    monotone) to at most ``x`` minus one ulp below it, which is representable; ``+inf`` (an
+    overflow) becomes the largest float, NaN stays NaN. Several times cheaper than nextafter."""
+    return np.minimum(x - _step(x), _MAXF)
 
 
 def _up(x):
-    return np.nextafter(x, _INF)
+    """A float ``>= nextafter(x, +inf)`` (mirror of :func:`_down`)."""
+    return np.maximum(x + _step(x), -_MAXF)
 
 
 def _add(a, b):
@@ -349,15 +364,20 @@ class _Excluder:
         self.neq = len(eqs)
         self.natural = IntervalProgram(list(eqs) + list(slack), symbols)
         d = len(symbols)
-        self.jac_at = [(i, j) for i, e in enumerate(eqs) for j, x in enumerate(symbols)
-                       if x in e.free_symbols and sympy.diff(e, x) != 0]
-        self.jac = IntervalProgram([sympy.diff(eqs[i], symbols[j]) for i, j in self.jac_at], symbols)
+        index = {x: j for j, x in enumerate(symbols)}
+        # derivatives only along the variables an expression holds (sympy's diff is slow)
+        grad = {(i, index[x]): sympy.diff(e, x) for i, e in enumerate(eqs) for x in e.free_symbols}
+        grad = {ij: g for ij, g in sorted(grad.items()) if g != 0}
+        self.jac_at = list(grad)
+        self.jac = IntervalProgram([grad[ij] for ij in self.jac_at], symbols)
         self.d = d
         # quadratic equations: the Hessians are constant, |f(m + h) - f(m) - J(m) h| <= ½ hᵀ|H|h
         self.hess = None
-        hs = [sympy.hessian(e, symbols) for e in eqs]
-        if all(not any(v.free_symbols for v in H) for H in hs):
-            self.hess = np.array([[[_constant(abs(v))[1] for v in H.row(i)] for i in range(d)] for H in hs])
+        if all(not any(x.free_symbols for x in (sympy.diff(g, y) for y in g.free_symbols)) for g in grad.values()):
+            self.hess = np.zeros((len(eqs), d, d))
+            for (i, j), g in grad.items():
+                for y in g.free_symbols:
+                    self.hess[i, j, index[y]] = _constant(abs(sympy.diff(g, y)))[1]
 
     def centred_excluded(self, lo, hi) -> np.ndarray:
         """Per box: proven free of zeros by the preconditioned mean-value form: with m the box's

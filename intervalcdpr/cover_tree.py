@@ -33,7 +33,7 @@ import zlib
 import numpy as np
 
 __all__ = ["OPEN", "SPLIT", "EMPTY", "COVERED", "KEMPTY", "ROOT", "SETTLED", "UNDECIDED", "WITH_BOX", "WITH_AUX",
-           "SPLIT_RATIO", "encode_cover", "decode_cover", "rebuild_boxes"]
+           "SPLIT_RATIO", "encode_cover", "decode_cover", "rebuild_boxes", "merge_empty_subtrees"]
 
 OPEN, SPLIT, EMPTY, COVERED, KEMPTY, ROOT, SETTLED, UNDECIDED = range(8)
 #: the codes of the nodes that carry a contracted box ``C`` (the others: ``C = B`` or none)
@@ -182,7 +182,7 @@ def _checker_boxes(tr, roots: dict[int, tuple]) -> dict:
 
 
 def encode_cover(domain_lo: np.ndarray, domain_hi: np.ndarray, trees: list,
-                 aux_map: list[np.ndarray]) -> tuple[dict, dict]:
+                 aux_map: list[np.ndarray], merge_height: int = 0) -> tuple[dict, dict]:
     """One preorder tree over the box ``[domain_lo, domain_hi]`` from the solver's chunk
     ``trees`` (:class:`~intervalcdpr.solver.CoverTree`, in the chunks' order; their roots
     partition the domain, a chunk's OPEN leaves are continued by later chunks' roots inside them).
@@ -193,7 +193,8 @@ def encode_cover(domain_lo: np.ndarray, domain_hi: np.ndarray, trees: list,
     The boxes are the checker's (quantized contractions, the solver's cuts rounded to the
     quantum), followed alongside the solver's own. Where the chunks' roots do not tile a box, it
     is cut (SPLIT without contraction) along a face that separates them; a part no chunk covered
-    is an OPEN leaf."""
+    is an OPEN leaf. ``merge_height`` > 0: all-EMPTY subtrees up to that height are stored as one
+    EMPTY leaf (:func:`merge_empty_subtrees`: smaller files, more work for the checker)."""
     d = len(domain_lo)
     unused = {(t, r): (tr.roots_lo[r], tr.roots_hi[r]) for t, tr in enumerate(trees) for r in range(len(tr.roots_lo))}
     root_box: list[dict] = [{} for _ in trees]     # the checker's boxes of the chunks' roots
@@ -269,12 +270,51 @@ def encode_cover(domain_lo: np.ndarray, domain_hi: np.ndarray, trees: list,
                     aux.append(int(aux_map[t][tr.aux[i]]))
     codes_a = np.array(codes, dtype=np.uint8)
     q = np.frombuffer(b"".join(qs), dtype=np.uint8).reshape(-1, 2 * d)
+    if merge_height > 0:
+        codes_a, keep = merge_empty_subtrees(codes_a, merge_height)
+        var, kcut, q = [var[k] for k in keep], [kcut[k] for k in keep], q[keep]
     lb = np.array([np.concatenate(x) for x in leafbox], dtype="<f8").reshape(-1, 2 * d)
     tree = {"nodes": int(len(codes_a)), "codes": _pack(codes_a), "var": _pack(np.array(var, dtype=np.uint8)),
             "cut": _pack(_shuffle(np.array(kcut, dtype="<u8"))), "contracted": _pack(q.T.copy()),
             "leaf_boxes": _pack(lb), "aux": _pack(np.array(aux, dtype="<i4"))}
     counts = {name: int(np.sum(codes_a == c)) for c, name in enumerate(NAMES)}
     return tree, counts
+
+
+def merge_empty_subtrees(codes: np.ndarray, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """The preorder tree ``codes`` with every subtree of height at most ``height`` whose leaves are
+    all EMPTY replaced by one EMPTY leaf (its box the subtree's root box), and the indices, among
+    the SPLIT nodes, of those kept (their var, cut and contraction stay; the merged ones go).
+
+    Why: such a subtree is a bisection the solver used to empty a box; the checker proves the box
+    empty on its own (projection, centred form, its own bisection) instead of proving the removed
+    slabs of every node (up to 2d each) and every leaf: fewer bytes. Measured on Berti ex. 1
+    (docs/certificates.md): height 1 gives 0.59 MB instead of 1.01 MB, height 2 0.39 MB, but the
+    checker's own bisection then tests more boxes (verify 1.6x, 2.6x the CPU). The cover is unchanged (the leaf's box is the region the subtree covered); only the checker's
+    proof of it differs, and if it cannot prove it the check fails: soundness never rests on it."""
+    n = len(codes)
+    cl = codes.tolist()
+    sz = [1] * n
+    pu = [0 if c == EMPTY else -1 for c in cl]       # height of an all-EMPTY subtree, or -1
+    for i in range(n - 1, -1, -1):
+        if cl[i] == SPLIT:
+            a = i + 1
+            b = a + sz[a]
+            sz[i] = 1 + sz[a] + sz[b]
+            pu[i] = 1 + max(pu[a], pu[b]) if pu[a] >= 0 and pu[b] >= 0 else -1
+    out, keep = [], []
+    i = 0
+    split_rank = np.cumsum(codes == SPLIT) - (codes == SPLIT)      # rank of node i among SPLIT nodes
+    while i < n:
+        if cl[i] == SPLIT and 0 <= pu[i] <= height:
+            out.append(EMPTY)
+            i += sz[i]
+            continue
+        out.append(cl[i])
+        if cl[i] == SPLIT:
+            keep.append(int(split_rank[i]))
+        i += 1
+    return np.array(out, dtype=np.uint8), np.array(keep, dtype=np.int64)
 
 
 #: the node codes' names (reports)

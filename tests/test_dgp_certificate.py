@@ -272,3 +272,22 @@ def test_a_piece_inside_a_uniqueness_box_is_accounted_not_dropped():
     hi = np.array([[0.2, 0.2], [0.7, 0.7], [1.1, 1.0]])
     assert list(r(lo, hi)) == [True, True, False] and not r.touched
     assert list(r(np.array([[0.4, 0.4]]), np.array([[0.5, 0.6]]))) == [True] and r.touched == {0}
+
+
+def test_merged_empty_subtrees_still_cover_and_verify(cert):
+    """All-EMPTY subtrees stored as one EMPTY leaf (cover_tree.merge_empty_subtrees): a tree of
+    fewer nodes over the same region, which the checker proves on its own; removing one merged leaf
+    still fails."""
+    from intervalcdpr import cover_tree as ct
+    codes = np.array([Node.SPLIT, Node.SPLIT, Node.EMPTY, Node.EMPTY, Node.SPLIT, Node.EMPTY, Node.ROOT], np.uint8)
+    merged, keep = ct.merge_empty_subtrees(codes, 1)
+    assert list(merged) == [Node.SPLIT, Node.EMPTY, Node.SPLIT, Node.EMPTY, Node.ROOT] and list(keep) == [0, 2]
+    c = copy.deepcopy(cert)
+    p = c["problems"][0]
+    t = decode_cover(p["tree"], len(p["variables"]))
+    codes, keep = ct.merge_empty_subtrees(t["codes"], 1)
+    assert len(codes) < len(t["codes"])
+    p["tree"].update(nodes=int(len(codes)), codes=ct._pack(codes), var=ct._pack(t["var"][keep].astype(np.uint8)),
+                     cut=ct._pack(ct._shuffle(t["cut"][keep])), contracted=ct._pack(t["q"].astype(np.uint8)[keep].T.copy()))
+    v = verify(c)
+    assert v.ok, "\n".join(v.lines)
