@@ -291,3 +291,18 @@ def test_merged_empty_subtrees_still_cover_and_verify(cert):
                      cut=ct._pack(ct._shuffle(t["cut"][keep])), contracted=ct._pack(t["q"].astype(np.uint8)[keep].T.copy()))
     v = verify(c)
     assert v.ok, "\n".join(v.lines)
+
+
+def test_outward_steps_are_at_least_nextafter():
+    """The checker's cheap outward step is at least one ulp, on every scale, at 0, subnormals,
+    the largest floats and infinities (an overflow becomes the largest float, never NaN)."""
+    from certify.dgp_checker import _down, _up
+    rng = np.random.default_rng(3)
+    big = np.finfo(float).max
+    x = np.concatenate([rng.normal(size=20000) * 10.0 ** rng.integers(-320, 308, 20000),
+                        [0.0, -0.0, 5e-324, -5e-324, 2.0 ** -1022, 1.0, 2.0, big, -big, np.inf, -np.inf]])
+    with np.errstate(all="ignore"):
+        lo, hi = _down(x), _up(x)
+    fin = np.isfinite(x)
+    assert np.all(lo[fin] <= np.nextafter(x[fin], -np.inf)) and np.all(hi[fin] >= np.nextafter(x[fin], np.inf))
+    assert _down(np.array([np.inf]))[0] == big and _up(np.array([-np.inf]))[0] == -big
