@@ -52,9 +52,16 @@ def without_times(x):
     return x
 
 
+#: the environment of the processes started here: this checkout's code first on their path, so that
+#: the scheduler, the workers and the command run it, not another installed copy of the package
+CHILD_ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (str(HERE.parent), os.environ.get("PYTHONPATH"))
+                                                         if p)}
+
+
 def run_cli(argv: list[str]) -> dict:
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "intervalcdpr.cli", *argv], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "intervalcdpr.cli", *argv], capture_output=True, text=True,
+                          env=CHILD_ENV)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"intervalcdpr {' '.join(argv)} failed: {proc.stderr.strip()[-400:]}")
@@ -80,12 +87,13 @@ def main(argv=None) -> int:
         log = open(tmp / "scheduler.log", "w")
         logs.append(log)
         started.append(subprocess.Popen([dask_cmd, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                         "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT))
+                                         "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT, env=CHILD_ENV))
         for k in range(args.workers):
             log = open(tmp / f"worker{k}.log", "w")
             logs.append(log)
             started.append(subprocess.Popen([dask_cmd, "worker", address, "--nthreads", "1", "--no-dashboard",
-                                             "--host", "127.0.0.1"], stdout=log, stderr=subprocess.STDOUT))
+                                             "--host", "127.0.0.1"], stdout=log, stderr=subprocess.STDOUT,
+                                            env=CHILD_ENV))
         from distributed import Client
 
         with Client(address, timeout="60s") as c:        # wait until every worker has joined

@@ -41,8 +41,15 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-import sympy as sp
+from intervalcdpr.blas import limit_threads_before_numpy
+
+# one BLAS thread in this process (its serial runs), as the command line and the workers have: with
+# OpenBLAS unpinned, the serial run's process spent 19.9 s of CPU for its chunks' 16.6 s (its
+# second BLAS thread), and took the second core from the other processes
+limit_threads_before_numpy()
+
+import numpy as np  # noqa: E402
+import sympy as sp  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 
@@ -98,14 +105,20 @@ class TimedPaveJob(PaveJob):
         out = super().run_chunk(lo, hi, w0, max_boxes, *args, **kwargs)
         os1 = os.times()
         # cpu: the whole worker process (its other threads too); thread: the chunk's own thread
+        # bytes of the arrays the chunk sends back to the parent (inner/outer/boundary boxes, leftover)
+        sent = sum(a.nbytes for a in out.partial[:6]) + out.remaining_lo.nbytes + out.remaining_hi.nbytes
         timing = {"pid": os.getpid(), "start": t0, "wall": time.time() - t0, "cpu": time.process_time() - c0,
-                  "thread": time.thread_time() - th0, "sys": os1.system - os0.system, "boxes": out.boxes}
+                  "thread": time.thread_time() - th0, "sys": os1.system - os0.system, "boxes": out.boxes,
+                  "bytes": sent}
         return dataclasses.replace(out, partial=(out.partial, timing))
 
     def merge(self, outputs, unexplored_lo, unexplored_hi, budget_stopped):
         self.timings = [o.partial[1] for o in outputs]
         plain = [dataclasses.replace(o, partial=o.partial[0]) for o in outputs]
-        return super().merge(plain, unexplored_lo, unexplored_hi, budget_stopped)
+        t = time.process_time()
+        res = super().merge(plain, unexplored_lo, unexplored_hi, budget_stopped)
+        self.merge_cpu = time.process_time() - t        # the parent's final merge (CPU seconds)
+        return res
 
 
 def timed_run(job: TimedPaveJob, run_kw: dict, workers: int, **backend) -> dict:
@@ -129,6 +142,8 @@ def timed_run(job: TimedPaveJob, run_kw: dict, workers: int, **backend) -> dict:
             # fraction of workers x run time spent inside chunks (< 1: idle workers, overheads)
             "worker_busy_fraction": chunk_wall / (workers * wall) if wall else None,
             "worker_pids": sorted({t["pid"] for t in tm}),
+            # what the chunks send back to the parent, and the parent's final merge
+            "result_bytes": sum(t["bytes"] for t in tm), "merge_cpu_s": job.merge_cpu,
             "boxes": res.stats.boxes, "chunks": last.chunks_done if last else 0,
             "chunk_timings": [{"pid": t["pid"], "start_s": round(t["start"] - t0, 4), "wall_s": round(t["wall"], 4),
                                "cpu_s": round(t["cpu"], 4), "boxes": t["boxes"]} for t in tm]}

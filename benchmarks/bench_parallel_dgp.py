@@ -30,6 +30,12 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from intervalcdpr.blas import limit_threads_before_numpy  # noqa: E402
+
+# one BLAS thread in this process (its serial runs), as the command line and the workers have: an
+# unpinned OpenBLAS doubled the serial run's CPU here (87.3 s against the loky workers' 40.8 s for
+# the same 343 238 boxes) and took the second core from the other processes
+limit_threads_before_numpy()
 from _env import environment, git_commit, speed_probe  # noqa: E402
 
 from intervalcdpr.robot import load_robot  # noqa: E402
@@ -47,31 +53,65 @@ def comparable(res) -> dict:
     return strip(json.loads(json.dumps(res.to_dict(), default=float)))
 
 
-def children_cpu() -> float:
-    """CPU seconds (user + sys) of this process's living child processes (loky's workers, a
-    LocalCluster's nannies and workers), read from the system (psutil, a dependency of distributed)."""
+def children_cpu() -> dict[int, float]:
+    """CPU seconds (user + sys) of each living child process of this one (loky's workers, a
+    LocalCluster's nannies and workers), by pid, read from the system (psutil, a dependency of
+    distributed)."""
     import psutil
 
-    total = 0.0
+    out = {}
     for p in psutil.Process().children(recursive=True):
         try:
             t = p.cpu_times()
-            total += t.user + t.system
+            out[p.pid] = t.user + t.system
         except psutil.Error:
             pass
-    return total
+    return out
 
 
 def timed(job: DgpJob, **backend) -> dict:
     c0, w0, k0 = time.process_time(), time.perf_counter(), children_cpu()
     res = job.run(**backend)
     wall = time.perf_counter() - w0
+    cpu_main = time.process_time() - c0
     # the workers' CPU during the run (loky's and a LocalCluster's workers are children of this
-    # process; a cluster started elsewhere is not counted)
-    return {"result": res, "wall_s": wall, "cpu_main_s": time.process_time() - c0,
-            "cpu_workers_s": children_cpu() - k0,
+    # process; a cluster started elsewhere is not counted), per process (> 0.5 s: the busy ones)
+    k1 = children_cpu()
+    per = sorted((v - k0.get(pid, 0.0) for pid, v in k1.items()), reverse=True)
+    busy = [c for c in per if c > 0.5]
+    # An estimate, not a measurement: the wall time had the run's processes had the cores to
+    # themselves, taken as the CPU of its busiest process (the main one serially; a worker otherwise).
+    # It leaves out the time a worker waited for work, so it is a lower bound of that wall time.
+    dedicated = max([cpu_main] + busy)
+    return {"result": res, "wall_s": wall, "cpu_main_s": cpu_main,
+            "cpu_workers_s": sum(per), "cpu_per_worker_s": busy, "dedicated_wall_estimate_s": dedicated,
             "boxes": res.stats["boxes"], "equilibria": len(res.equilibria), "complete": res.complete,
             "sets": [{"taut": [i + 1 for i in s.taut], "boxes": s.boxes, "time_s": s.time} for s in res.subsets]}
+
+
+def write(args, env, probe, runs, dask_desc, rounds_done: int) -> bool:
+    """Summarise the rounds run so far and write the JSON (after every round: a long run stopped
+    early keeps its finished rounds); whether every backend gave the serial result."""
+    best = {be: min(rs, key=lambda r: r["wall_s"]) for be, rs in runs.items()}
+    t_ser = best["serial"]["wall_s"]
+    summary = {f"serial_over_{be}": t_ser / r["wall_s"] for be, r in best.items() if be != "serial"}
+    # per round, each backend against the serial run of the same round (interleaved)
+    summary["per_round"] = [{be: runs["serial"][k]["wall_s"] / runs[be][k]["wall_s"] for be in runs if be != "serial"}
+                            for k in range(rounds_done)]
+    # the estimate with the cores to themselves (see timed): per round, serial over each backend
+    summary["per_round_estimate_with_dedicated_cores"] = [
+        {be: runs["serial"][k]["dedicated_wall_estimate_s"] / runs[be][k]["dedicated_wall_estimate_s"]
+         for be in runs if be != "serial"} for k in range(rounds_done)]
+    identical = all(r["identical_to_serial"] for rs in runs.values() for r in rs)
+    print(json.dumps(summary, indent=1))
+    out = {"benchmark": "parallel DGP: solve_dgp serial vs loky vs dask", "robot": args.robot, "taut": args.taut,
+           "settings": {"n_jobs": args.n_jobs, "dask": dask_desc, "rounds": rounds_done},
+           "environment": env, "speed_probe_ms": probe, "git_commit_at_end": git_commit(),
+           "loadavg_at_end": list(os.getloadavg()), "runs": runs, "summary": summary, "all_identical": identical}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=1, default=float))
+    print(f"wrote {args.out}; results identical on every backend: {identical}", file=sys.stderr)
+    return identical
 
 
 def main(argv=None) -> int:
@@ -118,9 +158,17 @@ def main(argv=None) -> int:
                                                    dashboard_address=None)
                             client = Client(cluster)
                             dask_desc = f"LocalCluster(n_workers={n}, threads_per_worker=1, processes=True)"
-                        client.wait_for_workers(1)
+                        # every worker, before the first timed run (a LocalCluster starts them one by one)
+                        client.wait_for_workers(args.dask_workers or args.n_jobs if not args.scheduler else 1)
                     r = timed(job, backend="dask", client=client)
                     r["dask_workers"] = len(client.nthreads())
+                    if cluster is not None:
+                        # the LocalCluster lives for its run only: left idle through the next rounds'
+                        # serial and loky runs, its workers (about 9 s of CPU each in a 430 s run) and
+                        # its scheduler (in this process) took CPU from them
+                        client.close()
+                        cluster.close()
+                        client = cluster = None
                 res = r.pop("result")
                 mine = comparable(res)
                 if ref is None:
@@ -129,30 +177,16 @@ def main(argv=None) -> int:
                 r["round"] = rnd + 1
                 runs[be].append(r)
                 print(f"  {be}: {r['wall_s']:.2f} s wall, {r['cpu_main_s']:.2f} s CPU in this process, "
-                      f"{r['cpu_workers_s']:.2f} s in its child processes, "
+                      f"{r['cpu_workers_s']:.2f} s in its child processes {r['cpu_per_worker_s']}, "
                       f"{r['boxes']} boxes, {r['equilibria']} equilibria, identical: {r['identical_to_serial']}",
                       file=sys.stderr, flush=True)
+            write(args, env, probe + [speed_probe()], runs, dask_desc, rnd + 1)
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
-    probe.append(speed_probe())
-    best = {be: min(rs, key=lambda r: r["wall_s"]) for be, rs in runs.items()}
-    t_ser = best["serial"]["wall_s"]
-    summary = {f"serial_over_{be}": t_ser / r["wall_s"] for be, r in best.items() if be != "serial"}
-    # per round, each backend against the serial run of the same round (interleaved)
-    summary["per_round"] = [{be: runs["serial"][k]["wall_s"] / runs[be][k]["wall_s"] for be in runs if be != "serial"}
-                            for k in range(args.rounds)]
-    identical = all(r["identical_to_serial"] for rs in runs.values() for r in rs)
-    print(json.dumps(summary, indent=1))
-    out = {"benchmark": "parallel DGP: solve_dgp serial vs loky vs dask", "robot": args.robot, "taut": args.taut,
-           "settings": {"n_jobs": args.n_jobs, "dask": dask_desc, "rounds": args.rounds},
-           "environment": env, "speed_probe_ms": probe, "git_commit_at_end": git_commit(),
-           "loadavg_at_end": list(os.getloadavg()), "runs": runs, "summary": summary, "all_identical": identical}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=1, default=float))
-    print(f"wrote {args.out}; results identical on every backend: {identical}", file=sys.stderr)
+    identical = write(args, env, probe + [speed_probe()], runs, dask_desc, args.rounds)
     assert identical, "backends disagree"
     return 0
 

@@ -7,6 +7,10 @@ its path in this tree (``(0,)``, ``(0, 2)``, ...), its output depends only on
 its boxes, and the final merge takes the outputs in the order of the names.
 So the result does not depend on the backend, the number of workers or the
 order in which chunks finished: serial, joblib and Dask runs are identical.
+Several independent searches (the taut sets of a DGP) share one pool with
+:func:`run_many`: each keeps its own chunk tree, so each result is the one it
+gets alone, while a free worker takes the next chunk of the first search that
+has one.
 
 With a ``checkpoint`` directory, each finished chunk is written there
 (temporary file, then rename) together with the chunks it spawned; a run
