@@ -20,8 +20,10 @@ For every taut set ``W`` of 2 or more cables of the certificate it
 
    * the region a contraction removed (``B ∖ C``, cut in slabs) and every EMPTY leaf: no zero, by
      the natural interval extension of an equation excluding 0, or a slack cable proven at or
-     beyond its length, on the box or on the pieces of a bisection of it (at most
-     ``MAX_SPLIT_DEPTH`` levels deep; it says so when it gives up);
+     beyond its length, the checker's forward-backward projection or centred form, on the box or
+     on the pieces of a bisection of it (at most ``MAX_SPLIT_DEPTH`` levels deep; it says so when
+     it gives up); a piece inside a proven uniqueness box holds at most its one zero, which is
+     then accounted for in 4 (:class:`_InsideHolders`);
    * KEMPTY leaves: the same, or the Krawczyk exclusion in arb;
    * ROOT leaves: the Krawczyk test in arb (exactly one zero);
    * COVERED and SETTLED leaves: the box lies in a uniqueness box proven by Krawczyk in arb;
@@ -31,16 +33,18 @@ For every taut set ``W`` of 2 or more cables of the certificate it
    proven finite and in range, distinct from the others), a listed slack boundary (a zero whose
    tension of the cable named cannot be told from 0), or proven not an equilibrium (a slack
    cable proven at or beyond its length);
-5. compares with what the certificate claims (complete, the number of equilibria): a claim that
-   does not match what was proven fails.
+5. re-proves each equilibrium's stability (:class:`_Stability`: the bordered KKT matrix derived
+   from the robot, its inertia proven in arb over the existence box), ``None`` where not provable;
+6. compares with what the certificate claims (complete, the number of equilibria, each stability
+   verdict): a claim that does not match what was proven fails.
 
 Single-cable sets: the family's pose is in closed form (the cable vertical along the load, the
 load point on its line, the platform turning about it); the checker proves, in arb over a
 bisection of the angle, where the slack cables are slack, so that "no family" or "a family" is
 re-proven (the arcs' end points are not compared).
 
-What it does not re-prove: the stability verdicts (reported as claimed), the closed form of a
-slack boundary's end point, a three-parameter family. See docs/certificates.md.
+What it does not re-prove: a family's stability, the closed form of a slack boundary's end
+point, a three-parameter family. See docs/certificates.md.
 """
 from __future__ import annotations
 
