@@ -126,10 +126,11 @@ import math
 import numpy as np
 
 from intervalcdpr import interval as ia
+from intervalcdpr import linalg
 from intervalcdpr.cables import (CABLE_MODELS, GRAVITY, CatenaryForceSets, catenary_force_sets_enclosure,
                                  parabolic_chord_tension_bounds_enclosure)
 from intervalcdpr.paver import Paver, PavingVerdict
-from intervalcdpr.rounding import enclose_real
+from intervalcdpr.rounding import enclose_real, up_mul_nonneg, up_sum_nonneg
 
 from .options import WRENCH_NAMES
 
@@ -138,6 +139,8 @@ __all__ = ["WFWClassifier", "OrientationWFWClassifier", "wrench_box_vertices", "
            "WRENCH_NAMES"]
 
 _U = 2.0 ** -53
+#: the certification tests of :class:`WFWClassifier` (module docstring)
+WFW_TESTS = ("hyperplane", "margin", "witness")
 _INNER, _OUTER, _UNKNOWN = int(PavingVerdict.INNER), int(PavingVerdict.OUTER), int(PavingVerdict.UNKNOWN)
 
 
@@ -438,6 +441,104 @@ def _dot_point(clo, chi, V):
     return lo - err, hi + err
 
 
+# ----------------------------------------------------------------------------
+# the witness test: a tension witness per vertex (INNER), a centre facet normal (OUTER)
+# ----------------------------------------------------------------------------
+
+def _solve_spd(H, b, ridge: float):
+    """Float solutions of small symmetric positive definite systems ``H x = b`` (..., q, q) by
+    Gaussian elimination without pivoting, vectorized over the batch (``ridge`` added to the
+    diagonal); q is small (the redundancy + 1), so the loops are over q only."""
+    q = H.shape[-1]
+    H = H + ridge * np.eye(q)
+    b = b.copy()
+    for i in range(q):
+        piv = H[..., i, i]
+        for r in range(i + 1, q):
+            f = H[..., r, i] / piv
+            H[..., r, :] = H[..., r, :] - f[..., None] * H[..., i, :]
+            b[..., r] = b[..., r] - f * b[..., i]
+    x = np.zeros_like(b)
+    for i in range(q - 1, -1, -1):
+        x[..., i] = (b[..., i] - (H[..., i, i + 1:] * x[..., i + 1:]).sum(axis=-1)) / H[..., i, i]
+    return x
+
+
+def max_margin_tensions(W, T, tmin, tmax, iters: tuple = (5, 4, 3)):
+    """Float tensions ``tau`` (B, P, m) with ``W_b tau ~= T_bp`` and a large margin
+    ``min(tau - tmin, tmax - tau)``, vectorized over the batch (no LP solver).
+
+    ``W`` (B, n, m) float wrench matrices of rank n, ``T`` (B, P, n) targets. Heuristic (nothing
+    is proven with it): ``tau = tau_c + N lam`` (``tau_c`` the least-norm solution, ``N`` a basis of
+    the null space, both from the SVD), and ``(lam, s)`` maximize ``s + mu sum log(slack_i - s)``
+    over the 2m bound slacks by damped Newton steps, ``mu`` decreasing over ``iters`` (Newton steps
+    per stage; the start ``lam = 0`` with ``s`` below every slack is strictly feasible). Returns
+    ``(tau, s, c)``: ``s`` (B, P) approximates the largest margin (negative: no admissible
+    tensions) and ``c`` (B, P, n) is a wrench-space direction from the barrier multipliers
+    (``W^T c = y- - y+`` in least squares): where ``s < 0``, ``c`` or ``-c`` usually separates
+    the target from the available wrench set.
+    """
+    B, n, m = W.shape
+    P = T.shape[1]
+    k = m - n
+    U, S, Vt = np.linalg.svd(W, full_matrices=True)                     # Vt (B, m, m)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coef = np.einsum("bni,bpn->bpi", U, T) / S[:, None, :]            # (B, P, n)
+    tau_c = np.einsum("bpi,bim->bpm", coef, Vt[:, :n, :])                 # (B, P, m)
+    if k == 0:
+        s = np.minimum(tau_c - tmin, tmax - tau_c).min(axis=-1)
+        y = np.where(tau_c - tmin < tmax - tau_c, 1.0, -1.0) / np.maximum(np.abs(np.minimum(tau_c - tmin, tmax - tau_c)), 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = np.einsum("bim,bpm->bpi", Vt[:, :n, :], y) / S[:, None, :]
+        return tau_c, s, np.einsum("bni,bpi->bpn", U, w)
+    Nb = np.swapaxes(Vt[:, n:, :], 1, 2)                                  # (B, m, k)
+    q = k + 1
+    # constraint rows: tau - tmin - s >= 0 and tmax - tau - s >= 0 in z = (lam, s); the batch
+    # layout (B, ., P) keeps every product a batched BLAS matrix product
+    D = np.concatenate([np.concatenate([Nb, -np.ones((B, m, 1))], axis=2),
+                        np.concatenate([-Nb, -np.ones((B, m, 1))], axis=2)], axis=1)  # (B, 2m, q)
+    Dt = np.ascontiguousarray(np.swapaxes(D, 1, 2))                       # (B, q, 2m)
+    DD = np.ascontiguousarray((D[:, :, :, None] * D[:, :, None, :]).reshape(B, 2 * m, q * q).transpose(0, 2, 1))
+    g0 = np.concatenate([tau_c - tmin, tmax - tau_c], axis=-1).transpose(0, 2, 1)  # (B, 2m, P) at z = 0
+    scale = float(np.max(tmax - tmin)) + 1.0
+    z = np.zeros((B, q, P))
+    z[:, k, :] = g0.min(axis=1) - 0.1 * scale
+    for stage, steps in enumerate(iters):
+        mu = scale * 10.0 ** (-1 - stage)
+        for _ in range(steps):
+            g = g0 + D @ z                                                 # (B, 2m, P) > 0
+            ig = 1.0 / g
+            grad = mu * (Dt @ ig)                                          # d/dz of the objective
+            grad[:, k, :] += 1.0
+            Hm = (DD @ (mu * ig * ig)).reshape(B, q, q, P)                # minus the Hessian (SPD)
+            dz = _solve_spd(np.moveaxis(Hm, 3, 1), np.swapaxes(grad, 1, 2), 1e-12 * scale)
+            dz = np.swapaxes(dz, 1, 2)                                     # (B, q, P)
+            dg = D @ dz
+            with np.errstate(divide="ignore", invalid="ignore"):
+                lim = np.where(dg < 0, -g / dg, np.inf).min(axis=1)        # (B, P)
+            alpha = np.minimum(1.0, 0.9 * lim)[:, None, :]
+            z = z + np.where(np.isfinite(alpha), alpha, 0.0) * dz
+    tau = tau_c + np.swapaxes(Nb @ z[:, :k, :], 1, 2)
+    s = np.minimum(tau - tmin, tmax - tau).min(axis=-1)
+    # the barrier multipliers y = mu / g; stationarity in tau: W^T c = y- - y+, least squares
+    # c = U S^-1 V_r^T (y- - y+) (the direction of the dual of the margin LP)
+    ig = 1.0 / g
+    y = np.swapaxes(ig[:, :m, :] - ig[:, m:, :], 1, 2)                    # (B, P, m)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.einsum("bim,bpm->bpi", Vt[:, :n, :], y) / S[:, None, :]
+    c = np.einsum("bni,bpi->bpn", U, w)
+    return tau, s, c
+
+
+def _lin_range(c0lo, c0hi, slo, shi, dlo, dhi):
+    """Enclosure of ``c0 + sum_k s_k delta_k`` (``c0`` (...), ``s`` (..., d), ``delta`` (..., d)
+    intervals, broadcast): a first-order (slope or mean-value) form."""
+    lo, hi = c0lo, c0hi
+    for q in range(slo.shape[-1]):
+        lo, hi = ia.add(lo, hi, *ia.mul(slo[..., q], shi[..., q], dlo[..., q], dhi[..., q]))
+    return lo, hi
+
+
 class WFWClassifier:
     """Vectorized INNER/OUTER/UNKNOWN test of position boxes for the constant-orientation WFW.
 
@@ -456,8 +557,8 @@ class WFWClassifier:
     def __init__(self, robot, tmin, tmax, wrench_vertices, rotation=None, base=None, platform=None,
                  geometry_tolerance: float = 0.0, sub_batch: int | None = None, test: str = "hyperplane",
                  cable_model: str = "straight"):
-        if test not in ("hyperplane", "margin"):
-            raise ValueError(f"test: expected 'hyperplane' or 'margin', got {test!r}")
+        if test not in WFW_TESTS:
+            raise ValueError(f"test: expected one of {', '.join(WFW_TESTS)}, got {test!r}")
         if cable_model not in CABLE_MODELS:
             raise ValueError(f"cable model: the WFW takes {', '.join(CABLE_MODELS)}, got {cable_model!r}")
         if cable_model != "straight" and (robot.dof != 6 or test != "hyperplane"):
@@ -518,6 +619,11 @@ class WFWClassifier:
         # r_i = R b_i
         rlo, rhi = _imatmul(blo, bhi, self.Rlo.T.copy(), self.Rhi.T.copy())
         self.rlo, self.rhi = rlo, rhi
+        # float midpoint geometry: heuristic data of the witness test (its proofs use the intervals)
+        self._a_mid, self._r_mid = ia.mid(alo, ahi), ia.mid(rlo, rhi)
+        self._bases = np.array(list(itertools.combinations(range(m), n)))
+        self._free_of = np.array([[j for j in range(m) if j not in S] for S in self._bases], dtype=int).reshape(
+            len(self._bases), m - n)
         # position-free parts of the column differences (see columns())
         elo, ehi = ia.sub(alo, ahi, rlo, rhi)
         self._Dforce = ia.sub(elo[None, :, :], ehi[None, :, :], elo[:, None, :], ehi[:, None, :])
@@ -556,12 +662,11 @@ class WFWClassifier:
         self.plan = _MinorPlan(n, m)
         #: normals from the column differences (tighter measured on planar robots) or plain columns
         self.difference_normals = n == 3
-        self.sub_batch = sub_batch or (1024 if n == 3 else 48)
+        self.sub_batch = sub_batch or (1024 if n == 3 or test == "witness" else 48)
 
     # -- pieces ---------------------------------------------------------------
-    def columns(self, xlo, xhi):
-        """Non-normalized columns ``(N, n, m)``, cable lengths ``(N, m)`` and column differences
-        ``(N, n, m, m)`` (``D[:, :, r, j] = l_j - l_r``), as intervals."""
+    def _columns_and_lengths(self, xlo, xhi):
+        """Non-normalized columns ``(N, n, m)`` and cable lengths ``(N, m)`` over the boxes, as intervals."""
         dlo, dhi = ia.sub(self.alo[None], self.ahi[None], xlo[:, None, :], xhi[:, None, :])   # a - x
         llo, lhi = ia.sub(dlo, dhi, self.rlo[None], self.rhi[None])                         # a - x - r
         rlo = np.broadcast_to(self.rlo[None], dlo.shape)
@@ -584,6 +689,12 @@ class WFWClassifier:
         slo, shi = ia.sqr(llo, lhi)
         slo, shi = _sum_terms(slo, shi)
         Llo, Lhi = ia.sqrt(slo, shi)
+        return np.ascontiguousarray(Wlo), np.ascontiguousarray(Whi), Llo, Lhi
+
+    def columns(self, xlo, xhi):
+        """Non-normalized columns ``(N, n, m)``, cable lengths ``(N, m)`` and column differences
+        ``(N, n, m, m)`` (``D[:, :, r, j] = l_j - l_r``), as intervals."""
+        Wlo, Whi, Llo, Lhi = self._columns_and_lengths(xlo, xhi)
         # differences l_j - l_r: force part (a_j - r_j) - (a_r - r_r) (no x), moment part
         # (r_j x a_j - r_r x a_r) - (r_j - r_r) x x
         N = len(xlo)
@@ -609,7 +720,7 @@ class WFWClassifier:
         Dhi = np.concatenate([np.broadcast_to(fdhi[None], (N,) + fdhi.shape), dmhi], axis=3)
         Dlo = np.ascontiguousarray(Dlo.transpose(0, 3, 1, 2))                 # (N, n, m_ref, m_col)
         Dhi = np.ascontiguousarray(Dhi.transpose(0, 3, 1, 2))
-        return np.ascontiguousarray(Wlo), np.ascontiguousarray(Whi), Llo, Lhi, Dlo, Dhi
+        return Wlo, Whi, Llo, Lhi, Dlo, Dhi
 
     def capacity_margin(self, xlo, xhi):
         """Interval enclosure ``(slo, shi)`` (N,) of the capacity margin over position boxes (§5.3 (c)).
@@ -672,6 +783,8 @@ class WFWClassifier:
     def _classify(self, xlo, xhi):
         if self.test == "margin":
             return self._classify_margin(xlo, xhi)
+        if self.test == "witness":
+            return self._classify_witness(xlo, xhi)
         N = len(xlo)
         Wlo, Whi, Llo, Lhi, Dlo, Dhi = self.columns(xlo, xhi)
         use_mv = self.mean_value and bool(np.any(xlo != xhi))   # (nothing to gain on point boxes)
@@ -866,6 +979,217 @@ class WFWClassifier:
         c = (np.maximum(cl, c_nat[0]), np.minimum(ch, c_nat[1]))
         a = (np.maximum(al, a_nat[0]), np.minimum(ah, a_nat[1]))
         return c, a
+
+    # -- the witness test (test="witness", straight cables) -----------------------
+    def _centre_geometry(self, xm):
+        """Float unit wrench matrices ``(N, n, m)`` and cable lengths ``(N, m)`` at the points ``xm``
+        (midpoint anchors and rotation): heuristic data for choosing witnesses."""
+        l = self._a_mid[None] - xm[:, None, :] - self._r_mid[None]             # (N, m, dim)
+        L = np.sqrt(np.sum(l * l, axis=2))
+        u = l / L[..., None]
+        r = np.broadcast_to(self._r_mid[None], u.shape)
+        if self.dim == 2:
+            mom = (r[..., 0] * u[..., 1] - r[..., 1] * u[..., 0])[..., None]
+        else:
+            mom = np.cross(r, u)
+        return np.concatenate([u, mom], axis=2).transpose(0, 2, 1), L
+
+    def _inverse_bound(self, Alo, Ahi, C=None):
+        """For interval matrices ``[A]`` (N, n, n): a float ``C ~ mid(A)^-1`` (or the given one), the row sums
+        ``rho_i >= sum_j |I - C A|_ij`` (N, n) for every ``A`` in ``[A]`` and ``ok`` (N,) where
+        ``max_i rho_i < 1`` (then every ``A`` is regular and ``A^-1 g`` lies in :meth:`_apply_inverse`)."""
+        if C is None:
+            C, good = linalg.inv_mid(Alo, Ahi)
+        else:
+            good = np.ones(len(C), bool)
+        plo, phi = linalg.matmul_point(C, Alo, Ahi, vector=False)
+        eye = np.eye(self.n)
+        Rlo, Rhi = ia.sub(eye, eye, plo, phi)
+        rows = up_sum_nonneg([ia.mag(Rlo[..., j], Rhi[..., j]) for j in range(self.n)])
+        rho = np.max(rows, axis=-1)
+        return C, rows, rho, good & (rho < 1.0)
+
+    @staticmethod
+    def _apply_inverse(C, rows, rho, glo, ghi):
+        """Enclosure of ``A^-1 g`` for every ``A`` of :meth:`_inverse_bound`'s set and ``g`` in
+        ``[g]`` (N, ..., n): ``y = C g + (I - C A) y`` gives ``|y|_inf <= |C g|_inf / (1 - rho)``,
+        hence ``y in C g + rows |y|_inf``. ``C`` (N, n, n), ``rows`` (N, n), ``rho`` (N,)."""
+        ext = (slice(None),) + (None,) * (glo.ndim - 2)
+        ylo, yhi = linalg.matmul_point(C[ext], glo, ghi, vector=True)
+        den = ia.sub(1.0, 1.0, rho, rho)[0][ext]                                 # <= 1 - rho
+        big = np.max(ia.mag(ylo, yhi), axis=-1)
+        eta = ia.div(big, big, den, den)[1]                                      # >= |y|_inf
+        rad = up_mul_nonneg(rows[ext], eta[..., None])
+        return ia.add(ylo, yhi, -rad, rad)
+
+    def _witness_inner(self, xlo, xhi, X, Wf, Lf, tau):
+        """INNER by tension witnesses (the proof of a wfw-paving certificate's inner leaf).
+
+        For each box: a basis ``S`` of n cables (largest |det| of the unit columns at the centre
+        ``m``), and per vertex ``p`` the free scaled tensions ``sig_F = tau_F / L_F(m)`` (floats,
+        held constant on the box). With ``A(x) = [l_j(x)]_{j in S}`` (affine in ``x``) and
+        ``b_p(x) = T_p - sum_F l_j(x) sig_j``, ``sig_S(x) = A(x)^-1 b_p(x)`` balances ``T_p``.
+        Exactly (everything is affine in ``x``, ``delta = x - m``, ``E_q = dA/dx_q``):
+
+        * ``sig_S(x) - sig_S(m) = sum_k Y_k delta_k - sum_{q,k} Z_qk delta_q delta_k`` with
+          ``Y_k = A(m)^-1 g_k`` (``g_k`` the columns of ``G_p = -sum_j sig_j(m) dl_j/dx``) and
+          ``Z_qk = A(x)^-1 E_q Y_k``: a second-order form whose first-order part is taken at the
+          centre (the enclosure of ``A(x)^-1`` over the box, by :meth:`_apply_inverse`, which also
+          proves ``A(x)`` regular on the box, enters only at second order);
+        * ``tau_j = sig_j L_j``: ``tau(x) - tau(m) = (Y L(m) + sig(m) grad L(m)) . delta +
+          (Z-part) L(m) + dsig (L(x) - L(m)) + sig(m) rem`` with the Taylor remainder of the
+          Euclidean length ``rem in [0, |delta|^2 / (2 L_min)]`` (its Hessian is PSD with
+          eigenvalues <= 1 / L), intersected with the natural form ``sig([x]) L([x])``.
+
+        INNER when every ``tau_j`` is within ``[tmin_j, tmax_j]`` for every vertex."""
+        N, n, m, d = len(xlo), self.n, self.m, self.dim
+        P = len(self.V)
+        Wlo, Whi, Llo, Lhi = X
+        xm = ia.mid(xlo, xhi)
+        Mlo, Mhi, Lmlo, Lmhi = self._columns_and_lengths(xm, xm)
+        dets = np.abs(np.linalg.det(Wf[:, :, self._bases].transpose(0, 2, 1, 3)))   # (N, C)
+        best = np.argmax(dets, axis=1)
+        S, Fr = self._bases[best], self._free_of[best]                                 # (N, n), (N, m - n)
+
+        def take(A, idx):
+            return np.take_along_axis(A, idx[:, None, :], axis=2)
+
+        def cab(A, idx):
+            return np.take_along_axis(A, idx, axis=1)[:, None]                         # (N, 1, k)
+
+        C, rows_m, rho_m, ok_m = self._inverse_bound(take(Mlo, S), take(Mhi, S))
+        _, rows_x, rho_x, ok_x = self._inverse_bound(take(Wlo, S), take(Whi, S), C)
+        sigF = np.take_along_axis(tau, Fr[:, None, :], axis=2) / np.take_along_axis(Lf, Fr, axis=1)[:, None, :]
+        # b_p(m) = T_p - sum_F l_j(m) sig_j   (N, P, n)
+        blo = np.broadcast_to(self.V[None], (N, P, n)).copy()
+        bhi = blo.copy()
+        MFlo, MFhi = take(Mlo, Fr), take(Mhi, Fr)
+        for c in range(m - n):
+            s = sigF[:, :, c, None]
+            blo, bhi = ia.sub(blo, bhi, *ia.mul(MFlo[:, None, :, c], MFhi[:, None, :, c], s, s))
+        # sig_S(m) = sig~ + A(m)^-1 (b - A(m) sig~)
+        MSlo, MShi = take(Mlo, S), take(Mhi, S)
+        sg = np.einsum("nij,npj->npi", C, ia.mid(blo, bhi))
+        rlo, rhi = blo, bhi
+        for c in range(n):
+            s = sg[:, :, c, None]
+            rlo, rhi = ia.sub(rlo, rhi, *ia.mul(MSlo[:, None, :, c], MShi[:, None, :, c], s, s))
+        sSlo, sShi = ia.add(sg, sg, *self._apply_inverse(C, rows_m, rho_m, rlo, rhi))   # (N, P, n)
+        # G_p = -sum_j sig_j dl_j/dx   (N, P, n, d)
+        ES = (self.Elo[:, S, :].transpose(1, 2, 0, 3), self.Ehi[:, S, :].transpose(1, 2, 0, 3))   # (N, n_cab, n, d)
+        EF = (self.Elo[:, Fr, :].transpose(1, 2, 0, 3), self.Ehi[:, Fr, :].transpose(1, 2, 0, 3))
+        Glo = np.zeros((N, P, n, d))
+        Ghi = np.zeros((N, P, n, d))
+        for c in range(n):
+            p = ia.mul(ES[0][:, None, c], ES[1][:, None, c], sSlo[:, :, c, None, None], sShi[:, :, c, None, None])
+            Glo, Ghi = ia.sub(Glo, Ghi, *p)
+        for c in range(m - n):
+            s = sigF[:, :, c, None, None]
+            Glo, Ghi = ia.sub(Glo, Ghi, *ia.mul(EF[0][:, None, c], EF[1][:, None, c], s, s))
+        Ylo, Yhi = self._apply_inverse(C, rows_m, rho_m, np.swapaxes(Glo, 2, 3), np.swapaxes(Ghi, 2, 3))  # (N, P, k, cab)
+        # E_q Y_k  (N, P, q, k, n): sum over the basis cables c of E[row, c, q] Y_k[c]
+        EYlo = EYhi = None
+        for c in range(n):
+            e = (ES[0][:, None, c].transpose(0, 1, 3, 2)[:, :, :, None, :],
+                 ES[1][:, None, c].transpose(0, 1, 3, 2)[:, :, :, None, :])             # (N, 1, q, 1, n)
+            y = (Ylo[:, :, None, :, c, None], Yhi[:, :, None, :, c, None])              # (N, P, 1, k, 1)
+            p = ia.mul(*e, *y)
+            EYlo, EYhi = p if EYlo is None else ia.add(EYlo, EYhi, *p)
+        Zlo, Zhi = self._apply_inverse(C, rows_x, rho_x, EYlo, EYhi)                   # (N, P, q, k, cab)
+        dlo, dhi = ia.sub(xlo, xhi, xm, xm)                                            # (N, d)
+        zero = np.zeros((N, P, n))
+        Yt = (np.swapaxes(Ylo, 2, 3), np.swapaxes(Yhi, 2, 3))                          # (N, P, cab, k)
+        D1 = _lin_range(zero, zero, *Yt, dlo[:, None, None, :], dhi[:, None, None, :])
+        D2lo, D2hi = zero, zero
+        for q in range(d):
+            for k in range(d):
+                dd = (ia.sqr(dlo[:, q], dhi[:, q]) if q == k else ia.mul(dlo[:, q], dhi[:, q], dlo[:, k], dhi[:, k]))
+                D2lo, D2hi = ia.sub(D2lo, D2hi, *ia.mul(Zlo[:, :, q, k], Zhi[:, :, q, k],
+                                                        dd[0][:, None, None], dd[1][:, None, None]))
+        dsig = ia.add(*D1, D2lo, D2hi)                                                 # sig_S(x) - sig_S(m)
+        # lengths of the basis cables: L(m), grad L = -l / L at m and over the box, L(x) - L(m)
+        LmS = (cab(Lmlo, S), cab(Lmhi, S))
+        LXS = (cab(Llo, S), cab(Lhi, S))
+        gm = ia.div(-take(Mhi[:, :d], S), -take(Mlo[:, :d], S), *LmS)                  # (N, d, n)
+        gX = ia.div(-take(Whi[:, :d], S), -take(Wlo[:, :d], S), *LXS)
+        zl = np.zeros((N, 1, n))
+        dL = _lin_range(zl, zl, np.swapaxes(gX[0], 1, 2)[:, None], np.swapaxes(gX[1], 1, 2)[:, None],
+                        dlo[:, None, None, :], dhi[:, None, None, :])                  # (N, 1, n)
+        nat_dL = ia.sub(*LXS, *LmS)
+        dL = (np.maximum(dL[0], nat_dL[0]), np.minimum(dL[1], nat_dL[1]))
+        # first-order coefficients c1_k = Y_k L(m) + sig(m) dL/dx_k(m)
+        c1 = ia.add(*ia.mul(*Yt, LmS[0][..., None], LmS[1][..., None]),
+                    *ia.mul(sSlo[..., None], sShi[..., None], np.swapaxes(gm[0], 1, 2)[:, None],
+                            np.swapaxes(gm[1], 1, 2)[:, None]))                        # (N, P, cab, k)
+        t = ia.mul(sSlo, sShi, *LmS)
+        t = _lin_range(*t, *c1, dlo[:, None, None, :], dhi[:, None, None, :])
+        t = ia.add(*t, *ia.mul(D2lo, D2hi, *LmS))
+        t = ia.add(*t, *ia.mul(*dsig, *dL))
+        d2 = _sum_terms(*ia.sqr(dlo, dhi))[1]                                         # >= |delta|^2
+        rem = ia.div(d2[:, None, None], d2[:, None, None], *ia.mul(2.0, 2.0, LXS[0], LXS[0]))[1]   # (N, 1, n)
+        t = ia.add(*t, *ia.mul(sSlo, sShi, np.zeros_like(rem), rem))
+        sX = ia.add(sSlo, sShi, *dsig)
+        nat = ia.mul(*sX, *LXS)
+        tlo, thi = np.maximum(t[0], nat[0]), np.minimum(t[1], nat[1])
+        okS = np.all((tlo >= self.tmin[S][:, None]) & (thi <= self.tmax[S][:, None]), axis=(1, 2))
+        tFlo, tFhi = ia.mul(sigF, sigF, cab(Llo, Fr), cab(Lhi, Fr))
+        okF = np.all((tFlo >= self.tmin[Fr][:, None]) & (tFhi <= self.tmax[Fr][:, None]), axis=(1, 2))
+        return ok_m & ok_x & okS & okF & np.all(Llo > 0, axis=1)
+
+    def _normal_outer(self, xlo, xhi, X, Wf, c_all):
+        """OUTER by a float direction per box (the best of the dual directions and their negatives at
+        the centre): ``c . T_p > sup_x sum_j max(g_j(x) tmax_j, g_j(x) tmin_j)``, ``g_j = c . l_j / L_j``
+        enclosed over the box (natural form intersected with the mean-value form; ``c . l_j`` is affine
+        in ``x``). Then ``T_p`` is outside ``AWS(x)`` at every pose of the box."""
+        N, d = len(xlo), self.dim
+        Wlo, Whi, Llo, Lhi = X
+        c_all = np.concatenate([c_all, -c_all], axis=1)                              # (N, 2P, n)
+        a = np.einsum("bpn,bnm->bpm", c_all, Wf)
+        h = (np.maximum(a, 0) * self.tmax + np.minimum(a, 0) * self.tmin).sum(-1)
+        V2 = np.concatenate([self.V, self.V])
+        viol = np.einsum("bpn,pn->bp", c_all, V2) - h
+        norm = np.linalg.norm(c_all, axis=-1) + 1e-300
+        p = np.argmax(viol / norm, axis=1)
+        c = c_all[np.arange(N), p]                                                    # (N, n)
+        xm = ia.mid(xlo, xhi)
+        Mlo, Mhi, Lmlo, Lmhi = self._columns_and_lengths(xm, xm)
+        # q_j(x) = c . l_j(x) = q_j(m) + sum_k (c . E_jk) delta_k
+        cc = c[:, :, None]
+        q0 = _sum_terms(*ia.mul(Mlo, Mhi, cc, cc), axis=1)                              # (N, m)
+        cE = _sum_terms(*ia.mul(self.Elo[None], self.Ehi[None], cc[..., None], cc[..., None]), axis=1)  # (N, m, d)
+        dlo, dhi = ia.sub(xlo, xhi, xm, xm)
+        qX = _lin_range(*q0, *cE, dlo[:, None, :], dhi[:, None, :])
+        nat = ia.div(*qX, Llo, Lhi)
+        g0 = ia.div(*q0, Lmlo, Lmhi)
+        L3 = ia.mul(*ia.sqr(Llo, Lhi), Llo, Lhi)
+        t1 = ia.div(*cE, Llo[..., None], Lhi[..., None])
+        qL = ia.div(*qX, *L3)
+        t2 = ia.mul(qL[0][..., None], qL[1][..., None], np.swapaxes(Wlo[:, :d], 1, 2), np.swapaxes(Whi[:, :d], 1, 2))
+        mv = _lin_range(*g0, *ia.add(*t1, *t2), dlo[:, None, :], dhi[:, None, :])
+        ghi = np.minimum(nat[1], mv[1])
+        fhi = np.maximum(ia.mul(ghi, ghi, self.tmax, self.tmax)[1], ia.mul(ghi, ghi, self.tmin, self.tmin)[1])
+        hsup = _sum_terms(fhi, fhi)[1]
+        cT = _dot_point(c, c, V2)[0][np.arange(N), p]
+        return (cT > hsup) & np.all(Llo > 0, axis=1)
+
+    def _classify_witness(self, xlo, xhi):
+        N = len(xlo)
+        xm = ia.mid(xlo, xhi)
+        Wf, Lf = self._centre_geometry(xm)
+        T = np.broadcast_to(self.V[None], (N,) + self.V.shape)
+        tau, s, cdir = max_margin_tensions(Wf, T, self.tmin, self.tmax)
+        X = self._columns_and_lengths(xlo, xhi)
+        v = np.full(N, _UNKNOWN, dtype=np.int8)
+        feasible = np.all(s > 0, axis=1)
+        i = np.flatnonzero(feasible)
+        if len(i):
+            sub = tuple(a[i] for a in X)
+            v[i[self._witness_inner(xlo[i], xhi[i], sub, Wf[i], Lf[i], tau[i])]] = _INNER
+        j = np.flatnonzero(~feasible)
+        if len(j):
+            sub = tuple(a[j] for a in X)
+            v[j[self._normal_outer(xlo[j], xhi[j], sub, Wf[j], cdir[j])]] = _OUTER
+        return v
 
     def classify(self, lo, hi) -> np.ndarray:
         lo = np.atleast_2d(np.asarray(lo, float))

@@ -484,3 +484,86 @@ def test_cli_wfw_checkpoint_resumes_to_the_same_paving(tmp_path):
     for k in ("inner_lo", "inner_hi", "outer_lo", "outer_hi", "boundary_lo", "boundary_hi"):
         assert rows(b[k]) == rows(c[k]), k
     assert len(c["inner_lo"]) > 100
+
+
+# ----------------------------------------------------------------------------
+# the witness test (test="witness": tension witnesses for INNER, a centre direction for OUTER)
+# ----------------------------------------------------------------------------
+
+#: IPAnema 1 with a 3 kg payload's weight plus +-10 N, +-1 N m, tensions [1, 100] N
+WITNESS_BOX = ([-10.0, -10.0, G - 10.0, -1.0, -1.0, -1.0], [10.0, 10.0, G + 10.0, 1.0, 1.0, 1.0])
+WITNESS_T = (1.0, 100.0)
+
+
+def _random_boxes(rng, lo, hi, n, widths):
+    c = rng.uniform(lo, hi, size=(n, len(lo)))
+    w = rng.choice(widths, size=(n, 1)) * rng.uniform(0.5, 1.0, size=(n, len(lo)))
+    return c - w / 2, c + w / 2
+
+
+def test_witness_spatial_sound_on_sampled_poses():
+    """>= 10^4 poses sampled in INNER and OUTER boxes of the witness test, each decided by the LP:
+    0 violations (boxes of widths 0.025-0.2 m all over IPAnema 1's frame)."""
+    rb = load_robot("ipanema1")
+    V = wrench_box_vertices(*WITNESS_BOX)
+    rng = np.random.default_rng(22)
+    lo, hi = _random_boxes(rng, [-2.0, -1.5, 0.0], [2.0, 1.5, 2.0], 3000, [0.025, 0.05, 0.1, 0.2])
+    v = WFWClassifier(rb, *WITNESS_T, V, test="witness").classify(lo, hi)
+    inner, outer = v == 1, v == 0
+    assert inner.sum() > 100 and outer.sum() > 300
+    xi = sample_in(lo[inner], hi[inner], 5000, rng)
+    xo = sample_in(lo[outer], hi[outer], 5000, rng)
+    assert check(rb, xi, V, *WITNESS_T, True)[0] == 0
+    assert check(rb, xo, V, *WITNESS_T, False)[0] == 0
+
+
+def test_witness_planar_and_orientation_box_sound():
+    """The witness test on the planar robot, at a fixed angle and over an angle interval (every pose
+    of [p] x [phi]): sampled poses of INNER / OUTER boxes agree with the LP."""
+    rb = load_robot("planar4-crossed")
+    V = wrench_box_vertices(*PLANAR_BOX)
+    rng = np.random.default_rng(5)
+    lo, hi = _random_boxes(rng, [-2.0, -2.0], [2.0, 2.0], 1500, [0.05, 0.1, 0.2, 0.4])
+    for phi in (0.0, (-3.0, 3.0)):
+        v = WFWClassifier(rb, *PLANAR_T, V, phi, test="witness").classify(lo, hi)
+        inner, outer = v == 1, v == 0
+        assert inner.sum() > 50 and outer.sum() > 50
+        ang = np.zeros(2000) if phi == 0.0 else rng.uniform(*phi, 2000)
+        for mask, feasible in ((inner, True), (outer, False)):
+            x = sample_in(lo[mask], hi[mask], 2000, rng)
+            for a in np.unique(np.round(ang, 0)):
+                sel = np.round(ang, 0) == a
+                assert check(rb, x[sel], V, *PLANAR_T, feasible, rotation=float(a))[0] == 0
+
+
+def test_witness_decides_at_least_what_hyperplane_decides_on_ipanema():
+    """On IPAnema 1 boxes of 0.05 m the witness test certifies more INNER and OUTER boxes than the
+    hyperplane test, and the two never contradict."""
+    rb = load_robot("ipanema1")
+    V = wrench_box_vertices(*WITNESS_BOX)
+    rng = np.random.default_rng(7)
+    lo, hi = _random_boxes(rng, [-2.0, -1.5, 0.0], [2.0, 1.5, 2.0], 200, [0.05])
+    vw = WFWClassifier(rb, *WITNESS_T, V, test="witness").classify(lo, hi)
+    vh = WFWClassifier(rb, *WITNESS_T, V).classify(lo, hi)
+    assert not np.any((vw == 1) & (vh == 0)) and not np.any((vw == 0) & (vh == 1))
+    assert (vw == 1).sum() >= (vh == 1).sum() and (vw == 0).sum() >= (vh == 0).sum()
+    assert (vw != 2).sum() > (vh != 2).sum()
+
+
+def test_max_margin_tensions_near_the_lp_margin():
+    """The batched barrier tension distribution balances the targets, its margin never exceeds the
+    LP's (lp_margin) and is within 1 % of the tension range of it where the pose is feasible."""
+    from certify.wfw import max_margin_tensions
+
+    rb = load_robot("ipanema1")
+    V = wrench_box_vertices(*WITNESS_BOX)
+    rng = np.random.default_rng(3)
+    x = rng.uniform([-1.5, -1.0, 0.3], [1.5, 1.0, 1.7], size=(150, 3))
+    W = wrench_matrix(rb, x)
+    tau, s, _ = max_margin_tensions(W, np.broadcast_to(-V[None], (len(x),) + V.shape), np.ones(8), np.full(8, 100.0))
+    assert np.abs(np.einsum("bnm,bpm->bpn", W, tau) + V[None]).max() < 1e-9
+    s_lp = lp_margin(W, V, *WITNESS_T)
+    ok = s_lp > 0.5
+    assert ok.sum() > 50
+    assert np.all(s.min(axis=1)[ok] <= s_lp[ok] + 1e-6)
+    assert np.all(s.min(axis=1)[ok] >= s_lp[ok] - 0.01 * (WITNESS_T[1] - WITNESS_T[0]))
