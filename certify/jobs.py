@@ -112,8 +112,8 @@ class WfwJob:
         if mode is not None and mode not in ("total", "maximal"):
             raise InputError(f"--orientation-mode: expected total or maximal, got {mode!r}")
         test = o.get("test", "hyperplane")
-        if test not in ("hyperplane", "margin"):
-            raise InputError(f"--test: expected hyperplane or margin, got {test!r}")
+        if test not in ("hyperplane", "margin", "witness"):
+            raise InputError(f"--test: expected hyperplane, margin or witness, got {test!r}")
         pieces = o.get("orientation_pieces", 64)
         if isinstance(pieces, bool) or not isinstance(pieces, int) or pieces < 1:
             raise InputError(f"--orientation-pieces: must be a whole number of at least 1, got {pieces!r}")

@@ -32,9 +32,9 @@ def add_parser(subparsers):
                         "maximal (feasible for some orientation)")
     s.add_argument("--orientation-pieces", type=int, metavar="N",
                    help="with an orientation box: smallest orientation piece = range / N (default 64)")
-    s.add_argument("--test", metavar="hyperplane|margin",
-                   help="certification test: hyperplane (default, mean-value refined) or margin (interval "
-                        "capacity margin)")
+    s.add_argument("--test", metavar="hyperplane|margin|witness",
+                   help="certification test: hyperplane (default, mean-value refined), margin (interval "
+                        "capacity margin) or witness (tension witnesses; strongest on spatial robots)")
     s.add_argument("--cable-model", metavar="straight|parabolic|catenary",
                    help="straight (default), parabolic or catenary (inextensible): sagging cables with the "
                         "robot's mass_per_length; tension limits at the winch end, cable weight included "
