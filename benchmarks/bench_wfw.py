@@ -10,7 +10,14 @@ gravity plus a small box):
 * IPAnema 2: 30 kg, fz = -294.3 N, fx, fy in [-20, 20] N, mz in [-1, 1] N m; the same
   block scaled by 2.5 (x, y in [0, 1], z in [2, 3] m);
 * ipanema1-edge: IPAnema 1 as above on x in [1.5, 1.9], y in [0, 0.4], z in [0.8, 1.2],
-  a block crossing the WFW boundary (where a cable would need less than 1 N).
+  a block crossing the WFW boundary (where a cable would need less than 1 N);
+* ipanema1-frame: IPAnema 1's whole frame (the bounding box of the base anchors, 24 m^3), a 3 kg
+  payload's weight plus fx, fy, fz in +-10 N and mx, my, mz in +-1 N m, tensions [1, 100] N
+  (about a fifth of the frame is wrench-feasible).
+
+``--test hyperplane|witness|margin`` chooses the classifier's test (default: hyperplane; the
+witness test is certify.wfw's tension-witness test). CPU seconds (``time.process_time``) are
+recorded beside the wall time.
 
 Each paving stops after --time-limit seconds (default 110; "complete" false then).
 
@@ -49,6 +56,8 @@ CASES = [
      "domain": ([0.0, 0.0, 2.0], [1.0, 1.0, 3.0]), "eps": [0.125, 0.0625]},
     {"robot": "ipanema1", "name": "ipanema1-edge", "mass": 3.0, "fxy": 2.0, "mz": 0.1,
      "domain": ([1.5, 0.0, 0.8], [1.9, 0.4, 1.2]), "eps": [0.05, 0.025]},
+    {"robot": "ipanema1", "name": "ipanema1-frame", "mass": 3.0, "fxy": 10.0, "fz": 10.0, "mxy": 1.0, "mz": 1.0,
+     "tension": (1.0, 100.0), "domain": ([-2.0, -1.5, 0.0], [2.0, 1.5, 2.0]), "eps": [0.2, 0.1]},
 ]
 TENSION = (1.0, 3000.0)
 
@@ -61,16 +70,20 @@ def in_boxes(x, lo, hi, batch=2000):
     return out
 
 
-def run_case(case, eps, backend, jobs, time_limit=None):
+def run_case(case, eps, backend, jobs, time_limit=None, test="hyperplane"):
     rb = load_robot(case["robot"])
     g = -9.81 * case["mass"]
-    V = wrench_box_vertices([-case["fxy"], -case["fxy"], g, 0, 0, -case["mz"]],
-                            [case["fxy"], case["fxy"], g, 0, 0, case["mz"]])
+    fz, mxy = case.get("fz", 0.0), case.get("mxy", 0.0)
+    V = wrench_box_vertices([-case["fxy"], -case["fxy"], g - fz, -mxy, -mxy, -case["mz"]],
+                            [case["fxy"], case["fxy"], g + fz, mxy, mxy, case["mz"]])
+    tension = case.get("tension", TENSION)
     lo, hi = (np.asarray(d, float) for d in case["domain"])
     t = time.perf_counter()
-    pav = wfw_paving(rb, *TENSION, V, None, domain=(lo, hi), eps=eps, backend=backend, n_jobs=jobs,
-                     time_limit=time_limit)
+    c = time.process_time()
+    pav = wfw_paving(rb, *tension, V, None, domain=(lo, hi), eps=eps, backend=backend, n_jobs=jobs,
+                     time_limit=time_limit, test=test)
     t_pave = time.perf_counter() - t
+    cpu_pave = time.process_time() - c
     vols = pav.volumes()
     # grid of spacing eps (cell centres)
     k = np.maximum(1, np.round((hi - lo) / eps).astype(int))
@@ -78,17 +91,22 @@ def run_case(case, eps, backend, jobs, time_limit=None):
     X = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     cell = float(np.prod((hi - lo) / k))
     t = time.perf_counter()
-    s = lp_margin(wrench_matrix(rb, X), V, *TENSION)
+    c = time.process_time()
+    s = lp_margin(wrench_matrix(rb, X), V, *tension)
     t_lp = time.perf_counter() - t
+    cpu_lp = time.process_time() - c
     feas = s >= 0
     lp_vol = float(feas.sum()) * cell
     certified_pts = in_boxes(X[feas], pav.inner_lo, pav.inner_hi)
-    return {"robot": case.get("name", case["robot"]), "eps": eps, "vertices": len(V), "time_pave_s": t_pave,
+    return {"robot": case.get("name", case["robot"]), "test": test, "tension": list(tension), "eps": eps,
+            "vertices": len(V), "time_pave_s": t_pave, "cpu_pave_s": cpu_pave, "cpu_lp_s": cpu_lp,
+            "ms_per_box_cpu": 1e3 * cpu_pave / max(1, pav.stats.boxes),
             "boxes": pav.stats.boxes, "inner": len(pav.inner_lo), "outer": len(pav.outer_lo),
             "boundary": len(pav.boundary_lo), "vol_inner": vols["inner"], "vol_boundary": vols["boundary"],
             "vol_outer": vols["outer"], "vol_domain": float(np.prod(hi - lo)), "complete": pav.complete,
             "grid_points": len(X), "time_lp_s": t_lp, "lp_feasible_vol": lp_vol,
             "ratio_lp_over_pave": t_lp / t_pave if t_pave else float("nan"),
+            "ratio_lp_over_pave_cpu": cpu_lp / cpu_pave if cpu_pave else float("nan"),
             "certified_fraction_vol": vols["inner"] / lp_vol if lp_vol else float("nan"),
             "certified_fraction_pts": float(certified_pts.mean()) if feas.any() else float("nan")}
 
@@ -113,13 +131,14 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--time-limit", type=float, default=110.0, help="per paving, seconds")
     ap.add_argument("--cases", nargs="*", help="names of the cases to run (default all)")
+    ap.add_argument("--test", default="hyperplane", choices=["hyperplane", "witness", "margin"])
     args = ap.parse_args(argv)
     rows = []
     for case in CASES:
         if args.cases and case.get("name", case["robot"]) not in args.cases:
             continue
         for eps in case["eps"][:1] if args.quick else case["eps"]:
-            r = run_case(case, eps, args.backend, args.jobs, args.time_limit)
+            r = run_case(case, eps, args.backend, args.jobs, args.time_limit, args.test)
             rows.append(r)
             print(table([r]).splitlines()[-1], flush=True)
     print()
