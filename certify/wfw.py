@@ -75,6 +75,12 @@ Second test (§5.3 (c)): ``WFWClassifier(..., test="margin")`` encloses the capa
 when its lower bound is >= 0 (with the rank certificate), OUTER when its upper bound is < 0;
 it is a cross-check of the hyperplane test (``test="hyperplane"``, the default).
 
+Third test (straight cables): ``test="witness"`` proves INNER by tension witnesses (a basis and
+free scaled tensions per vertex, from :func:`max_margin_tensions` at the box centre; the basis
+tensions enclosed over the box by a second-order form, :meth:`WFWClassifier._witness_inner`: the
+proof of a wfw-paving certificate's inner leaf) and OUTER by a float direction from the margin
+problem's dual at the centre, its support enclosed over the box (:meth:`WFWClassifier._normal_outer`).
+
 Sagging cables (``cable_model="parabolic"``, spatial robots, PROBLEMS.md §7.2)
 -----------------------------------------------------------------------------
 Each cable acts like a straight one along its chord with the *chord tension* ``tau_i``, plus
@@ -135,7 +141,7 @@ from intervalcdpr.rounding import enclose_real, up_mul_nonneg, up_sum_nonneg
 from .options import WRENCH_NAMES
 
 __all__ = ["WFWClassifier", "OrientationWFWClassifier", "wrench_box_vertices", "rotation_enclosure", "rotation_matrix", "wrench_matrix",
-           "wfw_paving", "default_domain",
+           "wfw_paving", "default_domain", "max_margin_tensions", "WFW_TESTS",
            "WRENCH_NAMES"]
 
 _U = 2.0 ** -53
@@ -551,7 +557,8 @@ class WFWClassifier:
     that amount (m) in every coordinate. ``classify(lo, hi)`` takes boxes of positions
     ``(N, dim)``. ``cable_model``: ``"straight"`` (default), ``"parabolic"`` or ``"catenary"``
     (sagging cables with the robot's ``mass_per_length``, spatial robots, hyperplane test; module
-    docstring).
+    docstring). ``test``: ``"hyperplane"`` (default), ``"margin"`` or ``"witness"`` (straight cables;
+    the strongest on spatial robots, see the module docstring).
     """
 
     def __init__(self, robot, tmin, tmax, wrench_vertices, rotation=None, base=None, platform=None,
