@@ -64,7 +64,7 @@ from .interval import (
     div,
     div_to,
     exp,
-    _mark_empty,
+    mark_empty,
     hull,
     intersect,
     log,
@@ -109,7 +109,7 @@ def _empty(lo, hi):
 
 def _set_empty(lo, hi, mask):
     """Canonical empty where ``mask``; ``lo``, ``hi`` are new arrays of the caller, written in place."""
-    return _mark_empty(lo, hi, mask)
+    return mark_empty(lo, hi, mask)
 
 
 def _finish2(xlo, xhi, ylo, yhi, extra=None):

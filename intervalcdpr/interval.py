@@ -30,7 +30,7 @@ from .rounding import down, down_libm, step_down, step_up, up, up_libm
 
 __all__ = [
     "EMPTY", "PI", "HALF_PI", "TWO_PI", "TRIG_MAX",
-    "empty_like", "is_empty", "normalize", "add", "sub", "neg", "mul", "div", "div_to", "inv", "sqr", "pow_int",
+    "empty_like", "mark_empty", "is_empty", "normalize", "add", "sub", "neg", "mul", "div", "div_to", "inv", "sqr", "pow_int",
     "sqrt", "exp", "log", "sin", "cos", "tan", "atan", "asin", "acos", "iabs", "imin", "imax",
     "mid", "rad", "width", "mag", "mig", "hull", "intersect", "is_subset", "is_interior", "contains",
 ]
@@ -74,7 +74,7 @@ def empty_like(lo) -> tuple[np.ndarray, np.ndarray]:
     return np.full(shape, _INF), np.full(shape, -_INF)
 
 
-def _mark_empty(lo, hi, mask):
+def mark_empty(lo, hi, mask):
     """``(lo, hi)`` with the canonical empty interval where ``mask``.
 
     ``lo`` and ``hi`` must be new arrays of the caller (results of its own operations, never
@@ -94,7 +94,7 @@ def _mark_empty(lo, hi, mask):
 def normalize(lo, hi) -> tuple[np.ndarray, np.ndarray]:
     """Replace every empty interval (``lo > hi``) by the canonical ``[+inf, -inf]`` (new arrays)."""
     lo, hi = _arr(lo), _arr(hi)
-    return _mark_empty(lo.copy(), hi.copy(), lo > hi)
+    return mark_empty(lo.copy(), hi.copy(), lo > hi)
 
 
 # --------------------------------------------------------------------------
@@ -106,8 +106,8 @@ def intersect(alo, ahi, blo, bhi):
     lo, hi = np.maximum(alo, blo), np.minimum(ahi, bhi)
     empty = lo > hi
     if empty.any():
-        return _mark_empty(lo, hi, empty)
-    # new arrays of maximum/minimum (0-d for scalar operands, as _mark_empty gives)
+        return mark_empty(lo, hi, empty)
+    # new arrays of maximum/minimum (0-d for scalar operands, as mark_empty gives)
     return np.asarray(lo), np.asarray(hi)
 
 
@@ -203,7 +203,7 @@ def _exact_zero_sums(lo, hi, slo, shi, empty):
     if zero.any():
         hi[zero] = 0.0
     if empty.any():
-        return _mark_empty(lo, hi, empty)
+        return mark_empty(lo, hi, empty)
     return lo, hi
 
 
@@ -220,7 +220,7 @@ def sub(alo, ahi, blo, bhi):
 def neg(alo, ahi):
     """``-A`` (exact)."""
     alo, ahi = _arr(alo), _arr(ahi)
-    return _mark_empty(-ahi, -alo, alo > ahi)
+    return mark_empty(-ahi, -alo, alo > ahi)
 
 
 def mul(alo, ahi, blo, bhi):
@@ -280,7 +280,7 @@ def _mul_by_constant(alo, ahi, c: float, d: float):
         pl, ph = nl * ml, nh * mh
     lo = np.where((pl == 0.0) & ((nl == 0.0) | ~np.signbit(pl)), 0.0, down(pl))
     hi = np.where((ph == 0.0) & ((nh == 0.0) | np.signbit(ph)), 0.0, up(ph))
-    return _mark_empty(lo, hi, alo > ahi)
+    return mark_empty(lo, hi, alo > ahi)
 
 
 def _div_regular(alo, ahi, blo, bhi):
@@ -327,7 +327,7 @@ def div_pieces(alo, ahi, blo, bhi):
     emp = (alo > ahi) | (blo > bhi)
     if not np.any(((blo <= 0) & (0 <= bhi)) & ~emp):
         # the common case: no divisor contains 0
-        lo1, hi1 = _mark_empty(*_div_regular(alo, ahi, blo, bhi), emp)
+        lo1, hi1 = mark_empty(*_div_regular(alo, ahi, blo, bhi), emp)
         return lo1, hi1, np.full(alo.shape, _INF), np.full(alo.shape, -_INF)
     b_zero = (blo == 0) & (bhi == 0)
     zero_in_b = (blo <= 0) & (0 <= bhi)
@@ -365,8 +365,8 @@ def div_pieces(alo, ahi, blo, bhi):
     lo2, hi2 = np.where(m, n_up, lo2), np.where(m, _INF, hi2)
     # 0 in A and 0 in B: the whole line (already set above since ~regular).
     emp = emp | b_zero
-    lo1, hi1 = _mark_empty(lo1, hi1, emp)
-    lo2, hi2 = _mark_empty(lo2, hi2, emp | (lo2 > hi2))
+    lo1, hi1 = mark_empty(lo1, hi1, emp)
+    lo2, hi2 = mark_empty(lo2, hi2, emp | (lo2 > hi2))
     return lo1, hi1, lo2, hi2
 
 
@@ -387,7 +387,7 @@ def div_to(alo, ahi, blo, bhi, tlo, thi):
         # the common case: no divisor contains 0, one piece
         qlo, qhi = _div_regular(alo, ahi, blo, bhi)
         lo, hi = np.maximum(qlo, tlo), np.minimum(qhi, thi)
-        return _mark_empty(lo, hi, emp | (lo > hi))
+        return mark_empty(lo, hi, emp | (lo > hi))
     regular = ~zero_in_b
     qlo, qhi = _div_regular(alo, ahi, np.where(regular, blo, 1.0), np.where(regular, bhi, 1.0))
     pos = alo > 0                     # A > 0 (else A < 0 or 0 ∈ A)
@@ -410,7 +410,7 @@ def div_to(alo, ahi, blo, bhi, tlo, thi):
     whole = zero_in_b & ~signed
     lo = np.where(regular, np.maximum(qlo, tlo), np.where(whole, tlo, glo))
     hi = np.where(regular, np.minimum(qhi, thi), np.where(whole, thi, ghi))
-    return _mark_empty(lo, hi, emp | (lo > hi))
+    return mark_empty(lo, hi, emp | (lo > hi))
 
 
 def div(alo, ahi, blo, bhi):
@@ -435,7 +435,7 @@ def sqr(alo, ahi):
     hi = np.maximum(l2, h2)
     lo = np.maximum(np.where(lo == 0.0, 0.0, down(lo)), 0.0)  # a zero lower bound is valid
     hi = np.where((alo == 0) & (ahi == 0), 0.0, up(hi))
-    return _mark_empty(lo, hi, alo > ahi)
+    return mark_empty(lo, hi, alo > ahi)
 
 
 def _pow_bound(x, n: int, lower: bool):
@@ -458,9 +458,9 @@ def pow_int(alo, ahi, n: int):
     alo, ahi = _arr(alo), _arr(ahi)
     if n == 0:
         lo, hi = np.ones(alo.shape), np.ones(alo.shape)
-        return _mark_empty(lo, hi, alo > ahi)
+        return mark_empty(lo, hi, alo > ahi)
     if n == 1:
-        return _mark_empty(alo.copy(), ahi.copy(), alo > ahi)
+        return mark_empty(alo.copy(), ahi.copy(), alo > ahi)
     if n == 2:
         return sqr(alo, ahi)
     if n < 0:
@@ -469,12 +469,12 @@ def pow_int(alo, ahi, n: int):
     if n % 2 == 1:
         lo = _pow_bound(alo, n, True)
         hi = _pow_bound(ahi, n, False)
-        return _mark_empty(lo, hi, alo > ahi)
+        return mark_empty(lo, hi, alo > ahi)
     mlo = np.where((alo <= 0) & (0 <= ahi), 0.0, np.minimum(np.abs(alo), np.abs(ahi)))
     mhi = np.maximum(np.abs(alo), np.abs(ahi))
     lo = np.maximum(_pow_bound(mlo, n, True), 0.0)
     hi = _pow_bound(mhi, n, False)
-    return _mark_empty(lo, hi, alo > ahi)
+    return mark_empty(lo, hi, alo > ahi)
 
 
 def sqrt(alo, ahi):
@@ -487,7 +487,7 @@ def sqrt(alo, ahi):
         hi = np.sqrt(np.maximum(ahi, 0.0))
     lo = np.maximum(np.where(lo == 0.0, 0.0, down(lo)), 0.0)
     hi = np.where(hi == 0.0, 0.0, up(hi))
-    return _mark_empty(lo, hi, emp)
+    return mark_empty(lo, hi, emp)
 
 
 def exp(alo, ahi):
@@ -497,7 +497,7 @@ def exp(alo, ahi):
         lo = np.maximum(down_libm(np.exp(alo)), 0.0)
         hi = up_libm(np.exp(ahi))
     lo = np.where(np.isneginf(alo), 0.0, lo)
-    return _mark_empty(lo, hi, alo > ahi)
+    return mark_empty(lo, hi, alo > ahi)
 
 
 def log(alo, ahi):
@@ -510,7 +510,7 @@ def log(alo, ahi):
     hi = np.where(np.isposinf(ahi), _INF, hi)
     lo = np.where(alo == 1.0, 0.0, lo)
     hi = np.where(ahi == 1.0, 0.0, hi)
-    return _mark_empty(lo, hi, emp)
+    return mark_empty(lo, hi, emp)
 
 
 def _has_integer(tlo, thi):
@@ -541,7 +541,7 @@ def _trig_range(alo, ahi, f, max_at, min_at):
     lo = np.where(_has_integer(tlo, thi), -1.0, lo)
     full = big | wide
     lo, hi = np.where(full, -1.0, lo), np.where(full, 1.0, hi)
-    return _mark_empty(lo, hi, emp)
+    return mark_empty(lo, hi, emp)
 
 
 _ZERO = (0.0, 0.0)
@@ -569,7 +569,7 @@ def tan(alo, ahi):
     pole = _has_integer(tlo, thi) | big | ((b - a) >= PI[0])
     lo = np.where(pole, -_INF, down_libm(np.tan(a)))
     hi = np.where(pole, _INF, up_libm(np.tan(b)))
-    return _mark_empty(lo, hi, emp)
+    return mark_empty(lo, hi, emp)
 
 
 def atan(alo, ahi):
@@ -579,7 +579,7 @@ def atan(alo, ahi):
     hi = np.minimum(up_libm(np.arctan(ahi)), HALF_PI[1])
     lo = np.where(alo == 0, 0.0, lo)
     hi = np.where(ahi == 0, 0.0, hi)
-    return _mark_empty(lo, hi, alo > ahi)
+    return mark_empty(lo, hi, alo > ahi)
 
 
 def asin(alo, ahi):
@@ -591,7 +591,7 @@ def asin(alo, ahi):
     hi = np.minimum(up_libm(np.arcsin(b)), HALF_PI[1])
     lo = np.where(a == 0, 0.0, lo)
     hi = np.where(b == 0, 0.0, hi)
-    return _mark_empty(lo, hi, emp)
+    return mark_empty(lo, hi, emp)
 
 
 def acos(alo, ahi):
@@ -603,7 +603,7 @@ def acos(alo, ahi):
     hi = np.minimum(up_libm(np.arccos(a)), PI[1])
     lo = np.where(b == 1, 0.0, lo)
     hi = np.where(a == 1, 0.0, hi)  # acos(1) = 0 exactly
-    return _mark_empty(lo, hi, emp)
+    return mark_empty(lo, hi, emp)
 
 
 def iabs(alo, ahi):
@@ -611,16 +611,16 @@ def iabs(alo, ahi):
     alo, ahi = _arr(alo), _arr(ahi)
     lo = np.where((alo <= 0) & (0 <= ahi), 0.0, np.minimum(np.abs(alo), np.abs(ahi)))
     hi = np.maximum(np.abs(alo), np.abs(ahi))
-    return _mark_empty(lo, hi, alo > ahi)
+    return mark_empty(lo, hi, alo > ahi)
 
 
 def imin(alo, ahi, blo, bhi):
     """``{min(a, b)}`` (exact)."""
     alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
-    return _mark_empty(np.minimum(alo, blo), np.minimum(ahi, bhi), (alo > ahi) | (blo > bhi))
+    return mark_empty(np.minimum(alo, blo), np.minimum(ahi, bhi), (alo > ahi) | (blo > bhi))
 
 
 def imax(alo, ahi, blo, bhi):
     """``{max(a, b)}`` (exact)."""
     alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
-    return _mark_empty(np.maximum(alo, blo), np.maximum(ahi, bhi), (alo > ahi) | (blo > bhi))
+    return mark_empty(np.maximum(alo, blo), np.maximum(ahi, bhi), (alo > ahi) | (blo > bhi))
