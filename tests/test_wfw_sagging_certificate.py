@@ -33,7 +33,12 @@ DOMAIN_TEXT = "x=[-0.6,0.6],y=[-0.6,0.6],z=[0.8,2.2]"
 @pytest.fixture(scope="module")
 def made(tmp_path_factory):
     """The six-cable 0.5 kg/m robot's parabolic paving at eps 0.1, certified through the CLI."""
-    tmp = tmp_path_factory.mktemp("sag")
+    return _certified(tmp_path_factory.mktemp("sag"), "parabolic", DOMAIN_TEXT, "0.1")
+
+
+def _certified(tmp, model: str, domain: str, eps: str):
+    """The six-cable robot written as a robot file, its ``model`` paving certified through the CLI:
+    ``(robot, certificate, folder)``."""
     robot = six_cable_robot()
     spec = {"format": 1, "name": "six-sagging", "dof": 6,
             "cable": [{"base": [float(v) for v in c.base], "platform": [float(v) for v in c.platform],
@@ -41,8 +46,8 @@ def made(tmp_path_factory):
     path = tmp / "six.json"
     path.write_text(json.dumps(spec))
     cert = tmp / "c.json"
-    assert main(["wfw", str(path), "--wrench", WRENCH, "--tension", f"{TMIN},{TMAX}", "--cable-model", "parabolic",
-                 "--domain", DOMAIN_TEXT, "--eps", "0.1", "--certificate", str(cert), "--quiet"]) == 0
+    assert main(["wfw", str(path), "--wrench", WRENCH, "--tension", f"{TMIN},{TMAX}", "--cable-model", model,
+                 "--domain", domain, "--eps", eps, "--certificate", str(cert), "--quiet"]) == 0
     return robot, json.loads(cert.read_text()), tmp
 
 
@@ -244,18 +249,7 @@ CAT_DOMAIN = ([-0.3, -0.3, 1.2], [0.3, 0.3, 3.4])
 @pytest.fixture(scope="module")
 def catenary_made(tmp_path_factory):
     """The same robot's catenary paving (up to above the winches, where OUTER boxes are), through the CLI."""
-    tmp = tmp_path_factory.mktemp("cat")
-    robot = six_cable_robot()
-    spec = {"format": 1, "name": "six-sagging", "dof": 6,
-            "cable": [{"base": [float(v) for v in c.base], "platform": [float(v) for v in c.platform],
-                       "tension": [TMIN, TMAX], "mass_per_length": MASS} for c in robot.cables]}
-    path = tmp / "six.json"
-    path.write_text(json.dumps(spec))
-    cert = tmp / "c.json"
-    assert main(["wfw", str(path), "--wrench", WRENCH, "--tension", f"{TMIN},{TMAX}", "--cable-model", "catenary",
-                 "--domain", "x=[-0.3,0.3],y=[-0.3,0.3],z=[1.2,3.4]", "--eps", "0.15", "--certificate", str(cert),
-                 "--quiet"]) == 0
-    return robot, json.loads(cert.read_text()), tmp
+    return _certified(tmp_path_factory.mktemp("cat"), "catenary", "x=[-0.3,0.3],y=[-0.3,0.3],z=[1.2,3.4]", "0.15")
 
 
 def test_catenary_certificate_verifies_and_is_sound(catenary_made, capsys):
