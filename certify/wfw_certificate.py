@@ -27,7 +27,8 @@ from certify.arb_cables import (catenary_deviations, catenary_outer_sets, catena
                                 chord_tension_hull, read_cable_model, sag_wrench_direction, winch_tension_squared)
 from certify.arb_robot import arb_rotation, arb_square, read_anchors
 from intervalcdpr.certificate import (CertificateError, PavingModel, Verification, check_kind_version, read_field,
-                                      read_hex_vector, read_index, register_kind, verify_paving_boxes)
+                                      read_hex_vector, read_index, read_paving_domain, register_kind,
+                                      verify_paving_boxes)
 
 WFW_KIND = "wfw-paving"
 #: the newest wfw-paving version (2: orientation boxes; 3: a cable model, ``cables``, at a constant
@@ -490,7 +491,8 @@ def verify_wfw(data: dict) -> Verification:
         some, every = "at some orientation of the set", "at every orientation of the set"
         what = {"inner": f"every position of the box is wrench-feasible {every if model.mode == 'total' else some}",
                 "outer": f"every position of the box is infeasible {some if model.mode == 'total' else every}"}
-    return verify_paving_boxes(model, data, what, header)
+    # with a recorded domain the boxes must tile it; older files without one are checked as before
+    return verify_paving_boxes(model, data, what, header, domain=read_paving_domain(data, model.d))
 
 
 register_kind(WFW_KIND, verify_wfw)

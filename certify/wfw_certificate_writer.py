@@ -25,7 +25,8 @@ from intervalcdpr.certificate import FORMAT, VERSION, exact_text, proofs_with_sp
 from intervalcdpr.paver import PavingVerdict
 
 
-def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_depth: int = 4) -> tuple[dict, dict]:
+def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_depth: int = 4,
+                    domain=None) -> tuple[dict, dict]:
     """A ``wfw-paving`` certificate of the INNER and OUTER boxes of a paving.
 
     ``classifier``: the :class:`certify.wfw.WFWClassifier` that made a constant-orientation paving
@@ -34,6 +35,9 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
     orientation box and mode are written: ``kind_version`` 2); its anchors must be the robot's
     exact anchors. Every box's proof is re-checked in arb before it is written; a box whose proof
     fails is bisected up to ``max_depth`` times, and a box still not proven is left out.
+    With ``domain`` (``(lo, hi)``: the domain the paving was made on), the certificate records it
+    exactly and lists every other box of the paving (boundary, unexplored, claims not re-proven) in
+    ``cover``, so that the verifier proves the boxes tile the domain.
     Returns ``(certificate, report)`` with ``report = {"inner": [written, of], "outer": [...]}``.
     """
     boxed = type(classifier) is OrientationWFWClassifier
@@ -90,7 +94,7 @@ def wfw_certificate(robot, classifier, paving, meta: dict | None = None, max_dep
         makers = {"inner": [writer.inner], "outer": [writer.outer, writer.outer_constant]}
         if writer.catenary:
             makers = {"inner": [writer.inner, writer.inner_wide], "outer": [writer.outer_catenary]}
-    report = write_paving_boxes(cert, model, paving, makers, max_depth)
+    report = write_paving_boxes(cert, model, paving, makers, max_depth, domain=domain)
     return cert, report
 
 

@@ -428,7 +428,8 @@ def verify_paving_boxes(model: PavingModel, data: dict, what: dict, header: str,
     the boundary boxes (not decided) and the boxes left out; then the claim boxes, the boundary and
     the left-out boxes must lie in the domain with disjoint interiors and their volumes (exact
     rationals) must add up to the domain's, which proves that together they cover it (closed boxes
-    of full total measure leave no open hole), so that a paving cannot omit a region silently."""
+    of full total measure leave no open hole), so that a paving cannot omit a region silently.
+    Without a domain the report says that the cover was not checked."""
     boxes = read_field(data, "boxes", "")
     if not isinstance(boxes, list):
         raise CertificateError("boxes: expected a list")
@@ -472,17 +473,19 @@ def verify_paving_boxes(model: PavingModel, data: dict, what: dict, header: str,
                      f"(claim boxes must have disjoint interiors)")
     if domain is not None:
         why = _check_cover(data, d, np.array(los, float).reshape(-1, d), np.array(his, float).reshape(-1, d),
-                           domain, measure, unit, lines)
+                           domain, measure, unit, lines, vol)
         if why:
             ok = False
             lines.append("  " + why)
+    else:
+        lines.append("  cover not checked (the certificate records no domain)")
     n_total, n_proven = sum(total.values()), sum(proven.values())
     lines.append(f"{n_proven} of {n_total} claims proven; {'all hold' if ok else 'NOT all hold'}")
     return Verification(ok, lines)
 
 
 def _check_cover(data: dict, d: int, los: np.ndarray, his: np.ndarray, domain, measure: str, unit: str,
-                 lines: list) -> str:
+                 lines: list, claimed: dict) -> str:
     """'' if the claim boxes ``(los, his)`` with ``data["cover"]``'s boundary and left-out boxes
     tile ``domain`` (see :func:`verify_paving_boxes`), else why not; appends the volumes to ``lines``."""
     cover = read_field(data, "cover", "")
@@ -510,17 +513,53 @@ def _check_cover(data: dict, d: int, los: np.ndarray, his: np.ndarray, domain, m
     if total != _box_volume(dlo, dhi):
         return (f"the domain is NOT proven covered (the boxes' {measure} {float(total):.6g} is not the domain's "
                 f"{float(_box_volume(dlo, dhi)):.6g})")
-    lines.append("  the domain is covered: inner, outer, boundary and left-out boxes tile it")
+    unclaimed = total - claimed["inner"] - claimed["outer"]
+    lines.append(f"  domain covered: inner {float(claimed['inner']):.6g}, outer {float(claimed['outer']):.6g}, "
+                 f"boundary/unclaimed {float(unclaimed):.6g} {unit} (the domain is covered: inner, outer, "
+                 f"boundary and left-out boxes tile it)")
     return ""
 
 
+def read_paving_domain(data: dict, d: int) -> tuple[list[float], list[float]] | None:
+    """The domain ``data["domain"]`` of a paving certificate (exact rational texts, :func:`exact_text`,
+    each a binary64 number since the paving's boxes are floats) as floats ``(lo, hi)``, or None if the
+    certificate records none (older versions: the cover is then not checked)."""
+    if "domain" not in data:
+        return None
+    table = read_field(data, "domain", "")
+    ends = []
+    for key in ("lo", "hi"):
+        values = read_field(table, key, "domain")
+        if not isinstance(values, list) or len(values) != d:
+            raise CertificateError(f"domain.{key}: expected {d} numbers")
+        row = []
+        for i, text in enumerate(values):
+            try:
+                q = Fraction(str(text))
+            except (ValueError, ZeroDivisionError):
+                raise CertificateError(f"domain.{key}[{i}]: expected an exact rational, got {text!r}") from None
+            if Fraction(float(q)) != q:
+                raise CertificateError(f"domain.{key}[{i}]: {text} is not a binary64 number")
+            row.append(float(q))
+        ends.append(row)
+    if any(not a < b for a, b in zip(*ends)):
+        raise CertificateError("domain: expected lo < hi in every coordinate")
+    return ends[0], ends[1]
+
+
 def write_paving_boxes(cert: dict, model: PavingModel, paving, makers: dict, max_depth: int,
-                       cover: bool = False) -> dict:
+                       cover: bool = False, domain=None) -> dict:
     """Append the proven INNER/OUTER boxes of ``paving`` to ``cert["boxes"]`` (leaves from
     ``makers[claim]``, re-checked in arb, split up to ``max_depth`` times); boxes left unproven are
     counted in ``cert["meta"]["left_out"]``. With ``cover``, ``cert["cover"]`` lists the boundary
     boxes and the boxes left out (unproven claims, unexplored boxes), for the domain check of
-    :func:`verify_paving_boxes`. Returns ``{claim: [written, of]}``."""
+    :func:`verify_paving_boxes`. With ``domain`` (``(lo, hi)``, floats: the paving's domain), it is
+    written exactly as ``cert["domain"]`` (:func:`read_paving_domain`) and implies ``cover``.
+    Returns ``{claim: [written, of]}``."""
+    if domain is not None:
+        cert["domain"] = {k: [exact_text(float(v)) for v in np.asarray(end, float).ravel()]
+                          for k, end in zip(("lo", "hi"), domain)}
+        cover = True
     report = {}
     left: list = []
     for claim, lo, hi in (("inner", paving.inner_lo, paving.inner_hi), ("outer", paving.outer_lo, paving.outer_hi)):

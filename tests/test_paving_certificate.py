@@ -7,8 +7,10 @@ The verifier is also checked against an LP at sample poses on modified data.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -35,7 +37,7 @@ def made():
     V = wrench_box_vertices(*BOX)
     clf = WFWClassifier(rb, 1.0, 20.0, V, 10.0)
     pav = wfw_paving(rb, domain=DOMAIN, eps=0.2, classifier=clf)
-    cert, report = wfw_certificate(rb, clf, pav, {"note": "test"})
+    cert, report = wfw_certificate(rb, clf, pav, {"note": "test"}, domain=DOMAIN)
     return rb, V, pav, json.loads(json.dumps(cert)), report
 
 
@@ -67,6 +69,79 @@ def test_cli_writes_atomically_and_verifies(tmp_path, capsys):
     assert main(["verify", str(path)]) == 0
     out = capsys.readouterr().out
     assert "all hold" in out and "inner:" in out and "outer:" in out
+    assert "domain covered: inner " in out and "cover not checked" not in out
+    assert json.loads(path.read_text())["domain"] == {"lo": ["-2", "-2"], "hi": ["2", "2"]}
+
+
+def _cover_volumes(cert):
+    """The exact volumes (inner, outer, boundary/unclaimed) of a certificate's boxes, independently."""
+    def vol(b):
+        return math.prod(Fraction(h) - Fraction(a) for a, h in zip(floats(b["lo"]).tolist(), floats(b["hi"]).tolist()))
+    claims = {c: sum((vol(b) for b in cert["boxes"] if b["claim"] == c), Fraction(0)) for c in ("inner", "outer")}
+    rest = sum((vol(b) for k in ("boundary", "left_out") for b in cert["cover"][k]), Fraction(0))
+    return claims["inner"], claims["outer"], rest
+
+
+def test_certificate_proves_the_cover_of_its_domain(made):
+    rb, V, pav, cert, report = made
+    assert cert["domain"] == {"lo": ["-2", "-2"], "hi": ["2", "2"]}
+    assert len(cert["cover"]["boundary"]) == len(pav.boundary_lo) > 0 and cert["cover"]["left_out"] == []
+    inner, outer, rest = _cover_volumes(cert)
+    assert inner + outer + rest == 16                         # the domain's area, exactly
+    v = verify(cert)
+    text = "\n".join(v.lines)
+    assert v.ok, text
+    assert (f"domain covered: inner {float(inner):.6g}, outer {float(outer):.6g}, "
+            f"boundary/unclaimed {float(rest):.6g} m^2") in text
+
+
+def _shifted(box, dx):
+    lo, hi = floats(box["lo"]).tolist(), floats(box["hi"]).tolist()
+    return {**box, "lo": hexes([lo[0] + dx] + lo[1:]), "hi": hexes([hi[0] + dx] + hi[1:])}
+
+
+@pytest.mark.parametrize("tamper", ["claim removed", "boundary removed", "boundary moved", "claim moved",
+                                    "domain enlarged", "box outside"])
+def test_cover_tampering_is_rejected(made, tamper, capsys, tmp_path):
+    cert = copy(made[3])
+    if tamper == "claim removed":
+        cert["boxes"].pop(boxes_of(cert, "outer")[0])
+    elif tamper == "boundary removed":
+        cert["cover"]["boundary"].pop()
+    elif tamper == "boundary moved":       # onto its neighbours: overlaps, and leaves a hole
+        b = cert["cover"]["boundary"][0]
+        cert["cover"]["boundary"][0] = _shifted(b, (floats(b["hi"])[0] - floats(b["lo"])[0]) / 2)
+    elif tamper == "claim moved":          # an outer box moved onto another outer box (still outer)
+        i, j = boxes_of(cert, "outer", leaf=True)[:2]
+        cert["boxes"][i] = {**cert["boxes"][j]}
+        cert["boxes"][i]["proof"] = cert["boxes"][j]["proof"]
+    elif tamper == "domain enlarged":
+        cert["domain"]["hi"][0] = "5/2"
+    else:                                  # the domain shrunk: the paving's boxes leave it
+        cert["domain"]["hi"][0] = "3/2"
+    v = verify(cert)
+    assert not v.ok, "\n".join(v.lines)
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps(cert))
+    assert main(["verify", str(path)]) == 1
+    capsys.readouterr()
+
+
+def test_certificate_without_a_domain_says_cover_not_checked(made):
+    cert = copy(made[3])
+    del cert["domain"], cert["cover"]
+    v = verify(cert)
+    assert v.ok and "cover not checked" in "\n".join(v.lines) and "domain covered" not in "\n".join(v.lines)
+
+
+@pytest.mark.parametrize("value, field", [(["-2"], "domain.lo"), (["x", "-2"], "domain.lo[0]"),
+                                          (["1/3", "-2"], "domain.lo[0]"), (["2", "-2"], "domain")])
+def test_malformed_domain_names_the_field(made, value, field):
+    cert = copy(made[3])
+    cert["domain"]["lo"] = value
+    with pytest.raises(CertificateError) as exc:
+        verify(cert)
+    assert field in str(exc.value)
 
 
 def test_cli_orientation_box_certificate(tmp_path, capsys):
@@ -159,7 +234,7 @@ def test_split_proofs(made):
     cert = copy(made[3])
     i = boxes_of(cert, "inner", leaf=True)[0]
     box = cert["boxes"][i]
-    lo, hi = floats(box["lo"]), floats(box["hi"])
+    lo, hi = floats(box["lo"]).tolist(), floats(box["hi"]).tolist()
     leaf = box["proof"]
     at = 0.5 * (lo[1] + hi[1])
     box["proof"] = {"split": 1, "at": float(at).hex(), "parts": [leaf, leaf]}
@@ -248,7 +323,7 @@ def oriented():
     for mode in ("total", "maximal"):
         clf = OrientationWFWClassifier(rb, 1.0, 20.0, V, PHI, mode=mode, min_piece=1 / 8)
         pav = wfw_paving(rb, domain=DOMAIN, eps=0.25, classifier=clf)
-        cert, report = wfw_certificate(rb, clf, pav, {"note": "test"})
+        cert, report = wfw_certificate(rb, clf, pav, {"note": "test"}, domain=DOMAIN)
         out[mode] = (pav, json.loads(json.dumps(cert)), report)
     return rb, V, out
 

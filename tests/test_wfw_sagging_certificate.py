@@ -74,8 +74,11 @@ def test_certificate_records_the_model_and_verifies(made, capsys):
 
 
 def subset(cert: dict, k: int = 60) -> dict:
-    """The certificate with its first ``k`` inner and ``k`` outer boxes (a faster check)."""
+    """The certificate with its first ``k`` inner and ``k`` outer boxes (a faster check; no longer a
+    cover of its domain, so the domain is dropped)."""
     out = copy(cert)
+    out.pop("domain")
+    out.pop("cover")
     out["boxes"] = ([b for b in cert["boxes"] if b["claim"] == "inner"][:k]
                     + [b for b in cert["boxes"] if b["claim"] == "outer"][:k])
     return out

@@ -113,7 +113,7 @@ def cmd_wfw(args) -> int:
         t1 = time.perf_counter()
         cert, rep = wfw_certificate(job.robot, clf, pav, {
             "domain": {"lo": domain[0].tolist(), "hi": domain[1].tolist()}, "eps": job.eps, "test": job.test,
-            "complete": pav.complete, "orientation_mode": job.mode or "constant"})
+            "complete": pav.complete, "orientation_mode": job.mode or "constant"}, domain=domain)
         write_certificate(args.certificate, cert)
         if not args.quiet:
             print(written_line(args.certificate, rep, time.perf_counter() - t1))
