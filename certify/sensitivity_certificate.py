@@ -22,7 +22,8 @@ from flint import arb, arb_mat
 
 from certify.arb_robot import arb_rotation, arb_square, read_anchors
 from intervalcdpr.certificate import (CertificateError, PavingModel, Verification, check_kind_version, read_field,
-                                      read_hex_vector, read_index, register_kind, verify_paving_boxes)
+                                      read_hex_vector, read_index, read_paving_domain, register_kind,
+                                      verify_paving_boxes)
 
 SENS_KIND = "sensitivity-paving"
 SENS_KIND_VERSION = 1
@@ -791,7 +792,9 @@ class SpatialSensitivityModel(PavingModel):
 
 def verify_sensitivity(data: dict) -> Verification:
     """Re-prove every claim of a ``sensitivity-paving`` certificate (planar version 1, spatial version 2)
-    in arb; ``ok`` only if every claim is proven and the claim boxes have disjoint interiors."""
+    in arb; ``ok`` only if every claim is proven and the claim boxes have disjoint interiors, and, when
+    the certificate records its domain, the claim, boundary and left-out boxes tile it exactly (files
+    without a domain are checked as before: "cover not checked")."""
     kv = check_kind_version(data, SENS_KIND, (SENS_KIND_VERSION, SENS_KIND_VERSION_SPATIAL))
     rb = read_field(data, "robot", "robot")
     if read_field(rb, "dof", "robot") == 6:
@@ -809,7 +812,8 @@ def verify_sensitivity(data: dict) -> Verification:
     header = (f"{SENS_KIND} of {model.name}: {model.m} legs, phi = {model.phi_deg!r} deg; "
               f"criterion: {' and '.join(parts)}")
     return verify_paving_boxes(model, data, {"inner": "the criterion holds at every position of the box",
-                                              "outer": "the criterion fails at every position of the box"}, header)
+                                              "outer": "the criterion fails at every position of the box"}, header,
+                               domain=read_paving_domain(data, model.d))
 
 
 def _verify_sens_spatial(data: dict) -> Verification:
@@ -819,7 +823,8 @@ def _verify_sens_spatial(data: dict) -> Verification:
               f"(c = inf, f = {model.norm}, {'unit' if model.unit_legs else 'non-normalized'} legs) "
               f"<= sigma_d = {model.sigma_d_f!r}")
     return verify_paving_boxes(model, data, {"inner": "the criterion holds at every position of the box",
-                                              "outer": "the criterion fails at every position of the box"}, header)
+                                              "outer": "the criterion fails at every position of the box"}, header,
+                               domain=read_paving_domain(data, model.d))
 
 
 register_kind(SENS_KIND, verify_sensitivity)

@@ -114,7 +114,7 @@ class PlanarSensitivityWriter:
 
 
 def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict | None = None,
-                            max_depth: int = 4) -> tuple[dict, dict]:
+                            max_depth: int = 4, domain=None) -> tuple[dict, dict]:
     """A ``sensitivity-paving`` certificate of the INNER and OUTER boxes of a sensitivity map (planar:
     kind_version 1; spatial: kind_version 2).
 
@@ -126,6 +126,10 @@ def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict |
     flag are written; for each box a proof, re-checked in arb before it is written. A box whose proof
     fails is bisected up to ``max_depth`` times (split proofs), a box still not proven is left out
     (counted in ``meta.left_out``).
+
+    The paving's domain (a map's own, or ``domain`` = ``(lo, hi)`` given with a classifier) is recorded
+    exactly, and every other box of the paving (boundary, unexplored, claims not re-proven) is listed in
+    ``cover``, so that the verifier proves the boxes tile the domain.
 
     Returns ``(certificate, report)``, ``report = {"inner": [written, of], "outer": [written, of]}``.
     Raises ValueError for what the format cannot express: a spatial map (``SpatialKinematics``) over an
@@ -141,6 +145,7 @@ def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict |
     if hasattr(clf, "paving") and hasattr(clf, "classifier"):
         paving = clf.paving if paving is None else paving
         lo, hi = clf.domain
+        domain = (lo, hi) if domain is None else domain
         extra = {"domain": {"lo": [float(v) for v in lo], "hi": [float(v) for v in hi]}, "eps": clf.eps}
         clf = clf.classifier
     if paving is None:
@@ -151,7 +156,7 @@ def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict |
     if kin.n != robot.dof:
         raise ValueError("certificate: the map was not made for this robot (planar and spatial differ)")
     if kin.n == 6:
-        return _spatial_sensitivity_certificate(robot, clf, paving, extra, meta, max_depth)
+        return _spatial_sensitivity_certificate(robot, clf, paving, extra, meta, max_depth, domain)
     if (kin.robot_name != robot.name or kin.m != robot.m or not np.array_equal(kin.base, robot.base_points())
             or not np.array_equal(kin.platform, robot.platform_points())):
         raise ValueError("certificate: the map was not made for this robot (anchors differ)")
@@ -181,7 +186,8 @@ def sensitivity_certificate(robot, smap_or_classifier, paving=None, meta: dict |
     outer_makers = ([writer.outer_uncontrollable] if controllable else []) + \
         ([writer.outer_witness, writer.outer_vertex, writer.outer_witness_interval] if sens is not None else [])
     inner_maker = lambda lo, hi: [{"recompute": True} for _ in range(len(lo))]  # noqa: E731
-    report = write_paving_boxes(cert, model, paving, {"inner": [inner_maker], "outer": outer_makers}, max_depth)
+    report = write_paving_boxes(cert, model, paving, {"inner": [inner_maker], "outer": outer_makers}, max_depth,
+                                domain=domain)
     return cert, report
 
 
@@ -309,7 +315,7 @@ class SpatialSensitivityWriter:
 
 
 def _spatial_sensitivity_certificate(robot, clf, paving, extra: dict, meta: dict | None,
-                                     max_depth: int) -> tuple[dict, dict]:
+                                     max_depth: int, domain=None) -> tuple[dict, dict]:
     """The spatial branch of :func:`sensitivity_certificate` (kind_version 2)."""
     kin = clf.kin
     if getattr(clf, "controllable", False):
@@ -343,5 +349,5 @@ def _spatial_sensitivity_certificate(robot, clf, paving, extra: dict, meta: dict
     inner = [writer.inner_centre, writer.inner_corners] if clf.norm == "inf" else \
         [writer.inner_cover, writer.inner_cover_fine]
     makers = {"inner": inner, "outer": [writer.outer_witness, writer.outer_vertex]}
-    report = write_paving_boxes(cert, model, paving, makers, max_depth)
+    report = write_paving_boxes(cert, model, paving, makers, max_depth, domain=domain)
     return cert, report

@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -936,3 +937,62 @@ def test_spatial_f2_malformed_cover_names_the_field(made6_2, mutate, field):
     with pytest.raises(CertificateError) as exc:
         verify(cert)
     assert field in str(exc.value) and "boxes[0].proof" in str(exc.value)
+
+
+# ----------------------------------------------------------------------------
+# the cover of the domain (planar and spatial maps record their domain)
+# ----------------------------------------------------------------------------
+
+def _exact_volume(boxes) -> Fraction:
+    return sum((math.prod(Fraction(h) - Fraction(a) for a, h in zip(floats(b["lo"]).tolist(), floats(b["hi"]).tolist()))
+                for b in boxes), Fraction(0))
+
+
+@pytest.mark.parametrize("which", ["planar", "spatial"])
+def test_certificate_proves_the_cover_of_its_domain(made, made6, which):
+    m, cert, _ = made if which == "planar" else made6
+    lo, hi = m.domain
+    assert [Fraction(t) for t in cert["domain"]["lo"]] == [Fraction(float(v)) for v in lo]
+    assert [Fraction(t) for t in cert["domain"]["hi"]] == [Fraction(float(v)) for v in hi]
+    inner = _exact_volume([b for b in cert["boxes"] if b["claim"] == "inner"])
+    outer = _exact_volume([b for b in cert["boxes"] if b["claim"] == "outer"])
+    rest = _exact_volume(cert["cover"]["boundary"] + cert["cover"]["left_out"])
+    assert inner + outer + rest == math.prod(Fraction(float(b)) - Fraction(float(a)) for a, b in zip(lo, hi))
+    v = verify(cert)
+    text = "\n".join(v.lines)
+    unit = "m^2" if which == "planar" else "m^3"
+    assert v.ok, text
+    assert f"domain covered: inner {float(inner):.6g}, outer {float(outer):.6g}, " \
+           f"boundary/unclaimed {float(rest):.6g} {unit}" in text
+
+
+def _shift(box, dx):
+    lo, hi = floats(box["lo"]).tolist(), floats(box["hi"]).tolist()
+    return {**box, "lo": hexes([lo[0] + dx] + lo[1:]), "hi": hexes([hi[0] + dx] + hi[1:])}
+
+
+@pytest.mark.parametrize("tamper", ["claim removed", "boundary removed", "boundary moved", "domain enlarged"])
+def test_cover_tampering_is_rejected(made, tamper, tmp_path, capsys):
+    cert = copy(made[1])
+    if tamper == "claim removed":
+        cert["boxes"].pop(boxes_of(cert, "inner")[0])
+    elif tamper == "boundary removed":
+        cert["cover"]["boundary"].pop(0)
+    elif tamper == "boundary moved":       # half a width along x: overlaps a neighbour, leaves a hole
+        b = cert["cover"]["boundary"][0]
+        cert["cover"]["boundary"][0] = _shift(b, (floats(b["hi"])[0] - floats(b["lo"])[0]) / 2)
+    else:
+        cert["domain"]["lo"][1] = "-3/2"
+    v = verify(cert)
+    assert not v.ok and "NOT proven covered" in "\n".join(v.lines), "\n".join(v.lines)
+    path = tmp_path / "c.json"
+    write_certificate(str(path), cert)
+    assert main(["verify", str(path)]) == 1
+    capsys.readouterr()
+
+
+def test_certificate_without_a_domain_says_cover_not_checked(made):
+    cert = copy(made[1])
+    del cert["domain"], cert["cover"]
+    v = verify(cert)
+    assert v.ok and "cover not checked" in "\n".join(v.lines)
