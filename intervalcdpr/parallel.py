@@ -182,6 +182,10 @@ class Shared:
     215 kB, about 10 ms to pickle and up to 18 ms to unpickle; a chunk of the paving of
     ``benchmarks/bench_parallel.py`` takes about 70 ms). The bytes still travel with each task, but a
     worker that has seen them keeps the object, keyed by their SHA-256, for the next chunks.
+
+    The payload is only ever made by ``__init__`` in the process that runs the search and carried to
+    its own workers by the executor (which pickles every task anyway); it is never read from a file
+    or from anything a user hands us, unlike checkpoints (data only, below).
     """
 
     #: objects a worker process keeps (the newest): enough for the searches of :func:`run_many`

@@ -108,6 +108,12 @@ def cmd_servo(args) -> int:
     return 0
 
 
+def _table_row(label: str, r: dict) -> str:
+    """A row of Table III: mean +- standard deviation of the final translation and orientation errors."""
+    return (f"{label:26s} {r['translation_mm'][0]:>8.1f} +- {r['translation_mm'][1]:<6.1f} "
+            f"{r['orientation_deg'][0]:>8.3f} +- {r['orientation_deg'][1]:<6.3f}")
+
+
 def format_servo(out: dict) -> str:
     """The results of ``cmd_servo`` as text."""
     s = out["settings"]
@@ -124,12 +130,9 @@ def format_servo(out: dict) -> str:
     t = out["table_iii"]
     p = out["paper_table_iii"]
     lines.append(f"{'final errors':26s} {'translation (mm)':>18s} {'orientation (deg)':>18s}")
-    lines.append(f"{'Dallej et al. Table III':26s} {p['translation_mm'][0]:>8.1f} +- {p['translation_mm'][1]:<6.1f} "
-                 f"{p['orientation_deg'][0]:>8.3f} +- {p['orientation_deg'][1]:<6.3f}")
+    lines.append(_table_row("Dallej et al. Table III", p))
     if t["completed"]:
-        lines.append(f"{'this, ' + str(t['completed']) + ' of ' + str(t['runs']) + ' runs':26s} "
-                     f"{t['translation_mm'][0]:>8.1f} +- {t['translation_mm'][1]:<6.1f} "
-                     f"{t['orientation_deg'][0]:>8.3f} +- {t['orientation_deg'][1]:<6.3f}")
+        lines.append(_table_row(f"this, {t['completed']} of {t['runs']} runs", t))
     else:
         lines.append(f"this: no completed run of {t['runs']}")
     if "feasibility" in out:
