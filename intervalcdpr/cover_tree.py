@@ -18,22 +18,37 @@ The tree, in preorder (a node, then its left subtree, then its right one):
   the checker rebuilds contains the solver's box for the node, and the difference lies in what an
   ancestor's contraction removed;
 * SPLIT nodes: ``var`` (one byte) and ``cut``, the solver's cut exactly, stored as its bits XOR
-  those of ``lo + SPLIT_RATIO (hi - lo)`` on ``C`` (byte planes);
+  those of ``lo + SPLIT_RATIO (hi - lo)`` on ``C``;
 * COVERED and SETTLED nodes: ``aux``, the index of a uniqueness box in a list kept beside the tree.
 
-Each stream is a little-endian array, zlib-compressed and base64-encoded. Decoding checks the
-shapes and raises ValueError on anything malformed (the certificate readers turn it into a
-CertificateError naming the field).
+Each stream is a byte string, xz-compressed (:mod:`lzma`) and base85-encoded (``tree.encoding``
+2, :data:`ENCODING`): ``codes`` and ``var`` one byte per node, ``cut`` the XOR words big-endian
+(8 bytes per SPLIT node: a cut equal to the default is 8 zero bytes, a close one starts with
+zero bytes), ``contracted`` a bit mask per SPLIT node of its 2d quantized bounds that are not 0
+(in the order lo_0, hi_0, lo_1, ..., padded to whole bytes) followed by those bounds, column by
+column, ``leaf_boxes`` float64 rows ``(lo, hi)`` and ``aux`` int32, little-endian. Encoding 1
+(no ``encoding`` field: the files written before) is read too: zlib and base64, the cuts as 8
+byte planes, the contractions as 2d rows of one byte per SPLIT node. The layout changes the
+bytes, never a value: both decode to the same arrays, so the checker rebuilds the same boxes and
+proves the same claims. Decoding checks every length and rejects anything not canonical (a
+padding bit set, a stored zero bound, data after a stream) with a
+:class:`~intervalcdpr.certificate.CertificateError` naming the field (a malformed file); codes that
+are not one complete tree (cut, or nodes after its end) raise a plain ValueError (a tampered
+cover: a claim that fails). Both are ValueErrors.
 """
 from __future__ import annotations
 
 import base64
+import lzma
 import zlib
 
 import numpy as np
 
+from intervalcdpr.certificate import CertificateError
+
 __all__ = ["OPEN", "SPLIT", "EMPTY", "COVERED", "KEMPTY", "ROOT", "SETTLED", "UNDECIDED", "WITH_BOX", "WITH_AUX",
-           "SPLIT_RATIO", "encode_cover", "decode_cover", "rebuild_boxes", "merge_empty_subtrees"]
+           "SPLIT_RATIO", "ENCODING", "ENCODINGS", "encode_cover", "pack_tree", "decode_cover", "rebuild_boxes",
+           "merge_empty_subtrees"]
 
 OPEN, SPLIT, EMPTY, COVERED, KEMPTY, ROOT, SETTLED, UNDECIDED = range(8)
 #: the codes of the nodes that carry a contracted box ``C`` (the others: ``C = B`` or none)
@@ -46,20 +61,84 @@ SPLIT_RATIO = 0.4921875
 MAX_NODES = 50_000_000
 
 
-def _pack(a: np.ndarray) -> str:
-    return base64.b64encode(zlib.compress(np.ascontiguousarray(a).tobytes(), 6)).decode("ascii")
+#: the encoding of the streams this module writes, and those it reads (module docstring)
+ENCODING = 2
+ENCODINGS = (1, 2)
+#: the most memory an xz stream of a file may make the reader allocate (its dictionary); the
+#: writer's dictionaries are at most 64 MiB
+_XZ_MEMLIMIT = 1 << 27
 
 
-def _unpack(text, dtype, n: int, where: str) -> np.ndarray:
+def _pack(raw: bytes) -> str:
+    """``raw`` xz-compressed (LZMA2 at preset 9e, a dictionary no larger than the data needs) and
+    base85-encoded (whose alphabet has neither quote nor backslash: JSON stores it as is)."""
+    dict_size = int(min(1 << 26, max(1 << 16, len(raw))))
+    filters = [{"id": lzma.FILTER_LZMA2, "preset": 9 | lzma.PRESET_EXTREME, "dict_size": dict_size}]
+    return base64.b85encode(lzma.compress(raw, format=lzma.FORMAT_XZ, check=lzma.CHECK_CRC32,
+                                          filters=filters)).decode("ascii")
+
+
+def _unpack_bytes(text, encoding: int, size: int, where: str, exact: bool = True) -> bytes:
+    """The bytes of a stream of the given encoding: exactly ``size`` of them (``exact``) or at most
+    ``size``. ValueError naming ``where`` if the text is not one such stream."""
     if not isinstance(text, str):
-        raise ValueError(f"{where}: expected base64 text")
+        raise CertificateError(f"{where}: expected {'base64' if encoding == 1 else 'base85'} text")
     try:
-        raw = zlib.decompressobj().decompress(base64.b64decode(text, validate=True), n * np.dtype(dtype).itemsize + 1)
-    except (ValueError, zlib.error) as exc:
-        raise ValueError(f"{where}: not zlib-compressed base64 ({exc.__class__.__name__})") from None
-    if len(raw) != n * np.dtype(dtype).itemsize:
-        raise ValueError(f"{where}: expected {n} values")
+        if encoding == 1:
+            dec = zlib.decompressobj()
+            raw = dec.decompress(base64.b64decode(text, validate=True), size + 1)
+            complete = dec.eof and not dec.unused_data
+        else:
+            dec = lzma.LZMADecompressor(format=lzma.FORMAT_XZ, memlimit=_XZ_MEMLIMIT)
+            raw = dec.decompress(base64.b85decode(text), size + 1)
+            complete = dec.eof and not dec.unused_data
+    except (ValueError, zlib.error, lzma.LZMAError, EOFError) as exc:
+        kind = "zlib-compressed base64" if encoding == 1 else "xz-compressed base85"
+        raise CertificateError(f"{where}: not {kind} ({exc.__class__.__name__})") from None
+    if len(raw) > size or (exact and len(raw) != size):
+        raise CertificateError(f"{where}: expected {size} bytes")
+    if encoding == 2 and not complete:
+        # encoding 1 files were written without this check; they are read as they always were
+        raise CertificateError(f"{where}: the xz stream is cut or followed by other data")
+    return raw
+
+
+def _unpack(text, dtype, n: int, where: str, encoding: int = 2) -> np.ndarray:
+    """``n`` values of ``dtype`` from a stream (:func:`_unpack_bytes`)."""
+    raw = _unpack_bytes(text, encoding, n * np.dtype(dtype).itemsize, where)
     return np.frombuffer(raw, dtype=dtype).copy()
+
+
+def _contraction_bytes(q: np.ndarray) -> bytes:
+    """The ``contracted`` stream of encoding 2 from the quantized bounds ``q`` (ns, 2d; columns
+    lo_0..lo_{d-1}, hi_0..hi_{d-1}): per node a bit mask of the bounds that are not 0 (order lo_0,
+    hi_0, lo_1, ...), then the bounds that are not 0, column by column. Most bounds are 0 (the
+    solver did not contract that face): their byte goes, a bit is left."""
+    ns, d2 = q.shape
+    pairs = np.ascontiguousarray(q, dtype=np.uint8).reshape(ns, 2, d2 // 2).transpose(0, 2, 1).reshape(ns, d2)
+    mask = np.packbits(pairs > 0, axis=1)
+    return mask.tobytes() + pairs.T[pairs.T > 0].tobytes()
+
+
+def _contraction_from_bytes(raw: bytes, ns: int, d: int, where: str) -> np.ndarray:
+    """The inverse of :func:`_contraction_bytes`: ``q`` (ns, 2d) as uint8. ValueError if the mask
+    has a padding bit set, a stored bound is 0 or the count of bounds is not the mask's."""
+    width = (2 * d + 7) // 8
+    if len(raw) < ns * width:
+        raise CertificateError(f"{where}: expected a mask of {ns * width} bytes")
+    bits = np.unpackbits(np.frombuffer(raw[:ns * width], dtype=np.uint8).reshape(ns, width), axis=1)
+    if bits[:, 2 * d:].any():
+        raise CertificateError(f"{where}: a padding bit of the mask is set")
+    nonzero = bits[:, :2 * d].astype(bool)
+    values = np.frombuffer(raw[ns * width:], dtype=np.uint8)
+    if len(values) != int(nonzero.sum()):
+        raise CertificateError(f"{where}: the mask marks {int(nonzero.sum())} bounds, the stream holds {len(values)}")
+    if np.any(values == 0):
+        raise CertificateError(f"{where}: a stored bound is 0 (the mask marks it contracted)")
+    pairs = np.zeros((2 * d, ns), dtype=np.uint8)
+    pairs[nonzero.T] = values
+    pairs = pairs.T
+    return np.concatenate([pairs[:, 0::2], pairs[:, 1::2]], axis=1)
 
 
 #: contracted bounds and cuts are stored as multiples of 1/QUANTUM of the box's width
@@ -88,12 +167,8 @@ def _bits(x) -> np.ndarray:
     return np.ascontiguousarray(x, dtype="<f8").view("<u8")
 
 
-def _shuffle(words: np.ndarray) -> np.ndarray:
-    """The bytes of uint64 words as 8 planes (all first bytes, then all second bytes, ...)."""
-    return np.ascontiguousarray(words, dtype="<u8").view(np.uint8).reshape(-1, 8).T.copy()
-
-
 def _unshuffle(planes: np.ndarray) -> np.ndarray:
+    """uint64 words from their 8 byte planes (the cuts of encoding 1)."""
     return planes.reshape(8, -1).T.copy().view("<u8").reshape(-1)
 
 
@@ -274,11 +349,26 @@ def encode_cover(domain_lo: np.ndarray, domain_hi: np.ndarray, trees: list,
         codes_a, keep = merge_empty_subtrees(codes_a, merge_height)
         var, kcut, q = [var[k] for k in keep], [kcut[k] for k in keep], q[keep]
     lb = np.array([np.concatenate(x) for x in leafbox], dtype="<f8").reshape(-1, 2 * d)
-    tree = {"nodes": int(len(codes_a)), "codes": _pack(codes_a), "var": _pack(np.array(var, dtype=np.uint8)),
-            "cut": _pack(_shuffle(np.array(kcut, dtype="<u8"))), "contracted": _pack(q.T.copy()),
-            "leaf_boxes": _pack(lb), "aux": _pack(np.array(aux, dtype="<i4"))}
+    tree = pack_tree({"codes": codes_a, "var": np.array(var, dtype=np.int64), "cut": np.array(kcut, dtype="<u8"),
+                      "q": q, "leaf_lo": lb[:, :d], "leaf_hi": lb[:, d:], "aux": np.array(aux, dtype=np.int64)})
     counts = {name: int(np.sum(codes_a == c)) for c, name in enumerate(NAMES)}
     return tree, counts
+
+
+def pack_tree(t: dict) -> dict:
+    """The JSON form (encoding :data:`ENCODING`) of a tree's arrays, as :func:`decode_cover`
+    returns them: ``codes`` (n,), per SPLIT node ``var``, ``cut`` (the XOR words) and ``q`` (2d
+    quanta), per boxed leaf ``leaf_lo``/``leaf_hi``, per COVERED or SETTLED node ``aux``.
+    ``decode_cover(pack_tree(t), d)`` gives those arrays back. The arrays are not checked
+    against each other (a test may pack a tampered tree): decoding checks them."""
+    codes = np.asarray(t["codes"], dtype=np.uint8)
+    boxes = np.concatenate([np.asarray(t["leaf_lo"], "<f8"), np.asarray(t["leaf_hi"], "<f8")], axis=1)
+    return {"nodes": int(len(codes)), "encoding": ENCODING, "codes": _pack(codes.tobytes()),
+            "var": _pack(np.asarray(t["var"]).astype(np.uint8).tobytes()),
+            "cut": _pack(np.asarray(t["cut"], dtype="<u8").astype(">u8").tobytes()),
+            "contracted": _pack(_contraction_bytes(np.asarray(t["q"]).astype(np.uint8))),
+            "leaf_boxes": _pack(np.ascontiguousarray(boxes).tobytes()),
+            "aux": _pack(np.asarray(t["aux"]).astype("<i4").tobytes())}
 
 
 def merge_empty_subtrees(codes: np.ndarray, height: int) -> tuple[np.ndarray, np.ndarray]:
@@ -329,15 +419,20 @@ def decode_cover(tree: dict, d: int) -> dict:
     """The streams of a tree's JSON form as arrays: ``codes`` (n,), ``parent`` (n,; -1 for the
     root), ``left`` (n,; is the node its parent's left child), ``depth`` (n,), and per SPLIT node
     ``var``, ``cut`` (quanta) and ``q`` (2d quanta), per boxed leaf ``leaf_lo``/``leaf_hi``, per
-    COVERED or SETTLED node ``aux``. ValueError if malformed or not one complete tree."""
+    COVERED or SETTLED node ``aux``. CertificateError (a ValueError) naming the field if a stream
+    is malformed (module docstring), a plain ValueError if the codes are not one complete tree."""
     if not isinstance(tree, dict):
-        raise ValueError("tree: expected a table")
+        raise CertificateError("tree: expected a table")
     n = tree.get("nodes")
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_NODES:
-        raise ValueError(f"tree.nodes: expected an integer in [1, {MAX_NODES}]")
-    codes = _unpack(tree.get("codes"), np.uint8, n, "tree.codes")
+        raise CertificateError(f"tree.nodes: expected an integer in [1, {MAX_NODES}]")
+    enc = tree.get("encoding", 1)
+    if isinstance(enc, bool) or enc not in ENCODINGS:
+        raise CertificateError(f"tree.encoding: {enc!r} is not supported (this reader reads "
+                         f"{', '.join(map(str, ENCODINGS))})")
+    codes = _unpack(tree.get("codes"), np.uint8, n, "tree.codes", enc)
     if np.any(codes > UNDECIDED):
-        raise ValueError("tree.codes: unknown node code")
+        raise CertificateError("tree.codes: unknown node code")
     # the shape: a preorder walk with a stack of the SPLIT nodes whose children are still to come
     parent = np.full(n, -1, dtype=np.int64)
     is_left = np.zeros(n, dtype=bool)
@@ -362,17 +457,24 @@ def decode_cover(tree: dict, d: int) -> dict:
         raise ValueError("tree.codes: the tree is cut (a SPLIT node lacks a child)")
     parent[:], is_left[:], depth[:] = plist, llist, dlist
     ns = int(np.sum(codes == SPLIT))
-    var = _unpack(tree.get("var"), np.uint8, ns, "tree.var").astype(np.int64)
+    var = _unpack(tree.get("var"), np.uint8, ns, "tree.var", enc).astype(np.int64)
     if np.any(var >= d):
-        raise ValueError("tree.var: not a variable index")
-    cut = _unshuffle(_unpack(tree.get("cut"), np.uint8, 8 * ns, "tree.cut"))
-    q = _unpack(tree.get("contracted"), np.uint8, 2 * d * ns, "tree.contracted").reshape(2 * d, ns).T.astype(float)
+        raise CertificateError("tree.var: not a variable index")
+    if enc == 1:
+        cut = _unshuffle(_unpack(tree.get("cut"), np.uint8, 8 * ns, "tree.cut", enc))
+        q = _unpack(tree.get("contracted"), np.uint8, 2 * d * ns, "tree.contracted", enc).reshape(2 * d, ns).T
+    else:
+        cut = _unpack(tree.get("cut"), ">u8", ns, "tree.cut", enc).astype("<u8")
+        raw = _unpack_bytes(tree.get("contracted"), enc, ns * ((2 * d + 7) // 8 + 2 * d), "tree.contracted",
+                            exact=False)
+        q = _contraction_from_bytes(raw, ns, d, "tree.contracted")
+    q = q.astype(float)
     nb = int(np.sum(np.isin(codes, WITH_BOX) & (codes != SPLIT)))
-    boxes = _unpack(tree.get("leaf_boxes"), "<f8", 2 * d * nb, "tree.leaf_boxes").reshape(nb, 2 * d)
+    boxes = _unpack(tree.get("leaf_boxes"), "<f8", 2 * d * nb, "tree.leaf_boxes", enc).reshape(nb, 2 * d)
     if not np.all(np.isfinite(boxes)) or np.any(boxes[:, :d] > boxes[:, d:]):
-        raise ValueError("tree.leaf_boxes: not boxes (NaN, infinite or lo > hi)")
+        raise CertificateError("tree.leaf_boxes: not boxes (NaN, infinite or lo > hi)")
     na = int(np.sum(np.isin(codes, WITH_AUX)))
-    aux = _unpack(tree.get("aux"), "<i4", na, "tree.aux").astype(np.int64)
+    aux = _unpack(tree.get("aux"), "<i4", na, "tree.aux", enc).astype(np.int64)
     return {"codes": codes, "parent": parent, "left": is_left, "depth": depth, "var": var, "cut": cut, "q": q,
             "leaf_lo": boxes[:, :d], "leaf_hi": boxes[:, d:], "aux": aux}
 

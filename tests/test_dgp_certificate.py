@@ -15,7 +15,7 @@ import pytest
 from certify.certificates import verify
 from intervalcdpr.certificate import CertificateError
 from intervalcdpr.cli import main
-from intervalcdpr.cover_tree import decode_cover, rebuild_boxes
+from intervalcdpr.cover_tree import decode_cover, pack_tree, rebuild_boxes
 from intervalcdpr.robot import load_robot
 from intervalcdpr.solver import Node
 from solvers.dgp import solve_dgp, solve_subset
@@ -98,24 +98,15 @@ def test_serial_and_parallel_give_the_same_certificate(cert):
 def _tree_without_last_node(c):
     tree = c["problems"][0]["tree"]
     t = decode_cover(tree, len(c["problems"][0]["variables"]))
-    import base64
-    import zlib
-    codes = t["codes"][:-1]
-    tree["codes"] = base64.b64encode(zlib.compress(codes.tobytes())).decode()
-    tree["nodes"] = len(codes)
+    tree.update(pack_tree({**t, "codes": t["codes"][:-1]}))
 
 
 def _leaf_to_split(c):
     """A leaf turned into a split with no children: the tree no longer closes."""
-    import base64
-    import zlib
     tree = c["problems"][0]["tree"]
     t = decode_cover(tree, len(c["problems"][0]["variables"]))
-    codes = t["codes"].copy()
-    k = int(np.flatnonzero(codes == Node.EMPTY)[-1])
-    codes = np.delete(codes, k)             # a leaf removed
-    tree["codes"] = base64.b64encode(zlib.compress(codes.tobytes())).decode()
-    tree["nodes"] = len(codes)
+    k = int(np.flatnonzero(t["codes"] == Node.EMPTY)[-1])
+    tree.update(pack_tree({**t, "codes": np.delete(t["codes"], k)}))        # a leaf removed
 
 
 def _enlarge_root(c):
@@ -287,8 +278,7 @@ def test_merged_empty_subtrees_still_cover_and_verify(cert):
     t = decode_cover(p["tree"], len(p["variables"]))
     codes, keep = ct.merge_empty_subtrees(t["codes"], 1)
     assert len(codes) < len(t["codes"])
-    p["tree"].update(nodes=int(len(codes)), codes=ct._pack(codes), var=ct._pack(t["var"][keep].astype(np.uint8)),
-                     cut=ct._pack(ct._shuffle(t["cut"][keep])), contracted=ct._pack(t["q"].astype(np.uint8)[keep].T.copy()))
+    p["tree"] = pack_tree({**t, "codes": codes, "var": t["var"][keep], "cut": t["cut"][keep], "q": t["q"][keep]})
     v = verify(c)
     assert v.ok, "\n".join(v.lines)
 
