@@ -36,6 +36,7 @@ from . import backward as bw
 from . import expr as _expr
 from . import interval as ia
 from .expr import ABS, ACOS, ADD, ASIN, ATAN, CONST, COS, DIV, EXP, LOG, MAX, MIN, MUL, NEG, POW, SIN, SQR, SQRT, SUB, TAN, VAR, System
+from .errors import InputError
 from .krawczyk import krawczyk
 from .linalg import enclose_midrad, inv_mid, inv_or_nan, matmul_midrad, matmul_mr, midrad
 from .rounding import up_nonneg
@@ -287,6 +288,10 @@ def _revised_columns(rv: Contractor, lo, hi, cols):
     return clo, chi, np.any(clo > chi, axis=1)
 
 
+#: The kernels :class:`CtcHC4` can run (``kernel=``): the same results, bit for bit.
+HC4_KERNELS = ("compiled", "numpy")
+
+
 class CtcHC4(Contractor):
     """Constraint propagation of HC4-revise to an approximate fixpoint.
 
@@ -295,18 +300,51 @@ class CtcHC4(Contractor):
     revised again on a box only when one of its variables shrank by more than
     ``ratio`` of its width (default 0.1; 0 runs to the full fixpoint).
     ``max_passes`` (default 30) caps the sweeps over the constraint list.
+
+    ``kernel`` says what runs the propagation: ``"compiled"`` (default) the numba kernel of
+    :mod:`intervalcdpr.compiled`, box by box, ``"numpy"`` the batch code below. The two give the
+    same floats, bit for bit; the compiled kernel is used only where every operation of the
+    constraints is one it compiles (:data:`intervalcdpr.compiled.COMPILED_OPS`) and numba is
+    installed, else the numpy code runs (:attr:`runs` says which).
     """
 
     def __init__(self, system: System, constraints: Sequence[int] | None = None, ratio: float = 0.1,
-                 max_passes: int = 30):
+                 max_passes: int = 30, kernel: str = "compiled"):
+        if kernel not in HC4_KERNELS:
+            raise InputError(f"CtcHC4.kernel: expected one of {list(HC4_KERNELS)}, got {kernel!r}")
         self.system = system
         self.cons = list(range(len(system.constraints))) if constraints is None else [int(c) for c in constraints]
         self.revisers = [CtcFwdBwd(system, c) for c in self.cons]
         self.dep = system.depends[self.cons]            # (k, d)
         self.cols = [np.flatnonzero(row) for row in self.dep]   # each constraint's variables
         self.ratio, self.max_passes = ratio, max_passes
+        # private: the two kernels give the same results, so the choice is not part of a search's
+        # fingerprint (intervalcdpr.parallel.describe reads the public attributes)
+        self._kernel = kernel
+        self._encoded = None        # the compiled kernel's arrays, or False: the numpy path runs
+
+    @property
+    def runs(self) -> str:
+        """``"compiled"`` or ``"numpy"``: the kernel :meth:`contract` runs."""
+        return "compiled" if self._compiled() is not None else "numpy"
+
+    def _compiled(self):
+        if self._encoded is None:
+            self._encoded = False
+            if self._kernel == "compiled":
+                try:
+                    from . import compiled
+                except ImportError:         # numba is missing: the numpy path
+                    compiled = None
+                enc = compiled.encode(self.system, self.cons) if compiled is not None else None
+                self._encoded = False if enc is None else enc
+        return self._encoded or None
 
     def contract(self, lo, hi):
+        enc = self._compiled()
+        if enc is not None:
+            from .compiled import hc4
+            return hc4(enc, lo, hi, self.ratio, self.max_passes)
         lo = np.array(lo, dtype=np.float64)
         hi = np.array(hi, dtype=np.float64)
         alive = ~empty_rows(lo, hi)

@@ -43,7 +43,7 @@ import numpy as np
 __all__ = [
     "LIBM_ULPS", "TINY", "down", "up", "down_libm", "up_libm", "step_down", "step_up",
     "down_finite", "up_finite", "up_nonneg", "up_sum_nonneg", "up_matmul_nonneg", "higham_gamma",
-    "enclose_real",
+    "enclose_real", "step_down_scalar", "step_up_scalar", "min_scalar", "max_scalar",
 ]
 
 #: Outward margin, in ulps, applied to libm results (see module docstring).
@@ -95,6 +95,40 @@ def step_up(x: np.ndarray, k: int) -> np.ndarray:
     np.add(x, d, out=d)
     np.copyto(d, -_MAX, where=x == _NINF)
     return d
+
+
+def step_down_scalar(x: float, k: int) -> float:
+    """:func:`step_down` of one float: the same operations in the same order, so the same result.
+
+    One of the scalar kernels of the compiled tier (:mod:`intervalcdpr.compiled` compiles them with
+    numba, without fast-math, so no operation is fused or reordered); plain Python here, so they are
+    tested against the array kernels directly.
+    """
+    if x == _PINF:
+        return _MAX
+    return x - (abs(x) * (k * _EPS) + k * TINY)
+
+
+def step_up_scalar(x: float, k: int) -> float:
+    """:func:`step_up` of one float (see :func:`step_down_scalar`)."""
+    if x == _NINF:
+        return -_MAX
+    return x + (abs(x) * (k * _EPS) + k * TINY)
+
+
+def min_scalar(a: float, b: float) -> float:
+    """``numpy.minimum`` of two floats: NaN if either is, else ``a if a < b else b`` (so of two
+    zeros the second, as numpy's kernels return)."""
+    if a < b or a != a:
+        return a
+    return b
+
+
+def max_scalar(a: float, b: float) -> float:
+    """``numpy.maximum`` of two floats (see :func:`min_scalar`)."""
+    if a > b or a != a:
+        return a
+    return b
 
 
 def down(x: np.ndarray) -> np.ndarray:

@@ -181,7 +181,7 @@ def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Co
     settings = DgpSettings() if settings is None else settings
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    first = CtcHC4(S, max_passes=settings.hc4_passes)
+    first = CtcHC4(S, max_passes=settings.hc4_passes, kernel=settings.hc4_kernel)
     if settings.equilibrium_for(form.mode):
         first = first & CtcEquilibrium(form)
     if settings.cid_variables:

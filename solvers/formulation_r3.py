@@ -220,7 +220,7 @@ def r3_contractor(form: R3Formulation, settings: DgpSettings | None = None) -> C
     settings = DgpSettings() if settings is None else settings
     S = form.system
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
-    return (CtcHC4(S, max_passes=settings.hc4_passes) & CtcTensionFilter(form)
+    return (CtcHC4(S, max_passes=settings.hc4_passes, kernel=settings.hc4_kernel) & CtcTensionFilter(form)
             & CtcNewton(S, max_width=settings.r3_newton_width * w0))
 
 

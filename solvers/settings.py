@@ -24,6 +24,7 @@ from __future__ import annotations
 import numbers
 from dataclasses import dataclass
 
+from intervalcdpr.contractors import HC4_KERNELS
 from intervalcdpr.errors import InputError
 from intervalcdpr.parallel import SolveJob, fingerprint_of
 from intervalcdpr.solver import Smear
@@ -67,6 +68,9 @@ class DgpSettings:
     quadratic: bool = True
     #: at most this many sweeps of HC4 per box (>= 1), R1 and R3. docs/tuning.md#hc4_passes
     hc4_passes: int = 2
+    #: what runs HC4: ``"compiled"`` (the numba kernel of :mod:`intervalcdpr.compiled`) or
+    #: ``"numpy"``; the same floats bit for bit, so the same boxes (docs/performance.md)
+    hc4_kernel: str = "compiled"
     #: unknowns per box sliced by constructive interval disjunction (3 slices each) after the first
     #: contraction (0: no CID; :class:`~intervalcdpr.contractors.CID`). docs/tuning.md#cid_variables
     cid_variables: int = 0
@@ -90,6 +94,8 @@ class DgpSettings:
         for name, strict in (("certify_width", True), ("newton_width", False), ("polytope_width", False),
                              ("r3_newton_width", False)):
             self._set(name, _check_width(name, getattr(self, name), strict))
+        if self.hc4_kernel not in HC4_KERNELS:
+            raise InputError(f"DgpSettings.hc4_kernel: expected one of {list(HC4_KERNELS)}, got {self.hc4_kernel!r}")
         if not isinstance(self.quadratic, bool):
             raise InputError(f"DgpSettings.quadratic: expected True or False, got {self.quadratic!r}")
         self._set("smear", _check_smear(self.smear))

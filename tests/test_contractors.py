@@ -110,6 +110,11 @@ def contractors(S: System) -> dict[str, Contractor]:
         "union_fb": CtcUnion(fb) if k > 1 else fb[0] | CtcHC4(S),
         "cid_hc4": CtcCID(CtcHC4(S, max_passes=2), S, slices=3, variables=2),
         "cid_fb": CtcCID(fb[0], S, slices=4),
+        # the same properties for both HC4 kernels (the default "compiled" above, where the system's
+        # operations are compiled: tests/test_compiled.py checks they give the same floats)
+        "hc4_numpy": CtcHC4(S, kernel="numpy"),
+        "hc4_ratio0_numpy": CtcHC4(S, ratio=0.0, kernel="numpy"),
+        "cid_hc4_numpy": CtcCID(CtcHC4(S, max_passes=2, kernel="numpy"), S, slices=3, variables=2),
     }
     if S.is_square:
         out.update({
@@ -536,6 +541,8 @@ class _Counting(Contractor):
 
 
 def _instrument(h: CtcHC4) -> list[_Counting]:
+    # the revisers are the numpy kernel's (the compiled one gives its floats: tests/test_compiled.py)
+    assert h.runs == "numpy"
     h.revisers = [_Counting(r) for r in h.revisers]
     return h.revisers
 
@@ -545,7 +552,7 @@ def test_hc4_wakes_only_constraints_whose_variables_shrank():
     z = sp.Symbol("z")
     S = System([x - y, 20 * y - 19 * x, z**2 - 1], [x, y, z])
     lo, hi = np.array([[0.0, 0.0, 0.5]]), np.array([[1.0, 1.0, 2.0]])
-    h = CtcHC4(S, ratio=0.0, max_passes=40)
+    h = CtcHC4(S, ratio=0.0, max_passes=40, kernel="numpy")
     cnt = _instrument(h)
     nlo, nhi = h.contract(lo, hi)
     assert nlo[0, 2] == pytest.approx(1.0) and nhi[0, 2] == pytest.approx(1.0)
@@ -553,7 +560,7 @@ def test_hc4_wakes_only_constraints_whose_variables_shrank():
     # z^2 = 1: revised once, and at most once more because its own variable shrank
     assert cnt[2].calls <= 2
     # with ratio 0.1 a 5 % shrink wakes nobody: one sweep (plus z's self-wake)
-    h2 = CtcHC4(S, ratio=0.1, max_passes=40)
+    h2 = CtcHC4(S, ratio=0.1, max_passes=40, kernel="numpy")
     cnt2 = _instrument(h2)
     h2.contract(lo, hi)
     assert cnt2[0].calls == 1 and cnt2[1].calls <= 2 and cnt2[2].calls <= 2
@@ -568,8 +575,8 @@ def test_hc4_own_revise_path_equals_the_contract_path():
     r = rng.uniform(0.0, 0.6, (400, 2))
     lo, hi = c - r, c + r
     lo[5], hi[5] = np.inf, -np.inf                       # an empty box in the batch
-    own = CtcHC4(S, ratio=0.0, max_passes=6)
-    generic = CtcHC4(S, ratio=0.0, max_passes=6)
+    own = CtcHC4(S, ratio=0.0, max_passes=6, kernel="numpy")
+    generic = CtcHC4(S, ratio=0.0, max_passes=6, kernel="numpy")
     _instrument(generic)
     alo, ahi = own.contract(lo, hi)
     blo, bhi = generic.contract(lo, hi)
@@ -586,16 +593,16 @@ def test_hc4_wakes_per_box():
     # box 0: already (nearly) consistent and unchangeable; box 1: contracts for many passes
     lo = np.array([[-1.0, -1.0], [0.0, 0.0]])
     hi = np.array([[1.0, 1.0], [2.0, 2.0]])
-    h = CtcHC4(S, ratio=0.0)
+    h = CtcHC4(S, ratio=0.0, kernel="numpy")
     cnt = _instrument(h)
     h.contract(lo, hi)
     rows_batch = [c.rows for c in cnt]
-    h1 = CtcHC4(S, ratio=0.0)
+    h1 = CtcHC4(S, ratio=0.0, kernel="numpy")
     c1 = _instrument(h1)
     h1.contract(lo[:1], hi[:1])
     # box 0 alone: each constraint revised once (nothing shrinks), so the batch did box 0 once only
     assert [c.rows for c in c1] == [1, 1]
-    h2 = CtcHC4(S, ratio=0.0)
+    h2 = CtcHC4(S, ratio=0.0, kernel="numpy")
     c2 = _instrument(h2)
     h2.contract(lo[1:], hi[1:])
     assert rows_batch == [a.rows + b.rows for a, b in zip(c1, c2)]

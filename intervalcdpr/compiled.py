@@ -1,0 +1,510 @@
+"""The compiled HC4: one numba kernel running :class:`~intervalcdpr.contractors.CtcHC4` box by box.
+
+Why a compiled kernel. The numpy HC4 spends its time in numpy calls, not in arithmetic: a
+propagation pass over Berti's 12 R1 constraints makes about 14 800 calls on arrays of a few
+thousand boxes (docs/performance.md, "Where a DGP search's time goes"). This kernel runs the same
+propagation for one box at a time in compiled code, so a pass costs a few hundred float operations
+per box and no call at all.
+
+Contract: bit-identical to the numpy path. For every batch the kernel returns the same floats as
+``CtcHC4(..., kernel="numpy")`` (tested on captured DGP batches and on generated tapes and boxes,
+``tests/test_compiled.py``), because every step is the numpy step written for one element:
+
+* the same IEEE operations in the same order, with the widening of
+  :mod:`intervalcdpr.rounding` (its scalar kernels :func:`~intervalcdpr.rounding.step_down_scalar`,
+  :func:`~intervalcdpr.rounding.step_up_scalar`, :func:`~intervalcdpr.rounding.min_scalar`,
+  :func:`~intervalcdpr.rounding.max_scalar`, compiled here: rounding stays one module), compiled
+  without fast-math (no reassociation, no fused multiply-add) and with numpy's error model
+  (``x / 0`` is ``±inf``, not an exception);
+* the same case rules (the zero rules of products and quotients, the relational division of the
+  backward product, canonical empty boxes ``[+inf, -inf]``);
+* the same propagation rule: a constraint is revised again on a box when one of its variables
+  shrank by more than ``ratio`` of its width, at most ``max_passes`` sweeps, a box proven empty is
+  emptied whole and left alone. The numpy path takes these decisions per box as well, so running
+  the boxes one after the other changes nothing.
+
+Only the IEEE-exact operations are compiled: ``var const + - * neg sqr sqrt abs``. A system with
+any other operation in the constraints (``/``, ``min``, ``max``, integer powers and the libm
+functions ``exp log sin cos tan atan asin acos``) is run by the numpy path: numpy's libm kernels are
+not the ones numba calls, so their results could differ in the last bits, and the other exact ones
+are not used by the DGP's tapes (:func:`encode` returns None for such a system).
+
+numba compiles the kernel on its first call and keeps it in its cache (``cache=True``): in the
+package's ``__pycache__``, or where numba falls back when that folder is read-only (the user's cache
+folder; ``NUMBA_CACHE_DIR`` overrides both); with no writable folder at all it compiles in every
+process (about 6 s of CPU) instead of failing. The cache is keyed by this file, so a change of the
+scalar kernels in :mod:`intervalcdpr.rounding` needs this file touched (its :data:`KERNEL_VERSION`
+raised) to be recompiled.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from . import rounding
+from .expr import ABS, ADD, CONST, MUL, NEG, SQR, SQRT, SUB, VAR
+
+__all__ = ["COMPILED_OPS", "KERNEL_VERSION", "CompiledHC4", "encode", "hc4"]
+
+#: Raise when the scalar kernels of :mod:`intervalcdpr.rounding` change (numba's cache of this
+#: file does not see that file; the number is part of this file's text, so its cache is renewed).
+KERNEL_VERSION = 1
+
+#: The tape operations the kernel compiles (the IEEE-exact ones the DGP uses).
+COMPILED_OPS = frozenset({VAR, CONST, ADD, SUB, MUL, NEG, SQR, SQRT, ABS})
+
+
+@dataclass(frozen=True)
+class CompiledHC4:
+    """The constraints of a :class:`~intervalcdpr.contractors.CtcHC4` as flat arrays for the kernel.
+
+    Constraint ``c`` is nodes ``start[c]:start[c+1]`` (its compact tape, operands first; operand
+    indices local to it, a variable node's ``a`` is its column, its first ``nvar[c]`` nodes are its
+    variables in column order); ``root[c]`` its output, ``[bound_lo[c], bound_hi[c]]`` its range;
+    ``dep[c, j]`` whether it reads variable ``j``.
+    """
+
+    ops: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    clo: np.ndarray
+    chi: np.ndarray
+    start: np.ndarray
+    nvar: np.ndarray
+    root: np.ndarray
+    bound_lo: np.ndarray
+    bound_hi: np.ndarray
+    dep: np.ndarray
+
+
+def encode(system, cons) -> CompiledHC4 | None:
+    """The constraints ``cons`` of ``system`` in the kernel's form, or None if some of their nodes
+    is not in :data:`COMPILED_OPS` (then the numpy path runs them)."""
+    ops, a, b, clo, chi, start, nvar, root = [], [], [], [], [], [0], [], []
+    for c in cons:
+        tape, at = system.tape.compact([int(system.f_nodes[c])])
+        if any(nd.op not in COMPILED_OPS for nd in tape.nodes):
+            return None
+        for nd in tape.nodes:
+            ops.append(nd.op)
+            a.append(nd.a)
+            b.append(nd.b)
+            clo.append(nd.lo)
+            chi.append(nd.hi)
+        start.append(len(ops))
+        nvar.append(sum(nd.op == VAR for nd in tape.nodes))
+        root.append(int(at[0]))
+    cons = np.asarray(cons, dtype=np.int64)
+    return CompiledHC4(np.array(ops, dtype=np.int64), np.array(a, dtype=np.int64), np.array(b, dtype=np.int64),
+                       np.array(clo, dtype=np.float64), np.array(chi, dtype=np.float64),
+                       np.array(start, dtype=np.int64), np.array(nvar, dtype=np.int64),
+                       np.array(root, dtype=np.int64), system.c_lo[cons].astype(np.float64),
+                       system.c_hi[cons].astype(np.float64), system.depends[cons].astype(np.uint8))
+
+
+def hc4(enc: CompiledHC4, lo: np.ndarray, hi: np.ndarray, ratio: float, max_passes: int):
+    """The HC4 propagation of ``enc`` on copies of the batch ``(lo, hi)`` (N, d): the result of
+    :meth:`CtcHC4.contract <intervalcdpr.contractors.CtcHC4.contract>` with the numpy kernel, bit
+    for bit."""
+    lo = np.array(lo, dtype=np.float64, order="C")
+    hi = np.array(hi, dtype=np.float64, order="C")
+    hc4_kernel(lo, hi, enc.ops, enc.a, enc.b, enc.clo, enc.chi, enc.start, enc.nvar, enc.root,
+                   enc.bound_lo, enc.bound_hi, enc.dep, float(ratio), int(max_passes))
+    return lo, hi
+
+
+# fastmath off (numba's default): every operation rounded as written, no FMA contraction; numpy's
+# error model: x / 0 is an infinity, as in numpy, not an exception
+def _jit(f):
+    try:
+        return numba.njit(f, error_model="numpy", cache=True)
+    except RuntimeError:        # numba found no writable cache folder: compiled again in each process
+        return numba.njit(f, error_model="numpy")
+
+
+step_down = _jit(rounding.step_down_scalar)
+step_up = _jit(rounding.step_up_scalar)
+fmin = _jit(rounding.min_scalar)
+fmax = _jit(rounding.max_scalar)
+inf = np.inf
+ninf = -np.inf
+
+@_jit
+def intersect(alo, ahi, blo, bhi):
+    lo = fmax(alo, blo)
+    hi = fmin(ahi, bhi)
+    if lo > hi:
+        return inf, ninf
+    return lo, hi
+
+@_jit
+def hull(alo, ahi, blo, bhi):
+    return fmin(alo, blo), fmax(ahi, bhi)
+
+@_jit
+def _sum_bounds(slo, shi, empty):
+    # interval.add/sub after the float sums: widened outward, an exact zero sum kept
+    lo = step_down(slo, 1)
+    hi = step_up(shi, 1)
+    if slo == 0.0:
+        lo = 0.0
+    if shi == 0.0:
+        hi = 0.0
+    if empty:
+        return inf, ninf
+    return lo, hi
+
+@_jit
+def add(alo, ahi, blo, bhi):
+    return _sum_bounds(alo + blo, ahi + bhi, (alo > ahi) or (blo > bhi))
+
+@_jit
+def sub(alo, ahi, blo, bhi):
+    return _sum_bounds(alo - bhi, ahi - blo, (alo > ahi) or (blo > bhi))
+
+@_jit
+def neg(alo, ahi):
+    if alo > ahi:
+        return inf, ninf
+    return -ahi, -alo
+
+@_jit
+def _zero_lo(p, exact):
+    # _mul_zero_rules' lower candidate of one product (NaN, i.e. 0 * inf, already 0)
+    if p == 0.0 and (exact or not np.signbit(p)):
+        return 0.0
+    return step_down(p, 1)
+
+@_jit
+def _zero_hi(p, exact):
+    if p == 0.0 and (exact or np.signbit(p)):
+        return 0.0
+    return step_up(p, 1)
+
+@_jit
+def mul_zero_rules(alo, ahi, blo, bhi):
+    p1, p2, p3, p4 = alo * blo, alo * bhi, ahi * blo, ahi * bhi
+    p1 = 0.0 if p1 != p1 else p1
+    p2 = 0.0 if p2 != p2 else p2
+    p3 = 0.0 if p3 != p3 else p3
+    p4 = 0.0 if p4 != p4 else p4
+    e1 = alo == 0.0 or blo == 0.0
+    e2 = alo == 0.0 or bhi == 0.0
+    e3 = ahi == 0.0 or blo == 0.0
+    e4 = ahi == 0.0 or bhi == 0.0
+    lo = fmin(fmin(fmin(_zero_lo(p1, e1), _zero_lo(p2, e2)), _zero_lo(p3, e3)), _zero_lo(p4, e4))
+    hi = fmax(fmax(fmax(_zero_hi(p1, e1), _zero_hi(p2, e2)), _zero_hi(p3, e3)), _zero_hi(p4, e4))
+    return lo, hi
+
+@_jit
+def mul(alo, ahi, blo, bhi):
+    p1, p2, p3, p4 = alo * blo, alo * bhi, ahi * blo, ahi * bhi
+    m = fmin(fmin(p1, p2), fmin(p3, p4))
+    M = fmax(fmax(p1, p2), fmax(p3, p4))
+    lo = step_down(m, 1)
+    hi = step_up(M, 1)
+    if m != m or m == 0.0 or M == 0.0:
+        lo, hi = mul_zero_rules(alo, ahi, blo, bhi)
+    if alo > ahi or blo > bhi:
+        return inf, ninf
+    return lo, hi
+
+@_jit
+def mul_by_constant(alo, ahi, c, d):
+    # interval._mul_by_constant: [c, d] finite, c > 0 or d < 0
+    if c > 0:
+        nl, ml = alo, (c if alo >= 0 else d)
+        nh, mh = ahi, (d if ahi >= 0 else c)
+    else:
+        nl, ml = ahi, (c if ahi >= 0 else d)
+        nh, mh = alo, (d if alo >= 0 else c)
+    pl = nl * ml
+    ph = nh * mh
+    lo = 0.0 if (pl == 0.0 and (nl == 0.0 or not np.signbit(pl))) else step_down(pl, 1)
+    hi = 0.0 if (ph == 0.0 and (nh == 0.0 or np.signbit(ph))) else step_up(ph, 1)
+    if alo > ahi:
+        return inf, ninf
+    return lo, hi
+
+@_jit
+def mul_const(xlo, xhi, c, d):
+    # interval.mul with a scalar constant second operand
+    if np.isfinite(c) and np.isfinite(d) and (c > 0 or d < 0):
+        return mul_by_constant(xlo, xhi, c, d)
+    return mul(xlo, xhi, c, d)
+
+@_jit
+def div_regular(alo, ahi, blo, bhi):
+    # interval._div_regular: 0 not in B
+    if blo > 0:
+        nl, nh = alo, ahi
+    else:
+        nl, nh = ahi, alo
+    dl = bhi if nl >= 0 else blo
+    dh = blo if nh >= 0 else bhi
+    ql = nl / dl
+    qh = nh / dh
+    lo = 0.0 if (ql == 0.0 and (nl == 0.0 or not np.signbit(ql))) else step_down(ql, 1)
+    hi = 0.0 if (qh == 0.0 and (nh == 0.0 or np.signbit(qh))) else step_up(qh, 1)
+    if ql != ql:
+        lo = ninf
+    if qh != qh:
+        hi = inf
+    return lo, hi
+
+@_jit
+def div_to(alo, ahi, blo, bhi, tlo, thi):
+    # interval.div_to: hull((A / B) ∩ T), relational quotient, its two pieces kept apart
+    emp = (alo > ahi) or (blo > bhi)
+    zero_in_b = (blo <= 0) and (0 <= bhi)
+    if not zero_in_b:
+        qlo, qhi = div_regular(alo, ahi, blo, bhi)
+        lo = fmax(qlo, tlo)
+        hi = fmin(qhi, thi)
+    else:
+        pos = alo > 0
+        signed = pos or (ahi < 0)
+        num = alo if pos else ahi
+        has_l = signed and ((blo < 0) if pos else (bhi > 0))
+        has_r = signed and ((bhi > 0) if pos else (blo < 0))
+        L = step_up(num / (((blo if pos else bhi)) if has_l else 1.0), 1)
+        R = step_down(num / (((bhi if pos else blo)) if has_r else 1.0), 1)
+        l_hi = fmin(thi, L)
+        r_lo = fmax(tlo, R)
+        left = has_l and (tlo <= l_hi)
+        right = has_r and (r_lo <= thi)
+        glo = tlo if left else (r_lo if right else inf)
+        ghi = thi if right else (l_hi if left else ninf)
+        if not signed:          # 0 in A and 0 in B: every z, so all of T
+            lo, hi = tlo, thi
+        else:
+            lo, hi = glo, ghi
+    if emp or lo > hi:
+        return inf, ninf
+    return lo, hi
+
+@_jit
+def sqr(alo, ahi):
+    l2 = alo * alo
+    h2 = ahi * ahi
+    lo = 0.0 if (alo <= 0 and 0 <= ahi) else fmin(l2, h2)
+    hi = fmax(l2, h2)
+    lo = fmax(0.0 if lo == 0.0 else step_down(lo, 1), 0.0)
+    hi = 0.0 if (alo == 0 and ahi == 0) else step_up(hi, 1)
+    if alo > ahi:
+        return inf, ninf
+    return lo, hi
+
+@_jit
+def isqrt(alo, ahi):
+    emp = (alo > ahi) or (ahi < 0)
+    lo = np.sqrt(fmax(alo, 0.0))
+    hi = np.sqrt(fmax(ahi, 0.0))
+    lo = fmax(0.0 if lo == 0.0 else step_down(lo, 1), 0.0)
+    hi = 0.0 if hi == 0.0 else step_up(hi, 1)
+    if emp:
+        return inf, ninf
+    return lo, hi
+
+@_jit
+def iabs(alo, ahi):
+    lo = 0.0 if (alo <= 0 and 0 <= ahi) else fmin(abs(alo), abs(ahi))
+    hi = fmax(abs(alo), abs(ahi))
+    if alo > ahi:
+        return inf, ninf
+    return lo, hi
+
+# backward projections (intervalcdpr.backward), one element --------------------------------
+@_jit
+def finish2(xlo, xhi, ylo, yhi, extra):
+    if xlo > xhi or ylo > yhi or extra:
+        return inf, ninf, inf, ninf
+    return xlo, xhi, ylo, yhi
+
+@_jit
+def finish1(xlo, xhi, extra):
+    if xlo > xhi or extra:
+        return inf, ninf
+    return xlo, xhi
+
+@_jit
+def two_branch(xlo, xhi, rlo, rhi):
+    alo, ahi = intersect(xlo, xhi, rlo, rhi)
+    nlo, nhi = neg(rlo, rhi)
+    blo, bhi = intersect(xlo, xhi, nlo, nhi)
+    return hull(alo, ahi, blo, bhi)
+
+@_jit
+def bwd_binary(op, zlo, zhi, xlo, xhi, ylo, yhi):
+    if op == ADD:
+        slo, shi = sub(zlo, zhi, ylo, yhi)
+        xlo, xhi = intersect(xlo, xhi, slo, shi)
+        slo, shi = sub(zlo, zhi, xlo, xhi)
+        ylo, yhi = intersect(ylo, yhi, slo, shi)
+    elif op == SUB:
+        slo, shi = add(zlo, zhi, ylo, yhi)
+        xlo, xhi = intersect(xlo, xhi, slo, shi)
+        slo, shi = sub(xlo, xhi, zlo, zhi)
+        ylo, yhi = intersect(ylo, yhi, slo, shi)
+    else:   # MUL
+        xlo, xhi = div_to(zlo, zhi, ylo, yhi, xlo, xhi)
+        ylo, yhi = div_to(zlo, zhi, xlo, xhi, ylo, yhi)
+    return finish2(xlo, xhi, ylo, yhi, zlo > zhi)
+
+@_jit
+def project_onto_variable(op, zlo, zhi, xlo, xhi, clo, chi, c_first):
+    # contractors._project_onto_variable
+    if op == MUL:
+        return div_to(zlo, zhi, clo, chi, xlo, xhi)
+    if op == ADD:
+        slo, shi = sub(zlo, zhi, clo, chi)
+    elif c_first:
+        slo, shi = sub(clo, chi, zlo, zhi)
+    else:
+        slo, shi = add(zlo, zhi, clo, chi)
+    return intersect(xlo, xhi, slo, shi)
+
+@_jit
+def bwd_unary(op, zlo, zhi, xlo, xhi):
+    zdead = zlo > zhi
+    if op == NEG:
+        nlo, nhi = neg(zlo, zhi)
+        xlo, xhi = intersect(xlo, xhi, nlo, nhi)
+    elif op == SQR:
+        plo, phi = intersect(zlo, zhi, 0.0, inf)
+        rlo, rhi = isqrt(plo, phi)
+        xlo, xhi = two_branch(xlo, xhi, rlo, rhi)
+    elif op == SQRT:
+        plo, phi = intersect(zlo, zhi, 0.0, inf)
+        slo, shi = sqr(plo, phi)
+        nlo, nhi = intersect(xlo, xhi, 0.0, inf)
+        xlo, xhi = intersect(nlo, nhi, slo, shi)
+    else:   # ABS
+        rlo, rhi = intersect(zlo, zhi, 0.0, inf)
+        xlo, xhi = two_branch(xlo, xhi, rlo, rhi)
+    return finish1(xlo, xhi, zdead)
+
+@_jit
+def forward(op, xlo, xhi, ylo, yhi):
+    if op == ADD:
+        return add(xlo, xhi, ylo, yhi)
+    if op == SUB:
+        return sub(xlo, xhi, ylo, yhi)
+    if op == MUL:
+        return mul(xlo, xhi, ylo, yhi)
+    if op == NEG:
+        return neg(xlo, xhi)
+    if op == SQR:
+        return sqr(xlo, xhi)
+    if op == SQRT:
+        return isqrt(xlo, xhi)
+    return iabs(xlo, xhi)
+
+@_jit
+def shrunk(olo, ohi, nlo, nhi, ratio):
+    # contractors._shrunk of one coordinate
+    ow = ohi - olo
+    nw = 0.0 if nlo > nhi else nhi - nlo
+    if np.isfinite(ow):
+        return (ow - nw) > ratio * ow
+    return np.isfinite(nw) or nlo != olo or nhi != ohi
+
+@_jit
+def revise(i, lo, hi, vl, vh, s0, s1, root, blo, bhi, ops, a, b, clo, chi):
+    # contractors._revise_variables on box i: the nodes s0:s1, forward then backward
+    for t in range(s1 - s0):
+        k = s0 + t
+        op = ops[k]
+        if op == VAR:
+            vl[t] = lo[i, a[k]]
+            vh[t] = hi[i, a[k]]
+        elif op == CONST:
+            vl[t] = clo[k]
+            vh[t] = chi[k]
+        elif op == MUL and ops[s0 + b[k]] == CONST:
+            vl[t], vh[t] = mul_const(vl[a[k]], vh[a[k]], clo[s0 + b[k]], chi[s0 + b[k]])
+        elif op == MUL and ops[s0 + a[k]] == CONST:
+            vl[t], vh[t] = mul_const(vl[b[k]], vh[b[k]], clo[s0 + a[k]], chi[s0 + a[k]])
+        elif op == ADD or op == SUB or op == MUL:
+            vl[t], vh[t] = forward(op, vl[a[k]], vh[a[k]], vl[b[k]], vh[b[k]])
+        else:
+            vl[t], vh[t] = forward(op, vl[a[k]], vh[a[k]], 0.0, 0.0)
+    vl[root], vh[root] = intersect(vl[root], vh[root], blo, bhi)
+    for t in range(s1 - s0 - 1, -1, -1):
+        k = s0 + t
+        op = ops[k]
+        if op == VAR or op == CONST:
+            continue
+        zlo, zhi = vl[t], vh[t]
+        x = a[k]
+        if op == ADD or op == SUB or op == MUL:
+            y = b[k]
+            xc = ops[s0 + x] == CONST
+            yc = ops[s0 + y] == CONST
+            if (xc or yc) and x != y:
+                if yc:
+                    v, kc, c_first = x, y, False
+                else:
+                    v, kc, c_first = y, x, True
+                vl[v], vh[v] = project_onto_variable(op, zlo, zhi, vl[v], vh[v], vl[kc], vh[kc], c_first)
+                continue
+            xlo, xhi, ylo, yhi = bwd_binary(op, zlo, zhi, vl[x], vh[x], vl[y], vh[y])
+            if x == y:
+                vl[x], vh[x] = intersect(xlo, xhi, ylo, yhi)
+            else:
+                vl[x], vh[x], vl[y], vh[y] = xlo, xhi, ylo, yhi
+        else:
+            vl[x], vh[x] = bwd_unary(op, zlo, zhi, vl[x], vh[x])
+
+@_jit
+def hc4_kernel(lo, hi, ops, a, b, clo, chi, start, nvar, root, bound_lo, bound_hi, dep, ratio, max_passes):
+    n, d = lo.shape
+    k = len(nvar)
+    size = 1
+    for c in range(k):
+        size = max(size, start[c + 1] - start[c])
+    vl = np.empty(size)
+    vh = np.empty(size)
+    active = np.empty(k, dtype=np.bool_)
+    for i in range(n):
+        alive = True
+        for j in range(d):
+            if lo[i, j] > hi[i, j]:
+                alive = False
+        if not alive:
+            continue
+        active[:] = True
+        for _ in range(max_passes):
+            worked = False
+            for c in range(k):
+                if not active[c]:
+                    continue
+                worked = True
+                s0 = start[c]
+                revise(i, lo, hi, vl, vh, s0, start[c + 1], root[c], bound_lo[c], bound_hi[c],
+                       ops, a, b, clo, chi)
+                dead = False
+                for t in range(nvar[c]):
+                    if vl[t] > vh[t]:
+                        dead = True
+                active[c] = False
+                if dead:
+                    for j in range(d):
+                        lo[i, j] = inf
+                        hi[i, j] = ninf
+                    active[:] = False
+                    break
+                for t in range(nvar[c]):
+                    col = a[s0 + t]
+                    if shrunk(lo[i, col], hi[i, col], vl[t], vh[t], ratio):
+                        for c2 in range(k):
+                            if dep[c2, col]:
+                                active[c2] = True
+                    lo[i, col] = vl[t]
+                    hi[i, col] = vh[t]
+            if not worked:
+                break
+

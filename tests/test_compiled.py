@@ -1,0 +1,214 @@
+"""The compiled HC4 kernel (intervalcdpr.compiled) gives the numpy HC4's floats, bit for bit.
+
+* on batches captured from DGP searches (Berti's Example 1 and Carricato's 4-cable robot, all taut),
+  as the search hands them to HC4;
+* on hypothesis-generated constraint systems of the compiled operations (``+ - * neg sqr sqrt abs``,
+  exact and enclosed constants, equations and ranges) and boxes with the awkward values (signed
+  zeros, subnormals, huge and infinite ends, empty boxes), for several ``ratio`` and ``max_passes``;
+* the scalar rounding kernels against the array ones.
+
+Inclusion (no solution lost) is tested for both kernels by the contractor property tests
+(``tests/test_contractors.py``, the ``*_numpy`` entries next to the default ones); the search's
+search is checked here on Berti's Example 1 (the same boxes and equilibria with either kernel).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from intervalcdpr import rounding
+from intervalcdpr.contractors import CtcHC4
+from intervalcdpr.errors import InputError
+from intervalcdpr.expr import System
+from intervalcdpr.robot import load_robot
+from solvers.dgp import solve_dgp
+from solvers.settings import DgpSettings
+
+pytest.importorskip("numba")
+
+INF = np.inf
+X = sp.symbols("x0:3")
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal as float64 bit patterns (so -0.0 differs from +0.0)."""
+    return a.shape == b.shape and np.array_equal(np.ascontiguousarray(a).view(np.int64),
+                                                 np.ascontiguousarray(b).view(np.int64))
+
+
+def assert_same_hc4(system, lo, hi, **kw):
+    numpy_hc4 = CtcHC4(system, kernel="numpy", **kw)
+    compiled_hc4 = CtcHC4(system, **kw)
+    assert compiled_hc4.runs == "compiled"
+    nlo, nhi = numpy_hc4.contract(lo, hi)
+    clo, chi = compiled_hc4.contract(lo, hi)
+    bad = np.flatnonzero(np.any(nlo.view(np.int64) != clo.view(np.int64), axis=1)
+                         | np.any(nhi.view(np.int64) != chi.view(np.int64), axis=1))
+    assert bad.size == 0, (lo[bad[:2]], hi[bad[:2]], nlo[bad[:2]], clo[bad[:2]], nhi[bad[:2]], chi[bad[:2]])
+    return nlo, nhi
+
+
+# --- captured DGP batches -------------------------------------------------------------------
+
+def captured_hc4_batches(robot, taut, max_boxes):
+    """The batches HC4 receives in a DGP search (numpy kernel), with the HC4 that received them."""
+    seen = []
+    original = CtcHC4.contract
+
+    def keep(self, lo, hi):
+        seen.append((self, np.array(lo), np.array(hi)))
+        return original(self, lo, hi)
+
+    CtcHC4.contract = keep
+    try:
+        solve_dgp(robot, taut=[taut], max_boxes=max_boxes,
+                  settings=dataclasses.replace(DgpSettings(), hc4_kernel="numpy"))
+    finally:
+        CtcHC4.contract = original
+    return seen
+
+
+@pytest.mark.parametrize("robot, taut, max_boxes", [("berti2012-ex1", (0, 1, 2), 12_000),
+                                                     ("carricato2012-4cable", (0, 1, 2, 3), 6_000)])
+def test_compiled_hc4_is_bit_identical_on_captured_dgp_batches(robot, taut, max_boxes):
+    seen = captured_hc4_batches(load_robot(robot), taut, max_boxes)
+    assert len(seen) >= 3 and sum(len(lo) for _, lo, _ in seen) >= 5_000
+    for hc4, lo, hi in seen:
+        assert hc4._kernel == "numpy"
+        nlo, nhi = assert_same_hc4(hc4.system, lo, hi, ratio=hc4.ratio, max_passes=hc4.max_passes)
+    # the batches were contracted and refuted, not passed through
+    assert np.any(nlo > nhi) or np.any((nlo > lo) | (nhi < hi))
+
+
+def test_berti_search_is_the_same_with_either_kernel():
+    """Berti's Example 1, all taut (the DGP configuration): the same boxes and the same 6 equilibria
+    (bit for bit) with the compiled kernel (the default) as with numpy (79 876 boxes when measured,
+    docs/performance.md)."""
+    robot = load_robot("berti2012-ex1")
+    assert DgpSettings().hc4_kernel == "compiled"
+    got = solve_dgp(robot, taut=[(0, 1, 2)])
+    ref = solve_dgp(robot, taut=[(0, 1, 2)], settings=dataclasses.replace(DgpSettings(), hc4_kernel="numpy"))
+    assert got.complete and ref.complete and len(got.equilibria) == len(ref.equilibria) == 6
+    assert got.stats["boxes"] == ref.stats["boxes"]
+    for a, b in zip(got.equilibria, ref.equilibria):
+        assert same_bits(a.exist_lo, b.exist_lo) and same_bits(a.exist_hi, b.exist_hi) and a.certified and b.certified
+
+
+# --- generated systems and boxes ----------------------------------------------------------------
+
+_CONSTANTS = [sp.Integer(0), sp.Integer(1), sp.Integer(-2), sp.Rational(1, 3), sp.Rational(-7, 10), sp.sqrt(2),
+              sp.Float(1e-300), sp.Integer(10) ** 200]
+
+
+def _expressions():
+    leaves = st.one_of(st.sampled_from(X), st.sampled_from(_CONSTANTS))
+
+    # unevaluated, so that sympy does not turn (x**2)**2 into a power the kernel does not compile,
+    # and x*x stays a product of a node with itself
+    def grow(sub):
+        return st.one_of(
+            st.tuples(sub, sub).map(lambda t: sp.Add(t[0], t[1], evaluate=False)),
+            st.tuples(sub, sub).map(lambda t: sp.Add(t[0], sp.Mul(-1, t[1], evaluate=False), evaluate=False)),
+            st.tuples(sub, sub).map(lambda t: sp.Mul(t[0], t[1], evaluate=False)),
+            sub.map(lambda e: sp.Mul(-1, e, evaluate=False)),
+            sub.map(lambda e: sp.Pow(e, 2, evaluate=False)),
+            sub.map(lambda e: sp.Pow(e, sp.Rational(1, 2), evaluate=False)),
+            sub.map(lambda e: sp.Abs(e, evaluate=False)),
+            sub.map(lambda e: sp.Mul(e, e, evaluate=False)),
+        )
+
+    return st.recursive(leaves, grow, max_leaves=8)
+
+
+_VALUES = st.one_of(st.floats(-4, 4), st.sampled_from([0.0, -0.0, 1.0, -1.0, 2.0 ** -1074, -2.0 ** -1074,
+                                                        2.0 ** -1022, 1e-300, 1e300, -1e300, 1.7e308, INF, -INF]),
+                    st.floats(allow_nan=False))
+
+
+@st.composite
+def _boxes(draw, d):
+    rows = []
+    for _ in range(draw(st.integers(1, 6))):
+        if draw(st.integers(0, 9)) == 0:
+            rows.append((np.full(d, INF), np.full(d, -INF)))
+            continue
+        a = np.array([draw(_VALUES) for _ in range(d)])
+        b = np.array([draw(_VALUES) for _ in range(d)])
+        rows.append((np.minimum(a, b), np.maximum(a, b)))
+    return np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+
+
+@st.composite
+def _problems(draw):
+    eqs = draw(st.lists(_expressions(), min_size=1, max_size=3))
+    ineqs = draw(st.lists(st.tuples(_expressions(), st.sampled_from([(-INF, 0.0), (0.25, 1.0), (-1.0, 3.0)])),
+                          max_size=2))
+    exprs = [e for e in eqs + [g for g, _ in ineqs]]
+    if not any(e.free_symbols for e in exprs):
+        eqs = eqs + [X[0] * X[1] - X[2]]
+    try:
+        system = System(eqs, list(X), inequalities=[(g, lo, hi) for g, (lo, hi) in ineqs])
+    except ValueError:          # a constant sympy cannot enclose (e.g. sqrt of a negative one)
+        assume(False)
+    assume(CtcHC4(system).runs == "compiled")
+    return system, draw(_boxes(3))
+
+
+@settings(max_examples=60, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(problem=_problems(), ratio=st.sampled_from([0.0, 0.1, 0.5]), max_passes=st.sampled_from([1, 2, 30]))
+def test_compiled_hc4_is_bit_identical_on_generated_systems(problem, ratio, max_passes):
+    system, (lo, hi) = problem
+    assert_same_hc4(system, lo, hi, ratio=ratio, max_passes=max_passes)
+
+
+def test_compiled_hc4_on_a_subset_of_constraints_and_a_batch_of_one():
+    x, y, z = X
+    S = System([x ** 2 + y ** 2 - 1, x - y, z - x * y], list(X))
+    lo, hi = np.array([[-2.0, -2.0, -3.0], [0.5, 0.5, 0.0]]), np.array([[2.0, 2.0, 3.0], [0.9, 0.9, 0.1]])
+    for cons in ([0], [1, 2], [2, 0]):
+        assert_same_hc4(S, lo, hi, constraints=cons)
+        assert_same_hc4(S, lo[1:], hi[1:], constraints=cons)
+    nlo, nhi = CtcHC4(S).contract(lo, hi)
+    assert np.all(nlo[1] == INF) and np.all(nhi[1] == -INF)     # z = x y >= 0.25 misses [0, 0.1]
+
+
+def test_systems_with_other_operations_run_the_numpy_kernel():
+    x, y = X[:2]
+    for eqs in ([x / y - 1, x - 2], [sp.sin(x) - y, x + y], [x ** 3 - y, y - 1], [sp.Max(x, y) - 1, x - y]):
+        S = System(eqs, [x, y])
+        hc4 = CtcHC4(S)
+        assert hc4.runs == "numpy"
+        lo, hi = np.array([[0.5, 0.5]]), np.array([[3.0, 3.0]])
+        r = hc4.contract(lo, hi)
+        n = CtcHC4(S, kernel="numpy").contract(lo, hi)
+        assert same_bits(r[0], n[0]) and same_bits(r[1], n[1])
+    assert CtcHC4(System([x - y], [x, y]), kernel="numpy").runs == "numpy"
+
+
+def test_the_kernel_setting_is_validated():
+    S = System([X[0] - 1], [X[0]])
+    with pytest.raises(InputError, match="CtcHC4.kernel"):
+        CtcHC4(S, kernel="fast")
+    with pytest.raises(InputError, match="DgpSettings.hc4_kernel"):
+        dataclasses.replace(DgpSettings(), hc4_kernel="numba")
+
+
+# --- the scalar rounding kernels --------------------------------------------------------------
+
+@settings(max_examples=300, deadline=None, database=None)
+@given(x=st.one_of(st.floats(), st.sampled_from([0.0, -0.0, INF, -INF, 2.0 ** -1074, 1.7976931348623157e308])),
+       y=st.one_of(st.floats(), st.sampled_from([0.0, -0.0, INF, -INF])), k=st.sampled_from([1, 4]))
+def test_scalar_rounding_kernels_equal_the_array_kernels(x, y, k):
+    a, b = np.array([x]), np.array([y])
+    with np.errstate(all="ignore"):
+        assert same_bits(np.array([rounding.step_down_scalar(x, k)]), rounding.step_down(a, k))
+        assert same_bits(np.array([rounding.step_up_scalar(x, k)]), rounding.step_up(a, k))
+    assert same_bits(np.array([rounding.min_scalar(x, y)]), np.minimum(a, b)) or (np.isnan(x) or np.isnan(y))
+    assert same_bits(np.array([rounding.max_scalar(x, y)]), np.maximum(a, b)) or (np.isnan(x) or np.isnan(y))
+    assert np.isnan(rounding.min_scalar(x, y)) == bool(np.isnan(np.minimum(a, b))[0])
