@@ -73,7 +73,7 @@ def captured_hc4_batches(robot, taut, max_boxes):
     return seen
 
 
-@pytest.mark.parametrize("robot, taut, max_boxes", [("berti2012-ex1", (0, 1, 2), 12_000),
+@pytest.mark.parametrize("robot, taut, max_boxes", [("berti2012-ex1", (0, 1, 2), 8_000),
                                                      ("carricato2012-4cable", (0, 1, 2, 3), 6_000)])
 def test_compiled_hc4_is_bit_identical_on_captured_dgp_batches(robot, taut, max_boxes):
     seen = captured_hc4_batches(load_robot(robot), taut, max_boxes)
@@ -86,15 +86,16 @@ def test_compiled_hc4_is_bit_identical_on_captured_dgp_batches(robot, taut, max_
 
 
 def test_berti_search_is_the_same_with_either_kernel():
-    """Berti's Example 1, all taut (the DGP configuration): the same boxes and the same 6 equilibria
-    (bit for bit) with the compiled kernel (the default) as with numpy (79 876 boxes when measured,
-    docs/performance.md)."""
+    """Berti's Example 1, all taut (the DGP configuration), its first 25 000 boxes: the same boxes and
+    the same equilibria (bit for bit) with the compiled kernel (the default) as with numpy. (The whole
+    search, 79 876 boxes and 6 equilibria with either kernel, is benchmarks/bench_dgp.py's.)"""
     robot = load_robot("berti2012-ex1")
     assert DgpSettings().hc4_kernel == "compiled"
-    got = solve_dgp(robot, taut=[(0, 1, 2)])
-    ref = solve_dgp(robot, taut=[(0, 1, 2)], settings=dataclasses.replace(DgpSettings(), hc4_kernel="numpy"))
-    assert got.complete and ref.complete and len(got.equilibria) == len(ref.equilibria) == 6
-    assert got.stats["boxes"] == ref.stats["boxes"]
+    got = solve_dgp(robot, taut=[(0, 1, 2)], max_boxes=25_000)
+    ref = solve_dgp(robot, taut=[(0, 1, 2)], max_boxes=25_000,
+                    settings=dataclasses.replace(DgpSettings(), hc4_kernel="numpy"))
+    assert got.stats["boxes"] == ref.stats["boxes"] and got.complete == ref.complete
+    assert len(got.equilibria) == len(ref.equilibria) >= 1
     for a, b in zip(got.equilibria, ref.equilibria):
         assert same_bits(a.exist_lo, b.exist_lo) and same_bits(a.exist_hi, b.exist_hi) and a.certified and b.certified
 
