@@ -3,9 +3,10 @@
 
 Workload: ``solvers.dgp.solve_dgp`` of ``carricato2012-4cable`` (all 15 taut sets, unbounded
 tensions), as ``intervalcdpr dgp carricato2012-4cable`` runs it. Each backend runs the same chunk tree
-(the DGP's: ``DgpSettings.initial_chunks`` chunks per taut set, 200 000 boxes per chunk), so the
-equilibria, the undecided boxes and the box counts of every set must be the same; the script checks
-it (the result's JSON without its times) and asserts it after writing the JSON.
+(the DGP's: ``DgpSettings.initial_chunks`` chunks per taut set; a chunk processes 8192 boxes and
+hands the rest of its frontier back, split into 4 new chunks), so the equilibria, the undecided
+boxes and the box counts of every set must be the same; the script checks it (the result's JSON
+without its times) and asserts it after writing the JSON.
 
 Backends, interleaved in each round: ``serial``; ``loky`` (``--n-jobs`` workers); ``dask`` on a
 ``LocalCluster(n_workers=--n-jobs, threads_per_worker=1)`` started here, or, with ``--scheduler
@@ -18,6 +19,8 @@ Run::
     python benchmarks/bench_parallel_dgp.py --taut "1,2,3,4" --rounds 1
     python benchmarks/bench_parallel_dgp.py --backends serial dask --dask-workers 4 --out /tmp/dgp4.json
     python benchmarks/bench_parallel_dgp.py --backends serial dask --scheduler tcp://127.0.0.1:8786
+    python benchmarks/bench_parallel_dgp.py --robot berti2012-ex1 --backends serial dask --dask-workers 4 \
+        --rounds 2 --out benchmarks/results/parallel-dgp-localcluster4-steal.json
 """
 from __future__ import annotations
 

@@ -1,12 +1,28 @@
 """Running a solve or a paving in independent chunks: serially, on joblib (loky) or on Dask.
 
-The domain is cut into chunks; a chunk is processed by the ordinary
-single-process loop for at most ``chunk_boxes`` boxes; what it leaves
-unprocessed is cut into ``fanout`` new chunks, and so on. A chunk is named by
-its path in this tree (``(0,)``, ``(0, 2)``, ...), its output depends only on
-its boxes, and the final merge takes the outputs in the order of the names.
-So the result does not depend on the backend, the number of workers or the
-order in which chunks finished: serial, joblib and Dask runs are identical.
+The domain is cut into chunks; a chunk (one task) is processed by the ordinary
+single-process loop for at most ``chunk_boxes`` boxes, a budget in boxes, never
+in seconds; it returns what it proved and hands back its frontier (the boxes it
+left, with their depths), which the driver splits into ``fanout`` new chunks,
+and so on. That is how a search that starts as one or two chunks feeds every
+worker: a long chunk does not hold a worker to its end, its frontier goes back
+to the pool every ``chunk_boxes`` boxes. A chunk is named by its path in this
+tree (``(0,)``, ``(0, 2)``, ...), its output depends only on its boxes, and the
+final merge takes the outputs in the order of the names. So the result does not
+depend on the backend, the number of workers or the order in which chunks
+finished: serial, joblib and Dask runs are identical, bit for bit.
+
+The tree's shape does not change which boxes are processed either: a frontier is
+split by rows, never by cutting a box, its boxes keep their depths, and the
+solver decides each box by itself (its multisection looks at a box's depth, not
+at its batch). Two things still see more than one box: the solver drops a box
+lying in the uniqueness box of a zero found earlier (a chunk knows only its own
+zeros, so a few boxes around a zero found in another chunk are processed, the
+zero found again and merged once), and the midpoint-radius matrix products of the
+quadratic Krawczyk step go through BLAS, whose summation order changes with the
+batch's size (the radius encloses the rounding either way: boxes a few ulps apart,
+both sound). So other ``chunk_boxes`` may move boxes by a few ulps and the box
+count by a few boxes near zeros; the workers never change anything.
 Several independent searches (the taut sets of a DGP) share one pool with
 :func:`run_many`: each keeps its own chunk tree, so each result is the one it
 gets alone, while a free worker takes the next chunk of the first search that
@@ -52,9 +68,10 @@ class Job(Protocol):
     def run_chunk(self, lo: np.ndarray, hi: np.ndarray, w0: np.ndarray, max_boxes: int,
                   domain: tuple[np.ndarray, np.ndarray] | None = None,
                   time_limit: float | None = None,
-                  on_batch: Callable[[int, float, int], None] | None = None) -> "ChunkOutput":
-        """Process one chunk; ``on_batch(boxes, volume_done, open_boxes)``, if given, after each batch
-        (serial runs)."""
+                  on_batch: Callable[[int, float, int], None] | None = None,
+                  depth: np.ndarray | None = None) -> "ChunkOutput":
+        """Process one chunk, its boxes at the depths ``depth`` (k,) they have in the search;
+        ``on_batch(boxes, volume_done, open_boxes)``, if given, after each batch (serial runs)."""
 
     def merge(self, outputs: list["ChunkOutput"], unexplored_lo: np.ndarray, unexplored_hi: np.ndarray,
               budget_stopped: bool) -> Any: ...
@@ -84,6 +101,13 @@ class ChunkOutput:
     remaining_hi: np.ndarray
     boxes: int
     volume_done: float     #: volume (in the w0 scale) of the chunk's boxes that it finished
+    remaining_depth: np.ndarray | None = None     #: (k,) the remaining boxes' depths (None: 0)
+
+    def frontier_depth(self) -> np.ndarray:
+        """The remaining boxes' depths in the search, as integers."""
+        if self.remaining_depth is None:
+            return np.zeros(len(self.remaining_lo), dtype=np.int64)
+        return np.asarray(self.remaining_depth, dtype=np.int64).reshape(len(self.remaining_lo))
 
 
 @dataclass
@@ -126,6 +150,17 @@ def split_boxes(lo: np.ndarray, hi: np.ndarray, parts: int) -> list[tuple[np.nda
     return [(lo[g], hi[g]) for g in groups if len(g)]
 
 
+def split_rows(lo: np.ndarray, hi: np.ndarray, depth: np.ndarray,
+               parts: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Cut a chunk's frontier (boxes and their depths) into at most ``parts`` groups of consecutive
+    rows, deterministic. Unlike :func:`split_boxes`, no box is cut: the boxes are the ones the search
+    would process next in one piece, so the chunks together process exactly those."""
+    if len(lo) == 0:
+        return []
+    groups = np.array_split(np.arange(len(lo)), min(parts, len(lo)))
+    return [(lo[g], hi[g], depth[g]) for g in groups if len(g)]
+
+
 def _vol(lo, hi, w0):
     if len(lo) == 0:
         return 0.0
@@ -136,15 +171,16 @@ def _chunk_name(cid: tuple) -> str:
     return "chunk-" + "-".join(str(c) for c in cid) + ".npz"
 
 
-def _execute(job: Job, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
-    return job.run_chunk(lo, hi, w0, max_boxes, domain, time_limit, on_batch)
+def _execute(job: Job, lo, hi, depth, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
+    return job.run_chunk(lo, hi, w0, max_boxes, domain, time_limit, on_batch, depth)
 
 
-def _execute_in_worker(job, lo, hi, w0, max_boxes, domain=None, time_limit=None) -> ChunkOutput:
+def _execute_in_worker(job, lo, hi, depth, w0, max_boxes, domain=None, time_limit=None) -> ChunkOutput:
     """:func:`_execute` in a worker process: the process prepared once, the job taken from the
     process's cache when it was shared (:class:`Shared`)."""
     _prepare_worker_process()
-    return _execute(job.get() if isinstance(job, Shared) else job, lo, hi, w0, max_boxes, domain, time_limit)
+    return _execute(job.get() if isinstance(job, Shared) else job, lo, hi, depth, w0, max_boxes, domain,
+                    time_limit)
 
 
 @functools.cache
@@ -226,7 +262,7 @@ _WORKER_OBJECTS: dict[str, Any] = {}
 
 #: what a checkpoint folder's meta.json says it is (a folder of another version is refused)
 CHECKPOINT_FORMAT = "intervalcdpr-checkpoint"
-CHECKPOINT_VERSION = 2
+CHECKPOINT_VERSION = 3       #: 3: the frontier's depths (children and remaining boxes)
 _CHUNK_RE = re.compile(r"^chunk-(\d+(?:-\d+)*)\.npz$")
 _MAX_META = 1 << 20          #: bytes of a meta.json or a chunk's JSON part read at most
 
@@ -310,11 +346,12 @@ class _Checkpoint:
             clo, chi = arrays[f"child{k}_lo"], arrays[f"child{k}_hi"]
             if clo.shape != (int(n), d) or chi.shape != clo.shape or np.any(clo > chi):
                 raise ValueError(f"child {k} has the wrong shape")
-            children.append((tuple(int(c) for c in child), clo, chi))
+            children.append((tuple(int(c) for c in child), clo, chi, _depths(arrays[f"child{k}_depth"], int(n))))
         partial = self.job.decode_partial({k[2:]: v for k, v in arrays.items() if k.startswith("p_")},
                                           info["partial"])
         out = ChunkOutput(partial, arrays["remaining_lo"], arrays["remaining_hi"], int(info["boxes"]),
-                          float(info["volume_done"]))
+                          float(info["volume_done"]),
+                          _depths(arrays["remaining_depth"], len(arrays["remaining_lo"])))
         return {"id": list(cid), "output": out, "children": children}
 
     def save(self, cid: tuple, out: ChunkOutput, children: list) -> None:
@@ -322,8 +359,10 @@ class _Checkpoint:
         arrays = {f"p_{k}": np.asarray(v, dtype=np.float64) for k, v in parrays.items()}
         arrays["remaining_lo"] = np.asarray(out.remaining_lo, np.float64)
         arrays["remaining_hi"] = np.asarray(out.remaining_hi, np.float64)
-        for k, (_, clo, chi) in enumerate(children):
+        arrays["remaining_depth"] = out.frontier_depth().astype(np.float64)
+        for k, (_, clo, chi, cdepth) in enumerate(children):
             arrays[f"child{k}_lo"], arrays[f"child{k}_hi"] = np.asarray(clo, np.float64), np.asarray(chi, np.float64)
+            arrays[f"child{k}_depth"] = np.asarray(cdepth, np.float64)   # float arrays only (read back checked)
         info = {"id": list(cid), "fingerprint": self.fingerprint, "boxes": int(out.boxes),
                 "volume_done": float(out.volume_done), "children": [list(c[0]) for c in children],
                 "child_rows": [len(c[1]) for c in children], "partial": pinfo}
@@ -333,6 +372,13 @@ class _Checkpoint:
             np.savez(fh, **arrays)
             fh.flush()
             os.fsync(fh.fileno())
+
+
+def _depths(a: np.ndarray, n: int) -> np.ndarray:
+    """A checkpoint's depth array (stored as floats) as integers, checked: n non-negative whole numbers."""
+    if a.shape != (n,) or np.any(a < 0) or np.any(a != np.floor(a)) or np.any(a > 1e6):
+        raise ValueError("a depth array is not n whole numbers >= 0")
+    return a.astype(np.int64)
 
 
 # --------------------------------------------------------------------------
@@ -534,15 +580,16 @@ class _ChunkTree:
         self.ck = _Checkpoint(search.checkpoint, self.job, params) if search.checkpoint else None
         self.done: dict[tuple, dict] = self.ck.load() if self.ck else {}
         self.pending: dict[tuple, tuple] = {
-            (k,): c for k, c in enumerate(split_boxes(lo[None], hi[None], search.initial_chunks))}
+            (k,): (clo, chi, np.zeros(len(clo), dtype=np.int64))
+            for k, (clo, chi) in enumerate(split_boxes(lo[None], hi[None], search.initial_chunks))}
         changed = True          # replay the finished part of the tree
         while changed:
             changed = False
             for cid in list(self.pending):
                 if cid in self.done:
                     del self.pending[cid]
-                    for child_id, clo, chi in self.done[cid]["children"]:
-                        self.pending[tuple(child_id)] = (clo, chi)
+                    for child_id, clo, chi, cdepth in self.done[cid]["children"]:
+                        self.pending[tuple(child_id)] = (clo, chi, cdepth)
                     changed = True
         self.vol0 = _vol(lo[None], hi[None], self.w0)
         self.boxes = sum(r["output"].boxes for r in self.done.values())
@@ -560,27 +607,25 @@ class _ChunkTree:
                 (s.time_limit is not None and self.elapsed() >= s.time_limit))
 
     def next_chunk(self):
-        """The next chunk to launch ``(cid, lo, hi, max_boxes, time_left)``, or None (none pending,
-        or a budget is spent)."""
+        """The next chunk to launch ``(cid, lo, hi, depth, max_boxes, time_left)``, or None (none
+        pending, or a budget is spent)."""
         if self.closed or not self.pending or self.over_budget():
             return None
         if self.t0 is None:
             self.t0 = time.perf_counter()
         cid = min(self.pending)
-        clo, chi = self.pending.pop(cid)
+        clo, chi, cdepth = self.pending.pop(cid)
         s = self.search
         budget = s.chunk_boxes if s.max_boxes is None else max(1, min(s.chunk_boxes, s.max_boxes - self.boxes))
         # a chunk stops by itself when the search's time is up (its leftover boxes are unexplored)
         left = None if s.time_limit is None else max(0.01, s.time_limit - self.elapsed())
         self.in_flight += 1
-        return cid, clo, chi, budget, left
+        return cid, clo, chi, cdepth, budget, left
 
     def finish(self, cid: tuple, out: ChunkOutput) -> None:
         self.in_flight -= 1
-        children = []
-        if len(out.remaining_lo):
-            for k, (clo, chi) in enumerate(split_boxes(out.remaining_lo, out.remaining_hi, self.search.fanout)):
-                children.append((cid + (k,), clo, chi))
+        children = [(cid + (k,), clo, chi, cdepth) for k, (clo, chi, cdepth) in
+                    enumerate(split_rows(out.remaining_lo, out.remaining_hi, out.frontier_depth(), self.search.fanout))]
         # A chunk stopped by the run's budget (time, or a box budget below chunk_boxes) is used in
         # this run's result but not kept: its leftover differs from the leftover of the full chunk,
         # so a resumed run reruns it and follows the same chunk tree as an uninterrupted run.
@@ -588,16 +633,16 @@ class _ChunkTree:
         if self.ck and not cut_short:
             self.ck.save(cid, out, children)
         self.done[cid] = {"id": list(cid), "output": out, "children": children}
-        for child_id, clo, chi in children:
-            self.pending[child_id] = (clo, chi)
+        for child_id, clo, chi, cdepth in children:
+            self.pending[child_id] = (clo, chi, cdepth)
         self.boxes += out.boxes
         self.vdone += out.volume_done
         self.report()
 
-    def requeue(self, cid: tuple, clo, chi) -> None:
+    def requeue(self, cid: tuple, clo, chi, cdepth) -> None:
         """A launched chunk that will not finish (cancelled): pending again, unexplored."""
         self.in_flight -= 1
-        self.pending[cid] = (clo, chi)
+        self.pending[cid] = (clo, chi, cdepth)
 
     def waiting(self) -> int:
         return sum(len(c[0]) for c in self.pending.values())
@@ -655,8 +700,8 @@ def run_many(searches: list[Search], *, backend: str = "serial", n_jobs: int = 2
     if backend == "serial":
         for t in trees:
             while (c := t.next_chunk()) is not None:
-                cid, clo, chi, budget, left = c
-                t.finish(cid, _execute(t.job, clo, chi, t.w0, budget, t.domain, left, t.report))
+                cid, clo, chi, cdepth, budget, left = c
+                t.finish(cid, _execute(t.job, clo, chi, cdepth, t.w0, budget, t.domain, left, t.report))
             close_ready()
         return results
     with executor(backend, n_jobs, scheduler, client) as pool:
@@ -670,21 +715,21 @@ def run_many(searches: list[Search], *, backend: str = "serial", n_jobs: int = 2
                     c = next(((i, c) for i, t in enumerate(trees) if (c := t.next_chunk()) is not None), None)
                     if c is None:
                         break
-                    i, (cid, clo, chi, budget, left) = c
+                    i, (cid, clo, chi, cdepth, budget, left) = c
                     if i not in shared:
                         shared[i] = pool.share(trees[i].job)
-                    fut = pool.submit(_execute_in_worker, shared[i], clo, chi, trees[i].w0, budget,
+                    fut = pool.submit(_execute_in_worker, shared[i], clo, chi, cdepth, trees[i].w0, budget,
                                       trees[i].domain, left)
-                    in_flight[fut] = (i, cid, clo, chi)
+                    in_flight[fut] = (i, cid, clo, chi, cdepth)
                 if not in_flight:
                     break
                 for fut in sorted(pool.wait_any(list(in_flight)), key=lambda f: in_flight[f][:2]):
-                    i, cid, _, _ = in_flight.pop(fut)
+                    i, cid = in_flight.pop(fut)[:2]
                     trees[i].finish(cid, fut.result())
                 close_ready()
         finally:
-            for fut, (i, cid, clo, chi) in in_flight.items():
-                trees[i].requeue(cid, clo, chi)
+            for fut, (i, cid, clo, chi, cdepth) in in_flight.items():
+                trees[i].requeue(cid, clo, chi, cdepth)
                 fut.cancel()
     close_ready()
     return results
@@ -765,16 +810,17 @@ class SolveJob:
                               s.eps, s.eps_rel, s.order, s.batch, s.certify_width, s.multisect, describe(s.bisector),
                               describe(s.contractor), *(["cover tree"] if s.record_tree else []))
 
-    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
+    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None,
+                  depth=None) -> ChunkOutput:
         s = self.solver
         local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
                        time_limit=time_limit, batch=s.batch, rigorous=False, certify_width=s.certify_width,
                        multisect=s.multisect, record_tree=s.record_tree)
-        it = local.iterate(lo, hi, w0=w0, recheck=False, domain=domain)
+        it = local.iterate(lo, hi, w0=w0, recheck=False, domain=domain, depth=depth)
         res = drain(it, _batch_reporter(on_batch, _vol(lo, hi, w0)))
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
         partial = (res.solutions, res.undecided_lo, res.undecided_hi, res.stats, res.trees)
-        return ChunkOutput(partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
+        return ChunkOutput(partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done, res.unexplored_depth)
 
     _SOL = ("x", "exist_lo", "exist_hi", "unique_lo", "unique_hi")
 
@@ -839,16 +885,18 @@ class PaveJob:
         p = self.paver
         return fingerprint_of("pave", self._fp, p.eps, p.eps_rel, p.batch, describe(p.bisector))
 
-    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None) -> ChunkOutput:
+    def run_chunk(self, lo, hi, w0, max_boxes, domain=None, time_limit=None, on_batch=None,
+                  depth=None) -> ChunkOutput:
         p = self.paver
         local = Paver(p.classifier, p.eps, p.eps_rel, p.bisector, max_boxes=max_boxes, time_limit=time_limit,
                       batch=p.batch)
-        it = local.iterate(lo, hi, w0=w0)
+        it = local.iterate(lo, hi, w0=w0, depth=depth)
         res = drain(it, _batch_reporter(on_batch, _vol(lo, hi, w0)))
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)
         res_partial = (res.inner_lo, res.inner_hi, res.outer_lo, res.outer_hi, res.boundary_lo, res.boundary_hi,
                        res.stats)
-        return ChunkOutput(res_partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done)
+        return ChunkOutput(res_partial, res.unexplored_lo, res.unexplored_hi, res.stats.boxes, done,
+                           res.unexplored_depth)
 
     _SETS = ("inner_lo", "inner_hi", "outer_lo", "outer_hi", "boundary_lo", "boundary_hi")
 

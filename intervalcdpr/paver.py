@@ -104,6 +104,8 @@ class Paving:
     unexplored_hi: np.ndarray
     stats: PavingStats
     status: SolveStatus
+    #: (k,) the depths of the unexplored boxes in the search (a chunk's frontier carries them on)
+    unexplored_depth: np.ndarray | None = None
 
     @property
     def complete(self) -> bool:
@@ -190,11 +192,14 @@ class Paver:
     def pave(self, lo, hi, progress: Callable[[PavingProgress], None] | None = None) -> Paving:
         return drain(self.iterate(lo, hi), progress)
 
-    def iterate(self, lo, hi, w0: np.ndarray | None = None) -> Iterator[PavingProgress]:
+    def iterate(self, lo, hi, w0: np.ndarray | None = None,
+                depth: np.ndarray | None = None) -> Iterator[PavingProgress]:
         """Generator over batches; yields :class:`PavingProgress`, returns the :class:`Paving`.
 
         ``lo``, ``hi`` are one box (d,) or a batch of boxes (k, d), bounded; ``w0`` the widths
-        that ``eps_rel`` and the bisector measure against (default: the hull of the boxes).
+        that ``eps_rel`` and the bisector measure against (default: the hull of the boxes);
+        ``depth`` (k,) the boxes' depths in the search they come from (default 0; a chunk of a
+        parallel run passes them on, so that a depth-driven bisector cuts as in one piece).
         """
         lo = np.atleast_2d(np.asarray(lo, dtype=np.float64)).copy()
         hi = np.atleast_2d(np.asarray(hi, dtype=np.float64)).copy()
@@ -206,7 +211,7 @@ class Paver:
         w0 = np.where(w0 > 0, w0, 1.0)
         stage = _PaveStage(self, w0, _volume(lo, hi))
         end = yield from branch_and_prune(stage, lo, hi, w0, order="depth", batch=self.batch,
-                                          max_boxes=self.max_boxes, time_limit=self.time_limit)
+                                          max_boxes=self.max_boxes, time_limit=self.time_limit, depth=depth)
         stage.stats.time["total"] += end.elapsed
         out = stage.out
 
@@ -216,7 +221,7 @@ class Paver:
 
         return Paving(cat("inner", 0), cat("inner", 1), cat("outer", 0), cat("outer", 1),
                       cat("boundary", 0), cat("boundary", 1), end.unexplored_lo, end.unexplored_hi, stage.stats,
-                      end.status)
+                      end.status, end.unexplored_depth)
 
 
 class _PaveStage:

@@ -2,7 +2,7 @@
 
 ::
 
-    buffer <- the initial boxes (depth 0)
+    buffer <- the initial boxes (with their depths: 0, or where a chunk's frontier left them)
     until the buffer is empty or the budget is spent:
         take a batch from the buffer         (in the buffer's order; at most ``batch`` boxes,
                                               fewer when the box budget is nearly spent)
@@ -141,15 +141,18 @@ class SearchEnd:
     boxes: int                   #: boxes taken from the buffer
     elapsed: float               #: seconds
     unexplored_ids: np.ndarray | None = None     #: (k,) their tags (stages with ``tracks_ids``)
+    unexplored_depth: np.ndarray | None = None   #: (k,) their depths (a chunk's frontier carries them on)
 
 
 def branch_and_prune(stage: Stage, lo: np.ndarray, hi: np.ndarray, w0: np.ndarray, *, order: str = "depth",
                      batch: int = 256, max_boxes: int | None = None,
-                     time_limit: float | None = None) -> Generator[Any, None, SearchEnd]:
+                     time_limit: float | None = None,
+                     depth: np.ndarray | None = None) -> Generator[Any, None, SearchEnd]:
     """Run ``stage`` over batches of boxes from a :class:`Buffer` until it is empty or a budget is spent.
 
-    ``lo``, ``hi`` (k, d) are the initial boxes (depth 0); ``w0`` (d,) the widths that make
-    sizes relative (the ``"best"`` buffer order); ``order`` the buffer order; ``batch`` the
+    ``lo``, ``hi`` (k, d) are the initial boxes, of depths ``depth`` (k,) (default 0; a chunk of a
+    parallel run passes the depths its boxes had in the search they come from); ``w0`` (d,) the
+    widths that make sizes relative (the ``"best"`` buffer order); ``order`` the buffer order; ``batch`` the
     largest batch; ``max_boxes`` and ``time_limit`` (seconds) the budgets (None: unlimited;
     see :class:`Budget`). Yields ``stage.progress(...)`` after every batch and returns a
     :class:`SearchEnd`. Every box taken from the buffer is given to the stage exactly once,
@@ -158,7 +161,8 @@ def branch_and_prune(stage: Stage, lo: np.ndarray, hi: np.ndarray, w0: np.ndarra
     returned and then decided, and the unexplored ones.
     """
     buf = Buffer(lo.shape[1], order)
-    buf.push(lo, hi, np.zeros(len(lo), dtype=np.int64), np.arange(len(lo), dtype=np.int64))
+    depth = np.zeros(len(lo), dtype=np.int64) if depth is None else np.asarray(depth, dtype=np.int64).reshape(len(lo))
+    buf.push(lo, hi, depth, np.arange(len(lo), dtype=np.int64))
     tracks_ids = getattr(stage, "tracks_ids", False)
     budget = Budget(max_boxes, time_limit)
     boxes = 0
@@ -174,4 +178,5 @@ def branch_and_prune(stage: Stage, lo: np.ndarray, hi: np.ndarray, w0: np.ndarra
         if children is not None:
             buf.push(*children)
         yield stage.progress(boxes, len(buf), time.perf_counter() - t0)
-    return SearchEnd(status, buf.lo.copy(), buf.hi.copy(), boxes, time.perf_counter() - t0, buf.ids.copy())
+    return SearchEnd(status, buf.lo.copy(), buf.hi.copy(), boxes, time.perf_counter() - t0, buf.ids.copy(),
+                     buf.depth.copy())

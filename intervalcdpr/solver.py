@@ -346,6 +346,8 @@ class SolveResult:
     status: SolveStatus
     #: with ``record_tree``: the cover trees of the search (one per chunk, in the chunks' order)
     trees: list = field(default_factory=list)
+    #: (k,) the depths of the unexplored boxes in the search (a chunk's frontier carries them on)
+    unexplored_depth: np.ndarray | None = None
 
     @property
     def complete(self) -> bool:
@@ -416,13 +418,16 @@ class Solver:
     * ``certify_width`` [:data:`NEWTON_WIDTH`] — the Krawczyk existence and
       uniqueness test runs on boxes whose widths are all at most this fraction
       of the initial domain's (wider boxes are split without it);
-    * ``multisect`` [0: off] — while a batch leaves fewer than this many
-      boxes to split, each is cut into up to 2^MAX_SPLITS (16) pieces (successive
-      bisections with the bisector's choice at each, no contraction in
-      between), so that the next batch holds about this many boxes. Below a
-      few hundred boxes a batch costs about the same whatever its size (the
-      cost is numpy's per-call overhead), so the pieces are nearly free while
-      the number of batches drops;
+    * ``multisect`` [0: off] — the first levels of the search are cut into more pieces at once:
+      a box bisected into children of depth ``k`` below ``log2(multisect)`` has each child cut
+      again (successive bisections with the bisector's choice at each, no contraction in
+      between) up to depth ``min(k + MAX_SPLITS - 1, log2(multisect))``, so that an initial box
+      becomes about ``multisect`` boxes after three batches (not eleven). Below a few hundred
+      boxes a batch costs about the same whatever its size (the cost is numpy's per-call
+      overhead), so the pieces are nearly free while the number of batches drops. The rule
+      looks at each box's depth only, never at the batch: a box is processed the same way
+      whichever boxes share its batch, so a search cut into chunks (:mod:`intervalcdpr.parallel`)
+      processes the same boxes as the search in one piece;
     * ``record_tree`` [False] — keep the search's :class:`CoverTree` in the result's
       ``trees`` (for certificates; the search itself is the same).
     """
@@ -455,7 +460,8 @@ class Solver:
         return drain(self.iterate(lo, hi), progress)
 
     def iterate(self, lo, hi, w0: np.ndarray | None = None, recheck: bool | None = None,
-                domain: tuple[np.ndarray, np.ndarray] | None = None) -> Iterator[Progress]:
+                domain: tuple[np.ndarray, np.ndarray] | None = None,
+                depth: np.ndarray | None = None) -> Iterator[Progress]:
         """Generator over batches; yields :class:`Progress`, returns the :class:`SolveResult`.
 
         ``lo``, ``hi`` are one box (d,) or a batch of boxes (k, d) to search;
@@ -467,7 +473,9 @@ class Solver:
         around a small box is recorded when its existence box lies in it. A
         chunk of a parallel run passes the full domain, so that a zero on the
         face between two chunks (its existence box straddles the face) is
-        still recorded (by both; the merge keeps one).
+        still recorded (by both; the merge keeps one). ``depth`` (k,): the boxes' depths in the
+        search they come from (default 0; a chunk passes them on, see ``multisect``); the result's
+        ``unexplored_depth`` holds those of the unexplored boxes.
         """
         S = self.system
         lo = np.atleast_2d(np.asarray(lo, dtype=np.float64)).copy()
@@ -488,13 +496,14 @@ class Solver:
         if self.record_tree:
             stage.recorder = _TreeRecorder(lo, hi)
         end = yield from branch_and_prune(stage, lo, hi, w0, order=self.order, batch=self.batch,
-                                          max_boxes=self.max_boxes, time_limit=self.time_limit)
+                                          max_boxes=self.max_boxes, time_limit=self.time_limit, depth=depth)
         stats = stage.stats
         stats.time["total"] += end.elapsed
         ulo = np.concatenate(stage.und_lo) if stage.und_lo else np.empty((0, S.nvars))
         uhi = np.concatenate(stage.und_hi) if stage.und_hi else np.empty((0, S.nvars))
         res = self.result(stage.sols, ulo, uhi, end.unexplored_lo, end.unexplored_hi, stats,
                           end.status is SolveStatus.BUDGET, self.rigorous if recheck is None else recheck)
+        res.unexplored_depth = end.unexplored_depth
         if stage.recorder is not None:
             res.trees = [stage.recorder.tree(end.unexplored_ids, end.unexplored_lo, end.unexplored_hi)]
         return res
@@ -502,32 +511,39 @@ class Solver:
     #: at most this many bisections in a row without contracting in between (16 pieces per box)
     MAX_SPLITS = 4
 
-    def _extra_splits(self, n: int) -> int:
-        """Further bisections of the ``2 n`` children of a batch of ``n`` boxes, so that the
-        next batch holds about ``multisect`` boxes (none once it does, at most MAX_SPLITS - 1)."""
-        if not self.multisect or 2 * n >= self.multisect:
-            return 0
-        return int(min(self.MAX_SPLITS - 1, np.floor(np.log2(self.multisect / (2 * n)))))
+    def _split_targets(self, depth: np.ndarray) -> np.ndarray:
+        """Per child of a bisection, at ``depth``: the depth its further cuts take it to (``multisect``).
 
-    def _split_again(self, lo, hi, depth, w0, small_w, ids=None, recorder=None):
-        """Bisect every box of a batch once more (boxes that are small or cannot be cut are kept
-        whole): (lo, hi, depth, ids, number of boxes bisected); with a ``recorder``, the boxes cut
-        are recorded as SPLIT nodes of the cover tree (without contraction) and ``ids`` follow."""
-        cut = np.flatnonzero(~np.all(hi - lo <= small_w, axis=1))
+        A function of the depth alone, so that a box's pieces do not depend on its batch."""
+        if not self.multisect:
+            return depth
+        top = int(np.floor(np.log2(self.multisect)))
+        return np.maximum(depth, np.minimum(depth + self.MAX_SPLITS - 1, top))
+
+    def _split_again(self, lo, hi, depth, target, w0, small_w, ids=None, recorder=None):
+        """Bisect once more every box whose depth is below its ``target`` (boxes that are small or
+        cannot be cut stop there): (lo, hi, depth, target, ids, number of boxes bisected); with a
+        ``recorder``, the boxes cut are recorded as SPLIT nodes of the cover tree (without
+        contraction) and ``ids`` follow."""
+        want = depth < target
+        want &= ~np.all(hi - lo <= small_w, axis=1)
+        cut = np.flatnonzero(want)
         if cut.size == 0:
-            return lo, hi, depth, ids, 0
+            return lo, hi, depth, depth, ids, 0
         var = self.bisector.choose(lo[cut], hi[cut], w0, self.system, depth[cut])
         var, ok = splittable_choice(lo[cut], hi[cut], var, w0)
         cut, var = cut[ok], var[ok]
         keep = np.ones(len(lo), dtype=bool)
         keep[cut] = False
+        tk = depth[keep]        # a box not cut now (done, small or uncuttable) is not cut again
         (alo, ahi), (rlo, rhi) = bisect(lo[cut], hi[cut], var)
         d = depth[cut] + 1
+        t = target[cut]
         if recorder is not None:
             lid, rid = recorder.split(ids[cut], lo[cut], hi[cut], var, ahi[np.arange(len(cut)), var])
             ids = np.concatenate([ids[keep], rid, lid])
         return (np.concatenate([lo[keep], rlo, alo]), np.concatenate([hi[keep], rhi, ahi]),
-                np.concatenate([depth[keep], d, d]), ids, len(cut))
+                np.concatenate([depth[keep], d, d]), np.concatenate([tk, t, t]), ids, len(cut))
 
     def result(self, sols: list[Solution], ulo, uhi, xlo, xhi, stats: Stats, budget_stopped: bool,
                recheck: bool) -> SolveResult:
@@ -766,8 +782,9 @@ class _SolveStage:
             v = var_all[todo]
             lid, rid = rec.split(ids[todo], slo, shi, v, ahi[np.arange(len(slo)), v])
             pids = np.concatenate([rid, lid])
-        for _ in range(solver._extra_splits(len(slo))):
-            plo, phi, pd, pids, nb = solver._split_again(plo, phi, pd, w0, self.small_w, pids, rec)
+        target = solver._split_targets(pd)
+        while np.any(pd < target):
+            plo, phi, pd, target, pids, nb = solver._split_again(plo, phi, pd, target, w0, self.small_w, pids, rec)
             stats.bisections += nb
         stats.time["bisect"] += time.perf_counter() - t
         return plo, phi, pd, pids

@@ -60,7 +60,7 @@ def subsets_of(m: int, spec="all") -> list[tuple[int, ...]]:
 
 def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
                  eps: float = 1e-8, backend: str = "serial", n_jobs: int = 2, scheduler=None, client=None,
-                 time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 200_000,
+                 time_limit: float | None = None, max_boxes: int | None = None, chunk_boxes: int = 8192,
                  progress: Callable | None = None, checkpoint: str | None = None, formulation: str = "r1",
                  settings: DgpSettings | None = None, record_tree: bool = False):
     """Solve one taut set with |W| >= 2: (accepted equilibria, undecided boxes, SolveResult, Formulation).
@@ -72,9 +72,11 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
 
     ``checkpoint``: a directory where finished chunks of the search are kept; a later call with the
     same problem and settings skips them (:func:`intervalcdpr.parallel.run`). ``chunk_boxes``: boxes
-    a chunk may process before its rest is split into new chunks; every chunk restarts the search
-    with small batches, so small chunks cost time (Berti all-taut, serial: 49.5 s CPU with 200 000,
-    77.5 s with 20 000, benchmarks/bench_dgp.py)."""
+    a chunk (one task) processes before the rest of its frontier is handed back and split into
+    ``fanout`` (4) new chunks. The frontier's boxes keep their depths and no box is cut when it is
+    split, so the search processes the same boxes in any number of chunks (Berti all taut: 77 900
+    boxes with one chunk or with 16, 22 or 42); small chunks keep every worker busy (Berti all taut,
+    8192 boxes: 22 chunks) at a few milliseconds each."""
     search, finish = search_subset(robot, lengths, taut, tension, sign_free, eps, time_limit, max_boxes,
                                    chunk_boxes, progress, checkpoint, formulation, settings, record_tree)
     return finish(run_many([search], backend=backend, n_jobs=n_jobs, scheduler=scheduler, client=client)[0])
@@ -82,7 +84,7 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
 
 def search_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_free: bool = False,
                   eps: float = 1e-8, time_limit: float | None = None, max_boxes: int | None = None,
-                  chunk_boxes: int = 200_000, progress: Callable | None = None, checkpoint: str | None = None,
+                  chunk_boxes: int = 8192, progress: Callable | None = None, checkpoint: str | None = None,
                   formulation: str = "r1", settings: DgpSettings | None = None, record_tree: bool = False):
     """The search of :func:`solve_subset` as ``(Search, finish)``: the compiled taut set as an
     :class:`~intervalcdpr.parallel.Search` (to run alone or beside the other sets,

@@ -681,3 +681,160 @@ def test_dgp_sets_side_by_side_are_shown_in_their_order():
 
     assert strip(json.loads(json.dumps(par.to_dict(), default=float))) == \
         strip(json.loads(json.dumps(ser.to_dict(), default=float)))
+
+
+# ----------------------------------------------------------------------------
+# work sharing: a chunk hands its frontier back, the driver splits it, the boxes stay the same
+
+def _sorted_rows(lo, hi):
+    """The boxes ``(lo, hi)`` as one array of rows, in lexicographic order (a set of boxes)."""
+    rows = np.hstack([lo, hi])
+    return rows[np.lexsort(rows.T[::-1])] if len(rows) else rows
+
+
+def _leaves(trees) -> dict:
+    """The union of the cover trees' nodes by kind, as sorted rows: per code the contracted boxes
+    (and for SPLIT nodes the variable and cut), and the number of EMPTY nodes (their box is NaN).
+    OPEN nodes are left out: a chunk's are the frontier it handed back, continued by other chunks."""
+    from intervalcdpr.solver import Node
+
+    out = {}
+    for code in (c for c in Node if c is not Node.OPEN):
+        rows = [np.hstack([t.clo[t.code == code], t.chi[t.code == code],
+                           t.var[t.code == code, None], t.cut[t.code == code, None]]) for t in trees]
+        rows = np.concatenate(rows) if rows else np.empty((0, 0))
+        out[code.name] = len(rows) if code is Node.EMPTY else rows[np.lexsort(rows.T[::-1])]
+    return out
+
+
+def _sol_rows(res):
+    return [np.concatenate([s.x, s.exist_lo, s.exist_hi, s.unique_lo, s.unique_hi]) for s in res.solutions]
+
+
+def _outside(leaves: dict, sols) -> dict:
+    """``leaves`` without the nodes whose box lies in the uniqueness box of one of ``sols``, and
+    without the counts of EMPTY and OPEN nodes (their boxes are not recorded)."""
+    out = {}
+    for code, rows in leaves.items():
+        if isinstance(rows, int):
+            continue
+        d = (rows.shape[1] - 2) // 2
+        inside = np.zeros(len(rows), dtype=bool)
+        for q in sols:
+            inside |= np.all((q.unique_lo <= rows[:, :d]) & (rows[:, d:2 * d] <= q.unique_hi), axis=1)
+        out[code] = rows[~inside]
+    return out
+
+
+@pytest.mark.parametrize("chunking", [dict(chunk_boxes=1, fanout=2), dict(chunk_boxes=3, fanout=5)])
+def test_a_multisecting_search_in_chunks_processes_the_boxes_of_one_piece(chunking):
+    """Multisection looks at each box's depth, never at its batch, and a chunk's frontier keeps its
+    depths and is split without cutting a box: however small the chunks, the search processes the
+    boxes of the unchunked solve, except inside the uniqueness box of a zero that another chunk
+    found (one piece drops such a box unprocessed; a chunk that does not know the zero processes
+    it, finds the zero again, and the merge keeps one). The solutions are the same."""
+    from intervalcdpr.contractors import CtcHC4
+
+    z = sp.Symbol("z")
+    S = System([x**2 + y**2 + z**2 - 1, x * y + y * z - sp.Rational(1, 4), x - y * z + sp.Rational(1, 8)], [x, y, z])
+    solver = Solver(S, CtcHC4(S, max_passes=1), multisect=256, batch=5, certify_width=0.01, record_tree=True)
+    box = ([-1.0] * 3, [1.0] * 3)
+    whole = solver.solve(*box)
+    parts = run(SolveJob(solver), *box, initial_chunks=1, **chunking)
+    assert whole.complete and parts.complete and len(parts.trees) > 10
+    # plain bisection processes 1 + 2 b boxes for b bisections; each box cut uncontracted takes one off
+    assert 2 * whole.stats.bisections + 1 - whole.stats.boxes > 20
+    assert 0 <= parts.stats.boxes - whole.stats.boxes <= 8
+    a, b = _outside(_leaves(whole.trees), whole.solutions), _outside(_leaves(parts.trees), whole.solutions)
+    assert sum(len(v) for v in a.values()) > 100
+    for code in a:
+        assert np.array_equal(a[code], b[code], equal_nan=True), code
+    assert len(whole.solutions) == len(parts.solutions) == 4
+    for u, v in zip(whole.solutions, parts.solutions):     # the same zeros (each in the other's box)
+        assert np.all((u.unique_lo <= v.exist_lo) & (v.exist_hi <= u.unique_hi))
+        assert u.certified and v.certified
+
+
+def berti_pair(**kw):
+    """Berti's taut set {2, 3} (578 boxes) as a Search of the DGP, with its cover tree."""
+    from intervalcdpr.robot import load_robot
+    from solvers.dgp import search_subset
+
+    robot = load_robot("berti2012-ex1")
+    kw.setdefault("record_tree", True)
+    return search_subset(robot, robot.lengths(), (1, 2), tension=robot.cables[0].tension, **kw)
+
+
+def test_a_dgp_set_in_small_chunks_is_the_set_in_one_chunk():
+    """The DGP's search (its contractor, smear, multisection, quadratic Krawczyk) processes the same
+    boxes with chunks of 16 boxes (dozens of hand-backs) as in one chunk: the same counts, the same
+    tree nodes. The contracted boxes agree to a few dozen ulps, not bit for bit: the midpoint-radius
+    products of the quadratic Krawczyk step go through BLAS, whose summation order changes with the
+    batch's size (the radius encloses the rounding either way). That is why the chunk tree itself
+    never depends on the workers."""
+    whole = run_many([berti_pair(chunk_boxes=10**9)[0]])[0]
+    search, _ = berti_pair(chunk_boxes=16)
+    parts = run_many([search])[0]
+    assert whole.complete and parts.complete and len(whole.trees) <= 2 < 20 < len(parts.trees)
+    assert (parts.stats.boxes, parts.stats.bisections) == (whole.stats.boxes, whole.stats.bisections)
+    a, b = _leaves(whole.trees), _leaves(parts.trees)
+    for code in a:
+        if isinstance(a[code], int):
+            assert a[code] == b[code], code
+        else:
+            assert a[code].shape == b[code].shape, code
+            assert np.allclose(a[code], b[code], rtol=1e-13, atol=1e-300, equal_nan=True), code
+
+
+@pytest.mark.parametrize("backend", ["loky", pytest.param("dask", marks=needs_dask)])
+def test_a_dgp_set_handed_back_in_small_chunks_is_identical_on_every_backend(backend, request):
+    """Chunks of 16 boxes, so the frontier is handed back and re-split dozens of times: serial, loky
+    and a LocalCluster of 2 processes give the same result bit for bit (equilibria, boxes, trees)."""
+    search, finish = berti_pair(chunk_boxes=16)
+    e0, u0, ser, _ = finish(run_many([search])[0])
+    kw = {"client": request.getfixturevalue("dask_client")} if backend == "dask" else {"n_jobs": 2}
+    search, finish = berti_pair(chunk_boxes=16)
+    e1, u1, par, _ = finish(run_many([search], backend=backend, **kw)[0])
+    assert_same_solve(ser, par)
+    assert [q.to_dict() for q in e0] == [q.to_dict() for q in e1] and u0 == u1
+    assert len(ser.trees) == len(par.trees) > 20
+    for s, t in zip(ser.trees, par.trees):
+        for k, v in s.arrays().items():
+            assert np.array_equal(v, t.arrays()[k], equal_nan=True), k
+
+
+def test_an_interrupted_dgp_set_resumes_to_the_uninterrupted_result(tmp_path):
+    """A set stopped by a box budget (complete: false, its boxes unexplored) and run again with the
+    same checkpoint gives the uninterrupted result, box counts included."""
+    kw = dict(chunk_boxes=16, record_tree=False)
+    search, _ = berti_pair(**kw)
+    whole = run_many([search])[0]
+    ck = str(tmp_path / "ck")
+    search, _ = berti_pair(**kw, checkpoint=ck, max_boxes=200)
+    stopped = run_many([search])[0]
+    assert stopped.status is SolveStatus.BUDGET and len(stopped.unexplored_lo) and stopped.stats.boxes == 200
+    search, _ = berti_pair(**kw, checkpoint=ck)
+    resumed = run_many([search])[0]
+    assert_same_solve(whole, resumed)
+
+
+def wfw_paving_of(**kw):
+    from certify.wfw import wfw_paving, wrench_box_vertices
+    from intervalcdpr.robot import load_robot
+
+    V = wrench_box_vertices([-5, -5, -1], [5, 5, 1])
+    return wfw_paving(load_robot("planar4-crossed"), 1.0, 20.0, V, 0.0, domain=([-2, -2], [2, 2]), eps=0.2, **kw)
+
+
+@needs_dask
+def test_a_wfw_paving_in_small_chunks_is_identical_on_every_backend_and_to_one_piece(dask_client):
+    """A WFW paving in chunks of 8 boxes: serial, loky and a 2-process LocalCluster bit for bit,
+    and the same boxes (as sets) as the paving in one chunk."""
+    ser = wfw_paving_of(chunk_boxes=8)
+    for kw in (dict(backend="loky", n_jobs=2), dict(backend="dask", client=dask_client)):
+        assert_same_paving(ser, wfw_paving_of(chunk_boxes=8, **kw))
+    whole = wfw_paving_of(chunk_boxes=10**9)
+    assert whole.stats.boxes == ser.stats.boxes > 100
+    for k in ("inner", "outer", "boundary"):
+        assert np.array_equal(_sorted_rows(getattr(whole, k + "_lo"), getattr(whole, k + "_hi")),
+                              _sorted_rows(getattr(ser, k + "_lo"), getattr(ser, k + "_hi"))), k

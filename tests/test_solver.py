@@ -118,9 +118,10 @@ def test_multisection_and_a_narrow_certify_gate_are_complete(name, contractor, w
     check_complete(res, S, roots)
 
 
-def test_multisection_cuts_small_batches_into_pieces():
-    """The first batch (one box) is cut into 16 boxes, and a batch that leaves as many boxes as
-    ``multisect`` (or more) gets plain bisection; the bisection count says so."""
+def test_multisection_cuts_the_first_levels_into_pieces():
+    """The first box is cut into 16 boxes; a child of depth k is cut on to depth
+    min(k + 3, log2(multisect)), whatever its batch, and deeper boxes get plain bisection; the
+    bisection count says so."""
     eqs, lo, hi, _ = PROBLEMS["zero-at-centre"]
     S = System(eqs, [x, y])
     solver = Solver(S, contractor=NoContraction(), multisect=1024, max_boxes=1)
@@ -129,8 +130,8 @@ def test_multisection_cuts_small_batches_into_pieces():
     assert res.stats.boxes == 1 and res.stats.bisections == 1 + 2 + 4 + 8
     assert len(res.unexplored_lo) == 16
     assert np.isclose(np.sum(np.prod(res.unexplored_hi - res.unexplored_lo, axis=1)), 4.0)
-    assert [solver._extra_splits(n) for n in (1, 32, 64, 128, 256, 511, 512)] == [3, 3, 3, 2, 1, 0, 0]
-    assert Solver(S)._extra_splits(1) == 0
+    assert solver._split_targets(np.array([1, 5, 8, 9, 10, 11, 30])).tolist() == [4, 8, 10, 10, 10, 11, 30]
+    assert Solver(S)._split_targets(np.array([1, 5])).tolist() == [1, 5]
 
 
 def test_zero_on_a_split_face_is_reported_once_from_both_sides():
