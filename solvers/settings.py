@@ -53,8 +53,8 @@ class DgpSettings:
     #: the solver's Krawczyk existence test runs on boxes narrower than this fraction of the search
     #: box (> 0; :class:`~intervalcdpr.solver.Solver` ``certify_width``). docs/tuning.md#certify_width
     certify_width: float = 0.005
-    #: batches leaving fewer boxes than this to split have them cut into up to 16 pieces (0: plain
-    #: bisection; :class:`~intervalcdpr.solver.Solver` ``multisect``). docs/tuning.md#multisect
+    #: boxes of depth below log2(multisect) are cut into up to 16 pieces at once, by depth, not by
+    #: batch (0: plain bisection; :class:`~intervalcdpr.solver.Solver` ``multisect``). docs/tuning.md#multisect
     multisect: int = 2048
     #: chunks the search box of a taut set is cut into before the search (>= 1;
     #: :func:`intervalcdpr.parallel.run` ``initial_chunks``). docs/tuning.md#initial_chunks
