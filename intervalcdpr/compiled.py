@@ -118,11 +118,11 @@ def hc4(enc: CompiledHC4, lo: np.ndarray, hi: np.ndarray, ratio: float, max_pass
 
 # fastmath off (numba's default): every operation rounded as written, no FMA contraction; numpy's
 # error model: x / 0 is an infinity, as in numpy, not an exception
-def _jit(f):
+def _jit(f, **options):
     try:
-        return numba.njit(f, error_model="numpy", cache=True)
+        return numba.njit(f, error_model="numpy", cache=True, **options)
     except RuntimeError:        # numba found no writable cache folder: compiled again in each process
-        return numba.njit(f, error_model="numpy")
+        return numba.njit(f, error_model="numpy", **options)
 
 
 step_down = _jit(rounding.step_down_scalar)
@@ -459,7 +459,7 @@ def revise(i, lo, hi, vl, vh, s0, s1, root, blo, bhi, ops, a, b, clo, chi):
         else:
             vl[x], vh[x] = bwd_unary(op, zlo, zhi, vl[x], vh[x])
 
-@_jit
+@functools.partial(_jit, nogil=True)      # Dask's threaded workers may run it side by side
 def hc4_kernel(lo, hi, ops, a, b, clo, chi, start, nvar, root, bound_lo, bound_hi, dep, ratio, max_passes):
     n, d = lo.shape
     k = len(nvar)
