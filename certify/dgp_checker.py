@@ -3,7 +3,7 @@
 A small, separate checker in the manner of a SAT solver's proof checker: it trusts nothing the
 solver computed. It imports no solver, contractor, search loop or float-tier kernel (tests/
 test_layers_certificates.py enforces it); its arithmetic is its own outward-rounded interval
-evaluation in numpy (each IEEE operation followed by one ``nextafter`` step outward) and arb
+evaluation in numpy (each IEEE result moved outward by at least one ulp) and arb
 (python-flint) for the Krawczyk proofs and the robot's constants.
 
 For every taut set ``W`` of 2 or more cables of the certificate it
@@ -21,8 +21,8 @@ For every taut set ``W`` of 2 or more cables of the certificate it
    * the region a contraction removed (``B ∖ C``, cut in slabs) and every EMPTY leaf: no zero, by
      the natural interval extension of an equation excluding 0, or a slack cable proven at or
      beyond its length, the checker's forward-backward projection or centred form, on the box or
-     on the pieces of a bisection of it (at most ``MAX_SPLIT_DEPTH`` levels deep; it says so when
-     it gives up); a piece inside a proven uniqueness box holds at most its one zero, which is
+     on the pieces of a bisection of it (along the smear coordinate, at most ``MAX_SPLIT_DEPTH``
+     levels deep; it says so when it gives up); a piece inside a proven uniqueness box holds at most its one zero, which is
      then accounted for in 4 (:class:`_InsideHolders`);
    * KEMPTY leaves: the same, or the Krawczyk exclusion in arb;
    * ROOT leaves: the Krawczyk test in arb (exactly one zero);
@@ -69,6 +69,8 @@ DGP_KIND = "dgp"
 MAX_SPLIT_DEPTH = 30
 #: the most boxes one emptiness proof may hold at once (a bound on the checker's work)
 MAX_PIECES = 1_000_000
+#: boxes tested at once (arrays of a few MB: the processor's cache, not main memory)
+BLOCK = 16384
 _INF = np.inf
 
 
@@ -138,53 +140,141 @@ def _constant(value: sympy.Expr) -> tuple[float, float]:
     return float(np.nextafter(float(ball.lower()), -_INF)), float(np.nextafter(float(ball.upper()), _INF))
 
 
-class IntervalProgram:
-    """Natural interval extensions of sympy expressions in ``symbols``, evaluated on batches of boxes
-    with the checker's own outward rounding: ``(lo, hi)`` (N, k) with ``lo <= f(x) <= hi`` for
-    every x in each box. Sums, products, integer powers and constants only (what the DGP's
-    polynomial equations and tension quotients are made of); anything else raises CertificateError."""
+class _Tape:
+    """One expression as a list of nodes, children before parents, evaluated on batches of boxes
+    with the checker's outward rounding (:meth:`forward`) and projected back onto the variables
+    (:meth:`_Excluder._revise`): ("var", k), ("const", lo, hi), ("neg", a) (exact), ("add", a, b),
+    ("sub", a, b), ("scale", a, c) (an exact float constant c), ("cmul", a, lo, hi) (a constant
+    enclosed in [lo, hi], 0 outside it), ("mul", a, b), ("sqr", a), ("recip", a). Sums,
+    products, integer powers and constants only (what the DGP's polynomial equations and tension
+    quotients are made of); anything else raises CertificateError. The special forms (negation,
+    difference, constant factor) are what the equations are mostly made of and cost a fraction of a
+    general product."""
 
-    def __init__(self, exprs, symbols):
-        self.index = {s: k for k, s in enumerate(symbols)}
-        self.fns = [self._compile(sympy.sympify(e)) for e in exprs]
+    def __init__(self, expr, index: dict):
+        self.nodes: list = []
+        self.index = index
+        self.root = self._build(sympy.sympify(expr))
 
-    def _compile(self, e):
+    def _push(self, node) -> int:
+        self.nodes.append(node)
+        return len(self.nodes) - 1
+
+    def _times_constant(self, a: int, c) -> int:
+        lo, hi = _constant(c)
+        if lo == hi == -1.0:
+            return self._push(("neg", a))
+        if lo == hi:
+            return self._push(("scale", a, lo))
+        if lo > 0 or hi < 0:
+            rl, rh = _recip((lo, hi))       # for the projection: a ∈ z · [1/hi, 1/lo]
+            return self._push(("cmul", a, lo, hi, float(rl), float(rh)))
+        return self._push(("mul", self._push(("const", lo, hi)), a))
+
+    def _build(self, e) -> int:
         if not e.free_symbols:
-            lo, hi = _constant(e)
-            return lambda X: (np.full(X[0].shape[0], lo), np.full(X[0].shape[0], hi))
+            return self._push(("const", *_constant(e)))
         if e.is_Symbol:
-            k = self.index[e]
-            return lambda X: (X[0][:, k], X[1][:, k])
-        if e.is_Add or e.is_Mul:
-            parts = [self._compile(a) for a in e.args]
-            op = _add if e.is_Add else _mul
-
-            def combine(X, parts=parts, op=op):
-                acc = parts[0](X)
-                for p in parts[1:]:
-                    acc = op(acc, p(X))
-                return acc
-            return combine
+            return self._push(("var", self.index[e]))
+        if e.is_Mul:
+            const = [a for a in e.args if not a.free_symbols]
+            rest = [a for a in e.args if a.free_symbols]
+            acc = self._build(rest[0])
+            for a in rest[1:]:
+                acc = self._push(("mul", acc, self._build(a)))
+            return self._times_constant(acc, sympy.Mul(*const)) if const else acc
+        if e.is_Add:
+            # the constant term last (one add), the terms of negative coefficient subtracted
+            terms = sorted(e.args, key=lambda a: 2 if not a.free_symbols else int(a.could_extract_minus_sign()))
+            acc = None
+            for a in terms:
+                neg = bool(a.free_symbols) and a.could_extract_minus_sign()
+                k = self._build(-a if neg else a)
+                if acc is None:
+                    acc = self._push(("neg", k)) if neg else k
+                else:
+                    acc = self._push(("sub" if neg else "add", acc, k))
+            return acc
         if e.is_Pow and e.exp.is_Integer:
-            base, n = self._compile(e.base), int(e.exp)
+            n = int(e.exp)
+            base = self._build(e.base)
             if n == 2:
-                return lambda X: _sqr(base(X))
+                return self._push(("sqr", base))
             if n == -1:
-                return lambda X: _recip(base(X))
+                return self._push(("recip", base))
             if 1 <= n <= 8:
-                def power(X, base=base, n=n):
-                    b = base(X)
-                    acc = b
-                    for _ in range(n - 1):
-                        acc = _mul(acc, b)
-                    return acc
-                return power
+                acc = base
+                for _ in range(n - 1):
+                    acc = self._push(("mul", acc, base))
+                return acc
         raise CertificateError(f"equations: {e} is outside what the checker evaluates")
 
+    def forward(self, lo, hi):
+        """Every node's enclosure ``(L, H)`` over the boxes, given by the bounds of each variable
+        (``lo[j]``, ``hi[j]``: (N,) arrays; a (d, N) array is contiguous per variable): lists, a
+        node's entry an (N,) array or a float for constants, ``L[k] <= node k <= H[k]`` at every
+        point of each box."""
+        nodes = self.nodes
+        L, H = [None] * len(nodes), [None] * len(nodes)
+        for k, nd in enumerate(nodes):
+            op = nd[0]
+            if op == "var":
+                L[k], H[k] = lo[nd[1]], hi[nd[1]]
+            elif op == "const":
+                L[k], H[k] = nd[1], nd[2]
+            elif op == "add":
+                a, b = nd[1], nd[2]
+                L[k], H[k] = _down(L[a] + L[b]), _up(H[a] + H[b])
+            elif op == "sub":
+                a, b = nd[1], nd[2]
+                L[k], H[k] = _down(L[a] - H[b]), _up(H[a] - L[b])
+            elif op == "neg":
+                L[k], H[k] = -H[nd[1]], -L[nd[1]]
+            elif op == "scale":
+                a, c = nd[1], nd[2]
+                x, y = (L[a], H[a]) if c > 0 else (H[a], L[a])
+                L[k], H[k] = _down(c * x), _up(c * y)
+            elif op == "cmul":
+                a, cl, ch = nd[1], nd[2], nd[3]
+                L[k], H[k] = _cmul(L[a], H[a], cl, ch)
+            elif op == "mul":
+                L[k], H[k] = _mul((L[nd[1]], H[nd[1]]), (L[nd[2]], H[nd[2]]))
+            elif op == "sqr":
+                L[k], H[k] = _sqr((L[nd[1]], H[nd[1]]))
+            else:
+                L[k], H[k] = _recip((L[nd[1]], H[nd[1]]))
+        return L, H
+
+
+def _cmul(xl, xh, cl: float, ch: float):
+    """``[cl, ch] · [xl, xh]`` outward, for a constant of one sign (0 < cl or ch < 0): each end
+    is one product, its factor chosen by the sign of the other's end (0 · inf does not arise:
+    the constant is nonzero)."""
+    if cl > 0:
+        lo, hi = np.where(xl >= 0, cl, ch) * xl, np.where(xh >= 0, ch, cl) * xh
+    else:
+        lo, hi = np.where(xh >= 0, cl, ch) * xh, np.where(xl >= 0, ch, cl) * xl
+    return _down(lo), _up(hi)
+
+
+class IntervalProgram:
+    """Natural interval extensions of sympy expressions in ``symbols``, evaluated on batches of boxes
+    with the checker's own outward rounding (:class:`_Tape`): ``(lo, hi)`` (N, k) with
+    ``lo <= f(x) <= hi`` for every x in each box."""
+
+    def __init__(self, exprs, symbols):
+        index = {s: k for k, s in enumerate(symbols)}
+        self.tapes = [_Tape(e, index) for e in exprs]
+
     def __call__(self, lo: np.ndarray, hi: np.ndarray):
-        X = (lo, hi)
-        out = [f(X) for f in self.fns]
-        return np.stack([o[0] for o in out], axis=1), np.stack([o[1] for o in out], axis=1)
+        n = len(lo)
+        outl, outh = np.empty((n, len(self.tapes))), np.empty((n, len(self.tapes)))
+        lt, ht = np.ascontiguousarray(lo.T), np.ascontiguousarray(hi.T)
+        with np.errstate(all="ignore"):
+            for k, t in enumerate(self.tapes):
+                L, H = t.forward(lt, ht)
+                outl[:, k], outh[:, k] = L[t.root], H[t.root]
+        return outl, outh
 
 
 # ----------------------------------------------------------------------------
@@ -303,48 +393,6 @@ def _read_robot(data) -> dict:
 # proofs of emptiness: natural extension, then bisection
 # ----------------------------------------------------------------------------
 
-class _Tape:
-    """One constraint ``lo <= f(x) <= hi`` as a list of nodes (children before parents) for the
-    checker's forward-backward projection: ("var", k), ("const", lo, hi), ("add", a, b),
-    ("mul", a, b), ("sqr", a), ("other", a...) (evaluated, never projected backward)."""
-
-    def __init__(self, expr, index: dict):
-        self.nodes: list = []
-        self.index = index
-        self.root = self._build(sympy.sympify(expr))
-
-    def _push(self, node) -> int:
-        self.nodes.append(node)
-        return len(self.nodes) - 1
-
-    def _build(self, e) -> int:
-        if not e.free_symbols:
-            return self._push(("const", *_constant(e)))
-        if e.is_Symbol:
-            return self._push(("var", self.index[e]))
-        if e.is_Add or e.is_Mul:
-            op = "add" if e.is_Add else "mul"
-            # constants first, so that a product c * x projects through a constant
-            args = sorted(e.args, key=lambda a: 0 if not a.free_symbols else 1)
-            acc = self._build(args[0])
-            for a in args[1:]:
-                acc = self._push((op, acc, self._build(a)))
-            return acc
-        if e.is_Pow and e.exp.is_Integer:
-            n = int(e.exp)
-            base = self._build(e.base)
-            if n == 2:
-                return self._push(("sqr", base))
-            if n == -1:
-                return self._push(("recip", base))
-            if 1 <= n <= 8:
-                acc = base
-                for _ in range(n - 1):
-                    acc = self._push(("mul", acc, base))
-                return acc
-        raise CertificateError(f"equations: {e} is outside what the checker evaluates")
-
-
 def _div(z, y):
     """z / y for y excluding 0 (outward); callers pass only such rows."""
     with np.errstate(all="ignore"):
@@ -413,21 +461,25 @@ class _Excluder:
             Y = np.where(np.isfinite(Y), Y, 0.0)
             gam = (d + 2) * 2.0 ** -52
             aY = np.abs(Y)
-            # Y f(m): centre and radius
+
+            def mv(A, v):
+                return np.matmul(A, v[:, :, None])[:, :, 0]
+            # Y f(m): centre and radius (the float product's error γ |Y| |f(m)| in the radius)
             fc = 0.5 * flo + 0.5 * fhi
             fr = _up(np.maximum(fhi - fc, fc - flo))
-            gc = np.einsum("nik,nk->ni", Y, fc)
-            gr = np.einsum("nik,nk->ni", aY, fr) + gam * np.einsum("nik,nk->ni", aY, np.abs(fc)) + 1e-300
-            gr = _up(gr * (1 + gam))
-            # mag(Y J(X)) <= |fl(Y Jc)| + |Y| Jr + γ |Y| |Jc|
-            M = np.abs(np.einsum("nik,nkj->nij", Y, Jc)) + np.einsum("nik,nkj->nij", aY, Jr) \
-                + gam * np.einsum("nik,nkj->nij", aY, np.abs(Jc))
-            M = _up(M * (1 + gam) + 1e-300)
-            spread = _up(np.einsum("nij,nj->ni", M, r) * (1 + gam) + 1e-300)
+            gc = mv(Y, fc)
+            gr = _up((mv(aY, fr) + gam * mv(aY, np.abs(fc))) * (1 + 2 * gam) + 1e-300)
+            # mag(Y J(X)) r <= |fl(Y Jc)| r + |Y| (Jr r + γ |Jc| r): nonnegative terms, each float
+            # product at most (1 + γ) short of its value, hence the factor (1 + 4γ)
+            spread = mv(np.abs(np.matmul(Y, Jc)), r) + mv(aY, mv(Jr, r) + gam * mv(np.abs(Jc), r))
+            spread = _up(spread * (1 + 4 * gam) + 1e-300)
             if quad:
-                # the remainder ½ hᵀ H_k h over |h| <= r, through |Y|
-                rem = _up(0.5 * np.einsum("kij,ni,nj->nk", self.hess, r, r) * (1 + 2 * gam) + 1e-300)
-                spread = _up(spread + _up(np.einsum("nik,nk->ni", aY, rem) * (1 + gam) + 1e-300))
+                # the remainder ½ hᵀ H_k h over |h| <= r is at most ½ rᵀ |H_k| r (d² nonnegative
+                # terms: γ_{d²}), through |Y|
+                g2 = (d * d + 2) * 2.0 ** -52
+                rr = (r[:, :, None] * r[:, None, :]).reshape(n, d * d)
+                rem = 0.5 * (rr @ self.hess.reshape(len(self.hess), d * d).T) * (1 + g2) + 1e-300
+                spread = _up(spread + mv(aY, rem) * (1 + 2 * gam) + 1e-300)
             lo_b = _down(gc - gr - spread)
             hi_b = _up(gc + gr + spread)
             out = np.any((lo_b > 0) | (hi_b < 0), axis=1) & ok
@@ -435,25 +487,10 @@ class _Excluder:
 
     @staticmethod
     def _revise(tape: _Tape, clo, chi, lo, hi):
-        """One forward-backward pass of ``tape`` (range [clo, chi]) on the boxes (lo, hi), in place;
-        returns the rows proven empty."""
+        """One forward-backward pass of ``tape`` (range [clo, chi]) on the boxes given per variable
+        (``lo``, ``hi``: (d, N)), in place; returns the boxes proven empty."""
         nodes = tape.nodes
-        L, H = [None] * len(nodes), [None] * len(nodes)
-        n = len(lo)
-        for k, nd in enumerate(nodes):
-            op = nd[0]
-            if op == "var":
-                L[k], H[k] = lo[:, nd[1]].copy(), hi[:, nd[1]].copy()
-            elif op == "const":
-                L[k], H[k] = np.full(n, nd[1]), np.full(n, nd[2])
-            elif op == "add":
-                L[k], H[k] = _add((L[nd[1]], H[nd[1]]), (L[nd[2]], H[nd[2]]))
-            elif op == "mul":
-                L[k], H[k] = _mul((L[nd[1]], H[nd[1]]), (L[nd[2]], H[nd[2]]))
-            elif op == "sqr":
-                L[k], H[k] = _sqr((L[nd[1]], H[nd[1]]))
-            else:
-                L[k], H[k] = _recip((L[nd[1]], H[nd[1]]))
+        L, H = tape.forward(lo, hi)
         r = tape.root
         L[r], H[r] = np.maximum(L[r], clo), np.minimum(H[r], chi)
         for k in range(len(nodes) - 1, -1, -1):
@@ -462,19 +499,34 @@ class _Excluder:
             zl, zh = L[k], H[k]
             if op == "var":
                 j = nd[1]
-                lo[:, j] = np.maximum(lo[:, j], zl)
-                hi[:, j] = np.minimum(hi[:, j], zh)
-            elif op == "add":
+                lo[j] = np.maximum(lo[j], zl)
+                hi[j] = np.minimum(hi[j], zh)
+            elif op in ("add", "sub"):
                 a, b = nd[1], nd[2]
-                al, ah = _add((zl, zh), (-H[b], -L[b]))
-                bl, bh = _add((zl, zh), (-H[a], -L[a]))
+                if op == "add":         # a ∈ z − b, b ∈ z − a
+                    al, ah = _down(zl - H[b]), _up(zh - L[b])
+                    bl, bh = _down(zl - H[a]), _up(zh - L[a])
+                else:                   # a ∈ z + b, b ∈ a − z
+                    al, ah = _down(zl + L[b]), _up(zh + H[b])
+                    bl, bh = _down(L[a] - zh), _up(H[a] - zl)
                 L[a], H[a] = np.maximum(L[a], al), np.minimum(H[a], ah)
                 L[b], H[b] = np.maximum(L[b], bl), np.minimum(H[b], bh)
+            elif op == "neg":
+                a = nd[1]
+                L[a], H[a] = np.maximum(L[a], -zh), np.minimum(H[a], -zl)
+            elif op == "scale":
+                a, c = nd[1], nd[2]
+                ql, qh = (zl / c, zh / c) if c > 0 else (zh / c, zl / c)
+                L[a], H[a] = np.maximum(L[a], _down(ql)), np.minimum(H[a], _up(qh))
+            elif op == "cmul":
+                a = nd[1]
+                ql, qh = _cmul(zl, zh, nd[4], nd[5])
+                L[a], H[a] = np.maximum(L[a], ql), np.minimum(H[a], qh)
             elif op == "mul":
                 a, b = nd[1], nd[2]
                 for x, y in ((a, b), (b, a)):
                     ok = (L[y] > 0) | (H[y] < 0)
-                    if ok.any():
+                    if np.any(ok):
                         ql, qh = _div((zl, zh), (L[y], H[y]))
                         L[x] = np.where(ok, np.maximum(L[x], ql), L[x])
                         H[x] = np.where(ok, np.minimum(H[x], qh), H[x])
@@ -495,11 +547,12 @@ class _Excluder:
             elif op == "const":
                 bad = (np.maximum(zl, nd[1]) > np.minimum(zh, nd[2]))
                 L[k] = np.where(bad, _INF, zl)
+            # "recip": evaluated, never projected
         with np.errstate(invalid="ignore"):
-            dead = np.zeros(n, dtype=bool)
+            dead = np.any(~(lo <= hi), axis=0)
             for k in range(len(nodes)):
                 dead |= ~(L[k] <= H[k])
-        return dead | np.any(~(lo <= hi), axis=1)
+        return dead
 
     def natural_excluded(self, lo, hi) -> np.ndarray:
         """Per box: proven free of solutions by the natural extension alone (one forward pass over
@@ -514,26 +567,62 @@ class _Excluder:
         return np.any((flo[:, :e] > 0) | (fhi[:, :e] < 0), axis=1) | np.any(flo[:, e:] > 0, axis=1)
 
     def contract(self, lo, hi):
-        """``(lo, hi, empty)``: the boxes contracted by a few sweeps over the constraints (every
-        solution in a box stays in its contraction) and the rows proven empty."""
-        lo, hi = lo.copy(), hi.copy()
-        empty = np.zeros(len(lo), dtype=bool)
+        """``(lo, hi, keep)``: the rows ``keep`` of the boxes not proven empty by a few sweeps over
+        the constraints, and their contractions (every solution in a box stays in its
+        contraction); the others are proven empty. The arrays shrink as rows die."""
+        lo, hi = np.ascontiguousarray(lo.T), np.ascontiguousarray(hi.T)     # per variable
+        keep = np.arange(lo.shape[1])
         with np.errstate(all="ignore"):
             for _ in range(self.sweeps):
                 for tape, clo, chi in self.tapes:
-                    alive = np.flatnonzero(~empty)
-                    if not alive.size:
-                        return lo, hi, empty
-                    sl, sh = lo[alive], hi[alive]
-                    dead = self._revise(tape, clo, chi, sl, sh)
-                    lo[alive], hi[alive] = sl, sh
-                    empty[alive[dead]] = True
-        return lo, hi, empty
+                    if not len(keep):
+                        break
+                    dead = self._revise(tape, clo, chi, lo, hi)
+                    if dead.any():
+                        lo, hi, keep = lo[:, ~dead], hi[:, ~dead], keep[~dead]
+        return np.ascontiguousarray(lo.T), np.ascontiguousarray(hi.T), keep
+
+    def smear(self, lo, hi) -> np.ndarray:
+        """Per box, the coordinate to bisect: the largest ``max_i |∂f_i/∂x_j| w_j`` over the box
+        (the smear heuristic; the widest coordinate relative to the domain where the Jacobian is not
+        finite). A choice only: what is proven does not depend on it."""
+        n = len(lo)
+        with np.errstate(all="ignore"):
+            jl, jh = self.jac(lo, hi)
+            mag = np.maximum(np.abs(jl), np.abs(jh))
+            rows, cols = zip(*self.jac_at)
+            M = np.zeros((n, self.neq, self.d))
+            M[:, rows, cols] = mag
+            s = np.max(M, axis=1) * (hi - lo)
+        rel = (hi - lo) / self.w0
+        bad = ~np.all(np.isfinite(s), axis=1) | ~np.any(s > 0, axis=1)
+        return np.where(bad, np.argmax(rel, axis=1), np.argmax(np.where(np.isfinite(s), s, 0.0), axis=1))
+
+    def _survivors(self, lo, hi, owner, rescue):
+        """The boxes (and their owners) that no test proves empty: the natural extension first (the
+        cheapest), then the projection, the centred form and ``rescue`` on what is left; in blocks
+        of ``BLOCK`` boxes, whose arrays stay in the processor's cache (1.5x faster than whole
+        batches of 400 000 slabs)."""
+        keep = []
+        for s in range(0, len(lo), BLOCK):
+            l, h, o = lo[s:s + BLOCK], hi[s:s + BLOCK], owner[s:s + BLOCK]
+            ex = self.natural_excluded(l, h)
+            l, h, o = l[~ex], h[~ex], o[~ex]
+            l, h, kept = self.contract(l, h)
+            o = o[kept]
+            ex = self.centred_excluded(l, h)
+            l, h, o = l[~ex], h[~ex], o[~ex]
+            if rescue is not None and len(l):
+                ex = rescue(l, h)
+                l, h, o = l[~ex], h[~ex], o[~ex]
+            keep.append((l, h, o))
+        if not keep:
+            return lo, hi, owner
+        return tuple(np.concatenate(k) for k in zip(*keep))
 
     def prove(self, lo, hi, depth: int = MAX_SPLIT_DEPTH, rescue=None) -> np.ndarray:
         """Per box: proven free of solutions, by the projection on the box or on every piece of a
-        bisection of its contraction (widest coordinate relative to the domain, at most ``depth``
-        levels). ``rescue(lo, hi)``, if given, settles pieces the tests leave by another argument
+        bisection of its contraction (the coordinate of :meth:`smear`, at most ``depth`` levels). ``rescue(lo, hi)``, if given, settles pieces the tests leave by another argument
         (:class:`_InsideHolders`: the piece lies in a proven uniqueness box)."""
         n = len(lo)
         ok = np.ones(n, dtype=bool)
@@ -542,19 +631,11 @@ class _Excluder:
             if not len(lo):
                 break
             self.pieces += len(lo)
-            ex = self.natural_excluded(lo, hi)
-            lo, hi, owner = lo[~ex], hi[~ex], owner[~ex]
-            lo, hi, ex = self.contract(lo, hi)
-            lo, hi, owner = lo[~ex], hi[~ex], owner[~ex]
-            ex = self.centred_excluded(lo, hi)
-            lo, hi, owner = lo[~ex], hi[~ex], owner[~ex]
-            if rescue is not None and len(lo):
-                ex = rescue(lo, hi)
-                lo, hi, owner = lo[~ex], hi[~ex], owner[~ex]
+            lo, hi, owner = self._survivors(lo, hi, owner, rescue)
             if level == depth or len(lo) > MAX_PIECES // 2:
                 ok[owner] = False
                 break
-            j = np.argmax((hi - lo) / self.w0, axis=1)
+            j = self.smear(lo, hi)
             rows = np.arange(len(lo))
             mid = lo[rows, j] + 0.5 * (hi[rows, j] - lo[rows, j])
             llo, lhi, rlo, rhi = lo.copy(), hi.copy(), lo.copy(), hi.copy()
@@ -779,14 +860,20 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
         return out
     w0 = np.where(dhi - dlo > 0, dhi - dlo, 1.0)
     ex = _Excluder(eqs, slack, symbols, w0)
-    arbsys = ArbSystem(eqs, symbols)
+    lazy: dict = {}
+
+    def arbsys() -> ArbSystem:
+        # built on first use: a set with no root, uniqueness box or Krawczyk leaf needs no arb system
+        if "arb" not in lazy:
+            lazy["arb"] = ArbSystem(eqs, symbols)
+        return lazy["arb"]
     counts = {NAMES[c]: int(np.sum(codes == c)) for c in range(len(NAMES))}
 
     # 2. zero holders: ROOT leaves, the uniqueness boxes, the equilibria and slack boundaries
     holders = []        # dict(U=(lo, hi), Z=(lo, hi), kind, ref)
 
     def krawczyk(lo, hi):
-        pr = arbsys.krawczyk_check(lo, hi)
+        pr = arbsys().krawczyk_check(lo, hi)
         return pr.proven, (np.maximum(np.asarray(pr.k_lo, float), lo), np.minimum(np.asarray(pr.k_hi, float), hi))
 
     root_leaf = {}
@@ -838,7 +925,7 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
         out.fails.append(f"{int(bad.sum())} leaves not proven empty (bisected {MAX_SPLIT_DEPTH} levels)")
     kempty = np.flatnonzero(codes == KEMPTY)
     kbad = kempty[~ex.prove(Klo[kempty], Khi[kempty])]
-    still = [i for i in kbad if not arbsys.krawczyk_check(Clo[i], Chi[i]).no_zero]
+    still = [i for i in kbad if not arbsys().krawczyk_check(Clo[i], Chi[i]).no_zero]
     if still:
         out.fails.append(f"{len(still)} Krawczyk-empty leaves not proven empty")
     # classes of holders proven to hold the same zero (Z_h inside U_h')
@@ -897,7 +984,7 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
         if not (not _meets(*ha["Z"], *hb["U"]) or not _meets(*hb["Z"], *ha["U"]) or not _meets(*ha["Z"], *hb["Z"])):
             out.fails.append(f"{ha['kind']} {ha['k'] + 1} and {hb['kind']} {hb['k'] + 1}: not proven distinct")
     eq_count, bd_count, stable, stable_bad = 0, 0, 0, 0
-    stab = _Stability(robot, tuple(i - 1 for i in taut), extra, tensions, symbols)
+    stab = None
     for h in listed:
         H = holders[h]
         Z = H["Z"]
@@ -927,6 +1014,8 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
                 out.fails.append(f"{label}: a tension not proven positive (listed as an equilibrium)")
                 continue
             eq_count += 1
+            if stab is None:        # built for the first equilibrium (the KKT matrix is sympy work)
+                stab = _Stability(robot, tuple(i - 1 for i in taut), extra, tensions, symbols)
             proven, claimed = stab(*Z), H["data"].get("stable")
             if claimed is not None and claimed is not proven:
                 out.fails.append(f"{label}: claimed stable={claimed}, proven {proven}")

@@ -296,3 +296,51 @@ def test_outward_steps_are_at_least_nextafter():
     fin = np.isfinite(x)
     assert np.all(lo[fin] <= np.nextafter(x[fin], -np.inf)) and np.all(hi[fin] >= np.nextafter(x[fin], np.inf))
     assert _down(np.array([np.inf]))[0] == big and _up(np.array([-np.inf]))[0] == -big
+
+
+# Carricato's all-taut set {1,2,3,4}: a slab of B ∖ C the solver's contraction removed from a wide
+# box (20 unknowns, each 1 to 5.5 wide) that the checker's bisection along the widest coordinate
+# did not prove empty in 30 levels (it needs 32), which failed the whole certificate; bisecting
+# along the smear coordinate proves it in 10 levels and about 100 pieces
+_CARRICATO_SLAB = (
+    ['0x1.3660b02eda17ep+0', '0x1.c96a385a87004p+0', '0x1.fe4e5763148a1p+1', '0x1.1d1ec46f58053p+2',
+     '0x1.23458b63e7922p+1', '0x1.6fc1f2848e2f3p+2', '0x1.4a3325b2b4774p+2', '0x1.660a503aa69edp+2',
+     '0x1.47cde25dc50f9p+2', '0x1.70237382e8000p+0', '0x1.d78926e577000p+1', '0x1.68c07537c0000p+1',
+     '0x1.ec86105662722p+0', '0x1.4787bcddbdeecp+1', '0x1.ccc8e16b31ac9p+2'] + ['0x0.0p+0'] * 5,
+    ['0x1.67ff154e0689bp+1', '0x1.bece21bf83aa4p+1', '0x1.66604a28d3fe7p+2', '0x1.6f84e346f313ep+2',
+     '0x1.e2373de7921d4p+1', '0x1.b101ca11210cep+2', '0x1.a8096ebafe178p+2', '0x1.c5606eb93c203p+2',
+     '0x1.9afa312f1ffc2p+2', '0x1.7e525d04a3000p+2', '0x1.2505d3c140000p+3', '0x1.c27da16e40a00p+2',
+     '0x1.50fbee1df0eeep+2', '0x1.9e79590f4fc49p+2', '0x1.f2e8426300ff3p+2'] + ['0x1.0000000000000p+0'] * 5)
+#: the widths of the set's search domain (the checker's scale of the unknowns)
+_CARRICATO_W0 = [12.0] * 3 + [14.0] * 3 + [16.0] * 3 + [18.0] * 3 + [
+    float.fromhex('0x1.f988e14092132p+2'), float.fromhex('0x1.3cc470a049099p+3'), float.fromhex('0x1.0af80b5f422bcp+4')] + [1.0] * 5
+#: one of the set's two equilibria (the midpoint of its arb-proven existence box, 1e-15 wide)
+_CARRICATO_ROOT = ['0x1.3226773135eb8p+1', '0x1.4e2fb768205b0p+2', '0x1.bc678dbf084d8p+0', '0x1.64034b4aa2f6cp+2',
+                   '0x1.85cc168bf778cp+2', '0x1.4cb61c24e7720p+0', '0x1.8e74ad6ce3230p+2', '0x1.7b5186e13826cp+1',
+                   '0x1.177b5edfd7e60p+1', '0x1.0ccc6bd135372p+2', '0x1.0d270075fd060p+1', '0x1.ca2db7f9bcad6p+0',
+                   '0x1.1df583f7a4a0cp+2', '0x1.0abee70c20e96p+2', '0x1.f3610ddb6cb66p-1', '0x1.6157295ec2704p-2',
+                   '0x1.d6b971f4f6122p-2', '0x1.dd60ecb133c48p-2', '0x1.104e5d8944afap-1', '0x1.a57cf54532a40p-2']
+
+
+def test_a_wide_slab_of_many_unknowns_is_proven_empty_and_a_root_box_is_not(cert):
+    """The checker's emptiness proof on the wide 20-unknown slab that failed Carricato's certificate
+    (equations re-derived from the robot), and, as the control that the proof can fail, boxes
+    around one of the set's equilibria (where the equations vanish, checked in mpmath) that it
+    must not prove empty."""
+    import mpmath
+    import sympy
+    from certify.dgp_checker import _Excluder, _read_robot, derive_equations
+    robot = _read_robot(cert["robot"])
+    names, eqs, slack, _, _ = derive_equations(robot, (0, 1, 2, 3), (0, 1, 2), "homogeneous")
+    symbols = [sympy.Symbol(s) for s in names]
+    ex = _Excluder(eqs, slack, symbols, np.array(_CARRICATO_W0))
+    lo, hi = (np.array([[float.fromhex(v) for v in b]]) for b in _CARRICATO_SLAB)
+    assert ex.prove(lo, hi).all()
+    assert ex.pieces < 10_000
+    z = [float.fromhex(v) for v in _CARRICATO_ROOT]
+    with mpmath.workdps(50):
+        at = dict(zip(symbols, [mpmath.mpf(v) for v in z]))
+        assert max(abs(sympy.N(e.subs(at), 50)) for e in eqs) < 1e-12
+    z = np.array([z])
+    for r in (1e-9, 1e-3, 0.05):
+        assert not ex.prove(z - r, z + r, depth=12).any()
