@@ -344,3 +344,44 @@ def test_a_wide_slab_of_many_unknowns_is_proven_empty_and_a_root_box_is_not(cert
     z = np.array([z])
     for r in (1e-9, 1e-3, 0.05):
         assert not ex.prove(z - r, z + r, depth=12).any()
+
+
+def test_tapes_enclose_and_projections_keep_every_solution():
+    """The checker's tapes (negation, differences, exact and inexact constant factors, products,
+    squares, powers) against mpmath at 60 digits: at random points of random boxes the natural
+    extension holds the value, and projecting the constraint ``f = f(p)`` (its value enclosed
+    outward) back onto the box keeps the point p."""
+    import mpmath
+    import sympy
+    from certify.dgp_checker import IntervalProgram, _Excluder, _Tape
+    x, y, z = sympy.symbols("x y z")
+    exprs = [(-x + y) ** 2 + (z - 3) ** 2 - sympy.Rational(361, 4), -2 * x * y / 15 + y * (10 - z) / 10 - 1,
+             sympy.sqrt(2) * x - sympy.sqrt(3) / 7 * y * z + x ** 3, -(x - y) * (y - z) / 3 + 24 * z / 19,
+             -x - y - z, x ** 2 * y - sympy.pi * z ** 2]
+    syms = [x, y, z]
+    prog = IntervalProgram(exprs, syms)
+    rng = np.random.default_rng(11)
+    n = 400
+    c = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 3, size=(n, 1))
+    w = rng.random((n, 3)) * 10.0 ** rng.integers(-8, 1, size=(n, 1))
+    lo, hi = c - w, c + w
+    p = lo + rng.random((n, 3)) * (hi - lo)
+    flo, fhi = prog(lo, hi)
+    with mpmath.workdps(60):
+        fs = [sympy.lambdify(syms, e, "mpmath") for e in exprs]
+        val = np.array([[float(f(*map(mpmath.mpf, row))) for f in fs] for row in p])
+        exact = [[f(*map(mpmath.mpf, row)) for f in fs] for row in p]
+    assert np.all(flo <= val) and np.all(val <= fhi)
+    index = {s: k for k, s in enumerate(syms)}
+    for k, e in enumerate(exprs):
+        tape = _Tape(e, index)
+        v = np.array([exact[i][k] for i in range(n)])
+        vlo = np.array([float(mpmath.mpf(float(a)) if mpmath.mpf(float(a)) <= a else np.nextafter(float(a), -np.inf))
+                        for a in v])
+        vhi = np.array([float(mpmath.mpf(float(a)) if mpmath.mpf(float(a)) >= a else np.nextafter(float(a), np.inf))
+                        for a in v])
+        L, H = lo.T.copy(), hi.T.copy()
+        for i in range(n):
+            dead = _Excluder._revise(tape, vlo[i], vhi[i], L[:, i:i + 1], H[:, i:i + 1])
+            assert not dead[0], (e, i)
+        assert np.all(L <= p.T) and np.all(p.T <= H), e
