@@ -232,22 +232,50 @@ BINARY = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(UNARY))
+def _compiled_projections() -> dict:
+    """The scalar projections of the compiled HC4 (intervalcdpr.compiled) by the name of the numpy
+    rule they reproduce: the inclusion tests below run on both."""
+    try:
+        from intervalcdpr import compiled as c
+    except ImportError:         # numba missing: the compiled HC4 is not used either
+        return {}
+    from intervalcdpr.expr import ABS, ADD, MUL, NEG, SQR, SQRT, SUB
+
+    def unary(op):
+        return lambda zl, zh, xl, xh: c.bwd_unary(op, zl, zh, xl, xh)
+
+    def binary(op):
+        return lambda zl, zh, xl, xh, yl, yh: c.bwd_binary(op, zl, zh, xl, xh, yl, yh)
+
+    return {"neg": unary(NEG), "sqr": unary(SQR), "abs": unary(ABS), "sqrt": unary(SQRT),
+            "add": binary(ADD), "sub": binary(SUB), "mul": binary(MUL)}
+
+
+COMPILED = _compiled_projections()
+
+
+def _with_compiled(names):
+    return [(n, "numpy") for n in sorted(names)] + [(n, "compiled") for n in sorted(names) if n in COMPILED]
+
+
+@pytest.mark.parametrize("name, kernels", _with_compiled(UNARY))
 @PROP
 @given(data=st.data())
-def test_unary_keeps_solutions(name, data):
+def test_unary_keeps_solutions(name, kernels, data):
     bwd, xs, f = UNARY[name]
+    bwd = COMPILED[name] if kernels == "compiled" else bwd
     x = data.draw(xs, label="x")
     X = around(data, x, x, "X")
     Z = around(data, *bracket(*f(x)), "Z")
     _check_keeps(bwd(*Z, *X), X, x, f"{name}: Z={Z}")
 
 
-@pytest.mark.parametrize("name", sorted(BINARY))
+@pytest.mark.parametrize("name, kernels", _with_compiled(BINARY))
 @PROP
 @given(data=st.data())
-def test_binary_keeps_solutions(name, data):
+def test_binary_keeps_solutions(name, kernels, data):
     bwd, ys, f = BINARY[name]
+    bwd = COMPILED[name] if kernels == "compiled" else bwd
     x = data.draw(ANY_POINT, label="x")
     y = data.draw(ys, label="y")
     X = around(data, x, x, "X")

@@ -312,11 +312,29 @@ def assert_range_tight(rng, r, k, what):
     assert r[0] >= steps(lo_f, -k) and r[1] <= steps(hi_f, k), f"{what}: {r} too wide for range {(lo_f, hi_f)}"
 
 
-@pytest.mark.parametrize("name", sorted(UNARY))
+def _compiled_kernels() -> dict:
+    """The scalar kernels of the compiled HC4 (intervalcdpr.compiled) by the name of the numpy kernel
+    they reproduce: the inclusion tests below run on both."""
+    try:
+        from intervalcdpr import compiled as c
+    except ImportError:         # numba missing: the compiled HC4 is not used either
+        return {}
+    return {"neg": c.neg, "iabs": c.iabs, "sqr": c.sqr, "sqrt": c.isqrt, "add": c.add, "sub": c.sub, "mul": c.mul}
+
+
+COMPILED = _compiled_kernels()
+
+
+def _with_compiled(names):
+    return [(n, "numpy") for n in sorted(names)] + [(n, "compiled") for n in sorted(names) if n in COMPILED]
+
+
+@pytest.mark.parametrize("name, kernels", _with_compiled(UNARY))
 @SETTINGS
 @given(a=intervals(), data=st.data())
-def test_unary_inclusion(name, a, data):
+def test_unary_inclusion(name, kernels, a, data):
     kernel, domain, exact, k = UNARY[name]
+    kernel = COMPILED[name] if kernels == "compiled" else kernel
     r = canon(*kernel(*a))
     pieces = domain(*a)
     assert is_emp(r) == (not pieces), f"{name}{a} = {r}: empty iff the domain is missed"
@@ -372,11 +390,12 @@ BINARY = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(BINARY))
+@pytest.mark.parametrize("name, kernels", _with_compiled(BINARY))
 @SETTINGS
 @given(a=intervals(), b=intervals(), data=st.data())
-def test_binary_inclusion(name, a, b, data):
+def test_binary_inclusion(name, kernels, a, b, data):
     kernel, bdom, exact, k = BINARY[name]
+    kernel = COMPILED[name] if kernels == "compiled" else kernel
     r = canon(*kernel(*a, *b))
     pa, pb = dom_all(*a), bdom(*b)
     assert is_emp(r) == (not pa or not pb), f"{name}({a}, {b}) = {r}"
