@@ -49,8 +49,8 @@ from .expr import ABS, ADD, CONST, MUL, NEG, SQR, SQRT, SUB, VAR
 
 __all__ = ["COMPILED_OPS", "KERNEL_VERSION", "CompiledHC4", "encode", "hc4"]
 
-#: Raise when the scalar kernels of :mod:`intervalcdpr.rounding` change (numba's cache of this
-#: file does not see that file; the number is part of this file's text, so its cache is renewed).
+#: Raise when the scalar kernels of :mod:`intervalcdpr.rounding` change: numba's cache of this
+#: file's functions is checked against this file only, and editing it renews the cache.
 KERNEL_VERSION = 1
 
 #: The tape operations the kernel compiles (the IEEE-exact ones the DGP uses).
@@ -112,7 +112,7 @@ def hc4(enc: CompiledHC4, lo: np.ndarray, hi: np.ndarray, ratio: float, max_pass
     lo = np.array(lo, dtype=np.float64, order="C")
     hi = np.array(hi, dtype=np.float64, order="C")
     hc4_kernel(lo, hi, enc.ops, enc.a, enc.b, enc.clo, enc.chi, enc.start, enc.nvar, enc.root,
-                   enc.bound_lo, enc.bound_hi, enc.dep, float(ratio), int(max_passes))
+               enc.bound_lo, enc.bound_hi, enc.dep, float(ratio), int(max_passes))
     return lo, hi
 
 
@@ -131,6 +131,7 @@ fmin = _jit(rounding.min_scalar)
 fmax = _jit(rounding.max_scalar)
 inf = np.inf
 ninf = -np.inf
+
 
 @_jit
 def intersect(alo, ahi, blo, bhi):
