@@ -7,9 +7,11 @@
   zeros, subnormals, huge and infinite ends, empty boxes), for several ``ratio`` and ``max_passes``;
 * the scalar rounding kernels against the array ones.
 
-Inclusion (no solution lost) is tested for both kernels by the contractor property tests
-(``tests/test_contractors.py``, the ``*_numpy`` entries next to the default ones); the search's
-search is checked here on Berti's Example 1 (the same boxes and equilibria with either kernel).
+Inclusion (no solution lost) is tested for both kernels by the property tests against mpmath and
+exact rationals: the contractors' (``tests/test_contractors.py``, the ``*_numpy`` entries next to the
+default ones) and the scalar kernels' (``tests/test_interval.py``, ``tests/test_backward.py``,
+parametrized over ``kernels``). The search is checked here on Berti's Example 1 (the same boxes and
+equilibria with either kernel).
 """
 from __future__ import annotations
 
