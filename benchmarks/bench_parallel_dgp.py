@@ -21,6 +21,12 @@ Run::
     python benchmarks/bench_parallel_dgp.py --backends serial dask --scheduler tcp://127.0.0.1:8786
     python benchmarks/bench_parallel_dgp.py --robot berti2012-ex1 --backends serial dask --dask-workers 4 \
         --rounds 2 --out benchmarks/results/parallel-dgp-localcluster4-steal.json
+
+Each new worker pool (loky's in the first round, every LocalCluster) is warmed first, untimed: every
+worker imports the package and searches a small taut set (``warm_worker``); the warm-up's wall and
+CPU are recorded (``pool_warmup``). ``--cold`` times fresh pools as they come: a fresh worker pays
+its imports (sympy, numba's kernel cache) inside the run: Berti's 7 sets on 4 fresh workers took
+2.9-3.4 s of CPU per worker, against 1.4-2.1 s warmed (results/parallel-dgp-localcluster4-steal*.json).
 """
 from __future__ import annotations
 
@@ -92,6 +98,34 @@ def timed(job: DgpJob, **backend) -> dict:
             "sets": [{"taut": [i + 1 for i in s.taut], "boxes": s.boxes, "time_s": s.time} for s in res.subsets]}
 
 
+def warm_worker() -> float:
+    """In a worker process: import the package and search a small taut set (Berti's {2, 3}, 578
+    boxes), so that the imports (sympy, numba's cached HC4 kernel) are paid before the timed run;
+    the CPU seconds it took."""
+    c0 = time.process_time()
+    from intervalcdpr.robot import load_robot
+    from solvers.dgp import solve_dgp
+
+    solve_dgp(load_robot("berti2012-ex1"), taut=[[1, 2]])
+    return time.process_time() - c0
+
+
+def warm_pool(backend: str, n_jobs: int, client=None) -> dict:
+    """Run :func:`warm_worker` on every Dask worker (``client.run``), or ``n_jobs`` times on the
+    loky pool (each idle worker takes one, so in practice every worker); untimed for the benchmark,
+    recorded: the workers' start-up cost of a fresh pool (what a one-off run pays on top)."""
+    t0 = time.perf_counter()
+    if backend == "dask":
+        cpu = list(client.run(warm_worker).values())
+    else:
+        from intervalcdpr.parallel import executor
+
+        with executor("loky", n_jobs) as pool:
+            futs = [pool.submit(warm_worker) for _ in range(n_jobs)]
+            cpu = [f.result() for f in futs]
+    return {"wall_s": time.perf_counter() - t0, "cpu_per_worker_s": cpu}
+
+
 def write(args, env, probe, runs, dask_desc, rounds_done: int) -> bool:
     """Summarise the rounds run so far and write the JSON (after every round: a long run stopped
     early keeps its finished rounds); whether every backend gave the serial result."""
@@ -127,6 +161,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--backends", nargs="+", default=["serial", "loky", "dask"], choices=["serial", "loky", "dask"])
     ap.add_argument("--out", type=Path, default=HERE / "results" / "parallel-dgp.json")
+    ap.add_argument("--cold", action="store_true",
+                    help="time fresh worker pools as they are (default: warm each new pool first, untimed)")
     args = ap.parse_args(argv)
     if "serial" not in args.backends:
         ap.error("the serial backend is the reference: keep it in --backends")
@@ -147,8 +183,11 @@ def main(argv=None) -> int:
                 if be == "serial":
                     r = timed(job, backend="serial")
                 elif be == "loky":
+                    warm = None if args.cold or rnd else warm_pool("loky", args.n_jobs)
                     r = timed(job, backend="loky", n_jobs=args.n_jobs)
+                    r["pool_warmup"] = warm
                 else:
+                    warm = None
                     if client is None:
                         from distributed import Client, LocalCluster
 
@@ -163,7 +202,9 @@ def main(argv=None) -> int:
                             dask_desc = f"LocalCluster(n_workers={n}, threads_per_worker=1, processes=True)"
                         # every worker, before the first timed run (a LocalCluster starts them one by one)
                         client.wait_for_workers(args.dask_workers or args.n_jobs if not args.scheduler else 1)
+                        warm = None if args.cold else warm_pool("dask", 0, client)
                     r = timed(job, backend="dask", client=client)
+                    r["pool_warmup"] = warm
                     r["dask_workers"] = len(client.nthreads())
                     if cluster is not None:
                         # the LocalCluster lives for its run only: left idle through the next rounds'
