@@ -80,7 +80,7 @@ def _pack(raw: bytes) -> str:
 
 def _unpack_bytes(text, encoding: int, size: int, where: str, exact: bool = True) -> bytes:
     """The bytes of a stream of the given encoding: exactly ``size`` of them (``exact``) or at most
-    ``size``. ValueError naming ``where`` if the text is not one such stream."""
+    ``size``. CertificateError naming ``where`` if the text is not one such stream."""
     if not isinstance(text, str):
         raise CertificateError(f"{where}: expected {'base64' if encoding == 1 else 'base85'} text")
     try:
@@ -121,7 +121,7 @@ def _contraction_bytes(q: np.ndarray) -> bytes:
 
 
 def _contraction_from_bytes(raw: bytes, ns: int, d: int, where: str) -> np.ndarray:
-    """The inverse of :func:`_contraction_bytes`: ``q`` (ns, 2d) as uint8. ValueError if the mask
+    """The inverse of :func:`_contraction_bytes`: ``q`` (ns, 2d) as uint8. CertificateError if the mask
     has a padding bit set, a stored bound is 0 or the count of bounds is not the mask's."""
     width = (2 * d + 7) // 8
     if len(raw) < ns * width:

@@ -6,6 +6,10 @@ the uniqueness boxes its leaves refer to, the equilibria and the slack boundarie
 the run claims (complete or not, how many equilibria). ``certify/dgp_checker.py`` re-derives the
 equations from the robot, rebuilds every box of the tree from the domain and re-proves each
 claim. Nothing here proves anything: a wrong certificate fails the check.
+
+The tree's streams name their own encoding (``tree.encoding``, :data:`intervalcdpr.cover_tree.ENCODING`;
+files without it are encoding 1 and still read): a new encoding changes bytes, never a field or
+what it claims, so ``kind_version`` stays 1.
 """
 from __future__ import annotations
 
