@@ -47,7 +47,8 @@ import numpy as np
 from . import rounding
 from .expr import ABS, ADD, CONST, MUL, NEG, SQR, SQRT, SUB, VAR
 
-__all__ = ["COMPILED_OPS", "KERNEL_VERSION", "CompiledHC4", "encode", "hc4"]
+__all__ = ["COMPILED_OPS", "KERNEL_VERSION", "CompiledHC4", "CompiledTape", "encode", "encode_tape", "evaluate",
+           "hc4"]
 
 #: Raise when the scalar kernels of :mod:`intervalcdpr.rounding` change: numba's cache of this
 #: file's functions is checked against this file only, and editing it renews the cache.
@@ -103,6 +104,48 @@ def encode(system, cons) -> CompiledHC4 | None:
                        np.array(start, dtype=np.int64), np.array(nvar, dtype=np.int64),
                        np.array(root, dtype=np.int64), system.c_lo[cons].astype(np.float64),
                        system.c_hi[cons].astype(np.float64), system.depends[cons].astype(np.uint8))
+
+
+@dataclass(frozen=True)
+class CompiledTape:
+    """Outputs of a tape as flat arrays for :func:`evaluate`: the compact tape of the outputs
+    (operands first, operand indices local to it, a variable node's ``a`` its column) and ``out``,
+    the outputs' rows in it."""
+
+    ops: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    clo: np.ndarray
+    chi: np.ndarray
+    out: np.ndarray
+
+
+def encode_tape(tape, outputs) -> CompiledTape | None:
+    """The nodes ``outputs`` of ``tape`` (an :class:`~intervalcdpr.expr.Tape`) in the form of
+    :func:`evaluate`, or None if some node they read is not in :data:`COMPILED_OPS` (then the numpy
+    path evaluates them)."""
+    sub, at = tape.compact(outputs)
+    if any(nd.op not in COMPILED_OPS for nd in sub.nodes):
+        return None
+    return CompiledTape(np.array([nd.op for nd in sub.nodes], dtype=np.int64),
+                        np.array([nd.a for nd in sub.nodes], dtype=np.int64),
+                        np.array([nd.b for nd in sub.nodes], dtype=np.int64),
+                        np.array([nd.lo for nd in sub.nodes], dtype=np.float64),
+                        np.array([nd.hi for nd in sub.nodes], dtype=np.float64),
+                        np.asarray(at, dtype=np.int64))
+
+
+def evaluate(enc: CompiledTape, lo: np.ndarray, hi: np.ndarray):
+    """The natural interval extension of the encoded outputs over each box of ``(lo, hi)`` (N, d):
+    ``(flo, fhi)`` of shape (N, len(outputs)), the floats of :meth:`Tape.forward
+    <intervalcdpr.expr.Tape.forward>` bit for bit (each encloses ``{f(x) : x in X}``)."""
+    lo = np.ascontiguousarray(lo, dtype=np.float64)
+    hi = np.ascontiguousarray(hi, dtype=np.float64)
+    n = lo.shape[0]
+    flo = np.empty((n, len(enc.out)))
+    fhi = np.empty((n, len(enc.out)))
+    forward_kernel(lo, hi, enc.ops, enc.a, enc.b, enc.clo, enc.chi, enc.out, flo, fhi)
+    return flo, fhi
 
 
 def hc4(enc: CompiledHC4, lo: np.ndarray, hi: np.ndarray, ratio: float, max_passes: int):
@@ -414,8 +457,9 @@ def shrunk(olo, ohi, nlo, nhi, ratio):
     return np.isfinite(nw) or nlo != olo or nhi != ohi
 
 @_jit
-def revise(i, lo, hi, vl, vh, s0, s1, root, blo, bhi, ops, a, b, clo, chi):
-    # contractors._revise_variables on box i: the nodes s0:s1, forward then backward
+def forward_nodes(i, lo, hi, vl, vh, s0, s1, ops, a, b, clo, chi):
+    # Tape.forward_into on box i: the nodes s0:s1 (a compact tape, operands local to it) into
+    # vl, vh[0 : s1 - s0]; the one forward rule of every compiled operation (HC4 and evaluate)
     for t in range(s1 - s0):
         k = s0 + t
         op = ops[k]
@@ -433,6 +477,11 @@ def revise(i, lo, hi, vl, vh, s0, s1, root, blo, bhi, ops, a, b, clo, chi):
             vl[t], vh[t] = forward(op, vl[a[k]], vh[a[k]], vl[b[k]], vh[b[k]])
         else:
             vl[t], vh[t] = forward(op, vl[a[k]], vh[a[k]], 0.0, 0.0)
+
+@_jit
+def revise(i, lo, hi, vl, vh, s0, s1, root, blo, bhi, ops, a, b, clo, chi):
+    # contractors._revise_variables on box i: the nodes s0:s1, forward then backward
+    forward_nodes(i, lo, hi, vl, vh, s0, s1, ops, a, b, clo, chi)
     vl[root], vh[root] = intersect(vl[root], vh[root], blo, bhi)
     for t in range(s1 - s0 - 1, -1, -1):
         k = s0 + t
@@ -509,3 +558,17 @@ def hc4_kernel(lo, hi, ops, a, b, clo, chi, start, nvar, root, bound_lo, bound_h
             if not worked:
                 break
 
+
+
+@functools.partial(_jit, nogil=True)
+def forward_kernel(lo, hi, ops, a, b, clo, chi, out, flo, fhi):
+    # Tape.forward over the batch, box by box: row i of flo, fhi := the nodes ``out`` on box i
+    n = lo.shape[0]
+    size = len(ops)
+    vl = np.empty(max(size, 1))
+    vh = np.empty(max(size, 1))
+    for i in range(n):
+        forward_nodes(i, lo, hi, vl, vh, 0, size, ops, a, b, clo, chi)
+        for j in range(len(out)):
+            flo[i, j] = vl[out[j]]
+            fhi[i, j] = vh[out[j]]

@@ -57,8 +57,11 @@ def _det(M: np.ndarray) -> np.ndarray:
 class CtcEquilibrium(Contractor):
     """Contract the tension unknowns and refute boxes from the linear equilibrium (see module docstring)."""
 
-    def __init__(self, form: Formulation):
+    def __init__(self, form: Formulation, kernel: str = "compiled"):
         self.form = form
+        # what evaluates A(x), b(x) (System.eval's kernel): the same floats either way, so private
+        # and not part of a search's fingerprint (as CtcHC4's)
+        self._kernel = kernel
         S = form.system
         taut = form.taut
         self.k = len(taut)
@@ -95,7 +98,7 @@ class CtcEquilibrium(Contractor):
             return lo, hi
         k = self.k
         xlo, xhi = lo[live], hi[live]
-        elo, ehi = self.evaluator.eval(xlo, xhi)
+        elo, ehi = self.evaluator.eval(xlo, xhi, kernel=self._kernel)
         n = len(live)
         Alo, Ahi = elo[:, : 6 * k].reshape(n, 6, k), ehi[:, : 6 * k].reshape(n, 6, k)
         blo, bhi = elo[:, 6 * k:], ehi[:, 6 * k:]
@@ -183,7 +186,7 @@ def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Co
     w0 = np.where(form.hi > form.lo, form.hi - form.lo, 1.0)
     first = CtcHC4(S, max_passes=settings.hc4_passes, kernel=settings.hc4_kernel)
     if settings.equilibrium_for(form.mode):
-        first = first & CtcEquilibrium(form)
+        first = first & CtcEquilibrium(form, kernel=settings.hc4_kernel)
     if settings.cid_variables:
         first = first & CtcCID(first, S, slices=3, variables=settings.cid_variables)
     if settings.polytope_width:

@@ -1,7 +1,9 @@
-"""The compiled HC4 kernel (intervalcdpr.compiled) gives the numpy HC4's floats, bit for bit.
+"""The compiled kernels (intervalcdpr.compiled) give the numpy path's floats, bit for bit: HC4 and the
+interval forward evaluation of a tape (``System.eval(kernel="compiled")``, the equilibrium
+contractor's A(x), b(x)).
 
 * on batches captured from DGP searches (Berti's Example 1 and Carricato's 4-cable robot, all taut),
-  as the search hands them to HC4;
+  as the search hands them to HC4 and to the equilibrium contractor;
 * on hypothesis-generated constraint systems of the compiled operations (``+ - * neg sqr sqrt abs``,
   exact and enclosed constants, equations and ranges) and boxes with the awkward values (signed
   zeros, subnormals, huge and infinite ends, empty boxes), for several ``ratio`` and ``max_passes``;
@@ -87,9 +89,48 @@ def test_compiled_hc4_is_bit_identical_on_captured_dgp_batches(robot, taut, max_
     assert np.any(nlo > nhi) or np.any((nlo > lo) | (nhi < hi))
 
 
+def captured_equilibrium_batches(robot, taut, max_boxes):
+    """The batches the equilibrium contractor receives in a DGP search, with the contractor."""
+    from solvers.equilibrium import CtcEquilibrium
+    seen = []
+    original = CtcEquilibrium.contract
+
+    def keep(self, lo, hi):
+        seen.append((self, np.array(lo), np.array(hi)))
+        return original(self, lo, hi)
+
+    CtcEquilibrium.contract = keep
+    try:
+        solve_dgp(robot, taut=[taut], max_boxes=max_boxes)
+    finally:
+        CtcEquilibrium.contract = original
+    return seen
+
+
+# (Carricato's all-taut set is homogeneous: no equilibrium contractor in the default settings)
+@pytest.mark.parametrize("robot, taut, max_boxes, least", [("berti2012-ex1", (0, 1, 2), 8_000, 5_000),
+                                                            ("berti2012-ex1", (0, 2), 6_000, 50)])
+def test_compiled_evaluation_is_bit_identical_on_captured_equilibrium_batches(robot, taut, max_boxes, least):
+    seen = captured_equilibrium_batches(load_robot(robot), taut, max_boxes)
+    assert len(seen) >= 3 and sum(len(lo) for _, lo, _ in seen) >= least
+    ctc = seen[0][0]
+    assert ctc._kernel == "compiled" and ctc.evaluator._compiled_outputs(tuple(ctc.evaluator.f_nodes)) is not None
+    for ctc, lo, hi in seen:
+        nlo, nhi = ctc.evaluator.eval(lo, hi)
+        clo, chi = ctc.evaluator.eval(lo, hi, kernel="compiled")
+        assert same_bits(nlo, clo) and same_bits(nhi, chi)
+        # and the contractor's result (what the search sees) with either evaluation
+        ctc._kernel = "numpy"
+        a = ctc.contract(lo, hi)
+        ctc._kernel = "compiled"
+        b = ctc.contract(lo, hi)
+        assert same_bits(a[0], b[0]) and same_bits(a[1], b[1])
+
+
 def test_berti_search_is_the_same_with_either_kernel():
     """Berti's Example 1, all taut (the DGP configuration), its first 25 000 boxes: the same boxes and
-    the same equilibria (bit for bit) with the compiled kernel (the default) as with numpy. (The whole
+    the same equilibria (bit for bit) with the compiled kernels (the default: HC4 and the equilibrium
+    contractor's evaluation) as with numpy. (The whole
     search, 79 876 boxes and 6 equilibria with either kernel, is benchmarks/bench_dgp.py's.)"""
     robot = load_robot("berti2012-ex1")
     assert DgpSettings().hc4_kernel == "compiled"
@@ -170,6 +211,20 @@ def test_compiled_hc4_is_bit_identical_on_generated_systems(problem, ratio, max_
     assert_same_hc4(system, lo, hi, ratio=ratio, max_passes=max_passes)
 
 
+@settings(max_examples=60, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(problem=_problems(), subset=st.sampled_from([None, [0], [-1, 0]]))
+def test_compiled_evaluation_is_bit_identical_on_generated_systems(problem, subset):
+    system, (lo, hi) = problem
+    which = None if subset is None else [i % len(system.constraints) for i in subset]
+    nlo, nhi = system.eval(lo, hi, which)
+    with np.errstate(all="ignore"):
+        clo, chi = system.eval(lo, hi, which, kernel="compiled")
+    assert system._compiled_outputs(tuple(int(k) for k in (system.f_nodes if which is None
+                                                            else system.f_nodes[which]))) is not None
+    assert same_bits(nlo, clo) and same_bits(nhi, chi), (lo, hi, nlo, clo, nhi, chi)
+
+
 def test_compiled_hc4_on_a_subset_of_constraints_and_a_batch_of_one():
     x, y, z = X
     S = System([x ** 2 + y ** 2 - 1, x - y, z - x * y], list(X))
@@ -191,6 +246,9 @@ def test_systems_with_other_operations_run_the_numpy_kernel():
         r = hc4.contract(lo, hi)
         n = CtcHC4(S, kernel="numpy").contract(lo, hi)
         assert same_bits(r[0], n[0]) and same_bits(r[1], n[1])
+        assert S._compiled_outputs(tuple(int(k) for k in S.f_nodes)) is None
+        e, f = S.eval(lo, hi, kernel="compiled"), S.eval(lo, hi)
+        assert same_bits(e[0], f[0]) and same_bits(e[1], f[1])
     assert CtcHC4(System([x - y], [x, y]), kernel="numpy").runs == "numpy"
 
 
