@@ -39,6 +39,8 @@ raised) to be recompiled.
 from __future__ import annotations
 
 import functools
+import sys
+import threading
 from dataclasses import dataclass
 
 import numba
@@ -157,6 +159,30 @@ def hc4(enc: CompiledHC4, lo: np.ndarray, hi: np.ndarray, ratio: float, max_pass
     hc4_kernel(lo, hi, enc.ops, enc.a, enc.b, enc.clo, enc.chi, enc.start, enc.nvar, enc.root,
                enc.bound_lo, enc.bound_hi, enc.dep, float(ratio), int(max_passes))
     return lo, hi
+
+
+def _load_numba_registries() -> None:
+    """Load numba's CPU typing and lowering registries (done by numba on the first compile or cache
+    load) without importing scipy.linalg: numba imports ``scipy.linalg.cython_blas`` for the BLAS of
+    ``np.dot``/``np.linalg`` in compiled code, which these kernels do not use, and that import is
+    0.38 s of a DGP process's start-up (scipy.linalg, its array API layer, numpy.f2py; nothing else
+    of a DGP run imports it). If scipy.linalg is already imported this changes nothing."""
+    name = "scipy.linalg.cython_blas"
+    blocked = name not in sys.modules
+    with _REGISTRY_LOCK:
+        if blocked:
+            sys.modules[name] = None            # an import of it raises ImportError: numba goes without
+        try:
+            from numba.core.registry import cpu_target
+            cpu_target.typing_context.refresh()
+            cpu_target.target_context.refresh()
+        finally:
+            if blocked and name in sys.modules and sys.modules[name] is None:
+                del sys.modules[name]
+
+
+_REGISTRY_LOCK = threading.Lock()
+_load_numba_registries()
 
 
 # fastmath off (numba's default): every operation rounded as written, no FMA contraction; numpy's
