@@ -86,9 +86,12 @@ class Job(Protocol):
 
 
 def _rows(arrays: dict, key: str, d: int) -> np.ndarray:
+    """A checkpoint's array of boxes or points: (n, d), numbers (no NaN)."""
     a = arrays[key]
     if a.ndim != 2 or a.shape[1] != d:
         raise ValueError(f"array {key!r} has shape {a.shape}, expected (n, {d})")
+    if np.isnan(a).any():
+        raise ValueError(f"array {key!r} is not an array of numbers")
     return a
 
 
@@ -337,8 +340,10 @@ class _Checkpoint:
             raise ValueError("another job's chunk")
         if tuple(info["id"]) != cid:
             raise ValueError("its name and its id differ")
+        # the job's own arrays (p_...) may hold NaN where it records "no box" (the cover trees' OPEN
+        # and EMPTY nodes): its decode_partial checks them; the frontier is boxes of numbers
         for k, a in arrays.items():
-            if a.dtype != np.float64 or np.isnan(a).any():
+            if a.dtype != np.float64 or (not k.startswith("p_") and np.isnan(a).any()):
                 raise ValueError(f"array {k!r} is not an array of numbers")
         d = arrays["remaining_lo"].shape[1] if arrays["remaining_lo"].ndim == 2 else -1
         children = []

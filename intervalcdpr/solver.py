@@ -198,9 +198,27 @@ class CoverTree:
         """The fields as arrays (checkpoints)."""
         return {k: getattr(self, k) for k in self.FIELDS}
 
+    #: the integer fields and their types (a checkpoint stores every field as floats)
+    INTEGER_FIELDS = {"code": np.int8, "var": np.int16, "left": np.int64, "right": np.int64, "aux": np.int64,
+                      "open_ids": np.int64}
+
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray]) -> "CoverTree":
-        return cls(*(np.asarray(arrays[k]) for k in cls.FIELDS))
+        """The tree of :meth:`arrays`, its integer fields given back their types (ValueError if one
+        holds anything but whole numbers of that type's range)."""
+        out = []
+        for k in cls.FIELDS:
+            a = np.asarray(arrays[k])
+            t = cls.INTEGER_FIELDS.get(k)
+            if t is not None and a.dtype != t:
+                info = np.iinfo(t)
+                with np.errstate(invalid="ignore"):
+                    ok = np.all((a == np.floor(a)) & (a >= info.min) & (a <= info.max))
+                if not ok:
+                    raise ValueError(f"cover tree field {k!r} is not whole numbers")
+                a = a.astype(t)
+            out.append(a)
+        return cls(*out)
 
 
 class _TreeRecorder:

@@ -838,3 +838,21 @@ def test_a_wfw_paving_in_small_chunks_is_identical_on_every_backend_and_to_one_p
     for k in ("inner", "outer", "boundary"):
         assert np.array_equal(_sorted_rows(getattr(whole, k + "_lo"), getattr(whole, k + "_hi")),
                               _sorted_rows(getattr(ser, k + "_lo"), getattr(ser, k + "_hi"))), k
+
+
+def test_a_dgp_set_with_its_cover_tree_resumes_from_a_checkpoint(tmp_path):
+    """The cover trees (record_tree, for certificates) go into the checkpoint with their NaN entries
+    (OPEN and EMPTY nodes have no box) and come back as they were (regression: the checkpoint reader
+    refused every chunk with a cover tree, so `dgp --certificate --checkpoint` could not resume)."""
+    search, _ = berti_pair(chunk_boxes=16)
+    whole = run_many([search])[0]
+    ck = str(tmp_path / "ck")
+    search, _ = berti_pair(chunk_boxes=16, checkpoint=ck, max_boxes=200)
+    assert run_many([search])[0].status is SolveStatus.BUDGET
+    search, _ = berti_pair(chunk_boxes=16, checkpoint=ck)
+    resumed = run_many([search])[0]
+    assert_same_solve(whole, resumed)
+    assert len(whole.trees) == len(resumed.trees)
+    for s, t in zip(whole.trees, resumed.trees):
+        for k, v in s.arrays().items():
+            assert np.array_equal(v, t.arrays()[k], equal_nan=True) and v.dtype == t.arrays()[k].dtype, k
