@@ -75,11 +75,14 @@ Second test (§5.3 (c)): ``WFWClassifier(..., test="margin")`` encloses the capa
 when its lower bound is >= 0 (with the rank certificate), OUTER when its upper bound is < 0;
 it is a cross-check of the hyperplane test (``test="hyperplane"``, the default).
 
-Third test (straight cables): ``test="witness"`` proves INNER by tension witnesses (a basis and
-free scaled tensions per vertex, from :func:`max_margin_tensions` at the box centre; the basis
-tensions enclosed over the box by a second-order form, :meth:`WFWClassifier._witness_inner`: the
-proof of a wfw-paving certificate's inner leaf) and OUTER by a float direction from the margin
-problem's dual at the centre, its support enclosed over the box (:meth:`WFWClassifier._normal_outer`).
+Third test (straight cables): ``test="witness"``. At each box centre the float hyperplane test
+(:meth:`WFWClassifier._centre_facets`, every facet normal of the available wrench set) decides
+which claim to try. Feasible centre: INNER by tension witnesses affine in the target (free scaled
+tensions ``sig_F(T) = sig_F^c + Phi (T - T_c)`` from :func:`affine_margin_tensions`; the basis
+tensions of the centre target and of each unit direction enclosed over the box by a second-order
+form and combined per vertex, :meth:`WFWClassifier._witness_inner`). Infeasible centre: OUTER by the
+most violated facet normal, its support enclosed over the box (:meth:`WFWClassifier._normal_outer`).
+A float first-order estimate skips the proofs that cannot succeed (``witness_screen``).
 
 Sagging cables (``cable_model="parabolic"``, spatial robots, PROBLEMS.md §7.2)
 -----------------------------------------------------------------------------
@@ -141,7 +144,7 @@ from intervalcdpr.rounding import enclose_real, up_mul_nonneg, up_sum_nonneg
 from .options import WRENCH_NAMES
 
 __all__ = ["WFWClassifier", "OrientationWFWClassifier", "wrench_box_vertices", "rotation_enclosure", "rotation_matrix", "wrench_matrix",
-           "wfw_paving", "default_domain", "max_margin_tensions", "WFW_TESTS",
+           "wfw_paving", "default_domain", "affine_margin_tensions", "WFW_TESTS",
            "WRENCH_NAMES"]
 
 _U = 2.0 ** -53
@@ -368,6 +371,36 @@ class _MinorPlan:
         return np.where(neg, -chi, clo), np.where(neg, -clo, chi)
 
 
+    def normals_float(self, W):
+        """Float ``c_I`` (N, K, n) of float columns ``W`` (N, n, m): the same expansion as
+        :meth:`normals`, in plain float arithmetic (heuristic directions, nothing proven with them)."""
+        if not hasattr(self, "_flat"):
+            # flat gather indices per level: W[:, rows, cols] and M[:, parent, child] as one take each
+            self._flat = []
+            for k, lvl in enumerate(self.levels, start=1):
+                if k == 1:
+                    self._flat.append((lvl["rows"][None, :] * self.m + lvl["cols"][:, None], None, None))
+                    prev_nS = len(lvl["S"])
+                    continue
+                nS = len(lvl["S"])
+                wi = lvl["rows"][None, :, :] * self.m + lvl["cols"][:, None, None]            # (nP, nS, k)
+                mi = lvl["parent"][:, None, None] * prev_nS + lvl["child"][None, :, :]        # (nP, nS, k)
+                self._flat.append((wi, mi, np.where(lvl["neg"], -1.0, 1.0)))
+                prev_nS = nS
+            self._flat_top = self.top_p[:, None] * len(self.levels[-1]["S"]) + self.top_s[None, :]
+            self._flat_sign = np.where(self.top_neg, -1.0, 1.0)
+        N = len(W)
+        Wf = W.reshape(N, -1)
+        M = None
+        for k, (wi, mi, sign) in enumerate(self._flat, start=1):
+            if k == 1:
+                M = np.take(Wf, wi, axis=1).reshape(N, -1)
+                continue
+            p = np.take(Wf, wi, axis=1) * np.take(M, mi, axis=1)                              # (N, nP, nS, k)
+            M = (p @ sign).reshape(N, -1)
+        return np.take(M, self._flat_top, axis=1) * self._flat_sign
+
+
 def _normals_ad(plan, Wlo, Whi, Elo, Ehi):
     """``c_I`` and its gradient over the box by forward differentiation of the Laplace expansion.
 
@@ -434,6 +467,19 @@ def _catenary_support(sets, g, q, upper: bool):
     return _sum_terms(best_lo, best_hi, axis=-1)
 
 
+def _exact_offsets(V):
+    """A centre ``c`` (n,) of the float points ``V`` (P, n) and the offsets ``V - c`` (P, n), each
+    float difference exact (checked in rationals): per component the midpoint of the range, or 0 where
+    a difference to the midpoint would round."""
+    from fractions import Fraction
+
+    c = 0.5 * (V.max(axis=0) + V.min(axis=0))
+    for k in range(V.shape[1]):
+        if not all(Fraction(float(a)) - Fraction(float(c[k])) == Fraction(float(a - c[k])) for a in V[:, k]):
+            c[k] = 0.0
+    return c, V - c
+
+
 def _dot_point(clo, chi, V):
     """Enclosure of ``c . v`` for interval ``c`` (..., n) and float vertices ``V`` (P, n): (..., P)."""
     Vp, Vn = np.maximum(V, 0.0).T, np.minimum(V, 0.0).T
@@ -451,89 +497,91 @@ def _dot_point(clo, chi, V):
 # the witness test: a tension witness per vertex (INNER), a centre facet normal (OUTER)
 # ----------------------------------------------------------------------------
 
-def _solve_spd(H, b, ridge: float):
-    """Float solutions of small symmetric positive definite systems ``H x = b`` (..., q, q) by
-    Gaussian elimination without pivoting, vectorized over the batch (``ridge`` added to the
-    diagonal); q is small (the redundancy + 1), so the loops are over q only."""
-    q = H.shape[-1]
-    H = H + ridge * np.eye(q)
-    b = b.copy()
-    for i in range(q):
-        piv = H[..., i, i]
-        for r in range(i + 1, q):
-            f = H[..., r, i] / piv
-            H[..., r, :] = H[..., r, :] - f[..., None] * H[..., i, :]
-            b[..., r] = b[..., r] - f * b[..., i]
-    x = np.zeros_like(b)
-    for i in range(q - 1, -1, -1):
-        x[..., i] = (b[..., i] - (H[..., i, i + 1:] * x[..., i + 1:]).sum(axis=-1)) / H[..., i, i]
-    return x
+def affine_margin_tensions(W, Tc, r, tmin, tmax, iters: tuple = (8, 8), eps: tuple = (0.1, 0.02),
+                           mus: tuple = (1e-2, 1e-3)):
+    """Float tensions affine in the target, ``tau(T) = tau0 + R (T - Tc)`` with ``W tau0 = Tc``,
+    ``W R = I``, and a large robust margin over the wrench box ``|T - Tc|_k <= r_k``, vectorized
+    over the batch (no LP solver; nothing is proven with them).
 
-
-def max_margin_tensions(W, T, tmin, tmax, iters: tuple = (5, 4, 3)):
-    """Float tensions ``tau`` (B, P, m) with ``W_b tau ~= T_bp`` and a large margin
-    ``min(tau - tmin, tmax - tau)``, vectorized over the batch (no LP solver).
-
-    ``W`` (B, n, m) float wrench matrices of rank n, ``T`` (B, P, n) targets. Heuristic (nothing
-    is proven with it): ``tau = tau_c + N lam`` (``tau_c`` the least-norm solution, ``N`` a basis of
-    the null space, both from the SVD), and ``(lam, s)`` maximize ``s + mu sum log(slack_i - s)``
-    over the 2m bound slacks by damped Newton steps, ``mu`` decreasing over ``iters`` (Newton steps
-    per stage; the start ``lam = 0`` with ``s`` below every slack is strictly feasible). Returns
-    ``(tau, s, c)``: ``s`` (B, P) approximates the largest margin (negative: no admissible
-    tensions) and ``c`` (B, P, n) is a wrench-space direction from the barrier multipliers
-    (``W^T c = y- - y+`` in least squares): where ``s < 0``, ``c`` or ``-c`` usually separates
-    the target from the available wrench set.
-    """
+    ``W`` (B, n, m) float wrench matrices of rank n, ``Tc`` (B, n) centre targets, ``r`` (n,)
+    half-widths (for a polytope of targets: its bounding box). The robust margin is
+    ``s = min_j min(tau0_j - tmin_j, tmax_j - tau0_j) - sum_k r_k |R_jk|`` (the worst over the box:
+    ``tau_j(T)`` is affine in ``T``). Parametrization by the null space ``N`` of ``W``:
+    ``tau0 = W^+ Tc + N lam_0``, ``R = W^+ + N [lam_1 .. lam_n]``; ``(lam, s)`` maximize
+    ``s + mu sum log g`` over the 2m constraints ``g >= 0`` with ``|R_jk|`` smoothed to
+    ``sqrt(R_jk^2 + eps^2)`` (an upper bound: the constraints stay concave and conservative), by
+    damped Newton steps: ``iters[i]`` steps at ``mu = mus[i] (max(tmax - tmin) + 1)`` with
+    ``eps[i]``, each keeping the best of a few step lengths (on IPAnema 1 with a 64-vertex wrench
+    box the defaults came within 0.42 N of the per-vertex LP margin at the median, 2.4 N at the
+    90th percentile, of the feasible poses; the best affine family, by an LP on 40 of them, was
+    0.18 N below the per-vertex margin at the median).
+    Returns ``(tau0 (B, m), R (B, m, n), s (B,))`` with ``s`` the exact robust margin of
+    the result (negative: this affine family has no admissible member)."""
     B, n, m = W.shape
-    P = T.shape[1]
     k = m - n
-    U, S, Vt = np.linalg.svd(W, full_matrices=True)                     # Vt (B, m, m)
+    tmin = np.broadcast_to(np.asarray(tmin, float), (m,))
+    tmax = np.broadcast_to(np.asarray(tmax, float), (m,))
+    r = np.asarray(r, float)
+    U, S, Vt = np.linalg.svd(W, full_matrices=True)
     with np.errstate(divide="ignore", invalid="ignore"):
-        coef = np.einsum("bni,bpn->bpi", U, T) / S[:, None, :]            # (B, P, n)
-    tau_c = np.einsum("bpi,bim->bpm", coef, Vt[:, :n, :])                 # (B, P, m)
-    if k == 0:
-        s = np.minimum(tau_c - tmin, tmax - tau_c).min(axis=-1)
-        y = np.where(tau_c - tmin < tmax - tau_c, 1.0, -1.0) / np.maximum(np.abs(np.minimum(tau_c - tmin, tmax - tau_c)), 1.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            w = np.einsum("bim,bpm->bpi", Vt[:, :n, :], y) / S[:, None, :]
-        return tau_c, s, np.einsum("bni,bpi->bpn", U, w)
-    Nb = np.swapaxes(Vt[:, n:, :], 1, 2)                                  # (B, m, k)
-    q = k + 1
-    # constraint rows: tau - tmin - s >= 0 and tmax - tau - s >= 0 in z = (lam, s); the batch
-    # layout (B, ., P) keeps every product a batched BLAS matrix product
-    D = np.concatenate([np.concatenate([Nb, -np.ones((B, m, 1))], axis=2),
-                        np.concatenate([-Nb, -np.ones((B, m, 1))], axis=2)], axis=1)  # (B, 2m, q)
-    Dt = np.ascontiguousarray(np.swapaxes(D, 1, 2))                       # (B, q, 2m)
-    DD = np.ascontiguousarray((D[:, :, :, None] * D[:, :, None, :]).reshape(B, 2 * m, q * q).transpose(0, 2, 1))
-    g0 = np.concatenate([tau_c - tmin, tmax - tau_c], axis=-1).transpose(0, 2, 1)  # (B, 2m, P) at z = 0
+        Wp = np.einsum("bim,bi,bni->bmn", Vt[:, :n, :], 1.0 / S, U)                   # W^+ (B, m, n)
+    tc = np.einsum("bmn,bn->bm", Wp, Tc)
+    Nb = np.swapaxes(Vt[:, n:, :], 1, 2)                                                # (B, m, k)
+    q = k * (n + 1) + 1
+    NN = (Nb[:, :, :, None] * Nb[:, :, None, :]).reshape(B, m, k * k)                    # N_j N_j^T
+
+    def linear(z):
+        """The parts of ``(tau0, R)`` linear in ``z``."""
+        lam0, lam = z[:, :k, None], z[:, k:q - 1].reshape(B, n, k)
+        return (Nb @ lam0)[..., 0], Nb @ np.swapaxes(lam, 1, 2)
+
+    def slacks(tau0, R, s, e):
+        phi = np.sqrt(R * R + e * e)
+        spread = phi @ r                                                                 # (B, m)
+        g = np.concatenate([tau0 - tmin - spread - s, tmax - tau0 - spread - s], axis=-1)  # (B, 2m)
+        return phi, g
+
     scale = float(np.max(tmax - tmin)) + 1.0
-    z = np.zeros((B, q, P))
-    z[:, k, :] = g0.min(axis=1) - 0.1 * scale
-    for stage, steps in enumerate(iters):
-        mu = scale * 10.0 ** (-1 - stage)
-        for _ in range(steps):
-            g = g0 + D @ z                                                 # (B, 2m, P) > 0
-            ig = 1.0 / g
-            grad = mu * (Dt @ ig)                                          # d/dz of the objective
-            grad[:, k, :] += 1.0
-            Hm = (DD @ (mu * ig * ig)).reshape(B, q, q, P)                # minus the Hessian (SPD)
-            dz = _solve_spd(np.moveaxis(Hm, 3, 1), np.swapaxes(grad, 1, 2), 1e-12 * scale)
-            dz = np.swapaxes(dz, 1, 2)                                     # (B, q, P)
-            dg = D @ dz
-            with np.errstate(divide="ignore", invalid="ignore"):
-                lim = np.where(dg < 0, -g / dg, np.inf).min(axis=1)        # (B, P)
-            alpha = np.minimum(1.0, 0.9 * lim)[:, None, :]
-            z = z + np.where(np.isfinite(alpha), alpha, 0.0) * dz
-    tau = tau_c + np.swapaxes(Nb @ z[:, :k, :], 1, 2)
-    s = np.minimum(tau - tmin, tmax - tau).min(axis=-1)
-    # the barrier multipliers y = mu / g; stationarity in tau: W^T c = y- - y+, least squares
-    # c = U S^-1 V_r^T (y- - y+) (the direction of the dual of the margin LP)
-    ig = 1.0 / g
-    y = np.swapaxes(ig[:, :m, :] - ig[:, m:, :], 1, 2)                    # (B, P, m)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w = np.einsum("bim,bpm->bpi", Vt[:, :n, :], y) / S[:, None, :]
-    c = np.einsum("bni,bpi->bpn", U, w)
-    return tau, s, c
+    z = np.zeros((B, q))
+    tau0, R = tc, Wp
+    z[:, -1] = slacks(tau0, R, 0.0, eps[0])[1].min(axis=1) - 0.1 * scale
+    steps = np.array([1.0, 0.5, 0.25, 0.1, 0.03, 0.01, 0.001, 0.0])
+    G = np.zeros((B, 2 * m, q))
+    G[:, :m, :k], G[:, m:, :k] = Nb, -Nb
+    G[:, :, -1] = -1.0
+    for stage, count in enumerate(iters):
+        mu, e = scale * mus[min(stage, len(mus) - 1)], eps[min(stage, len(eps) - 1)]
+        if stage:   # the smoothing tightened: keep the start strictly feasible
+            g = slacks(tau0, R, z[:, -1:], e)[1]
+            z[:, -1] = np.minimum(z[:, -1], z[:, -1] + g.min(axis=1) - 1e-3 * scale)
+        for _ in range(count):
+            phi, g = slacks(tau0, R, z[:, -1:], e)
+            ig = 1.0 / g                                                                # (B, 2m)
+            dl = -((R / phi) * r)[:, :, :, None] * Nb[:, :, None, :]                    # d g / d lam_1..n
+            G[:, :m, k:q - 1] = G[:, m:, k:q - 1] = dl.reshape(B, m, n * k)
+            grad = mu * (np.swapaxes(G, 1, 2) @ ig[..., None])[..., 0]
+            grad[:, -1] += 1.0
+            Hm = mu * (np.swapaxes(G, 1, 2) @ (G * (ig * ig)[..., None]))
+            wj = mu * (e * e / phi ** 3) * r * (ig[:, :m] + ig[:, m:])[:, :, None]      # (B, m, n)
+            blocks = (np.swapaxes(wj, 1, 2) @ NN).reshape(B, n, k, k)
+            for i in range(n):
+                sl = slice(k + i * k, k + (i + 1) * k)
+                Hm[:, sl, sl] += blocks[:, i]
+            Hm[:, np.arange(q), np.arange(q)] += 1e-12 * scale
+            dz = np.linalg.solve(Hm, grad[..., None])[..., 0]
+            dt, dR = linear(dz)
+            best, val = np.zeros(B), np.full(B, -np.inf)
+            for a in steps:
+                sa = z[:, -1:] + a * dz[:, -1:]
+                ga = slacks(tau0 + a * dt, R + a * dR[:, :, :], sa, e)[1]
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    f = np.where(np.all(ga > 0, axis=1), sa[:, 0] + mu * np.log(ga).sum(axis=1), -np.inf)
+                better = f > val
+                best, val = np.where(better, a, best), np.where(better, f, val)
+            z = z + best[:, None] * dz
+            tau0, R = tau0 + best[:, None] * dt, R + best[:, None, None] * dR
+    s = (np.minimum(tau0 - tmin, tmax - tau0) - np.abs(R) @ r).min(axis=1)
+    return tau0, R, s
 
 
 def _lin_range(c0lo, c0hi, slo, shi, dlo, dhi):
@@ -613,6 +661,13 @@ class WFWClassifier:
             raise ValueError("wrench: vertices must be finite")
         self.wrench_vertices = V
         self.V = -V                     # vertices of -W_r, to be inside AWS
+        # the witness test's affine-in-the-target witnesses: centre target T_c and the offsets
+        # T_p - T_c (outward-rounded)
+        if test == "witness":
+            self._centre_target, self._vertex_offsets = _exact_offsets(self.V)
+            self._target_radius = np.abs(self._vertex_offsets).max(axis=0)
+            self._targets_are_box = len(np.unique(self.V, axis=0)) == len(self.V) == int(
+                np.prod([len(np.unique(col)) for col in self.V.T]))
         self.rotation = rotation
         self.Rlo, self.Rhi = rotation_enclosure(self.dof, rotation)
         alo, ahi = robot.base_enclosure() if base is None else (np.asarray(base[0], float), np.asarray(base[1], float))
@@ -669,6 +724,12 @@ class WFWClassifier:
         self.plan = _MinorPlan(n, m)
         #: normals from the column differences (tighter measured on planar robots) or plain columns
         self.difference_normals = n == 3
+        #: settings of the witness test's tension solver (:func:`affine_margin_tensions`)
+        self.witness_solver = {"iters": (8, 8), "eps": (0.1, 0.02), "mus": (1e-2, 1e-3)}
+        #: the witness test skips (leaves UNKNOWN) the boxes whose float first-order estimate of the
+        #: tension (INNER) or support (OUTER) variation exceeds this factor times the centre's margin;
+        #: chosen so that no box proven on 8000 random IPAnema 1 boxes of 0.05-0.4 m was skipped
+        self.witness_screen = {"inner": 1.5, "outer": 1.0}
         self.sub_batch = sub_batch or (1024 if n == 3 or test == "witness" else 48)
 
     # -- pieces ---------------------------------------------------------------
@@ -1029,12 +1090,74 @@ class WFWClassifier:
         rad = up_mul_nonneg(rows[ext], eta[..., None])
         return ia.add(ylo, yhi, -rad, rad)
 
-    def _witness_inner(self, xlo, xhi, X, Wf, Lf, tau):
-        """INNER by tension witnesses (the proof of a wfw-paving certificate's inner leaf).
+    def _witness_basis(self, Wf):
+        """The basis ``S`` (N, n) of largest ``|det|`` of the centre's unit columns ``Wf`` and the free
+        cables ``Fr`` (N, m - n)."""
+        dets = np.abs(np.linalg.det(Wf[:, :, self._bases].transpose(0, 2, 1, 3)))   # (N, C)
+        best = np.argmax(dets, axis=1)
+        return self._bases[best], self._free_of[best]
 
-        For each box: a basis ``S`` of n cables (largest |det| of the unit columns at the centre
-        ``m``), and per vertex ``p`` the free scaled tensions ``sig_F = tau_F / L_F(m)`` (floats,
-        held constant on the box). With ``A(x) = [l_j(x)]_{j in S}`` (affine in ``x``) and
+    def _witness_inner(self, xlo, xhi, X, Wf, Lf, tau0, R):
+        """INNER by tension witnesses affine in the target (the proof of a wfw-paving inner leaf's claim).
+
+        ``tau0`` (N, m), ``R`` (N, m, n): float tensions ``tau(T) = tau0 + R (T - T_c)`` at the box
+        centre ``m`` (a heuristic guess, :meth:`_affine_witness`; ``T_c`` the mean vertex). The free
+        scaled tensions are held constant on the box, affine in the target: ``sig_F(T) = sig_F^c +
+        Phi (T - T_c)`` with ``sig_F^c = tau0_F / L_F(m)``, ``Phi = R_F / L_F(m)``.
+        Then the witness ``sig_S(x, T) = A(x)^-1 (T - sum_F l_j(x) sig_F(T))`` is affine in ``T``
+        too, and so are the tensions: ``tau(x, T_p) = tau^0(x) + sum_k (T_p - T_c)_k tau^k(x)``,
+        where ``tau^0`` is the witness of the target ``T_c`` with ``sig_F^c`` and ``tau^k`` that of
+        the target ``e_k`` with ``Phi e_k`` (the free tensions ``sig_F(T) L_F(x)``). Each is enclosed
+        over the box by :meth:`_basis_tension_forms` (n + 1 forms instead of one per vertex: 7
+        against 64 for a 6-d wrench box), and ``T_p - T_c`` by outward-rounded intervals.
+
+        INNER when every ``tau_j(x, T_p)`` lies in ``[tmin_j, tmax_j]`` for every vertex, i.e. every
+        vertex (hence, by convexity, every wrench of the required set) is balanced with admissible
+        tensions at every pose of the box."""
+        N, n, m = len(xlo), self.n, self.m
+        Llo, Lhi = X[2], X[3]
+        S, Fr = self._witness_basis(Wf)
+        # [sig_F^c ; Phi^T] = [tau^0_F ; R_F^T] / L_F(m)
+        LfF = np.take_along_axis(Lf, Fr, axis=1)
+        coef = np.concatenate([np.take_along_axis(tau0, Fr, axis=1)[:, None, :],
+                               np.swapaxes(np.take_along_axis(R, Fr[:, :, None], axis=1), 1, 2)], axis=1)
+        coef = coef / LfF[:, None, :]                                                # (N, 1 + n, m - n)
+        T = np.concatenate([np.broadcast_to(self._centre_target, (N, 1, n)),
+                            np.broadcast_to(np.eye(n), (N, n, n))], axis=1)          # (N, 1 + n, n)
+        (centre, c1, rest, sX, LS), ok = self._basis_tension_forms(xlo, xhi, X, S, Fr, T, coef)
+        d = self.dim
+        # each part of vertex p: part^0 + sum_k dT_pk part^k (dT exact floats), one batched product
+        Z = [np.concatenate([centre[h], c1[h].reshape(N, n + 1, n * d), rest[h], sX[h]], axis=-1) for h in (0, 1)]
+        plo, phi = _dot_point(np.swapaxes(Z[0][:, 1:], 1, 2), np.swapaxes(Z[1][:, 1:], 1, 2), self._vertex_offsets)
+        plo, phi = ia.add(plo, phi, Z[0][:, 0, :, None], Z[1][:, 0, :, None])        # (N, n(3 + d), P)
+
+        def part(a, b):
+            return plo[:, a:b], phi[:, a:b]
+        cen, c1p, res, sXp = part(0, n), part(n, n + n * d), part(n + n * d, 2 * n + n * d), part(2 * n + n * d, None)
+        # c1 . delta with delta in [-h, h] (h >= |x - m|): +-sum_q mag(c1_q) h_q
+        dlo, dhi = ia.sub(xlo, xhi, *(ia.mid(xlo, xhi),) * 2)
+        h = np.maximum(-dlo, dhi)                                                    # (N, d)
+        mag = ia.mag(*c1p).reshape(N, n, d, -1)
+        lin = up_sum_nonneg([up_mul_nonneg(mag[:, :, q], h[:, q, None, None]) for q in range(d)])
+        slo, shi = ia.add(*ia.add(*cen, -lin, lin), *res)
+        nat = ia.mul(*sXp, np.swapaxes(LS[0], 1, 2), np.swapaxes(LS[1], 1, 2))
+        slo, shi = np.maximum(slo, nat[0]), np.minimum(shi, nat[1])                 # (N, n_cab, P)
+        okS = np.all((slo >= self.tmin[S][:, :, None]) & (shi <= self.tmax[S][:, :, None]), axis=(1, 2))
+        # sig_F(T_p) = sig_F^c + Phi [dT_p], times L_F over the box
+        fF = np.swapaxes(coef[:, 1:], 1, 2)                                          # (N, F, n)
+        flo, fhi = _dot_point(fF, fF, self._vertex_offsets)                         # (N, F, P)
+        flo, fhi = ia.add(flo, fhi, coef[:, 0, :, None], coef[:, 0, :, None])
+        LF = (np.take_along_axis(Llo, Fr, axis=1)[:, :, None], np.take_along_axis(Lhi, Fr, axis=1)[:, :, None])
+        tFlo, tFhi = ia.mul(flo, fhi, *LF)
+        okF = np.all((tFlo >= self.tmin[Fr][:, :, None]) & (tFhi <= self.tmax[Fr][:, :, None]), axis=(1, 2))
+        return ok & okS & okF
+
+    def _basis_tension_forms(self, xlo, xhi, X, S, Fr, T, sigF):
+        """Enclosures over each box of the basis tensions of tension witnesses (second-order form).
+
+        For each box: the basis ``S`` (N, n) and free cables ``Fr`` (N, m - n), and per target
+        ``p``: a float target ``T_p`` (N, Q, n) and float free scaled tensions ``sig_F`` (N, Q, m - n),
+        held constant on the box. With ``A(x) = [l_j(x)]_{j in S}`` (affine in ``x``) and
         ``b_p(x) = T_p - sum_F l_j(x) sig_j``, ``sig_S(x) = A(x)^-1 b_p(x)`` balances ``T_p``.
         Exactly (everything is affine in ``x``, ``delta = x - m``, ``E_q = dA/dx_q``):
 
@@ -1048,15 +1171,20 @@ class WFWClassifier:
           Euclidean length ``rem in [0, |delta|^2 / (2 L_min)]`` (its Hessian is PSD with
           eigenvalues <= 1 / L), intersected with the natural form ``sig([x]) L([x])``.
 
-        INNER when every ``tau_j`` is within ``[tmin_j, tmax_j]`` for every vertex."""
+        Returns ``((centre, c1, rest, sX, L), ok)``, intervals: for every ``x`` of the box where ``ok``
+        (N,) (``A(x)`` proven regular, every ``L_j > 0``), ``tau_S(x)`` of target ``p`` lies in
+        ``centre + c1 . [delta] + rest`` (``centre``, ``rest`` (N, Q, n), ``c1`` (N, Q, n, d)) and in
+        ``sX L`` (the natural form; ``sX`` (N, Q, n) encloses ``sig_S(x)``, ``L`` (N, 1, n) the
+        lengths). Every part is linear in ``(T_p, sig_F)`` except ``rest``, whose second-order
+        parts are sums of such linear terms times factors that do not depend on the target: so the
+        parts of an affine family of targets are the same affine combination of the parts
+        (:meth:`_witness_inner`).
+        """
         N, n, m, d = len(xlo), self.n, self.m, self.dim
-        P = len(self.V)
+        P = T.shape[1]
         Wlo, Whi, Llo, Lhi = X
         xm = ia.mid(xlo, xhi)
         Mlo, Mhi, Lmlo, Lmhi = self._columns_and_lengths(xm, xm)
-        dets = np.abs(np.linalg.det(Wf[:, :, self._bases].transpose(0, 2, 1, 3)))   # (N, C)
-        best = np.argmax(dets, axis=1)
-        S, Fr = self._bases[best], self._free_of[best]                                 # (N, n), (N, m - n)
 
         def take(A, idx):
             return np.take_along_axis(A, idx[:, None, :], axis=2)
@@ -1066,9 +1194,8 @@ class WFWClassifier:
 
         C, rows_m, rho_m, ok_m = self._inverse_bound(take(Mlo, S), take(Mhi, S))
         _, rows_x, rho_x, ok_x = self._inverse_bound(take(Wlo, S), take(Whi, S), C)
-        sigF = np.take_along_axis(tau, Fr[:, None, :], axis=2) / np.take_along_axis(Lf, Fr, axis=1)[:, None, :]
         # b_p(m) = T_p - sum_F l_j(m) sig_j   (N, P, n)
-        blo = np.broadcast_to(self.V[None], (N, P, n)).copy()
+        blo = np.array(np.broadcast_to(T, (N, P, n)), dtype=float)
         bhi = blo.copy()
         MFlo, MFhi = take(Mlo, Fr), take(Mhi, Fr)
         for c in range(m - n):
@@ -1128,36 +1255,101 @@ class WFWClassifier:
         c1 = ia.add(*ia.mul(*Yt, LmS[0][..., None], LmS[1][..., None]),
                     *ia.mul(sSlo[..., None], sShi[..., None], np.swapaxes(gm[0], 1, 2)[:, None],
                             np.swapaxes(gm[1], 1, 2)[:, None]))                        # (N, P, cab, k)
-        t = ia.mul(sSlo, sShi, *LmS)
-        t = _lin_range(*t, *c1, dlo[:, None, None, :], dhi[:, None, None, :])
-        t = ia.add(*t, *ia.mul(D2lo, D2hi, *LmS))
-        t = ia.add(*t, *ia.mul(*dsig, *dL))
+        centre = ia.mul(sSlo, sShi, *LmS)
+        rest = ia.add(*ia.mul(D2lo, D2hi, *LmS), *ia.mul(*dsig, *dL))
         d2 = _sum_terms(*ia.sqr(dlo, dhi))[1]                                         # >= |delta|^2
         rem = ia.div(d2[:, None, None], d2[:, None, None], *ia.mul(2.0, 2.0, LXS[0], LXS[0]))[1]   # (N, 1, n)
-        t = ia.add(*t, *ia.mul(sSlo, sShi, np.zeros_like(rem), rem))
+        rest = ia.add(*rest, *ia.mul(sSlo, sShi, np.zeros_like(rem), rem))
         sX = ia.add(sSlo, sShi, *dsig)
-        nat = ia.mul(*sX, *LXS)
-        tlo, thi = np.maximum(t[0], nat[0]), np.minimum(t[1], nat[1])
-        okS = np.all((tlo >= self.tmin[S][:, None]) & (thi <= self.tmax[S][:, None]), axis=(1, 2))
-        tFlo, tFhi = ia.mul(sigF, sigF, cab(Llo, Fr), cab(Lhi, Fr))
-        okF = np.all((tFlo >= self.tmin[Fr][:, None]) & (tFhi <= self.tmax[Fr][:, None]), axis=(1, 2))
-        return ok_m & ok_x & okS & okF & np.all(Llo > 0, axis=1)
+        return (centre, c1, rest, sX, LXS), ok_m & ok_x & np.all(Llo > 0, axis=1)
 
-    def _normal_outer(self, xlo, xhi, X, Wf, c_all):
-        """OUTER by a float direction per box (the best of the dual directions and their negatives at
-        the centre): ``c . T_p > sup_x sum_j max(g_j(x) tmax_j, g_j(x) tmin_j)``, ``g_j = c . l_j / L_j``
-        enclosed over the box (natural form intersected with the mean-value form; ``c . l_j`` is affine
-        in ``x``). Then ``T_p`` is outside ``AWS(x)`` at every pose of the box."""
+    def _centre_facets(self, Wf):
+        """The float hyperplane test at the box centres (heuristic: it chooses, proves nothing).
+
+        ``Wf`` (N, n, m): the centres' unit wrench matrices. For every (n-1)-subset ``I`` of columns the
+        normal ``c_I`` (cofactors: ``c_I . y = det[W_I, y]``) and its negative give the support
+        ``h(c) = sum_j max(c . w_j tmax_j, c . w_j tmin_j)`` of the available wrench set (a zonotope:
+        these are all its facet directions), so a vertex ``T_p`` is balanced at the centre iff
+        ``c . T_p <= h(c)`` for all of them. Returns the direction of largest violation
+        ``(max_p c . T_p - h(c)) / |c|`` per box (N, n) and that violation (N,) (``<= 0``: the centre is
+        in the WFW, up to float rounding)."""
+        c = self.plan.normals_float(Wf)                                               # (N, K, n)
+        return self._most_violated(Wf, np.concatenate([c, -c], axis=1))               # (N, 2K, n)
+
+    def _most_violated(self, Wf, c):
+        """Of the float directions ``c`` (N, Q, n) per box, the one of largest violation
+        ``(max_p c . T_p - h(c)) / |c|`` at the centre (``h(c) = sum_j max(c . w_j tmax_j, c . w_j
+        tmin_j)``, the support of the available wrench set ``W(m) [tmin, tmax]``), and that violation."""
+        a = c @ Wf                                                                    # (N, Q, m)
+        h = (np.maximum(a * self.tmax, a * self.tmin)).sum(-1)
+        if self._targets_are_box:       # max over the box's vertices in closed form
+            cv = c @ self._centre_target + np.abs(c) @ self._target_radius
+        else:
+            cv = (c @ self.V.T).max(axis=-1)                                          # (N, Q)
+        norm = np.linalg.norm(c, axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            viol = np.where(norm > 1e-12 * norm.max(axis=1, keepdims=True), (cv - h) / norm, -np.inf)
+        best = np.argmax(viol, axis=1)
+        return c[np.arange(len(Wf)), best], viol[np.arange(len(Wf)), best]
+
+    def _affine_witness(self, Wf):
+        """Float tensions ``tau(T) = tau0 + R (T - T_c)`` at the box centres with a large robust margin
+        over the vertices' bounding box (:func:`affine_margin_tensions`; heuristic: the proof is
+        :meth:`_witness_inner`). Returns ``(tau0 (N, m), R (N, m, n), s (N,))``."""
+        Tc = np.broadcast_to(self._centre_target, (len(Wf), self.n))
+        return affine_margin_tensions(Wf, Tc, self._target_radius, self.tmin, self.tmax, **self.witness_solver)
+
+    def _column_slopes(self, Wf, Lf):
+        """Float derivatives ``dw_j/dx`` (N, m, n, d) of the unit columns at the centres:
+        ``-[I ; M_j] (I - u_j u_j^T) / L_j`` (``M_j u`` the moment of ``u`` about ``r_j``)."""
+        d = self.dim
+        u = np.swapaxes(Wf[:, :d, :], 1, 2)                                          # (N, m, d)
+        P = (np.eye(d) - u[..., :, None] * u[..., None, :]) / Lf[..., None, None]     # (N, m, d, d)
+        r = self._r_mid
+        if d == 2:
+            M = np.stack([-r[:, 1], r[:, 0]], axis=-1)[:, None, :]                  # (m, 1, 2)
+        else:
+            z = np.zeros(len(r))
+            M = np.stack([np.stack([z, -r[:, 2], r[:, 1]], -1), np.stack([r[:, 2], z, -r[:, 0]], -1),
+                          np.stack([-r[:, 1], r[:, 0], z], -1)], axis=1)             # (m, 3, 3): M a = r x a
+        return -np.concatenate([P, M[None] @ P], axis=2)                              # (N, m, n, d)
+
+    def _inner_hopeless(self, xlo, xhi, Wf, Lf, tau0, R):
+        """Boxes on which the witness proof would fail anyway (a float first-order estimate; skipping
+        them only leaves them UNKNOWN): some cable's tension, for the centre target, varies over the
+        box by more than its robust margin at the centre."""
+        d, N = self.dim, len(xlo)
+        S, Fr = self._witness_basis(Wf)
+        dW = self._column_slopes(Wf, Lf)                                              # (N, m, n, d)
+        u = np.swapaxes(Wf[:, :d, :], 1, 2)
+        tF = np.take_along_axis(tau0, Fr, axis=1)
+        dtF = -tF[..., None] * np.take_along_axis(u, Fr[..., None], axis=1)           # (N, F, d): sigma_F fixed
+        rhs = np.einsum("bj,bjnd->bnd", tau0, dW) + np.take_along_axis(Wf, Fr[:, None, :], axis=2) @ dtF
+        dtS = -np.linalg.solve(np.take_along_axis(Wf, S[:, None, :], axis=2), rhs)    # (N, n, d)
+        h = 0.5 * (xhi - xlo)
+        spread = np.zeros((N, self.m))
+        np.put_along_axis(spread, S, (np.abs(dtS) * h[:, None, :]).sum(-1), axis=1)
+        np.put_along_axis(spread, Fr, (np.abs(dtF) * h[:, None, :]).sum(-1), axis=1)
+        margin = np.minimum(tau0 - self.tmin, self.tmax - tau0) - np.abs(R @ self._vertex_offsets.T).max(axis=-1)
+        return np.any(spread > self.witness_screen["inner"] * margin, axis=1)
+
+    def _outer_hopeless(self, xlo, xhi, Wf, Lf, c, viol):
+        """Boxes on which the OUTER proof with the direction ``c`` would fail anyway (float first-order
+        estimate): the support ``sum_j max(c . w_j tmax_j, c . w_j tmin_j)`` varies over the box by more
+        than the centre's violation ``viol |c|``."""
+        g = np.einsum("bn,bmnd->bmd", c, self._column_slopes(Wf, Lf))                # (N, m, d)
+        a = np.einsum("bn,bnm->bm", c, Wf)
+        t = np.where(a > 0, self.tmax, self.tmin)
+        spread = (t[..., None] * np.abs(g) * (0.5 * (xhi - xlo))[:, None, :]).sum(axis=(1, 2))
+        return spread > self.witness_screen["outer"] * viol * np.linalg.norm(c, axis=1)
+
+    def _normal_outer(self, xlo, xhi, X, c):
+        """OUTER by a float direction ``c`` (N, n) per box (the centre's most violated facet normal,
+        :meth:`_centre_facets`): ``max_p c . T_p > sup_x sum_j max(g_j(x) tmax_j, g_j(x) tmin_j)``,
+        ``g_j = c . l_j / L_j`` enclosed over the box (natural form intersected with the mean-value form;
+        ``c . l_j`` is affine in ``x``). Then that ``T_p`` is outside ``AWS(x)`` at every pose of the box."""
         N, d = len(xlo), self.dim
         Wlo, Whi, Llo, Lhi = X
-        c_all = np.concatenate([c_all, -c_all], axis=1)                              # (N, 2P, n)
-        a = np.einsum("bpn,bnm->bpm", c_all, Wf)
-        h = (np.maximum(a, 0) * self.tmax + np.minimum(a, 0) * self.tmin).sum(-1)
-        V2 = np.concatenate([self.V, self.V])
-        viol = np.einsum("bpn,pn->bp", c_all, V2) - h
-        norm = np.linalg.norm(c_all, axis=-1) + 1e-300
-        p = np.argmax(viol / norm, axis=1)
-        c = c_all[np.arange(N), p]                                                    # (N, n)
         xm = ia.mid(xlo, xhi)
         Mlo, Mhi, Lmlo, Lmhi = self._columns_and_lengths(xm, xm)
         # q_j(x) = c . l_j(x) = q_j(m) + sum_k (c . E_jk) delta_k
@@ -1176,26 +1368,34 @@ class WFWClassifier:
         ghi = np.minimum(nat[1], mv[1])
         fhi = np.maximum(ia.mul(ghi, ghi, self.tmax, self.tmax)[1], ia.mul(ghi, ghi, self.tmin, self.tmin)[1])
         hsup = _sum_terms(fhi, fhi)[1]
-        cT = _dot_point(c, c, V2)[0][np.arange(N), p]
+        cT = _dot_point(c, c, self.V)[0].max(axis=1)                                  # <= c . T_p for some p
         return (cT > hsup) & np.all(Llo > 0, axis=1)
 
     def _classify_witness(self, xlo, xhi):
+        """The witness test: the centre's float hyperplane test picks the claim (feasible centre: try
+        INNER with affine tension witnesses; infeasible: try OUTER with the most violated facet normal)."""
         N = len(xlo)
         xm = ia.mid(xlo, xhi)
         Wf, Lf = self._centre_geometry(xm)
-        T = np.broadcast_to(self.V[None], (N,) + self.V.shape)
-        tau, s, cdir = max_margin_tensions(Wf, T, self.tmin, self.tmax)
-        X = self._columns_and_lengths(xlo, xhi)
+        cdir, viol = self._centre_facets(Wf)
         v = np.full(N, _UNKNOWN, dtype=np.int8)
-        feasible = np.all(s > 0, axis=1)
-        i = np.flatnonzero(feasible)
+        i = np.flatnonzero(viol <= 0)
         if len(i):
-            sub = tuple(a[i] for a in X)
-            v[i[self._witness_inner(xlo[i], xhi[i], sub, Wf[i], Lf[i], tau[i])]] = _INNER
-        j = np.flatnonzero(~feasible)
+            tau0, R, s = self._affine_witness(Wf[i])
+            k = s > 0
+            i, tau0, R = i[k], tau0[k], R[k]
+        if len(i):
+            k = ~self._inner_hopeless(xlo[i], xhi[i], Wf[i], Lf[i], tau0, R)
+            i, tau0, R = i[k], tau0[k], R[k]
+        if len(i):
+            X = self._columns_and_lengths(xlo[i], xhi[i])
+            v[i[self._witness_inner(xlo[i], xhi[i], X, Wf[i], Lf[i], tau0, R)]] = _INNER
+        j = np.flatnonzero(viol > 0)
         if len(j):
-            sub = tuple(a[j] for a in X)
-            v[j[self._normal_outer(xlo[j], xhi[j], sub, Wf[j], cdir[j])]] = _OUTER
+            j = j[~self._outer_hopeless(xlo[j], xhi[j], Wf[j], Lf[j], cdir[j], viol[j])]
+        if len(j):
+            X = self._columns_and_lengths(xlo[j], xhi[j])
+            v[j[self._normal_outer(xlo[j], xhi[j], X, cdir[j])]] = _OUTER
         return v
 
     def classify(self, lo, hi) -> np.ndarray:

@@ -537,9 +537,9 @@ def test_witness_planar_and_orientation_box_sound():
 
 
 def test_witness_proves_more_inner_boxes_than_hyperplane_on_ipanema():
-    """On IPAnema 1 boxes of 0.05 m the witness test certifies more INNER boxes (measured 44 against
-    21 of 200) and decides more boxes in all than the hyperplane test (its OUTER test, one direction
-    per box, decides slightly fewer: 123 against 134), and the two never contradict."""
+    """On IPAnema 1 boxes of 0.05 m the witness test certifies more INNER boxes (measured 40 against
+    21 of 200) and decides more boxes in all than the hyperplane test (OUTER: 134 both), and the two
+    never contradict."""
     rb = load_robot("ipanema1")
     V = wrench_box_vertices(*WITNESS_BOX)
     rng = np.random.default_rng(7)
@@ -551,20 +551,69 @@ def test_witness_proves_more_inner_boxes_than_hyperplane_on_ipanema():
     assert (vw != 2).sum() > (vh != 2).sum()
 
 
-def test_max_margin_tensions_near_the_lp_margin():
-    """The batched barrier tension distribution balances the targets, its margin never exceeds the
-    LP's (lp_margin) and is within 1 % of the tension range of it where the pose is feasible."""
-    from certify.wfw import max_margin_tensions
+def test_affine_margin_tensions_balance_every_vertex_near_the_lp_margin():
+    """The affine tension family tau(T) = tau0 + R (T - T_c) balances every target (W tau0 = T_c,
+    W R = I), its reported margin is the worst over the box's 64 vertices (recomputed here), it
+    never exceeds the per-vertex LP margin (lp_margin, HiGHS: an affine family is a restriction)
+    and is within 1 N of it at the median of the feasible poses."""
+    from certify.wfw import affine_margin_tensions
 
     rb = load_robot("ipanema1")
     V = wrench_box_vertices(*WITNESS_BOX)
+    T = -V
+    Tc = 0.5 * (T.max(axis=0) + T.min(axis=0))
+    r = 0.5 * (T.max(axis=0) - T.min(axis=0))
     rng = np.random.default_rng(3)
     x = rng.uniform([-1.5, -1.0, 0.3], [1.5, 1.0, 1.7], size=(150, 3))
     W = wrench_matrix(rb, x)
-    tau, s, _ = max_margin_tensions(W, np.broadcast_to(-V[None], (len(x),) + V.shape), np.ones(8), np.full(8, 100.0))
-    assert np.abs(np.einsum("bnm,bpm->bpn", W, tau) + V[None]).max() < 1e-9
+    tau0, R, s = affine_margin_tensions(W, np.broadcast_to(Tc, (len(x), 6)), r, 1.0, 100.0)
+    assert np.abs(np.einsum("bnm,bm->bn", W, tau0) - Tc).max() < 1e-9
+    assert np.abs(W @ R - np.eye(6)).max() < 1e-12
+    tau = tau0[:, None, :] + np.einsum("bmn,pn->bpm", R, T - Tc)                # every vertex
+    s_vertices = np.minimum(tau - 1.0, 100.0 - tau).min(axis=(1, 2))
+    assert np.abs(s_vertices - s).max() < 1e-9
     s_lp = lp_margin(W, V, *WITNESS_T)
     ok = s_lp > 0.5
     assert ok.sum() > 50
-    assert np.all(s.min(axis=1)[ok] <= s_lp[ok] + 1e-6)
-    assert np.all(s.min(axis=1)[ok] >= s_lp[ok] - 0.01 * (WITNESS_T[1] - WITNESS_T[0]))
+    assert np.all(s[ok] <= s_lp[ok] + 1e-6)
+    assert np.median(s_lp[ok] - s[ok]) < 1.0
+
+
+def test_witness_centre_facets_decide_like_the_lp():
+    """The witness test's float hyperplane test at a point (every facet normal of the available
+    wrench set) says feasible exactly where the LP does (poses with |LP margin| > 0.01 N)."""
+    rb = load_robot("ipanema1")
+    V = wrench_box_vertices(*WITNESS_BOX)
+    clf = WFWClassifier(rb, *WITNESS_T, V, test="witness")
+    x = np.random.default_rng(4).uniform([-2.0, -1.5, 0.0], [2.0, 1.5, 2.0], size=(400, 3))
+    _, viol = clf._centre_facets(wrench_matrix(rb, x))
+    s_lp = lp_margin(wrench_matrix(rb, x), V, *WITNESS_T)
+    clear = np.abs(s_lp) > 0.01
+    assert (s_lp[clear] > 0).sum() > 40 and (s_lp[clear] < 0).sum() > 40
+    assert np.array_equal(viol[clear] <= 0, s_lp[clear] > 0)
+
+
+def test_witness_offsets_are_exact():
+    """The vertex offsets T_p - T_c of the witness test are exact float differences (rationals)."""
+    from fractions import Fraction
+
+    from certify.wfw import _exact_offsets
+
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        V = wrench_box_vertices(*np.sort(rng.normal(0, 30, size=(2, 6)), axis=0))
+        c, d = _exact_offsets(V)
+        assert all(Fraction(float(v)) - Fraction(float(ck)) == Fraction(float(dk))
+                   for row, drow in zip(V, d) for v, ck, dk in zip(row, c, drow))
+
+
+def test_witness_paving_inner_boxes_feasible_by_lp():
+    """A witness-test paving of part of IPAnema 1's frame (eps 0.1): 4000 poses sampled in its
+    INNER boxes all feasible and 1000 in its OUTER boxes all infeasible by the LP."""
+    rb = load_robot("ipanema1")
+    V = wrench_box_vertices(*WITNESS_BOX)
+    pav = wfw_paving(rb, *WITNESS_T, V, None, domain=([-1.0, -1.0, 0.2], [1.0, 1.0, 1.4]), eps=0.1, test="witness")
+    assert pav.complete and len(pav.inner_lo) > 100 and len(pav.outer_lo) > 100
+    rng = np.random.default_rng(11)
+    assert check(rb, sample_in(pav.inner_lo, pav.inner_hi, 4000, rng), V, *WITNESS_T, True)[0] == 0
+    assert check(rb, sample_in(pav.outer_lo, pav.outer_hi, 1000, rng), V, *WITNESS_T, False)[0] == 0
