@@ -668,6 +668,8 @@ class WFWClassifier:
             self._target_radius = np.abs(self._vertex_offsets).max(axis=0)
             self._targets_are_box = len(np.unique(self.V, axis=0)) == len(self.V) == int(
                 np.prod([len(np.unique(col)) for col in self.V.T]))
+            self._box_centre = 0.5 * (self.V.max(axis=0) + self.V.min(axis=0))      # (heuristic floats)
+            self._box_radius = 0.5 * (self.V.max(axis=0) - self.V.min(axis=0))
         self.rotation = rotation
         self.Rlo, self.Rhi = rotation_enclosure(self.dof, rotation)
         alo, ahi = robot.base_enclosure() if base is None else (np.asarray(base[0], float), np.asarray(base[1], float))
@@ -1283,7 +1285,7 @@ class WFWClassifier:
         a = c @ Wf                                                                    # (N, Q, m)
         h = (np.maximum(a * self.tmax, a * self.tmin)).sum(-1)
         if self._targets_are_box:       # max over the box's vertices in closed form
-            cv = c @ self._centre_target + np.abs(c) @ self._target_radius
+            cv = c @ self._box_centre + np.abs(c) @ self._box_radius
         else:
             cv = (c @ self.V.T).max(axis=-1)                                          # (N, Q)
         norm = np.linalg.norm(c, axis=-1)
