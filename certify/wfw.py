@@ -1116,7 +1116,7 @@ class WFWClassifier:
         INNER when every ``tau_j(x, T_p)`` lies in ``[tmin_j, tmax_j]`` for every vertex, i.e. every
         vertex (hence, by convexity, every wrench of the required set) is balanced with admissible
         tensions at every pose of the box."""
-        N, n, m = len(xlo), self.n, self.m
+        N, n = len(xlo), self.n
         Llo, Lhi = X[2], X[3]
         S, Fr = self._witness_basis(Wf)
         # [sig_F^c ; Phi^T] = [tau^0_F ; R_F^T] / L_F(m)
@@ -1350,7 +1350,7 @@ class WFWClassifier:
         :meth:`_centre_facets`): ``max_p c . T_p > sup_x sum_j max(g_j(x) tmax_j, g_j(x) tmin_j)``,
         ``g_j = c . l_j / L_j`` enclosed over the box (natural form intersected with the mean-value form;
         ``c . l_j`` is affine in ``x``). Then that ``T_p`` is outside ``AWS(x)`` at every pose of the box."""
-        N, d = len(xlo), self.dim
+        d = self.dim
         Wlo, Whi, Llo, Lhi = X
         xm = ia.mid(xlo, xhi)
         Mlo, Mhi, Lmlo, Lmhi = self._columns_and_lengths(xm, xm)
