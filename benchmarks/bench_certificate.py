@@ -15,6 +15,11 @@ checker's verdict and report, and the ratios verify / solve and record / solve, 
 
     python benchmarks/bench_certificate.py                    # both robots, 2 rounds
     python benchmarks/bench_certificate.py --only berti --rounds 3
+    python benchmarks/bench_certificate.py --only carricato --rounds 1
+    python benchmarks/bench_certificate.py --only carricato --rounds 1 --certificate car.json
+
+The JSON is written after every round; the runs of a robot not run this time are kept from the
+file (each robot's runs carry the environment they were measured in).
 """
 from __future__ import annotations
 
@@ -36,7 +41,9 @@ from _env import environment, speed_probe  # noqa: E402
 ROBOTS = {"berti": "berti2012-ex1", "carricato": "carricato2012-4cable"}
 
 
-def one_round(name: str) -> dict:
+def one_round(name: str, certificate: str | None = None) -> dict:
+    """One round; with ``certificate`` (a file ``intervalcdpr dgp --certificate`` wrote for the
+    robot) the recording is skipped and that file is verified (``record_cpu_s`` null)."""
     from certify.certificates import verify
     from intervalcdpr.robot import load_robot
     from solvers.dgp import solve_dgp
@@ -45,38 +52,55 @@ def one_round(name: str) -> dict:
     t = time.process_time()
     plain = solve_dgp(robot)
     solve_s = time.process_time() - t
-    t = time.process_time()
-    res = solve_dgp(robot, record_tree=True)
-    record_s = time.process_time() - t
-    cert = json.loads(json.dumps(res.certificate))
+    if certificate is None:
+        t = time.process_time()
+        res = solve_dgp(robot, record_tree=True)
+        record_s, boxes_recorded = time.process_time() - t, res.stats["boxes"]
+        cert = json.loads(json.dumps(res.certificate))
+    else:
+        record_s, boxes_recorded = None, None
+        cert = json.loads(Path(certificate).read_text())
     t = time.process_time()
     v = verify(cert)
     verify_s = time.process_time() - t
     return {"solve_cpu_s": solve_s, "record_cpu_s": record_s, "verify_cpu_s": verify_s,
-            "boxes": plain.stats["boxes"], "boxes_recorded": res.stats["boxes"],
+            "boxes": plain.stats["boxes"], "boxes_recorded": boxes_recorded, "certificate_file": certificate,
             "equilibria": len(plain.equilibria), "complete": plain.complete,
             "certificate_bytes": len(json.dumps(cert, separators=(",", ":"))),
             "verified": v.ok, "report": v.lines,
-            "verify_over_solve": verify_s / solve_s, "record_over_solve": record_s / solve_s}
+            "verify_over_solve": verify_s / solve_s,
+            "record_over_solve": None if record_s is None else record_s / solve_s}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="*", choices=sorted(ROBOTS), default=sorted(ROBOTS))
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--certificate", help="verify this certificate file instead of recording one (one robot)")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "certificate.json"))
     args = ap.parse_args()
-    out = {"environment": environment(), "speed_probe_ms_before": speed_probe(), "runs": {}}
+    if args.certificate and len(args.only) != 1:
+        ap.error("--certificate: name one robot with --only")
+    path = Path(args.out)
+    old = json.loads(path.read_text()) if path.exists() else {}
+    env = {"environment": environment(), "speed_probe_ms_before": speed_probe()}
+    out = {"runs": {k: v for k, v in old.get("runs", {}).items() if k not in args.only},
+           "environments": {k: v for k, v in old.get("environments", {}).items() if k not in args.only}}
+    for key in args.only:
+        out["environments"][key] = env
     for r in range(args.rounds):
         for key in args.only:
-            out["runs"].setdefault(key, []).append(one_round(ROBOTS[key]))
-    out["speed_probe_ms_after"] = speed_probe()
-    Path(args.out).write_text(json.dumps(out, indent=1))
+            out["runs"].setdefault(key, []).append(one_round(ROBOTS[key], args.certificate))
+            path.write_text(json.dumps(out, indent=1))
+    for key in args.only:
+        out["environments"][key] = dict(env, speed_probe_ms_after=speed_probe())
+    path.write_text(json.dumps(out, indent=1))
     print("| robot | round | solve CPU s | with tree CPU s | verify CPU s | verify / solve | certificate | verified |")
     print("|---|---|---|---|---|---|---|---|")
     for key, runs in out["runs"].items():
         for k, run in enumerate(runs, 1):
-            print(f"| {ROBOTS[key]} | {k} | {run['solve_cpu_s']:.1f} | {run['record_cpu_s']:.1f} | "
+            rec = "-" if run["record_cpu_s"] is None else f"{run['record_cpu_s']:.1f}"
+            print(f"| {ROBOTS[key]} | {k} | {run['solve_cpu_s']:.1f} | {rec} | "
                   f"{run['verify_cpu_s']:.1f} | {run['verify_over_solve']:.2f} | "
                   f"{run['certificate_bytes'] / 1e6:.2f} MB | {run['verified']} |")
         print(f"\n{ROBOTS[key]}: " + runs[-1]["report"][-1])
