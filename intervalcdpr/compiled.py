@@ -50,7 +50,7 @@ from . import rounding
 from .expr import ABS, ADD, CONST, MUL, NEG, SQR, SQRT, SUB, VAR
 
 __all__ = ["COMPILED_OPS", "KERNEL_VERSION", "CompiledHC4", "CompiledTape", "encode", "encode_tape", "evaluate",
-           "hc4"]
+           "hc4", "rows_can_vanish"]
 
 #: Raise when the scalar kernels of :mod:`intervalcdpr.rounding` change: numba's cache of this
 #: file's functions is checked against this file only, and editing it renews the cache.
@@ -598,3 +598,36 @@ def forward_kernel(lo, hi, ops, a, b, clo, chi, out, flo, fhi):
         for j in range(len(out)):
             flo[i, j] = vl[out[j]]
             fhi[i, j] = vh[out[j]]
+
+
+@functools.partial(_jit, nogil=True)
+def rows_vanish_kernel(Alo, Ahi, blo, bhi, rows, tlo, thi, out):
+    # out[i] := 0 in b_r + sum_j A_rj T_j (interval.mul and interval.add, j in order) for every
+    # row r of rows[i]
+    n, m = rows.shape
+    k = tlo.shape[1]
+    for i in range(n):
+        can = True
+        for q in range(m):
+            r = rows[i, q]
+            slo, shi = blo[i, r], bhi[i, r]
+            for j in range(k):
+                plo, phi = mul(Alo[i, r, j], Ahi[i, r, j], tlo[i, j], thi[i, j])
+                slo, shi = add(slo, shi, plo, phi)
+            if slo > 0 or shi < 0:
+                can = False
+        out[i] = can
+
+
+def rows_can_vanish(Alo, Ahi, blo, bhi, rows, tlo, thi) -> np.ndarray:
+    """For each box ``i``: whether ``0 ∈ b_r + Σ_j A_rj T_j`` for every row ``r`` of ``rows[i]``,
+    the interval rows ``A`` (N, m, k), ``b`` (N, m) and ``T`` (N, k) evaluated with
+    :func:`intervalcdpr.interval.mul` and :func:`~intervalcdpr.interval.add` (the sum over ``j`` in
+    order), so the answer is the numpy one's for every box; False proves that no ``t ∈ T`` makes
+    those rows vanish."""
+    out = np.empty(len(rows), dtype=np.bool_)
+    rows_vanish_kernel(np.ascontiguousarray(Alo, dtype=np.float64), np.ascontiguousarray(Ahi, dtype=np.float64),
+                       np.ascontiguousarray(blo, dtype=np.float64), np.ascontiguousarray(bhi, dtype=np.float64),
+                       np.ascontiguousarray(rows, dtype=np.int64), np.ascontiguousarray(tlo, dtype=np.float64),
+                       np.ascontiguousarray(thi, dtype=np.float64), out)
+    return out

@@ -446,7 +446,6 @@ class System:
         self._jac_nodes: np.ndarray | None = None
         self._float_f = None
         self._quadratic: QuadraticForm | ValueError | None = None
-        self._compiled_eval: dict = {}     # outputs -> intervalcdpr.compiled.CompiledTape or False
         # which variables each constraint reads (for propagation wake-ups)
         self.depends = np.zeros((len(cons), self.nvars), dtype=bool)
         for i, node in enumerate(self.f_nodes):
@@ -486,37 +485,13 @@ class System:
         return self._quadratic
 
     # ------------------------------------------------------------------
-    def eval(self, lo, hi, which: Sequence[int] | None = None, kernel: str = "numpy"):
-        """Natural extension of the constraint functions: ``(flo, fhi)`` of shape (N, k).
-
-        ``kernel`` ``"compiled"`` runs the numba kernel of :func:`intervalcdpr.compiled.evaluate`
-        where every node of these outputs is one it compiles and numba is installed (the same
-        floats, bit for bit), else (and with ``"numpy"``) :meth:`Tape.forward`.
-        """
+    def eval(self, lo, hi, which: Sequence[int] | None = None):
+        """Natural extension of the constraint functions: ``(flo, fhi)`` of shape (N, k)."""
         nodes = self.f_nodes if which is None else self.f_nodes[np.asarray(which)]
-        if kernel == "compiled":
-            enc = self._compiled_outputs(tuple(int(k) for k in nodes))
-            if enc is not None:
-                from .compiled import evaluate
-                return evaluate(enc, lo, hi)
         # on the compact tape of these outputs: node arrays of the rows needed only
         tape, at = self.tape.compact(nodes)
         vlo, vhi = tape.forward(lo, hi, at)
         return vlo[at].T.copy(), vhi[at].T.copy()
-
-    def _compiled_outputs(self, nodes: tuple[int, ...]):
-        """The compiled kernel's form of the tape nodes ``nodes`` (built once), or None."""
-        cache = self.__dict__.setdefault("_compiled_eval", {})     # absent in Systems pickled before
-        got = cache.get(nodes)
-        if got is None:
-            try:
-                from . import compiled
-            except ImportError:         # numba is missing: the numpy path
-                got = False
-            else:
-                got = compiled.encode_tape(self.tape, list(nodes)) or False
-            cache[nodes] = got
-        return got or None
 
     def jacobian(self, lo, hi):
         """Interval Jacobian of the equations over each box: ``(Jlo, Jhi)`` of shape (N, neq, nvars)."""

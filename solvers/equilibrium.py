@@ -59,9 +59,11 @@ class CtcEquilibrium(Contractor):
 
     def __init__(self, form: Formulation, kernel: str = "compiled"):
         self.form = form
-        # what evaluates A(x), b(x) (System.eval's kernel): the same floats either way, so private
-        # and not part of a search's fingerprint (as CtcHC4's)
+        # what evaluates A(x), b(x) and the rows' test ("compiled": intervalcdpr.compiled where it
+        # applies, or "numpy"): the same floats either way, so private and not part of a search's
+        # fingerprint (as CtcHC4's)
         self._kernel = kernel
+        self._encoded = None
         S = form.system
         taut = form.taut
         self.k = len(taut)
@@ -98,7 +100,7 @@ class CtcEquilibrium(Contractor):
             return lo, hi
         k = self.k
         xlo, xhi = lo[live], hi[live]
-        elo, ehi = self.evaluator.eval(xlo, xhi, kernel=self._kernel)
+        elo, ehi = self._evaluate(xlo, xhi)
         n = len(live)
         Alo, Ahi = elo[:, : 6 * k].reshape(n, 6, k), ehi[:, : 6 * k].reshape(n, 6, k)
         blo, bhi = elo[:, 6 * k:], ehi[:, 6 * k:]
@@ -127,12 +129,7 @@ class CtcEquilibrium(Contractor):
         tlo, thi = ia.intersect(np.where(ok[:, None], tlo, -np.inf), np.where(ok[:, None], thi, np.inf), dlo, dhi)
         dead = np.any(tlo > thi, axis=1)
         # the other rows must be able to vanish
-        Rlo, Rhi = take(Alo, rest), take(Ahi, rest)
-        plo, phi = ia.mul(Rlo, Rhi, tlo[:, None, :], thi[:, None, :])
-        slo, shi = np.take_along_axis(blo, rest, axis=1), np.take_along_axis(bhi, rest, axis=1)
-        for j in range(k):
-            slo, shi = ia.add(slo, shi, plo[:, :, j], phi[:, :, j])
-        dead |= ok & np.any((slo > 0) | (shi < 0), axis=1)
+        dead |= ok & ~self._rows_can_vanish(Alo, Ahi, blo, bhi, rest, tlo, thi)
         # contract the tension unknowns
         nlo, nhi = xlo.copy(), xhi.copy()
         if self.u0 is None:
@@ -153,6 +150,49 @@ class CtcEquilibrium(Contractor):
         mark_empty(lo, hi, live[dead])
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi
+
+
+    def _compiled_tape(self):
+        """The kernel form of A(x), b(x) (:func:`intervalcdpr.compiled.encode_tape`, built once), or
+        None where the numpy path runs (the ``"numpy"`` kernel, numba missing, an operation it does
+        not compile)."""
+        if self._kernel != "compiled":
+            return None
+        if self._encoded is None:
+            self._encoded = False
+            try:
+                from intervalcdpr import compiled
+            except ImportError:         # numba is missing: the numpy path
+                pass
+            else:
+                self._encoded = compiled.encode_tape(self.evaluator.tape, self.evaluator.f_nodes) or False
+        return self._encoded or None
+
+    def _evaluate(self, xlo, xhi):
+        """A(x), b(x) over each box, as :meth:`System.eval <intervalcdpr.expr.System.eval>` (N, 6k + 6),
+        the same floats from either kernel."""
+        enc = self._compiled_tape()
+        if enc is not None:
+            from intervalcdpr.compiled import evaluate
+            return evaluate(enc, xlo, xhi)
+        return self.evaluator.eval(xlo, xhi)
+
+    def _rows_can_vanish(self, Alo, Ahi, blo, bhi, rows, tlo, thi) -> np.ndarray:
+        """Per box: ``0 ∈ b_r + Σ_j A_rj T_j`` for each row ``r`` of ``rows`` (the compiled kernel
+        or numpy: the same answer)."""
+        if self._kernel == "compiled":
+            try:
+                from intervalcdpr.compiled import rows_can_vanish
+            except ImportError:             # numba is missing: the numpy path
+                pass
+            else:
+                return rows_can_vanish(Alo, Ahi, blo, bhi, rows, tlo, thi)
+        take = lambda M: np.take_along_axis(M, rows[:, :, None], axis=1)  # noqa: E731
+        plo, phi = ia.mul(take(Alo), take(Ahi), tlo[:, None, :], thi[:, None, :])
+        slo, shi = np.take_along_axis(blo, rows, axis=1), np.take_along_axis(bhi, rows, axis=1)
+        for j in range(tlo.shape[1]):
+            slo, shi = ia.add(slo, shi, plo[:, :, j], phi[:, :, j])
+        return ~np.any((slo > 0) | (shi < 0), axis=1)
 
 
 def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Contractor:

@@ -1,6 +1,6 @@
 """The compiled kernels (intervalcdpr.compiled) give the numpy path's floats, bit for bit: HC4 and the
-interval forward evaluation of a tape (``System.eval(kernel="compiled")``, the equilibrium
-contractor's A(x), b(x)).
+interval forward evaluation of a tape (``compiled.evaluate``, against ``System.eval``; the
+equilibrium contractor's A(x), b(x)) and the equilibrium contractor's test that the other rows can vanish.
 
 * on batches captured from DGP searches (Berti's Example 1 and Carricato's 4-cable robot, all taut),
   as the search hands them to HC4 and to the equilibrium contractor;
@@ -111,13 +111,14 @@ def captured_equilibrium_batches(robot, taut, max_boxes):
 @pytest.mark.parametrize("robot, taut, max_boxes, least", [("berti2012-ex1", (0, 1, 2), 8_000, 5_000),
                                                             ("berti2012-ex1", (0, 2), 6_000, 50)])
 def test_compiled_evaluation_is_bit_identical_on_captured_equilibrium_batches(robot, taut, max_boxes, least):
+    from intervalcdpr.compiled import evaluate
     seen = captured_equilibrium_batches(load_robot(robot), taut, max_boxes)
     assert len(seen) >= 3 and sum(len(lo) for _, lo, _ in seen) >= least
     ctc = seen[0][0]
-    assert ctc._kernel == "compiled" and ctc.evaluator._compiled_outputs(tuple(ctc.evaluator.f_nodes)) is not None
+    assert ctc._kernel == "compiled" and ctc._compiled_tape() is not None
     for ctc, lo, hi in seen:
         nlo, nhi = ctc.evaluator.eval(lo, hi)
-        clo, chi = ctc.evaluator.eval(lo, hi, kernel="compiled")
+        clo, chi = evaluate(ctc._compiled_tape(), lo, hi)
         assert same_bits(nlo, clo) and same_bits(nhi, chi)
         # and the contractor's result (what the search sees) with either evaluation
         ctc._kernel = "numpy"
@@ -215,14 +216,43 @@ def test_compiled_hc4_is_bit_identical_on_generated_systems(problem, ratio, max_
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(problem=_problems(), subset=st.sampled_from([None, [0], [-1, 0]]))
 def test_compiled_evaluation_is_bit_identical_on_generated_systems(problem, subset):
+    from intervalcdpr.compiled import encode_tape, evaluate
     system, (lo, hi) = problem
     which = None if subset is None else [i % len(system.constraints) for i in subset]
     nlo, nhi = system.eval(lo, hi, which)
+    enc = encode_tape(system.tape, system.f_nodes if which is None else system.f_nodes[which])
+    assert enc is not None
     with np.errstate(all="ignore"):
-        clo, chi = system.eval(lo, hi, which, kernel="compiled")
-    assert system._compiled_outputs(tuple(int(k) for k in (system.f_nodes if which is None
-                                                            else system.f_nodes[which]))) is not None
+        clo, chi = evaluate(enc, lo, hi)
     assert same_bits(nlo, clo) and same_bits(nhi, chi), (lo, hi, nlo, clo, nhi, chi)
+
+
+@st.composite
+def _interval_arrays(draw, shape):
+    a = np.array([draw(_VALUES) for _ in range(int(np.prod(shape)))]).reshape(shape)
+    b = np.array([draw(_VALUES) for _ in range(int(np.prod(shape)))]).reshape(shape)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    if draw(st.booleans()):             # an empty interval somewhere
+        lo.flat[0], hi.flat[0] = INF, -INF
+    return lo, hi
+
+
+@settings(max_examples=100, deadline=None, database=None)
+@given(data=st.data(), n=st.integers(1, 4), k=st.integers(1, 3))
+def test_compiled_rows_can_vanish_is_the_numpy_answer(data, n, k):
+    """The equilibrium contractor's test that the rows left out can vanish: the compiled kernel
+    and the numpy path give the same answer on every box (infinite, huge, zero, empty bounds)."""
+    from solvers.equilibrium import CtcEquilibrium
+    from intervalcdpr.compiled import rows_can_vanish
+    Alo, Ahi = data.draw(_interval_arrays((n, 6, k)))
+    blo, bhi = data.draw(_interval_arrays((n, 6)))
+    tlo, thi = data.draw(_interval_arrays((n, k)))
+    rows = np.array([data.draw(st.permutations(range(6)))[: 6 - k] for _ in range(n)], dtype=np.int64)
+    numpy_path = CtcEquilibrium.__new__(CtcEquilibrium)
+    numpy_path._kernel = "numpy"
+    with np.errstate(all="ignore"):
+        want = numpy_path._rows_can_vanish(Alo, Ahi, blo, bhi, rows, tlo, thi)
+    assert np.array_equal(rows_can_vanish(Alo, Ahi, blo, bhi, rows, tlo, thi), want)
 
 
 def test_compiled_hc4_on_a_subset_of_constraints_and_a_batch_of_one():
@@ -237,6 +267,7 @@ def test_compiled_hc4_on_a_subset_of_constraints_and_a_batch_of_one():
 
 
 def test_systems_with_other_operations_run_the_numpy_kernel():
+    from intervalcdpr.compiled import encode_tape
     x, y = X[:2]
     for eqs in ([x / y - 1, x - 2], [sp.sin(x) - y, x + y], [x ** 3 - y, y - 1], [sp.Max(x, y) - 1, x - y]):
         S = System(eqs, [x, y])
@@ -246,9 +277,7 @@ def test_systems_with_other_operations_run_the_numpy_kernel():
         r = hc4.contract(lo, hi)
         n = CtcHC4(S, kernel="numpy").contract(lo, hi)
         assert same_bits(r[0], n[0]) and same_bits(r[1], n[1])
-        assert S._compiled_outputs(tuple(int(k) for k in S.f_nodes)) is None
-        e, f = S.eval(lo, hi, kernel="compiled"), S.eval(lo, hi)
-        assert same_bits(e[0], f[0]) and same_bits(e[1], f[1])
+        assert encode_tape(S.tape, S.f_nodes) is None
     assert CtcHC4(System([x - y], [x, y]), kernel="numpy").runs == "numpy"
 
 
