@@ -1,4 +1,4 @@
-"""The compiled HC4: one numba kernel running :class:`~intervalcdpr.contractors.CtcHC4` box by box.
+"""The compiled kernels (numba): HC4 (:class:`~intervalcdpr.contractors.CtcHC4`) box by box, tape evaluation.
 
 Why a compiled kernel. The numpy HC4 spends its time in numpy calls, not in arithmetic: a
 propagation pass over Berti's 12 R1 constraints makes about 14 800 calls on arrays of a few
@@ -22,6 +22,12 @@ Contract: bit-identical to the numpy path. For every batch the kernel returns th
   shrank by more than ``ratio`` of its width, at most ``max_passes`` sweeps, a box proven empty is
   emptied whole and left alone. The numpy path takes these decisions per box as well, so running
   the boxes one after the other changes nothing.
+
+The same scalar rules serve two more kernels, under the same contract: :func:`evaluate`, the
+interval forward evaluation of a tape's outputs over a batch (the floats of
+:meth:`Tape.forward <intervalcdpr.expr.Tape.forward>`; HC4's forward sweep is the same function,
+``forward_nodes``, so each operation has one forward rule), and :func:`rows_can_vanish`, the
+equilibrium contractor's test ``0 ∈ b_r + Σ_j A_rj T_j`` (:mod:`solvers.equilibrium`).
 
 Only the IEEE-exact operations are compiled: ``var const + - * neg sqr sqrt abs``. A system with
 any other operation in the constraints (``/``, ``min``, ``max``, integer powers and the libm

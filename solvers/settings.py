@@ -68,8 +68,9 @@ class DgpSettings:
     quadratic: bool = True
     #: at most this many sweeps of HC4 per box (>= 1), R1 and R3. docs/tuning.md#hc4_passes
     hc4_passes: int = 2
-    #: what runs HC4: ``"compiled"`` (the numba kernel of :mod:`intervalcdpr.compiled`) or
-    #: ``"numpy"``; the same floats bit for bit, so the same boxes (docs/performance.md)
+    #: what runs HC4 and the equilibrium contractor's evaluation: ``"compiled"`` (the numba kernels
+    #: of :mod:`intervalcdpr.compiled`) or ``"numpy"``; the same floats bit for bit, so the same
+    #: boxes (docs/performance.md)
     hc4_kernel: str = "compiled"
     #: unknowns per box sliced by constructive interval disjunction (3 slices each) after the first
     #: contraction (0: no CID; :class:`~intervalcdpr.contractors.CID`). docs/tuning.md#cid_variables
