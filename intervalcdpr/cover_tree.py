@@ -272,16 +272,34 @@ def encode_cover(domain_lo: np.ndarray, domain_hi: np.ndarray, trees: list,
     EMPTY leaf (:func:`merge_empty_subtrees`: smaller files, more work for the checker)."""
     d = len(domain_lo)
     unused = {(t, r): (tr.roots_lo[r], tr.roots_hi[r]) for t, tr in enumerate(trees) for r in range(len(tr.roots_lo))}
+    # the roots as arrays, for the lookups: with work sharing a search has thousands of chunk roots
+    # and as many OPEN leaves to continue, so a scan of `unused` per leaf is quadratic
+    keys = list(unused)
+    slot = {key: m for m, key in enumerate(keys)}
+    roots_lo = np.array([unused[key][0] for key in keys], float).reshape(len(keys), d)
+    roots_hi = np.array([unused[key][1] for key in keys], float).reshape(len(keys), d)
+    alive = np.ones(len(keys), bool)
+    exact: dict = {}            # a root's box as bytes -> its first slot (the usual continuation)
+    for m in range(len(keys) - 1, -1, -1):
+        exact[roots_lo[m].tobytes() + roots_hi[m].tobytes()] = m
     root_box: list[dict] = [{} for _ in trees]     # the checker's boxes of the chunks' roots
     synthetic: list = []        # SPLIT nodes of the stitching: (var, k, left ref, right ref)
     open_ref: dict = {}         # (t, i) of an OPEN node -> what continues it
 
     def fill(slo, shi, blo, bhi):
         """The reference of what covers the solver box [slo, shi] (the checker's [blo, bhi])."""
-        cands = _maximal([k for k, (lo, hi) in unused.items() if _inside(lo, hi, slo, shi)], unused)
+        m = exact.get(np.asarray(slo, float).tobytes() + np.asarray(shi, float).tobytes())
+        if m is not None and alive[m]:
+            # a root with this very box lies inside it and no other root inside it can hold it
+            # (roots partition the domain), so it is what the scan below would pick
+            cands = [keys[m]]
+        else:
+            hit = np.flatnonzero(alive & np.all(roots_lo >= slo, axis=1) & np.all(roots_hi <= shi, axis=1))
+            cands = _maximal([keys[m] for m in hit], unused)
         for key in cands:
             if np.array_equal(unused[key][0], slo) and np.array_equal(unused[key][1], shi):
                 del unused[key]
+                alive[slot[key]] = False
                 root_box[key[0]][key[1]] = (blo, bhi)
                 return ("tree", key[0], key[1])
         for j in range(d):
