@@ -836,6 +836,8 @@ def _check_subset(robot: dict, prob: dict, where: str) -> _SetCheck:
         return out
     try:
         t = decode_cover(read_field(prob, "tree", where), d)
+    except CertificateError:
+        raise                   # a malformed stream is a malformed file (exit 2), not a failed claim
     except ValueError as exc:
         # a tree that is cut or has a node too many is not a cover: the claim fails
         out.fails.append(f"the cover tree is not a tree ({exc})")

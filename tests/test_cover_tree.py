@@ -209,9 +209,9 @@ def test_a_real_tree_is_smaller_and_rebuilds_the_same_boxes(real_certificate):
         assert np.array_equal(a.view(np.uint64), b.view(np.uint64))   # bit for bit (NaN-free boxes)
 
 
-def test_a_certificate_with_a_malformed_stream_verifies_to_exit_1_or_2_never_a_traceback(real_certificate, tmp_path):
-    """Through ``intervalcdpr verify``: the checker (certify/dgp_checker.py) reports a tree it
-    cannot decode as not a cover; it never crashes."""
+def test_a_certificate_with_a_malformed_stream_is_a_malformed_file_exit_2(real_certificate, tmp_path, capsys):
+    """Through ``intervalcdpr verify``: a stream the checker cannot decode makes the file malformed
+    (exit 2, one line naming the field), never a traceback and never a mere failed claim."""
     from intervalcdpr.cli import main
     c = real_certificate
     for field, value in (("contracted", base64.b85encode(b"junk").decode()), ("encoding", 7), ("cut", "\u00e9")):
@@ -219,4 +219,6 @@ def test_a_certificate_with_a_malformed_stream_verifies_to_exit_1_or_2_never_a_t
         bad["problems"][0]["tree"][field] = value
         path = tmp_path / "bad.json"
         path.write_text(json.dumps(bad))
-        assert main(["verify", str(path)]) in (1, 2)
+        assert main(["verify", str(path)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "tree" in err[0], err
