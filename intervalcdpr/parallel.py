@@ -601,6 +601,9 @@ class _ChunkTree:
         self.vdone = sum(r["output"].volume_done for r in self.done.values())
         self.t0: float | None = None        #: when its first chunk was launched (its time budget starts)
         self.in_flight = 0
+        #: the box budgets of the chunks in flight, by name: a new chunk gets only what the search's
+        #: ``max_boxes`` leaves beside them, so a pool of workers does not overshoot it
+        self.reserved: dict[tuple, int] = {}
         self.closed = False                 #: no chunk will be launched any more
 
     def elapsed(self) -> float:
@@ -608,7 +611,7 @@ class _ChunkTree:
 
     def over_budget(self) -> bool:
         s = self.search
-        return ((s.max_boxes is not None and self.boxes >= s.max_boxes) or
+        return ((s.max_boxes is not None and self.boxes + sum(self.reserved.values()) >= s.max_boxes) or
                 (s.time_limit is not None and self.elapsed() >= s.time_limit))
 
     def next_chunk(self):
@@ -621,14 +624,17 @@ class _ChunkTree:
         cid = min(self.pending)
         clo, chi, cdepth = self.pending.pop(cid)
         s = self.search
-        budget = s.chunk_boxes if s.max_boxes is None else max(1, min(s.chunk_boxes, s.max_boxes - self.boxes))
+        left_boxes = None if s.max_boxes is None else s.max_boxes - self.boxes - sum(self.reserved.values())
+        budget = s.chunk_boxes if left_boxes is None else max(1, min(s.chunk_boxes, left_boxes))
         # a chunk stops by itself when the search's time is up (its leftover boxes are unexplored)
         left = None if s.time_limit is None else max(0.01, s.time_limit - self.elapsed())
         self.in_flight += 1
+        self.reserved[cid] = budget
         return cid, clo, chi, cdepth, budget, left
 
     def finish(self, cid: tuple, out: ChunkOutput) -> None:
         self.in_flight -= 1
+        self.reserved.pop(cid, None)
         children = [(cid + (k,), clo, chi, cdepth) for k, (clo, chi, cdepth) in
                     enumerate(split_rows(out.remaining_lo, out.remaining_hi, out.frontier_depth(), self.search.fanout))]
         # A chunk stopped by the run's budget (time, or a box budget below chunk_boxes) is used in
@@ -647,6 +653,7 @@ class _ChunkTree:
     def requeue(self, cid: tuple, clo, chi, cdepth) -> None:
         """A launched chunk that will not finish (cancelled): pending again, unexplored."""
         self.in_flight -= 1
+        self.reserved.pop(cid, None)
         self.pending[cid] = (clo, chi, cdepth)
 
     def waiting(self) -> int:

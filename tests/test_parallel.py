@@ -381,6 +381,14 @@ def test_budget_stopped_runs_report_unexplored_boxes():
     assert pav.volumes()["unexplored"] == pytest.approx(25.0)
 
 
+def test_a_pool_of_workers_keeps_to_the_box_budget():
+    # 4 chunks are launched at once (2 workers, 2 slots each): each gets what max_boxes leaves beside
+    # the budgets of the chunks in flight (100, 100, 50), not a whole chunk_boxes (400 boxes before)
+    pav = run(pave_job(), *PAVE_DOMAIN, **PAVE_KW, max_boxes=250, backend="loky", n_jobs=2)
+    assert not pav.complete and pav.stats.boxes == 250
+    assert sum(pav.volumes().values()) == pytest.approx(25.0, rel=1e-12)
+
+
 # ----------------------------------------------------------------------------
 class CountingSolveJob(SolveJob):
     calls = 0
