@@ -27,7 +27,10 @@ The same scalar rules serve two more kernels, under the same contract: :func:`ev
 interval forward evaluation of a tape's outputs over a batch (the floats of
 :meth:`Tape.forward <intervalcdpr.expr.Tape.forward>`; HC4's forward sweep is the same function,
 ``forward_nodes``, so each operation has one forward rule), and :func:`rows_can_vanish`, the
-equilibrium contractor's test ``0 ∈ b_r + Σ_j A_rj T_j`` (:mod:`solvers.equilibrium`).
+equilibrium contractor's test ``0 ∈ b_r + Σ_j A_rj T_j`` (:mod:`solvers.equilibrium`); and the
+verified linear solve :func:`solve_linear`, everything of :func:`intervalcdpr.linalg.solve` after the
+float preconditioner (which LAPACK computes, outside), system by system with the sums over the inner
+index in the numpy path's order, so the same enclosures and the same proofs (``ok``).
 
 Only the IEEE-exact operations are compiled: ``var const + - * neg sqr sqrt abs``. A system with
 any other operation in the constraints (``/``, ``min``, ``max``, integer powers and the libm
@@ -56,7 +59,7 @@ from . import rounding
 from .expr import ABS, ADD, CONST, MUL, NEG, SQR, SQRT, SUB, VAR
 
 __all__ = ["COMPILED_OPS", "KERNEL_VERSION", "CompiledHC4", "CompiledTape", "encode", "encode_tape", "evaluate",
-           "hc4", "rows_can_vanish"]
+           "hc4", "rows_can_vanish", "solve_linear"]
 
 #: Raise when the scalar kernels of :mod:`intervalcdpr.rounding` change: numba's cache of this
 #: file's functions is checked against this file only, and editing it renews the cache.
@@ -206,6 +209,8 @@ fmin = _jit(rounding.min_scalar)
 fmax = _jit(rounding.max_scalar)
 inf = np.inf
 ninf = -np.inf
+nan = np.nan
+big = float(np.finfo(np.float64).max)
 
 
 @_jit
@@ -637,3 +642,187 @@ def rows_can_vanish(Alo, Ahi, blo, bhi, rows, tlo, thi) -> np.ndarray:
                        np.ascontiguousarray(rows, dtype=np.int64), np.ascontiguousarray(tlo, dtype=np.float64),
                        np.ascontiguousarray(thi, dtype=np.float64), out)
     return out
+
+
+# the verified linear solve (intervalcdpr.linalg.solve), one system at a time ---------------------
+@_jit
+def midpoint(lo, hi):
+    # interval.mid of one interval: np.clip(lo/2 + hi/2, lo, hi) as numpy's clip loop computes it,
+    # min(max(x, lo), hi) with a NaN first operand kept (so of equal zeros the bound's sign), then
+    # its rules for unbounded and empty intervals
+    x = lo / 2 + hi / 2
+    t = x if (x != x or x > lo) else lo
+    m = t if (t != t or t < hi) else hi
+    if lo == ninf and hi == inf:
+        m = 0.0
+    if lo == ninf and np.isfinite(hi):
+        m = -big
+    if np.isfinite(lo) and hi == inf:
+        m = big
+    if lo > hi:
+        m = nan
+    return m
+
+@_jit
+def mul_point(p, blo, bhi):
+    # linalg._mul_point of one entry: {p b : b in B} for a finite float p (two products, the
+    # sign of p picks the ends, the same zero rules)
+    x = p * blo
+    y = p * bhi
+    x = 0.0 if x != x else x            # 0 * inf = 0
+    y = 0.0 if y != y else y
+    pos = p >= 0
+    lo = x if pos else y
+    hi = y if pos else x
+    olo = step_down(lo, 1)
+    ohi = step_up(hi, 1)
+    if lo == 0.0 and (p == 0.0 or (blo if pos else bhi) == 0.0 or not np.signbit(lo)):
+        olo = 0.0
+    if hi == 0.0 and (p == 0.0 or (bhi if pos else blo) == 0.0 or np.signbit(hi)):
+        ohi = 0.0
+    if blo > bhi:
+        return inf, ninf
+    return olo, ohi
+
+@_jit
+def _interior(alo, ahi, blo, bhi):
+    # interval.is_interior: A in int(B), an infinite end of B open
+    left = (blo < alo) or (blo == ninf)
+    right = (ahi < bhi) or (bhi == inf)
+    return (alo > ahi) or (left and right and (blo <= bhi))
+
+@functools.partial(_jit, nogil=True)
+def solve_kernel(alo, ahi, blo, bhi, c, max_iter, infl_rel, infl_abs, xlo, xhi, ok):
+    # linalg.solve system by system, every step the numpy path's step for one system: the same
+    # floats in the same order (sums over the inner index j = 0 .. n-1), so the same xlo, xhi, ok;
+    # c is the float preconditioner (inv_mid, LAPACK), computed by the caller
+    nb, n = blo.shape
+    am = np.empty((n, n))
+    Rlo = np.empty((n, n))
+    Rhi = np.empty((n, n))
+    bm = np.empty(n)
+    xt = np.empty(n)
+    xt2 = np.empty(n)
+    r = np.empty(n)
+    rlo = np.empty(n)
+    rhi = np.empty(n)
+    zlo0 = np.empty(n)
+    zhi0 = np.empty(n)
+    zlo = np.empty(n)
+    zhi = np.empty(n)
+    ilo = np.empty(n)
+    ihi = np.empty(n)
+    klo = np.empty(n)
+    khi = np.empty(n)
+    for s in range(nb):
+        valid = True
+        for i in range(n):
+            if blo[s, i] > bhi[s, i]:
+                valid = False
+            for j in range(n):
+                if alo[s, i, j] > ahi[s, i, j]:
+                    valid = False
+        if not valid:               # an empty entry: ok False, the entire line
+            continue
+        for i in range(n):
+            bm[i] = midpoint(blo[s, i], bhi[s, i])
+            for j in range(n):
+                am[i, j] = midpoint(alo[s, i, j], ahi[s, i, j])
+        # x~ = C mid b plus one residual correction (_float_matvec), kept where finite, else 0
+        for i in range(n):
+            acc = c[s, i, 0] * bm[0]
+            for j in range(1, n):
+                acc = acc + c[s, i, j] * bm[j]
+            xt[i] = acc
+        for i in range(n):
+            acc = am[i, 0] * xt[0]
+            for j in range(1, n):
+                acc = acc + am[i, j] * xt[j]
+            r[i] = bm[i] - acc
+        finite = True
+        for i in range(n):
+            acc = c[s, i, 0] * r[0]
+            for j in range(1, n):
+                acc = acc + c[s, i, j] * r[j]
+            xt2[i] = xt[i] + acc
+            finite = finite and np.isfinite(xt2[i])
+        if finite:
+            xt[:] = xt2
+        finite = True
+        for i in range(n):
+            finite = finite and np.isfinite(xt[i])
+        if not finite:
+            xt[:] = 0.0
+        # [z] = C ([b] - [A] x~)   (_interval_times_point_vector, sub, matmul_point)
+        for i in range(n):
+            plo, phi = mul_point(xt[0], alo[s, i, 0], ahi[s, i, 0])
+            for j in range(1, n):
+                tlo, thi = mul_point(xt[j], alo[s, i, j], ahi[s, i, j])
+                plo, phi = add(plo, phi, tlo, thi)
+            rlo[i], rhi[i] = sub(blo[s, i], bhi[s, i], plo, phi)
+        finite = True
+        for i in range(n):
+            plo, phi = mul_point(c[s, i, 0], rlo[0], rhi[0])
+            for j in range(1, n):
+                tlo, thi = mul_point(c[s, i, j], rlo[j], rhi[j])
+                plo, phi = add(plo, phi, tlo, thi)
+            zlo0[i], zhi0[i] = plo, phi
+            finite = finite and np.isfinite(plo) and np.isfinite(phi)
+        if not finite:
+            continue
+        # [R] = I - C [A]   (_residual_matrix)
+        for i in range(n):
+            for col in range(n):
+                plo, phi = mul_point(c[s, i, 0], alo[s, 0, col], ahi[s, 0, col])
+                for j in range(1, n):
+                    tlo, thi = mul_point(c[s, i, j], alo[s, j, col], ahi[s, j, col])
+                    plo, phi = add(plo, phi, tlo, thi)
+                e = 1.0 if i == col else 0.0
+                Rlo[i, col], Rhi[i, col] = sub(e, e, plo, phi)
+        # Krawczyk steps on the epsilon-inflated box until Z is inside the interior of Z^
+        zlo[:] = zlo0
+        zhi[:] = zhi0
+        for _ in range(max_iter):
+            for i in range(n):
+                e = (infl_rel * zhi[i] - infl_rel * zlo[i]) + infl_abs
+                ilo[i] = zlo[i] - e
+                ihi[i] = zhi[i] + e
+            inside = True
+            kfinite = True
+            for i in range(n):
+                plo, phi = mul(Rlo[i, 0], Rhi[i, 0], ilo[0], ihi[0])
+                for j in range(1, n):
+                    tlo, thi = mul(Rlo[i, j], Rhi[i, j], ilo[j], ihi[j])
+                    plo, phi = add(plo, phi, tlo, thi)
+                plo, phi = add(zlo0[i], zhi0[i], plo, phi)
+                klo[i], khi[i] = plo, phi
+                fin = np.isfinite(plo) and np.isfinite(phi)
+                kfinite = kfinite and fin
+                inside = (inside and fin and np.isfinite(ilo[i]) and np.isfinite(ihi[i])
+                          and _interior(plo, phi, ilo[i], ihi[i]) and not plo > phi)
+            if inside:
+                ok[s] = True
+                for i in range(n):
+                    xlo[s, i], xhi[s, i] = add(xt[i], xt[i], klo[i], khi[i])
+                break
+            if not kfinite:
+                break
+            zlo[:] = klo
+            zhi[:] = khi
+
+
+def solve_linear(alo, ahi, blo, bhi, c, max_iter: int, infl_rel: float, infl_abs: float):
+    """The verified solve of :func:`intervalcdpr.linalg.solve` after its preconditioner, the
+    function passed as its ``kernel`` (``solve(..., kernel=solve_linear)``): on flat batches
+    ``[A]`` (N, n, n), ``[b]`` (N, n) with n >= 1, ``c`` (N, n, n) the finite float preconditioners
+    (:func:`~intervalcdpr.linalg.inv_mid`; any finite float matrices keep the proof), ``max_iter``
+    Krawczyk steps on boxes ε-inflated by ``infl_rel`` of their width plus ``infl_abs``. Returns
+    ``(xlo, xhi, ok)``, the numpy path's floats bit for bit: where ``ok``, every ``A ∈ [A]`` is
+    nonsingular and ``{x : A x = b, A ∈ [A], b ∈ [b]} ⊆ [xlo, xhi]``; elsewhere the entire line."""
+    f = lambda x: np.ascontiguousarray(x, dtype=np.float64)   # noqa: E731
+    nb, n = np.shape(blo)
+    xlo = np.full((nb, n), ninf)
+    xhi = np.full((nb, n), inf)
+    ok = np.zeros(nb, dtype=np.bool_)
+    solve_kernel(f(alo), f(ahi), f(blo), f(bhi), f(c), int(max_iter), float(infl_rel), float(infl_abs), xlo, xhi, ok)
+    return xlo, xhi, ok

@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .rounding import TINY, down, down_finite, higham_gamma, up, up_finite, up_nonneg
+from .errors import InputError
 from .interval import add, is_interior, mag, mid, mul, sub
 
 __all__ = [
@@ -347,7 +348,7 @@ _INFL_REL = 0.05
 _INFL_ABS = 1e-300
 
 
-def solve(alo, ahi, blo, bhi, max_iter: int = 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def solve(alo, ahi, blo, bhi, max_iter: int = 20, kernel=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Verified enclosure of the solution set of interval linear systems ``[A] x = [b]``.
 
     ``[A]`` has shape ``(..., n, n)`` and ``[b]`` shape ``(..., n)``; batch
@@ -385,6 +386,17 @@ def solve(alo, ahi, blo, bhi, max_iter: int = 20) -> tuple[np.ndarray, np.ndarra
         Krawczyk steps before giving up (default 20). Well-conditioned systems
         pass in one or two; raising it helps only when ``ρ(|[R]|)`` is close
         to 1. A failing item costs ``max_iter`` steps.
+    kernel:
+        What runs everything after the float preconditioner ``C`` (which LAPACK
+        computes either way): None (default) batched numpy operations, or a
+        function with the contract of :func:`intervalcdpr.compiled.solve_linear`
+        (the numba kernel: one system at a time, the same floats in the same
+        order, so the same ``(xlo, xhi, ok)`` bit for bit; it pays on many
+        small systems, where the numpy loop makes hundreds of numpy calls per
+        batch), called as ``kernel(alo, ahi, blo, bhi, C, max_iter, rel, abs)``
+        on the flattened batch with this function's ε-inflation. Passed in,
+        not imported here: :mod:`intervalcdpr.compiled` reads the tapes of
+        :mod:`intervalcdpr.expr`, which builds on this module.
 
     >>> import numpy as np
     >>> A = np.array([[4.0, 1.0], [1.0, 3.0]])
@@ -395,6 +407,9 @@ def solve(alo, ahi, blo, bhi, max_iter: int = 20) -> tuple[np.ndarray, np.ndarra
     ...            np.ones(2), np.ones(2))[2])  # contains a singular matrix
     False
     """
+    if kernel is not None and not callable(kernel):
+        raise InputError(f"solve.kernel: expected None or a solve kernel (intervalcdpr.compiled.solve_linear), "
+                         f"got {kernel!r}")
     alo, ahi, blo, bhi = _arr(alo), _arr(ahi), _arr(blo), _arr(bhi)
     if alo.shape != ahi.shape or blo.shape != bhi.shape:
         raise ValueError("solve: lo and hi of an operand must have the same shape")
@@ -415,8 +430,11 @@ def solve(alo, ahi, blo, bhi, max_iter: int = 20) -> tuple[np.ndarray, np.ndarra
     if n == 0:
         return xlo.reshape(batch + (0,)), xhi.reshape(batch + (0,)), np.ones(batch, dtype=bool)
 
-    valid = ~((alo > ahi).any(axis=(-2, -1)) | (blo > bhi).any(axis=-1))
     c, _ = inv_mid(alo, ahi)
+    if kernel is not None:
+        xlo, xhi, ok = kernel(alo, ahi, blo, bhi, c, max_iter, _INFL_REL, _INFL_ABS)
+        return xlo.reshape(batch + (n,)), xhi.reshape(batch + (n,)), ok.reshape(batch)
+    valid = ~((alo > ahi).any(axis=(-2, -1)) | (blo > bhi).any(axis=-1))
     am, bm = mid(alo, ahi), mid(blo, bhi)
     with np.errstate(all="ignore"):
         xt = _float_matvec(c, bm)

@@ -59,9 +59,9 @@ class CtcEquilibrium(Contractor):
 
     def __init__(self, form: Formulation, kernel: str = "compiled"):
         self.form = form
-        # what evaluates A(x), b(x) and the rows' test ("compiled": intervalcdpr.compiled where it
-        # applies, or "numpy"): the same floats either way, so private and not part of a search's
-        # fingerprint (as CtcHC4's)
+        # what evaluates A(x), b(x), solves for the tensions and runs the rows' test ("compiled":
+        # intervalcdpr.compiled where it applies, or "numpy"): the same floats either way, so
+        # private and not part of a search's fingerprint (as CtcHC4's)
         self._kernel = kernel
         self._encoded = None
         S = form.system
@@ -118,7 +118,7 @@ class CtcEquilibrium(Contractor):
         Slo, Shi = take(Alo, best), take(Ahi, best)
         rhs_lo = -np.take_along_axis(bhi, best, axis=1)
         rhs_hi = -np.take_along_axis(blo, best, axis=1)
-        tlo, thi, ok = solve(Slo, Shi, rhs_lo, rhs_hi)
+        tlo, thi, ok = solve(Slo, Shi, rhs_lo, rhs_hi, kernel=self._solve_kernel())
         ok &= finite
         # the tension domain of the box, as t = tau/|F|
         if self.u0 is None:
@@ -167,6 +167,18 @@ class CtcEquilibrium(Contractor):
             else:
                 self._encoded = compiled.encode_tape(self.evaluator.tape, self.evaluator.f_nodes) or False
         return self._encoded or None
+
+    def _solve_kernel(self):
+        """What runs the verified solve after its preconditioner (``linalg.solve``'s ``kernel``):
+        :func:`intervalcdpr.compiled.solve_linear`, or None (numpy) for the ``"numpy"`` kernel or
+        without numba; the same floats either way."""
+        if self._kernel != "compiled":
+            return None
+        try:
+            from intervalcdpr.compiled import solve_linear
+        except ImportError:             # numba is missing: the numpy path
+            return None
+        return solve_linear
 
     def _evaluate(self, xlo, xhi):
         """A(x), b(x) over each box, as :meth:`System.eval <intervalcdpr.expr.System.eval>` (N, 6k + 6),

@@ -1,6 +1,9 @@
 """The compiled kernels (intervalcdpr.compiled) give the numpy path's floats, bit for bit: HC4 and the
 interval forward evaluation of a tape (``compiled.evaluate``, against ``System.eval``; the
-equilibrium contractor's A(x), b(x)) and the equilibrium contractor's test that the other rows can vanish.
+equilibrium contractor's A(x), b(x)), the equilibrium contractor's test that the other rows can vanish,
+and the verified linear solve (``linalg.solve(kernel=compiled.solve_linear)``, which the equilibrium
+contractor runs; its inclusion property is tested here too, against exact rational solves of sampled
+systems).
 
 * on batches captured from DGP searches (Berti's Example 1 and Carricato's 4-cable robot, all taut),
   as the search hands them to HC4 and to the equilibrium contractor;
@@ -302,3 +305,180 @@ def test_scalar_rounding_kernels_equal_the_array_kernels(x, y, k):
     assert same_bits(np.array([rounding.min_scalar(x, y)]), np.minimum(a, b)) or (np.isnan(x) or np.isnan(y))
     assert same_bits(np.array([rounding.max_scalar(x, y)]), np.maximum(a, b)) or (np.isnan(x) or np.isnan(y))
     assert np.isnan(rounding.min_scalar(x, y)) == bool(np.isnan(np.minimum(a, b))[0])
+
+
+# --- the verified linear solve (linalg.solve, kernel=compiled.solve_linear) ---------------------
+
+def assert_same_solve(alo, ahi, blo, bhi, **kw):
+    from intervalcdpr.compiled import solve_linear
+    from intervalcdpr.linalg import solve
+    with np.errstate(all="ignore"):
+        want = solve(alo, ahi, blo, bhi, **kw)
+        got = solve(alo, ahi, blo, bhi, kernel=solve_linear, **kw)
+    assert np.array_equal(want[2], got[2]), (want[2], got[2])
+    bad = np.flatnonzero(np.any(want[0].view(np.int64) != got[0].view(np.int64), axis=-1)
+                         | np.any(want[1].view(np.int64) != got[1].view(np.int64), axis=-1))
+    assert bad.size == 0, (alo[bad[:1]], ahi[bad[:1]], blo[bad[:1]], bhi[bad[:1]], want[0][bad[:1]], got[0][bad[:1]],
+                           want[1][bad[:1]], got[1][bad[:1]])
+    return want
+
+
+def captured_solve_inputs(robot, taut, max_boxes):
+    """The interval systems the equilibrium contractor hands its verified solve in a DGP search."""
+    import solvers.equilibrium as eq
+    seen = []
+    original = eq.solve
+
+    def keep(alo, ahi, blo, bhi, **kw):
+        seen.append((tuple(np.array(x) for x in (alo, ahi, blo, bhi)), kw.get("kernel")))
+        return original(alo, ahi, blo, bhi, **kw)
+
+    eq.solve = keep
+    try:
+        solve_dgp(robot, taut=[taut], max_boxes=max_boxes)
+    finally:
+        eq.solve = original
+    return seen
+
+
+@pytest.mark.parametrize("robot, taut, max_boxes, least", [("berti2012-ex1", (0, 1, 2), 8_000, 5_000),
+                                                            ("berti2012-ex1", (0, 2), 6_000, 5)])
+def test_compiled_solve_is_bit_identical_on_captured_equilibrium_batches(robot, taut, max_boxes, least):
+    from intervalcdpr.compiled import solve_linear
+    seen = captured_solve_inputs(load_robot(robot), taut, max_boxes)
+    assert len(seen) >= 3 and sum(len(s[0][0]) for s in seen) >= least
+    assert all(kernel is solve_linear for _, kernel in seen)     # the contractor runs the compiled solve
+    proven = refused = 0
+    for (alo, ahi, blo, bhi), _ in seen:
+        _, _, ok = assert_same_solve(alo, ahi, blo, bhi)
+        proven += int(ok.sum())
+        refused += int((~ok).sum())
+    assert proven > 0 and (refused > 0 or len(taut) == 2)      # both outcomes were compared
+
+
+def _awkward_systems(draw, nb, n):
+    """Entries anywhere among the awkward values (zeros of both signs, subnormals, huge, infinite),
+    some empty."""
+    alo, ahi = draw(_interval_arrays((nb, n, n)))
+    blo, bhi = draw(_interval_arrays((nb, n)))
+    return alo, ahi, blo, bhi
+
+
+def _conditioned_systems(draw, nb, n, singular):
+    """Systems around a point matrix (diagonally dominant, or singular: rank one), radii from 0 to
+    wide, so that the proof succeeds, fails in the iteration, or fails at once."""
+    seed = draw(st.integers(0, 2 ** 32 - 1))
+    rng = np.random.default_rng(seed)
+    if singular:
+        m = rng.normal(size=(nb, n, 1)) * rng.normal(size=(nb, 1, n))
+    else:
+        m = rng.normal(size=(nb, n, n)) + 2.0 * n * np.eye(n) * rng.choice([-1.0, 1.0], size=(nb, 1, 1))
+    scale = 10.0 ** draw(st.sampled_from([-300, -5, 0, 5, 300]))
+    rad = draw(st.sampled_from([0.0, 2.0 ** -52, 1e-8, 1e-3, 0.3, 10.0]))
+    b = rng.normal(size=(nb, n)) * draw(st.sampled_from([0.0, 1.0, 1e-310, 1e300]))
+    ra = rad * rng.random((nb, n, n)) * scale
+    rb = rad * rng.random((nb, n))
+    m = m * scale
+    return m - ra, m + ra, b - rb, b + rb
+
+
+@st.composite
+def _linear_systems(draw):
+    nb, n = draw(st.integers(1, 5)), draw(st.integers(1, 4))
+    kind = draw(st.sampled_from(["awkward", "conditioned", "singular"]))
+    if kind == "awkward":
+        return _awkward_systems(draw, nb, n)
+    with np.errstate(all="ignore"):
+        return _conditioned_systems(draw, nb, n, kind == "singular")
+
+
+@settings(max_examples=150, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
+@given(system=_linear_systems(), max_iter=st.sampled_from([1, 2, 20]))
+def test_compiled_solve_is_bit_identical_on_generated_systems(system, max_iter):
+    assert_same_solve(*system, max_iter=max_iter)
+
+
+def test_compiled_solve_edge_cases():
+    from intervalcdpr.linalg import solve
+    one, e = np.ones((1, 1)), np.eye(2)
+    cases = [
+        (e, e, np.array([1.0, -0.0]), np.array([1.0, 0.0])),                       # signed zeros
+        (e, e, np.array([-0.0, -0.0]), np.array([2.0 ** -1074, 0.0])),             # mid of [-0, tiny] is -0
+        (np.array([[1.0, 1.0], [1.0, 0.5]]), np.array([[1.0, 1.0], [1.0, 1.5]]),   # holds a singular matrix
+         np.ones(2), np.ones(2)),
+        (np.array([[1.0, 1.0], [1.0, 1.0]]),) * 2 + (np.ones(2), np.ones(2)),       # singular point matrix
+        (np.zeros((2, 2)), np.zeros((2, 2)), np.ones(2), np.ones(2)),
+        (e, e, np.array([1.0, -INF]), np.array([1.0, 1.0])),                        # an infinite end
+        (np.array([[1.0, -INF], [0.0, 1.0]]), np.array([[1.0, INF], [0.0, 1.0]]), np.ones(2), np.ones(2)),
+        (e, e, np.array([1.0, INF]), np.array([1.0, -INF])),                        # an empty entry
+        (one, one, np.array([-1e308]), np.array([1e308])),                           # overflow of x~ + Z
+        (one * 2.0 ** -1074, one * 2.0 ** -1074, np.array([2.0 ** -1074]), np.array([2.0 ** -1074])),
+        (one * 1e-300, one * 1e-300, np.array([1e300]), np.array([1e300])),
+    ]
+    for alo, ahi, blo, bhi in cases:
+        assert_same_solve(alo, ahi, blo, bhi)
+        assert_same_solve(alo[None], ahi[None], blo[None], bhi[None])
+    # broadcasting: one matrix, a batch of right-hand sides
+    A = np.array([[4.0, 1.0], [1.0, 3.0]])
+    b = np.array([[1.0, 2.0], [0.0, -0.0], [1e300, -1e300]])
+    xlo, xhi, ok = assert_same_solve(A - 0.01, A + 0.01, b, b)
+    assert xlo.shape == (3, 2) and ok.all()
+    assert assert_same_solve(A, A, b[0], b[0])[0].shape == (2,)
+
+
+def _exact_solution(a, b):
+    """The exact solution of the float system ``a x = b`` as Fractions (None if singular)."""
+    from fractions import Fraction
+    n = len(b)
+    m = [[Fraction(float(a[i][j])) for j in range(n)] + [Fraction(float(b[i]))] for i in range(n)]
+    for col in range(n):
+        piv = next((r for r in range(col, n) if m[r][col] != 0), None)
+        if piv is None:
+            return None
+        m[col], m[piv] = m[piv], m[col]
+        for r in range(n):
+            if r != col and m[r][col] != 0:
+                f = m[r][col] / m[col][col]
+                m[r] = [x - f * y for x, y in zip(m[r], m[col])]
+    return [m[i][n] / m[i][i] for i in range(n)]
+
+
+@settings(max_examples=60, deadline=None, database=None)
+@given(n=st.integers(1, 4), log_rad=st.integers(-12, -1), seed=st.integers(0, 2 ** 32 - 1))
+def test_compiled_solve_encloses_the_solutions_of_sampled_systems(n, log_rad, seed):
+    """Where the compiled solve says ok, the exact rational solution of every sampled A ∈ [A],
+    b ∈ [b] (corners and random points) lies in [xlo, xhi]; where not, the entire line."""
+    from fractions import Fraction
+    from intervalcdpr.compiled import solve_linear
+    from intervalcdpr.linalg import solve
+    rng = np.random.default_rng(seed)
+    nb = 4
+    dominant = rng.random(nb) < 0.5
+    a = rng.normal(size=(nb, n, n)) + np.where(dominant[:, None, None], 2.0 * n * np.eye(n), 0.0)
+    b = rng.normal(size=(nb, n))
+    r = 10.0 ** log_rad
+    alo, ahi = a - r * rng.random(a.shape), a + r * rng.random(a.shape)
+    blo, bhi = b - r * rng.random(b.shape), b + r * rng.random(b.shape)
+    xlo, xhi, ok = solve(alo, ahi, blo, bhi, kernel=solve_linear)
+    if log_rad <= -6:
+        assert ok[dominant].all()               # well-conditioned thin systems are proven
+    for s in range(nb):
+        if not ok[s]:
+            assert (xlo[s] == -INF).all() and (xhi[s] == INF).all()
+            continue
+        assert np.isfinite(xlo[s]).all() and np.isfinite(xhi[s]).all()
+        for t in range(6):
+            pick = rng.random((n, n)) if t >= 2 else np.full((n, n), float(t))
+            pb = rng.random(n) if t >= 2 else np.full(n, float(1 - t))
+            A = alo[s] + pick * (ahi[s] - alo[s])
+            A = np.minimum(np.maximum(A, alo[s]), ahi[s])
+            B = np.minimum(np.maximum(blo[s] + pb * (bhi[s] - blo[s]), blo[s]), bhi[s])
+            x = _exact_solution(A, B)
+            assert x is not None                   # ok proves every A in [A] regular
+            assert all(Fraction(xlo[s, i]) <= x[i] <= Fraction(xhi[s, i]) for i in range(n)), (s, t)
+
+
+def test_the_solve_kernel_is_validated():
+    from intervalcdpr.linalg import solve
+    with pytest.raises(InputError, match="solve.kernel"):
+        solve(np.eye(2), np.eye(2), np.ones(2), np.ones(2), kernel="compiled")
