@@ -498,7 +498,7 @@ def _dot_point(clo, chi, V):
 # ----------------------------------------------------------------------------
 
 def affine_margin_tensions(W, Tc, r, tmin, tmax, iters: tuple = (8, 8), eps: tuple = (0.1, 0.02),
-                           mus: tuple = (1e-2, 1e-3)):
+                           mus: tuple = (1e-2, 1e-3), kernel: str = "numpy"):
     """Float tensions affine in the target, ``tau(T) = tau0 + R (T - Tc)`` with ``W tau0 = Tc``,
     ``W R = I``, and a large robust margin over the wrench box ``|T - Tc|_k <= r_k``, vectorized
     over the batch (no LP solver; nothing is proven with them).
@@ -515,8 +515,12 @@ def affine_margin_tensions(W, Tc, r, tmin, tmax, iters: tuple = (8, 8), eps: tup
     box the defaults came within 0.42 N of the per-vertex LP margin at the median, 2.4 N at the
     90th percentile, of the feasible poses; the best affine family, by an LP on 40 of them, was
     0.18 N below the per-vertex margin at the median).
+    ``kernel``: ``"numpy"`` (batched numpy iterations) or ``"compiled"`` (the same iterations box by
+    box, :func:`certify.wfw_kernels.affine_tension_newton`; equal up to summation order).
     Returns ``(tau0 (B, m), R (B, m, n), s (B,))`` with ``s`` the exact robust margin of
     the result (negative: this affine family has no admissible member)."""
+    if kernel not in ("numpy", "compiled"):
+        raise ValueError(f"kernel: expected 'numpy' or 'compiled', got {kernel!r}")
     B, n, m = W.shape
     k = m - n
     tmin = np.broadcast_to(np.asarray(tmin, float), (m,))
@@ -527,6 +531,12 @@ def affine_margin_tensions(W, Tc, r, tmin, tmax, iters: tuple = (8, 8), eps: tup
         Wp = np.einsum("bim,bi,bni->bmn", Vt[:, :n, :], 1.0 / S, U)                   # W^+ (B, m, n)
     tc = np.einsum("bmn,bn->bm", Wp, Tc)
     Nb = np.swapaxes(Vt[:, n:, :], 1, 2)                                                # (B, m, k)
+    if kernel == "compiled":
+        from .wfw_kernels import affine_tension_newton
+
+        tau0, R = affine_tension_newton(tc, Wp, Nb, r, tmin, tmax, iters, eps, mus)
+        s = (np.minimum(tau0 - tmin, tmax - tau0) - np.abs(R) @ r).min(axis=1)
+        return tau0, R, s
     q = k * (n + 1) + 1
     NN = (Nb[:, :, :, None] * Nb[:, :, None, :]).reshape(B, m, k * k)                    # N_j N_j^T
 
@@ -728,6 +738,9 @@ class WFWClassifier:
         self.difference_normals = n == 3
         #: settings of the witness test's tension solver (:func:`affine_margin_tensions`)
         self.witness_solver = {"iters": (8, 8), "eps": (0.1, 0.02), "mus": (1e-2, 1e-3)}
+        #: the witness test's float heuristics (centre facets, tension solve): "compiled"
+        #: (:mod:`certify.wfw_kernels`) or "numpy" (the reference); the proofs are the same either way
+        self.witness_kernel = "compiled"
         #: the witness test skips (leaves UNKNOWN) the boxes whose float first-order estimate of the
         #: tension (INNER) or support (OUTER) variation exceeds this factor times the centre's margin;
         #: chosen so that no box proven on 8000 random IPAnema 1 boxes of 0.05-0.4 m was skipped
@@ -1117,13 +1130,20 @@ class WFWClassifier:
         vertex (hence, by convexity, every wrench of the required set) is balanced with admissible
         tensions at every pose of the box."""
         N, n = len(xlo), self.n
-        Llo, Lhi = X[2], X[3]
         S, Fr = self._witness_basis(Wf)
         # [sig_F^c ; Phi^T] = [tau^0_F ; R_F^T] / L_F(m)
         LfF = np.take_along_axis(Lf, Fr, axis=1)
         coef = np.concatenate([np.take_along_axis(tau0, Fr, axis=1)[:, None, :],
                                np.swapaxes(np.take_along_axis(R, Fr[:, :, None], axis=1), 1, 2)], axis=1)
         coef = coef / LfF[:, None, :]                                                # (N, 1 + n, m - n)
+        if self.witness_kernel == "compiled":
+            from .wfw_kernels import witness_inner
+
+            return witness_inner(xlo, xhi, S, Fr, coef, self._centre_target, self._vertex_offsets, self.alo,
+                                 self.ahi, self.rlo, self.rhi, self.Elo, self.Ehi, self.tmin, self.tmax)[0]
+        if X is None:
+            X = self._columns_and_lengths(xlo, xhi)
+        Llo, Lhi = X[2], X[3]
         T = np.concatenate([np.broadcast_to(self._centre_target, (N, 1, n)),
                             np.broadcast_to(np.eye(n), (N, n, n))], axis=1)          # (N, 1 + n, n)
         (centre, c1, rest, sX, LS), ok = self._basis_tension_forms(xlo, xhi, X, S, Fr, T, coef)
@@ -1275,6 +1295,13 @@ class WFWClassifier:
         ``c . T_p <= h(c)`` for all of them. Returns the direction of largest violation
         ``(max_p c . T_p - h(c)) / |c|`` per box (N, n) and that violation (N,) (``<= 0``: the centre is
         in the WFW, up to float rounding)."""
+        if self.witness_kernel == "compiled":
+            from .wfw_kernels import centre_facets, facet_tables
+
+            if not hasattr(self, "_facet_tables"):
+                self._facet_tables = facet_tables(self.plan)
+            return centre_facets(self._facet_tables, Wf, self.tmin, self.tmax, self.V, self._box_centre,
+                                 self._box_radius, self._targets_are_box)
         c = self.plan.normals_float(Wf)                                               # (N, K, n)
         return self._most_violated(Wf, np.concatenate([c, -c], axis=1))               # (N, 2K, n)
 
@@ -1299,7 +1326,8 @@ class WFWClassifier:
         over the vertices' bounding box (:func:`affine_margin_tensions`; heuristic: the proof is
         :meth:`_witness_inner`). Returns ``(tau0 (N, m), R (N, m, n), s (N,))``."""
         Tc = np.broadcast_to(self._centre_target, (len(Wf), self.n))
-        return affine_margin_tensions(Wf, Tc, self._target_radius, self.tmin, self.tmax, **self.witness_solver)
+        return affine_margin_tensions(Wf, Tc, self._target_radius, self.tmin, self.tmax, **self.witness_solver,
+                                      kernel=self.witness_kernel)
 
     def _column_slopes(self, Wf, Lf):
         """Float derivatives ``dw_j/dx`` (N, m, n, d) of the unit columns at the centres:
@@ -1390,8 +1418,7 @@ class WFWClassifier:
             k = ~self._inner_hopeless(xlo[i], xhi[i], Wf[i], Lf[i], tau0, R)
             i, tau0, R = i[k], tau0[k], R[k]
         if len(i):
-            X = self._columns_and_lengths(xlo[i], xhi[i])
-            v[i[self._witness_inner(xlo[i], xhi[i], X, Wf[i], Lf[i], tau0, R)]] = _INNER
+            v[i[self._witness_inner(xlo[i], xhi[i], None, Wf[i], Lf[i], tau0, R)]] = _INNER
         j = np.flatnonzero(viol > 0)
         if len(j):
             j = j[~self._outer_hopeless(xlo[j], xhi[j], Wf[j], Lf[j], cdir[j], viol[j])]
