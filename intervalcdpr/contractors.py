@@ -460,20 +460,30 @@ class CtcCID(Contractor):
     Trombettoni & Chabert (CP 2007), ibex's ``CtcCID``, with ibex's ACID choice
     of variables by smear; all slices of all boxes go to ``sub`` as one batch.
 
+    With ``gain`` > 0 the number of variables adapts per box: variable r + 1 is
+    sliced on a box only if slicing variable r shrank some coordinate of it by
+    more than ``gain`` of its width (and did not refute it). ibex's ACID learns
+    that number from the same gains averaged over past nodes; deciding it per
+    box from the box's own gain keeps each box's result independent of its
+    batch and of the run's history (so serial, parallel and resumed searches
+    process the same boxes). ``gain`` 0 slices every box on all ``variables``.
+
     Contract: the slices cover X (consecutive slices share their cut), and
     ``sub`` keeps every point of ``S`` in each slice, so the hull keeps
     ``X ∩ S``; it lies in X, since every contracted slice does. Variables of
     non-finite width or impact over a box are not sliced for that box.
     """
 
-    def __init__(self, sub: Contractor, system: System, slices: int = 3, variables: int = 1):
-        if slices < 2 or variables < 1:
-            raise ValueError(f"CtcCID needs slices >= 2 and variables >= 1, got {slices} and {variables}")
+    def __init__(self, sub: Contractor, system: System, slices: int = 3, variables: int = 1, gain: float = 0.0):
+        if slices < 2 or variables < 1 or not gain >= 0:
+            raise ValueError(f"CtcCID needs slices >= 2, variables >= 1 and gain >= 0, got {slices}, {variables} "
+                             f"and {gain}")
         self.sub, self.system = sub, system
         self.slices, self.variables = int(slices), min(int(variables), system.nvars)
+        self.gain = float(gain)
 
     def __repr__(self):
-        return f"CtcCID({self.sub!r}, slices={self.slices}, variables={self.variables})"
+        return f"CtcCID({self.sub!r}, slices={self.slices}, variables={self.variables}, gain={self.gain})"
 
     def contract(self, lo, hi):
         lo, hi, live = live_copy(lo, hi)
@@ -486,9 +496,10 @@ class CtcCID(Contractor):
         order = np.argsort(-score, axis=1, kind="stable")[:, : self.variables]
         s = self.slices
         frac = np.arange(s + 1) / s
+        go = np.ones(len(live), dtype=bool)        # the boxes still to be sliced on variable r
         for r in range(self.variables):
             j = order[:, r]
-            rows = np.flatnonzero(~empty_rows(xlo, xhi) & np.isfinite(score[np.arange(len(j)), j]))
+            rows = np.flatnonzero(go & ~empty_rows(xlo, xhi) & np.isfinite(score[np.arange(len(j)), j]))
             if rows.size == 0:
                 break
             j = j[rows]
@@ -504,8 +515,15 @@ class CtcCID(Contractor):
             clo, chi = self.sub.contract(slo, shi)
             dead = empty_rows(clo, chi)
             clo[dead], chi[dead] = np.inf, -np.inf
-            xlo[rows] = np.maximum(xlo[rows], clo.reshape(n, s, d).min(axis=1))
-            xhi[rows] = np.minimum(xhi[rows], chi.reshape(n, s, d).max(axis=1))
+            olo, ohi = xlo[rows], xhi[rows]
+            nlo = np.maximum(olo, clo.reshape(n, s, d).min(axis=1))
+            nhi = np.minimum(ohi, chi.reshape(n, s, d).max(axis=1))
+            xlo[rows], xhi[rows] = nlo, nhi
+            if self.gain > 0:
+                # the next variable only where this one paid: a refuted box needs no more, a box
+                # that shrank by less than ``gain`` is not likely to shrink on a weaker variable
+                go = np.zeros(len(live), dtype=bool)
+                go[rows] = _shrunk(olo, ohi, nlo, nhi, self.gain).any(axis=1) & ~empty_rows(nlo, nhi)
         lo[live], hi[live] = xlo, xhi
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi

@@ -216,7 +216,11 @@ def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Co
 
     * HC4 runs at most ``settings.hc4_passes`` sweeps per box;
     * :class:`CtcEquilibrium` follows for the tension modes of ``settings.equilibrium_modes``;
-    * with ``settings.cid_variables`` > 0, these are followed by their CID on that many unknowns;
+    * with ``settings.cid_variables`` > 0, constructive interval disjunction
+      (:class:`~intervalcdpr.contractors.CtcCID`, 3 slices) on that many unknowns per box, adapted
+      per box by ``settings.cid_gain``: with ``settings.cid_contractor`` ``"first"`` it slices with
+      HC4 and the equilibrium contractor and follows them; with ``"whole"`` it slices with the
+      whole contractor (the last step included) and follows it;
     * with ``settings.polytope_width`` > 0, the polytope hull
       (:class:`~intervalcdpr.polytope.PolytopeHull`, on ``settings.polytope_variables``) runs on
       boxes narrower than that fraction of the search box;
@@ -226,11 +230,13 @@ def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Co
       width at which interval Newton does), or :class:`~intervalcdpr.contractors.CtcNewton` for a
       system of higher degree or with ``settings.quadratic`` False. It runs on boxes whose
       platform points are narrower than ``settings.newton_width`` times the search box,
-      whatever the widths of the tension unknowns.
+      whatever the widths of the tension unknowns. With ``settings.newton_passes`` > 1 it runs
+      again on the boxes it shrank by more than a tenth of some width, at most that many times
+      (:class:`~intervalcdpr.contractors.CtcFixPoint`).
 
     Every part keeps every zero of the system in the box, so the composition does.
     """
-    from intervalcdpr.contractors import CtcCID, CtcHC4, CtcNewton, CtcQuadraticKrawczyk
+    from intervalcdpr.contractors import CtcCID, CtcFixPoint, CtcHC4, CtcNewton, CtcQuadraticKrawczyk
     from intervalcdpr.polytope import CtcPolytopeHull
 
     settings = DgpSettings() if settings is None else settings
@@ -239,8 +245,9 @@ def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Co
     first = CtcHC4(S, max_passes=settings.hc4_passes, kernel=settings.hc4_kernel)
     if settings.equilibrium_for(form.mode):
         first = first & CtcEquilibrium(form, kernel=settings.hc4_kernel)
-    if settings.cid_variables:
-        first = first & CtcCID(first, S, slices=3, variables=settings.cid_variables)
+    cid = settings.cid_variables and settings.cid_contractor
+    if cid == "first":
+        first = first & CtcCID(first, S, slices=3, variables=settings.cid_variables, gain=settings.cid_gain)
     if settings.polytope_width:
         first = first & CtcPolytopeHull(S, max_width=settings.polytope_width * w0,
                                         variables=settings.polytope_variables)
@@ -258,4 +265,10 @@ def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Co
             pass
     if last is None:
         last = CtcNewton(S, max_width=gate)
-    return first & last
+    if settings.newton_passes > 1:
+        # again where it paid: a box the step shrank is a box it is converging on
+        last = CtcFixPoint(last, ratio=0.1, max_iter=settings.newton_passes)
+    whole = first & last
+    if cid == "whole":
+        whole = whole & CtcCID(whole, S, slices=3, variables=settings.cid_variables, gain=settings.cid_gain)
+    return whole

@@ -31,7 +31,10 @@ from intervalcdpr.solver import Smear
 
 from .formulation import TENSION_MODES
 
-__all__ = ["DgpSettings", "SolveJobWithSettings"]
+__all__ = ["CID_CONTRACTORS", "DgpSettings", "SolveJobWithSettings"]
+
+#: what :attr:`DgpSettings.cid_contractor` may name: CID of the first contractors, or of the whole one
+CID_CONTRACTORS = ("first", "whole")
 
 
 @dataclass(frozen=True)
@@ -68,6 +71,9 @@ class DgpSettings:
     quadratic: bool = True
     #: at most this many sweeps of HC4 per box (>= 1), R1 and R3. docs/tuning.md#hc4_passes
     hc4_passes: int = 2
+    #: the last step of the R1 contractor runs at most this many times per box (>= 1), again only on
+    #: the boxes it shrank by more than a tenth of some width. docs/tuning.md#newton_passes
+    newton_passes: int = 1
     #: what runs HC4 and the equilibrium contractor's evaluation: ``"compiled"`` (the numba kernels
     #: of :mod:`intervalcdpr.compiled`) or ``"numpy"``; the same floats bit for bit, so the same
     #: boxes (docs/performance.md)
@@ -75,6 +81,13 @@ class DgpSettings:
     #: unknowns per box sliced by constructive interval disjunction (3 slices each) after the first
     #: contraction (0: no CID; :class:`~intervalcdpr.contractors.CID`). docs/tuning.md#cid_variables
     cid_variables: int = 0
+    #: what CID slices with: ``"first"`` (HC4 and the equilibrium contractor, before the last step) or
+    #: ``"whole"`` (the whole contractor, the last step included, after it). docs/tuning.md#cid_contractor
+    cid_contractor: str = "first"
+    #: CID slices the next of its ``cid_variables`` unknowns on a box only where the previous one shrank
+    #: some width by more than this fraction (0: every unknown on every box; >= 0,
+    #: :class:`~intervalcdpr.contractors.CtcCID` ``gain``). docs/tuning.md#cid_gain
+    cid_gain: float = 0.0
     #: boxes narrower than this fraction of the search box get the polytope hull of the corner
     #: linearization (0: never; :class:`~intervalcdpr.polytope.PolytopeHull`). docs/tuning.md#polytope_width
     polytope_width: float = 0.0
@@ -90,13 +103,16 @@ class DgpSettings:
 
     def __post_init__(self) -> None:
         for name, least in (("batch", 1), ("initial_chunks", 1), ("hc4_passes", 1), ("multisect", 0),
-                            ("cid_variables", 0)):
+                            ("cid_variables", 0), ("newton_passes", 1)):
             self._set(name, _check_int(name, getattr(self, name), least))
         for name, strict in (("certify_width", True), ("newton_width", False), ("polytope_width", False),
-                             ("r3_newton_width", False)):
+                             ("r3_newton_width", False), ("cid_gain", False)):
             self._set(name, _check_width(name, getattr(self, name), strict))
         if self.hc4_kernel not in HC4_KERNELS:
             raise InputError(f"DgpSettings.hc4_kernel: expected one of {list(HC4_KERNELS)}, got {self.hc4_kernel!r}")
+        if self.cid_contractor not in CID_CONTRACTORS:
+            raise InputError(f"DgpSettings.cid_contractor: expected one of {list(CID_CONTRACTORS)}, "
+                             f"got {self.cid_contractor!r}")
         if not isinstance(self.quadratic, bool):
             raise InputError(f"DgpSettings.quadratic: expected True or False, got {self.quadratic!r}")
         self._set("smear", _check_smear(self.smear))

@@ -110,6 +110,7 @@ def contractors(S: System) -> dict[str, Contractor]:
         "union_fb": CtcUnion(fb) if k > 1 else fb[0] | CtcHC4(S),
         "cid_hc4": CtcCID(CtcHC4(S, max_passes=2), S, slices=3, variables=2),
         "cid_fb": CtcCID(fb[0], S, slices=4),
+        "cid_hc4_gain": CtcCID(CtcHC4(S, max_passes=2), S, slices=3, variables=2, gain=0.3),
         # the same properties for both HC4 kernels (the default "compiled" above, where the system's
         # operations are compiled: tests/test_compiled.py checks they give the same floats)
         "hc4_numpy": CtcHC4(S, kernel="numpy"),
@@ -404,6 +405,39 @@ def test_cid_refutes_and_contracts_what_its_sub_contractor_cannot():
     assert np.all(hc - lc < h1 - l1 - 0.2)
     r = 1 / np.sqrt(2)
     assert np.all(lc <= -r) and np.all(r <= hc)
+
+
+def test_cid_gain_slices_the_next_variable_only_where_the_last_one_paid():
+    """With ``gain`` CID stops on a box once a variable's slices shrank it by less than that: the
+    result lies between the full CID's and the input, holds the roots, and on circle-line (where
+    the first slicing pays) equals the full CID; with an unreachable gain it is CID on one variable."""
+    S = system("circle_line")
+    sub = CtcHC4(S, max_passes=1)
+    rng = np.random.default_rng(7)
+    c = rng.uniform(-1.5, 1.5, (200, 2))
+    w = rng.uniform(0.05, 2.0, (200, 2))
+    lo, hi = c - w, c + w
+    full = CtcCID(sub, S, slices=3, variables=2).contract(lo, hi)
+    one = CtcCID(sub, S, slices=3, variables=1).contract(lo, hi)
+    for gain in (0.01, 0.3, 0.9):
+        alo, ahi = CtcCID(sub, S, slices=3, variables=2, gain=gain).contract(lo, hi)
+        live = ~empty_rows(alo, ahi)
+        # full ⊆ adaptive ⊆ one variable ⊆ input (each CID step only narrows the same box)
+        assert np.all(empty_rows(*full)[~live])
+        assert np.all((alo[live] <= full[0][live]) | empty_rows(*full)[live][:, None])
+        assert np.all((ahi[live] >= full[1][live]) | empty_rows(*full)[live][:, None])
+        ok1 = ~empty_rows(*one)
+        assert np.all(alo[ok1 & live] >= one[0][ok1 & live]) and np.all(ahi[ok1 & live] <= one[1][ok1 & live])
+        r = 1 / np.sqrt(2)
+        for root in (np.array([r, r]), np.array([-r, -r])):
+            holds = np.all((lo <= root) & (root <= hi), axis=1)
+            assert np.all((alo[holds] <= root) & (root <= ahi[holds]))
+    big = np.array([[-2.0, -2.0]]), np.array([[2.0, 2.0]])
+    np.testing.assert_array_equal(CtcCID(sub, S, slices=4, variables=2, gain=0.01).contract(*big),
+                                  CtcCID(sub, S, slices=4, variables=2).contract(*big))
+    np.testing.assert_array_equal(CtcCID(sub, S, slices=3, variables=2, gain=1.0).contract(lo, hi), one)
+    with pytest.raises(ValueError):
+        CtcCID(sub, S, gain=-0.1)
 
 
 def test_cid_does_not_slice_unbounded_variables():

@@ -149,14 +149,19 @@ def test_carricato_cables_1_3_taut_give_the_one_stable_equilibrium():
     assert np.all(np.abs(d[[0, 2]] - L[[0, 2]]) < 1e-9) and np.all(d[[1, 3]] < L[[1, 3]])
 
 
-def test_dgp_with_cid_finds_the_same_equilibrium_in_fewer_boxes():
-    """The DGP contractor followed by CID (``DgpSettings.cid_variables``, off by default) on
-    Carricato's pair {1, 3}: the same certified equilibrium, complete, and fewer boxes than without it."""
+@pytest.mark.parametrize("fields", [{"cid_variables": 1},
+                                    {"cid_variables": 1, "cid_contractor": "whole"},
+                                    {"cid_variables": 2, "cid_contractor": "whole", "cid_gain": 0.3,
+                                     "newton_passes": 3}])
+def test_dgp_with_cid_finds_the_same_equilibrium_in_fewer_boxes(fields):
+    """The DGP contractor with CID (``DgpSettings.cid_variables``: of its first part, or of the whole
+    contractor, adaptive per box, with the last step repeated) on Carricato's pair {1, 3}: the same
+    certified equilibrium, complete, and fewer boxes than without it."""
     from solvers.dgp import solve_dgp
 
     robot = load_robot("carricato2012-4cable")
     plain = solve_dgp(robot, taut=[(0, 2)])
-    res = solve_dgp(robot, taut=[(0, 2)], settings=dataclasses.replace(DgpSettings(), cid_variables=1))
+    res = solve_dgp(robot, taut=[(0, 2)], settings=dataclasses.replace(DgpSettings(), **fields))
     assert res.complete and plain.complete and len(res.equilibria) == len(plain.equilibria) == 1
     e, p = res.equilibria[0], plain.equilibria[0]
     assert e.certified and e.stable is True and np.max(np.abs(e.com - p.com)) < 1e-9
@@ -324,7 +329,8 @@ def test_dgp_budget_stopped_run_resumes_from_its_checkpoint(tmp_path, serial_dgp
                                           ("quadratic", 1), ("smear", (("bounded", "sum"),)),
                                           ("smear", (("bounded", "mean"), ("homogeneous", "sumrel"),
                                                      ("homogeneous-signed", "sumrel"))),
-                                          ("equilibrium_modes", ("taut",)), ("polytope_variables", ())])
+                                          ("equilibrium_modes", ("taut",)), ("polytope_variables", ()),
+                                          ("cid_contractor", "last"), ("cid_gain", -0.1), ("newton_passes", 0)])
 def test_dgp_settings_refuse_bad_values_naming_the_field(field, value):
     from intervalcdpr.errors import InputError
 
