@@ -1112,6 +1112,17 @@ class WFWClassifier:
         best = np.argmax(dets, axis=1)
         return self._bases[best], self._free_of[best]
 
+    def _witness_family(self, Wf, Lf, tau0, R):
+        """The affine witness family of :meth:`_witness_inner` per box: the basis ``S`` (N, n), the free
+        cables ``Fr`` (N, m - n) and ``coef`` (N, 1 + n, m - n) ``= [sig_F^c ; Phi^T] = [tau^0_F ;
+        R_F^T] / L_F(m)`` (floats, taken as exact: the free scaled tensions of target ``T`` are
+        ``coef[0] + coef[1:]^T (T - T_c)``)."""
+        S, Fr = self._witness_basis(Wf)
+        LfF = np.take_along_axis(Lf, Fr, axis=1)
+        coef = np.concatenate([np.take_along_axis(tau0, Fr, axis=1)[:, None, :],
+                               np.swapaxes(np.take_along_axis(R, Fr[:, :, None], axis=1), 1, 2)], axis=1)
+        return S, Fr, coef / LfF[:, None, :]
+
     def _witness_inner(self, xlo, xhi, X, Wf, Lf, tau0, R):
         """INNER by tension witnesses affine in the target (the proof of a wfw-paving inner leaf's claim).
 
@@ -1128,14 +1139,11 @@ class WFWClassifier:
 
         INNER when every ``tau_j(x, T_p)`` lies in ``[tmin_j, tmax_j]`` for every vertex, i.e. every
         vertex (hence, by convexity, every wrench of the required set) is balanced with admissible
-        tensions at every pose of the box."""
+        tensions at every pose of the box. With ``witness_kernel == "compiled"`` the same forms are
+        evaluated box by box (:func:`certify.wfw_kernels.witness_inner`, the same outward-rounded
+        operations with the scalar kernels of :mod:`intervalcdpr.compiled`)."""
         N, n = len(xlo), self.n
-        S, Fr = self._witness_basis(Wf)
-        # [sig_F^c ; Phi^T] = [tau^0_F ; R_F^T] / L_F(m)
-        LfF = np.take_along_axis(Lf, Fr, axis=1)
-        coef = np.concatenate([np.take_along_axis(tau0, Fr, axis=1)[:, None, :],
-                               np.swapaxes(np.take_along_axis(R, Fr[:, :, None], axis=1), 1, 2)], axis=1)
-        coef = coef / LfF[:, None, :]                                                # (N, 1 + n, m - n)
+        S, Fr, coef = self._witness_family(Wf, Lf, tau0, R)
         if self.witness_kernel == "compiled":
             from .wfw_kernels import witness_inner
 
