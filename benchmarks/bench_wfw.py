@@ -20,9 +20,12 @@ gravity plus a small box):
 
 ``--test hyperplane|witness|margin`` chooses the classifier's test (default: hyperplane; the
 witness test is certify.wfw's tension-witness test). CPU seconds (``time.process_time``) are
-recorded beside the wall time. ``--eps E ...`` overrides the cases' eps; ``--lp-spacing H`` takes
-the LP reference grid at spacing H for every eps of a case (computed once; its CPU at the paving's
-own spacing is then estimated from the measured CPU per grid point, ``cpu_lp_same_spacing_s``).
+recorded beside the wall time, after a warm-up classification of one box with the same settings
+(``cpu_warmup_s``: imports and loading the witness test's compiled kernels from numba's cache, once
+per process; ``ms_per_box_cpu`` excludes it, ``ms_per_box_cpu_with_warmup`` includes it).
+``--eps E ...`` overrides the cases' eps; ``--lp-spacing H`` takes the LP reference grid at spacing
+H for every eps of a case (computed once; its CPU at the paving's own spacing is then estimated from
+the measured CPU per grid point, ``cpu_lp_same_spacing_s``).
 
 The ceiling (``ceiling``): a box straddling the WFW's boundary can be proven neither inner nor
 outer. From the LP grid, the boundary's projected areas ``A_i = int |n_i| dA`` are counted as the
@@ -57,7 +60,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from certify.wfw import wfw_paving, wrench_box_vertices, wrench_matrix  # noqa: E402
+from certify.wfw import WFWClassifier, wfw_paving, wrench_box_vertices, wrench_matrix  # noqa: E402
 from certify.wfw_reference import lp_margin  # noqa: E402
 from intervalcdpr.robot import load_robot  # noqa: E402
 
@@ -119,6 +122,9 @@ def run_case(case, eps, backend, jobs, time_limit=None, test="hyperplane", lp=No
     V = wrench_set(case)
     tension = case.get("tension", TENSION)
     lo, hi = (np.asarray(d, float) for d in case["domain"])
+    c = time.process_time()
+    WFWClassifier(rb, *tension, V, None, test=test).classify(lo[None], (lo + 0.01 * (hi - lo))[None])
+    cpu_warmup = time.process_time() - c
     t = time.perf_counter()
     c = time.process_time()
     pav = wfw_paving(rb, *tension, V, None, domain=(lo, hi), eps=eps, backend=backend, n_jobs=jobs,
@@ -138,7 +144,8 @@ def run_case(case, eps, backend, jobs, time_limit=None, test="hyperplane", lp=No
     layer = float(A @ w)
     return {"robot": case.get("name", case["robot"]), "test": test, "tension": list(tension), "eps": eps,
             "vertices": len(V), "time_pave_s": t_pave, "cpu_pave_s": cpu_pave,
-            "ms_per_box_cpu": 1e3 * cpu_pave / max(1, pav.stats.boxes),
+            "ms_per_box_cpu": 1e3 * cpu_pave / max(1, pav.stats.boxes), "cpu_warmup_s": cpu_warmup,
+            "ms_per_box_cpu_with_warmup": 1e3 * (cpu_pave + cpu_warmup) / max(1, pav.stats.boxes),
             "boxes": pav.stats.boxes, "inner": len(pav.inner_lo), "outer": len(pav.outer_lo),
             "boundary": len(pav.boundary_lo), "vol_inner": vols["inner"], "vol_boundary": vols["boundary"],
             "vol_outer": vols["outer"], "vol_domain": float(np.prod(hi - lo)), "complete": pav.complete,

@@ -82,7 +82,10 @@ tensions ``sig_F(T) = sig_F^c + Phi (T - T_c)`` from :func:`affine_margin_tensio
 tensions of the centre target and of each unit direction enclosed over the box by a second-order
 form and combined per vertex, :meth:`WFWClassifier._witness_inner`). Infeasible centre: OUTER by the
 most violated facet normal, its support enclosed over the box (:meth:`WFWClassifier._normal_outer`).
-A float first-order estimate skips the proofs that cannot succeed (``witness_screen``).
+A float first-order estimate skips the proofs that cannot succeed (``witness_screen``). By default
+the float heuristics and both proofs run box by box in compiled code (:mod:`certify.wfw_kernels`,
+``WFWClassifier.witness_kernel``; the proofs with the outward-rounded scalar kernels of
+:mod:`intervalcdpr.compiled`); ``witness_kernel = "numpy"`` is the batched reference.
 
 Sagging cables (``cable_model="parabolic"``, spatial robots, PROBLEMS.md §7.2)
 -----------------------------------------------------------------------------
@@ -1385,9 +1388,16 @@ class WFWClassifier:
         """OUTER by a float direction ``c`` (N, n) per box (the centre's most violated facet normal,
         :meth:`_centre_facets`): ``max_p c . T_p > sup_x sum_j max(g_j(x) tmax_j, g_j(x) tmin_j)``,
         ``g_j = c . l_j / L_j`` enclosed over the box (natural form intersected with the mean-value form;
-        ``c . l_j`` is affine in ``x``). Then that ``T_p`` is outside ``AWS(x)`` at every pose of the box."""
+        ``c . l_j`` is affine in ``x``). Then that ``T_p`` is outside ``AWS(x)`` at every pose of the box.
+        ``witness_kernel == "compiled"``: the same operations box by box
+        (:func:`certify.wfw_kernels.normal_outer`)."""
+        if self.witness_kernel == "compiled":
+            from .wfw_kernels import normal_outer
+
+            return normal_outer(xlo, xhi, c, self.V, self.alo, self.ahi, self.rlo, self.rhi, self.Elo, self.Ehi,
+                                self.tmin, self.tmax)[0]
         d = self.dim
-        Wlo, Whi, Llo, Lhi = X
+        Wlo, Whi, Llo, Lhi = self._columns_and_lengths(xlo, xhi) if X is None else X
         xm = ia.mid(xlo, xhi)
         Mlo, Mhi, Lmlo, Lmhi = self._columns_and_lengths(xm, xm)
         # q_j(x) = c . l_j(x) = q_j(m) + sum_k (c . E_jk) delta_k
@@ -1431,8 +1441,7 @@ class WFWClassifier:
         if len(j):
             j = j[~self._outer_hopeless(xlo[j], xhi[j], Wf[j], Lf[j], cdir[j], viol[j])]
         if len(j):
-            X = self._columns_and_lengths(xlo[j], xhi[j])
-            v[j[self._normal_outer(xlo[j], xhi[j], X, cdir[j])]] = _OUTER
+            v[j[self._normal_outer(xlo[j], xhi[j], None, cdir[j])]] = _OUTER
         return v
 
     def classify(self, lo, hi) -> np.ndarray:

@@ -1,23 +1,29 @@
-"""Compiled (numba) float kernels of the WFW's witness test: its heuristics, never its proofs.
+"""Compiled (numba) kernels of the WFW's witness test: its float heuristics and its two proofs, box by box.
 
-The witness test (:class:`certify.wfw.WFWClassifier`, ``test="witness"``) spends most of its time in
-two float computations that choose what to try and prove nothing:
+The witness test (:class:`certify.wfw.WFWClassifier`, ``test="witness"``) is the numpy computation
+of :mod:`certify.wfw` written here for one box at a time, so a batch costs a few thousand float
+operations per box and no numpy call:
 
-* :func:`centre_facets`: the float hyperplane test at each box centre (every facet normal of the
-  available wrench set, the direction of largest violation);
-* :func:`affine_tension_newton`: the damped Newton iterations of
-  :func:`certify.wfw.affine_margin_tensions` (affine tension witnesses of large robust margin).
+* heuristics (they choose what to try and prove nothing): :func:`centre_facets`, the float
+  hyperplane test at each box centre (every facet normal of the available wrench set, the direction
+  of largest violation), and :func:`affine_tension_newton`, the damped Newton iterations of
+  :func:`certify.wfw.affine_margin_tensions`. Their floats are the numpy path's up to summation
+  order (and the line search stops at the maximum of its concave objective instead of trying the
+  smaller steps too); a different float here can only change which proof is tried on a box;
+* proofs: :func:`witness_inner` (INNER: the second-order tension forms of
+  :meth:`certify.wfw.WFWClassifier._basis_tension_forms` and :meth:`~certify.wfw.WFWClassifier._witness_inner`)
+  and :func:`normal_outer` (OUTER: :meth:`~certify.wfw.WFWClassifier._normal_outer`). Every
+  outward-rounded step is the numpy step with the scalar kernels of :mod:`intervalcdpr.compiled`
+  (the same rounding and zero rules as :mod:`intervalcdpr.interval`); the only floats that differ are
+  heuristic (the preconditioner ``C ~ mid(A)^-1`` by Gauss-Jordan instead of LAPACK, the float guess
+  ``C mid(b)``, sums of ``_dot_point`` in another order, covered by its a-priori bound), so a proof
+  shows the same thing and the verdicts match the numpy path's (``tests/test_wfw_kernels.py``: the
+  same boxes proven, and exact tensions from mpmath inside the kernel's enclosures).
 
-Each is the numpy computation of :mod:`certify.wfw` written for one box at a time, in the same
-order of operations, so a batch costs a few thousand float operations per box and no numpy call.
-The results agree with the numpy path up to the rounding of sums taken in another order
-(``tests/test_wfw_kernels.py``); a different float here can only change which proof is tried on a
-box, never what a proof shows: the INNER and OUTER proofs stay in outward-rounded interval
-arithmetic (:mod:`intervalcdpr.interval`). The numpy path stays as the reference
-(``WFWClassifier.witness_kernel = "numpy"``).
-
-Compiled without fast-math (numba's default) through :func:`intervalcdpr.compiled._jit` (numba's
-cache, numpy's error model).
+The numpy path stays as the reference (``WFWClassifier.witness_kernel = "numpy"``). Compiled
+without fast-math (numba's default) through :func:`intervalcdpr.compiled._jit` (numba's cache,
+numpy's error model); the first run after a change of this file compiles them (18 s of CPU measured, the numba import included),
+later processes load them from the cache (0.6 s measured).
 """
 from __future__ import annotations
 
@@ -240,7 +246,7 @@ def _newton_py(tau0_all, R_all, Nb_all, r, tmin, tmax, iters, eps, mus):
     phi = np.empty((m, n))
     g = np.empty(2 * m)
     ig = np.empty(2 * m)
-    G = np.zeros((2 * m, q))
+    u = np.empty(q)
     H = np.empty((q, q))
     grad = np.empty(q)
     dt = np.empty(m)
@@ -251,13 +257,6 @@ def _newton_py(tau0_all, R_all, Nb_all, r, tmin, tmax, iters, eps, mus):
     ga = np.empty(2 * m)
     for b in range(B):
         tau0, R, Nb = tau0_all[b], R_all[b], Nb_all[b]
-        G[:, :] = 0.0
-        for j in range(m):
-            for l in range(k):
-                G[j, l] = Nb[j, l]
-                G[m + j, l] = -Nb[j, l]
-        for j in range(2 * m):
-            G[j, q - 1] = -1.0
         _slacks(tau0, R, 0.0, eps[0], r, tmin, tmax, phi, g)
         s = np.inf
         for j in range(2 * m):
@@ -275,27 +274,40 @@ def _newton_py(tau0_all, R_all, Nb_all, r, tmin, tmax, iters, eps, mus):
                 _slacks(tau0, R, s, e, r, tmin, tmax, phi, g)
                 for j in range(2 * m):
                     ig[j] = 1.0 / g[j]
+                # the rows of G: [Nb_j, dl_j, -1] (lower bound j) and [-Nb_j, dl_j, -1] (upper bound j)
+                # with dl_j = d spread_j / d lam; grad = mu G^T ig and H = mu G^T diag(ig^2) G taken
+                # over the pairs (the upper triangle, then mirrored)
+                for a in range(q):
+                    grad[a] = 0.0
+                H[:, :] = 0.0
                 for j in range(m):
                     for i in range(n):
                         dl = -(R[j, i] / phi[j, i]) * r[i]
                         for l in range(k):
-                            G[j, k + i * k + l] = dl * Nb[j, l]
-                            G[m + j, k + i * k + l] = dl * Nb[j, l]
+                            u[k + i * k + l] = dl * Nb[j, l]
+                    u[q - 1] = -1.0
+                    for l in range(k):
+                        u[l] = Nb[j, l]
+                    sp = ig[j] + ig[m + j]
+                    sd = ig[j] - ig[m + j]
+                    for l in range(k):
+                        grad[l] += u[l] * sd
+                    for a in range(k, q):
+                        grad[a] += u[a] * sp
+                    p2 = ig[j] * ig[j] + ig[m + j] * ig[m + j]
+                    d2 = ig[j] * ig[j] - ig[m + j] * ig[m + j]
+                    for a in range(k):
+                        for c in range(a, k):
+                            H[a, c] += p2 * (u[a] * u[c])
+                        for c in range(k, q):
+                            H[a, c] += d2 * (u[a] * u[c])
+                    for a in range(k, q):
+                        ua = p2 * u[a]
+                        for c in range(a, q):
+                            H[a, c] += ua * u[c]
                 for a in range(q):
-                    acc = 0.0
-                    for j in range(2 * m):
-                        acc += G[j, a] * ig[j]
-                    grad[a] = mu * acc
+                    grad[a] *= mu
                 grad[q - 1] += 1.0
-                # H = mu G^T diag(ig^2) G (symmetric: the upper triangle, then mirrored)
-                H[:, :] = 0.0
-                for j in range(2 * m):
-                    d2 = ig[j] * ig[j]
-                    for a in range(q):
-                        ga_ = G[j, a] * d2
-                        if ga_ != 0.0:
-                            for c in range(a, q):
-                                H[a, c] += ga_ * G[j, c]
                 for a in range(q):
                     for c in range(a, q):
                         H[a, c] *= mu
@@ -340,6 +352,10 @@ def _newton_py(tau0_all, R_all, Nb_all, r, tmin, tmax, iters, eps, mus):
                     f = sa + mu * lg if ok else -np.inf
                     if f > val:
                         best, val = a, f
+                    elif f < val:
+                        # f is concave along the step (a concave barrier of concave slacks) and the
+                        # steps are taken in decreasing order: past its maximum it only decreases
+                        break
                 s = s + best * grad[q - 1]
                 for j in range(m):
                     tau0[j] += best * dt[j]
@@ -742,3 +758,101 @@ def _witness_inner_py(XLO, XHI, SS, FF, COEF, Tc, Voff, alo, ahi, rlo, rhi, Elo,
 
 
 _witness_inner_kernel = _jit(_witness_inner_py)
+
+
+# ---------------------------------------------------------------------------------------------
+# the OUTER proof of the witness test, box by box
+# ---------------------------------------------------------------------------------------------
+
+def normal_outer(xlo, xhi, c, V, alo, ahi, rlo, rhi, Elo, Ehi, tmin, tmax):
+    """The OUTER proof of :meth:`certify.wfw.WFWClassifier._normal_outer`, box by box: ``out`` (N,)
+    where ``max_p c . T_p`` (``T_p`` the rows of ``V``, a lower bound of the exact products) exceeds an
+    upper bound of the support ``sum_j max(g_j(x) tmax_j, g_j(x) tmin_j)`` over the box (``g_j = c .
+    l_j / L_j``: natural form intersected with the mean-value form, the same outward-rounded
+    operations as the numpy path), and every cable length is positive on the box; also returns
+    those two bounds (N,) ``(cT, hsup)``."""
+    N = len(xlo)
+    out = np.zeros(N, dtype=np.bool_)
+    cT, hsup = np.empty(N), np.empty(N)
+    a = np.ascontiguousarray
+    _normal_outer_kernel(a(xlo, dtype=np.float64), a(xhi, dtype=np.float64), a(c, dtype=np.float64),
+                         a(V, dtype=np.float64), a(alo), a(ahi), a(rlo), a(rhi), a(Elo), a(Ehi),
+                         a(tmin, dtype=np.float64), a(tmax, dtype=np.float64), out, cT, hsup)
+    return out, cT, hsup
+
+
+def _normal_outer_py(XLO, XHI, CD, V, alo, ahi, rlo, rhi, Elo, Ehi, tmin, tmax, out, cTs, hsups):
+    N, d = XLO.shape
+    m = alo.shape[0]
+    n = Elo.shape[0]
+    Wlo, Whi = np.empty((n, m)), np.empty((n, m))
+    Llo, Lhi = np.empty(m), np.empty(m)
+    Mlo, Mhi = np.empty((n, m)), np.empty((n, m))
+    Lmlo, Lmhi = np.empty(m), np.empty(m)
+    xm = np.empty(d)
+    dlo, dhi = np.empty(d), np.empty(d)
+    s1, s2 = np.empty(d), np.empty(d)
+    cElo, cEhi = np.empty(d), np.empty(d)
+    n2 = 2 * n + 2
+    for b in range(N):
+        xlo, xhi, c = XLO[b], XHI[b], CD[b]
+        for t in range(d):
+            xm[t] = _midpoint(xlo[t], xhi[t])
+        _columns(xlo, xhi, alo, ahi, rlo, rhi, Wlo, Whi, Llo, Lhi, s1, s2)
+        _columns(xm, xm, alo, ahi, rlo, rhi, Mlo, Mhi, Lmlo, Lmhi, s1, s2)
+        cT = -np.inf
+        for p in range(V.shape[0]):
+            cT = max(cT, _dot_bound(c, c, V[p], n2)[0])
+        cTs[b] = cT
+        hsups[b] = np.inf
+        ok = True
+        for j in range(m):
+            if not Llo[j] > 0:
+                ok = False
+        if not ok:
+            continue
+        for t in range(d):
+            dlo[t], dhi[t] = _isub(xlo[t], xhi[t], xm[t], xm[t])
+        hs = 0.0
+        for j in range(m):
+            # q_j(x) = c . l_j(x) = q_j(m) + sum_k (c . E_jk) delta_k
+            q0l, q0h = 0.0, 0.0
+            for i in range(n):
+                t2 = _imul(Mlo[i, j], Mhi[i, j], c[i], c[i])
+                if i == 0:
+                    q0l, q0h = t2[0], t2[1]
+                else:
+                    q0l, q0h = _iadd(q0l, q0h, t2[0], t2[1])
+            for k in range(d):
+                el, eh = 0.0, 0.0
+                for i in range(n):
+                    t2 = _imul(Elo[i, j, k], Ehi[i, j, k], c[i], c[i])
+                    if i == 0:
+                        el, eh = t2[0], t2[1]
+                    else:
+                        el, eh = _iadd(el, eh, t2[0], t2[1])
+                cElo[k], cEhi[k] = el, eh
+            qxl, qxh = q0l, q0h
+            for k in range(d):
+                t2 = _imul(cElo[k], cEhi[k], dlo[k], dhi[k])
+                qxl, qxh = _iadd(qxl, qxh, t2[0], t2[1])
+            nat = _idiv_regular(qxl, qxh, Llo[j], Lhi[j])
+            g0 = _idiv_regular(q0l, q0h, Lmlo[j], Lmhi[j]) if Lmlo[j] > 0 else (-np.inf, np.inf)
+            sq = _isqr(Llo[j], Lhi[j])
+            L3 = _imul(sq[0], sq[1], Llo[j], Lhi[j])
+            qL = _idiv_regular(qxl, qxh, L3[0], L3[1])
+            mvl, mvh = g0[0], g0[1]
+            for k in range(d):
+                t1 = _idiv_regular(cElo[k], cEhi[k], Llo[j], Lhi[j])
+                t2 = _imul(qL[0], qL[1], Wlo[k, j], Whi[k, j])
+                sl = _iadd(t1[0], t1[1], t2[0], t2[1])
+                t3 = _imul(sl[0], sl[1], dlo[k], dhi[k])
+                mvl, mvh = _iadd(mvl, mvh, t3[0], t3[1])
+            ghi = _fmin(nat[1], mvh)
+            fhi = _fmax(_imul(ghi, ghi, tmax[j], tmax[j])[1], _imul(ghi, ghi, tmin[j], tmin[j])[1])
+            hs = fhi if j == 0 else _iadd(hs, hs, fhi, fhi)[1]
+        hsups[b] = hs
+        out[b] = cT > hs
+
+
+_normal_outer_kernel = _jit(_normal_outer_py)

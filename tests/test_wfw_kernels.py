@@ -161,3 +161,29 @@ def test_witness_inner_enclosures_hold_exact_tensions(name):
                 checked += 1
     assert checked >= 80
     assert np.all(sl[idx] >= clf.tmin[0]) and np.all(sh[idx] <= clf.tmax[0])
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_normal_outer_proves_the_numpy_boxes(name):
+    """The compiled OUTER proof and the numpy one prove exactly the same boxes (some, not all) with
+    the centre's most violated direction, and each proven box has its support bound below c . T_p
+    at every sampled pose (float support at the pose, its columns from certify.wfw.wrench_matrix)."""
+    from certify.wfw import wrench_matrix
+
+    num = _classifier(name, "numpy")
+    com = _classifier(name, "compiled")
+    lo, hi = _boxes(name, 3000, 6)
+    Wf, _ = num._centre_geometry(ia.mid(lo, hi))
+    cdir, viol = num._centre_facets(Wf)
+    k = viol > 0
+    lo, hi, cdir = lo[k], hi[k], cdir[k]
+    v0 = num._normal_outer(lo, hi, None, cdir)
+    v1 = com._normal_outer(lo, hi, None, cdir)
+    assert 20 < v0.sum() < len(v0)
+    assert np.array_equal(v0, v1)
+    rng = np.random.default_rng(7)
+    idx = np.flatnonzero(v1)[:200]
+    x = rng.uniform(lo[idx], hi[idx])
+    a = np.einsum("bn,bnm->bm", cdir[idx], wrench_matrix(load_robot(name), x))
+    support = np.maximum(a * com.tmax, a * com.tmin).sum(axis=1)
+    assert np.all(support < (cdir[idx] @ com.V.T).max(axis=1))
