@@ -30,7 +30,10 @@ interval forward evaluation of a tape's outputs over a batch (the floats of
 equilibrium contractor's test ``0 ∈ b_r + Σ_j A_rj T_j`` (:mod:`solvers.equilibrium`); and the
 verified linear solve :func:`solve_linear`, everything of :func:`intervalcdpr.linalg.solve` after the
 float preconditioner (which LAPACK computes, outside), system by system with the sums over the inner
-index in the numpy path's order, so the same enclosures and the same proofs (``ok``).
+index in the numpy path's order, so the same enclosures and the same proofs (``ok``); and the
+elementwise work of the quadratic Krawczyk step (:func:`quadratic_krawczyk_step`, of
+:class:`~intervalcdpr.contractors.CtcQuadraticKrawczyk`) between its float products, which stay
+numpy's BLAS calls on arrays of the same shapes and layout, as its preconditioner stays LAPACK's.
 
 Only the IEEE-exact operations are compiled: ``var const + - * neg sqr sqrt abs``. A system with
 any other operation in the constraints (``/``, ``min``, ``max``, integer powers and the libm
@@ -59,7 +62,8 @@ from . import rounding
 from .expr import ABS, ADD, CONST, MUL, NEG, SQR, SQRT, SUB, VAR
 
 __all__ = ["COMPILED_OPS", "KERNEL_VERSION", "CompiledHC4", "CompiledTape", "encode", "encode_tape", "evaluate",
-           "hc4", "rows_can_vanish", "solve_linear"]
+           "hc4", "jit", "rows_can_vanish", "solve_linear", "CompiledQuadratic", "encode_quadratic",
+           "quadratic_krawczyk_step"]
 
 #: Raise when the scalar kernels of :mod:`intervalcdpr.rounding` change: numba's cache of this
 #: file's functions is checked against this file only, and editing it renews the cache.
@@ -194,13 +198,19 @@ _REGISTRY_LOCK = threading.Lock()
 _load_numba_registries()
 
 
-# fastmath off (numba's default): every operation rounded as written, no FMA contraction; numpy's
-# error model: x / 0 is an infinity, as in numpy, not an exception
-def _jit(f, **options):
+def jit(f, **options):
+    """``numba.njit`` as every kernel of the compiled tier is compiled: fast-math off (numba's
+    default: every operation rounded as written, no FMA contraction), numpy's error model (``x / 0``
+    is an infinity, as in numpy, not an exception), cached on disk where a folder is writable.
+    Public for the other kernel modules (:mod:`certify.wfw_kernels`,
+    :mod:`intervalcdpr.compiled_jacobian`)."""
     try:
         return numba.njit(f, error_model="numpy", cache=True, **options)
     except RuntimeError:        # numba found no writable cache folder: compiled again in each process
         return numba.njit(f, error_model="numpy", **options)
+
+
+_jit = jit      # the name the other kernel modules imported first; they move to jit
 
 
 step_down = _jit(rounding.step_down_scalar)
@@ -826,3 +836,283 @@ def solve_linear(alo, ahi, blo, bhi, c, max_iter: int, infl_rel: float, infl_abs
     ok = np.zeros(nb, dtype=np.bool_)
     solve_kernel(f(alo), f(ahi), f(blo), f(bhi), f(c), int(max_iter), float(infl_rel), float(infl_abs), xlo, xhi, ok)
     return xlo, xhi, ok
+
+
+# the quadratic Krawczyk step (contractors.CtcQuadraticKrawczyk), its elementwise work ----------
+# The float products stay numpy's (the same BLAS calls on arrays of the same shapes and layout) and
+# so does the preconditioner (LAPACK's inverse); every elementwise step between them runs here, box
+# by box, as the numpy step writes it: the same floats, bit for bit.
+up_finite = _jit(rounding.up_finite)
+down_finite = _jit(rounding.down_finite)
+up_nonneg = _jit(rounding.up_nonneg)
+TINY = rounding.TINY
+_ULP = 2.0 ** -52
+
+
+@dataclass(frozen=True)
+class CompiledQuadratic:
+    """The constants of a :class:`~intervalcdpr.expr.QuadraticForm` as the compiled Krawczyk step
+    takes them (built once by :func:`encode_quadratic`). Each right-hand operand of a product of
+    :func:`~intervalcdpr.linalg.matmul_mr` that does not depend on the box is computed here, once,
+    with the numpy expression the step evaluates on every call (so the same floats)."""
+
+    n: int
+    pj: np.ndarray
+    pk: np.ndarray
+    hess_m: np.ndarray          # H's midpoint (n, neq n)
+    hess_s: np.ndarray          # the right operand of |c| in J(c)'s error bound
+    hess_point: bool            # H exact: that bound is (|c| |H|) γ
+    lin_m: np.ndarray           # B (neq n,), flattened
+    lin_r: np.ndarray           # B's radius (zeros where exact)
+    lin_exact: bool
+    lt_m: np.ndarray            # Bᵀ (n, neq): B c = c Bᵀ
+    lt_s: np.ndarray
+    lt_point: bool
+    const_lo: np.ndarray
+    const_hi: np.ndarray
+    coef_m: np.ndarray          # q's coefficients (monomials, neq): midpoint
+    coef_point: bool            # exact coefficients: their radius is None
+    coef_abs: np.ndarray        # |coef_m|
+    coef_r: np.ndarray          # radius (interval coefficients)
+    coef_abs_r: np.ndarray      # |coef_m| + radius
+    g_n: float                  # γ_n, (1 + 2 γ_{2n+4}), 4 n TINY: matmul_mr's constants, inner n
+    f_n: float
+    t_n: float
+    g_q: float                  # the same for the inner dimension of q (the monomials)
+    f_q: float
+    t_q: float
+
+
+def _bound_operand(m, r, g):
+    # matmul_mr's right operand of |a| for a point left factor: |b| (then times γ) or r + (γ|b| + TINY)
+    with np.errstate(all="ignore"):
+        return (np.abs(m), True) if r is None else (r + (g * np.abs(m) + TINY), False)
+
+
+def encode_quadratic(form) -> CompiledQuadratic:
+    """The constants of ``form`` (a :class:`~intervalcdpr.expr.QuadraticForm`, read, not changed)
+    for :func:`quadratic_krawczyk_step`."""
+    from .linalg import midrad
+
+    n = form.n
+    nm = len(form.pj)
+    g_n, g_q = rounding.higham_gamma(n), rounding.higham_gamma(nm)
+    hs, hp = _bound_operand(form.hess[0], form.hess[1], g_n)
+    ls, lp = _bound_operand(form.lin_t[0], form.lin_t[1], g_n)
+    clo, chi = form.coef_pair
+    if clo is chi:
+        cm, cr = clo, np.zeros_like(clo)
+    else:
+        cm, cr = midrad(clo, chi)
+    br = form.lin[1]
+    c = lambda x: np.ascontiguousarray(x, dtype=np.float64)     # noqa: E731
+    return CompiledQuadratic(
+        n, c(form.pj).astype(np.int64), c(form.pk).astype(np.int64), c(form.hess[0]), c(hs), hp,
+        c(form.lin[0].ravel()), c(np.zeros(form.lin[0].size) if br is None else br.ravel()), br is None,
+        c(form.lin_t[0]), c(ls), lp, c(form.const[0]), c(form.const[1]),
+        c(cm), clo is chi, c(np.abs(cm)), c(cr), c(np.abs(cm) + cr),
+        g_n, 1 + 2 * rounding.higham_gamma(2 * n + 4), 4 * n * TINY,
+        g_q, 1 + 2 * rounding.higham_gamma(2 * nm + 4), 4 * nm * TINY)
+
+
+@_jit
+def mr_radius(s, f, t):
+    # matmul_mr's radius from its float sum s of nonnegative terms
+    return up_nonneg(up_nonneg(s * f) + t)
+
+@_jit
+def midrad_of(lo, hi):
+    # linalg.midrad of one interval
+    m = 0.5 * lo + 0.5 * hi
+    return m, fmax(up_finite(hi - m), up_finite(m - lo))
+
+@_jit
+def enclose(c, r):
+    # linalg.enclose_midrad of one entry
+    lo = down_finite(c - r)
+    hi = up_finite(c + r)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return ninf, inf
+    return lo, hi
+
+@functools.partial(_jit, nogil=True)
+def qk_centre_kernel(xlo, xhi, pj, pk, g_q, c, ac, ok, dlo, dhi, mm, amm, mr, ml):
+    # c = mid X (0 where not finite), |c|, D = X - c, the monomials at c plus over D as midpoint
+    # mm, |mm|, radius mr, and ml = mr + (γ_q |mm| + TINY) (q's bound for exact coefficients)
+    N, n = xlo.shape
+    for i in range(N):
+        good = True
+        for j in range(n):
+            c[i, j] = midpoint(xlo[i, j], xhi[i, j])
+            if not np.isfinite(c[i, j]):
+                good = False
+        ok[i] = good
+        for j in range(n):
+            if not good:
+                c[i, j] = 0.0
+            ac[i, j] = abs(c[i, j])
+            dlo[i, j], dhi[i, j] = sub(xlo[i, j], xhi[i, j], c[i, j], c[i, j])
+        for r in range(len(pj)):
+            a = pj[r]
+            b = pk[r]
+            if a == b:
+                l1, h1 = sqr(c[i, a], c[i, a])
+                l2, h2 = sqr(dlo[i, a], dhi[i, a])
+            else:
+                l1, h1 = mul(c[i, a], c[i, a], c[i, b], c[i, b])
+                l2, h2 = mul(dlo[i, a], dhi[i, a], dlo[i, b], dhi[i, b])
+            lo, hi = add(l1, h1, l2, h2)
+            mm[i, r], mr[i, r] = midrad_of(lo, hi)
+            amm[i, r] = abs(mm[i, r])
+            ml[i, r] = mr[i, r] + (g_q * amm[i, r] + TINY)
+
+@functools.partial(_jit, nogil=True)
+def qk_residual_kernel(pJ, sJ, hess_point, lin_m, lin_r, lin_exact, pq, sq, sq2, sq3, coef_point, pl, sl,
+                       lt_point, const_lo, const_hi, g_n, f_n, t_n, g_q, f_q, t_q, ok, jm, jr, wj, rm, wr):
+    # J(c) ⊆ jm ± jr (QuadraticForm.jacobian_mr, the identity where not finite) and wj = jr +
+    # (γ|jm| + TINY); r = B c + a + q(c) + q(D) as midpoint rm and wr = rr + (γ|rm| + TINY)
+    N, neq, n = jm.shape
+    for i in range(N):
+        good = ok[i]
+        for e in range(neq):
+            for j in range(n):
+                k = e * n + j
+                s = sJ[i, k] * g_n if hess_point else sJ[i, k]
+                R = mr_radius(s, f_n, t_n)
+                m = lin_m[k] + pJ[i, k]
+                r = R + abs(m) * _ULP
+                if not lin_exact:
+                    r = r + lin_r[k]
+                r = up_nonneg(r)
+                jm[i, e, j] = m
+                jr[i, e, j] = r
+                if not (np.isfinite(m) and np.isfinite(r)):
+                    good = False
+        ok[i] = good
+        for e in range(neq):
+            for j in range(n):
+                if not good:
+                    jm[i, e, j] = 1.0 if e == j else 0.0
+                wj[i, e, j] = jr[i, e, j] + (g_n * abs(jm[i, e, j]) + TINY)
+        for e in range(neq):
+            s = sq[i, e] if coef_point else (sq[i, e] + sq2[i, e]) + sq3[i, e] * g_q
+            qlo, qhi = enclose(pq[i, e], mr_radius(s, f_q, t_q))
+            s = sl[i, e] * g_n if lt_point else sl[i, e]
+            llo, lhi = enclose(pl[i, e], mr_radius(s, f_n, t_n))
+            llo, lhi = add(llo, lhi, const_lo[e], const_hi[e])
+            rlo, rhi = add(llo, lhi, qlo, qhi)
+            rm[i, e], rr = midrad_of(rlo, rhi)
+            wr[i, e] = rr + (g_n * abs(rm[i, e]) + TINY)
+
+@functools.partial(_jit, nogil=True)
+def qk_preconditioner_kernel(Y, ok, aY):
+    # ok where Y is finite; Y := 0 elsewhere; aY = |Y|
+    N, n, _ = Y.shape
+    for i in range(N):
+        good = ok[i]
+        for a in range(n):
+            for b in range(n):
+                if not np.isfinite(Y[i, a, b]):
+                    good = False
+        ok[i] = good
+        for a in range(n):
+            for b in range(n):
+                if not good:
+                    Y[i, a, b] = 0.0
+                aY[i, a, b] = abs(Y[i, a, b])
+
+@functools.partial(_jit, nogil=True)
+def qk_residual_matrix_kernel(P, sP, f_n, t_n, dlo, dhi, em, er, aem, dm, dr, adm, bpr):
+    # I - Y J(c) ⊆ em ± er; D as midpoint dm, radius dr, |dm| and |dm| + dr
+    N, n, _ = P.shape
+    for i in range(N):
+        for a in range(n):
+            for b in range(n):
+                R = mr_radius(sP[i, a, b], f_n, t_n)
+                e = (1.0 if a == b else 0.0) - P[i, a, b]
+                em[i, a, b] = e
+                er[i, a, b] = up_nonneg(R + abs(e) * _ULP)
+                aem[i, a, b] = abs(e)
+        for j in range(n):
+            dm[i, j], dr[i, j] = midrad_of(dlo[i, j], dhi[i, j])
+            adm[i, j] = abs(dm[i, j])
+            bpr[i, j] = adm[i, j] + dr[i, j]
+
+@functools.partial(_jit, nogil=True)
+def qk_finish_kernel(xlo, xhi, c, ok, pg, s1, s2, s3, pt, st, g_n, f_n, t_n, nlo, nhi):
+    # X ∩ (c + (I - Y J) D - Y r), X itself where something is not finite
+    N, n = xlo.shape
+    zlo = np.empty(n)
+    zhi = np.empty(n)
+    for i in range(N):
+        good = ok[i]
+        for a in range(n):
+            glo, ghi = enclose(pg[i, a], mr_radius((s1[i, a] + s2[i, a]) + s3[i, a] * g_n, f_n, t_n))
+            tlo, thi = enclose(pt[i, a], mr_radius(st[i, a], f_n, t_n))
+            zlo[a], zhi[a] = sub(glo, ghi, tlo, thi)
+            if not (np.isfinite(zlo[a]) and np.isfinite(zhi[a])):
+                good = False
+        for a in range(n):
+            if good:
+                slo, shi = add(c[i, a], c[i, a], zlo[a], zhi[a])
+                nlo[i, a], nhi[i, a] = intersect(slo, shi, xlo[i, a], xhi[i, a])
+            else:
+                nlo[i, a], nhi[i, a] = xlo[i, a], xhi[i, a]
+
+
+def quadratic_krawczyk_step(enc: CompiledQuadratic, xlo: np.ndarray, xhi: np.ndarray):
+    """The contracted boxes of :meth:`CtcQuadraticKrawczyk._step
+    <intervalcdpr.contractors.CtcQuadraticKrawczyk>` for a batch ``(xlo, xhi)`` (N, n) of the system
+    whose quadratic form ``enc`` encodes, bit for bit: every zero of the system in a box stays in
+    its result, a box whose step is not finite is returned unchanged. The float products are the
+    numpy step's (the same BLAS calls on arrays of the same shapes and layout) and so is ``Y``
+    (LAPACK); the elementwise work between them runs in the kernels above."""
+    from .linalg import inv_or_nan
+
+    xlo = np.ascontiguousarray(xlo, dtype=np.float64)
+    xhi = np.ascontiguousarray(xhi, dtype=np.float64)
+    N, n = xlo.shape
+    nm = len(enc.pj)
+    neq = len(enc.const_lo)
+    e = np.empty
+    c, ac, dlo, dhi = e((N, n)), e((N, n)), e((N, n)), e((N, n))
+    ok = np.empty(N, dtype=np.bool_)
+    mm, amm, mr, ml = e((N, nm)), e((N, nm)), e((N, nm)), e((N, nm))
+    qk_centre_kernel(xlo, xhi, enc.pj, enc.pk, enc.g_q, c, ac, ok, dlo, dhi, mm, amm, mr, ml)
+    with np.errstate(all="ignore"):
+        pJ = c @ enc.hess_m
+        sJ = ac @ enc.hess_s
+        pq = mm @ enc.coef_m
+        if enc.coef_point:
+            sq = sq2 = sq3 = ml @ enc.coef_abs
+        else:
+            sq, sq2, sq3 = amm @ enc.coef_r, mr @ enc.coef_abs_r, amm @ enc.coef_abs
+        pl = c @ enc.lt_m
+        sl = ac @ enc.lt_s
+    jm, jr, wj = e((N, neq, n)), e((N, neq, n)), e((N, neq, n))
+    rm, wr = e((N, neq)), e((N, neq))
+    qk_residual_kernel(pJ, sJ, enc.hess_point, enc.lin_m, enc.lin_r, enc.lin_exact, pq, sq, sq2, sq3,
+                       enc.coef_point, pl, sl, enc.lt_point, enc.const_lo, enc.const_hi, enc.g_n, enc.f_n,
+                       enc.t_n, enc.g_q, enc.f_q, enc.t_q, ok, jm, jr, wj, rm, wr)
+    with np.errstate(all="ignore"):
+        Y = inv_or_nan(jm)
+    Y = np.ascontiguousarray(Y)
+    aY = e((N, n, n))
+    qk_preconditioner_kernel(Y, ok, aY)
+    with np.errstate(all="ignore"):
+        pt = Y @ rm[..., None]
+        st = aY @ wr[..., None]
+        P = Y @ jm
+        sP = aY @ wj
+    em, er, aem = e((N, n, n)), e((N, n, n)), e((N, n, n))
+    dm, dr, adm, bpr = e((N, n)), e((N, n)), e((N, n)), e((N, n))
+    qk_residual_matrix_kernel(P, sP, enc.f_n, enc.t_n, dlo, dhi, em, er, aem, dm, dr, adm, bpr)
+    with np.errstate(all="ignore"):
+        pg = em @ dm[..., None]
+        s1 = aem @ dr[..., None]
+        s2 = er @ bpr[..., None]
+        s3 = aem @ adm[..., None]
+    nlo, nhi = e((N, n)), e((N, n))
+    qk_finish_kernel(xlo, xhi, c, ok, pg[..., 0], s1[..., 0], s2[..., 0], s3[..., 0], pt[..., 0], st[..., 0],
+                     enc.g_n, enc.f_n, enc.t_n, nlo, nhi)
+    return nlo, nhi

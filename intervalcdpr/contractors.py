@@ -647,14 +647,39 @@ class CtcQuadraticKrawczyk(Contractor):
     polynomial of degree at most 2 in its unknowns. Boxes wider than ``max_width``
     (scalar or per variable), unbounded boxes and boxes whose float J(c) is
     singular are returned unchanged.
+
+    ``kernel`` (:data:`HC4_KERNELS`) says what runs the elementwise work between the float
+    products: ``"compiled"`` (default) the numba kernels of
+    :func:`intervalcdpr.compiled.quadratic_krawczyk_step` (the products and the inverse stay
+    numpy's), ``"numpy"`` the batch code of :meth:`_step`; the same floats, bit for bit (without
+    numba the numpy code runs).
     """
 
-    def __init__(self, system: System, max_width=np.inf):
+    def __init__(self, system: System, max_width=np.inf, kernel: str = "compiled"):
         if not system.is_square:
             raise ValueError("the Krawczyk operator needs as many equations as variables")
+        if kernel not in HC4_KERNELS:
+            raise InputError(f"CtcQuadraticKrawczyk.kernel: expected one of {list(HC4_KERNELS)}, got {kernel!r}")
         self.system = system
         self.max_width = max_width
         self.form = system.quadratic()
+        # private, as CtcHC4's: the same results either way, so not part of a search's fingerprint
+        self._kernel = kernel
+        self._encoded = None        # the compiled step's constants, or False: the numpy path runs
+
+    def _compiled(self):
+        """The compiled step's constants (:func:`intervalcdpr.compiled.encode_quadratic`, built once),
+        or None where the numpy step runs."""
+        if self._encoded is None:
+            self._encoded = False
+            if self._kernel == "compiled":
+                try:
+                    from . import compiled
+                except ImportError:         # numba is missing: the numpy path
+                    pass
+                else:
+                    self._encoded = compiled.encode_quadratic(self.form)
+        return self._encoded or None
 
     def __repr__(self):
         return f"CtcQuadraticKrawczyk(max_width={np.asarray(self.max_width).tolist()})"
@@ -663,14 +688,20 @@ class CtcQuadraticKrawczyk(Contractor):
         lo, hi, live = narrow_copy(lo, hi, self.max_width)
         # in slices (expr.MATRIX_SLICE): each box is contracted on its own, so the result is the same
         step = _expr.MATRIX_SLICE
+        enc = self._compiled()
+        if enc is not None:
+            from .compiled import quadratic_krawczyk_step
         for start in range(0, live.size, step):
             rows = live[start:start + step]
-            lo[rows], hi[rows] = self._step(lo[rows], hi[rows])
+            if enc is not None:
+                lo[rows], hi[rows] = quadratic_krawczyk_step(enc, lo[rows], hi[rows])
+            else:
+                lo[rows], hi[rows] = self._step(lo[rows], hi[rows])
         mark_empty(lo, hi, empty_rows(lo, hi))
         return lo, hi
 
     def _step(self, xlo, xhi):
-        """The contracted boxes ``X ∩ (c + K)`` of a batch of bounded boxes (class docstring)."""
+        """The contracted boxes ``X ∩ (c + K)`` of a batch of bounded boxes (class docstring), numpy."""
         n = self.system.nvars
         c = ia.mid(xlo, xhi)
         ok = np.all(np.isfinite(c), axis=1)

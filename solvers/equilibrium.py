@@ -260,7 +260,7 @@ def dgp_contractor(form: Formulation, settings: DgpSettings | None = None) -> Co
     last: Contractor | None = None
     if settings.quadratic:
         try:
-            last = CtcQuadraticKrawczyk(S, max_width=gate)
+            last = CtcQuadraticKrawczyk(S, max_width=gate, kernel=settings.hc4_kernel)
         except ValueError:
             pass
     if last is None:

@@ -482,3 +482,189 @@ def test_the_solve_kernel_is_validated():
     from intervalcdpr.linalg import solve
     with pytest.raises(InputError, match="solve.kernel"):
         solve(np.eye(2), np.eye(2), np.ones(2), np.ones(2), kernel="compiled")
+
+
+# --- the quadratic Krawczyk step (CtcQuadraticKrawczyk, kernel="compiled") ----------------------
+
+def assert_same_quadratic_step(ctc, lo, hi):
+    from intervalcdpr.compiled import quadratic_krawczyk_step
+    with np.errstate(all="ignore"):
+        want = ctc._step(lo, hi)
+        got = quadratic_krawczyk_step(ctc._compiled(), lo, hi)
+    for a, b in zip(want, got):
+        bad = np.flatnonzero(np.any(a.view(np.int64) != b.view(np.int64), axis=1))
+        assert bad.size == 0, (lo[bad[:1]], hi[bad[:1]], a[bad[:1]], b[bad[:1]])
+    return want
+
+
+def captured_quadratic_batches(robot, taut, max_boxes, **kw):
+    """The batches the quadratic Krawczyk step receives in a DGP search, with the contractor."""
+    from intervalcdpr.contractors import CtcQuadraticKrawczyk
+    seen = []
+    original = CtcQuadraticKrawczyk.contract
+
+    def keep(self, lo, hi):
+        seen.append((self, np.array(lo), np.array(hi)))
+        return original(self, lo, hi)
+
+    CtcQuadraticKrawczyk.contract = keep
+    try:
+        solve_dgp(robot, taut=[taut], max_boxes=max_boxes, **kw)
+    finally:
+        CtcQuadraticKrawczyk.contract = original
+    return seen
+
+
+@pytest.mark.parametrize("robot, taut, max_boxes, kw", [("berti2012-ex1", (0, 1, 2), 8_000, {}),
+                                                         ("carricato2012-4cable", (0, 1, 2, 3), 6_000,
+                                                          {"sign_free": True})])
+def test_compiled_quadratic_step_is_bit_identical_on_captured_dgp_batches(robot, taut, max_boxes, kw):
+    seen = captured_quadratic_batches(load_robot(robot), taut, max_boxes, **kw)
+    assert len(seen) >= 3 and sum(len(lo) for _, lo, _ in seen) >= 3_000
+    assert seen[0][0]._kernel == "compiled" and seen[0][0]._compiled() is not None
+    changed = 0
+    for ctc, lo, hi in seen:
+        nlo, nhi = assert_same_quadratic_step(ctc, lo, hi)
+        changed += int(np.sum(np.any((nlo != lo) | (nhi != hi), axis=1)))
+        # and the contractor (the gate, the slices, the empty boxes) with either kernel
+        ctc._kernel, ctc._encoded = "numpy", None
+        a = ctc.contract(lo, hi)
+        ctc._kernel, ctc._encoded = "compiled", None
+        b = ctc.contract(lo, hi)
+        assert same_bits(a[0], b[0]) and same_bits(a[1], b[1])
+    assert changed > 0                          # the step contracted boxes, not only passed them
+
+
+_QUADRATIC_COEFFICIENTS = [sp.Integer(1), sp.Integer(-2), sp.Rational(1, 3), sp.sqrt(2), sp.Float(0.1),
+                           sp.Integer(10) ** 20, sp.Rational(1, 10 ** 30)]
+
+
+@st.composite
+def _quadratic_problems(draw):
+    """A square system of 3 equations of degree <= 2 in X (coefficients exact floats, rationals or
+    irrational, so every combination of exact and enclosed constants), and boxes with the awkward
+    values (signed zeros, subnormals, huge and infinite ends, empty boxes)."""
+    monomials = [X[0] ** 2, X[1] ** 2, X[2] ** 2, X[0] * X[1], X[0] * X[2], X[1] * X[2], X[0], X[1], X[2],
+                 sp.Integer(1)]
+    exact = draw(st.booleans())
+    coefs = [sp.Integer(1), sp.Integer(-2), sp.Integer(3)] if exact else _QUADRATIC_COEFFICIENTS
+    eqs = []
+    for e in range(3):
+        terms = draw(st.lists(st.tuples(st.sampled_from(monomials), st.sampled_from(coefs)), min_size=1, max_size=6))
+        eqs.append(sum((c * m for m, c in terms), sp.Integer(0)) + X[e])     # every unknown appears
+    system = System(eqs, list(X))
+    return system, draw(_boxes(3))
+
+
+@settings(max_examples=60, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(problem=_quadratic_problems(), narrow=st.booleans())
+def test_compiled_quadratic_step_is_bit_identical_on_generated_systems(problem, narrow):
+    from intervalcdpr.contractors import CtcQuadraticKrawczyk
+    system, (lo, hi) = problem
+    if narrow:                                  # boxes near a point, where the step contracts
+        with np.errstate(all="ignore"):
+            m = np.where(np.isfinite(lo), lo, 0.0)
+            lo, hi = np.where(lo <= hi, m - 1e-3, lo), np.where(lo <= hi, m + 1e-3, hi)
+    ctc = CtcQuadraticKrawczyk(system)
+    assert ctc._compiled() is not None
+    assert_same_quadratic_step(ctc, lo, hi)
+    with np.errstate(all="ignore"):
+        a = CtcQuadraticKrawczyk(system, kernel="numpy").contract(lo, hi)
+        b = ctc.contract(lo, hi)
+    assert same_bits(a[0], b[0]) and same_bits(a[1], b[1])
+
+
+def test_the_quadratic_step_kernel_is_validated():
+    from intervalcdpr.contractors import CtcQuadraticKrawczyk
+    with pytest.raises(InputError, match="CtcQuadraticKrawczyk.kernel"):
+        CtcQuadraticKrawczyk(System([X[0] ** 2 - 1], [X[0]]), kernel="numba")
+
+
+def _numpy_quadratic_stages(ctc, xlo, xhi):
+    """The intermediate arrays of the numpy step (CtcQuadraticKrawczyk._step, line by line)."""
+    from intervalcdpr import interval as ia
+    from intervalcdpr.linalg import enclose_midrad, inv_or_nan, matmul_midrad, matmul_mr, midrad
+    from intervalcdpr.rounding import TINY, higham_gamma, up_nonneg
+    n = ctc.system.nvars
+    Q = ctc.form
+    c = ia.mid(xlo, xhi)
+    ok = np.all(np.isfinite(c), axis=1)
+    c = np.where(ok[:, None], c, 0.0)
+    jm, jr = Q.jacobian_mr(c)
+    ok &= np.all(np.isfinite(jm) & np.isfinite(jr), axis=(1, 2))
+    jm = np.where(ok[:, None, None], jm, np.eye(n))
+    Y = inv_or_nan(jm)
+    ok &= np.all(np.isfinite(Y), axis=(1, 2))
+    Y = np.where(ok[:, None, None], Y, 0.0)
+    dlo, dhi = ia.sub(xlo, xhi, c, c)
+    mlo, mhi = ia.add(*Q.monomials(c, c), *Q.monomials(dlo, dhi))
+    mm, mr = midrad(mlo, mhi)
+    qlo, qhi = matmul_midrad(mlo, mhi, *Q.coef_pair)
+    llo, lhi = enclose_midrad(*matmul_mr(c, None, *Q.lin_t))
+    rlo, rhi = ia.add(*ia.add(llo, lhi, *Q.const), qlo, qhi)
+    rm, rr = midrad(rlo, rhi)
+    g = higham_gamma(n)
+    p, R = matmul_mr(Y, None, jm, jr)
+    em = np.eye(n) - p
+    er = up_nonneg(R + np.abs(em) * 2.0 ** -52)
+    dm, dr = midrad(dlo, dhi)
+    return {"qk_centre_kernel": {"c": c, "dlo": dlo, "dhi": dhi, "mm": mm, "mr": mr},
+            "qk_residual_kernel": {"jm": jm, "jr": jr, "rm": rm, "wr": rr + (g * np.abs(rm) + TINY)},
+            "qk_preconditioner_kernel": {"Y": Y, "ok": ok},
+            "qk_residual_matrix_kernel": {"em": em, "er": er, "dm": dm, "dr": dr}}
+
+
+#: where each kernel of the compiled step writes the arrays compared (positions in its arguments)
+_STAGE_OUTPUTS = {"qk_centre_kernel": {"c": 5, "dlo": 8, "dhi": 9, "mm": 10, "mr": 12},
+                  "qk_residual_kernel": {"jm": 23, "jr": 24, "rm": 26, "wr": 27},
+                  "qk_preconditioner_kernel": {"Y": 0, "ok": 1},
+                  "qk_residual_matrix_kernel": {"em": 6, "er": 7, "dm": 9, "dr": 10}}
+
+
+def assert_same_quadratic_stages(ctc, lo, hi, monkeypatch):
+    """Each stage of the compiled step (the centre and monomials, J(c) and the residual, the
+    preconditioner, I - Y J(c)) gives the numpy step's floats, not only the result: a change of a
+    rounding-error term can hide below the result's last bit on a batch."""
+    import intervalcdpr.compiled as compiled
+    got = {}
+    for name in _STAGE_OUTPUTS:
+        kernel = getattr(compiled, name)
+
+        def run(*args, kernel=kernel, name=name):
+            kernel(*args)
+            got[name] = {k: np.array(args[i]) for k, i in _STAGE_OUTPUTS[name].items()}
+        monkeypatch.setattr(compiled, name, run)
+    with np.errstate(all="ignore"):
+        compiled.quadratic_krawczyk_step(ctc._compiled(), lo, hi)
+        want = _numpy_quadratic_stages(ctc, lo, hi)
+    ok = want["qk_preconditioner_kernel"]["ok"]
+    for name, arrays in want.items():
+        for key, a in arrays.items():
+            b = got[name][key]
+            if key in ("rm", "wr", "em", "er", "dm", "dr"):     # the stages after the preconditioner
+                a, b = a[ok], b[ok]                             # count where the step is taken
+            if a.dtype == np.float64:       # a NaN's sign bit differs between numpy's loops and scalar
+                a = np.where(np.isnan(a), np.nan, a)            # code; nothing reads it (a NaN stage
+                b = np.where(np.isnan(b), np.nan, b)            # leaves the box unchanged)
+            assert a.shape == b.shape and np.array_equal(np.ascontiguousarray(a).view(np.uint8),
+                                                         np.ascontiguousarray(b).view(np.uint8)), (name, key)
+    monkeypatch.undo()
+
+
+def test_compiled_quadratic_stages_are_bit_identical_on_captured_batches(monkeypatch):
+    seen = captured_quadratic_batches(load_robot("berti2012-ex1"), (0, 1, 2), 4_000)
+    assert len(seen) >= 3
+    for ctc, lo, hi in seen[:: max(1, len(seen) // 6)]:
+        live = np.flatnonzero(np.all(lo <= hi, axis=1))
+        assert_same_quadratic_stages(ctc, lo[live], hi[live], monkeypatch)
+
+
+@settings(max_examples=40, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
+                                 HealthCheck.function_scoped_fixture])
+@given(problem=_quadratic_problems())
+def test_compiled_quadratic_stages_are_bit_identical_on_generated_systems(problem, monkeypatch):
+    from intervalcdpr.contractors import CtcQuadraticKrawczyk
+    system, (lo, hi) = problem
+    assert_same_quadratic_stages(CtcQuadraticKrawczyk(system), lo, hi, monkeypatch)
