@@ -1115,18 +1115,19 @@ class WFWClassifier:
         best = np.argmax(dets, axis=1)
         return self._bases[best], self._free_of[best]
 
-    def _witness_family(self, Wf, Lf, tau0, R):
+    def _witness_family(self, Wf, Lf, tau0, R, basis=None):
         """The affine witness family of :meth:`_witness_inner` per box: the basis ``S`` (N, n), the free
         cables ``Fr`` (N, m - n) and ``coef`` (N, 1 + n, m - n) ``= [sig_F^c ; Phi^T] = [tau^0_F ;
         R_F^T] / L_F(m)`` (floats, taken as exact: the free scaled tensions of target ``T`` are
-        ``coef[0] + coef[1:]^T (T - T_c)``)."""
-        S, Fr = self._witness_basis(Wf)
+        ``coef[0] + coef[1:]^T (T - T_c)``; ``basis``: ``(S, Fr)`` if already chosen by
+        :meth:`_witness_basis`)."""
+        S, Fr = self._witness_basis(Wf) if basis is None else basis
         LfF = np.take_along_axis(Lf, Fr, axis=1)
         coef = np.concatenate([np.take_along_axis(tau0, Fr, axis=1)[:, None, :],
                                np.swapaxes(np.take_along_axis(R, Fr[:, :, None], axis=1), 1, 2)], axis=1)
         return S, Fr, coef / LfF[:, None, :]
 
-    def _witness_inner(self, xlo, xhi, X, Wf, Lf, tau0, R):
+    def _witness_inner(self, xlo, xhi, X, Wf, Lf, tau0, R, basis=None):
         """INNER by tension witnesses affine in the target (the proof of a wfw-paving inner leaf's claim).
 
         ``tau0`` (N, m), ``R`` (N, m, n): float tensions ``tau(T) = tau0 + R (T - T_c)`` at the box
@@ -1146,7 +1147,7 @@ class WFWClassifier:
         evaluated box by box (:func:`certify.wfw_kernels.witness_inner`, the same outward-rounded
         operations with the scalar kernels of :mod:`intervalcdpr.compiled`)."""
         N, n = len(xlo), self.n
-        S, Fr, coef = self._witness_family(Wf, Lf, tau0, R)
+        S, Fr, coef = self._witness_family(Wf, Lf, tau0, R, basis)
         if self.witness_kernel == "compiled":
             from .wfw_kernels import witness_inner
 
@@ -1355,12 +1356,12 @@ class WFWClassifier:
                           np.stack([-r[:, 1], r[:, 0], z], -1)], axis=1)             # (m, 3, 3): M a = r x a
         return -np.concatenate([P, M[None] @ P], axis=2)                              # (N, m, n, d)
 
-    def _inner_hopeless(self, xlo, xhi, Wf, Lf, tau0, R):
+    def _inner_hopeless(self, xlo, xhi, Wf, Lf, tau0, R, basis=None):
         """Boxes on which the witness proof would fail anyway (a float first-order estimate; skipping
         them only leaves them UNKNOWN): some cable's tension, for the centre target, varies over the
         box by more than its robust margin at the centre."""
         d, N = self.dim, len(xlo)
-        S, Fr = self._witness_basis(Wf)
+        S, Fr = self._witness_basis(Wf) if basis is None else basis
         dW = self._column_slopes(Wf, Lf)                                              # (N, m, n, d)
         u = np.swapaxes(Wf[:, :d, :], 1, 2)
         tF = np.take_along_axis(tau0, Fr, axis=1)
@@ -1433,10 +1434,11 @@ class WFWClassifier:
             k = s > 0
             i, tau0, R = i[k], tau0[k], R[k]
         if len(i):
-            k = ~self._inner_hopeless(xlo[i], xhi[i], Wf[i], Lf[i], tau0, R)
-            i, tau0, R = i[k], tau0[k], R[k]
+            S, Fr = self._witness_basis(Wf[i])           # chosen once for the screen and the proof
+            k = ~self._inner_hopeless(xlo[i], xhi[i], Wf[i], Lf[i], tau0, R, (S, Fr))
+            i, tau0, R, S, Fr = i[k], tau0[k], R[k], S[k], Fr[k]
         if len(i):
-            v[i[self._witness_inner(xlo[i], xhi[i], None, Wf[i], Lf[i], tau0, R)]] = _INNER
+            v[i[self._witness_inner(xlo[i], xhi[i], None, Wf[i], Lf[i], tau0, R, (S, Fr))]] = _INNER
         j = np.flatnonzero(viol > 0)
         if len(j):
             j = j[~self._outer_hopeless(xlo[j], xhi[j], Wf[j], Lf[j], cdir[j], viol[j])]

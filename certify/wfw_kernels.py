@@ -22,8 +22,8 @@ operations per box and no numpy call:
 
 The numpy path stays as the reference (``WFWClassifier.witness_kernel = "numpy"``). Compiled
 without fast-math (numba's default) through :func:`intervalcdpr.compiled._jit` (numba's cache,
-numpy's error model); the first run after a change of this file compiles them (18 s of CPU measured, the numba import included),
-later processes load them from the cache (0.6 s measured).
+numpy's error model); the first run after a change of this file compiles them (18 s of CPU measured,
+the numba import included), later processes load them from the cache (0.6 s measured).
 """
 from __future__ import annotations
 
@@ -80,7 +80,8 @@ def centre_facets(tab: FacetTables, Wf, tmin, tmax, V, box_centre, box_radius, i
     N = Wf.shape[0]
     cbest = np.empty((N, tab.n))
     viol = np.empty(N)
-    _centre_facets_kernel(Wf.reshape(N, -1), tab.w1, tab.wi, tab.mi, tab.sign, tab.sign_start, tab.start, tab.width, tab.rows, tab.top,
+    _centre_facets_kernel(Wf.reshape(N, -1), tab.w1, tab.wi, tab.mi, tab.sign, tab.sign_start, tab.start, tab.width,
+                          tab.rows, tab.top,
                           tab.top_sign, tab.size, np.ascontiguousarray(tmin, dtype=np.float64),
                           np.ascontiguousarray(tmax, dtype=np.float64), np.ascontiguousarray(V, dtype=np.float64),
                           np.ascontiguousarray(box_centre, dtype=np.float64),
