@@ -20,7 +20,7 @@ gravity plus a small box):
 
 ``--test hyperplane|witness|margin`` chooses the classifier's test (default: hyperplane; the
 witness test is certify.wfw's tension-witness test). CPU seconds (``time.process_time``) are
-recorded beside the wall time, after a warm-up classification of one box with the same settings
+recorded beside the wall time, after a warm-up classification of 27 small boxes with the same settings
 (``cpu_warmup_s``: imports and loading the witness test's compiled kernels from numba's cache, once
 per process; ``ms_per_box_cpu`` excludes it, ``ms_per_box_cpu_with_warmup`` includes it).
 ``--eps E ...`` overrides the cases' eps; ``--lp-spacing H`` takes the LP reference grid at spacing
@@ -123,7 +123,9 @@ def run_case(case, eps, backend, jobs, time_limit=None, test="hyperplane", lp=No
     tension = case.get("tension", TENSION)
     lo, hi = (np.asarray(d, float) for d in case["domain"])
     c = time.process_time()
-    WFWClassifier(rb, *tension, V, None, test=test).classify(lo[None], (lo + 0.01 * (hi - lo))[None])
+    # 27 small boxes over the domain: feasible and infeasible centres, so that every kernel is loaded
+    g = lo + (hi - lo) * np.stack(np.meshgrid(*[[0.2, 0.5, 0.8]] * len(lo), indexing="ij"), -1).reshape(-1, len(lo))
+    WFWClassifier(rb, *tension, V, None, test=test).classify(g, g + 0.01 * (hi - lo))
     cpu_warmup = time.process_time() - c
     t = time.perf_counter()
     c = time.process_time()

@@ -21,17 +21,26 @@ operations per box and no numpy call:
   same boxes proven, and exact tensions from mpmath inside the kernel's enclosures).
 
 The numpy path stays as the reference (``WFWClassifier.witness_kernel = "numpy"``). Compiled
-without fast-math (numba's default) through :func:`intervalcdpr.compiled._jit` (numba's cache,
-numpy's error model); the first run after a change of this file compiles them (18 s of CPU measured,
-the numba import included), later processes load them from the cache (0.6 s measured).
+with the options of :mod:`intervalcdpr.compiled` (no fast-math, numba's cache, numpy's error model);
+the first run after a change of this file compiles them (18-21 s of CPU measured, the numba import
+included), later processes load them from the cache (0.6 s measured).
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from intervalcdpr.compiled import _jit
+__all__ = ["FacetTables", "facet_tables", "centre_facets", "affine_tension_newton", "witness_inner",
+           "normal_outer"]
 
-__all__ = ["FacetTables", "facet_tables", "centre_facets", "affine_tension_newton"]
+
+def _jit(f):
+    """numba's ``njit`` with the options of :mod:`intervalcdpr.compiled` (no fast-math, numpy's error
+    model, numba's cache; compiled in each process when no cache folder is writable)."""
+    try:
+        return numba.njit(f, error_model="numpy", cache=True)
+    except RuntimeError:
+        return numba.njit(f, error_model="numpy")
 
 
 class FacetTables:
