@@ -1308,10 +1308,10 @@ class WFWClassifier:
         ``(max_p c . T_p - h(c)) / |c|`` per box (N, n) and that violation (N,) (``<= 0``: the centre is
         in the WFW, up to float rounding)."""
         if self.witness_kernel == "compiled":
-            from .wfw_kernels import centre_facets, facet_tables
+            from .wfw_kernels import FacetTables, centre_facets
 
             if not hasattr(self, "_facet_tables"):
-                self._facet_tables = facet_tables(self.plan)
+                self._facet_tables = FacetTables(self.plan)
             return centre_facets(self._facet_tables, Wf, self.tmin, self.tmax, self.V, self._box_centre,
                                  self._box_radius, self._targets_are_box)
         c = self.plan.normals_float(Wf)                                               # (N, K, n)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["FacetTables", "facet_tables", "centre_facets", "affine_tension_newton", "witness_inner",
+__all__ = ["FacetTables", "centre_facets", "affine_tension_newton", "witness_inner",
            "normal_outer"]
 
 
@@ -44,9 +44,10 @@ def _jit(f):
 
 
 class FacetTables:
-    """The Laplace expansion of :meth:`certify.wfw._MinorPlan.normals_float` as flat arrays: level
-    ``k`` (``k = 2 .. n-1``) forms ``M_k[i] = sum_t sign_k[t] W[wi[i, t]] M_{k-1}[mi[i, t]]``; level 1
-    is ``M_1 = W[w1]``; the normals are ``c[K, r] = top_sign[r] M_{n-1}[top[K, r]]``."""
+    """The flat tables of a :class:`certify.wfw._MinorPlan` for :func:`centre_facets`: the Laplace
+    expansion of :meth:`certify.wfw._MinorPlan.normals_float` as flat arrays. Level ``k`` (``k = 2 ..
+    n-1``) forms ``M_k[i] = sum_t sign_k[t] W[wi[i, t]] M_{k-1}[mi[i, t]]``; level 1 is
+    ``M_1 = W[w1]``; the normals are ``c[K, r] = top_sign[r] M_{n-1}[top[K, r]]``."""
 
     def __init__(self, plan):
         plan.normals_float(np.zeros((1, plan.n, plan.m)))         # builds the plan's flat tables
@@ -72,11 +73,6 @@ class FacetTables:
         self.top = np.ascontiguousarray(plan._flat_top, dtype=np.int64)
         self.top_sign = np.ascontiguousarray(plan._flat_sign, dtype=float)
         self.size = max([len(self.w1)] + rows)
-
-
-def facet_tables(plan) -> FacetTables:
-    """The flat tables of ``plan`` (a :class:`certify.wfw._MinorPlan`) for :func:`centre_facets`."""
-    return FacetTables(plan)
 
 
 def centre_facets(tab: FacetTables, Wf, tmin, tmax, V, box_centre, box_radius, is_box: bool):
