@@ -31,7 +31,7 @@ True
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Protocol, Sequence
 
 import numpy as np
 import sympy
@@ -47,6 +47,25 @@ from .rounding import enclose_real, up_nonneg
 #: ms in slices of 512; the relative smear impact on 9 188 boxes 129-193 ms whole, 81-108 ms in
 #: slices of 1024, 62-65 ms in slices of 256. Slices of 128 to 1024 measure about the same
 MATRIX_SLICE = 512
+
+
+class TapeEvaluator(Protocol):
+    """What evaluates a system's tapes instead of the numpy code here: the ``kernel`` argument of
+    :meth:`System.eval`, :meth:`System.jacobian`, :meth:`System.eval_and_jacobian` and
+    :meth:`System.impact` (None: the numpy code). Passed in as data, not imported: the compiled
+    kernels (:class:`intervalcdpr.compiled_jacobian.CompiledEvaluator`) read this module's tapes.
+    Its results must be the numpy code's floats bit for bit."""
+
+    def tape_values(self, tape: "Tape", outputs: Sequence[int], lo: np.ndarray, hi: np.ndarray):
+        """``(flo, fhi)`` (N, len(outputs)): the enclosures of the nodes ``outputs`` of ``tape`` over
+        each box, the floats of :meth:`Tape.forward`; or None where it does not evaluate that tape
+        (then the numpy code runs)."""
+
+    def quadratic_impact(self, form: "QuadraticForm", lo: np.ndarray, hi: np.ndarray,
+                         aggregate: str | None) -> np.ndarray:
+        """The smear impacts of :meth:`System.impact` of a quadratic system on bounded boxes
+        (aggregated, or the (N, neq, n) entries with ``aggregate`` None), its floats."""
+
 
 # Opcodes. Unary ops read ``a``; binary ops read ``a`` and ``b``; POW reads ``n``.
 VAR, CONST, ADD, SUB, MUL, DIV, NEG, SQR, POW, SQRT, EXP, LOG, SIN, COS, TAN, ATAN, ASIN, ACOS, ABS, MIN, MAX = range(21)
@@ -380,6 +399,9 @@ class QuadraticForm:
         self.const = (clo, chi)
         m, r = self.coef
         self.coef_pair = (m, m) if r is None else enclose_midrad(m, r)
+        #: |H| and |H| + r_H (None when H is exact), the factors of the Jacobian's error bound
+        self.hess_abs = np.abs(self.hess[0])
+        self.hess_abs_plus_r = None if self.hess[1] is None else self.hess_abs + self.hess[1]
 
     def monomials(self, lo, hi):
         """Enclosures ``(lo, hi)`` of the monomials x_j x_k (in the order of ``pj``, ``pk``) over
@@ -411,6 +433,19 @@ class QuadraticForm:
         """Interval Jacobian over each box, ``(Jlo, Jhi)`` of shape (N, neq, n)."""
         return enclose_midrad(*self.jacobian_mr(*midrad(np.asarray(lo, float), np.asarray(hi, float))))
 
+
+def aggregate_impact(impact: np.ndarray, aggregate: str) -> np.ndarray:
+    """The smear impacts ``(N, neq, n)`` aggregated over the equations (axis 1), (N, n): ``"max"``,
+    ``"sum"``, or ``"sumrel"`` (each equation's impacts divided by their sum over the unknowns
+    first, 0 where that sum is not positive). The one definition, which
+    :mod:`intervalcdpr.compiled_jacobian` reproduces bit for bit."""
+    if aggregate == "max":
+        return np.max(impact, axis=1)
+    if aggregate == "sumrel":
+        total = np.sum(impact, axis=2, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            impact = np.where(total > 0, impact / np.where(total > 0, total, 1.0), 0.0)
+    return np.sum(impact, axis=1)
 
 
 class System:
@@ -485,35 +520,46 @@ class System:
         return self._quadratic
 
     # ------------------------------------------------------------------
-    def eval(self, lo, hi, which: Sequence[int] | None = None):
-        """Natural extension of the constraint functions: ``(flo, fhi)`` of shape (N, k)."""
+    def eval(self, lo, hi, which: Sequence[int] | None = None, kernel: TapeEvaluator | None = None):
+        """Natural extension of the constraint functions: ``(flo, fhi)`` of shape (N, k).
+
+        ``kernel``: what evaluates the tape (a :class:`TapeEvaluator`, None: numpy; the same floats)."""
         nodes = self.f_nodes if which is None else self.f_nodes[np.asarray(which)]
+        got = None if kernel is None else kernel.tape_values(self.tape, nodes, lo, hi)
+        if got is not None:
+            return got
         # on the compact tape of these outputs: node arrays of the rows needed only
         tape, at = self.tape.compact(nodes)
         vlo, vhi = tape.forward(lo, hi, at)
         return vlo[at].T.copy(), vhi[at].T.copy()
 
-    def jacobian(self, lo, hi):
-        """Interval Jacobian of the equations over each box: ``(Jlo, Jhi)`` of shape (N, neq, nvars)."""
+    def jacobian(self, lo, hi, kernel: TapeEvaluator | None = None):
+        """Interval Jacobian of the equations over each box: ``(Jlo, Jhi)`` of shape (N, neq, nvars).
+
+        ``kernel``: what evaluates the tape (a :class:`TapeEvaluator`, None: numpy; the same floats)."""
         J = self.jac_nodes
         flat = J.ravel()
-        vlo, vhi = self.tape.forward(lo, hi, flat)
         n = np.shape(lo)[0]
+        got = None if kernel is None else kernel.tape_values(self.tape, flat, lo, hi)
+        if got is not None:
+            return got[0].reshape(n, *J.shape), got[1].reshape(n, *J.shape)
+        vlo, vhi = self.tape.forward(lo, hi, flat)
         return (vlo[flat].T.reshape(n, *J.shape).copy(), vhi[flat].T.reshape(n, *J.shape).copy())
 
-    def impact(self, lo, hi, aggregate: str = "sum") -> np.ndarray:
+    def impact(self, lo, hi, aggregate: str = "sum", kernel: TapeEvaluator | None = None) -> np.ndarray:
         """Kearfott's smear impact of each variable over each box, shape (N, nvars).
 
         ``mag(J_ij(X)) · w(X_j)`` bounds how much equation i can vary with x_j over X;
         ``aggregate`` combines it over the equations: ``"max"`` (ibex's SmearMax), ``"sum"``
         (SmearSum) or ``"sumrel"`` (SmearSumRelative: each equation's impacts divided by their
         sum over the variables first, so that no equation counts more for its units or scale).
-        Non-finite where the Jacobian is unbounded over the box.
+        Non-finite where the Jacobian is unbounded over the box. ``kernel``: what computes the
+        impacts (a :class:`TapeEvaluator`, None: numpy; the same floats either way).
         """
         if aggregate not in ("max", "sum", "sumrel"):
             raise ValueError(f"smear aggregate: expected 'max', 'sum' or 'sumrel', got {aggregate!r}")
         if len(lo) > MATRIX_SLICE:
-            return np.concatenate([self.impact(lo[i:i + MATRIX_SLICE], hi[i:i + MATRIX_SLICE], aggregate)
+            return np.concatenate([self.impact(lo[i:i + MATRIX_SLICE], hi[i:i + MATRIX_SLICE], aggregate, kernel)
                                    for i in range(0, len(lo), MATRIX_SLICE)])
         lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
         quad = None
@@ -525,25 +571,25 @@ class System:
         # a quadratic system's Jacobian is affine: one float product instead of the tape, on
         # bounded boxes (decided per box, so a box's impact does not depend on its batch)
         fin = np.all(np.isfinite(lo) & np.isfinite(hi), axis=1)
+        if quad is not None and fin.all() and kernel is not None:
+            return kernel.quadratic_impact(quad, lo, hi, aggregate)
+        return aggregate_impact(self._impact_entries(lo, hi, fin, quad, kernel), aggregate)
+
+    def _impact_entries(self, lo, hi, fin, quad, kernel: TapeEvaluator | None) -> np.ndarray:
+        """:meth:`impact` before the aggregation, (N, neq, n): ``mag(J_ij(X)) · w(X_j)`` with the
+        quadratic form's Jacobian on the bounded boxes (``fin``), the tape's on the others."""
         if quad is None or not fin.any():
-            jlo, jhi = self.jacobian(lo, hi)
+            jlo, jhi = self.jacobian(lo, hi, kernel)
         elif fin.all():
             jlo, jhi = quad.jacobian(lo, hi)
         else:
             jlo = np.empty((len(lo), self.neq, self.nvars))
             jhi = np.empty_like(jlo)
             jlo[fin], jhi[fin] = quad.jacobian(lo[fin], hi[fin])
-            jlo[~fin], jhi[~fin] = self.jacobian(lo[~fin], hi[~fin])
-        impact = np.maximum(np.abs(jlo), np.abs(jhi)) * (hi - lo)[:, None, :]
-        if aggregate == "max":
-            return np.max(impact, axis=1)
-        if aggregate == "sumrel":
-            total = np.sum(impact, axis=2, keepdims=True)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                impact = np.where(total > 0, impact / np.where(total > 0, total, 1.0), 0.0)
-        return np.sum(impact, axis=1)
+            jlo[~fin], jhi[~fin] = self.jacobian(lo[~fin], hi[~fin], kernel)
+        return np.maximum(np.abs(jlo), np.abs(jhi)) * (hi - lo)[:, None, :]
 
-    def eval_and_jacobian(self, lo, hi, with_defined: bool = False):
+    def eval_and_jacobian(self, lo, hi, with_defined: bool = False, kernel: TapeEvaluator | None = None):
         """Equations and Jacobian in one pass over the shared tape.
 
         With ``with_defined`` also returns a mask, True for the boxes on which
@@ -551,19 +597,50 @@ class System:
         every point (no square root of a negative, no division by an interval
         containing 0, ...). Only there is f proven C¹ on the whole box, which
         the Krawczyk and Newton existence/uniqueness arguments need.
+
+        ``kernel``: what evaluates the tape (a :class:`TapeEvaluator`, None: numpy; the same floats and
+        mask either way).
         """
         J = self.jac_nodes
         feq = self.f_nodes[: self.neq]
         outs = np.concatenate([feq, J.ravel()])
         plan = self.tape.plan(outs)
-        vlo, vhi = self.tape.forward(lo, hi, outs)
         n = np.shape(lo)[0]
+        # with the mask, every node of the plan is an output (the mask reads them all)
+        got = None if kernel is None else kernel.tape_values(self.tape, plan if with_defined else outs, lo, hi)
+        if got is not None:
+            vals_lo, vals_hi = got
+            if not with_defined:
+                m = self.neq
+                return (np.ascontiguousarray(vals_lo[:, :m]), np.ascontiguousarray(vals_hi[:, :m]),
+                        vals_lo[:, m:].reshape(n, *J.shape),
+                        vals_hi[:, m:].reshape(n, *J.shape))
+            at_f, at_j = np.searchsorted(plan, feq), np.searchsorted(plan, J.ravel())
+            return (vals_lo[:, at_f], vals_hi[:, at_f], vals_lo[:, at_j].reshape(n, *J.shape),
+                    vals_hi[:, at_j].reshape(n, *J.shape), self._defined_rows(vals_lo, vals_hi, plan))
+        vlo, vhi = self.tape.forward(lo, hi, outs)
         flo, fhi = vlo[feq].T.copy(), vhi[feq].T.copy()
         jlo = vlo[J.ravel()].T.reshape(n, *J.shape).copy()
         jhi = vhi[J.ravel()].T.reshape(n, *J.shape).copy()
         if not with_defined:
             return flo, fhi, jlo, jhi
         return flo, fhi, jlo, jhi, self._defined(vlo, vhi, plan)
+
+    def _defined_rows(self, vals_lo, vals_hi, plan) -> np.ndarray:
+        """:meth:`_defined` from the values of the nodes ``plan`` as columns (N, len(plan))."""
+        ok = np.all(np.isfinite(vals_lo) & np.isfinite(vals_hi), axis=1)
+        at = {int(k): i for i, k in enumerate(plan)}
+        for k in plan:
+            nd = self.tape.nodes[k]
+            if nd.op == SQRT:
+                ok &= vals_lo[:, at[nd.a]] >= 0
+            elif nd.op == LOG:
+                ok &= vals_lo[:, at[nd.a]] > 0
+            elif nd.op == DIV:
+                ok &= (vals_lo[:, at[nd.b]] > 0) | (vals_hi[:, at[nd.b]] < 0)
+            elif nd.op in (ASIN, ACOS):
+                ok &= (vals_lo[:, at[nd.a]] >= -1) & (vals_hi[:, at[nd.a]] <= 1)
+        return ok
 
     def _defined(self, vlo, vhi, plan) -> np.ndarray:
         """True per box where every node in ``plan`` is defined on the whole box (and finite)."""

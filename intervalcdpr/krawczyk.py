@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import interval as ia
-from .expr import System
+from .expr import System, TapeEvaluator
 from .linalg import inv_mid, matmul, matmul_point
 
 
@@ -45,8 +45,12 @@ class KrawczykResult:
     valid: np.ndarray       #: (N,) f is C¹ on X, X bounded and the preconditioner exists
 
 
-def krawczyk(system: System, lo: np.ndarray, hi: np.ndarray) -> KrawczykResult:
-    """Krawczyk operator and verdict for each box of a batch (square equations only)."""
+def krawczyk(system: System, lo: np.ndarray, hi: np.ndarray, kernel: TapeEvaluator | None = None) -> KrawczykResult:
+    """Krawczyk operator and verdict for each box of a batch (square equations only).
+
+    ``kernel``: what evaluates ``f(c)`` and the Jacobian's tape (a
+    :class:`~intervalcdpr.expr.TapeEvaluator`, e.g. :func:`intervalcdpr.solver.evaluator`'s; None:
+    numpy); the same floats, so the same verdicts, either way."""
     if not system.is_square:
         raise ValueError("the Krawczyk test needs as many equations as variables")
     lo = np.asarray(lo, dtype=np.float64)
@@ -60,19 +64,19 @@ def krawczyk(system: System, lo: np.ndarray, hi: np.ndarray) -> KrawczykResult:
         valid = np.zeros(n, dtype=bool)
         idx = np.flatnonzero(finite)
         if idx.size:
-            sub = krawczyk(system, lo[idx], hi[idx])
+            sub = krawczyk(system, lo[idx], hi[idx], kernel)
             klo[idx], khi[idx], verdict[idx], valid[idx] = sub.k_lo, sub.k_hi, sub.verdict, sub.valid
         return KrawczykResult(klo, khi, verdict, valid)
     slo, shi = lo, hi
     c = ia.mid(slo, shi)
-    fclo, fchi = system.eval(c, c, range(system.neq))
+    fclo, fchi = system.eval(c, c, range(system.neq), kernel)
     try:
         # equations of degree <= 2: the Jacobian is affine, enclosed by one float product
         # (and defined everywhere); no tape of the derivatives is needed
         jlo, jhi = system.quadratic().jacobian(slo, shi)
         defined = np.ones(n, dtype=bool)
     except ValueError:
-        _, _, jlo, jhi, defined = system.eval_and_jacobian(slo, shi, with_defined=True)
+        _, _, jlo, jhi, defined = system.eval_and_jacobian(slo, shi, with_defined=True, kernel=kernel)
     Y, ok = inv_mid(jlo, jhi)
     valid = finite & defined & ok & np.all(np.isfinite(fclo) & np.isfinite(fchi), axis=1)
     yflo, yfhi = matmul_point(Y, fclo, fchi)
@@ -92,11 +96,12 @@ def krawczyk(system: System, lo: np.ndarray, hi: np.ndarray) -> KrawczykResult:
     return KrawczykResult(klo, khi, verdict, valid)
 
 
-def newton_polish(system: System, x0: np.ndarray, tol: float = 1e-15, max_iter: int = 40) -> np.ndarray | None:
+def newton_polish(system: System, x0: np.ndarray, tol: float = 1e-15, max_iter: int = 40,
+                  kernel: TapeEvaluator | None = None) -> np.ndarray | None:
     """Float Newton iteration from ``x0``; the point it converged to, or None.
 
     A heuristic (no proof): its only role is to centre the boxes that
-    :func:`inflate` then certifies.
+    :func:`inflate` then certifies. ``kernel``: what evaluates the tape (the same floats either way).
     """
     try:
         quadratic = system.quadratic()
@@ -107,10 +112,10 @@ def newton_polish(system: System, x0: np.ndarray, tol: float = 1e-15, max_iter: 
         # the tape at the point x (midpoints of the point enclosures; a quadratic system's
         # Jacobian from its matrix form): no compiled float copy needed
         if quadratic is not None:
-            flo, fhi = system.eval(x[None], x[None], range(system.neq))
+            flo, fhi = system.eval(x[None], x[None], range(system.neq), kernel)
             J = quadratic.jacobian_mr(x[None])[0]
         else:
-            flo, fhi, jlo, jhi = system.eval_and_jacobian(x[None], x[None])
+            flo, fhi, jlo, jhi = system.eval_and_jacobian(x[None], x[None], kernel=kernel)
             with np.errstate(invalid="ignore"):
                 J = 0.5 * jlo + 0.5 * jhi
         with np.errstate(invalid="ignore"):
@@ -152,7 +157,8 @@ class CertifiedRoot:
 
 
 def inflate(system: System, points: np.ndarray, r0: float = 1e-12, grow: float = 2.0,
-            max_tries: int = 15, max_grow: int = 44) -> list[CertifiedRoot | None]:
+            max_tries: int = 15, max_grow: int = 44,
+            kernel: TapeEvaluator | None = None) -> list[CertifiedRoot | None]:
     """Epsilon-inflation around approximate roots: existence and maximal uniqueness boxes.
 
     For each point ``x`` the boxes ``x ± r0 (1 + |x|) grow^k`` for
@@ -161,7 +167,8 @@ def inflate(system: System, points: np.ndarray, r0: float = 1e-12, grow: float =
     uniqueness box (maximal inflation, ALIAS ``eps_inflation``: the zero is
     the only one in it). Points for which no radius passes get Rump's
     iteration ``X ← mid K + 1.1 rad K [−1, 1] + 1e-12 [−1, 1]`` (ibex defaults),
-    up to ``max_tries`` times. Returns one :class:`CertifiedRoot` or None per point.
+    up to ``max_tries`` times. Returns one :class:`CertifiedRoot` or None per point. ``kernel``:
+    the Krawczyk test's (:func:`krawczyk`).
     """
     pts = np.atleast_2d(np.asarray(points, dtype=np.float64))
     k, d = pts.shape
@@ -171,7 +178,7 @@ def inflate(system: System, points: np.ndarray, r0: float = 1e-12, grow: float =
     r = radii[None, :, None] * scale[:, None, :]                # (k, steps, d)
     c = np.broadcast_to(pts[:, None, :], r.shape)
     blo, bhi = (c - r).reshape(-1, d), (c + r).reshape(-1, d)
-    res = krawczyk(system, blo, bhi)
+    res = krawczyk(system, blo, bhi, kernel)
     ok = (res.verdict == Verdict.UNIQUE).reshape(k, steps)
     klo, khi = res.k_lo.reshape(k, steps, d), res.k_hi.reshape(k, steps, d)
     out: list[CertifiedRoot | None] = [None] * k
@@ -190,7 +197,7 @@ def inflate(system: System, points: np.ndarray, r0: float = 1e-12, grow: float =
     for _ in range(max_tries):
         if todo.size == 0:
             break
-        res = krawczyk(system, lo, hi)
+        res = krawczyk(system, lo, hi, kernel)
         passed = res.verdict == Verdict.UNIQUE
         for j in np.flatnonzero(passed):
             i = todo[j]

@@ -827,7 +827,7 @@ class SolveJob:
         s = self.solver
         local = Solver(s.system, s.contractor, s.bisector, s.order, s.eps, s.eps_rel, max_boxes=max_boxes,
                        time_limit=time_limit, batch=s.batch, rigorous=False, certify_width=s.certify_width,
-                       multisect=s.multisect, record_tree=s.record_tree)
+                       multisect=s.multisect, record_tree=s.record_tree, kernel=s.kernel)
         it = local.iterate(lo, hi, w0=w0, recheck=False, domain=domain, depth=depth)
         res = drain(it, _batch_reporter(on_batch, _vol(lo, hi, w0)))
         done = _vol(lo, hi, w0) - _vol(res.unexplored_lo, res.unexplored_hi, w0)

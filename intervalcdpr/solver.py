@@ -32,7 +32,8 @@ import numpy as np
 
 from . import interval as ia
 from .contractors import Contractor, CtcFixPoint, CtcHC4, CtcNewton, empty_rows
-from .expr import System
+from .errors import InputError
+from .expr import System, TapeEvaluator
 from .krawczyk import Verdict, inflate, krawczyk, newton_polish
 from .search import SolveStatus, branch_and_prune, drain
 
@@ -74,22 +75,53 @@ class Smear:
     equations share; ``"sumrel"`` adds them after dividing each equation's impacts by their sum
     (SmearSumRelative), so that equations of large magnitude do not decide alone. Falls back to
     the largest relative width where the Jacobian is unbounded.
+
+    ``kernel`` says what computes the impacts (:meth:`System.impact <intervalcdpr.expr.System.impact>`):
+    ``"numpy"`` (default) or ``"compiled"`` (numba), the same floats, so the same choices.
     """
 
-    def __init__(self, aggregate: str = "max"):
+    def __init__(self, aggregate: str = "max", kernel: str = "numpy"):
         if aggregate not in ("max", "sum", "sumrel"):
             raise ValueError(f"Smear aggregate: expected 'max', 'sum' or 'sumrel', got {aggregate!r}")
         self.aggregate = aggregate
+        # private: the kernels give the same choices, so the choice is not part of a search's
+        # fingerprint (intervalcdpr.parallel.describe reads the public attributes)
+        self._kernel = _check_kernel("Smear", kernel)
 
     def __repr__(self):
         return f"Smear(aggregate={self.aggregate!r})"
 
     def choose(self, lo, hi, w0, system=None, depth=None) -> np.ndarray:
-        score = system.impact(lo, hi, self.aggregate)
+        score = system.impact(lo, hi, self.aggregate, evaluator(self._kernel))
         bad = ~np.all(np.isfinite(score), axis=1)
         choice = np.argmax(score, axis=1)
         choice[bad] = np.argmax(((hi - lo) / w0)[bad], axis=1)
         return choice
+
+
+#: What evaluates the tapes of the solver's own stages (``kernel=`` of :class:`Solver` and
+#: :class:`Smear`): ``"numpy"`` the batch code of :mod:`intervalcdpr.expr`, ``"compiled"`` the numba
+#: kernels (:class:`intervalcdpr.compiled_jacobian.CompiledEvaluator`), the same floats bit for bit;
+#: the compiled ones run where every operation read is one they compile and numba is installed.
+KERNELS = ("numpy", "compiled")
+
+
+def _check_kernel(owner: str, kernel: str) -> str:
+    if kernel not in KERNELS:
+        raise InputError(f"{owner}.kernel: expected one of {list(KERNELS)}, got {kernel!r}")
+    return kernel
+
+
+def evaluator(kernel: str) -> TapeEvaluator | None:
+    """What the :class:`~intervalcdpr.expr.System` methods take as ``kernel`` for the kernel named
+    ``kernel`` (:data:`KERNELS`): None (the numpy code) for ``"numpy"`` or where numba is missing."""
+    if kernel == "numpy":
+        return None
+    try:
+        from .compiled_jacobian import EVALUATOR
+    except ImportError:         # numba is missing: the numpy path
+        return None
+    return EVALUATOR
 
 
 #: Where a box is cut, as a fraction of the chosen variable's width. Slightly
@@ -97,13 +129,18 @@ class Smear:
 SPLIT_RATIO = 0.4921875
 
 
-def bisect(lo, hi, var, ratio: float = SPLIT_RATIO):
-    """Split each box along ``var`` at ``lo + ratio * width``: two batches covering the boxes."""
-    n = len(lo)
-    rows = np.arange(n)
+def _cut(lo, hi, var, ratio: float):
+    """``(rows, a, b, cut)``: per box the chosen coordinate's bounds ``[a, b]`` and where
+    :func:`bisect` cuts it (``a + ratio (b - a)``, the midpoint where that is not finite)."""
+    rows = np.arange(len(lo))
     a, b = lo[rows, var], hi[rows, var]
     cut = a + ratio * (b - a)
-    cut = np.where(np.isfinite(cut), cut, ia.mid(a, b))
+    return rows, a, b, np.where(np.isfinite(cut), cut, ia.mid(a, b))
+
+
+def bisect(lo, hi, var, ratio: float = SPLIT_RATIO):
+    """Split each box along ``var`` at ``lo + ratio * width``: two batches covering the boxes."""
+    rows, _, _, cut = _cut(lo, hi, var, ratio)
     llo, lhi = lo.copy(), hi.copy()
     rlo, rhi = lo.copy(), hi.copy()
     lhi[rows, var] = cut
@@ -111,12 +148,23 @@ def bisect(lo, hi, var, ratio: float = SPLIT_RATIO):
     return (llo, lhi), (rlo, rhi)
 
 
+def _children(lo, hi, var, ratio: float = SPLIT_RATIO, head_lo=None, head_hi=None):
+    """The halves of :func:`bisect` stacked as the buffer takes them, in one copy of the boxes:
+    ``(plo, phi, cut)`` with the boxes ``head`` (if given) first, then the right halves
+    (``x_var >= cut``), then the left ones (``x_var <= cut``), in the order of the boxes."""
+    rows, _, _, cut = _cut(lo, hi, var, ratio)
+    k, n = (0 if head_lo is None else len(head_lo)), len(lo)
+    head = () if head_lo is None else (head_lo,)
+    plo = np.concatenate([*head, lo, lo])
+    phi = np.concatenate([*(() if head_hi is None else (head_hi,)), hi, hi])
+    plo[k + rows, var] = cut
+    phi[k + n + rows, var] = cut
+    return plo, phi, cut
+
+
 def _splittable(lo, hi, var, ratio: float = SPLIT_RATIO) -> np.ndarray:
     """Per box: does :func:`bisect` along ``var`` give two boxes strictly smaller than it?"""
-    rows = np.arange(len(lo))
-    a, b = lo[rows, var], hi[rows, var]
-    (_, lhi), _ = bisect(lo, hi, var, ratio)
-    cut = lhi[rows, var]
+    _, a, b, cut = _cut(lo, hi, var, ratio)
     return (a < cut) & (cut < b)
 
 
@@ -447,14 +495,18 @@ class Solver:
       whichever boxes share its batch, so a search cut into chunks (:mod:`intervalcdpr.parallel`)
       processes the same boxes as the search in one piece;
     * ``record_tree`` [False] — keep the search's :class:`CoverTree` in the result's
-      ``trees`` (for certificates; the search itself is the same).
+      ``trees`` (for certificates; the search itself is the same);
+    * ``kernel`` ["numpy"] — what evaluates the tapes of the Krawczyk existence test, the Newton
+      polish and epsilon-inflation of its zeros and the inequalities' test: ``"numpy"`` or
+      ``"compiled"`` (:data:`KERNELS`; the same floats, so the same search). The
+      bisector and the contractor have their own.
     """
 
     def __init__(self, system: System, contractor: Contractor | None = None, bisector=None,
                  order: str = "depth", eps: float = 1e-8, eps_rel: float = 1e-10,
                  max_boxes: int | None = None, time_limit: float | None = None, batch: int = 256,
                  rigorous: bool = True, certify_width: float = NEWTON_WIDTH, multisect: int = 0,
-                 record_tree: bool = False):
+                 record_tree: bool = False, kernel: str = "numpy"):
         if not system.is_square:
             raise ValueError(f"the solver needs a square system of equations, got {system.neq} equations "
                              f"in {system.nvars} variables")
@@ -471,6 +523,12 @@ class Solver:
             raise ValueError(f"multisect must be 0 (off) or a number of boxes, got {multisect}")
         self.multisect = int(multisect)
         self.record_tree = bool(record_tree)
+        self._kernel = _check_kernel("Solver", kernel)     # private, as Smear's: not in a fingerprint
+
+    @property
+    def kernel(self) -> str:
+        """``"numpy"`` or ``"compiled"``: what evaluates the tapes of the solver's own stages."""
+        return self._kernel
 
     # ------------------------------------------------------------------
     def solve(self, lo, hi, progress: Callable[[Progress], None] | None = None) -> SolveResult:
@@ -554,14 +612,14 @@ class Solver:
         keep = np.ones(len(lo), dtype=bool)
         keep[cut] = False
         tk = depth[keep]        # a box not cut now (done, small or uncuttable) is not cut again
-        (alo, ahi), (rlo, rhi) = bisect(lo[cut], hi[cut], var)
+        clo, chi = lo[cut], hi[cut]
+        plo, phi, at = _children(clo, chi, var, head_lo=lo[keep], head_hi=hi[keep])
         d = depth[cut] + 1
         t = target[cut]
         if recorder is not None:
-            lid, rid = recorder.split(ids[cut], lo[cut], hi[cut], var, ahi[np.arange(len(cut)), var])
+            lid, rid = recorder.split(ids[cut], clo, chi, var, at)
             ids = np.concatenate([ids[keep], rid, lid])
-        return (np.concatenate([lo[keep], rlo, alo]), np.concatenate([hi[keep], rhi, ahi]),
-                np.concatenate([depth[keep], d, d]), np.concatenate([tk, t, t]), ids, len(cut))
+        return plo, phi, np.concatenate([tk, d, d]), np.concatenate([tk, t, t]), ids, len(cut)
 
     def result(self, sols: list[Solution], ulo, uhi, xlo, xhi, stats: Stats, budget_stopped: bool,
                recheck: bool) -> SolveResult:
@@ -603,7 +661,7 @@ class Solver:
         if len(S.constraints) == S.neq:
             return np.ones(len(elo), dtype=np.int8)
         which = range(S.neq, len(S.constraints))
-        glo, ghi = S.eval(elo, ehi, which)
+        glo, ghi = S.eval(elo, ehi, which, evaluator(self._kernel))
         clo, chi = S.c_lo[S.neq:], S.c_hi[S.neq:]
         inside = np.all((glo >= clo) & (ghi <= chi), axis=1)
         out = np.any((ghi < clo) | (glo > chi), axis=1)
@@ -618,12 +676,13 @@ class Solver:
         if not len(xlo):
             return
         centres = ia.mid(klo, khi)
-        polished = [newton_polish(self.system, c) for c in centres]
+        ev = evaluator(self._kernel)
+        polished = [newton_polish(self.system, c, kernel=ev) for c in centres]
         # a polished point outside K(X) converged elsewhere: keep the centre of K(X)
         pts = np.stack([p if p is not None and np.all((klo[i] <= p) & (p <= khi[i])) else centres[i]
                         for i, p in enumerate(polished)])
         stats.inflations += len(pts)
-        roots = inflate(self.system, pts)
+        roots = inflate(self.system, pts, kernel=ev)
         for i, r in enumerate(roots):
             ulo, uhi, elo, ehi = xlo[i], xhi[i], klo[i], khi[i]
             if r is None:
@@ -656,12 +715,13 @@ class Solver:
         """
         settled = np.zeros(len(xlo), dtype=bool)
         centres = ia.mid(xlo, xhi)
-        pts = [newton_polish(self.system, c) for c in centres]
+        ev = evaluator(self._kernel)
+        pts = [newton_polish(self.system, c, kernel=ev) for c in centres]
         ok = [i for i, p in enumerate(pts) if p is not None and np.max(np.abs(p - centres[i])) <= 1e3 * np.max(xhi[i] - xlo[i] + 1e-300)]
         if not ok:
             return settled
         stats.inflations += len(ok)
-        roots = inflate(self.system, np.stack([pts[i] for i in ok]))
+        roots = inflate(self.system, np.stack([pts[i] for i in ok]), kernel=ev)
         for i, r in zip(ok, roots):
             if r is None or not np.all((r.unique_lo <= xlo[i]) & (xhi[i] <= r.unique_hi)):
                 continue
@@ -750,7 +810,7 @@ class _SolveStage:
         if len(clo):
             if narrow.size:
                 with np.errstate(all="ignore"):
-                    res = krawczyk(S, clo[narrow], chi[narrow])
+                    res = krawczyk(S, clo[narrow], chi[narrow], evaluator(solver.kernel))
                 stats.krawczyk_tests += narrow.size
                 ver = res.verdict
                 todo[narrow] = ver == Verdict.UNKNOWN
@@ -789,16 +849,14 @@ class _SolveStage:
         if not todo.any():
             return None
         t = time.perf_counter()
-        slo, shi, sd = clo[todo], chi[todo], depth[todo]
-        (alo, ahi), (rlo, rhi) = bisect(slo, shi, var_all[todo])
-        stats.bisections += len(slo)
+        slo, shi, sd, v = clo[todo], chi[todo], depth[todo], var_all[todo]
         # right child pushed first so the left one comes out first (depth-first)
-        plo, phi = np.concatenate([rlo, alo]), np.concatenate([rhi, ahi])
+        plo, phi, at = _children(slo, shi, v)
+        stats.bisections += len(slo)
         pd = np.concatenate([sd + 1, sd + 1])
         pids = None
         if rec is not None:
-            v = var_all[todo]
-            lid, rid = rec.split(ids[todo], slo, shi, v, ahi[np.arange(len(slo)), v])
+            lid, rid = rec.split(ids[todo], slo, shi, v, at)
             pids = np.concatenate([rid, lid])
         target = solver._split_targets(pd)
         while np.any(pd < target):

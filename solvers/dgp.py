@@ -97,9 +97,10 @@ def search_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign
         return search_subset_r3(robot, lengths, taut, tension, sign_free, eps, time_limit, max_boxes, chunk_boxes,
                                 progress, checkpoint, settings=settings)
     form = build(robot, lengths, taut, tension, sign_free)
-    solver = Solver(form.system, dgp_contractor(form, settings), Smear(settings.smear_for(form.mode)), eps=eps,
+    solver = Solver(form.system, dgp_contractor(form, settings),
+                    Smear(settings.smear_for(form.mode), kernel=settings.hc4_kernel), eps=eps,
                     batch=settings.batch, certify_width=settings.certify_width, multisect=settings.multisect,
-                    record_tree=record_tree)
+                    record_tree=record_tree, kernel=settings.hc4_kernel)
     search = Search(SolveJobWithSettings(solver, settings), form.lo, form.hi, chunk_boxes=chunk_boxes,
                     initial_chunks=settings.initial_chunks, max_boxes=max_boxes, time_limit=time_limit,
                     checkpoint=checkpoint, progress=progress)

@@ -335,7 +335,8 @@ def search_subset_r3(robot: Robot, lengths, taut, tension=None, sign_free: bool 
 
     settings = DgpSettings() if settings is None else settings
     form = build_r3(robot, lengths, taut, tension, sign_free)
-    solver = Solver(form.system, r3_contractor(form, settings), Smear(), eps=eps, batch=settings.batch)
+    solver = Solver(form.system, r3_contractor(form, settings), Smear(kernel=settings.hc4_kernel), eps=eps,
+                    batch=settings.batch, kernel=settings.hc4_kernel)
     lo, hi = (form.lo, form.hi) if domain is None else (np.asarray(domain[0], float), np.asarray(domain[1], float))
     search = Search(SolveJobWithSettings(solver, settings), lo, hi, chunk_boxes=chunk_boxes,
                     initial_chunks=settings.initial_chunks, max_boxes=max_boxes, time_limit=time_limit,

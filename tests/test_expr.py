@@ -31,6 +31,7 @@ from mpmath.libmp import from_float, mpf_gt, mpf_lt
 
 from intervalcdpr import expr as E
 from intervalcdpr.expr import System
+from intervalcdpr.solver import KERNELS, evaluator
 
 x, y, z = sp.symbols("x y z")
 XYZ = [x, y, z]
@@ -214,6 +215,21 @@ def _usable(e) -> bool:
 
 expressions = st.recursive(_leaf, _extend, max_leaves=7).map(sp.sympify).filter(_usable)
 
+
+def _extend_exact(kids):
+    # the operations the compiled kernels run (intervalcdpr.compiled.COMPILED_OPS), derivatives included
+    return st.one_of(
+        st.tuples(kids, kids).map(lambda t: t[0] + t[1]),
+        st.tuples(kids, kids).map(lambda t: t[0] - t[1]),
+        st.tuples(kids, kids).map(lambda t: t[0] * t[1]),
+        kids.map(lambda a: a ** 2),
+    )
+
+
+#: expressions whose tapes and derivative tapes the compiled kernels evaluate (most of them: sympy
+#: writes some products as powers, which run on the numpy path)
+exact_expressions = st.recursive(_leaf, _extend_exact, max_leaves=7).map(sp.sympify)
+
 coord = st.floats(-3, 3)
 width = st.one_of(st.just(0.0), st.floats(1e-9, 1e-3), st.floats(1e-3, 3.0))
 boxes = st.lists(st.tuples(coord, width), min_size=3, max_size=3)
@@ -256,19 +272,24 @@ def make_system(exprs):
     return S
 
 
-CASES = {"points": 0}
+CASES = {"points": 0, "compiled": 0}
 
 
 @PROP
-@given(st.lists(expressions, min_size=2, max_size=2), batches())
-def test_inclusion_random_expressions(exprs, batch):
+@pytest.mark.parametrize("name", KERNELS)
+@given(st.lists(st.one_of(expressions, exact_expressions), min_size=2, max_size=2), batches())
+def test_inclusion_random_expressions(name, exprs, batch):
+    """``name``: what evaluates ``eval`` and ``jacobian`` (the compiled kernels where every
+    operation is one they compile, else the numpy code)."""
+    kernel = evaluator(name)
     S = make_system(exprs)
     lo, hi, pts = batch
     m = S.neq
-    n_lo, n_hi = S.eval(lo, hi)
+    n_lo, n_hi = S.eval(lo, hi, kernel=kernel)
     c_lo, c_hi = S.eval_centered(lo, hi)
     m_lo, m_hi = S.eval_monotone(lo, hi)
-    j_lo, j_hi = S.jacobian(lo, hi)
+    j_lo, j_hi = S.jacobian(lo, hi, kernel=kernel)
+    CASES["compiled"] += kernel is not None and kernel.encoded(S.tape, S.jac_nodes.ravel()) is not None
     for arr in (n_lo, n_hi, c_lo, c_hi, m_lo, m_hi, j_lo, j_hi):
         assert not np.isnan(arr).any()
     assert n_lo.shape == (len(lo), m) and j_lo.shape == (len(lo), m, 3)
@@ -302,8 +323,8 @@ def test_inclusion_random_expressions(exprs, batch):
     # batch = box by box, bit for bit (one box of the batch)
     b = len(lo) - 1
     one = (lo[b:b + 1], hi[b:b + 1])
-    for full, f in (((n_lo, n_hi), S.eval), ((c_lo, c_hi), S.eval_centered), ((m_lo, m_hi), S.eval_monotone),
-                    ((j_lo, j_hi), S.jacobian)):
+    for full, f in (((n_lo, n_hi), lambda a, b: S.eval(a, b, kernel=kernel)), ((c_lo, c_hi), S.eval_centered),
+                    ((m_lo, m_hi), S.eval_monotone), ((j_lo, j_hi), lambda a, b: S.jacobian(a, b, kernel))):
         slo, shi = f(*one)
         np.testing.assert_array_equal(slo[0], full[0][b])
         np.testing.assert_array_equal(shi[0], full[1][b])
@@ -327,10 +348,12 @@ def test_compact_tape_computes_the_full_tapes_values(exprs, batch):
 
 
 def test_inclusion_case_count():
-    """The property test above checked several thousand (box, point) cases (run in file order)."""
+    """The property test above checked several thousand (box, point) cases (run in file order), and
+    the compiled kernels evaluated the Jacobian in some of them."""
     if CASES["points"] == 0:
         pytest.skip("run together with test_inclusion_random_expressions")
     assert CASES["points"] >= 2000, CASES
+    assert CASES["compiled"] >= 20, CASES
 
 
 @settings(max_examples=int(os.environ.get("NEX", 200)) // 3, deadline=None, database=None, print_blob=True,
@@ -599,16 +622,20 @@ _QUADRATIC = [sp.Rational(1, 3) * _qx ** 2 - _qy * _qz + sp.sqrt(2) * _qx - 7,
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.parametrize("name", KERNELS)
 @given(st.lists(st.floats(-50, 50), min_size=3, max_size=3), st.lists(st.floats(0, 5), min_size=3, max_size=3),
        st.lists(st.floats(0, 1), min_size=3, max_size=3))
-def test_quadratic_form_jacobian_encloses_the_exact_jacobian(centre, radius, where):
+def test_quadratic_form_jacobian_encloses_the_exact_jacobian(name, centre, radius, where):
     """The matrix form's J(X) = B + X H holds the exact Jacobian (mpmath, 60 digits, the rational and
-    irrational coefficients exact) at points of the box, and J(c) ⊆ jm ± jr at the point c."""
+    irrational coefficients exact) at points of the box, and J(c) ⊆ jm ± jr at the point c; the
+    smear impact from it (``name``: the compiled one is a fused pass of its own) bounds
+    ``|∂f_i/∂x_j| w_j`` at those points (up to the rounding of that float product)."""
     S = System(_QUADRATIC, [_qx, _qy, _qz])
     Q = S.quadratic()
     c, r = np.array(centre), np.array(radius)
     lo, hi = c - r, c + r
     jlo, jhi = Q.jacobian(lo[None], hi[None])
+    impact = S.impact(lo[None], hi[None], "max", evaluator(name))[0]
     p = lo + np.array(where) * (hi - lo)
     jm, jr = Q.jacobian_mr(p[None])
     J = sp.Matrix(_QUADRATIC).jacobian([_qx, _qy, _qz])
@@ -619,6 +646,10 @@ def test_quadratic_form_jacobian_encloses_the_exact_jacobian(centre, radius, whe
                                                     _qz: sp.Float(p[2], 60)}), 60))
                 assert jlo[0, i, j] <= exact <= jhi[0, i, j]
                 assert abs(exact - mpmath.mpf(jm[0, i, j])) <= jr[0, i, j]
+                # the impact is a float product mag(J) * w, rounded to nearest: within an ulp
+                # (relative, or the smallest subnormal where the product underflows)
+                ulp = mpmath.mpf(impact[j]) * mpmath.mpf(2) ** -52 + mpmath.mpf(2) ** -1074
+                assert abs(exact) * mpmath.mpf(hi[j] - lo[j]) <= mpmath.mpf(impact[j]) + ulp
 
 
 def test_quadratic_form_is_refused_for_higher_degrees_and_cached():
