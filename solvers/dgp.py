@@ -74,9 +74,10 @@ def solve_subset(robot: Robot, lengths, taut: Sequence[int], tension=None, sign_
     same problem and settings skips them (:func:`intervalcdpr.parallel.run`). ``chunk_boxes``: boxes
     a chunk (one task) processes before the rest of its frontier is handed back and split into
     ``fanout`` (4) new chunks. The frontier's boxes keep their depths and no box is cut when it is
-    split, so the search processes the same boxes in any number of chunks (Berti all taut: 77 900
-    boxes with one chunk or with 16, 22 or 42); small chunks keep every worker busy (Berti all taut,
-    8192 boxes: 22 chunks) at a few milliseconds each."""
+    split, so the search processes the same boxes in any number of chunks, up to the few boxes around
+    a zero another chunk found (Berti all taut: 60 525 boxes in one chunk, 60 526 in chunks of 8192 or
+    2000 boxes); small chunks keep every worker busy (Berti all taut, 8192 boxes: 22 chunks) at a few
+    milliseconds each."""
     search, finish = search_subset(robot, lengths, taut, tension, sign_free, eps, time_limit, max_boxes,
                                    chunk_boxes, progress, checkpoint, formulation, settings, record_tree)
     return finish(run_many([search], backend=backend, n_jobs=n_jobs, scheduler=scheduler, client=client)[0])

@@ -73,7 +73,7 @@ class DgpSettings:
     hc4_passes: int = 2
     #: the last step of the R1 contractor runs at most this many times per box (>= 1), again only on
     #: the boxes it shrank by more than a tenth of some width. docs/tuning.md#newton_passes
-    newton_passes: int = 1
+    newton_passes: int = 3
     #: what runs HC4 and the equilibrium contractor's evaluation: ``"compiled"`` (the numba kernels
     #: of :mod:`intervalcdpr.compiled`) or ``"numpy"``; the same floats bit for bit, so the same
     #: boxes (docs/performance.md)
