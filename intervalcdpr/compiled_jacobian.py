@@ -40,7 +40,6 @@ from __future__ import annotations
 import functools
 import weakref
 
-import numba
 import numpy as np
 
 from . import compiled, rounding
@@ -55,15 +54,7 @@ AGGREGATES = {"max": 1, "sum": 2, "sumrel": 3}
 #: numpy's pairwise summation works on blocks of this many elements (numpy's PW_BLOCKSIZE)
 _PW_BLOCK = 128
 
-def _jit(f, **options):
-    # intervalcdpr.compiled's policy: numpy's error model, no fast-math (every operation rounded as
-    # written, no fused multiply-add), cached on disk where a folder is writable
-    try:
-        return numba.njit(f, error_model="numpy", cache=True, **options)
-    except RuntimeError:        # no writable cache folder: compiled again in each process
-        return numba.njit(f, error_model="numpy", **options)
-
-
+_jit = compiled.jit         # the compiled tier's one way to compile (no fast-math, numpy's errors)
 fmax = compiled.fmax
 up_nonneg = _jit(rounding.up_nonneg)
 up_finite = _jit(rounding.up_finite)
