@@ -66,7 +66,10 @@ __all__ = ["DGP_KIND", "verify_dgp", "IntervalProgram", "derive_equations"]
 
 DGP_KIND = "dgp"
 #: bisection levels the checker adds below a leaf or slab that its own tests cannot prove at once
-MAX_SPLIT_DEPTH = 30
+#: (40: a slab touching an equilibrium is settled only once its pieces lie in the uniqueness box;
+#: with the repeated last step of DgpSettings.newton_passes one of Carricato's all-taut slabs needs
+#: 34 levels, 205 pieces; only the unproven pieces are bisected further, so the cost is the path)
+MAX_SPLIT_DEPTH = 40
 #: the most boxes one emptiness proof may hold at once (a bound on the checker's work)
 MAX_PIECES = 1_000_000
 #: boxes tested at once (arrays of a few MB: the processor's cache, not main memory)

@@ -346,6 +346,68 @@ def test_a_wide_slab_of_many_unknowns_is_proven_empty_and_a_root_box_is_not(cert
         assert not ex.prove(z - r, z + r, depth=12).any()
 
 
+# Carricato's all-taut set with the default newton_passes 3: a slab of B ∖ C that touches one of
+# the set's equilibria, and that equilibrium's uniqueness box U (from the certificate): the slab is
+# settled only where its pieces lie in U, which takes 31-34 levels of bisection (the checker gave
+# up at 30 and failed the whole certificate)
+_CARRICATO_TOUCHING_SLAB = (
+    [
+        '0x1.5f4b80416ce35p+2', '0x1.514fd2dcab3f6p+0', '0x1.f7ee11789d721p+0', '0x1.3e06e6c87c4c0p+1',
+        '0x1.459f304ec07c9p+1', '0x1.4183b5ab5cc11p+0', '0x1.fbe62d90c84b2p+1', '0x1.6003732159a3ep+2',
+        '0x1.987b6bff98c67p+0', '0x1.84942db373031p+2', '0x1.333132149532fp+2', '0x1.4c6baf522239ep+0',
+        '0x1.238174f8bd41bp+2', '0x1.9f4e1240b5fccp+1', '0x1.97fae0d305134p-1', '0x1.d1969a38d6800p-2',
+        '0x1.20064845f5da2p-1', '0x1.5cdcf3c2ff39ep-2', '0x1.ce96f4ba20000p-2', '0x1.6fb24947a3078p-2',
+    ],
+    [
+        '0x1.6057968fc4a15p+2', '0x1.5a203f88b6696p+0', '0x1.0a1f90e68873dp+1', '0x1.40e655e72146ap+1',
+        '0x1.4b8076582ebedp+1', '0x1.5c4da71a3813ap+0', '0x1.fe0aea61028e3p+1', '0x1.62a00623c7cc6p+2',
+        '0x1.a788ee04d4285p+0', '0x1.8654bdfa54f8ep+2', '0x1.36891d84de4b5p+2', '0x1.680ff882ddb3cp+0',
+        '0x1.24d3d8070b9abp+2', '0x1.a5665c25faf53p+1', '0x1.c3b531cb68bf0p-1', '0x1.df4f219e16c00p-2',
+        '0x1.25ade7ef84db0p-1', '0x1.66f518a9a6755p-2', '0x1.d6af572be0000p-2', '0x1.8403cf4e883e0p-2',
+    ])
+_CARRICATO_TOUCHED_U = (
+    [
+        '0x1.5d82e10cc5495p+2', '0x1.52d880231c405p+0', '0x1.0147be75805a2p+1', '0x1.3d70132fd8371p+1',
+        '0x1.46a88463a9347p+1', '0x1.4bcf987535345p+0', '0x1.fa2d1103102f4p+1', '0x1.5f85f27a92734p+2',
+        '0x1.96599293cd037p+0', '0x1.8398b0914e495p+2', '0x1.3336d1b053b92p+2', '0x1.5746add29c46ep+0',
+        '0x1.22b21a776ce71p+2', '0x1.9ffe903f64ed9p+1', '0x1.a8c7854609cc9p-1', '0x1.d271f728ca2ebp-2',
+        '0x1.1fb503b7e87a7p-1', '0x1.5c2e0dfc4c754p-2', '0x1.cc699ba475eaep-2', '0x1.73921a18a771ap-2',
+    ],
+    [
+        '0x1.61141f4eefffdp+2', '0x1.57fa38f3a4e5dp+0', '0x1.049aa386c608cp+1', '0x1.4147d4050cb2bp+1',
+        '0x1.4a94a24781fd3p+1', '0x1.50e1c7f540fadp+0', '0x1.ffa5a6579e644p+1', '0x1.631ba24505852p+2',
+        '0x1.9c1060ca54567p+0', '0x1.877e0b5e2f5a7p+2', '0x1.366aa6150bd02p+2', '0x1.5c722f7af582cp+0',
+        '0x1.25c173b4523ebp+2', '0x1.a4affad5a6f1bp+1', '0x1.b0dc67f1ab183p-1', '0x1.df4da06c21b7fp-2',
+        '0x1.269b2cb32ae8bp-1', '0x1.680486a2a0570p-2', '0x1.d937f22db152cp-2', '0x1.7f9c3b6698a9ep-2',
+    ])
+
+
+def test_a_slab_touching_an_equilibrium_is_settled_inside_its_uniqueness_box(cert):
+    """The checker's proof on the slab (above) with the uniqueness box U re-proven in arb as its
+    holder: at the checker's default depth the slab is settled and U's zero recorded as touched
+    (to be accounted for); at 30 levels it is not, and without the holder it is not at any depth
+    (the slab meets the zero's neighbourhood, where the equations vanish)."""
+    import sympy
+    from certify.dgp_checker import MAX_SPLIT_DEPTH, _Excluder, _InsideHolders, _read_robot, derive_equations
+    from intervalcdpr.rigorous import ArbSystem, working_precision
+    robot = _read_robot(cert["robot"])
+    names, eqs, slack, _, _ = derive_equations(robot, (0, 1, 2, 3), (0, 1, 2), "homogeneous")
+    symbols = [sympy.Symbol(s) for s in names]
+    ex = _Excluder(eqs, slack, symbols, np.array(_CARRICATO_W0))
+    lo, hi = (np.array([[float.fromhex(v) for v in b]]) for b in _CARRICATO_TOUCHING_SLAB)
+    ulo, uhi = (np.array([float.fromhex(v) for v in b]) for b in _CARRICATO_TOUCHED_U)
+    with working_precision(128):
+        pr = ArbSystem(eqs, symbols).krawczyk_check(ulo, uhi)
+    assert pr.proven
+    Z = (np.maximum(np.asarray(pr.k_lo, float), ulo), np.minimum(np.asarray(pr.k_hi, float), uhi))
+    assert np.all(lo[0] <= Z[1]) and np.all(Z[0] <= hi[0])          # the zero lies on the slab
+    holders = _InsideHolders([{"U": (ulo, uhi), "Z": Z}])
+    assert ex.prove(lo, hi, rescue=holders).all() and holders.touched == {0}
+    assert MAX_SPLIT_DEPTH >= 34
+    assert not ex.prove(lo, hi, depth=30, rescue=_InsideHolders([{"U": (ulo, uhi), "Z": Z}])).any()
+    assert not ex.prove(lo, hi).any()
+
+
 def test_tapes_enclose_and_projections_keep_every_solution():
     """The checker's tapes (negation, differences, exact and inexact constant factors, products,
     squares, powers) against mpmath at 60 digits: at random points of random boxes the natural
