@@ -35,6 +35,7 @@ from intervalcdpr.expr import System
 from intervalcdpr.robot import load_robot
 from solvers.dgp import solve_dgp
 from solvers.settings import DgpSettings
+from test_linalg import frac_solve
 
 pytest.importorskip("numba")
 
@@ -426,23 +427,6 @@ def test_compiled_solve_edge_cases():
     assert assert_same_solve(A, A, b[0], b[0])[0].shape == (2,)
 
 
-def _exact_solution(a, b):
-    """The exact solution of the float system ``a x = b`` as Fractions (None if singular)."""
-    from fractions import Fraction
-    n = len(b)
-    m = [[Fraction(float(a[i][j])) for j in range(n)] + [Fraction(float(b[i]))] for i in range(n)]
-    for col in range(n):
-        piv = next((r for r in range(col, n) if m[r][col] != 0), None)
-        if piv is None:
-            return None
-        m[col], m[piv] = m[piv], m[col]
-        for r in range(n):
-            if r != col and m[r][col] != 0:
-                f = m[r][col] / m[col][col]
-                m[r] = [x - f * y for x, y in zip(m[r], m[col])]
-    return [m[i][n] / m[i][i] for i in range(n)]
-
-
 @settings(max_examples=60, deadline=None, database=None)
 @given(n=st.integers(1, 4), log_rad=st.integers(-12, -1), seed=st.integers(0, 2 ** 32 - 1))
 def test_compiled_solve_encloses_the_solutions_of_sampled_systems(n, log_rad, seed):
@@ -473,7 +457,7 @@ def test_compiled_solve_encloses_the_solutions_of_sampled_systems(n, log_rad, se
             A = alo[s] + pick * (ahi[s] - alo[s])
             A = np.minimum(np.maximum(A, alo[s]), ahi[s])
             B = np.minimum(np.maximum(blo[s] + pb * (bhi[s] - blo[s]), blo[s]), bhi[s])
-            x = _exact_solution(A, B)
+            x = frac_solve(A, B)
             assert x is not None                   # ok proves every A in [A] regular
             assert all(Fraction(xlo[s, i]) <= x[i] <= Fraction(xhi[s, i]) for i in range(n)), (s, t)
 
