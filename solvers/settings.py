@@ -74,9 +74,11 @@ class DgpSettings:
     #: the last step of the R1 contractor runs at most this many times per box (>= 1), again only on
     #: the boxes it shrank by more than a tenth of some width. docs/tuning.md#newton_passes
     newton_passes: int = 3
-    #: what runs HC4 and the equilibrium contractor's evaluation: ``"compiled"`` (the numba kernels
-    #: of :mod:`intervalcdpr.compiled`) or ``"numpy"``; the same floats bit for bit, so the same
-    #: boxes (docs/performance.md)
+    #: what runs the search's kernels: HC4, the equilibrium contractor (A(x), b(x), the rows' test,
+    #: the verified linear solve), the quadratic Krawczyk step's elementwise work and the solver's
+    #: own evaluations (smear impacts, the Krawczyk existence test): ``"compiled"`` (the numba
+    #: kernels of :mod:`intervalcdpr.compiled` and :mod:`intervalcdpr.compiled_jacobian`) or
+    #: ``"numpy"``; the same floats bit for bit, so the same boxes (docs/performance.md)
     hc4_kernel: str = "compiled"
     #: unknowns per box sliced by constructive interval disjunction (3 slices each) after the first
     #: contraction (0: no CID; :class:`~intervalcdpr.contractors.CID`). docs/tuning.md#cid_variables
