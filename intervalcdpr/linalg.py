@@ -419,11 +419,11 @@ def solve(alo, ahi, blo, bhi, max_iter: int = 20, kernel=None) -> tuple[np.ndarr
     if blo.ndim < 1 or blo.shape[-1] != n:
         raise ValueError(f"solve: right-hand side must have shape (..., {n}), got {blo.shape}")
     batch = np.broadcast_shapes(alo.shape[:-2], blo.shape[:-1])
-    alo = np.broadcast_to(alo, batch + (n, n)).reshape((-1, n, n))
-    ahi = np.broadcast_to(ahi, batch + (n, n)).reshape((-1, n, n))
-    blo = np.broadcast_to(blo, batch + (n,)).reshape((-1, n))
-    bhi = np.broadcast_to(bhi, batch + (n,)).reshape((-1, n))
-    nb = alo.shape[0]
+    nb = int(np.prod(batch, dtype=np.int64))     # not reshape(-1, ...): ambiguous for n == 0
+    alo = np.broadcast_to(alo, batch + (n, n)).reshape((nb, n, n))
+    ahi = np.broadcast_to(ahi, batch + (n, n)).reshape((nb, n, n))
+    blo = np.broadcast_to(blo, batch + (n,)).reshape((nb, n))
+    bhi = np.broadcast_to(bhi, batch + (n,)).reshape((nb, n))
     xlo = np.full((nb, n), -_INF)
     xhi = np.full((nb, n), _INF)
     ok = np.zeros(nb, dtype=bool)

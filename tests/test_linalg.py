@@ -422,6 +422,14 @@ def test_solve_identity_exact():
     assert np.max(xhi - xlo) < 1e-14
 
 
+def test_solve_of_empty_batches_and_zero_unknowns():
+    # a batch of 0 x 0 systems is solved (the empty vector, proven), an empty batch gives no rows
+    xlo, xhi, ok = solve(np.zeros((3, 0, 0)), np.zeros((3, 0, 0)), np.zeros((3, 0)), np.zeros((3, 0)))
+    assert xlo.shape == xhi.shape == (3, 0) and ok.shape == (3,) and ok.all()
+    xlo, xhi, ok = solve(np.zeros((0, 2, 2)), np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros((0, 2)))
+    assert xlo.shape == (0, 2) and ok.shape == (0,)
+
+
 def test_solve_rejects_bad_shapes():
     with pytest.raises(ValueError):
         solve(np.ones((2, 3)), np.ones((2, 3)), np.ones(2), np.ones(2))
