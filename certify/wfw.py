@@ -1184,7 +1184,9 @@ class WFWClassifier:
         LF = (np.take_along_axis(Llo, Fr, axis=1)[:, :, None], np.take_along_axis(Lhi, Fr, axis=1)[:, :, None])
         tFlo, tFhi = ia.mul(flo, fhi, *LF)
         okF = np.all((tFlo >= self.tmin[Fr][:, :, None]) & (tFhi <= self.tmax[Fr][:, :, None]), axis=(1, 2))
-        return ok & okS & okF
+        # the family's coefficients are exact floats of the proof: a NaN one proves nothing (the
+        # interval products would read it as 0)
+        return ok & okS & okF & np.all(np.isfinite(coef), axis=(1, 2))
 
     def _basis_tension_forms(self, xlo, xhi, X, S, Fr, T, sigF):
         """Enclosures over each box of the basis tensions of tension witnesses (second-order form).

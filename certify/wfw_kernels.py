@@ -471,7 +471,9 @@ def _inverse_bound_py(Alo, Ahi, C, rows, given):
             for j in range(n):
                 C[i, j] = Mx[i, n + j] if good else (1.0 if i == j else 0.0)
                 s += abs(C[i, j])
-            norm_c = max(norm_c, s)
+            # not max(): Python's max drops a NaN second argument, inv_mid refuses a NaN inverse
+            if not s <= norm_c:
+                norm_c = s
         if not (np.isfinite(norm_c) and norm_m * norm_c <= _COND_MAX):
             good = False
             for i in range(n):
@@ -493,7 +495,8 @@ def _inverse_bound_py(Alo, Ahi, C, rows, given):
             mg = max(abs(rlo), abs(rhi))
             acc = mg if j == 0 else _up_nonneg(acc + mg)
         rows[i] = acc
-        rho = max(rho, acc)
+        if not acc <= rho:          # a NaN row sum makes rho NaN, so the test below fails
+            rho = acc
     if not good or not rho < 1.0:
         return np.inf
     return rho
@@ -604,6 +607,8 @@ def _witness_inner_py(XLO, XHI, SS, FF, COEF, Tc, Voff, alo, ahi, rlo, rhi, Elo,
     for b in range(N):
         xlo, xhi = XLO[b], XHI[b]
         S, Fr, coef = SS[b], FF[b], COEF[b]
+        if not np.all(np.isfinite(coef)):
+            continue            # the family's coefficients are exact floats of the proof: NaN proves nothing
         for t in range(d):
             xm[t] = _midpoint(xlo[t], xhi[t])
         _columns(xlo, xhi, alo, ahi, rlo, rhi, Wlo, Whi, Llo, Lhi, vlo, vhi)
@@ -640,7 +645,8 @@ def _witness_inner_py(XLO, XHI, SS, FF, COEF, Tc, Voff, alo, ahi, rlo, rhi, Elo,
                 acc = 0.0
                 for j in range(n):
                     acc += C[i, j] * _midpoint(blo[j], bhi[j])
-                sg[i] = acc
+                # the guess sg is any float vector: a non-finite one is replaced (still sound)
+                sg[i] = acc if np.isfinite(acc) else 0.0
             for c in range(n):
                 s = sg[c]
                 for i in range(n):
@@ -846,7 +852,8 @@ def _normal_outer_py(XLO, XHI, CD, V, alo, ahi, rlo, rhi, Elo, Ehi, tmin, tmax, 
             g0 = _idiv_regular(q0l, q0h, Lmlo[j], Lmhi[j]) if Lmlo[j] > 0 else (-np.inf, np.inf)
             sq = _isqr(Llo[j], Lhi[j])
             L3 = _imul(sq[0], sq[1], Llo[j], Lhi[j])
-            qL = _idiv_regular(qxl, qxh, L3[0], L3[1])
+            # L3 = L^3 may underflow to a lower end 0 although L > 0: div_regular needs 0 outside it
+            qL = _idiv_regular(qxl, qxh, L3[0], L3[1]) if L3[0] > 0 else (-np.inf, np.inf)
             mvl, mvh = g0[0], g0[1]
             for k in range(d):
                 t1 = _idiv_regular(cElo[k], cEhi[k], Llo[j], Lhi[j])

@@ -187,3 +187,32 @@ def test_normal_outer_proves_the_numpy_boxes(name):
     a = np.einsum("bn,bnm->bm", cdir[idx], wrench_matrix(load_robot(name), x))
     support = np.maximum(a * com.tmax, a * com.tmin).sum(axis=1)
     assert np.all(support < (cdir[idx] @ com.V.T).max(axis=1))
+
+
+def test_outer_proof_refuses_a_feasible_box_where_the_cubed_length_underflows():
+    """A planar 4-cable point (anchors at the unit square's corners) in the box [1e-110, 2e-110]²:
+    the zero wrench is balanced there by tensions (2√2, 1, √2, 1) in [1, 10], so the box is not
+    OUTER. Its cable lengths are positive but L³ underflows to a lower end 0, and a division by
+    it once read an empty interval that proved OUTER; neither proof may claim it."""
+    import types
+
+    from certify.wfw_kernels import normal_outer
+    m, n, d = 4, 3, 2
+    A = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    r = np.zeros((m, d))
+    E = np.zeros((n, m, d))
+    E[0, :, 0], E[1, :, 1] = -1.0, -1.0
+    tmin, tmax = np.full(m, 1.0), np.full(m, 10.0)
+    V = np.zeros((1, n))
+    xlo, xhi = np.full((1, 2), 1e-110), np.full((1, 2), 2e-110)
+    c = np.array([[1.0, -1.0, 0.0]])
+    x = np.full(2, 1.5e-110)                     # the independent check: a balancing tension vector
+    u = (A - x) / np.linalg.norm(A - x, axis=1)[:, None]
+    t = np.array([2 * np.sqrt(2), 1.0, np.sqrt(2), 1.0])
+    assert np.max(np.abs(u.T @ t)) < 1e-12 and np.all((t >= tmin) & (t <= tmax))
+    out = normal_outer(xlo, xhi, c, V, A, A.copy(), r, r.copy(), E, E.copy(), tmin, tmax)[0]
+    assert not out.any()
+    ref = types.SimpleNamespace(witness_kernel="numpy", dim=d, alo=A, ahi=A.copy(), rlo=r, rhi=r.copy(), Elo=E,
+                                Ehi=E.copy(), tmin=tmin, tmax=tmax, V=V)
+    ref._columns_and_lengths = types.MethodType(WFWClassifier._columns_and_lengths, ref)
+    assert not WFWClassifier._normal_outer(ref, xlo, xhi, None, c).any()
