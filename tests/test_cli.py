@@ -101,7 +101,7 @@ def test_demo_certifies_the_point_mass_equilibrium(tmp_path, capsys):
 
 def test_dgp_time_limit_reports_incomplete_json(tmp_path, capsys):
     out = tmp_path / "dgp.json"
-    code = main(["dgp", "berti2012-ex1", "--taut", "1,2,3", "--time-limit", "2", "--quiet", "--json", str(out)])
+    code = main(["dgp", "berti2012-ex1", "--taut", "1,2,3", "--time-limit", "0.2", "--quiet", "--json", str(out)])
     assert code == 0
     data = json.loads(out.read_text())
     for key in ("robot", "lengths", "complete", "equilibria", "undecided", "stats"):
