@@ -53,6 +53,7 @@ from typing import Any, Callable, Iterator, Protocol
 
 import numpy as np
 
+from .allocator import keep_freed_memory
 from .atomic import atomic_path, atomic_write_text
 from .blas import single_threaded_environment
 from .errors import InputError
@@ -186,31 +187,11 @@ def _execute_in_worker(job, lo, hi, depth, w0, max_boxes, domain=None, time_limi
                     time_limit)
 
 
-@functools.cache
 def _prepare_worker_process() -> None:
-    """Once per worker process, before its first chunk.
-
-    Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``
-    (``distributed.nanny.pre-spawn-environ``). Setting any glibc malloc threshold turns glibc's
-    dynamic mmap threshold off, so every numpy temporary above 128 KiB is mapped and unmapped again:
-    page faults and zeroed pages on each array operation. On the paving of
-    ``benchmarks/bench_parallel.py`` that was 2.2 s of system CPU in 9.6 s of chunk CPU (serial:
-    0.34 s in 5.6 s); with the thresholds below it is 0.09 s. The thresholds keep arrays below
-    32 MiB on the heap and return memory to the system above 64 MiB of free heap.
-    """
-    if "MALLOC_TRIM_THRESHOLD_" not in os.environ or not sys.platform.startswith("linux"):
-        return
-    import ctypes
-
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        libc.mallopt(_M_MMAP_THRESHOLD, 32 << 20)
-        libc.mallopt(_M_TRIM_THRESHOLD, 64 << 20)
-    except (OSError, AttributeError):        # not glibc: nothing to undo
-        return
-
-
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3      #: glibc's mallopt parameters (malloc.h)
+    """Once per worker process, before its first chunk: freed memory kept on the heap
+    (:func:`intervalcdpr.allocator.keep_freed_memory`; Dask's nanny starts its workers with
+    ``MALLOC_TRIM_THRESHOLD_=65536``, which maps and unmaps every temporary above 128 KiB)."""
+    keep_freed_memory()
 
 
 class Shared:

@@ -16,6 +16,7 @@ import re
 import sys
 
 from .. import __version__
+from ..allocator import keep_freed_memory
 from ..blas import limit_threads_before_numpy
 from ..errors import InputError
 from .options import check_run_options
@@ -98,6 +99,7 @@ def _run(args) -> int:
 def main(argv=None) -> int:
     # one BLAS thread unless the environment says otherwise, before numpy is loaded (intervalcdpr.blas)
     limit_threads_before_numpy()
+    keep_freed_memory()         # numpy temporaries reused, not mapped again (intervalcdpr.allocator)
     parser = build_parser()
     try:
         args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
