@@ -425,6 +425,23 @@ def _columns_py(xlo, xhi, alo, ahi, rlo, rhi, Wlo, Whi, Llo, Lhi, dl, dh):
 _columns = _jit(_columns_py)
 
 
+def _box_and_centre_columns_py(xlo, xhi, xm, alo, ahi, rlo, rhi, Wlo, Whi, Llo, Lhi, Mlo, Mhi, Lmlo, Lmhi, s1, s2):
+    """The box's centre ``xm``, the cables' columns and lengths over the box (``W``, ``L``) and at
+    ``xm`` (``M``, ``Lm``); whether every length over the box is proven positive (the proofs
+    divide by it)."""
+    for t in range(xlo.shape[0]):
+        xm[t] = _midpoint(xlo[t], xhi[t])
+    _columns(xlo, xhi, alo, ahi, rlo, rhi, Wlo, Whi, Llo, Lhi, s1, s2)
+    _columns(xm, xm, alo, ahi, rlo, rhi, Mlo, Mhi, Lmlo, Lmhi, s1, s2)
+    for j in range(Llo.shape[0]):
+        if not Llo[j] > 0:
+            return False
+    return True
+
+
+_box_and_centre_columns = _jit(_box_and_centre_columns_py)
+
+
 def _inverse_bound_py(Alo, Ahi, C, rows, given):
     """:meth:`certify.wfw.WFWClassifier._inverse_bound` of one matrix: unless ``given``, ``C`` (n, n) is
     set to a float inverse of ``mid([A])`` (Gauss-Jordan, partial pivoting; heuristic); ``rows`` (n,)
@@ -609,15 +626,8 @@ def _witness_inner_py(XLO, XHI, SS, FF, COEF, Tc, Voff, alo, ahi, rlo, rhi, Elo,
         S, Fr, coef = SS[b], FF[b], COEF[b]
         if not np.all(np.isfinite(coef)):
             continue            # the family's coefficients are exact floats of the proof: NaN proves nothing
-        for t in range(d):
-            xm[t] = _midpoint(xlo[t], xhi[t])
-        _columns(xlo, xhi, alo, ahi, rlo, rhi, Wlo, Whi, Llo, Lhi, vlo, vhi)
-        _columns(xm, xm, alo, ahi, rlo, rhi, Mlo, Mhi, Lmlo, Lmhi, vlo, vhi)
-        ok = True
-        for j in range(m):
-            if not Llo[j] > 0:
-                ok = False
-        if not ok:
+        if not _box_and_centre_columns(xlo, xhi, xm, alo, ahi, rlo, rhi, Wlo, Whi, Llo, Lhi, Mlo, Mhi, Lmlo, Lmhi,
+                                       vlo, vhi):
             continue
         for i in range(n):
             for c in range(n):
@@ -808,19 +818,12 @@ def _normal_outer_py(XLO, XHI, CD, V, alo, ahi, rlo, rhi, Elo, Ehi, tmin, tmax, 
     n2 = 2 * n + 2
     for b in range(N):
         xlo, xhi, c = XLO[b], XHI[b], CD[b]
-        for t in range(d):
-            xm[t] = _midpoint(xlo[t], xhi[t])
-        _columns(xlo, xhi, alo, ahi, rlo, rhi, Wlo, Whi, Llo, Lhi, s1, s2)
-        _columns(xm, xm, alo, ahi, rlo, rhi, Mlo, Mhi, Lmlo, Lmhi, s1, s2)
+        ok = _box_and_centre_columns(xlo, xhi, xm, alo, ahi, rlo, rhi, Wlo, Whi, Llo, Lhi, Mlo, Mhi, Lmlo, Lmhi, s1, s2)
         cT = -np.inf
         for p in range(V.shape[0]):
             cT = max(cT, _dot_bound(c, c, V[p], n2)[0])
         cTs[b] = cT
         hsups[b] = np.inf
-        ok = True
-        for j in range(m):
-            if not Llo[j] > 0:
-                ok = False
         if not ok:
             continue
         for t in range(d):
