@@ -27,20 +27,12 @@ included), later processes load them from the cache (0.6 s measured).
 """
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from intervalcdpr.compiled import jit as _jit  # the compiled tier's one way to compile
 
 __all__ = ["FacetTables", "centre_facets", "affine_tension_newton", "witness_inner",
            "normal_outer"]
-
-
-def _jit(f):
-    """numba's ``njit`` with the options of :mod:`intervalcdpr.compiled` (no fast-math, numpy's error
-    model, numba's cache; compiled in each process when no cache folder is writable)."""
-    try:
-        return numba.njit(f, error_model="numpy", cache=True)
-    except RuntimeError:
-        return numba.njit(f, error_model="numpy")
 
 
 class FacetTables:

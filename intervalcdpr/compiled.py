@@ -210,7 +210,7 @@ def jit(f, **options):
         return numba.njit(f, error_model="numpy", **options)
 
 
-_jit = jit      # the name the other kernel modules imported first; they move to jit
+_jit = jit      # the name this module's kernels are decorated with
 
 
 step_down = _jit(rounding.step_down_scalar)
